@@ -1,0 +1,1 @@
+"""Planner agent processes, one per robot (built in a later issue)."""

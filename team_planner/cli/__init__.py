@@ -1,0 +1,34 @@
+"""The ``team-planner`` command: thin process shells around the pure ``team_planner`` core.
+
+Only this subpackage reads files, prints or looks at a clock.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+from team_planner.cli import bench, plan
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="team-planner", description=__doc__.splitlines()[0])
+    commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    plan.add_parser(commands)
+    bench.add_parser(commands)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.run(args)
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:  # `team-planner plan ... | head` is fine
+        sys.stderr.close()
+        return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

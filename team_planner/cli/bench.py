@@ -1,0 +1,101 @@
+"""``team-planner bench planner``: median compute time of planner steps on this machine."""
+
+from __future__ import annotations
+
+import json
+import os
+import platform
+import time
+
+import numpy as np
+
+from team_planner.generate import random_obstacles, random_points
+from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, Obstacles, circles
+from team_planner.planner import FlowParams, step, team_step
+
+OBSTACLE_COUNTS = (1, 8, 32, 128)
+TEAM_SIZE = 11
+TEAM_OBSTACLES = 32
+
+
+def add_parser(commands) -> None:
+    p = commands.add_parser("bench", help="benchmarks that print their measured figures")
+    which = p.add_subparsers(dest="bench", required=True, metavar="WHAT")
+    planner = which.add_parser("planner", help="median microseconds per planner step")
+    planner.add_argument("--calls", type=int, default=2000, help="timed calls per row (default 2000)")
+    planner.add_argument("--seed", type=int, default=1, help="seed of the random obstacles and poses")
+    planner.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    planner.set_defaults(run=bench_planner)
+
+
+def bench_planner(args) -> int:
+    rng = np.random.default_rng(args.seed)
+    params = FlowParams()
+    rows = [_single_row(rng, params, m, args.calls) for m in OBSTACLE_COUNTS]
+    rows += _team_rows(rng, params, max(args.calls // 4, 50))
+    print(machine_line())
+    print(f"{'case':<22} {'call':<30} {'us/call':>9} {'us/robot':>9}")
+    for r in rows:
+        print(f"{r['case']:<22} {r['call']:<30} {r['median_us_per_call']:>9.1f} {r['median_us_per_robot']:>9.1f}")
+    if args.json:
+        print(json.dumps({"machine": machine_line(), "rows": rows}))
+    return 0
+
+
+def _row(case: str, call: str, us: float, robots: int) -> dict:
+    return {"case": case, "call": call, "median_us_per_call": us, "median_us_per_robot": us / robots}
+
+
+def _single_row(rng, params, m: int, calls: int) -> dict:
+    """One robot among ``m`` random inflated obstacles, a fresh random pose each call."""
+    obstacles = _inflated(random_obstacles(rng, m))
+    z, target = random_points(rng, calls), random_points(rng, calls)
+    theta = rng.uniform(-np.pi, np.pi, calls)
+    us = _median_us(lambda i: step(z[i], theta[i], target[i], obstacles, params), calls)
+    return _row(f"1 robot, M = {m}", "step", us, 1)
+
+
+def _team_rows(rng, params, calls):
+    """A team among 32 obstacles: one batched call against a plain loop of per-robot calls."""
+    static = _inflated(random_obstacles(rng, TEAM_OBSTACLES))
+    z = random_points(rng, (calls, TEAM_SIZE))
+    target = random_points(rng, (calls, TEAM_SIZE))
+    theta = rng.uniform(-np.pi, np.pi, (calls, TEAM_SIZE))
+    radius = DEFAULT_ROBOT_RADIUS_M
+
+    def looped(i):
+        for k in range(TEAM_SIZE):
+            others = circles(np.delete(z[i], k), 2 * radius)
+            step(z[i, k], theta[i, k], target[i, k], Obstacles.concat(static, others), params)
+
+    case = f"{TEAM_SIZE} robots, M = {TEAM_OBSTACLES}"
+    batched = _median_us(lambda i: team_step(z[i], theta[i], target[i], static, radius, params), calls)
+    return [
+        _row(case, "team_step (one batched call)", batched, TEAM_SIZE),
+        _row(case, "step per robot (Python loop)", _median_us(looped, calls), TEAM_SIZE),
+    ]
+
+
+def _inflated(obstacles: Obstacles) -> Obstacles:
+    return obstacles.inflated(DEFAULT_ROBOT_RADIUS_M)
+
+
+def _median_us(call, count: int) -> float:
+    call(0)  # warm-up
+    samples = np.empty(count)
+    for i in range(count):
+        start = time.perf_counter_ns()
+        call(i)
+        samples[i] = time.perf_counter_ns() - start
+    return float(np.median(samples) / 1e3)
+
+
+def machine_line() -> str:
+    """CPU model, core count, Python and numpy versions of the measuring machine."""
+    cpu = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo", encoding="ascii", errors="replace") as info:
+            cpu = next(line.split(":", 1)[1].strip() for line in info if line.startswith("model name"))
+    except (OSError, StopIteration):
+        pass
+    return f"{cpu}, {os.cpu_count()} cores, Python {platform.python_version()}, numpy {np.__version__}"

@@ -1,0 +1,118 @@
+"""``team-planner plan SCENARIO.json|.jsonl``: integrate one robot through a scenario file."""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from team_planner.scenario import Scenario, ScenarioError, Trajectory, parse_scenario, run, summarize
+
+CSV_HEADER = "t,x,y,theta,u,v"
+
+
+def add_parser(commands) -> None:
+    p = commands.add_parser("plan", help="integrate one robot through a scenario file and print its metrics")
+    p.add_argument("scenario", type=Path, help="scenario .json, or .jsonl with one scenario per line")
+    p.add_argument("--json", action="store_true", help="print one JSON object per scenario (last line(s) of stdout)")
+    p.add_argument("--out", type=Path, help="CSV path t,x,y,theta,u,v (a directory of <name>.csv for .jsonl)")
+    p.set_defaults(run=main)
+
+
+def main(args) -> int:
+    try:
+        text = args.scenario.read_text(encoding="utf-8")
+    except OSError as err:
+        print(f"team-planner plan: cannot read {args.scenario}: {err.strerror}", file=sys.stderr)
+        return 2
+    if args.scenario.suffix == ".jsonl":
+        return _plan_many(text, args)
+    try:
+        scenario = parse_scenario(_decode(text, str(args.scenario)))
+    except ScenarioError as err:
+        print(f"team-planner plan: {args.scenario}: {err}", file=sys.stderr)
+        return 2
+    _plan_one(scenario, args, args.out)
+    return 0
+
+
+def _plan_many(text: str, args) -> int:
+    """Run every line; a bad line is reported (with its number) and the others still run."""
+    if args.out is not None:
+        args.out.mkdir(parents=True, exist_ok=True)
+    failures, seen = 0, set()
+    for number, line in enumerate(text.splitlines(), start=1):
+        if not line.strip():
+            continue
+        try:
+            scenario = parse_scenario(_decode(line, f"line {number}"))
+            if scenario.name in seen:
+                raise ScenarioError(f"duplicate scenario name {scenario.name!r}: its CSV would overwrite another")
+        except ScenarioError as err:
+            failures += 1
+            print(f"team-planner plan: {args.scenario}:{number}: {err}", file=sys.stderr)
+            if args.json:
+                print(json.dumps({"line": number, "error": str(err)}), flush=True)
+            continue
+        seen.add(scenario.name)
+        out = None if args.out is None else args.out / f"{scenario.name}.csv"
+        _plan_one(scenario, args, out)
+    return 1 if failures else 0
+
+
+def _plan_one(scenario: Scenario, args, out: Path | None) -> None:
+    obstacles = scenario.planning_obstacles()
+    started = time.perf_counter()
+    traj = run(scenario, obstacles)
+    elapsed = time.perf_counter() - started
+    report = summarize(scenario, traj, obstacles).to_dict()
+    report["compute_us_per_step"] = 1e6 * elapsed / len(traj.z)
+    if out is not None:
+        write_csv(out, traj)
+    if args.json:
+        print(json.dumps(report), flush=True)
+    else:
+        print(format_report(report), flush=True)
+
+
+def format_report(report: dict) -> str:
+    """Human-readable summary of one run's metrics."""
+    arrival = (
+        f"reached its goal in {report['time_to_goal_s']:.3f} s"
+        if report["reached"]
+        else f"did not reach its goal ({report['final_distance_m']:.3f} m short after {report['steps']} steps)"
+    )
+    clearance = report["min_clearance_m"]
+    lines = [
+        f"{report['name']}: {arrival}",
+        f"  path length          {report['path_length_m']:.3f} m",
+        "  min clearance        "
+        + ("no obstacles" if clearance is None else f"{clearance:.4f} m to the inflated obstacles"),
+        f"  inside/through       {report['inflated_violations']} steps in or across an inflated obstacle",
+        f"  max yaw rate         {report['max_yaw_rate_radps']:.2f} rad/s",
+        f"  heading jump, start  {report['heading_jump_start_deg']:.2f} deg",
+        f"  compute              {report['compute_us_per_step']:.1f} us/step over {report['steps']} steps",
+    ]
+    return "\n".join(lines)
+
+
+def write_csv(path: Path, traj: Trajectory) -> None:
+    """One row per step from t = 0: ``t,x,y,theta,u,v`` (SI units, world frame)."""
+    table = np.column_stack(
+        [traj.t_s, traj.z.real, traj.z.imag, traj.theta_rad, traj.velocity_mps.real, traj.velocity_mps.imag]
+    )
+    np.savetxt(path, table, delimiter=",", header=CSV_HEADER, comments="", fmt="%.12g")
+
+
+def _decode(text: str, where: str):
+    try:
+        return json.loads(text, parse_constant=_reject_constant)
+    except (json.JSONDecodeError, ValueError) as err:
+        raise ScenarioError(f"{where} is not valid JSON: {err}") from None
+
+
+def _reject_constant(name: str) -> float:
+    raise ValueError(f"{name} is not a number JSON allows")

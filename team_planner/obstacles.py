@@ -1,0 +1,243 @@
+"""One obstacle model for every shape: an ellipse with centre, semi-axes ``a >= b >= 0`` and angle.
+
+A circle is ``a == b``, a plate (zero-thickness segment of length ``2a``) is ``b == 0``. Arrays
+broadcast: an :class:`Obstacles` may hold shape ``(M,)`` (one set shared by every robot) or
+``(N, M)`` (one set per robot). Field features come from builders that already account for the
+robot radius ``R`` (paper Fig. 10): the boundary plates sit on the field rectangle shrunk by
+``R``; the defense-area plates on its rectangle grown by ``R``; ellipses and circles are grown
+with :meth:`Obstacles.inflated`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from team_planner.flows import ellipse_radius_lambda
+
+DEFAULT_ROBOT_RADIUS_M = 0.09  # SSL robots are at most 0.18 m across
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Obstacles:
+    """A set of elliptical obstacles in the world frame.
+
+    Attributes (all one broadcast shape S, ``(M,)`` or ``(N, M)``):
+        center: complex centres ``x + 1j*y``, m.
+        a_m, b_m: semi-axes along and across the obstacle's own x axis, ``a_m >= b_m >= 0``, m.
+        angle_rad: angle of the major axis from the world x axis, rad.
+    """
+
+    center: np.ndarray
+    a_m: np.ndarray
+    b_m: np.ndarray
+    angle_rad: np.ndarray
+
+    def __post_init__(self):
+        c, a, b, ang = np.broadcast_arrays(
+            np.asarray(self.center, dtype=complex),
+            np.asarray(self.a_m, dtype=float),
+            np.asarray(self.b_m, dtype=float),
+            np.asarray(self.angle_rad, dtype=float),
+        )
+        _validate(c, a, b, ang)
+        for name, value in zip(("center", "a_m", "b_m", "angle_rad"), (c, a, b, ang), strict=True):
+            object.__setattr__(self, name, value)
+
+    def __len__(self) -> int:
+        return self.center.shape[-1] if self.center.ndim else 1
+
+    @property
+    def radius_lambda(self) -> tuple[np.ndarray, np.ndarray]:
+        """Circle-plane radius ``r`` and Joukowsky constant ``lam``, each of shape S."""
+        return ellipse_radius_lambda(self.a_m, self.b_m)
+
+    def inflated(self, margin_m: float) -> Obstacles:
+        """Grow both semi-axes by ``margin_m`` (paper Fig. 10b); a plate becomes a thin ellipse."""
+        if not np.isfinite(margin_m) or margin_m < 0:
+            raise ValueError(f"inflation margin must be finite and >= 0, got {margin_m!r}")
+        return Obstacles(self.center, self.a_m + margin_m, self.b_m + margin_m, self.angle_rad)
+
+    def to_local(self, z):
+        """World points ``z`` (broadcast with S) in each obstacle's frame (centre 0, major axis x)."""
+        return (z - self.center) * np.exp(-1j * self.angle_rad)
+
+    @staticmethod
+    def concat(*parts: Obstacles) -> Obstacles:
+        """Join obstacle sets along the last axis (leading axes broadcast)."""
+        parts = [p for p in parts if p.center.size]
+        if not parts:
+            return EMPTY
+        lead = np.broadcast_shapes(*(p.center.shape[:-1] for p in parts))
+
+        def cat(field):
+            return np.concatenate(
+                [np.broadcast_to(getattr(p, field), lead + p.center.shape[-1:]) for p in parts],
+                axis=-1,
+            )
+
+        return Obstacles(cat("center"), cat("a_m"), cat("b_m"), cat("angle_rad"))
+
+    def to_dicts(self) -> list[dict]:
+        """The scenario-file form ``{"center": [x, y], "semi_axes": [a, b], "angle": rad}``."""
+        return [
+            {"center": [c.real, c.imag], "semi_axes": [a, b], "angle": ang}
+            for c, a, b, ang in zip(
+                self.center.ravel().tolist(),
+                self.a_m.ravel().tolist(),
+                self.b_m.ravel().tolist(),
+                self.angle_rad.ravel().tolist(),
+                strict=True,
+            )
+        ]
+
+
+def _validate(c, a, b, ang) -> None:
+    for name, value in (("center", c), ("semi-axis a", a), ("semi-axis b", b), ("angle", ang)):
+        bad = ~np.isfinite(value)
+        if bad.any():
+            raise ValueError(f"obstacle {name} must be finite, got {value[bad].ravel()[0]!r}")
+    if (b < 0).any():
+        raise ValueError(f"obstacle semi-axis b must be >= 0, got {b[b < 0].ravel()[0]!r}")
+    if (a <= 0).any():
+        raise ValueError(f"obstacle semi-axis a must be > 0, got {a[a <= 0].ravel()[0]!r}")
+    bad = a < b
+    if bad.any():
+        raise ValueError(
+            f"obstacle semi-axes must satisfy a >= b (rotate the angle by pi/2 instead), "
+            f"got a={a[bad].ravel()[0]!r} < b={b[bad].ravel()[0]!r}"
+        )
+
+
+EMPTY = Obstacles(np.zeros(0, complex), np.zeros(0), np.zeros(0), np.zeros(0))
+
+
+def ellipses(center, a_m, b_m, angle_rad=0.0) -> Obstacles:
+    """Ellipses from array-likes; ``center`` complex or ``(M, 2)`` float ``[x, y]`` rows."""
+    return Obstacles(as_complex(center), a_m, b_m, angle_rad)
+
+
+def circles(center, radius_m) -> Obstacles:
+    """Circles (robots, the ball) of ``radius_m`` at ``center`` (complex or ``(M, 2)``)."""
+    return Obstacles(as_complex(center), radius_m, radius_m, 0.0)
+
+
+def plates(p0, p1) -> Obstacles:
+    """Zero-thickness plates from segment end points ``p0 -> p1`` (complex or ``(M, 2)``)."""
+    p0, p1 = as_complex(p0), as_complex(p1)
+    delta = p1 - p0
+    return Obstacles(0.5 * (p0 + p1), 0.5 * np.abs(delta), 0.0, np.angle(delta))
+
+
+def field_boundary(length_m: float, width_m: float, robot_radius_m: float) -> Obstacles:
+    """Four plates on the field rectangle (centred at the origin) shrunk by the robot radius."""
+    hx, hy = _positive_half(length_m, "field length"), _positive_half(width_m, "field width")
+    hx, hy = hx - robot_radius_m, hy - robot_radius_m
+    if hx <= 0 or hy <= 0:
+        raise ValueError(f"field {length_m} x {width_m} m leaves no room for a robot of radius {robot_radius_m} m")
+    corners = np.array([-hx - 1j * hy, hx - 1j * hy, hx + 1j * hy, -hx + 1j * hy])
+    return plates(corners, np.roll(corners, -1))
+
+
+def defense_area(center, depth_m: float, width_m: float, robot_radius_m: float) -> Obstacles:
+    """Three plates on the open sides of a defense area, grown by the robot radius.
+
+    ``center`` is the midpoint of the side on the goal line; the rectangle extends ``depth_m``
+    towards ``x = 0``. The goal-line side is left to the field boundary.
+    """
+    c = complex(as_complex(center))
+    if c.real == 0:
+        raise ValueError("defense area centre must lie on a goal line (x != 0)")
+    inward = -np.sign(c.real)
+    _positive_half(depth_m, "defense area depth")
+    half_w = _positive_half(width_m, "defense area width") + robot_radius_m
+    front = c.real + inward * (depth_m + robot_radius_m)
+    back = c.real
+    p0 = np.array([back, front, front]) + 1j * np.array([-half_w, -half_w, half_w]) + 1j * c.imag
+    p1 = np.array([front, front, back]) + 1j * np.array([-half_w, half_w, half_w]) + 1j * c.imag
+    return plates(p0, p1)
+
+
+@dataclass(frozen=True, slots=True)
+class Division:
+    """SSL field dimensions, m."""
+
+    name: str
+    field_length_m: float
+    field_width_m: float
+    defense_width_m: float
+    defense_depth_m: float
+
+    def boundary(self, robot_radius_m: float = DEFAULT_ROBOT_RADIUS_M) -> Obstacles:
+        return field_boundary(self.field_length_m, self.field_width_m, robot_radius_m)
+
+    def defense_areas(self, robot_radius_m: float = DEFAULT_ROBOT_RADIUS_M) -> Obstacles:
+        """Both teams' defense areas, at ``x = -length/2`` and ``x = +length/2``."""
+        half = self.field_length_m / 2
+        return Obstacles.concat(
+            *(
+                defense_area(complex(x, 0.0), self.defense_depth_m, self.defense_width_m, robot_radius_m)
+                for x in (-half, half)
+            )
+        )
+
+
+DIVISION_A = Division("A", 12.0, 9.0, 3.6, 1.8)
+DIVISION_B = Division("B", 9.0, 6.0, 2.0, 1.0)
+DIVISIONS = {"A": DIVISION_A, "B": DIVISION_B}
+
+
+def signed_distance(z, obstacles: Obstacles, iterations: int = 6):
+    """Signed Euclidean distance from points ``z`` to each obstacle's boundary, m.
+
+    ``z`` broadcasts against the obstacles' shape S (pass ``z[..., None]`` for an ``(N, M)``
+    table). Negative inside an ellipse; plates (``b = 0``) have no inside. Ellipses use a few
+    fixed iterations of projecting onto the osculating circle (its centre on the evolute):
+    measured against dense sampling, 6 iterations are exact to ~1e-7 m for semi-axes up to 6 m
+    with ``b >= 0.09 m`` (every inflated shape), 8 to ~1e-12 m; much thinner ellipses converge
+    more slowly. Plates are closed form.
+    """
+    p = obstacles.to_local(z)
+    px, py = np.abs(p.real), np.abs(p.imag)
+    a, b = np.broadcast_arrays(obstacles.a_m, obstacles.b_m)
+    is_plate = b <= 1e-9 * a
+    plate_d = np.hypot(np.maximum(px - a, 0.0), py)
+    bs = np.where(is_plate, a, b)  # a harmless stand-in keeps the ellipse branch finite
+    ellipse_d = _ellipse_distance(px, py, a, bs, iterations)
+    inside = (px / a) ** 2 + (py / bs) ** 2 < 1.0
+    return np.where(is_plate, plate_d, np.where(inside, -ellipse_d, ellipse_d))
+
+
+def _ellipse_distance(px, py, a, b, iterations):
+    """Unsigned distance from first-quadrant points to the ellipse ``(a cos t, b sin t)``."""
+    tx = np.full(np.broadcast(px, a).shape, np.sqrt(0.5))
+    ty = tx
+    ca, cb = (a * a - b * b) / a, (a * a - b * b) / b
+    for _ in range(iterations):
+        ex, ey = ca * tx**3, -cb * ty**3  # centre of curvature at (a tx, b ty)
+        qx, qy = px - ex, py - ey
+        scale = np.hypot(a * tx - ex, b * ty - ey) / np.maximum(np.hypot(qx, qy), 1e-300)
+        # a floor instead of 0 keeps the centre of a circle (every point closest) finite
+        tx = np.minimum(np.maximum((qx * scale + ex) / a, 1e-300), 1.0)
+        ty = np.minimum(np.maximum((qy * scale + ey) / b, 1e-300), 1.0)
+        norm = np.hypot(tx, ty)
+        tx, ty = tx / norm, ty / norm
+    return np.hypot(px - a * tx, py - b * ty)
+
+
+def as_complex(points) -> np.ndarray:
+    """Points as complex ``x + 1j*y``: accepts complex arrays or ``(..., 2)`` float arrays."""
+    arr = np.asarray(points)
+    if np.iscomplexobj(arr):
+        return arr.astype(complex)
+    arr = arr.astype(float)
+    if arr.ndim == 0 or arr.shape[-1] != 2:
+        raise ValueError(f"points must be complex or have a last axis of length 2 [x, y], got shape {arr.shape}")
+    return arr[..., 0] + 1j * arr[..., 1]
+
+
+def _positive_half(value: float, what: str) -> float:
+    if not np.isfinite(value) or value <= 0:
+        raise ValueError(f"{what} must be finite and > 0, got {value!r}")
+    return 0.5 * float(value)

@@ -1,0 +1,339 @@
+"""Scenarios: a robot, its targets and the obstacles; integration in simulated time; metrics.
+
+Pure: a scenario comes in as the decoded JSON ``dict`` (see the README for the format), the
+trajectory and its metrics go out as arrays and plain values. No files, no clock.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field, fields
+
+import numpy as np
+
+from team_planner.obstacles import (
+    DEFAULT_ROBOT_RADIUS_M,
+    EMPTY,
+    Obstacles,
+    defense_area,
+    ellipses,
+    field_boundary,
+    signed_distance,
+)
+from team_planner.planner import FlowParams, step, wrap_angle
+
+SCENARIO_KEYS = {
+    "name",
+    "start",
+    "targets",
+    "advance_on_reach",
+    "obstacles",
+    "field",
+    "defense_areas",
+    "robot_radius",
+    "params",
+    "max_time",
+    "goal_tolerance",
+}
+PARAM_KEYS = {
+    "Qe": "Qe",
+    "Qs_over_Qe": "Qs_over_Qe",
+    "d": "d_m",
+    "V": "V_mps",
+    "rate_hz": "rate_hz",
+    "weighting": "weighting",
+    "velocity_map": "velocity_map",
+}
+
+
+class ScenarioError(ValueError):
+    """A scenario that cannot be run; the message says which field is wrong and why."""
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Scenario:
+    """One robot's run. Positions complex ``x + 1j*y`` in m, headings rad, times s."""
+
+    name: str
+    start_z: complex
+    start_theta_rad: float
+    targets: np.ndarray  # (T,) complex
+    target_times_s: np.ndarray  # (T,) non-decreasing, first <= 0
+    advance_on_reach: bool = False
+    obstacles: Obstacles = EMPTY  # physical shapes, before inflation
+    field_size_m: tuple[float, float] | None = None
+    defense_areas: tuple[tuple[complex, float, float], ...] = ()  # (centre, depth, width)
+    robot_radius_m: float = DEFAULT_ROBOT_RADIUS_M
+    params: FlowParams = field(default_factory=FlowParams)
+    max_time_s: float = 10.0
+    goal_tolerance_m: float = 0.05
+
+    def planning_obstacles(self) -> Obstacles:
+        """What the planner avoids: obstacles inflated by R, boundary and defense plates."""
+        parts = [self.obstacles.inflated(self.robot_radius_m)]
+        if self.field_size_m is not None:
+            parts.append(field_boundary(*self.field_size_m, self.robot_radius_m))
+        parts += [defense_area(c, depth, width, self.robot_radius_m) for c, depth, width in self.defense_areas]
+        return Obstacles.concat(*parts)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Trajectory:
+    """K recorded rows, one per step from ``t = 0``: the pose and the velocity commanded there.
+
+    ``velocity_mps[k]`` and ``yaw_rate_radps[k]`` take the robot from row k to row k + 1 (the
+    last row's are what the planner would command next). ``target_index[k]`` is the active target.
+    """
+
+    t_s: np.ndarray
+    z: np.ndarray
+    theta_rad: np.ndarray
+    velocity_mps: np.ndarray
+    yaw_rate_radps: np.ndarray
+    target_index: np.ndarray
+    reached: bool
+
+
+def active_target(scenario: Scenario, t_s: float, reached_index: int) -> int:
+    """Index of the active target: the last with ``at <= t``, or the checkpoint counter."""
+    if scenario.advance_on_reach:
+        return reached_index
+    return int(np.searchsorted(scenario.target_times_s, t_s, side="right")) - 1
+
+
+def run(scenario: Scenario, obstacles: Obstacles | None = None) -> Trajectory:
+    """Integrate Algorithm 1 until the last target is within tolerance or ``max_time`` passes."""
+    obstacles = scenario.planning_obstacles() if obstacles is None else obstacles
+    params = scenario.params
+    h = params.step_s
+    last = len(scenario.targets) - 1
+    max_steps = math.ceil(scenario.max_time_s / h - 1e-9)
+    z, theta = complex(scenario.start_z), float(scenario.start_theta_rad)
+    checkpoint, reached = 0, False
+    rows = []
+    for k in range(max_steps + 1):
+        t = k * h
+        index = active_target(scenario, t, checkpoint)
+        target = scenario.targets[index]
+        within = abs(z - target) <= scenario.goal_tolerance_m
+        if within and scenario.advance_on_reach and index < last:
+            checkpoint = index = index + 1
+            target = scenario.targets[index]
+            within = abs(z - target) <= scenario.goal_tolerance_m
+        result = step(z, theta, target, obstacles, params)
+        rows.append((t, z, theta, result.velocity_mps[0], result.yaw_rate_radps[0], index))
+        if within and index == last:
+            reached = True
+            break
+        z, theta = complex(result.z[0]), float(result.theta_rad[0])
+    t_s, zs, th, vel, yaw, idx = (np.array(col) for col in zip(*rows, strict=True))
+    return Trajectory(t_s, zs.astype(complex), th, vel.astype(complex), yaw, idx.astype(int), reached)
+
+
+@dataclass(frozen=True, slots=True)
+class Metrics:
+    """Summary of one run. Clearances are signed distances to the inflated outlines, m."""
+
+    name: str
+    reached: bool
+    time_to_goal_s: float | None
+    path_length_m: float
+    min_clearance_m: float | None
+    inflated_violations: int
+    max_yaw_rate_radps: float
+    heading_jump_start_deg: float
+    final_distance_m: float
+    steps: int
+
+    def to_dict(self) -> dict:
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+def summarize(scenario: Scenario, traj: Trajectory, obstacles: Obstacles | None = None) -> Metrics:
+    """Metrics of a trajectory against the obstacles the planner used."""
+    obstacles = scenario.planning_obstacles() if obstacles is None else obstacles
+    driven = slice(0, max(len(traj.z) - 1, 0))  # rows whose command was executed
+    clearance = signed_distance(traj.z[:, None], obstacles) if len(obstacles) else None
+    violations = 0
+    if clearance is not None:
+        inside = (clearance < 0).any(axis=1)
+        crossed = np.zeros_like(inside)
+        crossed[1:] = plate_crossings(traj.z, obstacles).any(axis=1)
+        violations = int((inside | crossed).sum())
+    first_turn = wrap_angle(traj.theta_rad[1] - traj.theta_rad[0]) if len(traj.z) > 1 else 0.0
+    return Metrics(
+        name=scenario.name,
+        reached=traj.reached,
+        time_to_goal_s=float(traj.t_s[-1]) if traj.reached else None,
+        path_length_m=float(np.abs(np.diff(traj.z)).sum()),
+        min_clearance_m=None if clearance is None else float(clearance.min()),
+        inflated_violations=violations,
+        max_yaw_rate_radps=float(np.abs(traj.yaw_rate_radps[driven]).max(initial=0.0)),
+        heading_jump_start_deg=float(np.degrees(abs(first_turn))),
+        final_distance_m=float(abs(traj.z[-1] - scenario.targets[traj.target_index[-1]])),
+        steps=len(traj.z) - 1,
+    )
+
+
+def plate_crossings(z, obstacles: Obstacles):
+    """Whether each step ``z[k] -> z[k+1]`` crosses each zero-thickness plate, (K-1, M) bool."""
+    p = obstacles.to_local(z[:, None])
+    p0, p1 = p[:-1], p[1:]
+    is_plate = (obstacles.b_m == 0) & np.ones(p0.shape, dtype=bool)
+    dy = p1.imag - p0.imag
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = -p0.imag / dy  # where the step meets the plate's line
+    x = p0.real + s * (p1.real - p0.real)
+    opposite = (p0.imag * p1.imag < 0) | ((p1.imag == 0) & (p0.imag != 0))
+    return is_plate & opposite & (np.abs(x) <= obstacles.a_m)
+
+
+def parse_scenario(data) -> Scenario:
+    """Build a :class:`Scenario` from its decoded JSON, raising :class:`ScenarioError`."""
+    if not isinstance(data, dict):
+        raise ScenarioError(f"a scenario must be a JSON object, got {type(data).__name__}")
+    unknown = set(data) - SCENARIO_KEYS
+    if unknown:
+        raise ScenarioError(f"unknown scenario key(s) {sorted(unknown)}; known: {sorted(SCENARIO_KEYS)}")
+    name = data.get("name", "scenario")
+    if not isinstance(name, str) or not name or any(ch in name for ch in "/\\\0") or name in {".", ".."}:
+        raise ScenarioError(f"name must be a non-empty string usable as a file name, got {name!r}")
+    try:
+        return _parse(data, name)
+    except ScenarioError as err:
+        raise ScenarioError(f"scenario {name!r}: {err}") from None
+    except ValueError as err:  # shape and parameter checks of the core
+        raise ScenarioError(f"scenario {name!r}: {err}") from None
+
+
+def _parse(data: dict, name: str) -> Scenario:
+    start = _require(data, "start", dict)
+    targets = _require(data, "targets", list)
+    if not targets:
+        raise ScenarioError("targets must list at least one target")
+    xy = [complex(_number(t, "x", f"targets[{i}]"), _number(t, "y", f"targets[{i}]")) for i, t in enumerate(targets)]
+    times = np.array([_number(t, "at", f"targets[{i}]", default=0.0) for i, t in enumerate(targets)])
+    if times[0] > 0:
+        raise ScenarioError(f"targets[0].at must be <= 0 so a target is active at t = 0, got {times[0]}")
+    if (np.diff(times) < 0).any():
+        raise ScenarioError("targets must be listed in non-decreasing 'at' order")
+    robot_radius = _number(data, "robot_radius", "scenario", default=DEFAULT_ROBOT_RADIUS_M, minimum=0.0)
+    return Scenario(
+        name=name,
+        start_z=complex(_number(start, "x", "start"), _number(start, "y", "start")),
+        start_theta_rad=_number(start, "theta", "start", default=0.0),
+        targets=np.array(xy),
+        target_times_s=times,
+        advance_on_reach=_boolean(data, "advance_on_reach"),
+        obstacles=_parse_obstacles(data.get("obstacles", [])),
+        field_size_m=_parse_field(data.get("field")),
+        defense_areas=tuple(_parse_defense(d, i) for i, d in enumerate(_list(data, "defense_areas"))),
+        robot_radius_m=robot_radius,
+        params=_parse_params(data.get("params", {})),
+        max_time_s=_number(data, "max_time", "scenario", default=10.0, minimum=0.0, strict=True),
+        goal_tolerance_m=_number(data, "goal_tolerance", "scenario", default=0.05, minimum=0.0, strict=True),
+    )
+
+
+def _parse_obstacles(items) -> Obstacles:
+    if not isinstance(items, list):
+        raise ScenarioError(f"obstacles must be a list, got {type(items).__name__}")
+    rows = []
+    for i, item in enumerate(items):
+        where = f"obstacles[{i}]"
+        if not isinstance(item, dict) or set(item) - {"center", "semi_axes", "angle"}:
+            raise ScenarioError(f"{where} must be an object with center, semi_axes and angle")
+        cx, cy = _pair(item, "center", where)
+        a, b = _pair(item, "semi_axes", where)
+        angle = _number(item, "angle", where, default=0.0)
+        try:
+            ellipses(complex(cx, cy), a, b, angle)
+        except ValueError as err:
+            raise ScenarioError(f"{where}: {err}") from None
+        rows.append((complex(cx, cy), a, b, angle))
+    if not rows:
+        return EMPTY
+    c, a, b, ang = (np.array(col) for col in zip(*rows, strict=True))
+    return ellipses(c, a, b, ang)
+
+
+def _parse_field(item) -> tuple[float, float] | None:
+    if item is None:
+        return None
+    if not isinstance(item, dict):
+        raise ScenarioError("field must be an object {length, width}")
+    return (
+        _number(item, "length", "field", minimum=0.0, strict=True),
+        _number(item, "width", "field", minimum=0.0, strict=True),
+    )
+
+
+def _parse_defense(item, i: int) -> tuple[complex, float, float]:
+    where = f"defense_areas[{i}]"
+    if not isinstance(item, dict):
+        raise ScenarioError(f"{where} must be an object {{center, depth, width}}")
+    cx, cy = _pair(item, "center", where)
+    return (
+        complex(cx, cy),
+        _number(item, "depth", where, minimum=0.0, strict=True),
+        _number(item, "width", where, minimum=0.0, strict=True),
+    )
+
+
+def _parse_params(item) -> FlowParams:
+    if not isinstance(item, dict):
+        raise ScenarioError("params must be an object")
+    unknown = set(item) - set(PARAM_KEYS)
+    if unknown:
+        raise ScenarioError(f"unknown params key(s) {sorted(unknown)}; known: {sorted(PARAM_KEYS)}")
+    for key, value in item.items():
+        if key in ("weighting", "velocity_map") or (key == "V" and value is None):
+            continue
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise ScenarioError(f"params.{key} must be a number, got {value!r}")
+    return FlowParams(**{PARAM_KEYS[k]: v for k, v in item.items()})
+
+
+def _require(data: dict, key: str, kind: type):
+    if key not in data:
+        raise ScenarioError(f"missing required key {key!r}")
+    if not isinstance(data[key], kind):
+        raise ScenarioError(f"{key} must be a {kind.__name__}, got {type(data[key]).__name__}")
+    return data[key]
+
+
+def _list(data: dict, key: str) -> list:
+    value = data.get(key, [])
+    if not isinstance(value, list):
+        raise ScenarioError(f"{key} must be a list, got {type(value).__name__}")
+    return value
+
+
+def _boolean(data: dict, key: str) -> bool:
+    value = data.get(key, False)
+    if not isinstance(value, bool):
+        raise ScenarioError(f"{key} must be true or false, got {value!r}")
+    return value
+
+
+def _number(data: dict, key: str, where: str, default=None, minimum=None, strict=False) -> float:
+    if not isinstance(data, dict):
+        raise ScenarioError(f"{where} must be an object")
+    if key not in data or data[key] is None:
+        if default is None:
+            raise ScenarioError(f"{where}.{key} is required")
+        return float(default)
+    value = data[key]
+    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+        raise ScenarioError(f"{where}.{key} must be a finite number, got {value!r}")
+    if minimum is not None and (value < minimum or (strict and value == minimum)):
+        raise ScenarioError(f"{where}.{key} must be {'>' if strict else '>='} {minimum}, got {value!r}")
+    return float(value)
+
+
+def _pair(data: dict, key: str, where: str) -> tuple[float, float]:
+    value = data.get(key)
+    if not isinstance(value, list | tuple) or len(value) != 2:
+        raise ScenarioError(f"{where}.{key} must be a pair [x, y], got {value!r}")
+    pair = dict(zip("xy", value, strict=True))
+    return _number(pair, "x", f"{where}.{key}"), _number(pair, "y", f"{where}.{key}")

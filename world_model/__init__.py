@@ -1,0 +1,1 @@
+"""World-model processes: simulator and vision sources (built in a later issue)."""
