@@ -23,7 +23,7 @@ DEFAULT_ROBOT_RADIUS_M = 0.09  # SSL robots are at most 0.18 m across
 class Obstacles:
     """A set of elliptical obstacles in the world frame.
 
-    Attributes (all one broadcast shape S, ``(M,)`` or ``(N, M)``):
+    Attributes (all one broadcast shape S, ``(M,)`` or ``(N, M)``; scalars become ``(1,)``):
         center: complex centres ``x + 1j*y``, m.
         a_m, b_m: semi-axes along and across the obstacle's own x axis, ``a_m >= b_m >= 0``, m.
         angle_rad: angle of the major axis from the world x axis, rad.
@@ -36,7 +36,7 @@ class Obstacles:
 
     def __post_init__(self):
         c, a, b, ang = np.broadcast_arrays(
-            np.asarray(self.center, dtype=complex),
+            np.atleast_1d(np.asarray(self.center, dtype=complex)),
             np.asarray(self.a_m, dtype=float),
             np.asarray(self.b_m, dtype=float),
             np.asarray(self.angle_rad, dtype=float),
@@ -46,7 +46,7 @@ class Obstacles:
             object.__setattr__(self, name, value)
 
     def __len__(self) -> int:
-        return self.center.shape[-1] if self.center.ndim else 1
+        return self.center.shape[-1]
 
     @property
     def radius_lambda(self) -> tuple[np.ndarray, np.ndarray]:
@@ -94,19 +94,22 @@ class Obstacles:
 
 
 def _validate(c, a, b, ang) -> None:
+    def first(values):
+        return values.ravel()[0].item()
+
     for name, value in (("center", c), ("semi-axis a", a), ("semi-axis b", b), ("angle", ang)):
         bad = ~np.isfinite(value)
         if bad.any():
-            raise ValueError(f"obstacle {name} must be finite, got {value[bad].ravel()[0]!r}")
+            raise ValueError(f"obstacle {name} must be finite, got {first(value[bad])}")
     if (b < 0).any():
-        raise ValueError(f"obstacle semi-axis b must be >= 0, got {b[b < 0].ravel()[0]!r}")
+        raise ValueError(f"obstacle semi-axis b must be >= 0, got {first(b[b < 0])}")
     if (a <= 0).any():
-        raise ValueError(f"obstacle semi-axis a must be > 0, got {a[a <= 0].ravel()[0]!r}")
+        raise ValueError(f"obstacle semi-axis a must be > 0, got {first(a[a <= 0])}")
     bad = a < b
     if bad.any():
         raise ValueError(
             f"obstacle semi-axes must satisfy a >= b (rotate the angle by pi/2 instead), "
-            f"got a={a[bad].ravel()[0]!r} < b={b[bad].ravel()[0]!r}"
+            f"got a={first(a[bad])} < b={first(b[bad])}"
         )
 
 
