@@ -199,7 +199,9 @@ def parse_scenario(data) -> Scenario:
     if not isinstance(name, str) or not name or any(ch in name for ch in "/\\\0") or name in {".", ".."}:
         raise ScenarioError(f"name must be a non-empty string usable as a file name, got {name!r}")
     try:
-        return _parse(data, name)
+        scenario = _parse(data, name)
+        scenario.planning_obstacles()  # field and defense-area geometry is checked here
+        return scenario
     except ScenarioError as err:
         raise ScenarioError(f"scenario {name!r}: {err}") from None
     except ValueError as err:  # shape and parameter checks of the core

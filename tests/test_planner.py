@@ -223,7 +223,7 @@ finite = st.floats(-20, 20)
 def test_velocity_finite_and_speed_v_for_any_pose(items, x, y, theta, tx, ty, velocity_map, weighting, speed):
     params = FlowParams(velocity_map=velocity_map, weighting=weighting, V_mps=speed)
     if items:
-        cx, cy, a, ratio, ang = (np.array(col) for col in zip(*items))
+        cx, cy, a, ratio, ang = (np.array(col) for col in zip(*items, strict=True))
         obs = ellipses(cx + 1j * cy, a, a * ratio, ang).inflated(R)
     else:
         obs = Obstacles.concat()

@@ -1,0 +1,104 @@
+"""The team-planner command as a user runs it: real processes, real files."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tests.test_scenario import base
+
+
+def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "team_planner", *args], capture_output=True, text=True, timeout=timeout, check=False
+    )
+
+
+@pytest.fixture
+def scenario_file(tmp_path: Path) -> Path:
+    path = tmp_path / "one.json"
+    path.write_text(json.dumps(base(name="one")))
+    return path
+
+
+def test_plan_prints_metrics_and_json_last_line(scenario_file):
+    human = cli("plan", str(scenario_file))
+    assert human.returncode == 0, human.stderr
+    assert "one: reached its goal in" in human.stdout and "us/step" in human.stdout
+    result = cli("plan", str(scenario_file), "--json")
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    expected = {
+        "name",
+        "reached",
+        "time_to_goal_s",
+        "path_length_m",
+        "min_clearance_m",
+        "max_yaw_rate_radps",
+        "heading_jump_start_deg",
+        "compute_us_per_step",
+        "steps",
+        "inflated_violations",
+        "final_distance_m",
+    }
+    assert expected <= set(report)
+    assert report["reached"] and report["compute_us_per_step"] > 0
+
+
+def test_plan_writes_the_path_csv(scenario_file, tmp_path):
+    out = tmp_path / "path.csv"
+    result = cli("plan", str(scenario_file), "--json", "--out", str(out))
+    report = json.loads(result.stdout.splitlines()[-1])
+    lines = out.read_text().splitlines()
+    assert lines[0] == "t,x,y,theta,u,v"
+    table = np.loadtxt(out, delimiter=",", skiprows=1)
+    assert table.shape == (report["steps"] + 1, 6)
+    np.testing.assert_allclose(table[:, 0], np.arange(len(table)) / 128, atol=1e-9)
+    np.testing.assert_allclose(table[0, 1:4], [-2.0, 0.1, 0.0])
+    np.testing.assert_allclose(np.hypot(table[:, 4], table[:, 5]), 2.0, rtol=1e-9)
+    np.testing.assert_allclose(np.diff(table[:, 1]), table[:-1, 4] / 128, atol=1e-9)  # x_{n+1} = x_n + h u
+
+
+def test_jsonl_keeps_going_past_a_bad_line(tmp_path):
+    lines = [
+        json.dumps(base(name="first")),
+        "{not json",
+        json.dumps(base(name="bad", obstacles=[{"center": [0, 0], "semi_axes": [0.1, 0.5]}])),
+        "",
+        json.dumps(base(name="last", start={"x": -1.0, "y": -1.0, "theta": 1.0})),
+        json.dumps(base(name="first")),
+    ]
+    source = tmp_path / "batch.jsonl"
+    source.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "paths"
+    result = cli("plan", str(source), "--json", "--out", str(out))
+    assert result.returncode == 1
+    rows = [json.loads(line) for line in result.stdout.splitlines()]
+    assert [r.get("name", r.get("line")) for r in rows] == ["first", 2, 3, "last", 6]
+    assert "not valid JSON" in rows[1]["error"] and "a >= b" in rows[2]["error"] and "duplicate" in rows[4]["error"]
+    assert "batch.jsonl:2:" in result.stderr
+    assert sorted(p.name for p in out.iterdir()) == ["first.csv", "last.csv"]
+
+
+def test_missing_file_and_invalid_json_fail_cleanly(tmp_path):
+    missing = cli("plan", str(tmp_path / "nope.json"))
+    assert missing.returncode == 2 and "cannot read" in missing.stderr and "Traceback" not in missing.stderr
+    broken = tmp_path / "broken.json"
+    broken.write_text('{"name": "x", "start": {"x": NaN}}')
+    result = cli("plan", str(broken))
+    assert result.returncode == 2 and "NaN" in result.stderr and "Traceback" not in result.stderr
+
+
+def test_bench_planner_prints_every_row():
+    result = cli("bench", "planner", "--calls", "20", "--json")
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout.splitlines()[-1])["rows"]
+    cases = [r["case"] for r in rows]
+    assert cases[:4] == [f"1 robot, M = {m}" for m in (1, 8, 32, 128)]
+    assert cases[4:] == ["11 robots, M = 32"] * 2
+    assert all(r["median_us_per_call"] > 0 for r in rows)
+    assert "cores" in result.stdout.splitlines()[0]

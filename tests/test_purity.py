@@ -1,0 +1,33 @@
+"""The planning core stays pure: numpy and the standard library's maths, no I/O, no clock."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import team_planner
+
+ALLOWED = {"__future__", "dataclasses", "math", "numpy", "team_planner", "typing"}
+SHELL = "cli"  # team_planner.cli is the process shell around the core
+
+
+def core_modules():
+    root = Path(team_planner.__file__).parent
+    return [p for p in root.rglob("*.py") if SHELL not in p.relative_to(root).parts and p.name != "__main__.py"]
+
+
+def test_core_imports_only_numpy_and_pure_stdlib():
+    offenders = {}
+    for path in core_modules():
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            else:
+                continue
+            bad = [n for n in names if n.split(".")[0] not in ALLOWED or n.startswith("team_planner.cli")]
+            if bad:
+                offenders[path.name] = bad
+    assert not offenders
+    assert len(core_modules()) >= 5
