@@ -7,7 +7,8 @@ derivative ``dw/dz = u - 1j*v`` (paper eq. 2), so a velocity is ``conj(dw/dz)``.
 Two planes appear (paper sect. 2.2): the *circle plane* C, where the obstacle is a circle of
 radius ``r`` centred at the origin, and the *ellipse plane* E, where it is an ellipse centred at
 the origin with its major axis on the real axis. The Joukowsky map ``J(z_c) = z_c + lam**2/z_c``
-takes C to E. Every function broadcasts over numpy arrays of any shape.
+takes C to E. Every function broadcasts over numpy arrays of any shape and, like numpy itself,
+returns inf or nan (with a RuntimeWarning) at a singular point: on a source, or where J' = 0.
 """
 
 from __future__ import annotations
@@ -27,9 +28,7 @@ def point_potential(z, at, strength, center=0j, radius=0.0):
     so that ``Im(w)`` is constant (modulo ``Q``, the branch of the logarithm) on ``|z - b| = r``.
     ``radius = 0`` is free space. Units: ``z, at, center`` m; ``strength`` m^2/s; ``w`` m^2/s.
     """
-    zeta = z - center
-    with np.errstate(divide="ignore", invalid="ignore"):
-        image = radius**2 / zeta + np.conj(center - at)
+    image = radius**2 / (z - center) + np.conj(center - at)
     return strength / TWO_PI * (np.log(z - at) + np.log(image))
 
 
@@ -39,9 +38,8 @@ def point_dwdz(z, at, strength, radius=0.0):
     ``dw/dz = Q/2pi * [1/(z - c) - r**2 / (z * (r**2 - conj(c) * z))]``: the source itself, its
     image of equal strength at ``r**2/conj(c)`` and one of opposite strength at the centre.
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        image = radius**2 / (z * (radius**2 - np.conj(at) * z))
-        return strength / TWO_PI * (1.0 / (z - at) - image)
+    image = radius**2 / (z * (radius**2 - np.conj(at) * z))
+    return strength / TWO_PI * (1.0 / (z - at) - image)
 
 
 def joukowsky(z_c, lam):
@@ -77,8 +75,7 @@ def velocity_exact(vel_c, z_c, lam):
     It differs from :func:`velocity_eq6` by the positive factor ``|J'|**2``: same direction,
     different magnitude (diverging at a plate tip where eq. 6 vanishes).
     """
-    with np.errstate(divide="ignore", invalid="ignore"):
-        return vel_c / np.conj(joukowsky_derivative(z_c, lam))
+    return vel_c / np.conj(joukowsky_derivative(z_c, lam))
 
 
 VELOCITY_MAPS = {"eq6": velocity_eq6, "exact": velocity_exact}

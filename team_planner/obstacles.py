@@ -10,7 +10,7 @@ with :meth:`Obstacles.inflated`.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -27,12 +27,18 @@ class Obstacles:
         center: complex centres ``x + 1j*y``, m.
         a_m, b_m: semi-axes along and across the obstacle's own x axis, ``a_m >= b_m >= 0``, m.
         angle_rad: angle of the major axis from the world x axis, rad.
+
+    Derived once (the planner's hot path reads them every step): ``r_m`` and ``lam_m``, the
+    circle-plane radius and Joukowsky constant, and ``turn = exp(1j * angle_rad)``.
     """
 
     center: np.ndarray
     a_m: np.ndarray
     b_m: np.ndarray
     angle_rad: np.ndarray
+    r_m: np.ndarray = field(init=False, repr=False)
+    lam_m: np.ndarray = field(init=False, repr=False)
+    turn: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
         c, a, b, ang = np.broadcast_arrays(
@@ -42,16 +48,13 @@ class Obstacles:
             np.asarray(self.angle_rad, dtype=float),
         )
         _validate(c, a, b, ang)
-        for name, value in zip(("center", "a_m", "b_m", "angle_rad"), (c, a, b, ang), strict=True):
+        r, lam = ellipse_radius_lambda(a, b)
+        derived = (c, a, b, ang, r, lam, np.exp(1j * ang))
+        for name, value in zip(("center", "a_m", "b_m", "angle_rad", "r_m", "lam_m", "turn"), derived, strict=True):
             object.__setattr__(self, name, value)
 
     def __len__(self) -> int:
         return self.center.shape[-1]
-
-    @property
-    def radius_lambda(self) -> tuple[np.ndarray, np.ndarray]:
-        """Circle-plane radius ``r`` and Joukowsky constant ``lam``, each of shape S."""
-        return ellipse_radius_lambda(self.a_m, self.b_m)
 
     def inflated(self, margin_m: float) -> Obstacles:
         """Grow both semi-axes by ``margin_m`` (paper Fig. 10b); a plate becomes a thin ellipse."""
@@ -61,7 +64,7 @@ class Obstacles:
 
     def to_local(self, z):
         """World points ``z`` (broadcast with S) in each obstacle's frame (centre 0, major axis x)."""
-        return (z - self.center) * np.exp(-1j * self.angle_rad)
+        return (z - self.center) / self.turn
 
     @staticmethod
     def concat(*parts: Obstacles) -> Obstacles:

@@ -112,23 +112,21 @@ def obstacle_velocities(z, source, target, obstacles: Obstacles, params: FlowPar
 
     ``z, source, target``: (N,) complex; returns (N, M) complex world-frame velocities, m/s.
     """
-    turn = np.exp(1j * obstacles.angle_rad)
     pts = np.stack(np.broadcast_arrays(z[:, None], source[:, None], target[:, None]))
-    local = (pts - obstacles.center) / turn
-    r, lam = obstacles.radius_lambda
+    local = obstacles.to_local(pts)
+    r, lam = obstacles.r_m, obstacles.lam_m
     zc, sc, ec = joukowsky_inverse(local, lam)
     dwdz = point_dwdz(zc, ec, params.Qe, r)
     if params.Qs:
         dwdz = dwdz + point_dwdz(zc, sc, params.Qs, r)
-    return VELOCITY_MAPS[params.velocity_map](np.conj(dwdz), zc, lam) * turn
+    return VELOCITY_MAPS[params.velocity_map](np.conj(dwdz), zc, lam) * obstacles.turn
 
 
 def free_velocity(z, source, target, params: FlowParams):
     """Source + sink velocity with no obstacle, (N,) complex."""
-    with np.errstate(divide="ignore", invalid="ignore"):
-        dwdz = params.Qe / (TWO_PI * (z - target))
-        if params.Qs:
-            dwdz = dwdz + params.Qs / (TWO_PI * (z - source))
+    dwdz = params.Qe / (TWO_PI * (z - target))
+    if params.Qs:
+        dwdz = dwdz + params.Qs / (TWO_PI * (z - source))
     return np.conj(dwdz)
 
 
@@ -148,7 +146,7 @@ def obstacle_weights(distance_m, active=None):
     d = np.maximum(distance_m, MIN_WEIGHT_DISTANCE_M)
     if active is not None:
         d = np.where(active, d, np.inf)
-    with np.errstate(invalid="ignore", over="ignore"):
+    with np.errstate(invalid="ignore", over="ignore"):  # inf / inf on an inactive diagonal
         factor = 1.0 / (1.0 + (d[..., :, None] / d[..., None, :]) ** 4)
     m = d.shape[-1]
     factor[..., np.arange(m), np.arange(m)] = 1.0
@@ -157,16 +155,18 @@ def obstacle_weights(distance_m, active=None):
 
 
 def flow_velocity(z, theta_rad, target, obstacles: Obstacles, params: FlowParams, active=None):
-    """Unregulated velocity of eq. 14 and the weights, ((N,) complex, (N, M))."""
+    """Unregulated velocity of eq. 14 and the weights, ((N,) complex, (N, M)).
+
+    At a singular point (see :func:`regulate`) the velocity is inf or nan and numpy warns.
+    """
     source = source_position(z, theta_rad, params)
     if obstacles.center.shape[-1] == 0:
         return free_velocity(z, source, target, params), np.zeros((z.shape[0], 0))
     alpha = obstacle_weights(weight_distances(z, obstacles, params.weighting), active)
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        vel = obstacle_velocities(z, source, target, obstacles, params)
-        if active is not None:
-            vel = np.where(active, vel, 0.0)
-        return np.sum(alpha * vel, axis=-1), alpha
+    vel = obstacle_velocities(z, source, target, obstacles, params)
+    if active is not None:
+        vel = np.where(active, vel, 0.0)
+    return np.sum(alpha * vel, axis=-1), alpha
 
 
 def regulate(velocity_mps, theta_rad, params: FlowParams):
@@ -180,7 +180,7 @@ def regulate(velocity_mps, theta_rad, params: FlowParams):
     ok = np.isfinite(velocity_mps) & (speed > 1e-300)
     if not params.regulated:
         return np.where(ok, velocity_mps, 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore"):  # the singular entries are replaced
         direction = np.where(ok, velocity_mps / speed, np.exp(1j * theta_rad))
     return params.V_mps * direction
 
@@ -192,8 +192,9 @@ def step(z, theta_rad, target, obstacles: Obstacles, params: FlowParams, active=
     and ``z_{n+1} = z_n + h (u + 1j v)``.
     """
     z, theta_rad, target = _as_robots(z, theta_rad, target)
-    raw, alpha = flow_velocity(z, theta_rad, target, obstacles, params, active)
-    vel = regulate(raw, theta_rad, params)
+    with np.errstate(all="ignore"):  # singular points are handled by regulate()
+        raw, alpha = flow_velocity(z, theta_rad, target, obstacles, params, active)
+        vel = regulate(raw, theta_rad, params)
     h = params.step_s
     moving = vel != 0
     theta_next = np.where(moving, np.angle(vel), theta_rad)
@@ -235,13 +236,15 @@ def wrap_angle(angle_rad):
 
 
 def _as_robots(z, theta_rad, target):
-    z = np.atleast_1d(np.asarray(z, dtype=complex))
-    theta_rad = np.atleast_1d(np.asarray(theta_rad, dtype=float))
-    target = np.atleast_1d(np.asarray(target, dtype=complex))
-    z, theta_rad, target = np.broadcast_arrays(z, theta_rad, target)
-    for name, value in (("position", z), ("heading", theta_rad), ("target", target)):
-        if not np.isfinite(value).all():
-            raise ValueError(f"robot {name} must be finite, got {value[~np.isfinite(value)][0]!r}")
+    z = np.asarray(z, dtype=complex).reshape(-1)
+    theta_rad = np.asarray(theta_rad, dtype=float).reshape(-1)
+    target = np.asarray(target, dtype=complex).reshape(-1)
+    if not (z.shape == theta_rad.shape == target.shape):
+        z, theta_rad, target = np.broadcast_arrays(z, theta_rad, target)
+    if not np.isfinite(z.sum() + theta_rad.sum() + target.sum()):  # one cheap test, then details
+        for name, value in (("position", z), ("heading", theta_rad), ("target", target)):
+            if not np.isfinite(value).all():
+                raise ValueError(f"robot {name} must be finite, got {value[~np.isfinite(value)][0]}")
     return z, theta_rad, target
 
 

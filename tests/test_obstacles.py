@@ -48,7 +48,7 @@ def test_invalid_centre_and_points():
 
 def test_shapes_radius_and_lambda():
     obs = Obstacles.concat(circles(np.array([0j]), 0.5), ellipses(np.array([1j]), 0.5, 0.3), plates(0j, 2 + 0j))
-    r, lam = obs.radius_lambda
+    r, lam = obs.r_m, obs.lam_m
     np.testing.assert_allclose(r, [0.5, 0.4, 0.5])
     np.testing.assert_allclose(lam, [0.0, 0.2, 0.5])  # plate: lam = r, half-length 4r/2
     np.testing.assert_allclose(r + lam**2 / r, obs.a_m)  # paper eq. 5
