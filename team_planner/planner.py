@@ -18,10 +18,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from team_planner.flows import TWO_PI, VELOCITY_MAPS, joukowsky_inverse, point_dwdz
+from team_planner.flows import TWO_PI, VELOCITY_MAPS, joukowsky, joukowsky_inverse, point_dwdz
 from team_planner.obstacles import Obstacles, circles, signed_distance
 
-WEIGHTINGS = ("boundary", "center")
+WEIGHTINGS = ("boundary", "center", "confocal")
 MIN_WEIGHT_DISTANCE_M = 1e-9  # keeps eq. 15 finite on a boundary (there alpha -> 1 anyway)
 
 
@@ -36,7 +36,8 @@ class FlowParams:
         d_m: distance of the following source behind the robot, m, > 0.
         V_mps: regulated speed, m/s; ``None`` or 0 means no speed regulation.
         rate_hz: integration rate, Hz; the Euler step is ``h = 1 / rate_hz``.
-        weighting: eq. 15's distance, ``"boundary"`` (to the inflated outline) or ``"center"``.
+        weighting: eq. 15's distance, ``"boundary"`` (to the inflated outline), ``"center"``, or
+            the cheap ``"confocal"`` estimate of the boundary distance (see weight_distances).
         velocity_map: ``"eq6"`` (the paper's) or ``"exact"`` (conformal, ERRATA 3).
     """
 
@@ -107,19 +108,28 @@ def source_position(z, theta_rad, params: FlowParams):
     return z - params.d_m * np.exp(1j * theta_rad)
 
 
-def obstacle_velocities(z, source, target, obstacles: Obstacles, params: FlowParams):
-    """Velocity of the source + sink flow about each obstacle alone (eq. 12 mapped to E).
+def obstacle_flows(z, source, target, obstacles: Obstacles, params: FlowParams):
+    """Sink and source flows about each obstacle alone (eq. 12 mapped to E), kept apart.
 
-    ``z, source, target``: (N,) complex; returns (N, M) complex world-frame velocities, m/s.
+    ``z, source, target``: (N,) complex. Returns the (N, M) world-frame velocities of the sink
+    flow and of the source flow (``None`` without a source), m/s, and the robot's circle-plane
+    position ``z_c`` (N, M).
     """
     pts = np.stack(np.broadcast_arrays(z[:, None], source[:, None], target[:, None]))
     local = obstacles.to_local(pts)
     r, lam = obstacles.r_m, obstacles.lam_m
     zc, sc, ec = joukowsky_inverse(local, lam)
-    dwdz = point_dwdz(zc, ec, params.Qe, r)
-    if params.Qs:
-        dwdz = dwdz + point_dwdz(zc, sc, params.Qs, r)
-    return VELOCITY_MAPS[params.velocity_map](np.conj(dwdz), zc, lam) * obstacles.turn
+    to_world = VELOCITY_MAPS[params.velocity_map]
+    sink = to_world(np.conj(point_dwdz(zc, ec, params.Qe, r)), zc, lam) * obstacles.turn
+    if not params.Qs:
+        return sink, None, zc
+    return sink, to_world(np.conj(point_dwdz(zc, sc, params.Qs, r)), zc, lam) * obstacles.turn, zc
+
+
+def obstacle_velocities(z, source, target, obstacles: Obstacles, params: FlowParams):
+    """Velocity of the source + sink flow about each obstacle alone, (N, M) complex, m/s."""
+    sink, source_vel, _ = obstacle_flows(z, source, target, obstacles, params)
+    return sink if source_vel is None else sink + source_vel
 
 
 def free_velocity(z, source, target, params: FlowParams):
@@ -130,10 +140,21 @@ def free_velocity(z, source, target, params: FlowParams):
     return np.conj(dwdz)
 
 
-def weight_distances(z, obstacles: Obstacles, weighting: str):
-    """Distance entering eq. 15 for each robot and obstacle, (N, M), m (ERRATA 4)."""
+def weight_distances(z, obstacles: Obstacles, weighting: str, zc=None):
+    """Distance entering eq. 15 for each robot and obstacle, (N, M), m (ERRATA 4).
+
+    ``"boundary"``: exact signed distance to the outline. ``"center"``: to the centre.
+    ``"confocal"``: distance to where the confocal hyperbola through the robot meets the
+    outline, read off the circle plane (``zc``, the robot's :func:`obstacle_flows` position):
+    exact for circles and on the outline, at most ~12% long elsewhere, and a few numpy calls.
+    """
     if weighting == "center":
         return np.abs(z[:, None] - obstacles.center)
+    if weighting == "confocal":
+        radius = np.abs(zc)
+        foot = joukowsky(obstacles.r_m * zc / radius, obstacles.lam_m)
+        d = np.abs(obstacles.to_local(z[:, None]) - foot)
+        return np.where(radius < obstacles.r_m, -d, d)
     return signed_distance(z[:, None], obstacles)
 
 
@@ -162,8 +183,9 @@ def flow_velocity(z, theta_rad, target, obstacles: Obstacles, params: FlowParams
     source = source_position(z, theta_rad, params)
     if obstacles.center.shape[-1] == 0:
         return free_velocity(z, source, target, params), np.zeros((z.shape[0], 0))
-    alpha = obstacle_weights(weight_distances(z, obstacles, params.weighting), active)
-    vel = obstacle_velocities(z, source, target, obstacles, params)
+    sink, source_vel, zc = obstacle_flows(z, source, target, obstacles, params)
+    vel = sink if source_vel is None else sink + source_vel
+    alpha = obstacle_weights(weight_distances(z, obstacles, params.weighting, zc), active)
     if active is not None:
         vel = np.where(active, vel, 0.0)
     return np.sum(alpha * vel, axis=-1), alpha
