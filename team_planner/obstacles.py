@@ -204,19 +204,31 @@ def signed_distance(z, obstacles: Obstacles, iterations: int = 6):
     with ``b >= 0.09 m`` (every inflated shape), 8 to ~1e-12 m; much thinner ellipses converge
     more slowly. Plates are closed form.
     """
+    return _nearest(z, obstacles, iterations)[0]
+
+
+def nearest_boundary_point(z, obstacles: Obstacles, iterations: int = 8):
+    """The point of each obstacle's outline nearest to ``z`` (world frame, complex, shape S)."""
+    return _nearest(z, obstacles, iterations)[1]
+
+
+def _nearest(z, obstacles: Obstacles, iterations: int):
     p = obstacles.to_local(z)
     px, py = np.abs(p.real), np.abs(p.imag)
     a, b = np.broadcast_arrays(obstacles.a_m, obstacles.b_m)
     is_plate = b <= 1e-9 * a
-    plate_d = np.hypot(np.maximum(px - a, 0.0), py)
     bs = np.where(is_plate, a, b)  # a harmless stand-in keeps the ellipse branch finite
-    ellipse_d = _ellipse_distance(px, py, a, bs, iterations)
-    inside = (px / a) ** 2 + (py / bs) ** 2 < 1.0
-    return np.where(is_plate, plate_d, np.where(inside, -ellipse_d, ellipse_d))
+    foot = _ellipse_foot(px, py, a, bs, iterations)
+    foot = np.where(is_plate, np.minimum(px, a), foot)
+    unsigned = np.abs(px + 1j * py - foot)
+    inside = ~is_plate & ((px / a) ** 2 + (py / bs) ** 2 < 1.0)
+    signs = np.where(p.real < 0, -1.0, 1.0) + 1j * np.where(p.imag < 0, -1.0, 1.0)
+    world = obstacles.center + obstacles.turn * (foot.real * signs.real + 1j * foot.imag * signs.imag)
+    return np.where(inside, -unsigned, unsigned), world
 
 
-def _ellipse_distance(px, py, a, b, iterations):
-    """Unsigned distance from first-quadrant points to the ellipse ``(a cos t, b sin t)``."""
+def _ellipse_foot(px, py, a, b, iterations):
+    """Nearest point ``a tx + 1j b ty`` of the ellipse to first-quadrant points ``(px, py)``."""
     tx = np.full(np.broadcast(px, a).shape, np.sqrt(0.5))
     ty = tx
     ca, cb = (a * a - b * b) / a, (a * a - b * b) / b
@@ -229,7 +241,7 @@ def _ellipse_distance(px, py, a, b, iterations):
         ty = np.minimum(np.maximum((qy * scale + ey) / b, 1e-300), 1.0)
         norm = np.hypot(tx, ty)
         tx, ty = tx / norm, ty / norm
-    return np.hypot(px - a * tx, py - b * ty)
+    return a * tx + 1j * b * ty
 
 
 def as_complex(points) -> np.ndarray:

@@ -7,7 +7,7 @@ trajectory and its metrics go out as arrays and plain values. No files, no clock
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -21,6 +21,7 @@ from team_planner.obstacles import (
     signed_distance,
 )
 from team_planner.planner import FlowParams, step, wrap_angle
+from team_planner.robust import RobustParams, SafetyModel, initial_state, plan_interval, safety_model
 
 SCENARIO_KEYS = {
     "name",
@@ -34,7 +35,22 @@ SCENARIO_KEYS = {
     "params",
     "max_time",
     "goal_tolerance",
+    "robust",
 }
+ROBUST_KEYS = {
+    "margin": "margin_m",
+    "max_accel": "max_accel_mps2",
+    "max_decel": "max_decel_mps2",
+    "max_yaw_rate": "max_yaw_rate_radps",
+    "stop_radius": "stop_radius_m",
+    "escape_speed": "escape_speed_mps",
+    "stall_time": "stall_time_s",
+    "detour_time": "detour_time_s",
+    "detour_distance": "detour_distance_m",
+    "final_heading": "final_heading_rad",
+    "weighting": None,  # the flow's weighting in robust mode (default "confocal")
+}
+MODES = ("paper", "robust")
 PARAM_KEYS = {
     "Qe": "Qe",
     "Qs_over_Qe": "Qs_over_Qe",
@@ -67,6 +83,16 @@ class Scenario:
     params: FlowParams = field(default_factory=FlowParams)
     max_time_s: float = 10.0
     goal_tolerance_m: float = 0.05
+    robust_settings: dict = field(default_factory=dict)  # the "robust" section, JSON keys
+
+    def robust_params(self) -> RobustParams:
+        """Robust-mode settings: the scenario's flow params, its "robust" section, defaults."""
+        settings = dict(self.robust_settings)
+        flow = replace(self.params, weighting=settings.pop("weighting", "confocal"))
+        return RobustParams(flow=flow, **{ROBUST_KEYS[k]: v for k, v in settings.items()})
+
+    def safety_model(self, margin_m: float) -> SafetyModel:
+        return safety_model(self.obstacles, self.robot_radius_m, margin_m, self.field_size_m, self.defense_areas)
 
     def planning_obstacles(self) -> Obstacles:
         """What the planner avoids: obstacles inflated by R, boundary and defense plates."""
@@ -92,6 +118,8 @@ class Trajectory:
     yaw_rate_radps: np.ndarray
     target_index: np.ndarray
     reached: bool
+    mode: np.ndarray | None = None  # robust mode: robust.MODE_NAMES index per row
+    goal: np.ndarray | None = None  # robust mode: the reachable goal used per row
 
 
 def active_target(scenario: Scenario, t_s: float, reached_index: int) -> int:
@@ -101,8 +129,18 @@ def active_target(scenario: Scenario, t_s: float, reached_index: int) -> int:
     return int(np.searchsorted(scenario.target_times_s, t_s, side="right")) - 1
 
 
-def run(scenario: Scenario, obstacles: Obstacles | None = None) -> Trajectory:
-    """Integrate Algorithm 1 until the last target is within tolerance or ``max_time`` passes."""
+def run(scenario: Scenario, obstacles: Obstacles | None = None, mode: str = "paper", frame_rate_hz=None) -> Trajectory:
+    """Integrate until the last target is reached or ``max_time`` passes.
+
+    ``mode="paper"``: Algorithm 1 as printed, one row per Euler step. ``mode="robust"``: the
+    robust planner drives a unicycle; world frames arrive at ``frame_rate_hz`` (default: every
+    planner step), each one re-plans from the observed pose and the robot follows the command
+    until the next frame. One row per frame.
+    """
+    if mode == "robust":
+        return _run_robust(scenario, frame_rate_hz)
+    if mode != "paper":
+        raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     obstacles = scenario.planning_obstacles() if obstacles is None else obstacles
     params = scenario.params
     h = params.step_s
@@ -130,19 +168,71 @@ def run(scenario: Scenario, obstacles: Obstacles | None = None) -> Trajectory:
     return Trajectory(t_s, zs.astype(complex), th, vel.astype(complex), yaw, idx.astype(int), reached)
 
 
+STOPPED_MPS = 0.01
+
+
+def _run_robust(scenario: Scenario, frame_rate_hz) -> Trajectory:
+    params = scenario.robust_params()
+    model = scenario.safety_model(params.margin_m)
+    frame_s = params.flow.step_s if frame_rate_hz is None else 1.0 / frame_rate_hz
+    frames = math.ceil(scenario.max_time_s / frame_s - 1e-9)
+    last = len(scenario.targets) - 1
+    state = initial_state(scenario.start_z, scenario.start_theta_rad)
+    z, theta = complex(scenario.start_z), float(scenario.start_theta_rad)
+    checkpoint, reached, rows = 0, False, []
+    for k in range(frames + 1):
+        t = k * frame_s
+        index = active_target(scenario, t, checkpoint)
+        state = replace(state, z=np.array([z]), theta_rad=np.array([theta]))  # the observed pose
+        state, command = plan_interval(state, scenario.targets[index], model, params, t + frame_s, teammates=False)
+        goal = complex(command.goal[0])
+        within = abs(z - goal) <= scenario.goal_tolerance_m
+        if within and scenario.advance_on_reach and index < last:
+            checkpoint = index + 1
+        rows.append((t, z, theta, command.velocity_mps[0], command.yaw_rate_radps[0], index, command.mode[0], goal))
+        if within and index == last and abs(command.forward_speed_mps[0]) <= STOPPED_MPS:
+            reached = True
+            break
+        z, theta = unicycle(z, theta, command.forward_speed_mps[0], command.yaw_rate_radps[0], frame_s)
+    t_s, zs, th, vel, yaw, idx, modes, goals = (np.array(col) for col in zip(*rows, strict=True))
+    return Trajectory(t_s, zs.astype(complex), th, vel.astype(complex), yaw, idx.astype(int), reached, modes, goals)
+
+
+def unicycle(z: complex, theta: float, speed_mps: float, yaw_rate_radps: float, duration_s: float):
+    """Exact motion of a unicycle holding a forward speed and yaw rate for ``duration_s``."""
+    turn = yaw_rate_radps * duration_s
+    if abs(turn) < 1e-9:
+        return z + speed_mps * duration_s * complex(math.cos(theta), math.sin(theta)), theta
+    chord = 2.0 * speed_mps / yaw_rate_radps * math.sin(turn / 2)
+    mid = theta + turn / 2
+    return z + chord * complex(math.cos(mid), math.sin(mid)), theta + turn
+
+
 @dataclass(frozen=True, slots=True)
 class Metrics:
-    """Summary of one run. Clearances are signed distances to the inflated outlines, m."""
+    """Summary of one run.
+
+    ``min_clearance_m`` and ``inflated_violations`` are against the paper's inflated outlines;
+    ``physical_clearance_m`` is the smallest gap between the robot's disc and a physical obstacle
+    surface, and ``collisions``, ``field_violations``, ``defense_violations`` count the rows where
+    the disc overlaps an obstacle, crosses a field line or overlaps a defense area.
+    """
 
     name: str
     reached: bool
     time_to_goal_s: float | None
     path_length_m: float
+    straight_line_m: float
     min_clearance_m: float | None
     inflated_violations: int
+    physical_clearance_m: float | None
+    collisions: int
+    field_violations: int
+    defense_violations: int
     max_yaw_rate_radps: float
     heading_jump_start_deg: float
     final_distance_m: float
+    goal_adjusted: bool
     steps: int
 
     def to_dict(self) -> dict:
@@ -150,7 +240,7 @@ class Metrics:
 
 
 def summarize(scenario: Scenario, traj: Trajectory, obstacles: Obstacles | None = None) -> Metrics:
-    """Metrics of a trajectory against the obstacles the planner used."""
+    """Metrics of a trajectory against the paper's inflated outlines and the physical world."""
     obstacles = scenario.planning_obstacles() if obstacles is None else obstacles
     driven = slice(0, max(len(traj.z) - 1, 0))  # rows whose command was executed
     clearance = signed_distance(traj.z[:, None], obstacles) if len(obstacles) else None
@@ -160,19 +250,50 @@ def summarize(scenario: Scenario, traj: Trajectory, obstacles: Obstacles | None 
         crossed = np.zeros_like(inside)
         crossed[1:] = plate_crossings(traj.z, obstacles).any(axis=1)
         violations = int((inside | crossed).sum())
+    gap, collisions = None, 0
+    if len(scenario.obstacles):
+        gaps = signed_distance(traj.z[:, None], scenario.obstacles, iterations=10).min(axis=1) - scenario.robot_radius_m
+        gap, collisions = float(gaps.min()), int((gaps < -1e-9).sum())
     first_turn = wrap_angle(traj.theta_rad[1] - traj.theta_rad[0]) if len(traj.z) > 1 else 0.0
+    goals = scenario.targets[traj.target_index] if traj.goal is None else traj.goal
     return Metrics(
         name=scenario.name,
         reached=traj.reached,
         time_to_goal_s=float(traj.t_s[-1]) if traj.reached else None,
         path_length_m=float(np.abs(np.diff(traj.z)).sum()),
+        straight_line_m=float(abs(scenario.targets[-1] - scenario.start_z)),
         min_clearance_m=None if clearance is None else float(clearance.min()),
         inflated_violations=violations,
+        physical_clearance_m=gap,
+        collisions=collisions,
+        field_violations=int(field_violations(scenario, traj.z).sum()),
+        defense_violations=int(defense_violations(scenario, traj.z).sum()),
         max_yaw_rate_radps=float(np.abs(traj.yaw_rate_radps[driven]).max(initial=0.0)),
         heading_jump_start_deg=float(np.degrees(abs(first_turn))),
-        final_distance_m=float(abs(traj.z[-1] - scenario.targets[traj.target_index[-1]])),
+        final_distance_m=float(abs(traj.z[-1] - goals[-1])),
+        goal_adjusted=bool(np.any(np.abs(goals - scenario.targets[traj.target_index]) > 1e-9)),
         steps=len(traj.z) - 1,
     )
+
+
+def field_violations(scenario: Scenario, z) -> np.ndarray:
+    """Rows where the robot's disc crosses a field line, (K,) bool."""
+    if scenario.field_size_m is None:
+        return np.zeros(z.shape, dtype=bool)
+    hx = scenario.field_size_m[0] / 2 - scenario.robot_radius_m
+    hy = scenario.field_size_m[1] / 2 - scenario.robot_radius_m
+    return (np.abs(z.real) > hx + 1e-9) | (np.abs(z.imag) > hy + 1e-9)
+
+
+def defense_violations(scenario: Scenario, z) -> np.ndarray:
+    """Rows where the robot's disc overlaps a defense area, (K,) bool."""
+    bad = np.zeros(z.shape, dtype=bool)
+    for centre, depth, width in scenario.defense_areas:
+        x0, x1 = sorted((centre.real, centre.real - np.sign(centre.real) * depth))
+        dx = np.maximum(np.maximum(x0 - z.real, z.real - x1), 0.0)
+        dy = np.maximum(np.abs(z.imag - centre.imag) - width / 2, 0.0)
+        bad |= np.hypot(dx, dy) < scenario.robot_radius_m - 1e-9
+    return bad
 
 
 def plate_crossings(z, obstacles: Obstacles):
@@ -233,6 +354,7 @@ def _parse(data: dict, name: str) -> Scenario:
         robot_radius_m=robot_radius,
         params=_parse_params(data.get("params", {})),
         max_time_s=_number(data, "max_time", "scenario", default=10.0, minimum=0.0, strict=True),
+        robust_settings=_parse_robust(data.get("robust", {})),
         goal_tolerance_m=_number(data, "goal_tolerance", "scenario", default=0.05, minimum=0.0, strict=True),
     )
 
@@ -294,6 +416,19 @@ def _parse_params(item) -> FlowParams:
         if isinstance(value, bool) or not isinstance(value, int | float):
             raise ScenarioError(f"params.{key} must be a number, got {value!r}")
     return FlowParams(**{PARAM_KEYS[k]: v for k, v in item.items()})
+
+
+def _parse_robust(item) -> dict:
+    if not isinstance(item, dict):
+        raise ScenarioError("robust must be an object")
+    unknown = set(item) - set(ROBUST_KEYS)
+    if unknown:
+        raise ScenarioError(f"unknown robust key(s) {sorted(unknown)}; known: {sorted(ROBUST_KEYS)}")
+    for key, value in item.items():
+        if key == "weighting" or (key == "final_heading" and value is None):
+            continue
+        _number(item, key, "robust")
+    return dict(item)
 
 
 def _require(data: dict, key: str, kind: type):

@@ -1,0 +1,529 @@
+"""Robust mode: the paper's flow field plus the safety, arrival and recovery it lacks.
+
+The flow (sink, following source, circle theorem, Joukowsky, eq. 15 weights) still chooses the
+direction, so heading stays continuous and each ellipse is still one flow. Around it:
+
+* **Shapes that contain the true offset** (ERRATA 10). ``hard`` ellipses contain the R-offset of
+  each physical obstacle (touching one means contact); ``soft`` ellipses contain the margin-offset
+  of the hard ones, and the flow wraps around the soft ones. Field and defense-area limits are
+  rectangles for the robot's centre, plus plates at ``R + margin`` for the flow.
+* **Safety by construction.** One step moves at most ``V h``, which is validated to be shorter
+  than the margin, so from outside every soft shape the next position cannot reach a hard one.
+  Only a robot already in a margin band takes the slow path: it blends the flow with the
+  shortest way out, never steps inward along a boundary, and a step that would enter a hard
+  shape is not taken (the robot turns in place instead).
+* **No traps.** Targets inside a soft shape move to the nearest point outside
+  (:func:`reachable_target`); a robot inside one leaves it (forward or reversing, whichever is
+  shorter); heading exactly away from the goal turns deterministically left; when the distance to
+  the goal has not improved for ``stall_time_s`` the robot takes a short detour to one side,
+  alternating sides.
+* **Arrival.** Speed follows ``min(V, sqrt(2 a_dec (D - stop_radius)))`` under acceleration and
+  deceleration limits, so the robot brakes smoothly and holds its position; an optional final
+  heading is turned to in place.
+* **Curvature handle.** The heading turns at most ``max_yaw_rate_radps`` per second.
+* **Frame-rate independence.** Everything advances at the planner's own step ``h``;
+  :func:`plan_interval` runs as many steps as a world frame interval holds.
+
+Shapes: N robots (arrays ``(N,)``), M obstacles. Positions complex ``x + 1j*y``, world frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from team_planner.obstacles import (
+    EMPTY,
+    Obstacles,
+    circles,
+    defense_area,
+    field_boundary,
+    nearest_boundary_point,
+)
+from team_planner.offset import offset_containing
+from team_planner.planner import (
+    FlowParams,
+    _as_robots,
+    free_velocity,
+    obstacle_flows,
+    obstacle_weights,
+    source_position,
+    weight_distances,
+    wrap_angle,
+)
+
+NORMAL, ESCAPING, DETOUR, ARRIVED = 0, 1, 2, 3
+MODE_NAMES = ("OK", "ESCAPING", "DETOUR", "ARRIVED")
+HEADING_AWAY_RAD = np.deg2rad(172.0)  # the source keeps a robot this far off its goal going away
+
+
+@dataclass(frozen=True, slots=True)
+class RobustParams:
+    """Settings of the robust mode (SI units).
+
+    Attributes:
+        flow: the flow-field parameters; ``V_mps`` is the cruise speed (required here).
+        margin_m: clearance kept between the robot and every obstacle surface, beyond R.
+        max_accel_mps2, max_decel_mps2: longitudinal limits; braking at the goal uses the latter.
+        max_yaw_rate_radps: the curvature handle: the heading never turns faster.
+        stop_radius_m: the robot stops this close to its goal.
+        escape_speed_mps: speed while leaving a margin band or an obstacle.
+        stall_time_s: no progress towards the goal for this long starts a detour.
+        detour_time_s, detour_distance_m: length and reach of one detour.
+        final_heading_rad: heading to turn to on arrival, or None.
+    """
+
+    flow: FlowParams = field(default_factory=lambda: FlowParams(weighting="confocal"))
+    margin_m: float = 0.05
+    max_accel_mps2: float = 4.0
+    max_decel_mps2: float = 3.0
+    max_yaw_rate_radps: float = 12.0
+    stop_radius_m: float = 0.02
+    escape_speed_mps: float = 0.8
+    stall_time_s: float = 1.0
+    detour_time_s: float = 0.6
+    detour_distance_m: float = 1.0
+    final_heading_rad: float | None = None
+
+    def __post_init__(self):
+        positive = (
+            "margin_m",
+            "max_accel_mps2",
+            "max_decel_mps2",
+            "max_yaw_rate_radps",
+            "escape_speed_mps",
+            "stall_time_s",
+            "detour_time_s",
+            "detour_distance_m",
+        )
+        for name in positive:
+            value = getattr(self, name)
+            if not np.isfinite(value) or value <= 0:
+                raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        if not np.isfinite(self.stop_radius_m) or self.stop_radius_m < 0:
+            raise ValueError(f"stop_radius_m must be finite and >= 0, got {self.stop_radius_m!r}")
+        if not self.flow.regulated:
+            raise ValueError("the robust mode needs a cruise speed V > 0")
+        if self.flow.V_mps * self.flow.step_s >= self.margin_m:
+            raise ValueError(
+                f"one step (V h = {self.flow.V_mps * self.flow.step_s:.4f} m) must be shorter than the margin "
+                f"({self.margin_m} m): raise rate_hz or the margin"
+            )
+        if self.final_heading_rad is not None and not np.isfinite(self.final_heading_rad):
+            raise ValueError(f"final_heading_rad must be finite or None, got {self.final_heading_rad!r}")
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SafetyModel:
+    """The static world as the robust mode sees it.
+
+    Attributes:
+        hard, soft: (M,) ellipses containing the R-offset of each obstacle, and the margin-offset
+            of each hard one.
+        plates: boundary and defense-area plates at ``R + margin``, for the flow only.
+        field_half: ``hx + 1j*hy``: the robot's centre must keep ``|x| <= hx, |y| <= hy``; or None.
+        defense: (K, 4) rectangles ``x0, x1, y0, y1`` the robot's centre must stay out of.
+        margin_m, robot_radius_m: as built.
+    """
+
+    hard: Obstacles
+    soft: Obstacles
+    plates: Obstacles
+    field_half: complex | None
+    defense: np.ndarray
+    margin_m: float
+    robot_radius_m: float
+
+
+def safety_model(
+    physical: Obstacles,
+    robot_radius_m: float,
+    margin_m: float,
+    field_size_m: tuple[float, float] | None = None,
+    defense_areas=(),
+) -> SafetyModel:
+    """Build the :class:`SafetyModel` of physical obstacles, a field and defense areas.
+
+    ``defense_areas``: ``(centre, depth, width)`` tuples as in a scenario (centre on the goal line).
+    """
+    hard = offset_containing(physical, robot_radius_m) if len(physical) else EMPTY
+    soft = offset_containing(hard, margin_m) if len(hard) else EMPTY
+    clearance = robot_radius_m + margin_m
+    plates = [field_boundary(*field_size_m, clearance)] if field_size_m is not None else []
+    plates += [defense_area(c, depth, width, clearance) for c, depth, width in defense_areas]
+    rects = [_defense_rect(c, depth, width, robot_radius_m) for c, depth, width in defense_areas]
+    half = None
+    if field_size_m is not None:
+        half = complex(field_size_m[0] / 2 - robot_radius_m, field_size_m[1] / 2 - robot_radius_m)
+    return SafetyModel(
+        hard=hard,
+        soft=soft,
+        plates=Obstacles.concat(*plates),
+        field_half=half,
+        defense=np.array(rects, dtype=float).reshape(-1, 4),
+        margin_m=float(margin_m),
+        robot_radius_m=float(robot_radius_m),
+    )
+
+
+def _defense_rect(center, depth_m, width_m, grow_m):
+    c = complex(center)
+    inward = -np.sign(c.real)
+    xs = sorted((c.real - inward * grow_m, c.real + inward * (depth_m + grow_m)))
+    return [xs[0], xs[1], c.imag - width_m / 2 - grow_m, c.imag + width_m / 2 + grow_m]
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class RobotState:
+    """Planner state of N robots, carried from step to step (all arrays ``(N,)``)."""
+
+    z: np.ndarray
+    theta_rad: np.ndarray
+    speed_mps: np.ndarray
+    t_s: np.ndarray
+    goal: np.ndarray  # the (reachable) goal the progress below refers to
+    best_distance_m: np.ndarray
+    since_progress_s: np.ndarray
+    detour_left_s: np.ndarray
+    detour_target: np.ndarray
+    detours: np.ndarray  # count; its parity picks the detour side
+
+
+def initial_state(z, theta_rad, speed_mps=0.0, t_s=0.0) -> RobotState:
+    """State of robots at rest (or at ``speed_mps``) at poses ``z``, ``theta_rad``."""
+    z, theta_rad, _ = _as_robots(z, theta_rad, 0j)
+    n = z.shape[0]
+    zeros = np.zeros(n)
+    return RobotState(
+        z=z,
+        theta_rad=theta_rad,
+        speed_mps=np.broadcast_to(np.asarray(speed_mps, float), (n,)).copy(),
+        t_s=np.full(n, float(t_s)),
+        goal=np.full(n, np.nan + 0j),
+        best_distance_m=np.full(n, np.inf),
+        since_progress_s=zeros,
+        detour_left_s=zeros,
+        detour_target=z.copy(),
+        detours=np.zeros(n, dtype=int),
+    )
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Diagnostics:
+    """Why the robust step did what it did, per robot (arrays ``(N,)``)."""
+
+    mode: np.ndarray  # NORMAL, ESCAPING, DETOUR or ARRIVED
+    velocity_mps: np.ndarray  # world-frame velocity of the step, complex
+    yaw_rate_radps: np.ndarray
+    clearance_m: np.ndarray  # smallest weighting distance to a soft outline (negative: inside)
+    blocked: np.ndarray  # a step into a hard shape was refused
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ObstacleSets:
+    """Per-call obstacle arrays: soft ellipses first (``n_soft`` of them), then plates."""
+
+    flow: Obstacles
+    hard: Obstacles
+    n_soft: int
+    active: np.ndarray | None
+
+
+def obstacle_sets(model: SafetyModel, z=None, teammates=True) -> ObstacleSets:
+    """The arrays one step uses; with ``z`` (N,) every other robot joins as a circle."""
+    if z is None or not teammates or len(z) < 2:
+        return ObstacleSets(Obstacles.concat(model.soft, model.plates), model.hard, len(model.soft), None)
+    n = len(z)
+    others = np.broadcast_to(z, (n, n))
+    r = model.robot_radius_m
+    soft = Obstacles.concat(model.soft, circles(others, 2 * r + model.margin_m))
+    hard = Obstacles.concat(model.hard, circles(others, 2 * r))
+    flow = Obstacles.concat(soft, model.plates)
+    active = np.ones(flow.center.shape, dtype=bool)
+    active[np.arange(n), len(model.soft) + np.arange(n)] = False
+    return ObstacleSets(flow, hard, len(model.soft) + n, active)
+
+
+def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params: RobustParams):
+    """One robust step of h for N robots towards ``goal`` (N,) complex (already reachable).
+
+    Returns the new :class:`RobotState` and :class:`Diagnostics`.
+    """
+    h, flow = params.flow.step_s, params.flow
+    z, theta, goal = state.z, state.theta_rad, np.broadcast_to(goal, state.z.shape)
+    state = _track_progress(state, goal, params)
+    detouring = state.detour_left_s > 0
+    target = np.where(detouring, state.detour_target, goal)
+    with np.errstate(all="ignore"):
+        direction, sink_dir, clearance = _flow_direction(z, theta, target, sets, flow)
+        escape, depth = _escape(z, sets, model)
+        in_band = depth > 0
+        if in_band.any():
+            direction = _blend_escape(direction, escape, depth, model.margin_m)
+    distance = np.abs(goal - z)
+    arrived = (distance <= params.stop_radius_m) & ~detouring
+    heading_error = wrap_angle(np.angle(direction) - theta)
+    away = np.abs(wrap_angle(np.angle(sink_dir) - theta)) > HEADING_AWAY_RAD
+    heading_error = np.where(away & ~in_band, np.pi / 2, heading_error)  # break the symmetry: turn left
+    if params.final_heading_rad is not None:
+        heading_error = np.where(arrived, wrap_angle(params.final_heading_rad - theta), heading_error)
+    else:
+        heading_error = np.where(arrived, 0.0, heading_error)
+    reverse = in_band & (np.abs(heading_error) > np.pi / 2)  # back out rather than turn first
+    heading_error = np.where(reverse, wrap_angle(heading_error + np.pi), heading_error)
+    turn = np.clip(heading_error, -params.max_yaw_rate_radps * h, params.max_yaw_rate_radps * h)
+    theta_next = theta + turn
+    speed = _speed(state.speed_mps, distance, heading_error, in_band, arrived, params)
+    signed = np.where(reverse, -speed, speed)
+    z_next = z + h * signed * np.exp(1j * theta_next)
+    blocked = np.zeros(z.shape, dtype=bool)
+    if in_band.any():  # only near a hard shape can a step of V h < margin reach one
+        blocked = _violates(z_next, sets.hard, model) & ~_violates(z, sets.hard, model)
+        z_next = np.where(blocked, z, z_next)
+        speed = np.where(blocked, 0.0, speed)
+        signed = np.where(blocked, 0.0, signed)
+    mode = np.select([in_band, detouring, arrived], [ESCAPING, DETOUR, ARRIVED], NORMAL)
+    new_state = replace(
+        state,
+        z=z_next,
+        theta_rad=wrap_angle(theta_next),
+        speed_mps=speed,
+        t_s=state.t_s + h,
+        detour_left_s=np.maximum(state.detour_left_s - h, 0.0),
+    )
+    diagnostics = Diagnostics(mode, signed * np.exp(1j * theta_next), turn / h, clearance, blocked)
+    return new_state, diagnostics
+
+
+def _flow_direction(z, theta, target, sets: ObstacleSets, flow: FlowParams):
+    """Unit direction of the paper's flow, of its sink part alone, and the soft clearance."""
+    source = source_position(z, theta, flow)
+    obstacles = sets.flow
+    if obstacles.center.shape[-1] == 0:
+        total = free_velocity(z, source, target, flow)
+        sink = free_velocity(z, source, target, replace(flow, Qs_over_Qe=0.0))
+        return _unit(total, theta), _unit(sink, theta), np.full(z.shape, np.inf)
+    sink, src, zc = obstacle_flows(z, source, target, obstacles, flow)
+    distance = weight_distances(z, obstacles, flow.weighting, zc)
+    alpha = obstacle_weights(distance, sets.active)
+    if sets.active is not None:
+        sink = np.where(sets.active, sink, 0.0)
+        src = None if src is None else np.where(sets.active, src, 0.0)
+    sink_sum = np.sum(alpha * sink, axis=-1)
+    total = sink_sum if src is None else sink_sum + np.sum(alpha * src, axis=-1)
+    soft = distance[:, : sets.n_soft]
+    if sets.active is not None:
+        soft = np.where(sets.active[:, : sets.n_soft], soft, np.inf)
+    clearance = soft.min(axis=-1, initial=np.inf)
+    return _unit(total, theta), _unit(sink_sum, theta), clearance
+
+
+def _unit(velocity, theta):
+    speed = np.abs(velocity)
+    ok = np.isfinite(velocity) & (speed > 1e-300)
+    return np.where(ok, velocity / np.where(ok, speed, 1.0), np.exp(1j * theta))
+
+
+def _escape(z, sets: ObstacleSets, model: SafetyModel):
+    """Shortest way out of the deepest soft shape or band each robot is in, and its depth, m.
+
+    Returns the unit escape direction (N,) complex and the depth (N,) (<= 0: in no band).
+    """
+    n = z.shape[0]
+    depth = np.zeros(n)
+    escape = np.zeros(n, dtype=complex)
+    if sets.n_soft:
+        k = sets.n_soft
+        f_all = sets.flow
+        a, b, turn = f_all.a_m[..., :k], f_all.b_m[..., :k], f_all.turn[..., :k]
+        local = (z[:, None] - f_all.center[..., :k]) / turn
+        f = (local.real / a) ** 2 + (local.imag / b) ** 2
+        inside = f < 1.0
+        if sets.active is not None:
+            inside &= sets.active[:, :k]
+        if inside.any():
+            # depth ~ distance to the outline along the implicit function's gradient
+            grad = (local.real / a**2 + 1j * local.imag / b**2) * turn
+            d = np.where(inside, (1.0 - np.sqrt(f)) * b + 1e-9, 0.0)
+            deepest = np.argmax(d, axis=1)
+            rows = np.arange(n)
+            depth = d[rows, deepest]
+            g = grad[rows, deepest]
+            gnorm = np.abs(g)
+            escape = np.where(gnorm > 0, g / np.where(gnorm > 0, gnorm, 1.0), 1.0)
+    if model.field_half is not None:
+        hx, hy = model.field_half.real - model.margin_m, model.field_half.imag - model.margin_m
+        over_x, over_y = np.abs(z.real) - hx, np.abs(z.imag) - hy
+        out = np.maximum(over_x, over_y)
+        deeper = (out > 0) & (out + model.margin_m > depth)
+        inward = -np.sign(z.real) * (over_x > 0) - 1j * np.sign(z.imag) * (over_y > 0)
+        inward = inward / np.maximum(np.abs(inward), 1e-300)
+        depth = np.where(deeper, out + model.margin_m, depth)
+        escape = np.where(deeper, inward, escape)
+    for x0, x1, y0, y1 in model.defense:
+        m = model.margin_m
+        exits = np.stack([z.real - (x0 - m), (x1 + m) - z.real, z.imag - (y0 - m), (y1 + m) - z.imag])
+        inside = np.all(exits > 0, axis=0)
+        if not inside.any():
+            continue
+        goal_line = 1 if abs(x1) > abs(x0) else 0  # the side on the goal line is no way out
+        exits[goal_line] = np.inf
+        k = np.argmin(exits, axis=0)
+        d = exits[k, np.arange(n)]
+        deeper = inside & (d > depth)
+        depth = np.where(deeper, d, depth)
+        escape = np.where(deeper, np.array([-1.0, 1.0, -1j, 1j])[k], escape)
+    return escape, depth
+
+
+def _blend_escape(direction, escape, depth, margin_m):
+    """Inside a band: never head inward, and lean outward the deeper the robot is."""
+    inward = np.minimum((direction * np.conj(escape)).real, 0.0)
+    slide = direction - inward * escape
+    w = np.clip(depth / margin_m, 0.0, 1.0)[...]
+    blended = (1.0 - w) * slide + w * escape
+    norm = np.abs(blended)
+    return np.where(depth > 0, np.where(norm > 1e-12, blended / np.where(norm > 0, norm, 1), escape), direction)
+
+
+def _speed(speed, distance, heading_error, in_band, arrived, params: RobustParams):
+    """Arrival profile, turning and band limits, under acceleration limits, (N,) m/s."""
+    h = params.flow.step_s
+    arrival = np.sqrt(2.0 * params.max_decel_mps2 * np.maximum(distance - params.stop_radius_m, 0.0))
+    turning = params.flow.V_mps * np.clip(np.cos(heading_error), 0.25, 1.0)
+    wanted = np.minimum(np.minimum(params.flow.V_mps, arrival), turning)
+    wanted = np.where(in_band, np.minimum(wanted, params.escape_speed_mps), wanted)
+    wanted = np.where(arrived, 0.0, wanted)
+    return np.clip(wanted, speed - params.max_decel_mps2 * h, speed + params.max_accel_mps2 * h).clip(0.0)
+
+
+def _violates(z, hard: Obstacles, model: SafetyModel):
+    """Whether positions ``z`` (N,) touch a hard shape, leave the field or enter a defense area."""
+    bad = np.zeros(z.shape, dtype=bool)
+    if len(hard):
+        local = hard.to_local(z[:, None])
+        inside = (local.real / hard.a_m) ** 2 + (local.imag / hard.b_m) ** 2 < 1.0
+        bad |= inside.any(axis=-1)
+    if model.field_half is not None:
+        bad |= (np.abs(z.real) > model.field_half.real) | (np.abs(z.imag) > model.field_half.imag)
+    for x0, x1, y0, y1 in model.defense:
+        bad |= (z.real > x0) & (z.real < x1) & (z.imag > y0) & (z.imag < y1)
+    return bad
+
+
+def _track_progress(state: RobotState, goal, params: RobustParams) -> RobotState:
+    """Reset on a new goal; start a detour to alternating sides when progress stalls."""
+    h = params.flow.step_s
+    distance = np.abs(goal - state.z)
+    new_goal = ~(np.abs(goal - state.goal) <= 1e-9)
+    best = np.where(new_goal, distance, state.best_distance_m)
+    improved = distance < best - 0.05
+    best = np.where(improved, distance, best)
+    since = np.where(new_goal | improved, 0.0, state.since_progress_s + h)
+    detour_left = np.where(new_goal, 0.0, state.detour_left_s)
+    stalled = (since > params.stall_time_s) & (distance > 2 * params.stop_radius_m + 0.05) & (detour_left <= 0)
+    if not stalled.any():
+        return replace(state, goal=goal.copy(), best_distance_m=best, since_progress_s=since, detour_left_s=detour_left)
+    side = np.where(state.detours % 2 == 0, 1j, -1j)
+    towards = np.angle(goal - state.z)
+    detour = state.z + params.detour_distance_m * side * np.exp(1j * towards)
+    return replace(
+        state,
+        goal=goal.copy(),
+        best_distance_m=np.where(stalled, distance, best),
+        since_progress_s=np.where(stalled, 0.0, since),
+        detour_left_s=np.where(stalled, params.detour_time_s, detour_left),
+        detour_target=np.where(stalled, detour, state.detour_target),
+        detours=state.detours + stalled,
+    )
+
+
+def reachable_target(target, model: SafetyModel, passes: int = 3):
+    """Move targets that lie inside a soft shape, off the field or in a defense area outside.
+
+    ``target`` (N,) complex. Returns ``(goal, adjusted)``: the nearest point a little outside
+    (repeated ``passes`` times for overlapping shapes) and whether it moved.
+    """
+    goal = np.atleast_1d(np.asarray(target, dtype=complex)).copy()
+    eps = 1e-3
+    for _ in range(passes):
+        moved = np.zeros(goal.shape, dtype=bool)
+        if len(model.soft):
+            local = model.soft.to_local(goal[:, None])
+            f = (local.real / model.soft.a_m) ** 2 + (local.imag / model.soft.b_m) ** 2
+            inside = f < 1.0
+            if inside.any():
+                foot = nearest_boundary_point(goal[:, None], model.soft)
+                outward = foot - model.soft.center
+                push = foot + eps * outward / np.maximum(np.abs(outward), 1e-12)
+                k = np.argmin(np.where(inside, f, np.inf), axis=1)
+                rows = np.arange(goal.shape[0])
+                hit = inside.any(axis=1)
+                goal = np.where(hit, push[rows, k], goal)
+                moved |= hit
+        if model.field_half is not None:
+            hx = model.field_half.real - model.margin_m - eps
+            hy = model.field_half.imag - model.margin_m - eps
+            clamped = np.clip(goal.real, -hx, hx) + 1j * np.clip(goal.imag, -hy, hy)
+            moved |= clamped != goal
+            goal = clamped
+        for x0, x1, y0, y1 in model.defense:
+            m = model.margin_m + eps
+            exits = np.stack([goal.real - (x0 - m), (x1 + m) - goal.real, goal.imag - (y0 - m), (y1 + m) - goal.imag])
+            inside = np.all(exits > 0, axis=0)
+            if not inside.any():
+                continue
+            exits[1 if abs(x1) > abs(x0) else 0] = np.inf
+            k = np.argmin(exits, axis=0)
+            shift = exits[k, np.arange(goal.shape[0])] * np.array([-1.0, 1.0, -1j, 1j])[k]
+            goal = np.where(inside, goal + shift, goal)
+            moved |= inside
+        if not moved.any():
+            break
+    return goal, ~np.isclose(goal, np.atleast_1d(target), rtol=0, atol=1e-12)
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Command:
+    """What a robot should do until the next world frame (arrays ``(N,)``).
+
+    ``forward_speed_mps`` and ``yaw_rate_radps`` drive a unicycle along the planned arc;
+    ``velocity_mps`` is the world-frame velocity at the end of the interval.
+    """
+
+    forward_speed_mps: np.ndarray
+    yaw_rate_radps: np.ndarray
+    velocity_mps: np.ndarray
+    heading_rad: np.ndarray
+    mode: np.ndarray
+    goal: np.ndarray
+    goal_adjusted: np.ndarray
+    steps: int
+
+
+def plan_interval(
+    state: RobotState, target, model: SafetyModel, params: RobustParams, until_t_s: float, teammates: bool = True
+):
+    """Run robust steps of h until the planner's clock reaches ``until_t_s`` (at least one).
+
+    The frame-rate independent entry point: a world frame arrives, the caller puts the observed
+    poses into ``state`` and asks for the interval to the next frame. Returns the new state and
+    the :class:`Command` (average forward speed and yaw rate over the planned interval).
+    """
+    goal, adjusted = reachable_target(np.broadcast_to(target, state.z.shape), model)
+    h = params.flow.step_s
+    count = max(1, round((until_t_s - float(state.t_s.max())) / h))
+    travelled = np.zeros(state.z.shape)
+    turned = np.zeros(state.z.shape)
+    sets = obstacle_sets(model, state.z, teammates)  # the others hold still within one frame
+    for _ in range(count):
+        before = state.theta_rad
+        state, diag = step(state, goal, sets, model, params)
+        travelled += np.abs(diag.velocity_mps) * h * np.sign((diag.velocity_mps * np.exp(-1j * state.theta_rad)).real)
+        turned += wrap_angle(state.theta_rad - before)
+    duration = count * h
+    command = Command(
+        travelled / duration, turned / duration, diag.velocity_mps, state.theta_rad, diag.mode, goal, adjusted, count
+    )
+    return state, command
