@@ -26,3 +26,57 @@ def random_points(rng: np.random.Generator, count: int, division: Division = DIV
     """``count`` uniform points on the field at least ``margin_m`` inside its lines, (count,) complex."""
     hx, hy = division.field_length_m / 2 - margin_m, division.field_width_m / 2 - margin_m
     return rng.uniform(-hx, hx, count) + 1j * rng.uniform(-hy, hy, count)
+
+
+def random_scenario(rng: np.random.Generator, name: str, division: Division = DIVISION_A) -> dict:
+    """One seeded Division A style scenario as its JSON ``dict`` (see the README's format).
+
+    Circles, ellipses and plates scattered over the field, both defense areas, the field
+    boundary; random start headings, a third of them facing a nearby obstacle; a tenth of the
+    targets inside or touching an obstacle and a twentieth of the starts inside one (a pushed
+    robot). The time budget is three times the straight-line time plus 3 s.
+    """
+    count = int(rng.integers(4, 13))
+    obstacles = random_obstacles(rng, count, division)
+    kind = rng.uniform()
+    start, target = _free_point(rng, obstacles, division), _free_point(rng, obstacles, division)
+    if kind < 0.05:  # start inside an obstacle's inflated outline
+        start = obstacles.center[0] + 0.3 * obstacles.a_m[0] * np.exp(1j * rng.uniform(-np.pi, np.pi))
+    if rng.uniform() < 0.10:  # target inside or right next to an obstacle
+        k = int(rng.integers(count))
+        target = obstacles.center[k] + obstacles.a_m[k] * rng.uniform(0.0, 1.3) * np.exp(
+            1j * rng.uniform(-np.pi, np.pi)
+        )
+    theta = rng.uniform(-np.pi, np.pi)
+    if 0.05 <= kind < 0.38:  # facing the nearest obstacle
+        theta = float(np.angle(obstacles.center[np.argmin(np.abs(obstacles.center - start))] - start))
+    half = division.field_length_m / 2
+    return {
+        "name": name,
+        "start": {"x": float(start.real), "y": float(start.imag), "theta": theta},
+        "targets": [{"x": float(target.real), "y": float(target.imag), "at": 0.0}],
+        "obstacles": obstacles.to_dicts(),
+        "field": {"length": division.field_length_m, "width": division.field_width_m},
+        "defense_areas": [
+            {"center": [x, 0.0], "depth": division.defense_depth_m, "width": division.defense_width_m}
+            for x in (-half, half)
+        ],
+        "robot_radius": 0.09,
+        "params": {"Qe": -1.0, "Qs_over_Qe": 0.15, "d": 0.03, "V": 3.0, "rate_hz": 128},
+        "max_time": 3.0 * abs(target - start) / 3.0 + 3.0,
+        "goal_tolerance": 0.05,
+    }
+
+
+def _free_point(rng, obstacles: Obstacles, division: Division) -> complex:
+    """A point on the field clear of the defense areas and 0.3 m from every obstacle centre."""
+    half_x = division.field_length_m / 2
+    for _ in range(100):
+        z = complex(random_points(rng, 1, division, margin_m=0.4)[0])
+        in_defense = (
+            abs(z.real) > half_x - division.defense_depth_m - 0.3 and abs(z.imag) < division.defense_width_m / 2 + 0.3
+        )
+        clear = np.all(np.abs(z - obstacles.center) > obstacles.a_m + 0.35)
+        if clear and not in_defense:
+            return z
+    return z

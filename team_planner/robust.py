@@ -33,6 +33,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from team_planner.grid import farthest_visible, free_cells, grid_path
 from team_planner.obstacles import (
     EMPTY,
     Obstacles,
@@ -56,6 +57,7 @@ from team_planner.planner import (
 NORMAL, ESCAPING, DETOUR, ARRIVED = 0, 1, 2, 3
 MODE_NAMES = ("OK", "ESCAPING", "DETOUR", "ARRIVED")
 HEADING_AWAY_RAD = np.deg2rad(172.0)  # the source keeps a robot this far off its goal going away
+GRID_RESOLUTION_M = 0.1
 
 
 @dataclass(frozen=True, slots=True)
@@ -252,11 +254,13 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
     """
     h, flow = params.flow.step_s, params.flow
     z, theta, goal = state.z, state.theta_rad, np.broadcast_to(goal, state.z.shape)
-    state = _track_progress(state, goal, params)
+    state = _track_progress(state, goal, sets, model, params)
     detouring = state.detour_left_s > 0
     target = np.where(detouring, state.detour_target, goal)
     with np.errstate(all="ignore"):
         direction, sink_dir, clearance = _flow_direction(z, theta, target, sets, flow)
+        if detouring.any():  # a detour waypoint is in plain sight: head straight at it
+            direction = np.where(detouring, _unit(state.detour_target - z, theta), direction)
         escape, depth = _escape(z, sets, model)
         in_band = depth > 0
         if in_band.any():
@@ -264,17 +268,23 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
     distance = np.abs(goal - z)
     arrived = (distance <= params.stop_radius_m) & ~detouring
     heading_error = wrap_angle(np.angle(direction) - theta)
-    away = np.abs(wrap_angle(np.angle(sink_dir) - theta)) > HEADING_AWAY_RAD
-    heading_error = np.where(away & ~in_band, np.pi / 2, heading_error)  # break the symmetry: turn left
+    plain = ~(in_band | detouring)
+    # the sink alone says where the goal lies; the source only delays the turn towards it
+    goal_error = np.where(plain, np.abs(wrap_angle(np.angle(sink_dir) - theta)), np.abs(heading_error))
+    away = plain & (goal_error > HEADING_AWAY_RAD)
+    heading_error = np.where(away, np.pi / 2, heading_error)  # break the symmetry: turn left
     if params.final_heading_rad is not None:
         heading_error = np.where(arrived, wrap_angle(params.final_heading_rad - theta), heading_error)
     else:
         heading_error = np.where(arrived, 0.0, heading_error)
-    reverse = in_band & (np.abs(heading_error) > np.pi / 2)  # back out rather than turn first
+    reverse = in_band & (np.abs(heading_error) > np.pi / 2 + 0.2)  # back out rather than turn first
     heading_error = np.where(reverse, wrap_angle(heading_error + np.pi), heading_error)
-    turn = np.clip(heading_error, -params.max_yaw_rate_radps * h, params.max_yaw_rate_radps * h)
+    heading_error = np.where(np.abs(heading_error) > np.pi - 0.15, np.abs(heading_error), heading_error)  # no flip-flop
+    limit = params.max_yaw_rate_radps * h
+    turn = np.minimum(np.maximum(heading_error, -limit), limit)
     theta_next = theta + turn
-    speed = _speed(state.speed_mps, distance, heading_error, in_band, arrived, params)
+    turn_error = np.where(plain, np.maximum(goal_error, np.abs(heading_error)), np.abs(heading_error))
+    speed = _speed(state.speed_mps, distance, heading_error, turn_error, in_band, arrived, params)
     signed = np.where(reverse, -speed, speed)
     z_next = z + h * signed * np.exp(1j * theta_next)
     blocked = np.zeros(z.shape, dtype=bool)
@@ -326,55 +336,51 @@ def _unit(velocity, theta):
 
 
 def _escape(z, sets: ObstacleSets, model: SafetyModel):
-    """Shortest way out of the deepest soft shape or band each robot is in, and its depth, m.
+    """The way out of every soft shape and band each robot is in, and the deepest depth, m.
 
-    Returns the unit escape direction (N,) complex and the depth (N,) (<= 0: in no band).
+    Each shape or band the robot is in pushes along its outward normal, weighted by how deep
+    the robot is; in a pocket between two shapes the pushes cancel across it and the sum leads
+    along and out of it. Returns the unit escape direction (N,) complex and the depth (N,)
+    (0: in no band).
     """
     n = z.shape[0]
     depth = np.zeros(n)
-    escape = np.zeros(n, dtype=complex)
+    push = np.zeros(n, dtype=complex)
     if sets.n_soft:
         k = sets.n_soft
-        f_all = sets.flow
-        a, b, turn = f_all.a_m[..., :k], f_all.b_m[..., :k], f_all.turn[..., :k]
-        local = (z[:, None] - f_all.center[..., :k]) / turn
+        flow = sets.flow
+        a, b, turn = flow.a_m[..., :k], flow.b_m[..., :k], flow.turn[..., :k]
+        local = (z[:, None] - flow.center[..., :k]) / turn
         f = (local.real / a) ** 2 + (local.imag / b) ** 2
         inside = f < 1.0
         if sets.active is not None:
             inside &= sets.active[:, :k]
         if inside.any():
             # depth ~ distance to the outline along the implicit function's gradient
-            grad = (local.real / a**2 + 1j * local.imag / b**2) * turn
             d = np.where(inside, (1.0 - np.sqrt(f)) * b + 1e-9, 0.0)
-            deepest = np.argmax(d, axis=1)
-            rows = np.arange(n)
-            depth = d[rows, deepest]
-            g = grad[rows, deepest]
-            gnorm = np.abs(g)
-            escape = np.where(gnorm > 0, g / np.where(gnorm > 0, gnorm, 1.0), 1.0)
+            grad = (local.real / a**2 + 1j * local.imag / b**2) * turn
+            norm = np.abs(grad)
+            outward = np.where(norm > 0, grad / np.where(norm > 0, norm, 1.0), 1.0)
+            push = push + np.sum(d * outward, axis=1)
+            depth = d.max(axis=1)
     if model.field_half is not None:
         hx, hy = model.field_half.real - model.margin_m, model.field_half.imag - model.margin_m
         over_x, over_y = np.abs(z.real) - hx, np.abs(z.imag) - hy
-        out = np.maximum(over_x, over_y)
-        deeper = (out > 0) & (out + model.margin_m > depth)
-        inward = -np.sign(z.real) * (over_x > 0) - 1j * np.sign(z.imag) * (over_y > 0)
-        inward = inward / np.maximum(np.abs(inward), 1e-300)
-        depth = np.where(deeper, out + model.margin_m, depth)
-        escape = np.where(deeper, inward, escape)
+        push = push - np.sign(z.real) * np.maximum(over_x, 0.0) - 1j * np.sign(z.imag) * np.maximum(over_y, 0.0)
+        depth = np.maximum(depth, np.maximum(over_x, over_y))
     for x0, x1, y0, y1 in model.defense:
         m = model.margin_m
         exits = np.stack([z.real - (x0 - m), (x1 + m) - z.real, z.imag - (y0 - m), (y1 + m) - z.imag])
         inside = np.all(exits > 0, axis=0)
         if not inside.any():
             continue
-        goal_line = 1 if abs(x1) > abs(x0) else 0  # the side on the goal line is no way out
-        exits[goal_line] = np.inf
+        exits[1 if abs(x1) > abs(x0) else 0] = np.inf  # the side on the goal line is no way out
         k = np.argmin(exits, axis=0)
-        d = exits[k, np.arange(n)]
-        deeper = inside & (d > depth)
-        depth = np.where(deeper, d, depth)
-        escape = np.where(deeper, np.array([-1.0, 1.0, -1j, 1j])[k], escape)
-    return escape, depth
+        d = np.where(inside, exits[k, np.arange(n)], 0.0)
+        push = push + d * np.array([-1.0, 1.0, -1j, 1j])[k]
+        depth = np.maximum(depth, d)
+    norm = np.abs(push)
+    return np.where(norm > 0, push / np.where(norm > 0, norm, 1.0), 0.0), depth
 
 
 def _blend_escape(direction, escape, depth, margin_m):
@@ -387,13 +393,19 @@ def _blend_escape(direction, escape, depth, margin_m):
     return np.where(depth > 0, np.where(norm > 1e-12, blended / np.where(norm > 0, norm, 1), escape), direction)
 
 
-def _speed(speed, distance, heading_error, in_band, arrived, params: RobustParams):
-    """Arrival profile, turning and band limits, under acceleration limits, (N,) m/s."""
+def _speed(speed, distance, heading_error, turn_error, in_band, arrived, params: RobustParams):
+    """Arrival profile, turning and band limits, under acceleration limits, (N,) m/s.
+
+    ``turn_error``: how far the heading is off where the robot should go; the robot slows down
+    to turn tighter, and turns in place beyond 90 degrees.
+    """
     h = params.flow.step_s
     arrival = np.sqrt(2.0 * params.max_decel_mps2 * np.maximum(distance - params.stop_radius_m, 0.0))
-    turning = params.flow.V_mps * np.clip(np.cos(heading_error), 0.25, 1.0)
+    turning = params.flow.V_mps * np.maximum(np.cos(turn_error), 0.0)
     wanted = np.minimum(np.minimum(params.flow.V_mps, arrival), turning)
-    wanted = np.where(in_band, np.minimum(wanted, params.escape_speed_mps), wanted)
+    # in a band only the part of the motion along the way out is allowed: turn first
+    along = params.escape_speed_mps * np.maximum(np.cos(heading_error), 0.0)
+    wanted = np.where(in_band, np.minimum(wanted, along), wanted)
     wanted = np.where(arrived, 0.0, wanted)
     return np.clip(wanted, speed - params.max_decel_mps2 * h, speed + params.max_accel_mps2 * h).clip(0.0)
 
@@ -412,8 +424,8 @@ def _violates(z, hard: Obstacles, model: SafetyModel):
     return bad
 
 
-def _track_progress(state: RobotState, goal, params: RobustParams) -> RobotState:
-    """Reset on a new goal; start a detour to alternating sides when progress stalls."""
+def _track_progress(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params: RobustParams):
+    """Reset on a new goal; when progress stalls, detour via a grid path around the trap."""
     h = params.flow.step_s
     distance = np.abs(goal - state.z)
     new_goal = ~(np.abs(goal - state.goal) <= 1e-9)
@@ -422,21 +434,54 @@ def _track_progress(state: RobotState, goal, params: RobustParams) -> RobotState
     best = np.where(improved, distance, best)
     since = np.where(new_goal | improved, 0.0, state.since_progress_s + h)
     detour_left = np.where(new_goal, 0.0, state.detour_left_s)
+    was_detouring = detour_left > 0
+    reached_detour = was_detouring & (np.abs(state.detour_target - state.z) < 0.15)
+    detour_left = np.where(reached_detour, 0.0, detour_left)
     stalled = (since > params.stall_time_s) & (distance > 2 * params.stop_radius_m + 0.05) & (detour_left <= 0)
+    stalled |= reached_detour  # at a waypoint of a detour: take the next one, if still needed
     if not stalled.any():
         return replace(state, goal=goal.copy(), best_distance_m=best, since_progress_s=since, detour_left_s=detour_left)
-    side = np.where(state.detours % 2 == 0, 1j, -1j)
-    towards = np.angle(goal - state.z)
-    detour = state.z + params.detour_distance_m * side * np.exp(1j * towards)
+    detour = state.detour_target.copy()
+    for i in np.flatnonzero(stalled):  # rare: only robots that are stuck search a path
+        detour[i] = _detour_target(state, i, goal[i], sets, model, params)
     return replace(
         state,
         goal=goal.copy(),
         best_distance_m=np.where(stalled, distance, best),
         since_progress_s=np.where(stalled, 0.0, since),
-        detour_left_s=np.where(stalled, params.detour_time_s, detour_left),
+        detour_left_s=np.where(stalled, 2.0 * np.abs(detour - state.z) / params.escape_speed_mps + 1.0, detour_left),
         detour_target=np.where(stalled, detour, state.detour_target),
         detours=state.detours + stalled,
     )
+
+
+def _detour_target(
+    state: RobotState, i: int, goal: complex, sets: ObstacleSets, model: SafetyModel, params: RobustParams
+) -> complex:
+    """The farthest visible point of a grid path to the goal; a side step if there is none."""
+    k = sets.n_soft
+    centre = sets.flow.center[..., :k]
+    a, b, turn = sets.flow.a_m[..., :k], sets.flow.b_m[..., :k], sets.flow.turn[..., :k]
+    if centre.ndim == 2:
+        live = sets.active[i, :k] if sets.active is not None else slice(None)
+        centre, a, b, turn = centre[i][live], a[i][live], b[i][live], turn[i][live]
+
+    def is_free(points):
+        return free_cells(points, centre, a, b, turn, model.field_half, model.defense, model.margin_m)
+
+    z = complex(state.z[i])
+    extent = (
+        model.field_half
+        if model.field_half is not None
+        else complex(max(abs(z.real), abs(goal.real)) + 2.0, max(abs(z.imag), abs(goal.imag)) + 2.0)
+    )
+    if is_free(z + (goal - z) * np.linspace(0.0, 1.0, 32)).all():
+        return goal  # nothing in the way any more
+    path = grid_path(z, goal, is_free, extent, GRID_RESOLUTION_M)
+    if path is None or len(path) < 2:
+        side = 1j if state.detours[i] % 2 == 0 else -1j
+        return z + params.detour_distance_m * side * np.exp(1j * np.angle(goal - z))
+    return complex(farthest_visible(path[0], path, is_free))
 
 
 def reachable_target(target, model: SafetyModel, passes: int = 3):

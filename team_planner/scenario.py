@@ -215,7 +215,8 @@ class Metrics:
     ``min_clearance_m`` and ``inflated_violations`` are against the paper's inflated outlines;
     ``physical_clearance_m`` is the smallest gap between the robot's disc and a physical obstacle
     surface, and ``collisions``, ``field_violations``, ``defense_violations`` count the rows where
-    the disc overlaps an obstacle, crosses a field line or overlaps a defense area.
+    the disc overlaps an obstacle, crosses a field line or overlaps a defense area. A robot that
+    starts in contact (pushed) is not colliding until it has got clear once.
     """
 
     name: str
@@ -227,6 +228,7 @@ class Metrics:
     inflated_violations: int
     physical_clearance_m: float | None
     collisions: int
+    started_in_contact: bool
     field_violations: int
     defense_violations: int
     max_yaw_rate_radps: float
@@ -250,10 +252,13 @@ def summarize(scenario: Scenario, traj: Trajectory, obstacles: Obstacles | None 
         crossed = np.zeros_like(inside)
         crossed[1:] = plate_crossings(traj.z, obstacles).any(axis=1)
         violations = int((inside | crossed).sum())
-    gap, collisions = None, 0
+    gap, collisions, started_in_contact = None, 0, False
     if len(scenario.obstacles):
         gaps = signed_distance(traj.z[:, None], scenario.obstacles, iterations=10).min(axis=1) - scenario.robot_radius_m
-        gap, collisions = float(gaps.min()), int((gaps < -1e-9).sum())
+        contact = gaps < -1e-9
+        started_in_contact = bool(contact[0])
+        collisions = _new_rows(contact)
+        gap = float(gaps[_first_clear(contact) :].min(initial=np.inf)) if not contact.all() else float(gaps.min())
     first_turn = wrap_angle(traj.theta_rad[1] - traj.theta_rad[0]) if len(traj.z) > 1 else 0.0
     goals = scenario.targets[traj.target_index] if traj.goal is None else traj.goal
     return Metrics(
@@ -266,14 +271,27 @@ def summarize(scenario: Scenario, traj: Trajectory, obstacles: Obstacles | None 
         inflated_violations=violations,
         physical_clearance_m=gap,
         collisions=collisions,
-        field_violations=int(field_violations(scenario, traj.z).sum()),
-        defense_violations=int(defense_violations(scenario, traj.z).sum()),
+        started_in_contact=started_in_contact,
+        field_violations=_new_rows(field_violations(scenario, traj.z)),
+        defense_violations=_new_rows(defense_violations(scenario, traj.z)),
         max_yaw_rate_radps=float(np.abs(traj.yaw_rate_radps[driven]).max(initial=0.0)),
         heading_jump_start_deg=float(np.degrees(abs(first_turn))),
         final_distance_m=float(abs(traj.z[-1] - goals[-1])),
         goal_adjusted=bool(np.any(np.abs(goals - scenario.targets[traj.target_index]) > 1e-9)),
         steps=len(traj.z) - 1,
     )
+
+
+def _first_clear(bad) -> int:
+    """Index of the first row that is not bad (a start in contact is a pushed robot, not a fault)."""
+    return int(np.argmin(bad)) if bad.size and bad[0] else 0
+
+
+def _new_rows(bad) -> int:
+    """Bad rows after the robot was first clear; a run that never gets clear counts them all."""
+    if bad.size and bad.all():
+        return int(bad.size)
+    return int(bad[_first_clear(bad) :].sum())
 
 
 def field_violations(scenario: Scenario, z) -> np.ndarray:
@@ -304,7 +322,7 @@ def plate_crossings(z, obstacles: Obstacles):
     dy = p1.imag - p0.imag
     with np.errstate(divide="ignore", invalid="ignore"):
         s = -p0.imag / dy  # where the step meets the plate's line
-    x = p0.real + s * (p1.real - p0.real)
+        x = p0.real + s * (p1.real - p0.real)
     opposite = (p0.imag * p1.imag < 0) | ((p1.imag == 0) & (p0.imag != 0))
     return is_plate & opposite & (np.abs(x) <= obstacles.a_m)
 

@@ -26,6 +26,10 @@ def add_parser(commands) -> None:
     planner.add_argument("--seed", type=int, default=1, help="seed of the random obstacles and poses")
     planner.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
     planner.set_defaults(run=bench_planner)
+    from team_planner.cli import batch, curvature  # they build on this module's helpers
+
+    batch.add_bench_parser(which)
+    curvature.add_bench_parser(which)
 
 
 def bench_planner(args) -> int:

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
-from team_planner.scenario import Scenario, ScenarioError, Trajectory, parse_scenario, run, summarize
+from team_planner.scenario import MODES, Scenario, ScenarioError, Trajectory, parse_scenario, run, summarize
 
 CSV_HEADER = "t,x,y,theta,u,v"
 
@@ -19,6 +19,14 @@ def add_parser(commands) -> None:
     p.add_argument("scenario", type=Path, help="scenario .json, or .jsonl with one scenario per line")
     p.add_argument("--json", action="store_true", help="print one JSON object per scenario (last line(s) of stdout)")
     p.add_argument("--out", type=Path, help="CSV path t,x,y,theta,u,v (a directory of <name>.csv for .jsonl)")
+    p.add_argument("--mode", choices=MODES, default="paper", help="planner: the paper as printed, or robust")
+    p.add_argument(
+        "--frame-rate",
+        type=float,
+        default=None,
+        metavar="HZ",
+        help="robust mode: world frames per second (default: one per planner step)",
+    )
     p.set_defaults(run=main)
 
 
@@ -28,14 +36,17 @@ def main(args) -> int:
     except OSError as err:
         print(f"team-planner plan: cannot read {args.scenario}: {err.strerror}", file=sys.stderr)
         return 2
+    if args.frame_rate is not None and not (args.frame_rate > 0 and args.mode == "robust"):
+        print("team-planner plan: --frame-rate must be > 0 and needs --mode robust", file=sys.stderr)
+        return 2
     if args.scenario.suffix == ".jsonl":
         return _plan_many(text, args)
     try:
         scenario = parse_scenario(_decode(text, str(args.scenario)))
-    except ScenarioError as err:
+        _plan_one(scenario, args, args.out)
+    except (ScenarioError, ValueError) as err:  # robust settings are checked when the mode starts
         print(f"team-planner plan: {args.scenario}: {err}", file=sys.stderr)
         return 2
-    _plan_one(scenario, args, args.out)
     return 0
 
 
@@ -51,24 +62,23 @@ def _plan_many(text: str, args) -> int:
             scenario = parse_scenario(_decode(line, f"line {number}"))
             if scenario.name in seen:
                 raise ScenarioError(f"duplicate scenario name {scenario.name!r}: its CSV would overwrite another")
-        except ScenarioError as err:
+            seen.add(scenario.name)
+            _plan_one(scenario, args, None if args.out is None else args.out / f"{scenario.name}.csv")
+        except (ScenarioError, ValueError) as err:
             failures += 1
             print(f"team-planner plan: {args.scenario}:{number}: {err}", file=sys.stderr)
             if args.json:
                 print(json.dumps({"line": number, "error": str(err)}), flush=True)
-            continue
-        seen.add(scenario.name)
-        out = None if args.out is None else args.out / f"{scenario.name}.csv"
-        _plan_one(scenario, args, out)
     return 1 if failures else 0
 
 
 def _plan_one(scenario: Scenario, args, out: Path | None) -> None:
     obstacles = scenario.planning_obstacles()
     started = time.perf_counter()
-    traj = run(scenario, obstacles)
+    traj = run(scenario, obstacles, mode=args.mode, frame_rate_hz=args.frame_rate)
     elapsed = time.perf_counter() - started
     report = summarize(scenario, traj, obstacles).to_dict()
+    report["mode"] = args.mode
     report["compute_us_per_step"] = 1e6 * elapsed / len(traj.z)
     if out is not None:
         write_csv(out, traj)
@@ -92,6 +102,8 @@ def format_report(report: dict) -> str:
         "  min clearance        "
         + ("no obstacles" if clearance is None else f"{clearance:.4f} m to the inflated obstacles"),
         f"  inside/through       {report['inflated_violations']} steps in or across an inflated obstacle",
+        f"  physical contact     {report['collisions']} steps; field {report['field_violations']}, "
+        f"defense area {report['defense_violations']}",
         f"  max yaw rate         {report['max_yaw_rate_radps']:.2f} rad/s",
         f"  heading jump, start  {report['heading_jump_start_deg']:.2f} deg",
         f"  compute              {report['compute_us_per_step']:.1f} us/step over {report['steps']} steps",

@@ -1,0 +1,133 @@
+"""``team-planner bench batch``: both planner modes over a seeded batch of random scenarios."""
+
+from __future__ import annotations
+
+import json
+import time
+from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
+
+from team_planner.cli.bench import machine_line
+from team_planner.generate import random_scenario
+from team_planner.grid import free_cells, grid_path
+from team_planner.robust import reachable_target
+from team_planner.scenario import MODES, parse_scenario, run, summarize
+
+
+def add_bench_parser(which) -> None:
+    p = which.add_parser("batch", help="paper vs robust mode over random Division A scenarios")
+    p.add_argument("--count", type=int, default=1000, help="scenarios (default 1000)")
+    p.add_argument("--seed", type=int, default=1, help="batch seed (scenario i uses [seed, i])")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--json", action="store_true", help="also print the summary as one JSON object")
+    p.set_defaults(run=main)
+
+
+def scenario_dict(seed: int, index: int) -> dict:
+    """Scenario ``index`` of batch ``seed``: reproducible on its own, in any order."""
+    return random_scenario(np.random.default_rng([seed, index]), f"random-{seed}-{index}")
+
+
+def evaluate(seed: int, index: int, modes=MODES) -> dict:
+    """Run one scenario in each mode; the metrics, compute time and whether it is reachable."""
+    scenario = parse_scenario(scenario_dict(seed, index))
+    out = {"index": index, "reachable": reachable(scenario)}
+    for mode in modes:
+        started = time.perf_counter()
+        traj = run(scenario, mode=mode)
+        elapsed = time.perf_counter() - started
+        metrics = summarize(scenario, traj).to_dict()
+        metrics["compute_us_per_step"] = 1e6 * elapsed / len(traj.z)
+        out[mode] = metrics
+    return out
+
+
+def reachable(scenario) -> bool:
+    """Whether a grid path joins the start to the (reachable) goal outside every soft shape."""
+    model = scenario.safety_model(scenario.robust_params().margin_m)
+    goal = complex(reachable_target(scenario.targets[-1:], model)[0][0])
+    soft = model.soft
+
+    def is_free(points):
+        return free_cells(
+            points, soft.center, soft.a_m, soft.b_m, soft.turn, model.field_half, model.defense, model.margin_m
+        )
+
+    extent = model.field_half or complex(8.0, 6.0)
+    return grid_path(complex(scenario.start_z), goal, is_free, extent, 0.1) is not None
+
+
+def run_batch(seed: int, count: int, jobs: int, modes=MODES) -> list[dict]:
+    """Evaluate scenarios ``0 .. count-1`` of batch ``seed`` on ``jobs`` processes, in order."""
+    if jobs <= 1:
+        return [evaluate(seed, i, modes) for i in range(count)]
+    with ProcessPoolExecutor(max_workers=jobs) as pool:
+        return list(pool.map(evaluate, [seed] * count, range(count), [modes] * count, chunksize=8))
+
+
+def summary(results: list[dict], mode: str) -> dict:
+    """Success, safety and cost figures of one mode over a batch."""
+    rows = [r[mode] for r in results]
+    reachable_rows = [r[mode] for r in results if r["reachable"]]
+    reached = [m for m in rows if m["reached"]]
+    ratio = [m["path_length_m"] / max(m["straight_line_m"], 1e-9) for m in reached]
+    clearances = [m["physical_clearance_m"] for m in rows if m["physical_clearance_m"] is not None]
+    return {
+        "mode": mode,
+        "scenarios": len(rows),
+        "reachable": len(reachable_rows),
+        "reached_of_reachable": sum(m["reached"] for m in reachable_rows),
+        "reached_pct": 100.0 * sum(m["reached"] for m in reachable_rows) / max(len(reachable_rows), 1),
+        "with_collision": sum(m["collisions"] > 0 for m in rows),
+        "left_field": sum(m["field_violations"] > 0 for m in rows),
+        "in_defense_area": sum(m["defense_violations"] > 0 for m in rows),
+        "path_ratio_median": float(np.median(ratio)) if ratio else None,
+        "path_ratio_p95": float(np.percentile(ratio, 95)) if ratio else None,
+        "min_physical_clearance_m": float(min(clearances)) if clearances else None,
+        "time_to_goal_median_s": float(np.median([m["time_to_goal_s"] for m in reached])) if reached else None,
+        "compute_us_per_step_median": float(np.median([m["compute_us_per_step"] for m in rows])),
+    }
+
+
+COLUMNS = [
+    ("mode", "mode", "{}"),
+    ("reached_pct", "reached % of reachable", "{:.2f}"),
+    ("reached_of_reachable", "reached", "{}"),
+    ("reachable", "reachable", "{}"),
+    ("with_collision", "runs with a collision", "{}"),
+    ("left_field", "left the field", "{}"),
+    ("in_defense_area", "entered a defense area", "{}"),
+    ("path_ratio_median", "path/straight median", "{:.3f}"),
+    ("path_ratio_p95", "path/straight p95", "{:.3f}"),
+    ("min_physical_clearance_m", "min clearance m", "{:.4f}"),
+    ("time_to_goal_median_s", "time to goal median s", "{:.2f}"),
+    ("compute_us_per_step_median", "us/step median", "{:.0f}"),
+]
+
+
+def format_table(summaries: list[dict]) -> str:
+    """A Markdown table, one row per mode."""
+    head = "| " + " | ".join(title for _, title, _ in COLUMNS) + " |"
+    rule = "| " + " | ".join("---" for _ in COLUMNS) + " |"
+    body = [
+        "| " + " | ".join("-" if s[k] is None else fmt.format(s[k]) for k, _, fmt in COLUMNS) + " |" for s in summaries
+    ]
+    return "\n".join([head, rule, *body])
+
+
+def main(args) -> int:
+    started = time.perf_counter()
+    results = run_batch(args.seed, args.count, args.jobs)
+    summaries = [summary(results, mode) for mode in MODES]
+    print(machine_line())
+    print(f"{args.count} random Division A scenarios, seed {args.seed}, {time.perf_counter() - started:.0f} s")
+    print(format_table(summaries))
+    failed = [r["index"] for r in results if r["reachable"] and not r["robust"]["reached"]]
+    unsafe = [r["index"] for r in results if r["robust"]["collisions"] or r["robust"]["field_violations"]
+              or r["robust"]["defense_violations"]]  # fmt: skip
+    print(f"robust: unreached reachable scenarios {failed[:20]}; unsafe {unsafe[:20]}")
+    if args.json:
+        print(json.dumps({"machine": machine_line(), "summaries": summaries, "robust_failed": failed,
+                          "robust_unsafe": unsafe}))  # fmt: skip
+    return 0
