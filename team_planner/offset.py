@@ -6,7 +6,8 @@ obstacle: the region ``{z : dist(z, obstacle) <= R}``. Growing both semi-axes by
 ``(a + R, b + R)`` ellipse between the vertices, and for a plate that ellipse misses the end caps.
 
 :func:`offset_containing` returns, per obstacle, the ellipse ``(a + g, b + g)``, ``g = s * R``,
-with the smallest ``s >= 1`` whose interior contains the offset region. Growing both axes by the
+with (to within the small over-estimate measured below) the smallest ``s >= 1`` whose interior
+contains the offset region. Growing both axes by the
 same amount makes the extra clearance at the two vertices equal, ``g - R``: it minimises the larger
 of the two, the clearance a robot gives away there.
 
@@ -14,32 +15,41 @@ Method (vectorised over obstacles, a fixed number of steps):
 
 1. The offset region is convex, with support function ``H(theta) = sqrt(a^2 cos^2 + b^2 sin^2) + R``
    (plates included: ``b = 0``). Its support lines at the normal angles ``theta_i = i pi / (2K)``,
-   ``i = 0..K`` (both axes included), bound a circumscribed polygon; by symmetry the first
-   quadrant suffices. The polygon's vertices (where neighbouring support lines meet) come from a
-   half-angle formula without cancellation.
+   ``i = 0..K``, ``K = 64`` (both axes included), bound a circumscribed polygon; by symmetry the
+   first quadrant suffices. The polygon's vertices (where neighbouring support lines meet) come
+   from a half-angle formula without cancellation.
 2. An ellipse containing every vertex contains the polygon (both are convex) and hence the offset
-   region: unlike points sampled on the offset curve, the vertices cannot under-estimate ``s``.
-   A bisection on ``g`` per obstacle (32 steps over a bracket of width ``< 0.42 (a + R)``) finds
-   the smallest such ``g``; a relative margin of 1e-9 covers rounding.
+   region: unlike points sampled on the offset curve, the vertices cannot under-estimate ``g``, so
+   containment is exact, not statistical. A bisection on ``g`` per obstacle (18 steps over a
+   bracket narrower than ``0.42 (a + R)``, returning its containing end) finds the smallest such
+   ``g`` to ``1.6e-6 (a + R)``; a margin of ``1e-9 g + 1e-12 a`` covers rounding.
 3. Circles (``a == b``) are exact, ``g = R``; a zero offset returns the shape unchanged.
 
-Measured against the exact minimum (bisection over 200 000 points of the offset curve), the
-polygon (``K = 64``) over-estimates ``g`` by < 0.03 mm for ``R <= 0.2 m`` and < 0.1 mm for ``R <= 1 m``
-(semi-axes up to 6 m). Tightness for plates, ``R`` = 0.09-0.2 m (area ratio: the ellipse's area over
-the offset region's ``4 a R + pi R^2``; gap: the largest distance from the ellipse boundary to the
-offset curve, attained at the tips and the sides, ``g - R``):
+Measured against the exact minimum growth (bisection over 200 000 points of the true offset
+curve, 600 random shapes with semi-axes 0.05-6 m and offsets 5 mm-1 m), the result over-estimates
+``g`` by at most 0.023 mm for plates with ``R <= 0.2 m`` (0.08 mm up to 1 m), 0.42 mm for ellipses
+with ``R >= 1 cm`` (1.0 mm for a 5.8 m x 0.38 m ellipse and ``R = 5 mm``); circles are exact.
 
-=============  =========  ===========  ==============
-half-length a  s          area ratio   gap ``g - R``
-=============  =========  ===========  ==============
-0.2 m          1.35-1.19  1.34-1.25    3.2-3.8 cm
-1 m            1.96-1.60  1.60-1.43    8.6-12 cm
-6 m            3.32-2.60  2.71-2.21    21-32 cm
-=============  =========  ===========  ==============
+Tightness for plates with ``R`` = 0.09-0.2 m (first value for 0.09 m): the area ratio is the
+ellipse's area over the offset region's ``4 a R + pi R^2``; the gap, the largest distance from the
+ellipse to the offset curve (the clearance given away), is ``g - R``, reached at both vertices:
 
-The naive ``(a + R, b + R)`` ellipse lets a robot centre within 5.7 cm (``R = 0.09 m``, ``a = 1 m``)
-of the plate. The minimum-*area* containing ellipse would be tighter in area for long plates
-(ratio ~pi/2) but reaches ~40% of the half-length past each tip (2.4 m for a 6 m plate).
+=============  =========  ==========  ===========  =====================================
+half-length a  s = g / R  area ratio  gap g - R    naive ``(a + R, R)``: closest approach
+=============  =========  ==========  ===========  =====================================
+0.2 m          1.35-1.19  1.26-1.15   3.2-3.8 cm   6.2-16.3 cm (instead of 9-20 cm)
+0.5 m          1.64-1.38  1.46-1.28   5.8-7.6 cm   4.6-13.3 cm
+1 m            1.96-1.60  1.69-1.43   8.6-12 cm    3.5-10.7 cm
+2 m            2.38-1.90  2.00-1.65   12-18 cm     2.6-8.2 cm
+6 m            3.32-2.60  2.71-2.16   21-32 cm     1.5-5.0 cm
+=============  =========  ==========  ===========  =====================================
+
+A different growth per axis buys area, not clearance: the minimum-*area* containing ellipse has
+area ratio 1.47 (1 m plate, ``R = 0.09 m``) to 1.55 (6 m) but reaches 0.34 m (1 m) to 2.4 m (6 m)
+past each tip, where a robot needs to pass.
+
+Cost: ~0.7 ms of CPU for 32 obstacles (0.17 ms for the vertices, 0.03 ms per bisection step, on a
+shared 2-core machine); :func:`offset_containing` adds the construction of the result.
 
 :func:`swept_ellipse` models a moving opponent (the paper's future work): the disc swept along its
 motion over a horizon is a stadium, a plate along the path offset by the radius.
@@ -54,8 +64,8 @@ import numpy as np
 from team_planner.obstacles import Obstacles
 
 _NORMALS = 64  # support lines per quadrant, at uniform normal angles
-_BISECTIONS = 20  # on the growth: the bracket (< 0.42 (a + offset) wide) ends below 4e-7 (a + offset)
-_SAFETY = 1e-9  # relative margin on the growth, against rounding
+_BISECTIONS = 18  # on the growth: the bracket (< 0.42 (a + offset) wide) ends below 1.6e-6 (a + offset)
+_SAFETY = 1e-9  # relative margin on the growth, against rounding (plus 1e-12 a)
 _SQRT2 = math.sqrt(2.0)
 _STILL_M = 1e-9  # m: a swept segment shorter than twice this is a circle
 _FLOOR = 1e-9  # smallest offset used, relative to a (m/m); below the bisection's resolution
@@ -136,7 +146,7 @@ def _growth_m(a, b, delta):
         inside = (x2 + y2 * (big_a / (b + mid)) ** 2).max(axis=0) <= big_a * big_a
         np.copyto(hi, mid, where=inside)
         np.copyto(lo, mid, where=~inside)
-    grow = np.maximum(hi * (1.0 + _SAFETY), delta)
+    grow = np.maximum(hi * (1.0 + _SAFETY) + _SAFETY * 1e-3 * a, delta)  # and vertex rounding, ~1e-16 a
     return np.where(a == b, delta, np.where(delta > 0, grow, 0.0)).reshape(shape)
 
 

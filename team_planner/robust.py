@@ -49,7 +49,6 @@ from team_planner.planner import (
     free_velocity,
     obstacle_flows,
     obstacle_weights,
-    source_position,
     weight_distances,
     wrap_angle,
 )
@@ -71,6 +70,8 @@ class RobustParams:
         max_yaw_rate_radps: the curvature handle: the heading never turns faster.
         stop_radius_m: the robot stops this close to its goal.
         escape_speed_mps: speed while leaving a margin band or an obstacle.
+        approach_speed_mps: closing speed allowed at a soft outline; it must stop within the
+            margin (``approach**2 / (2 a_dec) < margin``), checked.
         stall_time_s: no progress towards the goal for this long starts a detour.
         detour_time_s, detour_distance_m: length and reach of one detour.
         final_heading_rad: heading to turn to on arrival, or None.
@@ -83,6 +84,7 @@ class RobustParams:
     max_yaw_rate_radps: float = 12.0
     stop_radius_m: float = 0.02
     escape_speed_mps: float = 0.8
+    approach_speed_mps: float = 0.4
     stall_time_s: float = 1.0
     detour_time_s: float = 0.6
     detour_distance_m: float = 1.0
@@ -103,6 +105,11 @@ class RobustParams:
             value = getattr(self, name)
             if not np.isfinite(value) or value <= 0:
                 raise ValueError(f"{name} must be finite and > 0, got {value!r}")
+        if self.approach_speed_mps**2 / (2 * self.max_decel_mps2) >= self.margin_m:
+            raise ValueError(
+                f"approach_speed_mps {self.approach_speed_mps} cannot stop within the margin {self.margin_m} m "
+                f"at max_decel_mps2 {self.max_decel_mps2}"
+            )
         if not np.isfinite(self.stop_radius_m) or self.stop_radius_m < 0:
             raise ValueError(f"stop_radius_m must be finite and >= 0, got {self.stop_radius_m!r}")
         if not self.flow.regulated:
@@ -114,6 +121,16 @@ class RobustParams:
             )
         if self.final_heading_rad is not None and not np.isfinite(self.final_heading_rad):
             raise ValueError(f"final_heading_rad must be finite or None, got {self.final_heading_rad!r}")
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class ObstacleSets:
+    """Per-call obstacle arrays: soft ellipses first (``n_soft`` of them), then plates."""
+
+    flow: Obstacles
+    hard: Obstacles
+    n_soft: int
+    active: np.ndarray | None
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -136,6 +153,7 @@ class SafetyModel:
     defense: np.ndarray
     margin_m: float
     robot_radius_m: float
+    static_sets: ObstacleSets | None = None  # the arrays a step uses when no teammate is added
 
 
 def safety_model(
@@ -158,14 +176,16 @@ def safety_model(
     half = None
     if field_size_m is not None:
         half = complex(field_size_m[0] / 2 - robot_radius_m, field_size_m[1] / 2 - robot_radius_m)
+    plates = Obstacles.concat(*plates)
     return SafetyModel(
         hard=hard,
         soft=soft,
-        plates=Obstacles.concat(*plates),
+        plates=plates,
         field_half=half,
         defense=np.array(rects, dtype=float).reshape(-1, 4),
         margin_m=float(margin_m),
         robot_radius_m=float(robot_radius_m),
+        static_sets=ObstacleSets(Obstacles.concat(soft, plates), hard, len(soft), None),
     )
 
 
@@ -182,7 +202,7 @@ class RobotState:
 
     z: np.ndarray
     theta_rad: np.ndarray
-    speed_mps: np.ndarray
+    speed_mps: np.ndarray  # signed: negative while backing out of a band
     t_s: np.ndarray
     goal: np.ndarray  # the (reachable) goal the progress below refers to
     best_distance_m: np.ndarray
@@ -190,6 +210,7 @@ class RobotState:
     detour_left_s: np.ndarray
     detour_target: np.ndarray
     detours: np.ndarray  # count; its parity picks the detour side
+    clearance_m: np.ndarray  # the last step's clearance to the soft shapes (closing speed)
 
 
 def initial_state(z, theta_rad, speed_mps=0.0, t_s=0.0) -> RobotState:
@@ -208,6 +229,7 @@ def initial_state(z, theta_rad, speed_mps=0.0, t_s=0.0) -> RobotState:
         detour_left_s=zeros,
         detour_target=z.copy(),
         detours=np.zeros(n, dtype=int),
+        clearance_m=np.full(n, np.inf),
     )
 
 
@@ -222,20 +244,10 @@ class Diagnostics:
     blocked: np.ndarray  # a step into a hard shape was refused
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class ObstacleSets:
-    """Per-call obstacle arrays: soft ellipses first (``n_soft`` of them), then plates."""
-
-    flow: Obstacles
-    hard: Obstacles
-    n_soft: int
-    active: np.ndarray | None
-
-
 def obstacle_sets(model: SafetyModel, z=None, teammates=True) -> ObstacleSets:
     """The arrays one step uses; with ``z`` (N,) every other robot joins as a circle."""
     if z is None or not teammates or len(z) < 2:
-        return ObstacleSets(Obstacles.concat(model.soft, model.plates), model.hard, len(model.soft), None)
+        return model.static_sets
     n = len(z)
     others = np.broadcast_to(z, (n, n))
     r = model.robot_radius_m
@@ -250,49 +262,69 @@ def obstacle_sets(model: SafetyModel, z=None, teammates=True) -> ObstacleSets:
 def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params: RobustParams):
     """One robust step of h for N robots towards ``goal`` (N,) complex (already reachable).
 
-    Returns the new :class:`RobotState` and :class:`Diagnostics`.
+    Returns the new :class:`RobotState` and :class:`Diagnostics`. The common case (no robot in
+    a margin band, none detouring) is a short run of numpy calls; the rest only runs when needed.
     """
-    h, flow = params.flow.step_s, params.flow
-    z, theta, goal = state.z, state.theta_rad, np.broadcast_to(goal, state.z.shape)
+    h = params.flow.step_s
+    z, theta = state.z, state.theta_rad
+    goal = np.broadcast_to(goal, z.shape)
     state = _track_progress(state, goal, sets, model, params)
     detouring = state.detour_left_s > 0
-    target = np.where(detouring, state.detour_target, goal)
+    any_detour = bool(detouring.any())
+    target = np.where(detouring, state.detour_target, goal) if any_detour else goal
     with np.errstate(all="ignore"):
-        direction, sink_dir, clearance = _flow_direction(z, theta, target, sets, flow)
-        if detouring.any():  # a detour waypoint is in plain sight: head straight at it
-            direction = np.where(detouring, _unit(state.detour_target - z, theta), direction)
-        escape, depth = _escape(z, sets, model)
-        in_band = depth > 0
-        if in_band.any():
-            direction = _blend_escape(direction, escape, depth, model.margin_m)
+        heading = np.exp(1j * theta)
+        wanted, sink, clearance = _flow(z, heading, target, sets, params.flow)
+        if any_detour:  # a detour waypoint is in plain sight: head straight at it
+            wanted = np.where(detouring, state.detour_target - z, wanted)
+        in_band = (clearance < 0) | _in_region_band(z, model)
+        any_band = bool(in_band.any())
+        if any_band:
+            escape, depth = _escape(z, sets, model)
+            wanted = _blend_escape(_unit(wanted, heading), escape, depth, model.margin_m)
+        heading_error = np.angle(wanted * np.conj(heading))
+        goal_error = np.abs(np.angle(sink * np.conj(heading)))  # the source only delays this turn
+    heading_error = np.where(np.isfinite(heading_error), heading_error, 0.0)
+    goal_error = np.where(np.isfinite(goal_error), goal_error, 0.0)
     distance = np.abs(goal - z)
-    arrived = (distance <= params.stop_radius_m) & ~detouring
-    heading_error = wrap_angle(np.angle(direction) - theta)
-    plain = ~(in_band | detouring)
-    # the sink alone says where the goal lies; the source only delays the turn towards it
-    goal_error = np.where(plain, np.abs(wrap_angle(np.angle(sink_dir) - theta)), np.abs(heading_error))
+    arrived = distance <= params.stop_radius_m
+    if any_detour:
+        arrived &= ~detouring
+    plain = ~(in_band | detouring) if (any_band or any_detour) else True
     away = plain & (goal_error > HEADING_AWAY_RAD)
     heading_error = np.where(away, np.pi / 2, heading_error)  # break the symmetry: turn left
-    if params.final_heading_rad is not None:
-        heading_error = np.where(arrived, wrap_angle(params.final_heading_rad - theta), heading_error)
-    else:
-        heading_error = np.where(arrived, 0.0, heading_error)
-    reverse = in_band & (np.abs(heading_error) > np.pi / 2 + 0.2)  # back out rather than turn first
-    heading_error = np.where(reverse, wrap_angle(heading_error + np.pi), heading_error)
+    final = 0.0 if params.final_heading_rad is None else wrap_angle(params.final_heading_rad - theta)
+    heading_error = np.where(arrived, final, heading_error)
+    reverse = False
+    if any_band:  # back out rather than turn first
+        reverse = in_band & (np.abs(heading_error) > np.pi / 2 + 0.2)
+        heading_error = np.where(reverse, wrap_angle(heading_error + np.pi), heading_error)
     heading_error = np.where(np.abs(heading_error) > np.pi - 0.15, np.abs(heading_error), heading_error)  # no flip-flop
     limit = params.max_yaw_rate_radps * h
     turn = np.minimum(np.maximum(heading_error, -limit), limit)
     theta_next = theta + turn
     turn_error = np.where(plain, np.maximum(goal_error, np.abs(heading_error)), np.abs(heading_error))
-    speed = _speed(state.speed_mps, distance, heading_error, turn_error, in_band, arrived, params)
-    signed = np.where(reverse, -speed, speed)
-    z_next = z + h * signed * np.exp(1j * theta_next)
-    blocked = np.zeros(z.shape, dtype=bool)
-    if in_band.any():  # only near a hard shape can a step of V h < margin reach one
+    wanted_speed = _wanted_speed(distance, heading_error, turn_error, in_band, arrived, params)
+    if any_band:
+        wanted_speed = np.where(reverse, -wanted_speed, wanted_speed)
+    speed = _accelerate(state.speed_mps, wanted_speed, params)
+    with np.errstate(invalid="ignore"):  # inf - inf on the first step
+        closing = (state.clearance_m - clearance) / h
+    approach = closing > 1e-6
+    if approach.any():
+        # brake for what is ahead: the closing speed must allow a stop at the soft outline at
+        # the approach speed, which itself stops well within the margin
+        stoppable = np.sqrt(2.0 * params.max_decel_mps2 * np.maximum(clearance, 0.0) + params.approach_speed_mps**2)
+        previous = np.abs(state.speed_mps)
+        cap = np.where(approach, stoppable * previous / np.where(approach, closing, 1.0), np.inf)
+        cap = np.maximum(cap, previous - params.max_decel_mps2 * h)
+        speed = np.sign(speed) * np.minimum(np.abs(speed), cap)
+    z_next = z + h * speed * np.exp(1j * theta_next)
+    blocked = False
+    if any_band:  # only near a hard shape can a step of V h < margin reach one
         blocked = _violates(z_next, sets.hard, model) & ~_violates(z, sets.hard, model)
         z_next = np.where(blocked, z, z_next)
         speed = np.where(blocked, 0.0, speed)
-        signed = np.where(blocked, 0.0, signed)
     mode = np.select([in_band, detouring, arrived], [ESCAPING, DETOUR, ARRIVED], NORMAL)
     new_state = replace(
         state,
@@ -300,39 +332,59 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
         theta_rad=wrap_angle(theta_next),
         speed_mps=speed,
         t_s=state.t_s + h,
-        detour_left_s=np.maximum(state.detour_left_s - h, 0.0),
+        detour_left_s=np.maximum(state.detour_left_s - h, 0.0) if any_detour else state.detour_left_s,
+        clearance_m=clearance,
     )
-    diagnostics = Diagnostics(mode, signed * np.exp(1j * theta_next), turn / h, clearance, blocked)
-    return new_state, diagnostics
+    blocked = np.broadcast_to(blocked, z.shape)
+    return new_state, Diagnostics(mode, speed * np.exp(1j * theta_next), turn / h, clearance, blocked)
 
 
-def _flow_direction(z, theta, target, sets: ObstacleSets, flow: FlowParams):
-    """Unit direction of the paper's flow, of its sink part alone, and the soft clearance."""
-    source = source_position(z, theta, flow)
+def _flow(z, heading, target, sets: ObstacleSets, flow: FlowParams):
+    """The paper's flow velocity, its sink part alone, and the clearance to the soft shapes.
+
+    Velocities (N,) complex, unnormalised (may be inf/nan at singular points); clearance (N,) m,
+    negative inside a soft ellipse (the confocal weighting distance is exact in sign).
+    """
+    source = z - flow.d_m * heading
     obstacles = sets.flow
     if obstacles.center.shape[-1] == 0:
-        total = free_velocity(z, source, target, flow)
         sink = free_velocity(z, source, target, replace(flow, Qs_over_Qe=0.0))
-        return _unit(total, theta), _unit(sink, theta), np.full(z.shape, np.inf)
+        return free_velocity(z, source, target, flow), sink, np.full(z.shape, np.inf)
     sink, src, zc = obstacle_flows(z, source, target, obstacles, flow)
     distance = weight_distances(z, obstacles, flow.weighting, zc)
     alpha = obstacle_weights(distance, sets.active)
-    if sets.active is not None:
-        sink = np.where(sets.active, sink, 0.0)
-        src = None if src is None else np.where(sets.active, src, 0.0)
-    sink_sum = np.sum(alpha * sink, axis=-1)
-    total = sink_sum if src is None else sink_sum + np.sum(alpha * src, axis=-1)
     soft = distance[:, : sets.n_soft]
     if sets.active is not None:
+        # inactive entries have zero weight, but a robot's own circle may give nan velocities
+        sink, src = np.where(sets.active, sink, 0.0), None if src is None else np.where(sets.active, src, 0.0)
         soft = np.where(sets.active[:, : sets.n_soft], soft, np.inf)
-    clearance = soft.min(axis=-1, initial=np.inf)
-    return _unit(total, theta), _unit(sink_sum, theta), clearance
+    sink_sum = np.einsum("nm,nm->n", alpha, sink)
+    total = sink_sum if src is None else sink_sum + np.einsum("nm,nm->n", alpha, src)
+    return total, sink_sum, soft.min(axis=-1, initial=np.inf)
 
 
-def _unit(velocity, theta):
+def _unit(velocity, heading):
+    """Unit vectors along ``velocity``; the heading where it is zero or not finite."""
     speed = np.abs(velocity)
-    ok = np.isfinite(velocity) & (speed > 1e-300)
-    return np.where(ok, velocity / np.where(ok, speed, 1.0), np.exp(1j * theta))
+    ok = np.isfinite(speed) & (speed > 1e-300)
+    return np.where(ok, velocity / np.where(ok, speed, 1.0), heading)
+
+
+def _in_region_band(z, model: SafetyModel):
+    """Whether each robot is off the field's soft rectangle or in a defense area's band."""
+    if model.field_half is None and not len(model.defense):
+        return False
+    bad = False
+    if model.field_half is not None:
+        bad = (np.abs(z.real) > model.field_half.real - model.margin_m) | (
+            np.abs(z.imag) > model.field_half.imag - model.margin_m
+        )
+    if len(model.defense):
+        m = model.margin_m
+        x, y = z.real[:, None], z.imag[:, None]
+        d = model.defense
+        bad = bad | ((x > d[:, 0] - m) & (x < d[:, 1] + m) & (y > d[:, 2] - m) & (y < d[:, 3] + m)).any(axis=1)
+    return bad
 
 
 def _escape(z, sets: ObstacleSets, model: SafetyModel):
@@ -384,30 +436,43 @@ def _escape(z, sets: ObstacleSets, model: SafetyModel):
 
 
 def _blend_escape(direction, escape, depth, margin_m):
-    """Inside a band: never head inward, and lean outward the deeper the robot is."""
+    """Inside a band: never head inward, and lean outward the deeper the robot is.
+
+    A flow straight into the shape (a symmetric head-on approach meets the stagnation point)
+    leaves nothing to slide along: the robot then slides along the outline on the side the flow
+    leans to, the left one on an exact tie.
+    """
     inward = np.minimum((direction * np.conj(escape)).real, 0.0)
     slide = direction - inward * escape
-    w = np.clip(depth / margin_m, 0.0, 1.0)[...]
+    lean = np.where((direction * np.conj(escape)).imag >= 0, 1j, -1j)
+    slide = np.where(np.abs(slide) < 0.5, escape * lean, slide)
+    w = np.clip(depth / margin_m, 0.0, 1.0)
     blended = (1.0 - w) * slide + w * escape
     norm = np.abs(blended)
     return np.where(depth > 0, np.where(norm > 1e-12, blended / np.where(norm > 0, norm, 1), escape), direction)
 
 
-def _speed(speed, distance, heading_error, turn_error, in_band, arrived, params: RobustParams):
-    """Arrival profile, turning and band limits, under acceleration limits, (N,) m/s.
+def _wanted_speed(distance, heading_error, turn_error, in_band, arrived, params: RobustParams):
+    """Arrival profile, turning and band limits on the speed, (N,) m/s >= 0.
 
     ``turn_error``: how far the heading is off where the robot should go; the robot slows down
     to turn tighter, and turns in place beyond 90 degrees.
     """
-    h = params.flow.step_s
     arrival = np.sqrt(2.0 * params.max_decel_mps2 * np.maximum(distance - params.stop_radius_m, 0.0))
     turning = params.flow.V_mps * np.maximum(np.cos(turn_error), 0.0)
     wanted = np.minimum(np.minimum(params.flow.V_mps, arrival), turning)
     # in a band only the part of the motion along the way out is allowed: turn first
     along = params.escape_speed_mps * np.maximum(np.cos(heading_error), 0.0)
     wanted = np.where(in_band, np.minimum(wanted, along), wanted)
-    wanted = np.where(arrived, 0.0, wanted)
-    return np.clip(wanted, speed - params.max_decel_mps2 * h, speed + params.max_accel_mps2 * h).clip(0.0)
+    return np.where(arrived, 0.0, wanted)
+
+
+def _accelerate(speed, wanted, params: RobustParams):
+    """Signed speed moved towards ``wanted`` within the acceleration and braking limits."""
+    h = params.flow.step_s
+    up = np.where(speed >= 0, params.max_accel_mps2, params.max_decel_mps2) * h
+    down = np.where(speed > 0, params.max_decel_mps2, params.max_accel_mps2) * h
+    return speed + np.minimum(np.maximum(wanted - speed, -down), up)
 
 
 def _violates(z, hard: Obstacles, model: SafetyModel):
@@ -526,7 +591,7 @@ def reachable_target(target, model: SafetyModel, passes: int = 3):
             moved |= inside
         if not moved.any():
             break
-    return goal, ~np.isclose(goal, np.atleast_1d(target), rtol=0, atol=1e-12)
+    return goal, np.abs(goal - np.atleast_1d(target)) > 1e-12
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -565,7 +630,7 @@ def plan_interval(
     for _ in range(count):
         before = state.theta_rad
         state, diag = step(state, goal, sets, model, params)
-        travelled += np.abs(diag.velocity_mps) * h * np.sign((diag.velocity_mps * np.exp(-1j * state.theta_rad)).real)
+        travelled += state.speed_mps * h
         turned += wrap_angle(state.theta_rad - before)
     duration = count * h
     command = Command(

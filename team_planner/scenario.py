@@ -44,6 +44,7 @@ ROBUST_KEYS = {
     "max_yaw_rate": "max_yaw_rate_radps",
     "stop_radius": "stop_radius_m",
     "escape_speed": "escape_speed_mps",
+    "approach_speed": "approach_speed_mps",
     "stall_time": "stall_time_s",
     "detour_time": "detour_time_s",
     "detour_distance": "detour_distance_m",

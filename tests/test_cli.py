@@ -99,6 +99,8 @@ def test_bench_planner_prints_every_row():
     rows = json.loads(result.stdout.splitlines()[-1])["rows"]
     cases = [r["case"] for r in rows]
     assert cases[:4] == [f"1 robot, M = {m}" for m in (1, 8, 32, 128)]
-    assert cases[4:] == ["11 robots, M = 32"] * 2
+    assert cases[4:6] == ["11 robots, M = 32"] * 2
+    assert cases[6:10] == [f"1 robot, M = {m}" for m in (1, 8, 32, 128)] and cases[10] == "11 robots, M = 32"
+    assert [r["call"] for r in rows[6:]] == ["robust step"] * 4 + ["robust step (one batched call)"]
     assert all(r["median_us_per_call"] > 0 for r in rows)
     assert "cores" in result.stdout.splitlines()[0]

@@ -12,6 +12,8 @@ import numpy as np
 from team_planner.generate import random_obstacles, random_points
 from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, Obstacles, circles
 from team_planner.planner import FlowParams, step, team_step
+from team_planner.robust import RobustParams, initial_state, obstacle_sets, safety_model
+from team_planner.robust import step as robust_step
 
 OBSTACLE_COUNTS = (1, 8, 32, 128)
 TEAM_SIZE = 11
@@ -37,6 +39,8 @@ def bench_planner(args) -> int:
     params = FlowParams()
     rows = [_single_row(rng, params, m, args.calls) for m in OBSTACLE_COUNTS]
     rows += _team_rows(rng, params, max(args.calls // 4, 50))
+    rows += [_robust_row(rng, m, args.calls) for m in OBSTACLE_COUNTS]
+    rows.append(_robust_team_row(rng, max(args.calls // 4, 50)))
     print(machine_line())
     print(f"{'case':<22} {'call':<30} {'us/call':>9} {'us/robot':>9}")
     for r in rows:
@@ -78,6 +82,31 @@ def _team_rows(rng, params, calls):
         _row(case, "team_step (one batched call)", batched, TEAM_SIZE),
         _row(case, "step per robot (Python loop)", _median_us(looped, calls), TEAM_SIZE),
     ]
+
+
+def _robust_row(rng, m: int, calls: int) -> dict:
+    """One robust step of one robot among ``m`` random obstacles (shapes built beforehand)."""
+    params = RobustParams()
+    model = safety_model(random_obstacles(rng, m), DEFAULT_ROBOT_RADIUS_M, params.margin_m)
+    z, goal = random_points(rng, calls), random_points(rng, calls)
+    theta = rng.uniform(-np.pi, np.pi, calls)
+    states = [initial_state(z[i], theta[i], 2.0) for i in range(calls)]
+    sets = model.static_sets
+    us = _median_us(lambda i: robust_step(states[i], goal[i : i + 1], sets, model, params), calls)
+    return _row(f"1 robot, M = {m}", "robust step", us, 1)
+
+
+def _robust_team_row(rng, calls: int) -> dict:
+    """A robust step of 11 robots among 32 obstacles in one call, teammates as circles."""
+    params = RobustParams()
+    model = safety_model(random_obstacles(rng, TEAM_OBSTACLES), DEFAULT_ROBOT_RADIUS_M, params.margin_m)
+    z = random_points(rng, (calls, TEAM_SIZE))
+    goal = random_points(rng, (calls, TEAM_SIZE))
+    theta = rng.uniform(-np.pi, np.pi, (calls, TEAM_SIZE))
+    states = [initial_state(z[i], theta[i], 2.0) for i in range(calls)]
+    sets = [obstacle_sets(model, z[i]) for i in range(calls)]
+    us = _median_us(lambda i: robust_step(states[i], goal[i], sets[i], model, params), calls)
+    return _row(f"{TEAM_SIZE} robots, M = {TEAM_OBSTACLES}", "robust step (one batched call)", us, TEAM_SIZE)
 
 
 def _inflated(obstacles: Obstacles) -> Obstacles:

@@ -1,0 +1,275 @@
+"""Robust mode: safety, traps, arrival, frame-rate independence, curvature handle, moving obstacles."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from team_planner.obstacles import circles, ellipses, signed_distance
+from team_planner.offset import swept_ellipse
+from team_planner.planner import FlowParams, wrap_angle
+from team_planner.robust import (
+    DETOUR,
+    RobustParams,
+    initial_state,
+    plan_interval,
+    reachable_target,
+    safety_model,
+)
+from team_planner.scenario import parse_scenario, run, summarize, unicycle
+from tests.test_scenario import base
+
+R = 0.09
+
+
+def field_scenario(**overrides) -> dict:
+    data = base(
+        field={"length": 12.0, "width": 9.0},
+        defense_areas=[
+            {"center": [-6.0, 0.0], "depth": 1.8, "width": 3.6},
+            {"center": [6.0, 0.0], "depth": 1.8, "width": 3.6},
+        ],
+        params={"V": 3.0},
+        max_time=12.0,
+    )
+    data.update(overrides)
+    return data
+
+
+def robust_run(data: dict, frame_rate_hz=None):
+    scenario = parse_scenario(data)
+    traj = run(scenario, mode="robust", frame_rate_hz=frame_rate_hz)
+    return scenario, traj, summarize(scenario, traj)
+
+
+def assert_safe(metrics):
+    assert metrics.collisions == 0 and metrics.field_violations == 0 and metrics.defense_violations == 0
+
+
+def test_params_reject_a_step_longer_than_the_margin():
+    with pytest.raises(ValueError, match="shorter than the margin"):
+        RobustParams(flow=FlowParams(V_mps=3.5, rate_hz=60), margin_m=0.05)
+    with pytest.raises(ValueError, match="cruise speed"):
+        RobustParams(flow=FlowParams(V_mps=None))
+    with pytest.raises(ValueError, match="approach_speed"):
+        RobustParams(approach_speed_mps=1.0)
+    with pytest.raises(ValueError, match="margin_m"):
+        RobustParams(margin_m=-0.1)
+
+
+def test_scenario_robust_section_is_parsed_and_checked():
+    sc = parse_scenario(base(robust={"margin": 0.08, "max_yaw_rate": 5.0, "final_heading": 1.0}))
+    params = sc.robust_params()
+    assert (params.margin_m, params.max_yaw_rate_radps, params.final_heading_rad) == (0.08, 5.0, 1.0)
+    assert params.flow.weighting == "confocal"
+    with pytest.raises(ValueError, match="unknown robust key"):
+        parse_scenario(base(robust={"margn": 0.1}))
+
+
+def test_soft_shapes_keep_the_margin_beyond_the_hard_ones():
+    physical = ellipses(np.array([0j, 2 + 1j]), [1.0, 0.4], [0.0, 0.2], [0.3, -1.0])
+    model = safety_model(physical, R, 0.05)
+    t = np.linspace(0, 2 * np.pi, 4000)
+    for k in range(2):
+        outline = model.soft.center[k] + model.soft.turn[k] * (
+            model.soft.a_m[k] * np.cos(t) + 1j * model.soft.b_m[k] * np.sin(t)
+        )
+        to_hard = signed_distance(
+            outline[:, None],
+            ellipses(model.hard.center[k : k + 1], model.hard.a_m[k], model.hard.b_m[k], model.hard.angle_rad[k]),
+        )
+        to_physical = signed_distance(
+            outline[:, None],
+            ellipses(physical.center[k : k + 1], physical.a_m[k], physical.b_m[k], physical.angle_rad[k]),
+        )
+        assert to_hard.min() >= 0.05 - 1e-6 and to_physical.min() >= R + 0.05 - 1e-6
+
+
+def test_target_inside_an_obstacle_moves_to_the_nearest_reachable_point_and_is_reached():
+    data = field_scenario(
+        obstacles=[{"center": [1.0, 0.0], "semi_axes": [0.5, 0.3], "angle": 0.0}], targets=[{"x": 1.1, "y": 0.05}]
+    )
+    scenario, traj, metrics = robust_run(data)
+    model = scenario.safety_model(0.05)
+    goal = traj.goal[-1]
+    assert metrics.goal_adjusted and metrics.reached and abs(traj.z[-1] - goal) <= 0.05
+    assert signed_distance(np.array([goal])[:, None], model.soft)[0, 0] >= 0
+    # nearest: no point of the soft outline is much closer to the requested target
+    t = np.linspace(0, 2 * np.pi, 20000)
+    s = model.soft
+    outline = s.center[0] + s.turn[0] * (s.a_m[0] * np.cos(t) + 1j * s.b_m[0] * np.sin(t))
+    assert abs(goal - (1.1 + 0.05j)) <= np.abs(outline - (1.1 + 0.05j)).min() + 2e-3
+    assert_safe(metrics)
+
+
+def test_targets_off_the_field_or_in_a_defense_area_are_pulled_out():
+    model = safety_model(circles(np.array([0j]), 0.1), R, 0.05, (12.0, 9.0), [(6 + 0j, 1.8, 3.6)])
+    goal, adjusted = reachable_target(np.array([7.0 + 0j, 5.5 + 0.2j, 0.0 + 6.0j, 2.0 + 2.0j]), model)
+    assert adjusted.tolist() == [True, True, True, False]
+    assert goal[3] == 2 + 2j
+    assert np.all(np.abs(goal.real) <= 6 - R - 0.05) and np.all(np.abs(goal.imag) <= 4.5 - R - 0.05)
+    assert np.all(~((goal.real > 6 - 1.8 - R - 0.05) & (np.abs(goal.imag) < 1.8 + R + 0.05)))
+
+
+def test_start_inside_an_obstacle_leaves_by_the_shortest_way():
+    data = field_scenario(
+        obstacles=[{"center": [0.0, 0.0], "semi_axes": [0.8, 0.2], "angle": 0.0}],
+        start={"x": 0.1, "y": 0.1, "theta": 0.0},
+        targets=[{"x": 0.0, "y": 3.0}],
+    )
+    _, traj, metrics = robust_run(data)
+    assert metrics.started_in_contact and metrics.reached
+    gaps = signed_distance(traj.z[:, None], ellipses(np.array([0j]), 0.8, 0.2)) - R
+    first_clear = int(np.argmax(gaps >= 0))
+    exit_move = traj.z[first_clear] - traj.z[0]
+    assert abs(exit_move.real) < 0.3 * abs(exit_move.imag)  # out across the thin side, not along the long one
+    assert traj.t_s[first_clear] < 1.0
+    assert_safe(metrics)
+
+
+@pytest.mark.parametrize("start", [{"x": 0.0, "y": 4.48, "theta": 1.2}, {"x": 5.0, "y": 0.5, "theta": 0.0}])
+def test_robot_off_the_field_or_in_a_defense_area_returns_to_the_legal_side(start):
+    data = field_scenario(obstacles=[], start=start, targets=[{"x": -1.0, "y": -1.0}])
+    scenario, traj, metrics = robust_run(data)
+    assert metrics.reached and metrics.field_violations == 0 and metrics.defense_violations == 0
+    legal = int(np.argmax(~_outside(scenario, traj.z)))
+    way_out = 0.14 if start["y"] > 4 else 5.0 - (6 - 1.8 - R)  # to the field line / the area's front
+    assert traj.t_s[legal] < way_out / scenario.robust_params().escape_speed_mps + 0.5
+
+
+def _outside(scenario, z):
+    from team_planner.scenario import defense_violations, field_violations
+
+    return field_violations(scenario, z) | defense_violations(scenario, z)
+
+
+def test_heading_exactly_away_from_the_goal_turns_and_arrives():
+    data = field_scenario(obstacles=[], start={"x": -1.0, "y": 0.0, "theta": np.pi}, targets=[{"x": 3.0, "y": 0.0}])
+    _, _traj, metrics = robust_run(data)
+    assert metrics.reached and metrics.path_length_m < 1.3 * metrics.straight_line_m
+    paper = summarize(parse_scenario(data), run(parse_scenario(data), mode="paper"))
+    assert not paper.reached or paper.path_length_m > 2 * metrics.path_length_m  # ERRATA 8: it runs away
+
+
+def test_head_on_symmetric_approach_breaks_symmetry_and_arrives():
+    data = field_scenario(
+        obstacles=[{"center": [0.0, 0.0], "semi_axes": [0.3, 0.3], "angle": 0.0}],
+        start={"x": -2.0, "y": 0.0, "theta": 0.0},
+        targets=[{"x": 2.0, "y": 0.0}],
+    )
+    _, _traj, metrics = robust_run(data)
+    assert metrics.reached
+    assert_safe(metrics)
+    assert metrics.physical_clearance_m > 0.0
+
+
+def test_concave_trap_is_left_by_a_detour_without_endless_dithering():
+    """A U of plates open away from the goal: the flow's stagnation pocket would hold the robot."""
+    cup = [
+        {"center": [0.6, 0.0], "semi_axes": [1.0, 0.0], "angle": np.pi / 2},
+        {"center": [0.0, 1.0], "semi_axes": [0.6, 0.0], "angle": 0.0},
+        {"center": [0.0, -1.0], "semi_axes": [0.6, 0.0], "angle": 0.0},
+    ]
+    data = field_scenario(
+        obstacles=cup, start={"x": -0.1, "y": 0.0, "theta": 0.0}, targets=[{"x": 3.0, "y": 0.0}], max_time=20.0
+    )
+    _, traj, metrics = robust_run(data)
+    assert metrics.reached
+    assert_safe(metrics)
+    assert (traj.mode == DETOUR).any()
+
+
+def test_arrival_brakes_smoothly_stops_within_tolerance_and_holds():
+    data = field_scenario(
+        obstacles=[],
+        start={"x": -3.0, "y": 0.0, "theta": 0.0},
+        targets=[{"x": 2.0, "y": 0.5}],
+        robust={"max_decel": 2.0, "final_heading": 1.0},
+    )
+    scenario, traj, metrics = robust_run(data)
+    params = scenario.robust_params()
+    model = scenario.safety_model(params.margin_m)
+    assert metrics.reached and abs(traj.z[-1] - (2 + 0.5j)) <= 0.05
+    speed = np.abs(traj.velocity_mps)
+    assert np.all(np.diff(speed) >= -params.max_decel_mps2 * params.flow.step_s - 1e-9)  # never brakes harder
+    target = 2 + 0.5j
+    first_in = int(np.argmax(np.abs(traj.z - target) <= 0.05))
+    assert np.abs(traj.z[first_in:] - target).max() <= 0.05  # no overshoot out of the tolerance
+    # hold: two more seconds from the final state stay put, turned to the final heading
+    state = initial_state(traj.z[-1], traj.theta_rad[-1], 0.0)
+    for k in range(256):
+        state, _command = plan_interval(state, target, model, params, (k + 1) * params.flow.step_s, teammates=False)
+    assert abs(state.z[0] - traj.z[-1]) < 0.01 and state.speed_mps[0] == 0.0
+    assert abs(wrap_angle(state.theta_rad[0] - 1.0)) < np.deg2rad(2)
+
+
+def path_gap(a, b):
+    """Largest distance from a point of path a to the polyline b (sampled densely), m."""
+    t = np.linspace(0, 1, 8)[:-1]
+    dense = (b[:-1, None] + (b[1:] - b[:-1])[:, None] * t).ravel()
+    return max(np.abs(dense - p).min() for p in a)
+
+
+def test_same_path_at_30_60_and_128_hz_world_frames():
+    data = field_scenario(
+        obstacles=[
+            {"center": [0.0, 0.3], "semi_axes": [0.5, 0.25], "angle": 0.4},
+            {"center": [1.8, -0.6], "semi_axes": [0.2, 0.2], "angle": 0.0},
+        ],
+        start={"x": -3.0, "y": -0.5, "theta": 0.8},
+        targets=[{"x": 3.0, "y": 0.4}],
+    )
+    paths = {hz: robust_run(data, hz)[1].z for hz in (30, 60, 128)}
+    for hz in (30, 60):
+        assert path_gap(paths[hz], paths[128]) < 0.04 and path_gap(paths[128], paths[hz]) < 0.04
+    paper = {hz: run(parse_scenario({**data, "params": {"V": 3.0, "rate_hz": hz}}), mode="paper").z for hz in (30, 128)}
+    assert path_gap(paper[30], paper[128]) > 0.1  # the paper's path depends on the step (ERRATA 7)
+
+
+@pytest.mark.parametrize("limit", [3.0, 8.0])
+def test_yaw_rate_never_exceeds_the_curvature_handle(limit):
+    data = field_scenario(
+        obstacles=[{"center": [0.0, 0.0], "semi_axes": [0.4, 0.2], "angle": 1.0}],
+        start={"x": -2.0, "y": 0.3, "theta": 2.5},
+        targets=[{"x": 2.0, "y": -1.0}],
+        robust={"max_yaw_rate": limit},
+    )
+    scenario, traj, metrics = robust_run(data)
+    h = scenario.robust_params().flow.step_s
+    per_step = np.abs(wrap_angle(np.diff(traj.theta_rad))) / h
+    assert metrics.reached and per_step.max() <= limit + 1e-9
+    assert np.abs(traj.yaw_rate_radps).max() <= limit + 1e-9
+
+
+def crossing_contacts(swept: bool, seed: int) -> int:
+    """Rows in contact with opponents crossing the robot's path, planning with circles or swept ellipses."""
+    rng = np.random.default_rng(seed)
+    params = RobustParams(flow=FlowParams(V_mps=2.5, weighting="confocal"))
+    frame = 1 / 60
+    count = 6
+    xs = np.linspace(-2.0, 2.0, count) + rng.uniform(-0.2, 0.2, count)
+    speed = rng.uniform(1.5, 3.0, count) * rng.choice([-1, 1], count)
+    pos = xs + 1j * (-speed * rng.uniform(0.4, 1.4, count))  # each crosses y = 0 at a random time
+    vel = 1j * speed
+    z, theta = -3.5 + 0j, 0.0
+    state = initial_state(z, theta, 0.0)
+    contacts = 0
+    for k in range(int(6.0 / frame)):
+        physical = swept_ellipse(pos, R, vel, 0.6) if swept else circles(pos, R)
+        model = safety_model(physical, R, params.margin_m, (12.0, 9.0))
+        state = replace(state, z=np.array([z]), theta_rad=np.array([theta]))
+        state, command = plan_interval(state, 3.5 + 0j, model, params, (k + 1) * frame, teammates=False)
+        z, theta = unicycle(z, theta, command.forward_speed_mps[0], command.yaw_rate_radps[0], frame)
+        pos = pos + vel * frame
+        contacts += int(np.any(np.abs(pos - z) < 2 * R))
+        if abs(z - 3.5) < 0.05:
+            break
+    return contacts
+
+
+def test_swept_ellipses_for_moving_opponents_give_fewer_contacts_than_circles():
+    static = sum(crossing_contacts(False, seed) for seed in range(3))
+    swept = sum(crossing_contacts(True, seed) for seed in range(3))
+    assert static > 0 and swept < static
