@@ -72,7 +72,9 @@ def summary(results: list[dict], mode: str) -> dict:
     reachable_rows = [r[mode] for r in results if r["reachable"]]
     reached = [m for m in rows if m["reached"]]
     ratio = [m["path_length_m"] / max(m["straight_line_m"], 1e-9) for m in reached]
-    clearances = [m["physical_clearance_m"] for m in rows if m["physical_clearance_m"] is not None]
+    # a robot that starts in contact (pushed) is clear by a hair just after it gets out
+    clearances = [m["physical_clearance_m"] for m in rows if m["physical_clearance_m"] is not None
+                  and not m["started_in_contact"]]  # fmt: skip
     return {
         "mode": mode,
         "scenarios": len(rows),
@@ -100,7 +102,7 @@ COLUMNS = [
     ("in_defense_area", "entered a defense area", "{}"),
     ("path_ratio_median", "path/straight median", "{:.3f}"),
     ("path_ratio_p95", "path/straight p95", "{:.3f}"),
-    ("min_physical_clearance_m", "min clearance m", "{:.4f}"),
+    ("min_physical_clearance_m", "min clearance m (starts in contact excluded)", "{:.4f}"),
     ("time_to_goal_median_s", "time to goal median s", "{:.2f}"),
     ("compute_us_per_step_median", "us/step median", "{:.0f}"),
 ]
