@@ -99,3 +99,11 @@ def test_eq6_and_exact_give_the_same_single_obstacle_path_on_fig5():
         data["params"]["velocity_map"] = velocity_map
         paths.append(run(parse_scenario(data)).z)
     assert len(paths[0]) == len(paths[1]) and np.abs(paths[0] - paths[1]).max() < 1e-9
+
+
+def test_paper_mode_is_pinned():
+    """The faithful reference must not drift when the robust mode changes (figures of fig12)."""
+    _, traj, metrics = outcome("fig12_robocup")
+    assert metrics.steps == 419 and metrics.time_to_goal_s == 419 / 128
+    assert metrics.min_clearance_m == pytest.approx(0.17035060895247, rel=1e-10)
+    assert traj.z[-1] == pytest.approx(complex(3.4666350200273275, 2.9691270331994026), abs=1e-9)
