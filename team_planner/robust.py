@@ -14,9 +14,9 @@ direction, so heading stays continuous and each ellipse is still one flow. Aroun
   shape is not taken (the robot turns in place instead).
 * **No traps.** Targets inside a soft shape move to the nearest point outside
   (:func:`reachable_target`); a robot inside one leaves it (forward or reversing, whichever is
-  shorter); heading exactly away from the goal turns deterministically left; when the distance to
-  the goal has not improved for ``stall_time_s`` the robot takes a short detour to one side,
-  alternating sides.
+  shorter); heading exactly away from the goal turns deterministically left; a flow straight into
+  a shape slides along it; when the distance to the goal has not improved for ``stall_time_s`` the
+  robot drives straight at the farthest visible point of a coarse grid path (:mod:`grid`).
 * **Arrival.** Speed follows ``min(V, sqrt(2 a_dec (D - stop_radius)))`` under acceleration and
   deceleration limits, so the robot brakes smoothly and holds its position; an optional final
   heading is turned to in place.
@@ -73,7 +73,7 @@ class RobustParams:
         approach_speed_mps: closing speed allowed at a soft outline; it must stop within the
             margin (``approach**2 / (2 a_dec) < margin``), checked.
         stall_time_s: no progress towards the goal for this long starts a detour.
-        detour_time_s, detour_distance_m: length and reach of one detour.
+        detour_distance_m: reach of the side step taken when no grid path exists.
         final_heading_rad: heading to turn to on arrival, or None.
     """
 
@@ -86,7 +86,6 @@ class RobustParams:
     escape_speed_mps: float = 0.8
     approach_speed_mps: float = 0.4
     stall_time_s: float = 1.0
-    detour_time_s: float = 0.6
     detour_distance_m: float = 1.0
     final_heading_rad: float | None = None
 
@@ -97,8 +96,8 @@ class RobustParams:
             "max_decel_mps2",
             "max_yaw_rate_radps",
             "escape_speed_mps",
+            "approach_speed_mps",
             "stall_time_s",
-            "detour_time_s",
             "detour_distance_m",
         )
         for name in positive:

@@ -46,7 +46,6 @@ ROBUST_KEYS = {
     "escape_speed": "escape_speed_mps",
     "approach_speed": "approach_speed_mps",
     "stall_time": "stall_time_s",
-    "detour_time": "detour_time_s",
     "detour_distance": "detour_distance_m",
     "final_heading": "final_heading_rad",
     "weighting": None,  # the flow's weighting in robust mode (default "confocal")
