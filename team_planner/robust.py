@@ -321,7 +321,7 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
     z_next = z + h * speed * np.exp(1j * theta_next)
     blocked = False
     if any_band:  # only near a hard shape can a step of V h < margin reach one
-        blocked = _violates(z_next, sets.hard, model) & ~_violates(z, sets.hard, model)
+        blocked = _refused(z, z_next, sets.hard, model)
         z_next = np.where(blocked, z, z_next)
         speed = np.where(blocked, 0.0, speed)
     mode = np.select([in_band, detouring, arrived], [ESCAPING, DETOUR, ARRIVED], NORMAL)
@@ -426,12 +426,31 @@ def _escape(z, sets: ObstacleSets, model: SafetyModel):
         if not inside.any():
             continue
         exits[1 if abs(x1) > abs(x0) else 0] = np.inf  # the side on the goal line is no way out
+        exits = exits + np.inf * _exit_blocked(z, exits, sets)  # an obstacle in the way: another side
         k = np.argmin(exits, axis=0)
         d = np.where(inside, exits[k, np.arange(n)], 0.0)
-        push = push + d * np.array([-1.0, 1.0, -1j, 1j])[k]
+        d = np.where(np.isfinite(d), d, model.margin_m)
+        push = push + d * SIDES[k]
         depth = np.maximum(depth, d)
     norm = np.abs(push)
     return np.where(norm > 0, push / np.where(norm > 0, norm, 1.0), 0.0), depth
+
+
+SIDES = np.array([-1.0, 1.0, -1j, 1j])  # the outward directions of a rectangle's four sides
+
+
+def _exit_blocked(z, exits, sets: ObstacleSets):
+    """Whether the straight way out through each side (4, N) runs into a hard shape."""
+    hard = sets.hard
+    if not len(hard):
+        return np.zeros(exits.shape, dtype=bool)
+    t = np.linspace(0.1, 1.0, 8)
+    reach = np.where(np.isfinite(exits), exits, 0.0)
+    points = z[None, :, None] + (SIDES[:, None, None] * reach[:, :, None]) * t  # (4, N, 8)
+    local = (points[..., None] - hard.center[..., None, :]) / hard.turn[..., None, :]
+    inside = (local.real / hard.a_m[..., None, :]) ** 2 + (local.imag / hard.b_m[..., None, :]) ** 2 < 1.0
+    start_inside = _implicit(z, hard) < 1.0  # the shape the robot is in already does not block
+    return (inside & ~start_inside[None, :, None, :]).any(axis=(-1, -2))
 
 
 def _blend_escape(direction, escape, depth, margin_m):
@@ -474,18 +493,37 @@ def _accelerate(speed, wanted, params: RobustParams):
     return speed + np.minimum(np.maximum(wanted - speed, -down), up)
 
 
-def _violates(z, hard: Obstacles, model: SafetyModel):
-    """Whether positions ``z`` (N,) touch a hard shape, leave the field or enter a defense area."""
-    bad = np.zeros(z.shape, dtype=bool)
+def _refused(z, z_next, hard: Obstacles, model: SafetyModel):
+    """Steps (N,) that enter a hard limit, or go deeper into a hard shape the robot is already in.
+
+    Hard ellipses over-cover an obstacle's R-offset, so a robot can be inside one without touching
+    the obstacle; it may move about there, but never inward. The field and defense areas refuse
+    only entering (a robot outside them is on its way back).
+    """
+    refused = np.zeros(z.shape, dtype=bool)
     if len(hard):
-        local = hard.to_local(z[:, None])
-        inside = (local.real / hard.a_m) ** 2 + (local.imag / hard.b_m) ** 2 < 1.0
-        bad |= inside.any(axis=-1)
+        now, after = _implicit(z, hard), _implicit(z_next, hard)
+        refused |= ((after < 1.0) & (after < now)).any(axis=-1)
     if model.field_half is not None:
-        bad |= (np.abs(z.real) > model.field_half.real) | (np.abs(z.imag) > model.field_half.imag)
-    for x0, x1, y0, y1 in model.defense:
-        bad |= (z.real > x0) & (z.real < x1) & (z.imag > y0) & (z.imag < y1)
-    return bad
+        refused |= _off_field(z_next, model) & ~_off_field(z, model)
+    if len(model.defense):
+        refused |= (_in_defense(z_next, model) & ~_in_defense(z, model)).any(axis=-1)
+    return refused
+
+
+def _implicit(z, shapes: Obstacles):
+    """``(x/a)^2 + (y/b)^2`` of each robot in each shape's frame, (N, M): < 1 inside."""
+    local = shapes.to_local(z[:, None])
+    return (local.real / shapes.a_m) ** 2 + (local.imag / shapes.b_m) ** 2
+
+
+def _off_field(z, model: SafetyModel):
+    return (np.abs(z.real) > model.field_half.real) | (np.abs(z.imag) > model.field_half.imag)
+
+
+def _in_defense(z, model: SafetyModel):
+    x, y, d = z.real[:, None], z.imag[:, None], model.defense
+    return (x > d[:, 0]) & (x < d[:, 1]) & (y > d[:, 2]) & (y < d[:, 3])
 
 
 def _track_progress(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params: RobustParams):
