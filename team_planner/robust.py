@@ -426,10 +426,14 @@ def _escape(z, sets: ObstacleSets, model: SafetyModel):
         if not inside.any():
             continue
         exits[1 if abs(x1) > abs(x0) else 0] = np.inf  # the side on the goal line is no way out
-        exits = exits + np.inf * _exit_blocked(z, exits, sets)  # an obstacle in the way: another side
+        deeper, other = _exit_blocked(z, exits, sets)
+        # prefer a side with nothing in the way, then one that at least leads out of the shape
+        # the robot is in, then simply the nearest
+        for blocked in (deeper | other, deeper):
+            free = np.where(blocked, np.inf, exits)
+            exits = np.where(np.isfinite(free).any(axis=0), free, exits)
         k = np.argmin(exits, axis=0)
         d = np.where(inside, exits[k, np.arange(n)], 0.0)
-        d = np.where(np.isfinite(d), d, model.margin_m)
         push = push + d * SIDES[k]
         depth = np.maximum(depth, d)
     norm = np.abs(push)
@@ -440,17 +444,22 @@ SIDES = np.array([-1.0, 1.0, -1j, 1j])  # the outward directions of a rectangle'
 
 
 def _exit_blocked(z, exits, sets: ObstacleSets):
-    """Whether the straight way out through each side (4, N) runs into a hard shape."""
+    """Whether the straight way out through each side goes deeper into a hard shape the robot is
+    in, and whether it runs into another one: two (4, N) bool arrays."""
     hard = sets.hard
     if not len(hard):
-        return np.zeros(exits.shape, dtype=bool)
+        return np.zeros(exits.shape, dtype=bool), np.zeros(exits.shape, dtype=bool)
     t = np.linspace(0.1, 1.0, 8)
     reach = np.where(np.isfinite(exits), exits, 0.0)
     points = z[None, :, None] + (SIDES[:, None, None] * reach[:, :, None]) * t  # (4, N, 8)
     local = (points[..., None] - hard.center[..., None, :]) / hard.turn[..., None, :]
-    inside = (local.real / hard.a_m[..., None, :]) ** 2 + (local.imag / hard.b_m[..., None, :]) ** 2 < 1.0
-    start_inside = _implicit(z, hard) < 1.0  # the shape the robot is in already does not block
-    return (inside & ~start_inside[None, :, None, :]).any(axis=(-1, -2))
+    f = (local.real / hard.a_m[..., None, :]) ** 2 + (local.imag / hard.b_m[..., None, :]) ** 2
+    now = _implicit(z, hard)[None, :, None, :]
+    # a shape the robot is in already blocks a way that goes deeper into it, and that is worse
+    # than running into another shape further away
+    deeper = ((now < 1.0) & (f < now - 1e-9)).any(axis=(-1, -2))
+    other = ((now >= 1.0) & (f < 1.0)).any(axis=(-1, -2))
+    return deeper, other
 
 
 def _blend_escape(direction, escape, depth, margin_m):
@@ -494,21 +503,21 @@ def _accelerate(speed, wanted, params: RobustParams):
 
 
 def _refused(z, z_next, hard: Obstacles, model: SafetyModel):
-    """Steps (N,) that enter a hard limit, or go deeper into a hard shape the robot is already in.
+    """Steps (N,) from a position within every hard limit to one that breaks one.
 
-    Hard ellipses over-cover an obstacle's R-offset, so a robot can be inside one without touching
-    the obstacle; it may move about there, but never inward. The field and defense areas refuse
-    only entering (a robot outside them is on its way back).
+    A robot already breaking a limit (pushed into a shape, off the field) is left to its escape.
     """
-    refused = np.zeros(z.shape, dtype=bool)
-    if len(hard):
-        now, after = _implicit(z, hard), _implicit(z_next, hard)
-        refused |= ((after < 1.0) & (after < now)).any(axis=-1)
+    return _breaks(z_next, hard, model) & ~_breaks(z, hard, model)
+
+
+def _breaks(z, hard: Obstacles, model: SafetyModel):
+    """Whether positions ``z`` (N,) are in a hard shape, off the field or in a defense area."""
+    bad = (_implicit(z, hard) < 1.0).any(axis=-1) if len(hard) else np.zeros(z.shape, dtype=bool)
     if model.field_half is not None:
-        refused |= _off_field(z_next, model) & ~_off_field(z, model)
+        bad |= _off_field(z, model)
     if len(model.defense):
-        refused |= (_in_defense(z_next, model) & ~_in_defense(z, model)).any(axis=-1)
-    return refused
+        bad |= _in_defense(z, model).any(axis=-1)
+    return bad
 
 
 def _implicit(z, shapes: Obstacles):
