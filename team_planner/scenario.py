@@ -422,13 +422,18 @@ def _parse_defense(item, i: int) -> tuple[complex, float, float]:
     )
 
 
-def _parse_params(item) -> FlowParams:
+def _section(item, name: str, keys) -> dict:
+    """A nested object of the scenario with only known keys."""
     if not isinstance(item, dict):
-        raise ScenarioError("params must be an object")
-    unknown = set(item) - set(PARAM_KEYS)
+        raise ScenarioError(f"{name} must be an object")
+    unknown = set(item) - set(keys)
     if unknown:
-        raise ScenarioError(f"unknown params key(s) {sorted(unknown)}; known: {sorted(PARAM_KEYS)}")
-    for key, value in item.items():
+        raise ScenarioError(f"unknown {name} key(s) {sorted(unknown)}; known: {sorted(keys)}")
+    return item
+
+
+def _parse_params(item) -> FlowParams:
+    for key, value in _section(item, "params", PARAM_KEYS).items():
         if key in ("weighting", "velocity_map") or (key == "V" and value is None):
             continue
         if isinstance(value, bool) or not isinstance(value, int | float):
@@ -437,12 +442,7 @@ def _parse_params(item) -> FlowParams:
 
 
 def _parse_robust(item) -> dict:
-    if not isinstance(item, dict):
-        raise ScenarioError("robust must be an object")
-    unknown = set(item) - set(ROBUST_KEYS)
-    if unknown:
-        raise ScenarioError(f"unknown robust key(s) {sorted(unknown)}; known: {sorted(ROBUST_KEYS)}")
-    for key, value in item.items():
+    for key, value in _section(item, "robust", ROBUST_KEYS).items():
         if key == "weighting" or (key == "final_heading" and value is None):
             continue
         _number(item, key, "robust")
