@@ -371,18 +371,11 @@ def _unit(velocity, heading):
 
 def _in_region_band(z, model: SafetyModel):
     """Whether each robot is off the field's soft rectangle or in a defense area's band."""
-    if model.field_half is None and not len(model.defense):
-        return False
     bad = False
     if model.field_half is not None:
-        bad = (np.abs(z.real) > model.field_half.real - model.margin_m) | (
-            np.abs(z.imag) > model.field_half.imag - model.margin_m
-        )
+        bad = _off_field(z, model, model.margin_m)
     if len(model.defense):
-        m = model.margin_m
-        x, y = z.real[:, None], z.imag[:, None]
-        d = model.defense
-        bad = bad | ((x > d[:, 0] - m) & (x < d[:, 1] + m) & (y > d[:, 2] - m) & (y < d[:, 3] + m)).any(axis=1)
+        bad = bad | _in_defense(z, model, model.margin_m).any(axis=1)
     return bad
 
 
@@ -419,13 +412,10 @@ def _escape(z, sets: ObstacleSets, model: SafetyModel):
         over_x, over_y = np.abs(z.real) - hx, np.abs(z.imag) - hy
         push = push - np.sign(z.real) * np.maximum(over_x, 0.0) - 1j * np.sign(z.imag) * np.maximum(over_y, 0.0)
         depth = np.maximum(depth, np.maximum(over_x, over_y))
-    for x0, x1, y0, y1 in model.defense:
-        m = model.margin_m
-        exits = np.stack([z.real - (x0 - m), (x1 + m) - z.real, z.imag - (y0 - m), (y1 + m) - z.imag])
-        inside = np.all(exits > 0, axis=0)
+    for rect in model.defense:
+        exits, inside = _defense_exits(z, rect, model.margin_m)
         if not inside.any():
             continue
-        exits[1 if abs(x1) > abs(x0) else 0] = np.inf  # the side on the goal line is no way out
         deeper, other = _exit_blocked(z, exits, sets)
         # prefer a side with nothing in the way, then one that at least leads out of the shape
         # the robot is in, then simply the nearest
@@ -441,6 +431,16 @@ def _escape(z, sets: ObstacleSets, model: SafetyModel):
 
 
 SIDES = np.array([-1.0, 1.0, -1j, 1j])  # the outward directions of a rectangle's four sides
+
+
+def _defense_exits(z, rect, grow_m):
+    """Distance (4, N) from each point out through each side of a defense rectangle grown by
+    ``grow_m`` (inf through the goal-line side, which is no way out), and whether it is inside."""
+    x0, x1, y0, y1 = rect
+    exits = np.stack([z.real - (x0 - grow_m), (x1 + grow_m) - z.real, z.imag - (y0 - grow_m), (y1 + grow_m) - z.imag])
+    inside = np.all(exits > 0, axis=0)
+    exits[1 if abs(x1) > abs(x0) else 0] = np.inf
+    return exits, inside
 
 
 def _exit_blocked(z, exits, sets: ObstacleSets):
@@ -526,13 +526,16 @@ def _implicit(z, shapes: Obstacles):
     return (local.real / shapes.a_m) ** 2 + (local.imag / shapes.b_m) ** 2
 
 
-def _off_field(z, model: SafetyModel):
-    return (np.abs(z.real) > model.field_half.real) | (np.abs(z.imag) > model.field_half.imag)
+def _off_field(z, model: SafetyModel, margin_m: float = 0.0):
+    """Whether centres ``z`` (N,) are off the field kept ``margin_m`` inside the hard limit."""
+    hx, hy = model.field_half.real - margin_m, model.field_half.imag - margin_m
+    return (np.abs(z.real) > hx) | (np.abs(z.imag) > hy)
 
 
-def _in_defense(z, model: SafetyModel):
+def _in_defense(z, model: SafetyModel, grow_m: float = 0.0):
+    """Whether centres ``z`` (N,) are in each defense rectangle grown by ``grow_m``, (N, K)."""
     x, y, d = z.real[:, None], z.imag[:, None], model.defense
-    return (x > d[:, 0]) & (x < d[:, 1]) & (y > d[:, 2]) & (y < d[:, 3])
+    return (x > d[:, 0] - grow_m) & (x < d[:, 1] + grow_m) & (y > d[:, 2] - grow_m) & (y < d[:, 3] + grow_m)
 
 
 def _track_progress(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params: RobustParams):
@@ -624,15 +627,12 @@ def reachable_target(target, model: SafetyModel, passes: int = 3):
             clamped = np.clip(goal.real, -hx, hx) + 1j * np.clip(goal.imag, -hy, hy)
             moved |= clamped != goal
             goal = clamped
-        for x0, x1, y0, y1 in model.defense:
-            m = model.margin_m + eps
-            exits = np.stack([goal.real - (x0 - m), (x1 + m) - goal.real, goal.imag - (y0 - m), (y1 + m) - goal.imag])
-            inside = np.all(exits > 0, axis=0)
+        for rect in model.defense:
+            exits, inside = _defense_exits(goal, rect, model.margin_m + eps)
             if not inside.any():
                 continue
-            exits[1 if abs(x1) > abs(x0) else 0] = np.inf
             k = np.argmin(exits, axis=0)
-            shift = exits[k, np.arange(goal.shape[0])] * np.array([-1.0, 1.0, -1j, 1j])[k]
+            shift = exits[k, np.arange(goal.shape[0])] * SIDES[k]
             goal = np.where(inside, goal + shift, goal)
             moved |= inside
         if not moved.any():
