@@ -30,10 +30,13 @@ Shapes: N robots (arrays ``(N,)``), M obstacles. Positions complex ``x + 1j*y``,
 from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
+from typing import NamedTuple
 
 import numpy as np
 
 from team_planner.grid import farthest_visible, free_cells, grid_path
+from team_planner.kernel import Prepared, prepare
+from team_planner.kernel import flow as fused_flow
 from team_planner.obstacles import (
     EMPTY,
     Obstacles,
@@ -47,9 +50,6 @@ from team_planner.planner import (
     FlowParams,
     _as_robots,
     free_velocity,
-    obstacle_flows,
-    obstacle_weights,
-    weight_distances,
     wrap_angle,
 )
 
@@ -75,6 +75,8 @@ class RobustParams:
         stall_time_s: no progress towards the goal for this long starts a detour.
         detour_distance_m: reach of the side step taken when no grid path exists.
         final_heading_rad: heading to turn to on arrival, or None.
+        nearest_k: eq. 15 weights only for the k nearest obstacles (:func:`kernel.weights`), so a
+            step costs O(M k) instead of O(M^2); None weighs all.
     """
 
     flow: FlowParams = field(default_factory=lambda: FlowParams(weighting="confocal"))
@@ -88,6 +90,7 @@ class RobustParams:
     stall_time_s: float = 1.0
     detour_distance_m: float = 1.0
     final_heading_rad: float | None = None
+    nearest_k: int | None = 8
 
     def __post_init__(self):
         positive = (
@@ -118,18 +121,27 @@ class RobustParams:
                 f"one step (V h = {self.flow.V_mps * self.flow.step_s:.4f} m) must be shorter than the margin "
                 f"({self.margin_m} m): raise rate_hz or the margin"
             )
+        if self.nearest_k is not None and not (isinstance(self.nearest_k, int) and self.nearest_k >= 1):
+            raise ValueError(f"nearest_k must be an integer >= 1 or None, got {self.nearest_k!r}")
         if self.final_heading_rad is not None and not np.isfinite(self.final_heading_rad):
             raise ValueError(f"final_heading_rad must be finite or None, got {self.final_heading_rad!r}")
 
 
 @dataclass(frozen=True, slots=True, eq=False)
 class ObstacleSets:
-    """Per-call obstacle arrays: soft ellipses first (``n_soft`` of them), then plates."""
+    """Per-call obstacle arrays: soft ellipses first (``n_soft`` of them), then plates.
+
+    ``prepared`` holds the flow's constants (:func:`kernel.prepare`), built once per set.
+    """
 
     flow: Obstacles
     hard: Obstacles
     n_soft: int
     active: np.ndarray | None
+    prepared: Prepared = field(init=False, repr=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "prepared", prepare(self.flow, self.active))
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -266,16 +278,16 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
     """
     h = params.flow.step_s
     z, theta = state.z, state.theta_rad
-    goal = np.broadcast_to(goal, z.shape)
-    state = _track_progress(state, goal, sets, model, params)
-    detouring = state.detour_left_s > 0
+    goal = _per_robot(goal, z.shape)
+    progress = _track_progress(state, goal, sets, model, params)
+    detouring = progress.detour_left_s > 0
     any_detour = bool(detouring.any())
-    target = np.where(detouring, state.detour_target, goal) if any_detour else goal
-    with np.errstate(all="ignore"):
+    target = np.where(detouring, progress.detour_target, goal) if any_detour else goal
+    with np.errstate(all="ignore"):  # singular flows are replaced below; inf - inf on a first step
         heading = np.exp(1j * theta)
-        wanted, sink, clearance = _flow(z, heading, target, sets, params.flow)
+        wanted, sink, clearance = _flow(z, heading, target, sets, params)
         if any_detour:  # a detour waypoint is in plain sight: head straight at it
-            wanted = np.where(detouring, state.detour_target - z, wanted)
+            wanted = np.where(detouring, progress.detour_target - z, wanted)
         in_band = (clearance < 0) | _in_region_band(z, model)
         any_band = bool(in_band.any())
         if any_band:
@@ -283,83 +295,101 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
             wanted = _blend_escape(_unit(wanted, heading), escape, depth, model.margin_m)
         heading_error = np.angle(wanted * np.conj(heading))
         goal_error = np.abs(np.angle(sink * np.conj(heading)))  # the source only delays this turn
-    heading_error = np.where(np.isfinite(heading_error), heading_error, 0.0)
-    goal_error = np.where(np.isfinite(goal_error), goal_error, 0.0)
-    distance = np.abs(goal - z)
-    arrived = distance <= params.stop_radius_m
+        closing_mps = (state.clearance_m - clearance) / h
+    arrived = progress.distance_m <= params.stop_radius_m
     if any_detour:
         arrived &= ~detouring
-    plain = ~(in_band | detouring) if (any_band or any_detour) else True
-    away = plain & (goal_error > HEADING_AWAY_RAD)
-    heading_error = np.where(away, np.pi / 2, heading_error)  # break the symmetry: turn left
-    final = 0.0 if params.final_heading_rad is None else wrap_angle(params.final_heading_rad - theta)
-    heading_error = np.where(arrived, final, heading_error)
-    reverse = False
-    if any_band:  # back out rather than turn first
-        reverse = in_band & (np.abs(heading_error) > np.pi / 2 + 0.2)
-        heading_error = np.where(reverse, wrap_angle(heading_error + np.pi), heading_error)
-    heading_error = np.where(np.abs(heading_error) > np.pi - 0.15, np.abs(heading_error), heading_error)  # no flip-flop
-    limit = params.max_yaw_rate_radps * h
-    turn = np.minimum(np.maximum(heading_error, -limit), limit)
+    special = in_band | detouring if (any_band or any_detour) else None
+    turn, heading_error, turn_error, reverse = _steer(
+        theta, heading_error, goal_error, in_band if any_band else None, special, arrived, params
+    )
     theta_next = theta + turn
-    turn_error = np.where(plain, np.maximum(goal_error, np.abs(heading_error)), np.abs(heading_error))
-    wanted_speed = _wanted_speed(distance, heading_error, turn_error, in_band, arrived, params)
+    wanted_speed = _wanted_speed(progress.distance_m, heading_error, turn_error, in_band, arrived, params)
     if any_band:
         wanted_speed = np.where(reverse, -wanted_speed, wanted_speed)
-    speed = _accelerate(state.speed_mps, wanted_speed, params)
-    with np.errstate(invalid="ignore"):  # inf - inf on the first step
-        closing = (state.clearance_m - clearance) / h
-    approach = closing > 1e-6
-    if approach.any():
-        # brake for what is ahead: the closing speed must allow a stop at the soft outline at
-        # the approach speed, which itself stops well within the margin
-        stoppable = np.sqrt(2.0 * params.max_decel_mps2 * np.maximum(clearance, 0.0) + params.approach_speed_mps**2)
-        previous = np.abs(state.speed_mps)
-        cap = np.where(approach, stoppable * previous / np.where(approach, closing, 1.0), np.inf)
-        cap = np.maximum(cap, previous - params.max_decel_mps2 * h)
-        speed = np.sign(speed) * np.minimum(np.abs(speed), cap)
-    z_next = z + h * speed * np.exp(1j * theta_next)
-    blocked = False
+    speed = _brake_ahead(
+        _accelerate(state.speed_mps, wanted_speed, params), state.speed_mps, clearance, closing_mps, params
+    )
+    velocity = speed * np.exp(1j * theta_next)
+    z_next = z + h * velocity
+    blocked = np.zeros(z.shape, dtype=bool)
     if any_band:  # only near a hard shape can a step of V h < margin reach one
         blocked = _refused(z, z_next, sets.hard, model)
         z_next = np.where(blocked, z, z_next)
         speed = np.where(blocked, 0.0, speed)
-    mode = np.select([in_band, detouring, arrived], [ESCAPING, DETOUR, ARRIVED], NORMAL)
-    new_state = replace(
-        state,
-        z=z_next,
-        theta_rad=wrap_angle(theta_next),
-        speed_mps=speed,
-        t_s=state.t_s + h,
-        detour_left_s=np.maximum(state.detour_left_s - h, 0.0) if any_detour else state.detour_left_s,
-        clearance_m=clearance,
+        velocity = np.where(blocked, 0.0, velocity)
+    mode = np.where(arrived, ARRIVED, NORMAL)
+    if special is not None:
+        mode = np.where(in_band, ESCAPING, np.where(detouring, DETOUR, mode))
+    detour_left = np.maximum(progress.detour_left_s - h, 0.0) if any_detour else progress.detour_left_s
+    new_state = RobotState(
+        z_next, wrap_angle(theta_next), speed, state.t_s + h, *progress[:3], detour_left, *progress[4:6], clearance
     )
-    blocked = np.broadcast_to(blocked, z.shape)
-    return new_state, Diagnostics(mode, speed * np.exp(1j * theta_next), turn / h, clearance, blocked)
+    return new_state, Diagnostics(mode, velocity, turn / h, clearance, blocked)
 
 
-def _flow(z, heading, target, sets: ObstacleSets, flow: FlowParams):
+def _per_robot(value, shape):
+    """``value`` as a complex array of the robots' shape (broadcast only when it must be)."""
+    value = np.asarray(value, dtype=complex)
+    return value if value.shape == shape else np.broadcast_to(value, shape)
+
+
+def _steer(theta, heading_error, goal_error, in_band, special, arrived, params: RobustParams):
+    """The heading change of one step and the errors the speed depends on, (N,) each.
+
+    ``in_band``/``special``: who is in a margin band / in a band or detouring, or None when
+    nobody is. Returns ``(turn, heading_error, turn_error, reverse)``.
+    """
+    heading_error = np.where(np.isfinite(heading_error), heading_error, 0.0)
+    goal_error = np.where(np.isfinite(goal_error), goal_error, 0.0)
+    away = goal_error > HEADING_AWAY_RAD
+    if special is not None:
+        away &= ~special
+    heading_error = np.where(away, np.pi / 2, heading_error)  # break the symmetry: turn left
+    final = 0.0 if params.final_heading_rad is None else wrap_angle(params.final_heading_rad - theta)
+    heading_error = np.where(arrived, final, heading_error)
+    reverse = None
+    if in_band is not None:  # back out rather than turn first
+        reverse = in_band & (np.abs(heading_error) > np.pi / 2 + 0.2)
+        heading_error = np.where(reverse, wrap_angle(heading_error + np.pi), heading_error)
+    size = np.abs(heading_error)
+    heading_error = np.where(size > np.pi - 0.15, size, heading_error)  # no flip-flop
+    limit = params.max_yaw_rate_radps * params.flow.step_s
+    turn = np.minimum(np.maximum(heading_error, -limit), limit)
+    turn_error = np.maximum(goal_error, size)
+    if special is not None:
+        turn_error = np.where(special, size, turn_error)
+    return turn, heading_error, turn_error, reverse
+
+
+def _brake_ahead(speed, previous_mps, clearance, closing_mps, params: RobustParams):
+    """Cap the speed for what is ahead, (N,) signed m/s.
+
+    Closing on a soft outline at ``closing_mps``, the robot must be able to stop at it at the
+    approach speed, which itself stops well within the margin.
+    """
+    approach = closing_mps > 1e-6
+    if not approach.any():
+        return speed
+    stoppable = np.sqrt(2.0 * params.max_decel_mps2 * np.maximum(clearance, 0.0) + params.approach_speed_mps**2)
+    previous = np.abs(previous_mps)
+    cap = np.where(approach, stoppable * previous / np.where(approach, closing_mps, 1.0), np.inf)
+    cap = np.maximum(cap, previous - params.max_decel_mps2 * params.flow.step_s)
+    return np.sign(speed) * np.minimum(np.abs(speed), cap)
+
+
+def _flow(z, heading, target, sets: ObstacleSets, params: RobustParams):
     """The paper's flow velocity, its sink part alone, and the clearance to the soft shapes.
 
     Velocities (N,) complex, unnormalised (may be inf/nan at singular points); clearance (N,) m,
     negative inside a soft ellipse (the confocal weighting distance is exact in sign).
     """
-    source = z - flow.d_m * heading
-    obstacles = sets.flow
-    if obstacles.center.shape[-1] == 0:
-        sink = free_velocity(z, source, target, replace(flow, Qs_over_Qe=0.0))
-        return free_velocity(z, source, target, flow), sink, np.full(z.shape, np.inf)
-    sink, src, zc = obstacle_flows(z, source, target, obstacles, flow)
-    distance = weight_distances(z, obstacles, flow.weighting, zc)
-    alpha = obstacle_weights(distance, sets.active)
-    soft = distance[:, : sets.n_soft]
-    if sets.active is not None:
-        # inactive entries have zero weight, but a robot's own circle may give nan velocities
-        sink, src = np.where(sets.active, sink, 0.0), None if src is None else np.where(sets.active, src, 0.0)
-        soft = np.where(sets.active[:, : sets.n_soft], soft, np.inf)
-    sink_sum = np.einsum("nm,nm->n", alpha, sink)
-    total = sink_sum if src is None else sink_sum + np.einsum("nm,nm->n", alpha, src)
-    return total, sink_sum, soft.min(axis=-1, initial=np.inf)
+    flow = params.flow
+    if not len(sets.flow):
+        sink = free_velocity(z, z, target, replace(flow, Qs_over_Qe=0.0))
+        return free_velocity(z, z - flow.d_m * heading, target, flow), sink, np.full(z.shape, np.inf)
+    total, sink, distance = fused_flow(z, heading, target, sets.prepared, flow, params.nearest_k)
+    return total, sink, distance[:, : sets.n_soft].min(axis=-1, initial=np.inf)
 
 
 def _unit(velocity, heading):
@@ -538,34 +568,48 @@ def _in_defense(z, model: SafetyModel, grow_m: float = 0.0):
     return (x > d[:, 0] - grow_m) & (x < d[:, 1] + grow_m) & (y > d[:, 2] - grow_m) & (y < d[:, 3] + grow_m)
 
 
+class _Progress(NamedTuple):
+    """The progress fields of :class:`RobotState` after a check, and the distance to the goal."""
+
+    goal: np.ndarray
+    best_distance_m: np.ndarray
+    since_progress_s: np.ndarray
+    detour_left_s: np.ndarray
+    detour_target: np.ndarray
+    detours: np.ndarray
+    distance_m: np.ndarray
+
+
 def _track_progress(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params: RobustParams):
     """Reset on a new goal; when progress stalls, detour via a grid path around the trap."""
-    h = params.flow.step_s
     distance = np.abs(goal - state.z)
     new_goal = ~(np.abs(goal - state.goal) <= 1e-9)
     best = np.where(new_goal, distance, state.best_distance_m)
     improved = distance < best - 0.05
     best = np.where(improved, distance, best)
-    since = np.where(new_goal | improved, 0.0, state.since_progress_s + h)
-    detour_left = np.where(new_goal, 0.0, state.detour_left_s)
-    was_detouring = detour_left > 0
-    reached_detour = was_detouring & (np.abs(state.detour_target - state.z) < 0.15)
-    detour_left = np.where(reached_detour, 0.0, detour_left)
+    since = np.where(new_goal | improved, 0.0, state.since_progress_s + params.flow.step_s)
+    detour_left = state.detour_left_s
+    reached_detour = False
+    if detour_left.any():
+        detour_left = np.where(new_goal, 0.0, detour_left)
+        reached_detour = (detour_left > 0) & (np.abs(state.detour_target - state.z) < 0.15)
+        detour_left = np.where(reached_detour, 0.0, detour_left)
     stalled = (since > params.stall_time_s) & (distance > 2 * params.stop_radius_m + 0.05) & (detour_left <= 0)
     stalled |= reached_detour  # at a waypoint of a detour: take the next one, if still needed
+    goal = goal.copy()
     if not stalled.any():
-        return replace(state, goal=goal.copy(), best_distance_m=best, since_progress_s=since, detour_left_s=detour_left)
+        return _Progress(goal, best, since, detour_left, state.detour_target, state.detours, distance)
     detour = state.detour_target.copy()
     for i in np.flatnonzero(stalled):  # rare: only robots that are stuck search a path
         detour[i] = _detour_target(state, i, goal[i], sets, model, params)
-    return replace(
-        state,
-        goal=goal.copy(),
-        best_distance_m=np.where(stalled, distance, best),
-        since_progress_s=np.where(stalled, 0.0, since),
-        detour_left_s=np.where(stalled, 2.0 * np.abs(detour - state.z) / params.escape_speed_mps + 1.0, detour_left),
-        detour_target=np.where(stalled, detour, state.detour_target),
-        detours=state.detours + stalled,
+    return _Progress(
+        goal,
+        np.where(stalled, distance, best),
+        np.where(stalled, 0.0, since),
+        np.where(stalled, 2.0 * np.abs(detour - state.z) / params.escape_speed_mps + 1.0, detour_left),
+        np.where(stalled, detour, state.detour_target),
+        state.detours + stalled,
+        distance,
     )
 
 
