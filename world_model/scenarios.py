@@ -1,0 +1,225 @@
+"""Named start positions for the simulator, and :func:`make_sim` to build a run from one.
+
+A scenario turns ``(robots, opponents, rng, params)`` into a :class:`~world_model.sim.Layout`.
+Formations are written in Division A metres and scaled to the chosen division's length and
+width, so they keep clear of the centre circle and the defense areas in either division. Our
+keeper (``params.keeper_id``, if it is one of the ids 0..N-1) starts in our defense area; every
+other robot of ours starts outside both areas. Positions are complex ``x + 1j*y``, world frame.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from world_model.sim import (
+    BEHAVIOURS,
+    Layout,
+    Sim,
+    SimParams,
+    check_seed,
+    defense_depth_m,
+    param_names,
+)
+
+MAX_ROBOTS = 11  # per team, as in SSL Division A
+_REFERENCE_HALF = 6.0 + 4.5j  # Division A half length + 1j * half width: the slots below are in its metres
+_KEEPER_SLOT = (-5.5, 0.0)
+_OUR_SLOTS = (  # field players in fill order: our half, outside the centre circle and the defense area
+    (-1.0, 0.0),
+    (-1.5, 1.5),
+    (-1.5, -1.5),
+    (-2.5, 0.6),
+    (-2.5, -0.6),
+    (-3.0, 2.8),
+    (-3.0, -2.8),
+    (-3.6, 1.2),
+    (-3.6, -1.2),
+    (-2.0, 3.8),
+    (-2.0, -3.8),
+)
+_GRID_SLOTS = tuple((x, y) for y in (0.8, -0.8, 2.4, -2.4) for x in (-2.0, -2.8, -1.2))[:MAX_ROBOTS]
+_LANES_X = tuple(sorted((-4.0 + 0.8 * k for k in range(MAX_ROBOTS)), key=lambda x: (abs(x + 2.0), x)))
+_LANE_END_Y = 3.6
+_CLEARANCE_M = 0.1  # random starts keep this much free space between discs and from lines
+_MAX_DRAWS = 10_000
+
+
+@dataclass(frozen=True, slots=True)
+class Scenario:
+    """A named way to start: ``build(robots, opponents, rng, params) -> Layout``."""
+
+    name: str
+    description: str
+    build: Callable[[int, int, np.random.Generator, SimParams], Layout]
+
+
+def _scaled(slots, params: SimParams) -> np.ndarray:
+    """Division A slot coordinates ``(K, 2)`` -> complex positions on ``params.division``."""
+    d = params.division
+    xy = np.asarray(slots, dtype=float).reshape(-1, 2)
+    return xy[:, 0] * (d.field_length_m / 2 / _REFERENCE_HALF.real) + 1j * xy[:, 1] * (
+        d.field_width_m / 2 / _REFERENCE_HALF.imag
+    )
+
+
+def _ours(robots: int, slots, params: SimParams) -> np.ndarray:
+    """Our robots 0..N-1: the keeper in goal, the others in ``slots`` in order."""
+    field = iter(_scaled(slots, params))
+    keeper = complex(_scaled(_KEEPER_SLOT, params)[0])
+    return np.array([keeper if i == params.keeper_id else next(field) for i in range(robots)], complex)
+
+
+def _theirs(opponents: int, params: SimParams) -> np.ndarray:
+    """Opponents mirrored through the centre: their keeper (id 0) in their goal, the rest in their half."""
+    return -np.concatenate([_scaled(_KEEPER_SLOT, params), _scaled(_OUR_SLOTS, params)])[:opponents]
+
+
+def _their_half_region(params: SimParams) -> tuple[complex, complex]:
+    d = params.division
+    hx, hy = d.field_length_m / 2 - params.walk_margin_m, d.field_width_m / 2 - params.walk_margin_m
+    return complex(d.field_length_m / 12, -hy), complex(hx, hy)  # keeps off the centre circle
+
+
+def kickoff(robots: int, opponents: int, rng: np.random.Generator, params: SimParams) -> Layout:
+    ours = _ours(robots, _OUR_SLOTS, params)
+    theirs = _theirs(opponents, params)
+    behaviour = tuple("stand" if k == 0 else "random_walk" for k in range(opponents))
+    return Layout(
+        ours,
+        np.zeros(robots),
+        theirs,
+        np.full(opponents, np.pi),
+        behaviour,
+        opponent_walk_region_m=(_their_half_region(params),) * opponents,
+    )
+
+
+def crossing(robots: int, opponents: int, rng: np.random.Generator, params: SimParams) -> Layout:
+    """Our robots in a grid; opponents patrol lanes along y between its columns, nearest lanes first."""
+    ours = _ours(robots, _GRID_SLOTS, params)
+    ends = [((x, _LANE_END_Y), (x, -_LANE_END_Y))[:: 1 if k % 2 == 0 else -1] for k, x in enumerate(_LANES_X)]
+    loops = [tuple(_scaled(pair, params)) for pair in ends[:opponents]]
+    start = np.array([loop[0] for loop in loops], complex)
+    heading = np.array([np.angle(loop[1] - loop[0]) for loop in loops])
+    ball = complex(_scaled((0.4, 0.0), params)[0])  # between two lanes
+    return Layout(ours, np.zeros(robots), start, heading, ("patrol",) * opponents, tuple(loops), ball_position_m=ball)
+
+
+def chase(robots: int, opponents: int, rng: np.random.Generator, params: SimParams) -> Layout:
+    """Opponents run from their half at a ball rolling slowly in ours."""
+    ball = complex(_scaled((-2.0, 0.0), params)[0])
+    return Layout(
+        _ours(robots, _OUR_SLOTS, params),
+        np.zeros(robots),
+        _theirs(opponents, params),
+        np.full(opponents, np.pi),
+        ("chase_ball",) * opponents,
+        ball_position_m=ball,
+        ball_velocity_mps=0.8j,
+    )
+
+
+def empty(robots: int, opponents: int, rng: np.random.Generator, params: SimParams) -> Layout:
+    """Our kickoff formation alone (``opponents`` is ignored)."""
+    return Layout(_ours(robots, _OUR_SLOTS, params), np.zeros(robots))
+
+
+def random_scatter(robots: int, opponents: int, rng: np.random.Generator, params: SimParams) -> Layout:
+    """Seeded: non-overlapping robots anywhere in the field (our keeper in our area, nobody else in
+    either area), opponents with random behaviours and patrol loops, a ball rolling somewhere free."""
+    placed: list[complex] = []
+    ours = [_draw(rng, params, placed, keeper=i == params.keeper_id) for i in range(robots)]
+    theirs = [_draw(rng, params, placed) for _ in range(opponents)]
+    behaviour = tuple(str(b) for b in rng.choice(BEHAVIOURS, size=opponents))
+    loops = tuple(tuple(_field_point(rng, params, params.walk_margin_m, rng.integers(2, 5))) for _ in theirs)
+    ball = _draw_ball(rng, params, placed)
+    speed, direction = rng.uniform(0.0, 1.5), rng.uniform(-np.pi, np.pi)
+    return Layout(
+        np.array(ours, complex),
+        rng.uniform(-np.pi, np.pi, robots),
+        np.array(theirs, complex),
+        rng.uniform(-np.pi, np.pi, opponents),
+        behaviour,
+        loops,
+        ball_position_m=ball,
+        ball_velocity_mps=speed * np.exp(1j * direction),
+    )
+
+
+def _field_point(rng: np.random.Generator, params: SimParams, inset_m: float, count: int = 1) -> np.ndarray:
+    d = params.division
+    hx, hy = d.field_length_m / 2 - inset_m, d.field_width_m / 2 - inset_m
+    return rng.uniform(-hx, hx, count) + 1j * rng.uniform(-hy, hy, count)
+
+
+def _keeper_point(rng: np.random.Generator, params: SimParams) -> complex:
+    d, inset = params.division, params.robot_radius_m + _CLEARANCE_M
+    goal_line = -d.field_length_m / 2
+    return complex(
+        rng.uniform(goal_line + inset, goal_line + d.defense_depth_m), rng.uniform(-1, 1) * d.defense_width_m / 2
+    )
+
+
+def _draw(rng: np.random.Generator, params: SimParams, placed: list[complex], keeper: bool = False) -> complex:
+    """Rejection-sample a free robot position and append it to ``placed``."""
+    spacing = 2 * params.robot_radius_m + _CLEARANCE_M
+    for _ in range(_MAX_DRAWS):
+        if keeper:
+            z = _keeper_point(rng, params)
+        else:
+            z = complex(_field_point(rng, params, params.robot_radius_m + _CLEARANCE_M)[0])
+            if defense_depth_m(np.array([z]), params)[0] > -_CLEARANCE_M:
+                continue
+        if not placed or np.abs(np.asarray(placed) - z).min() >= spacing:
+            placed.append(z)
+            return z
+    raise ValueError(f"could not place {len(placed) + 1} robots without overlaps on this field")
+
+
+def _draw_ball(rng: np.random.Generator, params: SimParams, placed: list[complex]) -> complex:
+    spacing = params.robot_radius_m + params.ball_radius_m + _CLEARANCE_M
+    for _ in range(_MAX_DRAWS):
+        z = complex(_field_point(rng, params, params.ball_radius_m + _CLEARANCE_M)[0])
+        if not placed or np.abs(np.asarray(placed) - z).min() >= spacing:
+            return z
+    raise ValueError("could not place the ball clear of the robots")
+
+
+SCENARIOS: dict[str, Scenario] = {
+    s.name: s
+    for s in (
+        Scenario("kickoff", "our formation in our half; their keeper stands, the rest random-walk in theirs", kickoff),
+        Scenario("crossing", "opponents patrol lanes across the field through our robots' grid", crossing),
+        Scenario("chase", "opponents chase a ball rolling in our half", chase),
+        Scenario("empty", "our kickoff formation, no opponents", empty),
+        Scenario("random", "seeded random positions, behaviours and ball", random_scatter),
+    )
+}
+
+
+def make_sim(scenario: str = "kickoff", robots: int = 6, opponents: int = 6, seed: int = 0, **params) -> Sim:
+    """A simulator at ``t = 0`` in the named scenario.
+
+    ``robots`` (1..11) of ours get ids 0..robots-1; ``opponents`` (0..11) get ids 0..opponents-1;
+    ``seed`` (int >= 0) drives the scenario's draws and the random walks; ``params`` are
+    :class:`~world_model.sim.SimParams` fields. Bad values raise ``ValueError``.
+    """
+    if scenario not in SCENARIOS:
+        raise ValueError(f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")
+    _check_count("robots", robots, 1)
+    _check_count("opponents", opponents, 0)
+    seed = check_seed(seed)
+    unknown = sorted(set(params) - set(param_names()))
+    if unknown:
+        raise ValueError(f"unknown sim parameter(s) {', '.join(unknown)}; known: {', '.join(param_names())}")
+    sim_params = SimParams(**params)
+    layout = SCENARIOS[scenario].build(robots, opponents, np.random.default_rng(seed), sim_params)
+    return Sim.from_layout(layout, sim_params, seed)
+
+
+def _check_count(name: str, value, lowest: int) -> None:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or not lowest <= value <= MAX_ROBOTS:
+        raise ValueError(f"{name} must be an int in {lowest}..{MAX_ROBOTS}, got {value!r}")

@@ -1,0 +1,758 @@
+"""Built-in team simulator: our unicycles, scripted opponents, a rolling ball, contact events.
+
+Pure logic in numpy: no I/O, no clock, no transport. The world-model process owns the clock,
+feeds the commands it received into :func:`step` (or :meth:`Sim.command`) and publishes the
+state it gets back. One call advances everything by ``dt_s``:
+
+1. commands received so far join a queue; the newest one due (received ``command_latency_s``
+   ago) becomes each robot's applied command;
+2. our robots follow it as unicycles (forward speed and yaw rate, clipped to the limits,
+   forward speed changed at most ``max_accel`` / ``max_decel``); a robot that has received
+   nothing for ``command_timeout_s`` brakes to a halt at ``max_decel`` with zero yaw rate;
+3. opponents follow their scripted behaviour (:data:`BEHAVIOURS`) as accel-limited points;
+4. the ball rolls with constant deceleration, is pushed out of any robot disc it overlaps and
+   bounces off the walls (field plus ``runoff_m``);
+5. contacts are detected at the new positions and the start of each one becomes a
+   :class:`SimEvent`.
+
+Conventions. World frame = SSL field frame: origin at the field centre, x towards the
+opponents' goal, our goal at ``x = -length/2``. Positions and velocities are complex
+``z = x + 1j*y`` (m, m/s); N of our robots, M opponents, arrays ``(N,)`` and ``(M,)``.
+Opponents appear in :attr:`SimEvent.robot_ids` as ``OPPONENT_ID_OFFSET + id`` (100 + id) so they
+never collide with our ids.
+
+Not modelled: robots are not blocked by each other (contacts are counted, not resolved; the
+walls do stop them), the ball does not spin, chip or stop at the goals. A contact ends only
+when the gap exceeds ``contact_hysteresis_m``, so a robot dribbling the ball or grazing a line
+counts once, not every time the gap flickers.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+
+import numpy as np
+
+from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, DIVISION_A, Division, as_complex
+from team_planner.planner import wrap_angle
+
+BALL_RADIUS_M = 0.0215
+OPPONENT_ID_OFFSET = 100
+EVENT_KINDS = ("contact_robot_robot", "contact_robot_ball", "left_field", "defense_area")
+BEHAVIOURS = ("stand", "patrol", "chase_ball", "random_walk")
+STAND, PATROL, CHASE, WALK = range(len(BEHAVIOURS))
+_DUE_EPS_S = 1e-9  # a command due "now" must survive rounding in the accumulated time
+_TOUCH_EPS_M = 1e-9  # a pushed ball sits exactly at the touching distance; that still touches
+_STILL_MPS = 0.05  # an opponent slower than this keeps its heading (the velocity's angle is noise)
+_ARRIVE_M = 0.005  # opponents stop this close to a goal instead of dithering around it
+_TINY_M = 1e-12  # divides a zero-length vector into a zero unit vector instead of nan
+
+
+@dataclass(frozen=True, slots=True)
+class SimParams:
+    """Simulator settings; every unit is in the name. Invalid values raise ``ValueError``."""
+
+    division: Division = DIVISION_A
+    robot_radius_m: float = DEFAULT_ROBOT_RADIUS_M
+    ball_radius_m: float = BALL_RADIUS_M
+    max_speed_mps: float = 3.5
+    max_accel_mps2: float = 4.0
+    max_decel_mps2: float = 6.0
+    max_yaw_rate_radps: float = 15.0
+    command_latency_s: float = 0.0
+    command_timeout_s: float = 0.2
+    keeper_id: int = 0  # exempt from the defense-area rule in OUR area (x < 0) only
+    opponent_max_speed_mps: float = 2.0
+    opponent_max_accel_mps2: float = 3.0
+    opponent_max_yaw_rate_radps: float = 10.0
+    walk_speed_mps: float = 1.0  # random walkers cruise slower than the opponents' top speed
+    walk_margin_m: float = 0.5  # default random-walk region: the field shrunk by this
+    chase_gap_m: float = 0.05  # chasers stop this far short of touching the ball
+    waypoint_tolerance_m: float = 0.1  # a patrol/walk goal this close counts as reached
+    ball_decel_mps2: float = 0.5  # rolling friction
+    ball_wall_restitution: float = 0.6
+    ball_robot_restitution: float = 0.1  # pushed ball leaves at (1 + this) x the robot's normal speed
+    runoff_m: float = 0.3  # walls stand this far outside the field lines
+    contact_hysteresis_m: float = 0.02
+
+    def __post_init__(self):
+        _check_params(self)
+
+
+_POSITIVE = (
+    "robot_radius_m",
+    "ball_radius_m",
+    "max_speed_mps",
+    "max_accel_mps2",
+    "max_decel_mps2",
+    "max_yaw_rate_radps",
+    "command_timeout_s",
+    "opponent_max_speed_mps",
+    "opponent_max_accel_mps2",
+    "opponent_max_yaw_rate_radps",
+    "walk_speed_mps",
+    "waypoint_tolerance_m",
+    "ball_decel_mps2",
+)
+_NON_NEGATIVE = ("command_latency_s", "walk_margin_m", "chase_gap_m", "runoff_m", "contact_hysteresis_m")
+_FRACTIONS = ("ball_wall_restitution", "ball_robot_restitution")
+
+
+def _check_params(p: SimParams) -> None:
+    if not isinstance(p.division, Division):
+        raise ValueError(f"sim parameter division must be a Division, got {p.division!r}")
+    if isinstance(p.keeper_id, bool) or not isinstance(p.keeper_id, int | np.integer) or p.keeper_id < 0:
+        raise ValueError(f"sim parameter keeper_id must be an int >= 0, got {p.keeper_id!r}")
+    for name in _POSITIVE + _NON_NEGATIVE + _FRACTIONS:
+        value = _finite(f"sim parameter {name}", getattr(p, name))
+        if name in _POSITIVE and value <= 0:
+            raise ValueError(f"sim parameter {name} must be > 0, got {value!r}")
+        if value < 0 or (name in _FRACTIONS and value > 1):
+            bounds = "in [0, 1]" if name in _FRACTIONS else ">= 0"
+            raise ValueError(f"sim parameter {name} must be {bounds}, got {value!r}")
+    if 2 * p.walk_margin_m >= min(p.division.field_length_m, p.division.field_width_m):
+        raise ValueError(f"sim parameter walk_margin_m = {p.walk_margin_m} leaves no field to walk in")
+
+
+def _finite(what: str, value) -> float:
+    if isinstance(value, bool):
+        raise ValueError(f"{what} must be a finite number, got {value!r}")
+    try:
+        number = float(value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{what} must be a finite number, got {value!r}") from None
+    if not math.isfinite(number):
+        raise ValueError(f"{what} must be a finite number, got {value!r}")
+    return number
+
+
+def param_names() -> tuple[str, ...]:
+    """Names :class:`SimParams` accepts (for error messages and ``make_sim(**params)``)."""
+    return tuple(f.name for f in fields(SimParams))
+
+
+@dataclass(frozen=True, slots=True)
+class RobotCommand:
+    """A command for one of our robots, as received at ``received_time_s`` (sim time, s).
+
+    Speeds beyond the limits are clipped by the robot, as firmware would; non-finite values raise.
+    """
+
+    robot_id: int
+    forward_speed_mps: float
+    yaw_rate_radps: float
+    received_time_s: float
+
+    def __post_init__(self):
+        if isinstance(self.robot_id, bool) or not isinstance(self.robot_id, int | np.integer):
+            raise ValueError(f"command robot_id must be an int, got {self.robot_id!r}")
+        object.__setattr__(self, "robot_id", int(self.robot_id))
+        for name in ("forward_speed_mps", "yaw_rate_radps", "received_time_s"):
+            object.__setattr__(self, name, _finite(f"command {name}", getattr(self, name)))
+
+
+@dataclass(frozen=True, slots=True)
+class SimEvent:
+    """The start of a contact or rule breach.
+
+    ``kind`` is one of :data:`EVENT_KINDS`; ``robot_ids`` are our ids, opponents as
+    ``OPPONENT_ID_OFFSET + id``; ``time_s`` is the end of the step that detected it.
+    """
+
+    kind: str
+    time_s: float
+    robot_ids: tuple[int, ...]
+    detail: str
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Robots:
+    """One team's robots, read-only arrays ``(K,)``.
+
+    ids: int; position_m: complex; heading_rad: in [-pi, pi); velocity_mps: complex, world frame;
+    yaw_rate_radps: float.
+    """
+
+    ids: np.ndarray
+    position_m: np.ndarray
+    heading_rad: np.ndarray
+    velocity_mps: np.ndarray
+    yaw_rate_radps: np.ndarray
+
+    def __post_init__(self):
+        # the arrays are shared with every later state and handed to callers: freeze them (no copy, fast)
+        for name in ("ids", "position_m", "heading_rad", "velocity_mps", "yaw_rate_radps"):
+            getattr(self, name).flags.writeable = False
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Drive:
+    """Our robots' command state, arrays ``(N,)`` by robot index (not id).
+
+    forward_speed_mps: current signed forward speed. speed_command_mps, yaw_command_radps: the
+    applied command, unclipped. applied_received_s: when it was received (-inf: none yet).
+    last_received_s: newest receive time, due or not (-inf: none); the timeout runs from it.
+    pending: received but not yet due, ``(index, received_s, speed_mps, yaw_radps)`` in arrival order.
+    """
+
+    forward_speed_mps: np.ndarray
+    speed_command_mps: np.ndarray
+    yaw_command_radps: np.ndarray
+    applied_received_s: np.ndarray
+    last_received_s: np.ndarray
+    pending: tuple[tuple[int, float, float, float], ...] = ()
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Script:
+    """Opponents' behaviour state, arrays ``(M,)`` (waypoints ``(M, K)``, padded).
+
+    behaviour: index into :data:`BEHAVIOURS`. waypoints_m / waypoint_count / waypoint_index: the
+    patrol loop and the waypoint being approached. walk_lo_m, walk_hi_m: opposite corners of the
+    random-walk region; walk_goal_m: the current random goal, the ``walk_count``-th one drawn.
+    seed: random-walk goals come from ``default_rng((seed, opponent id, count))``, so a run is
+    reproducible without carrying a generator's hidden state.
+    """
+
+    behaviour: np.ndarray
+    waypoints_m: np.ndarray
+    waypoint_count: np.ndarray
+    waypoint_index: np.ndarray
+    walk_lo_m: np.ndarray
+    walk_hi_m: np.ndarray
+    walk_goal_m: np.ndarray
+    walk_count: np.ndarray
+    seed: int
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Contacts:
+    """Which contacts are ongoing (so only starts count) and the running totals.
+
+    Robots are indexed ours then opponents (P = N + M). pair_i, pair_j: ``(Q,)`` the pairs that
+    count, ``i < j`` with ``i`` ours (ours-ours and ours-opponent; opponents bumping into each
+    other are not our problem). ongoing: ``(Q + P + 2N,)`` bool, the pairs, then robot-ball
+    ``(P,)``, then ours off the field ``(N,)``, then ours in a defense area ``(N,)``.
+    totals: counts in :data:`EVENT_KINDS` order.
+    """
+
+    pair_i: np.ndarray
+    pair_j: np.ndarray
+    ongoing: np.ndarray
+    totals: tuple[int, int, int, int] = (0, 0, 0, 0)
+
+    def totals_by_kind(self) -> dict[str, int]:
+        return dict(zip(EVENT_KINDS, self.totals, strict=True))
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class SimState:
+    """Everything the simulator carries from one step to the next."""
+
+    time_s: float
+    ours: Robots
+    drive: Drive
+    opponents: Robots
+    script: Script
+    ball_position_m: complex
+    ball_velocity_mps: complex
+    contacts: Contacts
+
+
+@dataclass(frozen=True, slots=True, eq=False)
+class Layout:
+    """Where a run starts (array-likes; positions complex or ``(K, 2)``).
+
+    robot_position_m, robot_heading_rad: ``(N,)`` our robots, ids ``robot_ids`` (default 0..N-1).
+    opponent_position_m, opponent_heading_rad: ``(M,)``, ids 0..M-1.
+    opponent_behaviour: M names from :data:`BEHAVIOURS` (default all "stand").
+    opponent_waypoints_m: per opponent, its patrol loop (needed for "patrol", else ignored);
+    ``()`` for none at all.
+    opponent_walk_region_m: per opponent, ``(lo, hi)`` opposite corners of its random-walk region;
+    ``()`` for the field shrunk by ``walk_margin_m``.
+    """
+
+    robot_position_m: object
+    robot_heading_rad: object
+    opponent_position_m: object = ()
+    opponent_heading_rad: object = ()
+    opponent_behaviour: tuple[str, ...] = ()
+    opponent_waypoints_m: tuple = ()
+    opponent_walk_region_m: tuple = ()
+    ball_position_m: complex = 0j
+    ball_velocity_mps: complex = 0j
+    robot_ids: tuple[int, ...] = ()
+
+
+def initial_state(layout: Layout, params: SimParams, seed: int = 0) -> SimState:
+    """The state at ``t = 0``: everyone at rest (the ball may roll), no command received.
+
+    Contacts present at the start are marked ongoing, so they produce no events.
+    """
+    seed = check_seed(seed)
+    ours = _initial_robots(layout.robot_position_m, layout.robot_heading_rad, layout.robot_ids, "robot")
+    opponents = _initial_robots(layout.opponent_position_m, layout.opponent_heading_rad, (), "opponent")
+    n = len(ours.ids)
+    if n == 0:
+        raise ValueError("a simulation needs at least one robot of ours")
+    zeros, never = np.zeros(n), np.full(n, -np.inf)
+    drive = Drive(zeros, zeros, zeros, never, never)
+    script = _initial_script(layout, opponents, params, seed)
+    ball = _finite_complex("ball position", layout.ball_position_m)
+    ball_v = _finite_complex("ball velocity", layout.ball_velocity_mps)
+    contacts, _ = _detect(
+        _no_contacts(n, len(opponents.ids)), ours, opponents.ids, _all(ours, opponents), ball, 0.0, params
+    )
+    return SimState(0.0, ours, drive, opponents, script, ball, ball_v, replace(contacts, totals=(0, 0, 0, 0)))
+
+
+def check_seed(seed) -> int:
+    """``seed`` as an int, or ``ValueError`` unless it is an int >= 0 (what ``default_rng`` accepts)."""
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed must be an int >= 0, got {seed!r}")
+    return int(seed)
+
+
+def _no_contacts(n: int, m: int) -> Contacts:
+    i, j = np.triu_indices(n + m, 1)
+    ours = i < n  # i < j, so the pair has one of ours exactly when i is ours
+    everyone = n + m
+    return Contacts(i[ours], j[ours], np.zeros(int(ours.sum()) + everyone + 2 * n, bool))
+
+
+def _all(ours: Robots, opponents: Robots) -> np.ndarray:
+    return np.concatenate((ours.position_m, opponents.position_m))
+
+
+def _finite_complex(what: str, value) -> complex:
+    arr = np.asarray(value)
+    if arr.size == 1 and arr.dtype.kind in "biufc":
+        z = complex(arr.reshape(-1)[0])
+    elif arr.shape == (2,) and arr.dtype.kind in "biuf":
+        z = complex(arr[0], arr[1])
+    else:
+        z = complex(math.nan)
+    if not (math.isfinite(z.real) and math.isfinite(z.imag)):
+        raise ValueError(f"{what} must be one finite point (complex or [x, y]), got {value!r}")
+    return z
+
+
+def _points(values) -> np.ndarray:
+    """``(K,)`` complex from complex or ``(K, 2)`` array-likes; empty stays empty."""
+    return as_complex(values).reshape(-1) if np.size(values) else np.zeros(0, complex)
+
+
+def _initial_robots(position, heading, ids, team: str) -> Robots:
+    z = _points(position)
+    theta = np.asarray(heading, dtype=float).reshape(-1)
+    if theta.shape != z.shape:
+        raise ValueError(f"{team} headings {theta.shape} must match {team} positions {z.shape}")
+    if not (np.isfinite(z).all() and np.isfinite(theta).all()):
+        raise ValueError(f"{team} positions and headings must be finite")
+    ids = np.array(ids if len(ids) else range(len(z)), dtype=int).reshape(-1)
+    if ids.shape != z.shape or len(set(ids.tolist())) != len(ids) or (ids < 0).any():
+        raise ValueError(f"{team} ids must be {len(z)} distinct ints >= 0, got {ids.tolist()}")
+    return Robots(ids, z.copy(), wrap_angle(theta), np.zeros(len(z), complex), np.zeros(len(z)))
+
+
+def _initial_script(layout: Layout, opponents: Robots, p: SimParams, seed: int) -> Script:
+    m = len(opponents.ids)
+    names = tuple(layout.opponent_behaviour) or ("stand",) * m
+    unknown = sorted(set(names) - set(BEHAVIOURS))
+    if len(names) != m or unknown:
+        raise ValueError(f"need {m} opponent behaviours from {BEHAVIOURS}, got {names}")
+    behaviour = np.array([BEHAVIOURS.index(name) for name in names], dtype=int)
+    waypoints, count = _waypoints(layout.opponent_waypoints_m, behaviour)
+    lo, hi = _walk_regions(layout.opponent_walk_region_m, m, p)
+    goal = np.array([_walk_goal(seed, int(i), 0, lo[k], hi[k]) for k, i in enumerate(opponents.ids)], complex)
+    zeros = np.zeros(m, dtype=int)
+    return Script(behaviour, waypoints, count, zeros, lo, hi, goal.reshape(-1), zeros, seed)
+
+
+def _waypoints(loops, behaviour: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    m = len(behaviour)
+    loops = [_points(loop) for loop in loops] if len(loops) else [_points(())] * m
+    if len(loops) != m:
+        raise ValueError(f"need one waypoint loop per opponent ({m}), got {len(loops)}")
+    for k, loop in enumerate(loops):
+        if behaviour[k] == PATROL and len(loop) == 0:
+            raise ValueError(f"opponent {k} patrols but has no waypoints")
+        if not np.isfinite(loop).all():
+            raise ValueError(f"opponent {k} waypoints must be finite")
+    count = np.array([len(loop) for loop in loops], dtype=int)
+    padded = np.zeros((m, max(1, int(count.max(initial=0)))), complex)
+    for k, loop in enumerate(loops):
+        padded[k, : len(loop)] = loop
+    return padded, count
+
+
+def _walk_regions(regions, m: int, p: SimParams) -> tuple[np.ndarray, np.ndarray]:
+    if not len(regions):
+        hx = p.division.field_length_m / 2 - p.walk_margin_m
+        hy = p.division.field_width_m / 2 - p.walk_margin_m
+        return np.full(m, -hx - 1j * hy), np.full(m, hx + 1j * hy)
+    if len(regions) != m:
+        raise ValueError(f"need one walk region per opponent ({m}), got {len(regions)}")
+    corners = as_complex(np.asarray(regions)).reshape(m, 2)
+    if not np.isfinite(corners).all():
+        raise ValueError("opponent walk regions must be finite")
+    return corners[:, 0], corners[:, 1]
+
+
+def _walk_goal(seed: int, opponent_id: int, count: int, lo: complex, hi: complex) -> complex:
+    u = np.random.default_rng((seed, opponent_id, count)).random(2)
+    return complex(lo.real + u[0] * (hi.real - lo.real), lo.imag + u[1] * (hi.imag - lo.imag))
+
+
+# ---------------------------------------------------------------------------------------------
+# one step (the hot path: few numpy calls per step, none per robot)
+
+
+def step(
+    state: SimState, commands: tuple[RobotCommand, ...] | list[RobotCommand], dt_s: float, params: SimParams
+) -> tuple[SimState, tuple[SimEvent, ...]]:
+    """Advance the world by ``dt_s`` after receiving ``commands`` (those since the last step).
+
+    Returns the new state and the events that started during the step, ordered by kind
+    (:data:`EVENT_KINDS` order), then by robot index.
+    """
+    dt = _finite("dt_s", dt_s)
+    if dt <= 0:
+        raise ValueError(f"dt_s must be > 0, got {dt_s!r}")
+    t = state.time_s
+    drive = _apply_due(_receive(state.drive, state.ours.ids, commands), t, params.command_latency_s)
+    ours, drive = _drive_ours(state.ours, drive, t, dt, params)
+    opponents, script = _move_opponents(state.opponents, state.script, state.ball_position_m, dt, params)
+    z_all = np.concatenate((ours.position_m, opponents.position_m))
+    v_all = np.concatenate((ours.velocity_mps, opponents.velocity_mps))
+    ball, ball_v = _move_ball(state.ball_position_m, state.ball_velocity_mps, z_all, v_all, dt, params)
+    contacts, events = _detect(state.contacts, ours, opponents.ids, z_all, ball, t + dt, params)
+    return SimState(t + dt, ours, drive, opponents, script, ball, ball_v, contacts), events
+
+
+def _receive(drive: Drive, ids: np.ndarray, commands: tuple[RobotCommand, ...] | list[RobotCommand]) -> Drive:
+    if not commands:
+        return drive
+    index = {int(r): i for i, r in enumerate(ids)}
+    last = drive.last_received_s.copy()
+    queued = []
+    for c in commands:
+        if c.robot_id not in index:
+            raise ValueError(f"no robot of ours has id {c.robot_id}; ids are {sorted(index)}")
+        i = index[c.robot_id]
+        queued.append((i, c.received_time_s, c.forward_speed_mps, c.yaw_rate_radps))
+        last[i] = max(last[i], c.received_time_s)
+    return replace(drive, pending=drive.pending + tuple(queued), last_received_s=last)
+
+
+def _apply_due(drive: Drive, t_s: float, latency_s: float) -> Drive:
+    """Apply each robot's newest due command; older due ones are superseded and dropped."""
+    due = [c for c in drive.pending if c[1] + latency_s <= t_s + _DUE_EPS_S]
+    if not due:
+        return drive
+    speed, yaw = drive.speed_command_mps.copy(), drive.yaw_command_radps.copy()
+    received = drive.applied_received_s.copy()
+    for i, received_s, speed_mps, yaw_radps in sorted(due, key=lambda c: c[1]):  # stable: ties keep arrival order
+        if received_s >= received[i]:  # an old command arriving late never overrides a newer one
+            speed[i], yaw[i], received[i] = speed_mps, yaw_radps, received_s
+    pending = tuple(c for c in drive.pending if c[1] + latency_s > t_s + _DUE_EPS_S)
+    return replace(drive, speed_command_mps=speed, yaw_command_radps=yaw, applied_received_s=received, pending=pending)
+
+
+def _drive_ours(ours: Robots, drive: Drive, t_s: float, dt: float, p: SimParams) -> tuple[Robots, Drive]:
+    live = drive.last_received_s >= t_s - p.command_timeout_s  # silent robots brake with zero yaw rate
+    want = _clip(drive.speed_command_mps, p.max_speed_mps) * live
+    yaw = _clip(drive.yaw_command_radps, p.max_yaw_rate_radps) * live
+    v0 = drive.forward_speed_mps
+    change = want - v0
+    limit = np.where(v0 * change < 0, p.max_decel_mps2 * dt, p.max_accel_mps2 * dt)  # slowing down: decel limit
+    v1 = v0 + np.minimum(np.maximum(change, -limit), limit)
+    z, heading = _unicycle(ours.position_m, ours.heading_rad, 0.5 * (v0 + v1), yaw, dt)
+    z, v1 = _inside_walls(z, v1, _wall_half_extents(p, p.robot_radius_m))
+    robots = Robots(ours.ids, z, heading, v1 * np.exp(1j * heading), yaw)
+    return robots, Drive(v1, *_command_fields(drive))
+
+
+def _command_fields(drive: Drive) -> tuple:
+    return (
+        drive.speed_command_mps,
+        drive.yaw_command_radps,
+        drive.applied_received_s,
+        drive.last_received_s,
+        drive.pending,
+    )
+
+
+def _clip(values: np.ndarray, limit: float) -> np.ndarray:
+    return np.minimum(np.maximum(values, -limit), limit)
+
+
+def _unicycle(z, heading_rad, speed_mps, yaw_rate_radps, dt: float):
+    """Exact arc for constant speed and yaw rate: the chord is ``v dt sinc(w dt / 2)`` at the mid heading."""
+    half_turn = yaw_rate_radps * (0.5 * dt)
+    safe = np.where(half_turn == 0, 1e-20, half_turn)  # sin(1e-20) / 1e-20 == 1 exactly: the straight line
+    sinc = np.sin(safe) / safe
+    z = z + (speed_mps * dt * sinc) * np.exp(1j * (heading_rad + half_turn))
+    return z, wrap_angle(heading_rad + 2 * half_turn)
+
+
+def _wall_half_extents(p: SimParams, radius_m: float) -> complex:
+    """Half extents (x + 1j*y) of the box a disc's centre may occupy inside the walls."""
+    grow = p.runoff_m - radius_m
+    return complex(p.division.field_length_m / 2 + grow, p.division.field_width_m / 2 + grow)
+
+
+def _inside_walls(z: np.ndarray, velocity: np.ndarray, half: complex) -> tuple[np.ndarray, np.ndarray]:
+    """Clamp centres into the walls' box; a robot that hit a wall stops (``velocity`` real or complex)."""
+    if not len(z) or (np.abs(z.real).max() <= half.real and np.abs(z.imag).max() <= half.imag):
+        return z, velocity
+    x = _clip(z.real, half.real)
+    y = _clip(z.imag, half.imag)
+    hit = (x != z.real) | (y != z.imag)
+    return x + 1j * y, np.where(hit, 0, velocity)
+
+
+def _unit(z: np.ndarray) -> np.ndarray:
+    """Unit vectors (complex); 0 for 0."""
+    return z / np.maximum(np.abs(z), _TINY_M)
+
+
+# ---------------------------------------------------------------------------------------------
+# opponents
+
+
+def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: SimParams):
+    if not len(opp.ids):
+        return opp, script
+    z, v0 = opp.position_m, opp.velocity_mps
+    gap = _goals(z, script, ball_m, p) - z
+    distance = np.abs(gap)
+    walking = script.behaviour == WALK
+    cap = np.where(walking, p.walk_speed_mps, p.opponent_max_speed_mps)
+    # braking at half the acceleration limit leaves room to track the profile without overshoot
+    speed = np.minimum(cap, np.sqrt(p.opponent_max_accel_mps2 * np.maximum(distance - _ARRIVE_M, 0.0)))
+    want = gap * (speed / np.maximum(distance, _TINY_M))
+    v1 = v0 + _limit_norm(want - v0, p.opponent_max_accel_mps2 * dt)
+    z, v1 = _inside_walls(z + 0.5 * (v0 + v1) * dt, v1, _wall_half_extents(p, p.robot_radius_m))
+    heading, turn = _face(opp.heading_rad, v1, p.opponent_max_yaw_rate_radps * dt)
+    script = _advance(script, opp.ids, distance < p.waypoint_tolerance_m, walking)
+    return Robots(opp.ids, z, heading, v1, turn / dt), script
+
+
+def _goals(z: np.ndarray, script: Script, ball_m: complex, p: SimParams) -> np.ndarray:
+    """Where each opponent heads: itself (stand), its waypoint, short of the ball, or its random goal."""
+    patrol = script.waypoints_m[np.arange(len(z)), script.waypoint_index]
+    chase = ball_m + _unit(z - ball_m) * (p.robot_radius_m + p.ball_radius_m + p.chase_gap_m)
+    return np.choose(script.behaviour, (z, patrol, chase, script.walk_goal_m))
+
+
+def _limit_norm(v: np.ndarray, limit: float) -> np.ndarray:
+    return v * (limit / np.maximum(np.abs(v), limit))
+
+
+def _face(heading, velocity, max_turn_rad: float):
+    """Turn towards the velocity's direction, at most ``max_turn_rad``; returns (heading, turn)."""
+    target = np.where(np.abs(velocity) > _STILL_MPS, np.arctan2(velocity.imag, velocity.real), heading)
+    turn = _clip(wrap_angle(target - heading), max_turn_rad)
+    return wrap_angle(heading + turn), turn
+
+
+def _advance(script: Script, ids: np.ndarray, reached: np.ndarray, walking: np.ndarray) -> Script:
+    """Next waypoint / next random goal for opponents that had reached theirs at the start of the step."""
+    at_waypoint = reached & (script.behaviour == PATROL)
+    at_goal = reached & walking
+    if not (at_waypoint.any() or at_goal.any()):
+        return script
+    following = (script.waypoint_index + 1) % np.maximum(script.waypoint_count, 1)
+    index = np.where(at_waypoint, following, script.waypoint_index)
+    count = script.walk_count + at_goal
+    goal = script.walk_goal_m.copy()
+    for k in np.flatnonzero(at_goal):  # rare: one draw per reached goal
+        goal[k] = _walk_goal(script.seed, int(ids[k]), int(count[k]), script.walk_lo_m[k], script.walk_hi_m[k])
+    return replace(script, waypoint_index=index, walk_goal_m=goal, walk_count=count)
+
+
+# ---------------------------------------------------------------------------------------------
+# ball
+
+
+def _move_ball(z: complex, v: complex, robots_z: np.ndarray, robots_v: np.ndarray, dt: float, p: SimParams):
+    z, v = _roll(z, v, dt, p.ball_decel_mps2)
+    z, v = _push(z, v, robots_z, robots_v, p.robot_radius_m + p.ball_radius_m, p.ball_robot_restitution)
+    return _bounce(z, v, _wall_half_extents(p, p.ball_radius_m), p.ball_wall_restitution)
+
+
+def _roll(z: complex, v: complex, dt: float, decel: float) -> tuple[complex, complex]:
+    """Constant rolling deceleration, exact within the step (it stops after v^2 / 2a)."""
+    speed = abs(v)
+    if speed == 0:
+        return z, v
+    if speed <= decel * dt:
+        return z + v * (speed / (2 * decel)), 0j
+    return z + v * dt - v * (0.5 * decel * dt * dt / speed), v * (1 - decel * dt / speed)
+
+
+def _push(z: complex, v: complex, robots_z: np.ndarray, robots_v: np.ndarray, reach_m: float, restitution: float):
+    """Move the ball out of overlapping robot discs along the normal; bounce off their fronts.
+
+    The robot counts as infinitely heavy: the normal velocity relative to it is reversed and
+    scaled by ``restitution``, so a ball at rest leaves at ``(1 + restitution)`` times the
+    robot's normal speed.
+    """
+    gap = z - robots_z
+    distance = np.abs(gap)
+    for k in np.flatnonzero(distance < reach_m):  # usually none, at most a few
+        normal = gap[k] / distance[k] if distance[k] > 0 else 1 + 0j
+        z = complex(robots_z[k] + normal * reach_m)
+        closing = ((v - robots_v[k]) * normal.conjugate()).real
+        if closing < 0:
+            v = complex(v - (1 + restitution) * closing * normal)
+    return z, v
+
+
+def _bounce(z: complex, v: complex, half: complex, restitution: float) -> tuple[complex, complex]:
+    x, vx = _reflect(z.real, v.real, half.real, restitution)
+    y, vy = _reflect(z.imag, v.imag, half.imag, restitution)
+    return complex(x, y), complex(vx, vy)
+
+
+def _reflect(x: float, vx: float, half: float, restitution: float) -> tuple[float, float]:
+    if x > half:
+        x, vx = 2 * half - x, -restitution * abs(vx)
+    elif x < -half:
+        x, vx = -2 * half - x, restitution * abs(vx)
+    return min(max(x, -half), half), vx  # a ball pushed far past a wall must not land beyond the other side
+
+
+# ---------------------------------------------------------------------------------------------
+# contacts
+
+
+def _detect(prev: Contacts, ours: Robots, opponent_ids, z_all: np.ndarray, ball_m: complex, t_s: float, p: SimParams):
+    """Latch every contact test at once; the ones that just started become events.
+
+    Each test is a penetration (> 0: in contact). A contact starts when its penetration turns
+    positive and lasts while it stays above ``-contact_hysteresis_m``.
+    """
+    r = p.robot_radius_m
+    z = ours.position_m
+    depth = defense_depth_m(z, p)
+    depth[(ours.ids == p.keeper_id) & (z.real < 0)] = -np.inf  # the keeper may be in our own area
+    penetration = np.concatenate(
+        (
+            2 * r - np.abs(z_all[prev.pair_i] - z_all[prev.pair_j]),
+            (r + p.ball_radius_m + _TOUCH_EPS_M) - np.abs(ball_m - z_all),
+            outside_field_m(z, p),
+            depth,
+        )
+    )
+    ongoing = (penetration > 0) | (prev.ongoing & (penetration > -p.contact_hysteresis_m))
+    started = ongoing & ~prev.ongoing
+    if not started.any():
+        return Contacts(prev.pair_i, prev.pair_j, ongoing, prev.totals), ()
+    labels = np.concatenate((ours.ids, OPPONENT_ID_OFFSET + np.asarray(opponent_ids, dtype=int)))
+    events = tuple(_event(k, prev, labels, z_all, t_s) for k in np.flatnonzero(started).tolist())
+    totals = tuple(
+        total + sum(e.kind == kind for e in events) for total, kind in zip(prev.totals, EVENT_KINDS, strict=True)
+    )
+    return Contacts(prev.pair_i, prev.pair_j, ongoing, totals), events
+
+
+def _event(k: int, contacts: Contacts, labels: np.ndarray, z_all: np.ndarray, t_s: float) -> SimEvent:
+    """The event for entry ``k`` of the concatenated tests (pairs, ball, left field, defense area)."""
+    q, everyone = len(contacts.pair_i), len(labels)
+    n = (len(contacts.ongoing) - q - everyone) // 2
+    if k < q:
+        a, b = int(labels[contacts.pair_i[k]]), int(labels[contacts.pair_j[k]])
+        return SimEvent("contact_robot_robot", t_s, (a, b), f"robots {a} and {b} touched")
+    if k < q + everyone:
+        who, where = int(labels[k - q]), z_all[k - q]
+        return SimEvent("contact_robot_ball", t_s, (who,), f"robot {who} touched the ball {_at(where)}")
+    i = (k - q - everyone) % n
+    who, where = int(labels[i]), z_all[i]
+    if k < q + everyone + n:
+        return SimEvent("left_field", t_s, (who,), f"robot {who} crossed the field line {_at(where)}")
+    area = "our" if where.real < 0 else "their"
+    return SimEvent("defense_area", t_s, (who,), f"robot {who} entered {area} defense area {_at(where)}")
+
+
+def _at(z: complex) -> str:
+    return f"at ({z.real:.3f}, {z.imag:.3f}) m"
+
+
+def outside_field_m(z: np.ndarray, p: SimParams) -> np.ndarray:
+    """How far each disc at ``z`` ``(K,)`` sticks out over the field lines (<= 0: fully inside), m."""
+    hx = p.division.field_length_m / 2 - p.robot_radius_m
+    hy = p.division.field_width_m / 2 - p.robot_radius_m
+    return np.maximum(np.abs(z.real) - hx, np.abs(z.imag) - hy)
+
+
+def defense_depth_m(z: np.ndarray, p: SimParams) -> np.ndarray:
+    """How deep each centre ``z`` ``(K,)`` is inside either defense area grown by R (> 0: the disc touches it), m.
+
+    Both areas are mirror images, so |x| covers them together: the grown rectangle spans
+    ``half - depth - R < |x| < half + R`` and ``|y| < width/2 + R``.
+    """
+    d, r = p.division, p.robot_radius_m
+    half = d.field_length_m / 2
+    ax, ay = np.abs(z.real), np.abs(z.imag)
+    inside_x = np.minimum(ax - (half - d.defense_depth_m - r), half + r - ax)
+    return np.minimum(inside_x, d.defense_width_m / 2 + r - ay)
+
+
+# ---------------------------------------------------------------------------------------------
+# stateful convenience for the process shell
+
+
+class Sim:
+    """A simulator run: buffer commands with :meth:`command`, advance with :meth:`step`, read the world.
+
+    A thin shell over the pure :func:`step`; :attr:`state` is the full immutable state.
+    """
+
+    def __init__(self, state: SimState, params: SimParams):
+        self._state = state
+        self._params = params
+        self._inbox: list[RobotCommand] = []
+        self._index = {int(r): i for i, r in enumerate(state.ours.ids)}
+
+    @classmethod
+    def from_layout(cls, layout: Layout, params: SimParams | None = None, seed: int = 0) -> Sim:
+        params = SimParams() if params is None else params
+        return cls(initial_state(layout, params, seed), params)
+
+    def command(
+        self, robot_id: int, forward_speed_mps: float, yaw_rate_radps: float, received_time_s: float | None = None
+    ) -> None:
+        """Receive a command for robot ``robot_id`` (at ``received_time_s``, default now)."""
+        received = self._state.time_s if received_time_s is None else received_time_s
+        cmd = RobotCommand(robot_id, forward_speed_mps, yaw_rate_radps, received)
+        if cmd.robot_id not in self._index:
+            raise ValueError(f"no robot of ours has id {cmd.robot_id}; ids are {sorted(self._index)}")
+        self._inbox.append(cmd)
+
+    def step(self, dt_s: float) -> tuple[SimEvent, ...]:
+        """Advance by ``dt_s``; returns the events that started in this step."""
+        self._state, events = step(self._state, self._inbox, dt_s, self._params)
+        self._inbox = []
+        return events
+
+    state = property(lambda self: self._state)
+    params = property(lambda self: self._params)
+    time_s = property(lambda self: self._state.time_s)
+    keeper_id = property(lambda self: self._params.keeper_id)
+    division = property(lambda self: self._params.division)
+    robot_ids = property(lambda self: self._state.ours.ids)  # (N,) int
+    robot_positions_m = property(lambda self: self._state.ours.position_m)  # (N,) complex
+    robot_headings_rad = property(lambda self: self._state.ours.heading_rad)  # (N,)
+    robot_velocities_mps = property(lambda self: self._state.ours.velocity_mps)  # (N,) complex, world frame
+    robot_yaw_rates_radps = property(lambda self: self._state.ours.yaw_rate_radps)  # (N,)
+    robot_forward_speeds_mps = property(lambda self: self._state.drive.forward_speed_mps.copy())  # (N,) signed
+    opponent_ids = property(lambda self: self._state.opponents.ids)  # (M,) int, events use 100 + id
+    opponent_positions_m = property(lambda self: self._state.opponents.position_m)  # (M,) complex
+    opponent_headings_rad = property(lambda self: self._state.opponents.heading_rad)  # (M,)
+    opponent_velocities_mps = property(lambda self: self._state.opponents.velocity_mps)  # (M,) complex
+    ball_position_m = property(lambda self: self._state.ball_position_m)  # complex
+    ball_velocity_mps = property(lambda self: self._state.ball_velocity_mps)  # complex
+    totals = property(lambda self: self._state.contacts.totals_by_kind())  # {kind: count}
