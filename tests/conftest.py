@@ -6,6 +6,8 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
+from tests.zenoh_fixtures import processes, router  # noqa: F401 (fixtures for the process-level tests)
+
 settings.register_profile(
     "repro", derandomize=True, deadline=None, max_examples=200, suppress_health_check=[HealthCheck.too_slow]
 )

@@ -9,6 +9,7 @@ import team_planner
 
 ALLOWED = {"__future__", "dataclasses", "math", "numpy", "team_planner", "typing"}
 SHELL = "cli"  # team_planner.cli is the process shell around the core
+ALSO_ALLOWED = {"protocol.py": {"msgpack"}}  # the one wire-schema module owns the encoding (pure bytes in, bytes out)
 
 
 def core_modules():
@@ -18,7 +19,9 @@ def core_modules():
 
 def test_core_imports_only_numpy_and_pure_stdlib():
     offenders = {}
+    root = Path(team_planner.__file__).parent
     for path in core_modules():
+        allowed = ALLOWED | ALSO_ALLOWED.get(path.relative_to(root).as_posix(), set())
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Import):
                 names = [alias.name for alias in node.names]
@@ -26,7 +29,7 @@ def test_core_imports_only_numpy_and_pure_stdlib():
                 names = [node.module or ""]
             else:
                 continue
-            bad = [n for n in names if n.split(".")[0] not in ALLOWED or n.startswith("team_planner.cli")]
+            bad = [n for n in names if n.split(".")[0] not in allowed or n.startswith("team_planner.cli")]
             if bad:
                 offenders[path.name] = bad
     assert not offenders

@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from team_planner.cli import bench, plan
+from team_planner.cli import bench, echo, plan
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -16,6 +16,10 @@ def build_parser() -> argparse.ArgumentParser:
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     plan.add_parser(commands)
     bench.add_parser(commands)
+    echo.add_parser(commands)
+    from world_model import process  # the world model's shell lives in its own package
+
+    process.add_parser(commands)
     return parser
 
 

@@ -1,0 +1,161 @@
+"""Zenoh sessions for every process of the team, configured in one place.
+
+Defaults never touch the network: multicast scouting is off and every endpoint is on
+127.0.0.1, so a team runs on one host with nothing else installed. ``--connect``/``--listen``,
+``--mode`` and ``--zenoh-config FILE.json5`` reach real deployments (a router on the field
+network, robots on other hosts). A short transport lease lets liveliness tokens of a process that
+died vanish within about a second.
+"""
+
+from __future__ import annotations
+
+import json
+import signal
+import socket
+import threading
+import time
+
+import zenoh
+
+from team_planner.protocol import Keys
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"  # where the team's router (or `sim`'s embedded one) listens
+LOOPBACK_ANY_PORT = "tcp/127.0.0.1:0"
+LEASE_MS = 1000
+MODES = ("peer", "client", "router")
+
+
+def add_arguments(parser, team: bool = True) -> None:
+    """The network options shared by every long-running command."""
+    g = parser.add_argument_group("network (Zenoh)")
+    g.add_argument("--connect", action="append", metavar="ENDPOINT", help=f"endpoint to connect to, repeatable "
+                   f"(default {DEFAULT_ENDPOINT}, the router of `team-planner router` or `sim`)")  # fmt: skip
+    g.add_argument("--listen", action="append", metavar="ENDPOINT", help=f"endpoint to listen on, repeatable "
+                   f"(default {LOOPBACK_ANY_PORT} for a peer)")  # fmt: skip
+    g.add_argument("--mode", choices=MODES, default="peer", help="Zenoh mode (default peer)")
+    g.add_argument("--zenoh-config", metavar="FILE.json5", help="a Zenoh configuration file; the options above "
+                   "override its endpoints, and multicast scouting stays off unless the file turns it on")  # fmt: skip
+    if team:
+        g.add_argument("--prefix", default="rc", help="key expression prefix (default rc)")
+        g.add_argument("--team", default="blue", choices=("blue", "yellow"), help="team colour (default blue)")
+
+
+def config_from_args(args) -> zenoh.Config:
+    return make_config(args.mode, args.connect, args.listen, args.zenoh_config)
+
+
+def make_config(mode="peer", connect=None, listen=None, file=None, lease_ms: int = LEASE_MS) -> zenoh.Config:
+    """A Zenoh configuration that stays on loopback unless told otherwise.
+
+    ``connect``/``listen``: endpoint lists, or None for the defaults (connect to
+    :data:`DEFAULT_ENDPOINT`; a peer listens on a free loopback port, a router on the default
+    endpoint, a client nowhere).
+    """
+    if mode not in MODES:
+        raise ValueError(f"Zenoh mode must be one of {MODES}, got {mode!r}")
+    config = zenoh.Config.from_file(file) if file else zenoh.Config()
+    if not file or json.loads(config.get_json("scouting/multicast/enabled")) is None:
+        config.insert_json5("scouting/multicast/enabled", "false")
+    if connect is None:
+        connect = [] if mode == "router" else [DEFAULT_ENDPOINT]
+    if listen is None:
+        listen = {"peer": [LOOPBACK_ANY_PORT], "router": [DEFAULT_ENDPOINT], "client": []}[mode]
+    config.insert_json5("mode", json.dumps(mode))
+    config.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    config.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    config.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
+    return config
+
+
+def open_session(config: zenoh.Config) -> zenoh.Session:
+    return zenoh.open(config)
+
+
+def keys_from_args(args) -> Keys:
+    return Keys(prefix=args.prefix, team=args.team)
+
+
+def free_loopback_endpoint() -> str:
+    """A TCP endpoint on a port of 127.0.0.1 that is free now (for an embedded router)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
+
+
+class Latest:
+    """The newest sample on a key, from a ring channel of size 1 read in the caller's own loop.
+
+    Zenoh's callback thread only drops the sample into the ring; nothing blocks or calls Zenoh
+    there, and a slow loop never builds a backlog.
+    """
+
+    def __init__(self, session: zenoh.Session, key: str):
+        self._subscriber = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+
+    def take(self):
+        """The newest sample's payload as bytes, or None if none arrived since the last take."""
+        sample = self._subscriber.try_recv()
+        return None if sample is None else sample.payload.to_bytes()
+
+    def wait(self, timeout_s: float, poll_s: float = 0.0005):
+        """Like :meth:`take`, but wait up to ``timeout_s`` for a sample."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            payload = self.take()
+            if payload is not None or time.monotonic() >= deadline:
+                return payload
+            time.sleep(poll_s)
+
+    def close(self) -> None:
+        self._subscriber.undeclare()
+
+
+class RateLimitedLog:
+    """Print at most one line per ``period_s`` per reason, with how many were suppressed."""
+
+    def __init__(self, stream, period_s: float = 1.0):
+        self._stream, self._period_s = stream, period_s
+        self._last: dict[str, float] = {}
+        self._suppressed: dict[str, int] = {}
+
+    def __call__(self, reason: str, message: str) -> None:
+        now = time.monotonic()
+        if now - self._last.get(reason, -1e9) < self._period_s:
+            self._suppressed[reason] = self._suppressed.get(reason, 0) + 1
+            return
+        more = self._suppressed.pop(reason, 0)
+        self._last[reason] = now
+        tail = f" (+{more} more since the last report)" if more else ""
+        print(message + tail, file=self._stream, flush=True)
+
+
+class Ticker:
+    """A real-time clock of period ``period_s``: :meth:`sleep` waits for the next tick.
+
+    A loop that falls more than a period behind restarts the schedule from now (and reports an
+    overrun) instead of bursting through the missed ticks.
+    """
+
+    def __init__(self, period_s: float):
+        self._period_s = period_s
+        self._next = time.monotonic() + period_s
+
+    def sleep(self) -> int:
+        """Wait for the next tick; returns 1 if this one was overrun, else 0."""
+        now = time.monotonic()
+        late = now - self._next
+        if late > self._period_s:
+            self._next = now + self._period_s
+            return 1
+        if late < 0:
+            time.sleep(-late)
+        self._next += self._period_s
+        return 0
+
+
+def stop_event() -> threading.Event:
+    """Set on SIGINT or SIGTERM, so a loop ends and its session closes cleanly."""
+    stop = threading.Event()
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(sig, lambda *_: stop.set())
+    return stop

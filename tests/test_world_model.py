@@ -1,0 +1,122 @@
+"""The world-model process over real Zenoh: frames at the configured rate, commands, bad input, echo."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import time
+
+import msgpack
+import numpy as np
+import zenoh
+
+from team_planner.protocol import Keys, RobotCommand, decode_event, decode_world, encode
+from tests.zenoh_fixtures import collect, peer
+from world_model.frames import world_state
+from world_model.scenarios import make_sim
+
+KEYS = Keys()
+
+
+def command(robot_id: int, frame: int, forward_mps: float, yaw_radps: float = 0.0) -> bytes:
+    return encode(
+        RobotCommand(robot_id, frame, forward_mps, 0.0, 0.0, forward_mps, yaw_radps, 0.001, "OK", "", "", 0, 0, 0)
+    )
+
+
+def test_world_state_of_the_simulator_round_trips():
+    sim = make_sim("crossing", robots=11, opponents=11, seed=4)
+    for _ in range(30):
+        sim.step(1 / 60)
+    frame = world_state(sim, 30, "blue", 1.5e9, horizon_s=0.5)
+    back = decode_world(encode(frame))
+    assert back == frame
+    assert len(back.robots) == 11 and len(back.opponents) == 11 and back.keeper_id == 0
+    moving = [o for o in back.opponents if np.hypot(o.vx_mps, o.vy_mps) > 0.3]
+    assert moving, "the crossing scenario's opponents move"
+    for o in moving:  # stretched along the velocity, longer than a still robot's circle
+        assert o.shape.a_m > o.shape.b_m >= sim.params.robot_radius_m - 1e-12
+
+
+def test_frames_arrive_at_the_rate_and_survive_a_new_subscriber(processes):
+    world = processes.start("world-model", "--rate", "60", "--duration", "60")
+    with peer(processes.endpoint) as session:
+        alive = session.liveliness().declare_subscriber(KEYS.alive_all, history=True)
+        subscriber = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(1024))
+        first = [decode_world(s.payload.to_bytes()) for s in collect(subscriber, 90, 30)]
+        tokens = [str(s.key_expr) for s in collect(alive, 1, 5)]
+    assert len(first) == 90
+    frames = [w.frame for w in first]
+    assert frames == list(range(frames[0], frames[0] + 90)), "consecutive frames"
+    rate = 89 / (first[-1].publish_time_s - first[0].publish_time_s)
+    assert 50 < rate < 70, f"published at {rate:.1f} Hz, configured 60"
+    assert np.allclose(np.diff([w.capture_time_s for w in first]), 1 / 60)
+    assert tokens == [KEYS.alive("world-model", "sim")]
+    with peer(processes.endpoint) as session:  # the old subscriber is gone; a new one still gets frames
+        subscriber = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(1024))
+        later = [decode_world(s.payload.to_bytes()) for s in collect(subscriber, 30, 30)]
+    assert len(later) == 30 and later[0].frame > frames[-1]
+    assert world.poll() is None
+
+
+def test_commands_drive_robots_and_garbage_is_rejected_not_fatal(processes):
+    world = processes.start("world-model", "--rate", "60", "--speed", "2", "--duration", "4", "--json")
+    rng = np.random.default_rng(5)
+    with peer(processes.endpoint) as session:
+        frames = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(2048))
+        events = session.declare_subscriber(KEYS.events, zenoh.handlers.FifoChannel(2048))
+        start = decode_world(collect(frames, 1, 30)[0].payload.to_bytes())
+        x0 = next(r.x_m for r in start.robots if r.id == 1)
+        nan_command = msgpack.packb({**msgpack.unpackb(command(1, 0, 1.0)), "vx_mps": float("nan")})
+        garbage = [rng.bytes(int(n)) for n in rng.integers(0, 200, 40)] + [nan_command, command(2, 0, 1.0)]
+        for payload in garbage:  # on robot 1's key: random bytes, a NaN, another robot's command
+            session.put(KEYS.command(1), payload)
+            time.sleep(0.02)  # the world model keeps only the newest per frame
+        for _ in range(60):  # then good commands: forward at 1 m/s
+            session.put(KEYS.command(1), command(1, 0, 1.0))
+            time.sleep(0.01)
+        rejected = [decode_event(s.payload.to_bytes()) for s in collect(events, 200, 3)]
+        last = [decode_world(s.payload.to_bytes()) for s in collect(frames, 2048, 1)][-1]
+    out, err = world.communicate(timeout=60)
+    assert world.returncode == 0, err
+    summary = json.loads(out.splitlines()[-1])
+    reasons = [e.detail for e in rejected if e.kind == "rejected_message"]
+    assert summary["rejected"] >= 30 and len(reasons) >= 30
+    assert any("nan" in r for r in reasons) and any("robot 2" in r for r in reasons)
+    assert summary["commands"] >= 20
+    x1 = next(r.x_m for r in last.robots if r.id == 1)
+    assert x1 - x0 > 0.3, "robot 1 drove forward on the good commands"
+    assert "rejected" in err  # logged, rate-limited
+
+
+def test_echo_prints_decoded_messages(processes):
+    processes.start("world-model", "--rate", "60", "--duration", "60")
+    echo = processes.start("echo", "world", "--count", "3", "--timeout", "30")
+    out, err = echo.communicate(timeout=60)
+    lines = [json.loads(line) for line in out.splitlines()]
+    assert echo.returncode == 0, err
+    assert [line["type"] for line in lines] == ["WorldState"] * 3
+    assert lines[1]["frame"] == lines[0]["frame"] + 1 and len(lines[0]["robots"]) == 6
+
+
+def test_echo_reports_a_rejected_payload(processes):
+    echo = processes.start("echo", "events", "--count", "1", "--timeout", "30")
+    with peer(processes.endpoint) as session:
+        deadline = time.monotonic() + 30
+        while echo.poll() is None and time.monotonic() < deadline:
+            session.put(KEYS.events, b"\xc1 not msgpack")
+            time.sleep(0.1)
+    out, _ = echo.communicate(timeout=30)
+    line = json.loads(out.splitlines()[0])
+    assert line["key"] == KEYS.events and "msgpack" in line["rejected"]
+
+
+def test_a_killed_world_model_leaves_the_liveliness_view(processes):
+    world = processes.start("world-model", "--rate", "30", "--duration", "60")
+    with peer(processes.endpoint) as session:
+        alive = session.liveliness().declare_subscriber(KEYS.alive_all, history=True)
+        assert [s.kind for s in collect(alive, 1, 30)] == [zenoh.SampleKind.PUT]
+        os.killpg(world.pid, signal.SIGKILL)
+        gone = collect(alive, 1, 10)
+    assert [s.kind for s in gone] == [zenoh.SampleKind.DELETE]

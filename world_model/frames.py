@@ -1,0 +1,99 @@
+"""The simulator's state as wire messages: a :class:`WorldState` per frame, events as :class:`Event`.
+
+Pure: the process shell passes the clock readings in. Opponents carry the shape the planner
+should avoid: the disc swept along their velocity over ``horizon_s`` (a circle when still), as
+:func:`team_planner.offset.swept_ellipse` bounds it (physical size; the planner adds its margin).
+"""
+
+from __future__ import annotations
+
+from team_planner.offset import swept_ellipse
+from team_planner.protocol import Ball, Event, Field, Opponent, Robot, Shape, WorldState
+from world_model.sim import Sim, SimEvent
+
+DEFAULT_HORIZON_S = 0.3
+
+
+def field_of(sim: Sim) -> Field:
+    d = sim.division
+    return Field(
+        length_m=d.field_length_m,
+        width_m=d.field_width_m,
+        defense_depth_m=d.defense_depth_m,
+        defense_width_m=d.defense_width_m,
+        goal_width_m=d.defense_width_m / 2,  # SSL goals are half as wide as the defense area
+        robot_radius_m=sim.params.robot_radius_m,
+    )
+
+
+def world_state(
+    sim: Sim,
+    frame: int,
+    team: str,
+    publish_time_s: float,
+    horizon_s: float = DEFAULT_HORIZON_S,
+    game_state: str = "RUNNING",
+    field: Field | None = None,
+) -> WorldState:
+    """Frame ``frame`` of the simulator as our team ``team`` sees it (capture time = sim time)."""
+    radius = sim.params.robot_radius_m
+    z, v = sim.robot_positions_m, sim.robot_velocities_mps
+    robots = tuple(
+        Robot(int(i), x, y, th, vx, vy, w)
+        for i, x, y, th, vx, vy, w in zip(
+            sim.robot_ids.tolist(),
+            z.real.tolist(),
+            z.imag.tolist(),
+            sim.robot_headings_rad.tolist(),
+            v.real.tolist(),
+            v.imag.tolist(),
+            sim.robot_yaw_rates_radps.tolist(),
+            strict=True,
+        )
+    )
+    return WorldState(
+        frame=frame,
+        capture_time_s=float(sim.time_s),
+        publish_time_s=publish_time_s,
+        team=team,
+        field=field if field is not None else field_of(sim),
+        ball=_ball(sim),
+        robots=robots,
+        opponents=_opponents(sim, radius, horizon_s),
+        game_state=game_state,
+        keeper_id=int(sim.keeper_id) if sim.keeper_id in set(sim.robot_ids.tolist()) else None,
+    )
+
+
+def _ball(sim: Sim) -> Ball:
+    b, v = complex(sim.ball_position_m), complex(sim.ball_velocity_mps)
+    return Ball(b.real, b.imag, v.real, v.imag)
+
+
+def _opponents(sim: Sim, radius_m: float, horizon_s: float) -> tuple[Opponent, ...]:
+    z, v = sim.opponent_positions_m, sim.opponent_velocities_mps
+    if not len(z):
+        return ()
+    shapes = swept_ellipse(z, radius_m, v, horizon_s)
+    rows = zip(
+        sim.opponent_ids.tolist(),
+        z.real.tolist(),
+        z.imag.tolist(),
+        sim.opponent_headings_rad.tolist(),
+        v.real.tolist(),
+        v.imag.tolist(),
+        shapes.center.real.tolist(),
+        shapes.center.imag.tolist(),
+        shapes.a_m.tolist(),
+        shapes.b_m.tolist(),
+        shapes.angle_rad.tolist(),
+        strict=True,
+    )
+    return tuple(
+        Opponent(int(i), x, y, th, vx, vy, Shape(cx, cy, a, b, ang)) for i, x, y, th, vx, vy, cx, cy, a, b, ang in rows
+    )
+
+
+def event_of(event: SimEvent, frame: int) -> Event:
+    """A simulator event as the wire's :class:`Event` (opponents keep their ``100 + id``)."""
+    return Event(event.kind, frame, float(event.time_s), tuple(int(i) for i in event.robot_ids), event.detail[:256])

@@ -1,0 +1,122 @@
+"""``team-planner world-model``: step the built-in simulator and publish the world over Zenoh.
+
+The process owns the team's picture of the field. Each frame it applies the newest command of
+each robot (one ring channel of size 1 per robot, read in this loop), steps the simulator,
+publishes a :class:`WorldState` and the contact events, and sleeps to the next tick of a real-time
+clock scaled by ``--speed``. A bad message is counted, logged (rate-limited) and published as a
+``rejected_message`` event; it never stops the process.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+
+from team_planner.cli import network
+from team_planner.protocol import GAME_STATES, Event, ProtocolError, decode_command, encode
+from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, world_state
+from world_model.scenarios import SCENARIOS, make_sim
+
+MAX_RATE_HZ = 128.0
+PHYSICS_STEP_S = 1.0 / 240.0  # the simulator never integrates coarser than this
+
+
+def add_parser(commands) -> None:
+    p = commands.add_parser("world-model", help="run the built-in simulator and publish the world state")
+    p.add_argument("--rate", type=float, default=60.0, help="frames per second of world time (default 60, max 128)")
+    p.add_argument("--scenario", default="kickoff", choices=sorted(SCENARIOS), help="start positions (default kickoff)")
+    p.add_argument("--robots", type=int, default=6, help="our robots, 1..11 (default 6)")
+    p.add_argument("--opponents", type=int, default=6, help="opponents, 0..11 (default 6)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the scenario and the random walks")
+    p.add_argument("--speed", type=float, default=1.0, help="world time per wall-clock second (default 1)")
+    p.add_argument("--duration", type=float, default=0.0, help="stop after this much world time, s (0: never)")
+    p.add_argument("--horizon", type=float, default=DEFAULT_HORIZON_S, help="opponent sweep horizon, s")
+    p.add_argument("--latency", type=float, default=0.0, help="simulated command latency, s")
+    p.add_argument("--keeper", type=int, default=0, help="our keeper's id (default 0)")
+    p.add_argument("--game-state", default="RUNNING", choices=GAME_STATES, help="referee state to publish")
+    p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
+    network.add_arguments(p)
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    if not 0 < args.rate <= MAX_RATE_HZ or not math.isfinite(args.speed) or args.speed <= 0:
+        print(f"error: --rate must be in (0, {MAX_RATE_HZ:g}] and --speed > 0", file=sys.stderr)
+        return 2
+    try:
+        sim = make_sim(
+            args.scenario, args.robots, args.opponents, args.seed, command_latency_s=args.latency, keeper_id=args.keeper
+        )
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    keys = network.keys_from_args(args)
+    with network.open_session(network.config_from_args(args)) as session:
+        summary = _serve(session, sim, keys, args)
+    print(_summary_line(summary))
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def _serve(session, sim, keys, args) -> dict:
+    stop = network.stop_event()
+    token = session.liveliness().declare_token(keys.alive("world-model", "sim"))
+    world_pub = session.declare_publisher(keys.world)
+    events_pub = session.declare_publisher(keys.events)
+    inboxes = {int(i): network.Latest(session, keys.command(int(i))) for i in sim.robot_ids}
+    log = network.RateLimitedLog(sys.stderr)
+    field = field_of(sim)
+    dt = 1.0 / args.rate
+    substeps = max(1, math.ceil(dt / PHYSICS_STEP_S - 1e-9))
+    stats = {"frames": 0, "commands": 0, "rejected": 0, "overruns": 0}
+    start = time.monotonic()
+    clock = network.Ticker(dt / args.speed)
+    frame = 0
+    while not stop.is_set() and (args.duration <= 0 or sim.time_s < args.duration - 1e-9):
+        for robot_id, inbox in inboxes.items():
+            _receive(sim, robot_id, inbox.take(), frame, events_pub, log, stats)
+        events = [e for _ in range(substeps) for e in sim.step(dt / substeps)]
+        frame += 1
+        world_pub.put(encode(world_state(sim, frame, keys.team, time.time(), args.horizon, args.game_state, field)))
+        for event in events:
+            events_pub.put(encode(event_of(event, frame)))
+        stats["frames"] = frame
+        stats["overruns"] += clock.sleep()
+    wall = time.monotonic() - start
+    token.undeclare()
+    return {
+        **stats,
+        "world_time_s": round(float(sim.time_s), 6),
+        "wall_time_s": round(wall, 3),
+        "frame_rate_hz": round(frame / wall, 2) if wall > 0 else 0.0,
+        "contacts": sim.totals,
+    }
+
+
+def _receive(sim, robot_id: int, payload, frame: int, events_pub, log, stats) -> None:
+    """Apply one robot's newest command, or count, log and publish why it was rejected."""
+    if payload is None:
+        return
+    try:
+        command = decode_command(payload)
+        if command.robot_id != robot_id:
+            raise ProtocolError(f"command for robot {command.robot_id} published on robot {robot_id}'s key")
+        sim.command(robot_id, command.forward_speed_mps, command.yaw_rate_radps)
+        stats["commands"] += 1
+    except (ProtocolError, ValueError) as exc:
+        stats["rejected"] += 1
+        reason = f"robot {robot_id} command rejected: {exc}"
+        log("rejected", f"world-model: {reason}")
+        events_pub.put(encode(Event("rejected_message", frame, float(sim.time_s), (robot_id,), reason[:256])))
+
+
+def _summary_line(s: dict) -> str:
+    contacts = ", ".join(f"{k} {v}" for k, v in s["contacts"].items()) or "none"
+    return (
+        f"world-model: {s['frames']} frames over {s['world_time_s']:.2f} s world time in {s['wall_time_s']:.2f} s "
+        f"({s['frame_rate_hz']:.1f} frames/s), {s['commands']} commands applied, {s['rejected']} rejected, "
+        f"{s['overruns']} overruns; contacts: {contacts}"
+    )
