@@ -132,6 +132,15 @@ def _growth_m(a, b, delta):
     a, b, delta = np.broadcast_arrays(a, b, delta)
     shape = a.shape
     a, b, delta = a.ravel(), b.ravel(), delta.ravel()
+    grow = delta.copy()  # circles grow by exactly the offset; only the others need the polygon
+    odd = a != b
+    if odd.any():
+        grow[odd] = _ellipse_growth_m(a[odd], b[odd], delta[odd])
+    return grow.reshape(shape)
+
+
+def _ellipse_growth_m(a, b, delta):
+    """:func:`_growth_m` of non-circles, (n,) arrays."""
     # a larger offset region contains the true one; the floor keeps A / B finite for tiny offsets
     d = np.maximum(delta, _FLOOR * a)
     x, y = _polygon_vertices(a, b, d)  # (K, n): the reductions run over the first axis
@@ -147,7 +156,7 @@ def _growth_m(a, b, delta):
         np.copyto(hi, mid, where=inside)
         np.copyto(lo, mid, where=~inside)
     grow = np.maximum(hi * (1.0 + _SAFETY) + _SAFETY * 1e-3 * a, delta)  # and vertex rounding, ~1e-16 a
-    return np.where(a == b, delta, np.where(delta > 0, grow, 0.0)).reshape(shape)
+    return np.where(delta > 0, grow, 0.0)
 
 
 def _polygon_vertices(a, b, delta):

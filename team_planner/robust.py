@@ -178,8 +178,14 @@ def safety_model(
 
     ``defense_areas``: ``(centre, depth, width)`` tuples as in a scenario (centre on the goal line).
     """
-    hard = offset_containing(physical, robot_radius_m) if len(physical) else EMPTY
-    soft = offset_containing(hard, margin_m) if len(hard) else EMPTY
+    return with_obstacles(region_model(robot_radius_m, margin_m, field_size_m, defense_areas), physical)
+
+
+def region_model(robot_radius_m: float, margin_m: float, field_size_m=None, defense_areas=()) -> SafetyModel:
+    """The field and defense-area part of a :class:`SafetyModel`, with no obstacles yet.
+
+    An agent builds it once and adds each world frame's obstacles with :func:`with_obstacles`.
+    """
     clearance = robot_radius_m + margin_m
     plates = [field_boundary(*field_size_m, clearance)] if field_size_m is not None else []
     plates += [defense_area(c, depth, width, clearance) for c, depth, width in defense_areas]
@@ -187,17 +193,23 @@ def safety_model(
     half = None
     if field_size_m is not None:
         half = complex(field_size_m[0] / 2 - robot_radius_m, field_size_m[1] / 2 - robot_radius_m)
-    plates = Obstacles.concat(*plates)
     return SafetyModel(
-        hard=hard,
-        soft=soft,
-        plates=plates,
+        hard=EMPTY,
+        soft=EMPTY,
+        plates=Obstacles.concat(*plates),
         field_half=half,
         defense=np.array(rects, dtype=float).reshape(-1, 4),
         margin_m=float(margin_m),
         robot_radius_m=float(robot_radius_m),
-        static_sets=ObstacleSets(Obstacles.concat(soft, plates), hard, len(soft), None),
     )
+
+
+def with_obstacles(region: SafetyModel, physical: Obstacles) -> SafetyModel:
+    """``region``'s field and defense areas with the physical obstacles ``physical`` (M,)."""
+    hard = offset_containing(physical, region.robot_radius_m) if len(physical) else EMPTY
+    soft = offset_containing(hard, region.margin_m) if len(hard) else EMPTY
+    static_sets = ObstacleSets(Obstacles.concat(soft, region.plates), hard, len(soft), None)
+    return replace(region, hard=hard, soft=soft, static_sets=static_sets)
 
 
 def _defense_rect(center, depth_m, width_m, grow_m):
