@@ -17,6 +17,7 @@ import numpy as np
 from team_planner.flows import ellipse_radius_lambda
 
 DEFAULT_ROBOT_RADIUS_M = 0.09  # SSL robots are at most 0.18 m across
+_FIELDS = ("center", "a_m", "b_m", "angle_rad", "r_m", "lam_m", "turn")
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -50,7 +51,7 @@ class Obstacles:
         _validate(c, a, b, ang)
         r, lam = ellipse_radius_lambda(a, b)
         derived = (c, a, b, ang, r, lam, np.exp(1j * ang))
-        for name, value in zip(("center", "a_m", "b_m", "angle_rad", "r_m", "lam_m", "turn"), derived, strict=True):
+        for name, value in zip(_FIELDS, derived, strict=True):
             object.__setattr__(self, name, value)
 
     def __len__(self) -> int:
@@ -72,15 +73,34 @@ class Obstacles:
         parts = [p for p in parts if p.center.size]
         if not parts:
             return EMPTY
+        if len(parts) == 1:
+            return parts[0]
         lead = np.broadcast_shapes(*(p.center.shape[:-1] for p in parts))
 
         def cat(field):
+            if all(p.center.shape[:-1] == lead for p in parts):  # nothing to broadcast (the usual case)
+                return np.concatenate([getattr(p, field) for p in parts], axis=-1)
             return np.concatenate(
                 [np.broadcast_to(getattr(p, field), lead + p.center.shape[-1:]) for p in parts],
                 axis=-1,
             )
 
-        return Obstacles(cat("center"), cat("a_m"), cat("b_m"), cat("angle_rad"))
+        return Obstacles._trusted(*(cat(name) for name in _FIELDS))
+
+    @classmethod
+    def _trusted(cls, center, a_m, b_m, angle_rad, r_m=None, lam_m=None, turn=None) -> Obstacles:
+        """An instance from arrays of one shape that are valid already (results of our own operations).
+
+        Skips the checks and reuses the derived arrays given: the planner builds obstacle sets
+        every world frame, and validating what it just computed would cost more than the step.
+        """
+        if r_m is None or lam_m is None:
+            r_m, lam_m = ellipse_radius_lambda(a_m, b_m)
+        self = object.__new__(cls)
+        values = (center, a_m, b_m, angle_rad, r_m, lam_m, np.exp(1j * angle_rad) if turn is None else turn)
+        for name, value in zip(_FIELDS, values, strict=True):
+            object.__setattr__(self, name, value)
+        return self
 
     def to_dicts(self) -> list[dict]:
         """The scenario-file form ``{"center": [x, y], "semi_axes": [a, b], "angle": rad}``."""

@@ -71,20 +71,51 @@ _STILL_M = 1e-9  # m: a swept segment shorter than twice this is a circle
 _FLOOR = 1e-9  # smallest offset used, relative to a (m/m); below the bisection's resolution
 
 
-def offset_containing(obstacles: Obstacles, offset_m) -> Obstacles:
+def offset_containing(obstacles: Obstacles, offset_m, cache: dict | None = None) -> Obstacles:
     """An ellipse per obstacle, same centre and angle, containing every point within ``offset_m``.
 
     ``offset_m`` (m, finite, >= 0) is a scalar or broadcasts with the obstacles' shape S. The
     result has semi-axes ``(a + g, b + g)``, ``g = s * offset_m`` with ``s >= 1`` the smallest
     growth factor that contains the offset region of the physical shape (module docstring);
     circles come out exact, ``g = offset_m``. Shape S, like the input.
+
+    ``cache``: a dict the caller keeps between calls (an agent, frame after frame). Non-circles
+    are then first rounded up to whole :data:`CACHE_QUANTUM_M` in ``a`` and ``b``, a larger shape
+    whose containing ellipse also contains this one's offset, so each rounded shape is solved once;
+    the result is at most that quantum larger.
     """
     a, b = obstacles.a_m, obstacles.b_m
-    grow = _growth_m(a, b, _offsets(offset_m, a.shape))
-    return Obstacles(obstacles.center, a + grow, b + grow, obstacles.angle_rad)
+    delta = _offsets(offset_m, a.shape)
+    if cache is not None:
+        a, b, grow = _cached_growth_m(a, b, delta, cache)
+    else:
+        grow = _growth_m(a, b, delta)
+    # a + g >= b + g >= 0 hold by construction; centre, angle and turn are the input's
+    return Obstacles._trusted(obstacles.center, a + grow, b + grow, obstacles.angle_rad, turn=obstacles.turn)
 
 
-def swept_ellipse(center, radius_m, velocity_mps, horizon_s) -> Obstacles:
+CACHE_QUANTUM_M = 1e-3
+
+
+def _cached_growth_m(a, b, delta, cache: dict):
+    """Rounded-up semi-axes of the non-circles and the growth of every shape, from ``cache``."""
+    odd = a != b
+    if not odd.any():
+        return a, b, delta.copy()
+    qa, qb = np.ceil(a[odd] / CACHE_QUANTUM_M), np.ceil(b[odd] / CACHE_QUANTUM_M)
+    keys = list(zip(qa.tolist(), qb.tolist(), delta[odd].tolist(), strict=True))
+    missing = [k for k in dict.fromkeys(keys) if k not in cache]
+    if missing:
+        ka, kb, kd = (np.array(v) for v in zip(*missing, strict=True))
+        solved = _growth_m(ka * CACHE_QUANTUM_M, kb * CACHE_QUANTUM_M, kd)
+        cache.update(zip(missing, solved.tolist(), strict=True))
+    a, b, grow = a.copy(), b.copy(), delta.copy()
+    a[odd], b[odd] = qa * CACHE_QUANTUM_M, qb * CACHE_QUANTUM_M
+    grow[odd] = [cache[k] for k in keys]
+    return a, b, grow
+
+
+def swept_ellipse(center, radius_m, velocity_mps, horizon_s, cache: dict | None = None) -> Obstacles:
     """A bounding ellipse of a moving disc: its sweep from now to ``horizon_s`` seconds ahead.
 
     An opponent of radius ``radius_m`` (m, > 0) at ``center`` (complex, m) moving at
@@ -93,7 +124,7 @@ def swept_ellipse(center, radius_m, velocity_mps, horizon_s) -> Obstacles:
     segment passed through :func:`offset_containing`, so it contains the stadium; it is centred at
     the segment's midpoint with its major axis along the velocity. A segment shorter than 2e-9 m
     gives a circle of radius ``radius_m`` plus half its length (exactly ``radius_m`` at rest).
-    Arguments broadcast to one shape S (``(M,)``).
+    Arguments broadcast to one shape S (``(M,)``). ``cache`` as in :func:`offset_containing`.
     """
     c, r, v, h = np.broadcast_arrays(
         np.atleast_1d(np.asarray(center, dtype=complex)),
@@ -112,7 +143,10 @@ def swept_ellipse(center, radius_m, velocity_mps, horizon_s) -> Obstacles:
     half = 0.5 * np.abs(path)
     still = half < _STILL_M
     plate_half = np.where(still, r, half)  # a harmless stand-in for the still ones, replaced below
-    grow = _growth_m(plate_half, np.zeros_like(r), r)
+    if cache is None:
+        grow = _growth_m(plate_half, np.zeros_like(r), r)
+    else:
+        plate_half, _, grow = _cached_growth_m(plate_half, np.zeros_like(r), r, cache)
     return Obstacles(
         c + 0.5 * path,
         np.where(still, r + half, plate_half + grow),

@@ -204,10 +204,14 @@ def region_model(robot_radius_m: float, margin_m: float, field_size_m=None, defe
     )
 
 
-def with_obstacles(region: SafetyModel, physical: Obstacles) -> SafetyModel:
-    """``region``'s field and defense areas with the physical obstacles ``physical`` (M,)."""
-    hard = offset_containing(physical, region.robot_radius_m) if len(physical) else EMPTY
-    soft = offset_containing(hard, region.margin_m) if len(hard) else EMPTY
+def with_obstacles(region: SafetyModel, physical: Obstacles, cache: dict | None = None) -> SafetyModel:
+    """``region``'s field and defense areas with the physical obstacles ``physical`` (M,).
+
+    ``cache``: kept by the caller between calls to solve each offset shape once (see
+    :func:`offset.offset_containing`).
+    """
+    hard = offset_containing(physical, region.robot_radius_m, cache) if len(physical) else EMPTY
+    soft = offset_containing(hard, region.margin_m, cache) if len(hard) else EMPTY
     static_sets = ObstacleSets(Obstacles.concat(soft, region.plates), hard, len(soft), None)
     return replace(region, hard=hard, soft=soft, static_sets=static_sets)
 

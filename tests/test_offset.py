@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from team_planner.obstacles import Obstacles, circles, ellipses, plates, signed_distance
-from team_planner.offset import growth_factor, offset_containing, swept_ellipse
+from team_planner.offset import CACHE_QUANTUM_M, growth_factor, offset_containing, swept_ellipse
 
 DENSE = 10000  # points per family on the true offset curve: 20000 in all, against 64 polygon vertices
 
@@ -245,3 +245,23 @@ def test_offset_of_the_wrong_shape_raises():
 def test_invalid_swept_inputs_raise(center, radius, velocity, horizon, message):
     with pytest.raises(ValueError, match=message):
         swept_ellipse(np.array([center]), radius, np.array([velocity]), horizon)
+
+
+@settings(max_examples=40)
+@given(a=st.floats(0.05, 2.0), ratio=st.floats(0.0, 0.99), delta=st.floats(0.01, 0.3), seed=st.integers(0, 2**32 - 1))
+def test_cached_offsets_contain_the_true_offset_and_cost_at_most_the_quantum(a, ratio, delta, seed):
+    rng = np.random.default_rng(seed)
+    obs = ellipses(rng.normal(0, 3, 3) + 0j, a * np.array([1.0, 0.8, 0.6]), a * ratio * np.array([1.0, 0.8, 0.6]), 0.3)
+    cache: dict = {}
+    cached = offset_containing(obs, delta, cache)
+    exact = offset_containing(obs, delta)
+    # a rounder rounded shape may need less growth: both contain the offset, within the quantum
+    assert np.allclose(cached.a_m, exact.a_m, rtol=0, atol=2 * CACHE_QUANTUM_M)
+    assert np.allclose(cached.b_m, exact.b_m, rtol=0, atol=2 * CACHE_QUANTUM_M)
+    for i in range(3):
+        z = world(obs, i, offset_curve(obs.a_m[i], obs.b_m[i], delta, 2000))
+        assert ellipse_level(local(cached, i, z), cached.a_m[i], cached.b_m[i]).max() <= 1.0 + 1e-12
+    solved = len(cache)
+    again = offset_containing(obs, delta, cache)  # a hit: the same shapes, nothing solved anew
+    assert len(cache) == solved and np.array_equal(again.a_m, cached.a_m)
+    assert np.array_equal(offset_containing(circles(np.array([1j]), a), delta, cache).a_m, [a + delta])

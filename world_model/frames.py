@@ -34,8 +34,13 @@ def world_state(
     horizon_s: float = DEFAULT_HORIZON_S,
     game_state: str = "RUNNING",
     field: Field | None = None,
+    cache: dict | None = None,
 ) -> WorldState:
-    """Frame ``frame`` of the simulator as our team ``team`` sees it (capture time = sim time)."""
+    """Frame ``frame`` of the simulator as our team ``team`` sees it (capture time = sim time).
+
+    ``cache``: kept by the caller between frames for the opponents' shapes (see
+    :func:`team_planner.offset.swept_ellipse`).
+    """
     radius = sim.params.robot_radius_m
     z, v = sim.robot_positions_m, sim.robot_velocities_mps
     robots = tuple(
@@ -59,7 +64,7 @@ def world_state(
         field=field if field is not None else field_of(sim),
         ball=_ball(sim),
         robots=robots,
-        opponents=_opponents(sim, radius, horizon_s),
+        opponents=_opponents(sim, radius, horizon_s, cache),
         game_state=game_state,
         keeper_id=int(sim.keeper_id) if sim.keeper_id in set(sim.robot_ids.tolist()) else None,
     )
@@ -70,11 +75,11 @@ def _ball(sim: Sim) -> Ball:
     return Ball(b.real, b.imag, v.real, v.imag)
 
 
-def _opponents(sim: Sim, radius_m: float, horizon_s: float) -> tuple[Opponent, ...]:
+def _opponents(sim: Sim, radius_m: float, horizon_s: float, cache: dict | None) -> tuple[Opponent, ...]:
     z, v = sim.opponent_positions_m, sim.opponent_velocities_mps
     if not len(z):
         return ()
-    shapes = swept_ellipse(z, radius_m, v, horizon_s)
+    shapes = swept_ellipse(z, radius_m, v, horizon_s, cache)
     rows = zip(
         sim.opponent_ids.tolist(),
         z.real.tolist(),

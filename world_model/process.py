@@ -13,6 +13,7 @@ import json
 import math
 import sys
 import time
+from dataclasses import replace
 
 from team_planner.cli import network
 from team_planner.protocol import GAME_STATES, Event, ProtocolError, decode_command, encode
@@ -69,6 +70,7 @@ def _serve(session, sim, keys, args) -> dict:
     inboxes = {int(i): network.Latest(session, keys.command(int(i))) for i in sim.robot_ids}
     log = network.RateLimitedLog(sys.stderr)
     field = field_of(sim)
+    shapes: dict = {}  # the opponents' swept shapes, solved once each (offset.swept_ellipse)
     dt = 1.0 / args.rate
     substeps = max(1, math.ceil(dt / PHYSICS_STEP_S - 1e-9))
     stats = {"frames": 0, "commands": 0, "rejected": 0, "overruns": 0}
@@ -80,7 +82,8 @@ def _serve(session, sim, keys, args) -> dict:
             _receive(sim, robot_id, inbox.take(), frame, events_pub, log, stats)
         events = [e for _ in range(substeps) for e in sim.step(dt / substeps)]
         frame += 1
-        world_pub.put(encode(world_state(sim, frame, keys.team, time.time(), args.horizon, args.game_state, field)))
+        state = world_state(sim, frame, keys.team, 0.0, args.horizon, args.game_state, field, shapes)
+        world_pub.put(encode(replace(state, publish_time_s=time.time())))  # stamped as late as it can be
         for event in events:
             events_pub.put(encode(event_of(event, frame)))
         stats["frames"] = frame

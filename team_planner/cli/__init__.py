@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from team_planner.cli import bench, echo, plan
+from team_planner.cli import bench, echo, plan, sim
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -17,9 +17,12 @@ def build_parser() -> argparse.ArgumentParser:
     plan.add_parser(commands)
     bench.add_parser(commands)
     echo.add_parser(commands)
-    from world_model import process  # the world model's shell lives in its own package
+    sim.add_parser(commands)
+    from agents import process as agent  # the processes' shells live in their own packages
+    from world_model import process as world_model
 
-    process.add_parser(commands)
+    world_model.add_parser(commands)
+    agent.add_parser(commands)
     return parser
 
 

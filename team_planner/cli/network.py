@@ -159,3 +159,28 @@ def stop_event() -> threading.Event:
     for sig in (signal.SIGINT, signal.SIGTERM):
         signal.signal(sig, lambda *_: stop.set())
     return stop
+
+
+class AliveTracker:
+    """Which processes of the team are live, from their liveliness tokens (read in the caller's loop)."""
+
+    def __init__(self, session: zenoh.Session, keys: Keys):
+        self._prefix = f"{keys.root}/alive/"
+        self._subscriber = session.liveliness().declare_subscriber(
+            keys.alive_all, history=True, handler=zenoh.handlers.FifoChannel(1024)
+        )
+        self.live: set[tuple[str, str]] = set()
+
+    def poll(self) -> list[tuple[str, str, bool]]:
+        """Apply the changes since the last poll; returns them as ``(kind, name, joined)``."""
+        changes = []
+        while (sample := self._subscriber.try_recv()) is not None:
+            kind, _, name = str(sample.key_expr)[len(self._prefix) :].partition("/")
+            joined = sample.kind == zenoh.SampleKind.PUT
+            (self.live.add if joined else self.live.discard)((kind, name))
+            changes.append((kind, name, joined))
+        return changes
+
+    def agents(self) -> set[int]:
+        """Robot ids whose agent is live."""
+        return {int(name) for kind, name in self.live if kind == "agent" and name.isdigit()}

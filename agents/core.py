@@ -1,0 +1,214 @@
+"""One robot's planner agent: a world frame in, a :class:`RobotCommand` out. No I/O, no clock.
+
+Each frame the agent takes its role and target from the team assignment (every agent computes
+the same one), builds the obstacles it must avoid — opponents as the world model's shapes,
+teammates as circles, the field boundary and the defense areas (its own keeper excepted) — and
+runs the robust planner over the interval to the next frame at the planner's own step, keeping
+its state (speed, progress, detours) between frames. Game states: HALT stops at once; STOP caps
+the speed at 1.5 m/s and keeps 0.5 m from the ball. Frames that stop coming make the shell call
+:meth:`Agent.stale`, which commands a stop and says why.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from team_planner.obstacles import EMPTY, Obstacles, circles, ellipses
+from team_planner.planner import step as paper_step
+from team_planner.planner import wrap_angle
+from team_planner.protocol import RobotCommand, WorldState
+from team_planner.robust import (
+    MODE_NAMES,
+    RobotState,
+    RobustParams,
+    initial_state,
+    plan_interval,
+    region_model,
+    with_obstacles,
+)
+
+STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s ...
+STOP_BALL_DISTANCE_M = 0.5  # ... and keep 0.5 m from the ball
+DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been seen
+MODES = ("robust", "paper")
+
+
+@dataclass(frozen=True, slots=True)
+class AgentConfig:
+    """What an agent is and how it plans.
+
+    Attributes:
+        robot_id: the robot this agent drives.
+        mode: ``"robust"`` (default) or the paper's ``"paper"`` flow.
+        params: robust-mode settings (the paper mode uses ``params.flow``).
+        stale_timeout_s: no world frame for this long commands a stop.
+    """
+
+    robot_id: int
+    mode: str = "robust"
+    params: RobustParams = field(default_factory=RobustParams)
+    stale_timeout_s: float = 0.1
+
+    def __post_init__(self):
+        if self.mode not in MODES:
+            raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
+        if not np.isfinite(self.stale_timeout_s) or self.stale_timeout_s <= 0:
+            raise ValueError(f"stale_timeout_s must be finite and > 0, got {self.stale_timeout_s!r}")
+
+
+class Agent:
+    """The planner of one robot, carried from world frame to world frame."""
+
+    def __init__(self, config: AgentConfig):
+        self.config = config
+        self._state: RobotState | None = None
+        self._assignment = None
+        self._regions: dict = {}  # (field, keeper?) -> region model, built once
+        self._offsets: dict = {}  # offset shapes solved so far (offset.offset_containing)
+        self._last_capture_s: float | None = None
+        self._frame_s = DEFAULT_FRAME_S
+        self._stopped = False
+
+    def on_world(self, world: WorldState, alive: set[int] | None = None) -> RobotCommand:
+        """The command answering ``world``; ``alive``: ids whose agent is live (None: all)."""
+        me = next((r for r in world.robots if r.id == self.config.robot_id), None)
+        if me is None:
+            return self._halt(world.frame, "STOPPED", f"robot {self.config.robot_id} is not in world frame")
+        self._track_frame_rate(world.capture_time_s)
+        self._assignment = _assign(world, alive, self._assignment)
+        role, target = self._assignment.role_and_target(me.id)
+        if world.game_state == "HALT":
+            self._state = None  # restart from rest, at the observed pose
+            return self._halt(world.frame, "HALT", "game state HALT", role, target)
+        z, theta = complex(me.x_m, me.y_m), me.theta_rad
+        self._state = self._observed(z, theta, world.capture_time_s)
+        if self.config.mode == "paper":
+            return self._paper(world, me, role, target)
+        return self._robust(world, role, target)
+
+    def stale(self, frame: int, silence_s: float) -> RobotCommand:
+        """A stop command when no world frame has come for ``silence_s`` (>= the timeout)."""
+        self._state = None  # the robot brakes; resume from what the next frame shows
+        role, target = ("", 0j) if self._assignment is None else self._assignment.role_and_target(self.config.robot_id)
+        return self._halt(frame, "STALE", f"no world frame for {silence_s * 1e3:.0f} ms", role, target)
+
+    # -- planning ------------------------------------------------------------------------------
+
+    def _robust(self, world: WorldState, role: str, target: complex) -> RobotCommand:
+        params = self._params(world.game_state)
+        model = with_obstacles(self._region(world, role), self._physical(world), self._offsets)
+        until = world.capture_time_s + self._frame_s
+        self._state, command = plan_interval(self._state, np.array([target]), model, params, until, teammates=False)
+        velocity = complex(command.velocity_mps[0])
+        return _command(
+            self.config.robot_id,
+            world.frame,
+            velocity,
+            float(command.heading_rad[0]),
+            float(command.forward_speed_mps[0]),
+            float(command.yaw_rate_radps[0]),
+            MODE_NAMES[int(command.mode[0])],
+            "target moved out of an obstacle" if command.goal_adjusted[0] else "",
+            role,
+            complex(command.goal[0]),
+        )
+
+    def _paper(self, world: WorldState, me, role: str, target: complex) -> RobotCommand:
+        """The paper's flow as it stands: no margin, no braking, one Euler step per h."""
+        flow = self._params(world.game_state).flow
+        radius = world.field.robot_radius_m
+        obstacles = Obstacles.concat(self._physical(world).inflated(radius), self._region(world, role).plates)
+        steps = max(1, round(self._frame_s / flow.step_s))
+        z, theta, start = complex(me.x_m, me.y_m), me.theta_rad, me.theta_rad
+        for _ in range(steps):
+            s = paper_step(z, theta, target, obstacles, flow)
+            z, theta = complex(s.z[0]), float(s.theta_rad[0])
+        velocity = complex(s.velocity_mps[0])
+        yaw = float(wrap_angle(theta - start)) / (steps * flow.step_s)
+        return _command(self.config.robot_id, world.frame, velocity, theta, abs(velocity), yaw, "OK", "", role, target)
+
+    def _params(self, game_state: str) -> RobustParams:
+        params = self.config.params
+        if game_state == "STOP" and params.flow.V_mps > STOP_SPEED_MPS:
+            return replace(params, flow=replace(params.flow, V_mps=STOP_SPEED_MPS))
+        return params
+
+    def _region(self, world: WorldState, role: str):
+        """Field and defense areas; the keeper may enter its own area (at x < 0)."""
+        f = world.field
+        keeper = role == "keeper"
+        key = (f, keeper, self.config.params.margin_m)
+        if key not in self._regions:
+            half = f.length_m / 2
+            areas = [(complex(x, 0.0), f.defense_depth_m, f.defense_width_m) for x in (-half, half)]
+            if keeper:
+                areas = areas[1:]
+            self._regions[key] = region_model(
+                f.robot_radius_m, self.config.params.margin_m, (f.length_m, f.width_m), areas
+            )
+        return self._regions[key]
+
+    def _physical(self, world: WorldState) -> Obstacles:
+        """Opponents as the world model's shapes, teammates as circles, the ball in STOP."""
+        parts = []
+        if world.opponents:
+            s = np.array(
+                [(o.shape.cx_m, o.shape.cy_m, o.shape.a_m, o.shape.b_m, o.shape.angle_rad) for o in world.opponents]
+            )
+            parts.append(ellipses(s[:, 0] + 1j * s[:, 1], s[:, 2], s[:, 3], s[:, 4]))
+        mates = [complex(r.x_m, r.y_m) for r in world.robots if r.id != self.config.robot_id]
+        if mates:
+            parts.append(circles(np.array(mates), world.field.robot_radius_m))
+        if world.game_state == "STOP" and world.ball is not None:
+            parts.append(circles(np.array([complex(world.ball.x_m, world.ball.y_m)]), STOP_BALL_DISTANCE_M))
+        return Obstacles.concat(*parts) if parts else EMPTY
+
+    def _observed(self, z: complex, theta: float, t_s: float) -> RobotState:
+        """The planner state at the observed pose: speed, progress and detours carry over."""
+        if self._state is None:
+            return initial_state(np.array([z]), np.array([theta]), 0.0, t_s)
+        return replace(self._state, z=np.array([z]), theta_rad=np.array([theta]), t_s=np.array([t_s]))
+
+    def _track_frame_rate(self, capture_s: float) -> None:
+        if self._last_capture_s is not None and capture_s > self._last_capture_s:
+            # smoothed, so one late frame does not change the planned interval much
+            self._frame_s = 0.8 * self._frame_s + 0.2 * min(capture_s - self._last_capture_s, 0.1)
+        self._last_capture_s = capture_s
+
+    def _halt(self, frame: int, status: str, reason: str, role: str = "", target: complex = 0j) -> RobotCommand:
+        return _command(self.config.robot_id, frame, 0j, 0.0, 0.0, 0.0, status, reason, role, target)
+
+
+class _Provisional:  # TEMPORARY until coordination lands
+    def __init__(self, world):
+        self.world = world
+
+    def role_and_target(self, robot_id):
+        b = self.world.ball
+        i = next(k for k, r in enumerate(self.world.robots) if r.id == robot_id)
+        return "attacker", complex(b.x_m - 0.3 - 0.4 * i, b.y_m + 0.5 * (i - 2))
+
+
+def _assign(world: WorldState, alive, previous):
+    return _Provisional(world)
+
+
+def _command(robot_id, frame, velocity, heading, forward, yaw, status, reason, role, target) -> RobotCommand:
+    return RobotCommand(
+        robot_id=robot_id,
+        frame=frame,
+        vx_mps=velocity.real,
+        vy_mps=velocity.imag,
+        heading_rad=heading,
+        forward_speed_mps=forward,
+        yaw_rate_radps=yaw,
+        compute_time_s=0.0,
+        status=status,
+        reason=reason[:64],
+        role=role,
+        target_x_m=target.real,
+        target_y_m=target.imag,
+        publish_time_s=0.0,
+    )

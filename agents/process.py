@@ -1,0 +1,107 @@
+"""``team-planner agent --robot ID``: one robot's planner as its own process on Zenoh.
+
+The loop takes the newest world frame from a ring channel of size 1 (never a backlog), answers
+it with one :class:`RobotCommand`, and commands a stop (status STALE) while frames stay away
+longer than the timeout. A malformed frame is counted and logged; the last good one is kept.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import sys
+import time
+
+from agents.core import MODES, Agent, AgentConfig
+from team_planner.cli import network
+from team_planner.protocol import Event, ProtocolError, decode_world, encode
+
+POLL_S = 0.0002  # how long the loop sleeps between looks at the ring channel
+
+
+def add_parser(commands) -> None:
+    p = commands.add_parser("agent", help="run the planner of one robot")
+    p.add_argument("--robot", type=int, required=True, help="the robot id this agent drives")
+    p.add_argument("--planner", choices=MODES, default="robust", help="planner mode (default robust)")
+    p.add_argument("--stale-timeout", type=float, default=0.1, help="stop when no frame came for this long, s")
+    p.add_argument("--duration", type=float, default=0.0, help="exit after this many wall-clock seconds (0: never)")
+    p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
+    network.add_arguments(p)
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    try:
+        agent = Agent(AgentConfig(args.robot, args.planner, stale_timeout_s=args.stale_timeout))
+        keys = network.keys_from_args(args)
+        keys.command(args.robot)
+    except (ValueError, ProtocolError) as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    with network.open_session(network.config_from_args(args)) as session:
+        summary = _serve(session, agent, keys, args)
+    print(
+        f"agent {args.robot}: {summary['commands']} commands for {summary['frames']} frames, "
+        f"{summary['stale_stops']} stale stops, {summary['rejected']} rejected frames, "
+        f"compute p50 {summary['compute_ms_p50']:.2f} ms p99 {summary['compute_ms_p99']:.2f} ms"
+    )
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def _serve(session, agent: Agent, keys, args) -> dict:
+    stop = network.stop_event()
+    token = session.liveliness().declare_token(keys.alive("agent", str(args.robot)))
+    world = network.Latest(session, keys.world)
+    alive = network.AliveTracker(session, keys)
+    publisher = session.declare_publisher(keys.command(args.robot))
+    events = session.declare_publisher(keys.events)
+    log = network.RateLimitedLog(sys.stderr)
+    stats = {"frames": 0, "commands": 0, "stale_stops": 0, "rejected": 0}
+    compute_s: list[float] = []
+    last_frame, last_seen = 0, time.monotonic()
+    stale_sent = 0.0
+    end = time.monotonic() + args.duration if args.duration > 0 else float("inf")
+    while not stop.is_set() and time.monotonic() < end:
+        payload = world.take()
+        now = time.monotonic()
+        if payload is None:
+            silence = now - last_seen
+            if silence >= agent.config.stale_timeout_s and now - stale_sent >= agent.config.stale_timeout_s:
+                publisher.put(encode(_stamped(agent.stale(last_frame, silence), 0.0)))
+                stats["stale_stops"] += 1
+                if not stale_sent:
+                    events.put(encode(Event("stale_world", last_frame, 0.0, (args.robot,), f"{silence:.3f} s silent")))
+                stale_sent = now
+            time.sleep(POLL_S)
+            continue
+        start = time.perf_counter()
+        try:
+            frame = decode_world(payload)
+        except ProtocolError as exc:
+            stats["rejected"] += 1
+            log("rejected", f"agent {args.robot}: world frame rejected: {exc}")
+            continue
+        alive.poll()
+        command = agent.on_world(frame, alive.agents() | {args.robot})
+        elapsed = time.perf_counter() - start
+        publisher.put(encode(_stamped(command, elapsed)))
+        compute_s.append(elapsed)
+        stats["frames"] += 1
+        stats["commands"] += 1
+        last_frame, last_seen, stale_sent = frame.frame, now, 0.0
+    token.undeclare()
+    return {**stats, **_percentiles_ms(compute_s)}
+
+
+def _stamped(command, compute_s: float):
+    return dataclasses.replace(command, compute_time_s=compute_s, publish_time_s=time.time())
+
+
+def _percentiles_ms(samples: list[float]) -> dict:
+    if not samples:
+        return {"compute_ms_p50": 0.0, "compute_ms_p99": 0.0}
+    ordered = sorted(samples)
+    pick = lambda q: 1e3 * ordered[min(len(ordered) - 1, int(q * len(ordered)))]  # noqa: E731
+    return {"compute_ms_p50": pick(0.5), "compute_ms_p99": pick(0.99)}

@@ -1,0 +1,343 @@
+"""``team-planner sim``: the whole team as separate processes on this host, over Zenoh.
+
+An embedded router on a free loopback port (or ``--connect`` to an existing one), one agent
+process per robot, then the world model (started once every agent is live, so no frame goes
+unanswered for lack of a planner), and optionally the recorder. This process watches the team
+like any other subscriber: every second it prints the frame rate, commands per frame, the
+latency from a world frame's publication to the last agent's command for it, and the contacts;
+at the end a summary. Ctrl-C or the end of the duration stops every child; children also get
+SIGTERM if this process dies, so none is left behind.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import json
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+import zenoh
+
+from team_planner.cli import network
+from team_planner.protocol import Keys, ProtocolError, decode_command, decode_event, decode_world
+
+START_TIMEOUT_S = 60.0  # agents on a loaded 2-core machine take a few seconds to import and connect
+STOP_GRACE_S = 5.0
+PR_SET_PDEATHSIG = 1
+
+
+def add_parser(commands) -> None:
+    p = commands.add_parser("sim", help="run the team: world model, one agent per robot, over Zenoh")
+    add_team_arguments(p)
+    p.add_argument("--record", metavar="FILE.rrd", help="also run the recorder into this Rerun file")
+    p.add_argument("--json", action="store_true", help="print the summary as one JSON line at the end")
+    p.add_argument("--quiet", action="store_true", help="no progress line every second")
+    p.set_defaults(run=run)
+
+
+def add_team_arguments(p) -> None:
+    p.add_argument("--duration", type=float, default=10.0, help="world time to run, s (default 10)")
+    p.add_argument("--robots", type=int, default=6, help="our robots, one agent each, 1..11 (default 6)")
+    p.add_argument("--opponents", type=int, default=6, help="opponents, 0..11 (default 6)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the scenario (default 0)")
+    p.add_argument("--scenario", default="kickoff", help="simulator scenario (default kickoff)")
+    p.add_argument("--rate", type=float, default=60.0, help="world frames per second (default 60)")
+    p.add_argument("--speed", type=float, default=1.0, help="world time per wall second (default 1)")
+    p.add_argument("--planner", default="robust", choices=("robust", "paper"), help="planner mode (default robust)")
+    p.add_argument("--connect", metavar="ENDPOINT", help="join this router instead of embedding one")
+    p.add_argument("--prefix", default="rc", help="key expression prefix (default rc)")
+    p.add_argument("--team", default="blue", choices=("blue", "yellow"), help="team colour (default blue)")
+
+
+def run(args) -> int:
+    summary = run_team(args, progress=None if args.quiet else sys.stdout)
+    print(summary_line(summary))
+    if args.json:
+        print(json.dumps(summary))
+    return 0 if summary["ok"] else 1
+
+
+@dataclass
+class Watch:
+    """What this process sees of the team, frame by frame."""
+
+    robots: int
+    published: dict[int, float] = field(default_factory=dict)  # frame -> publish wall time
+    answers: dict[int, dict[int, float]] = field(default_factory=dict)  # frame -> robot -> receive time
+    last_world: object = None
+    contacts: dict[str, int] = field(default_factory=dict)
+    rejected: int = 0
+    stale_stops: int = 0
+    first_gap_m: dict[int, float] = field(default_factory=dict)  # robot -> distance to its first target
+    target: dict[int, complex] = field(default_factory=dict)  # robot -> its latest target
+
+    def gap_m(self, robot_id: int) -> float | None:
+        """Distance from the robot (newest world frame) to its latest target, m."""
+        me = next((r for r in self.last_world.robots if r.id == robot_id), None) if self.last_world else None
+        if me is None or robot_id not in self.target:
+            return None
+        return abs(complex(me.x_m, me.y_m) - self.target[robot_id])
+
+    def latencies_ms(self, frames) -> np.ndarray:
+        """Publish-to-last-command latency of the frames every agent answered, ms."""
+        done = [f for f in frames if len(self.answers.get(f, ())) >= self.robots]
+        return np.array([1e3 * (max(self.answers[f].values()) - self.published[f]) for f in done])
+
+
+def run_team(args, progress=None) -> dict:
+    """Start the team, watch it for ``args.duration`` of world time, stop it; the summary dict."""
+    keys = Keys(args.prefix, args.team)
+    router = None
+    endpoint = args.connect
+    if endpoint is None:
+        endpoint = network.free_loopback_endpoint()
+        router = zenoh.open(network.make_config("router", listen=[endpoint]))
+    children: dict[str, subprocess.Popen] = {}
+    watch = Watch(args.robots)
+    died: list[str] = []
+    stop = network.stop_event()
+    try:
+        with zenoh.open(network.make_config("peer", connect=[endpoint])) as session:
+            subs = _subscribe(session, keys)
+            alive = network.AliveTracker(session, keys)
+            for i in range(args.robots):
+                children[f"agent {i}"] = _spawn(["agent", "--robot", str(i), "--planner", args.planner], endpoint, keys)
+            if getattr(args, "record", None):
+                children["recorder"] = _spawn(["record", "--out", args.record], endpoint, keys)
+            _wait_for_agents(alive, args.robots, children, stop)
+            world_args = ["world-model", "--rate", str(args.rate), "--speed", str(args.speed)]
+            world_args += ["--duration", str(args.duration), "--robots", str(args.robots)]
+            world_args += ["--opponents", str(args.opponents), "--seed", str(args.seed), "--scenario", args.scenario]
+            world = children["world model"] = _spawn(world_args, endpoint, keys)
+            started = time.monotonic()
+            _watch(watch, subs, children, world, stop, progress, died)
+            wall = time.monotonic() - started
+    finally:
+        _stop_children(children)
+        if router is not None:
+            router.close()
+    return _summary(watch, args, wall, died, children)
+
+
+def _subscribe(session, keys: Keys) -> dict:
+    fifo = zenoh.handlers.FifoChannel
+    return {
+        "world": session.declare_subscriber(keys.world, fifo(4096)),
+        "commands": session.declare_subscriber(keys.commands, fifo(16384)),
+        "events": session.declare_subscriber(keys.events, fifo(4096)),
+    }
+
+
+def _spawn(argv: list[str], endpoint: str, keys: Keys) -> subprocess.Popen:
+    command = [sys.executable, "-m", "team_planner", *argv, "--connect", endpoint]
+    command += ["--prefix", keys.prefix, "--team", keys.team]
+    log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (a file, not a pipe: a chatty child never blocks on it)
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=log, preexec_fn=_die_with_parent)
+    child.log = log
+    return child
+
+
+def last_words(child: subprocess.Popen, lines: int = 3) -> str:
+    """The end of a child's stderr (why it died)."""
+    child.log.seek(0)
+    return " | ".join(child.log.read().strip().splitlines()[-lines:])
+
+
+def _die_with_parent() -> None:
+    """In the child: SIGTERM when the parent dies, so no orphan outlives a killed ``sim``."""
+    with contextlib.suppress(OSError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+def _wait_for_agents(alive, robots: int, children, stop) -> None:
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while len(alive.agents()) < robots:
+        dead = [name for name, child in children.items() if child.poll() is not None]
+        if dead or stop.is_set() or time.monotonic() > deadline:
+            raise RuntimeError(f"agents did not start: {', '.join(dead) or 'timeout'}")
+        alive.poll()
+        time.sleep(0.01)
+
+
+def _watch(watch: Watch, subs, children, world, stop, progress, died) -> None:
+    last_print = time.monotonic()
+    window_start = 0
+    while world.poll() is None and not stop.is_set():
+        busy = _drain(watch, subs)
+        for name, child in children.items():
+            if child is not world and child.poll() is not None and not any(d.startswith(name + ":") for d in died):
+                died.append(f"{name}: exit {child.returncode}: {last_words(child)}")
+        if progress is not None and time.monotonic() - last_print >= 1.0:
+            frames = sorted(f for f in watch.published if f > window_start)
+            print(progress_line(watch, frames, time.monotonic() - last_print), file=progress, flush=True)
+            window_start = frames[-1] if frames else window_start
+            last_print = time.monotonic()
+        if not busy:
+            time.sleep(0.001)
+    time.sleep(0.2)  # the last commands are on their way
+    _drain(watch, subs)
+
+
+def _drain(watch: Watch, subs) -> bool:
+    """Take every sample that arrived; True if there were any."""
+    now = time.time()
+    busy = False
+    while (s := subs["world"].try_recv()) is not None:
+        busy = True
+        try:
+            w = decode_world(s.payload.to_bytes())
+        except ProtocolError:
+            watch.rejected += 1
+            continue
+        watch.published[w.frame] = w.publish_time_s
+        watch.last_world = w
+    while (s := subs["commands"].try_recv()) is not None:
+        busy = True
+        try:
+            c = decode_command(s.payload.to_bytes())
+        except ProtocolError:
+            watch.rejected += 1
+            continue
+        if c.status == "STALE" and c.frame > 0:
+            watch.stale_stops += 1
+        watch.answers.setdefault(c.frame, {})[c.robot_id] = now
+        if c.frame > 0:
+            watch.target[c.robot_id] = complex(c.target_x_m, c.target_y_m)
+            if c.robot_id not in watch.first_gap_m and (gap := watch.gap_m(c.robot_id)) is not None:
+                watch.first_gap_m[c.robot_id] = gap
+    while (s := subs["events"].try_recv()) is not None:
+        busy = True
+        try:
+            e = decode_event(s.payload.to_bytes())
+        except ProtocolError:
+            watch.rejected += 1
+            continue
+        watch.contacts[e.kind] = watch.contacts.get(e.kind, 0) + 1
+    return busy
+
+
+def progress_line(watch: Watch, frames: list[int], seconds: float) -> str:
+    answered = sum(len(watch.answers.get(f, ())) for f in frames)
+    lat = watch.latencies_ms(frames)
+    p50, p99 = (np.percentile(lat, 50), np.percentile(lat, 99)) if len(lat) else (float("nan"),) * 2
+    contacts = sum(v for k, v in watch.contacts.items() if k in CONTACT_KINDS)
+    return (
+        f"{len(frames) / seconds:6.1f} frames/s  {answered / max(len(frames), 1):4.1f} commands/frame  "
+        f"latency p50 {p50:5.2f} ms p99 {p99:5.2f} ms  contacts {contacts}"
+    )
+
+
+CONTACT_KINDS = ("contact_robot_robot", "contact_robot_ball", "left_field", "defense_area")
+
+
+def _stop_children(children: dict[str, subprocess.Popen]) -> None:
+    for child in children.values():
+        if child.poll() is None:
+            child.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + STOP_GRACE_S
+    for child in children.values():
+        try:
+            child.wait(timeout=max(deadline - time.monotonic(), 0.1))
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+
+
+def _summary(watch: Watch, args, wall_s: float, died: list[str], children) -> dict:
+    frames = sorted(watch.published)
+    lat = watch.latencies_ms(frames)
+    answered_all = len(lat) / max(len(frames), 1)
+    per_frame = sum(len(watch.answers.get(f, ())) for f in frames) / max(len(frames), 1)
+    tail = frames[-max(int(args.rate), 1) :]  # the last second of frames
+    tail_answered = sum(len(watch.answers.get(f, ())) for f in tail) / max(len(tail) * args.robots, 1)
+    codes = {name: child.returncode for name, child in children.items()}
+    ok = not died and bool(frames) and tail_answered >= 0.5 and codes.get("world model") == 0
+    if codes.get("world model") not in (0, None) and "world model" in children:
+        died.append(f"world model: exit {codes['world model']}: {last_words(children['world model'])}")
+    return {
+        "ok": ok,
+        "robots": args.robots,
+        "rate_hz": args.rate,
+        "frames": len(frames),
+        "wall_time_s": round(wall_s, 3),
+        "frames_answered_by_all": round(answered_all, 4),
+        "commands_per_frame": round(per_frame, 3),
+        "latency_ms": _percentiles(lat),
+        "contacts": {k: watch.contacts.get(k, 0) for k in CONTACT_KINDS},
+        "stale_stops": watch.stale_stops,
+        "rejected": watch.rejected,
+        "died": died,
+        "exit_codes": codes,
+        "distance_to_target_m": {
+            str(i): [round(first, 3), round(watch.gap_m(i) or 0.0, 3)] for i, first in sorted(watch.first_gap_m.items())
+        },
+    }
+
+
+def _percentiles(lat_ms: np.ndarray) -> dict:
+    if not len(lat_ms):
+        return {"p50": None, "p99": None, "max": None}
+    return {k: round(float(np.percentile(lat_ms, q)), 3) for k, q in (("p50", 50), ("p99", 99), ("max", 100))}
+
+
+def summary_line(s: dict) -> str:
+    lat = s["latency_ms"]
+    contacts = ", ".join(f"{k} {v}" for k, v in s["contacts"].items())
+    verdict = "ok" if s["ok"] else f"FAILED (died: {', '.join(s['died']) or 'none'}, exit codes {s['exit_codes']})"
+    return (
+        f"sim: {s['robots']} agents, {s['frames']} frames in {s['wall_time_s']:.1f} s, "
+        f"{100 * s['frames_answered_by_all']:.1f}% answered by every agent, "
+        f"{s['commands_per_frame']:.2f} commands/frame, "
+        f"latency p50 {lat['p50']} ms p99 {lat['p99']} ms max {lat['max']} ms; contacts: {contacts}; {verdict}"
+    )
+
+
+BENCH_CASES = ((6, 60.0), (6, 128.0), (11, 60.0), (11, 128.0))
+
+
+def add_bench_parser(which) -> None:
+    p = which.add_parser("team", help="frame-to-last-command latency of the whole team, separate processes")
+    p.add_argument("--seconds", type=float, default=10.0, help="world time per case, s (default 10)")
+    p.add_argument("--cases", default=",".join(f"{n}@{r:g}" for n, r in BENCH_CASES), help="AGENTS@HZ list")
+    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    p.set_defaults(run=run_bench)
+
+
+def run_bench(args) -> int:
+    from team_planner.cli.bench import machine_line
+
+    rows = []
+    for case in args.cases.split(","):
+        robots, rate = case.split("@")
+        team = _bench_args(int(robots), float(rate), args.seconds)
+        s = run_team(team)
+        lat = s["latency_ms"]
+        rows.append({"agents": int(robots), "rate_hz": float(rate), "frames": s["frames"], **lat,
+                     "answered_by_all": s["frames_answered_by_all"], "ok": s["ok"]})  # fmt: skip
+    print(machine_line())
+    print(
+        f"{'agents':>6} {'rate Hz':>7} {'frames':>6} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'answered by all':>15}"
+    )
+    for r in rows:
+        print(
+            f"{r['agents']:>6} {r['rate_hz']:>7g} {r['frames']:>6} {r['p50']:>7} {r['p99']:>7} {r['max']:>7} "
+            f"{100 * r['answered_by_all']:>14.1f}%"
+        )
+    if args.json:
+        print(json.dumps({"machine": machine_line(), "rows": rows}))
+    return 0 if all(r["ok"] for r in rows) else 1
+
+
+def _bench_args(robots: int, rate: float, seconds: float):
+    import argparse
+
+    return argparse.Namespace(
+        duration=seconds, robots=robots, opponents=6, seed=0, scenario="kickoff", rate=rate, speed=1.0,
+        planner="robust", connect=None, prefix="rc", team="blue", record=None,
+    )  # fmt: skip

@@ -1,0 +1,76 @@
+"""``team-planner sim`` end to end: separate OS processes over Zenoh on loopback."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+
+def team_processes(prefix: str) -> list[int]:
+    """Pids of live processes whose command line carries ``prefix`` (children of one sim run)."""
+    pids = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                cmdline = (entry / "cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if prefix.encode() in cmdline and int(entry.name) != os.getpid():
+                pids.append(int(entry.name))
+    return pids
+
+
+def sim(*args: str, prefix: str, timeout: float = 240) -> subprocess.Popen:
+    command = [sys.executable, "-m", "team_planner", "sim", "--quiet", "--json", "--prefix", prefix, *args]
+    return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+
+def test_team_drives_to_its_targets_without_contacts_and_leaves_no_process():
+    prefix = f"t{os.getpid()}a"
+    run = sim("--robots", "4", "--opponents", "3", "--duration", "6", "--seed", "2", prefix=prefix)
+    out, err = run.communicate(timeout=240)
+    assert run.returncode == 0, err[-2000:]
+    s = json.loads(out.splitlines()[-1])
+    assert s["ok"] and s["died"] == [] and set(s["exit_codes"].values()) == {0}
+    assert s["frames"] >= 0.9 * 6 * 60
+    assert s["frames_answered_by_all"] >= 0.8, "every agent answers most frames"
+    contacts = s["contacts"]
+    assert contacts["contact_robot_robot"] == 0 and contacts["left_field"] == 0 and contacts["defense_area"] == 0
+    gaps = s["distance_to_target_m"]
+    assert len(gaps) == 4
+    assert sum(end for _, end in gaps.values()) < 0.5 * sum(start for start, _ in gaps.values()), gaps
+    time.sleep(0.5)
+    assert team_processes(prefix) == [], "no orphan process"
+
+
+def test_interrupted_sim_stops_every_child():
+    prefix = f"t{os.getpid()}b"
+    run = sim("--robots", "3", "--opponents", "0", "--duration", "600", prefix=prefix)
+    deadline = time.monotonic() + 120
+    while len(team_processes(prefix)) < 4 and time.monotonic() < deadline:  # 3 agents + the world model
+        time.sleep(0.2)
+    assert len(team_processes(prefix)) >= 4
+    time.sleep(1.0)
+    run.send_signal(signal.SIGINT)
+    run.communicate(timeout=60)
+    time.sleep(0.5)
+    assert team_processes(prefix) == []
+
+
+def test_a_killed_sim_takes_its_children_along():
+    prefix = f"t{os.getpid()}c"
+    run = sim("--robots", "2", "--opponents", "0", "--duration", "600", prefix=prefix)
+    deadline = time.monotonic() + 120
+    while len(team_processes(prefix)) < 3 and time.monotonic() < deadline:
+        time.sleep(0.2)
+    run.kill()  # SIGKILL: no clean-up code runs in the parent
+    run.communicate(timeout=30)
+    deadline = time.monotonic() + 15
+    while team_processes(prefix) and time.monotonic() < deadline:
+        time.sleep(0.2)
+    assert team_processes(prefix) == []
