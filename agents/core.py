@@ -15,7 +15,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from team_planner.obstacles import EMPTY, Obstacles, circles, ellipses
+from team_planner import coordination
+from team_planner.obstacles import EMPTY, Obstacles
 from team_planner.planner import step as paper_step
 from team_planner.planner import wrap_angle
 from team_planner.protocol import RobotCommand, WorldState
@@ -44,18 +45,24 @@ class AgentConfig:
         mode: ``"robust"`` (default) or the paper's ``"paper"`` flow.
         params: robust-mode settings (the paper mode uses ``params.flow``).
         stale_timeout_s: no world frame for this long commands a stop.
+        tracking_margin_m: added to the robot radius for planning: a robot executing a frame's
+            command (with latency and its own acceleration limits) ends up a little off the planned
+            arc, and the planner may use its margin band right up to the hard limit.
     """
 
     robot_id: int
     mode: str = "robust"
     params: RobustParams = field(default_factory=RobustParams)
     stale_timeout_s: float = 0.1
+    tracking_margin_m: float = 0.02
 
     def __post_init__(self):
         if self.mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {self.mode!r}")
         if not np.isfinite(self.stale_timeout_s) or self.stale_timeout_s <= 0:
             raise ValueError(f"stale_timeout_s must be finite and > 0, got {self.stale_timeout_s!r}")
+        if not np.isfinite(self.tracking_margin_m) or self.tracking_margin_m < 0:
+            raise ValueError(f"tracking_margin_m must be finite and >= 0, got {self.tracking_margin_m!r}")
 
 
 class Agent:
@@ -64,7 +71,7 @@ class Agent:
     def __init__(self, config: AgentConfig):
         self.config = config
         self._state: RobotState | None = None
-        self._assignment = None
+        self._assignment: coordination.Assignment | None = None
         self._regions: dict = {}  # (field, keeper?) -> region model, built once
         self._offsets: dict = {}  # offset shapes solved so far (offset.offset_containing)
         self._last_capture_s: float | None = None
@@ -78,7 +85,7 @@ class Agent:
             return self._halt(world.frame, "STOPPED", f"robot {self.config.robot_id} is not in world frame")
         self._track_frame_rate(world.capture_time_s)
         self._assignment = _assign(world, alive, self._assignment)
-        role, target = self._assignment.role_and_target(me.id)
+        role, target = _role_and_target(self._assignment, me.id, complex(me.x_m, me.y_m))
         if world.game_state == "HALT":
             self._state = None  # restart from rest, at the observed pose
             return self._halt(world.frame, "HALT", "game state HALT", role, target)
@@ -91,7 +98,7 @@ class Agent:
     def stale(self, frame: int, silence_s: float) -> RobotCommand:
         """A stop command when no world frame has come for ``silence_s`` (>= the timeout)."""
         self._state = None  # the robot brakes; resume from what the next frame shows
-        role, target = ("", 0j) if self._assignment is None else self._assignment.role_and_target(self.config.robot_id)
+        role, target = _role_and_target(self._assignment, self.config.robot_id, 0j)
         return self._halt(frame, "STALE", f"no world frame for {silence_s * 1e3:.0f} ms", role, target)
 
     # -- planning ------------------------------------------------------------------------------
@@ -146,24 +153,28 @@ class Agent:
             if keeper:
                 areas = areas[1:]
             self._regions[key] = region_model(
-                f.robot_radius_m, self.config.params.margin_m, (f.length_m, f.width_m), areas
+                f.robot_radius_m + self.config.tracking_margin_m,
+                self.config.params.margin_m,
+                (f.length_m, f.width_m),
+                areas,
             )
         return self._regions[key]
 
     def _physical(self, world: WorldState) -> Obstacles:
-        """Opponents as the world model's shapes, teammates as circles, the ball in STOP."""
-        parts = []
-        if world.opponents:
-            s = np.array(
-                [(o.shape.cx_m, o.shape.cy_m, o.shape.a_m, o.shape.b_m, o.shape.angle_rad) for o in world.opponents]
-            )
-            parts.append(ellipses(s[:, 0] + 1j * s[:, 1], s[:, 2], s[:, 3], s[:, 4]))
-        mates = [complex(r.x_m, r.y_m) for r in world.robots if r.id != self.config.robot_id]
-        if mates:
-            parts.append(circles(np.array(mates), world.field.robot_radius_m))
+        """Opponents as the world model's shapes, teammates as circles, the ball in STOP, (M,).
+
+        The protocol has checked every number (finite, ``a >= b >= 0``), so the arrays go in as
+        they are: re-validating them would cost more than the planner step.
+        """
+        radius = world.field.robot_radius_m
+        rows = [(o.shape.cx_m, o.shape.cy_m, o.shape.a_m, o.shape.b_m, o.shape.angle_rad) for o in world.opponents]
+        rows += [(r.x_m, r.y_m, radius, radius, 0.0) for r in world.robots if r.id != self.config.robot_id]
         if world.game_state == "STOP" and world.ball is not None:
-            parts.append(circles(np.array([complex(world.ball.x_m, world.ball.y_m)]), STOP_BALL_DISTANCE_M))
-        return Obstacles.concat(*parts) if parts else EMPTY
+            rows.append((world.ball.x_m, world.ball.y_m, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0))
+        if not rows:
+            return EMPTY
+        s = np.array(rows).T
+        return Obstacles._trusted(s[0] + 1j * s[1], s[2].copy(), s[3].copy(), s[4].copy())
 
     def _observed(self, z: complex, theta: float, t_s: float) -> RobotState:
         """The planner state at the observed pose: speed, progress and detours carry over."""
@@ -181,18 +192,18 @@ class Agent:
         return _command(self.config.robot_id, frame, 0j, 0.0, 0.0, 0.0, status, reason, role, target)
 
 
-class _Provisional:  # TEMPORARY until coordination lands
-    def __init__(self, world):
-        self.world = world
-
-    def role_and_target(self, robot_id):
-        b = self.world.ball
-        i = next(k for k, r in enumerate(self.world.robots) if r.id == robot_id)
-        return "attacker", complex(b.x_m - 0.3 - 0.4 * i, b.y_m + 0.5 * (i - 2))
-
-
 def _assign(world: WorldState, alive, previous):
-    return _Provisional(world)
+    """The team's assignment for this frame: the same in every agent that sees the same frame."""
+    ball = 0j if world.ball is None else complex(world.ball.x_m, world.ball.y_m)
+    ids = [r.id for r in world.robots]
+    positions = np.array([complex(r.x_m, r.y_m) for r in world.robots])
+    live = None if alive is None else [i for i in ids if i in alive]
+    return coordination.assign(ids, positions, ball, world.field, world.keeper_id, live, previous, world.game_state)
+
+
+def _role_and_target(assignment, robot_id: int, fallback: complex) -> tuple[str, complex]:
+    slot = None if assignment is None else assignment.slot_of(robot_id)
+    return ("", fallback) if slot is None else (slot.role, slot.target)
 
 
 def _command(robot_id, frame, velocity, heading, forward, yaw, status, reason, role, target) -> RobotCommand:

@@ -16,8 +16,6 @@ from agents.core import MODES, Agent, AgentConfig
 from team_planner.cli import network
 from team_planner.protocol import Event, ProtocolError, decode_world, encode
 
-POLL_S = 0.0002  # how long the loop sleeps between looks at the ring channel
-
 
 def add_parser(commands) -> None:
     p = commands.add_parser("agent", help="run the planner of one robot")
@@ -63,18 +61,18 @@ def _serve(session, agent: Agent, keys, args) -> dict:
     last_frame, last_seen = 0, time.monotonic()
     stale_sent = 0.0
     end = time.monotonic() + args.duration if args.duration > 0 else float("inf")
+    timeout = agent.config.stale_timeout_s
     while not stop.is_set() and time.monotonic() < end:
-        payload = world.take()
+        payload = world.wait(min(timeout, max(last_seen + timeout - time.monotonic(), 0.001), 0.05))
         now = time.monotonic()
         if payload is None:
             silence = now - last_seen
-            if silence >= agent.config.stale_timeout_s and now - stale_sent >= agent.config.stale_timeout_s:
+            if silence >= timeout and now - stale_sent >= timeout:
                 publisher.put(encode(_stamped(agent.stale(last_frame, silence), 0.0)))
                 stats["stale_stops"] += 1
                 if not stale_sent:
                     events.put(encode(Event("stale_world", last_frame, 0.0, (args.robot,), f"{silence:.3f} s silent")))
                 stale_sent = now
-            time.sleep(POLL_S)
             continue
         start = time.perf_counter()
         try:

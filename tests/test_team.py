@@ -32,12 +32,12 @@ def sim(*args: str, prefix: str, timeout: float = 240) -> subprocess.Popen:
 
 def test_team_drives_to_its_targets_without_contacts_and_leaves_no_process():
     prefix = f"t{os.getpid()}a"
-    run = sim("--robots", "4", "--opponents", "3", "--duration", "6", "--seed", "2", prefix=prefix)
+    run = sim("--robots", "4", "--opponents", "3", "--duration", "6", "--rate", "30", "--seed", "2", prefix=prefix)
     out, err = run.communicate(timeout=240)
     assert run.returncode == 0, err[-2000:]
     s = json.loads(out.splitlines()[-1])
     assert s["ok"] and s["died"] == [] and set(s["exit_codes"].values()) == {0}
-    assert s["frames"] >= 0.9 * 6 * 60
+    assert s["frames"] >= 0.9 * 6 * 30
     assert s["frames_answered_by_all"] >= 0.8, "every agent answers most frames"
     contacts = s["contacts"]
     assert contacts["contact_robot_robot"] == 0 and contacts["left_field"] == 0 and contacts["defense_area"] == 0

@@ -83,28 +83,34 @@ def free_loopback_endpoint() -> str:
 
 
 class Latest:
-    """The newest sample on a key, from a ring channel of size 1 read in the caller's own loop.
+    """The newest sample on a key: a ring of size 1 that the caller's own loop reads.
 
-    Zenoh's callback thread only drops the sample into the ring; nothing blocks or calls Zenoh
-    there, and a slow loop never builds a backlog.
+    Zenoh's thread only swaps the payload into the slot and wakes the loop; nothing blocks or
+    calls Zenoh there, a slow loop never builds a backlog, and a waiting loop sleeps instead of
+    polling (six agents polling every 0.2 ms would eat a core between them).
     """
 
     def __init__(self, session: zenoh.Session, key: str):
-        self._subscriber = session.declare_subscriber(key, zenoh.handlers.RingChannel(1))
+        self._payload: bytes | None = None
+        self._ready = threading.Event()
+        self._subscriber = session.declare_subscriber(key, self._put)
 
-    def take(self):
-        """The newest sample's payload as bytes, or None if none arrived since the last take."""
-        sample = self._subscriber.try_recv()
-        return None if sample is None else sample.payload.to_bytes()
+    def _put(self, sample) -> None:  # runs on Zenoh's thread
+        self._payload = sample.payload.to_bytes()
+        self._ready.set()
 
-    def wait(self, timeout_s: float, poll_s: float = 0.0005):
-        """Like :meth:`take`, but wait up to ``timeout_s`` for a sample."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            payload = self.take()
-            if payload is not None or time.monotonic() >= deadline:
-                return payload
-            time.sleep(poll_s)
+    def take(self) -> bytes | None:
+        """The newest payload, or None if none arrived since the last take."""
+        if not self._ready.is_set():
+            return None
+        self._ready.clear()
+        payload, self._payload = self._payload, None
+        return payload
+
+    def wait(self, timeout_s: float) -> bytes | None:
+        """Like :meth:`take`, but sleep up to ``timeout_s`` for a sample."""
+        self._ready.wait(max(timeout_s, 0.0))
+        return self.take()
 
     def close(self) -> None:
         self._subscriber.undeclare()

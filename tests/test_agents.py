@@ -1,0 +1,111 @@
+"""The planner agent at unit level: the simulator and one Agent per robot in one process, no Zenoh.
+
+The same code the agent processes run, fed frame by frame, so the outcome is deterministic.
+"""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from agents.core import STOP_BALL_DISTANCE_M, STOP_SPEED_MPS, Agent, AgentConfig
+from team_planner.planner import wrap_angle
+from world_model.frames import field_of, world_state
+from world_model.scenarios import make_sim
+
+PHYSICS_HZ = 240
+
+
+def run_team(robots=6, opponents=6, seed=0, rate_hz=60.0, seconds=6.0, scenario="kickoff", game_state="RUNNING",
+             alive=None, on_frame=None):  # fmt: skip
+    """Drive the simulator with one agent per robot; returns (sim, commands per frame, totals)."""
+    sim = make_sim(scenario, robots, opponents, seed)
+    agents = {i: Agent(AgentConfig(i)) for i in range(robots) if alive is None or i in alive}
+    field, cache, log = field_of(sim), {}, []
+    substeps = max(1, round(PHYSICS_HZ / rate_hz))
+    for k in range(int(seconds * rate_hz)):
+        world = world_state(sim, k + 1, "blue", 0.0, 0.3, game_state, field, cache)
+        if on_frame is not None:
+            world = on_frame(k, world)
+        commands = {i: a.on_world(world, alive) for i, a in agents.items()}
+        for c in commands.values():
+            sim.command(c.robot_id, c.forward_speed_mps, c.yaw_rate_radps)
+        for _ in range(substeps):
+            sim.step(1.0 / rate_hz / substeps)
+        log.append((world, commands))
+    return sim, log
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_team_reaches_its_slots_without_any_contact(seed):
+    sim, log = run_team(seed=seed)
+    assert sim.totals == {"contact_robot_robot": 0, "contact_robot_ball": 0, "left_field": 0, "defense_area": 0}
+    world, commands = log[-1]
+    for robot in world.robots:
+        c = commands[robot.id]
+        gap = abs(complex(robot.x_m, robot.y_m) - complex(c.target_x_m, c.target_y_m))
+        assert gap < 0.1, f"robot {robot.id} ({c.role}) is {gap:.2f} m from its target"
+    roles = sorted(c.role for c in commands.values())
+    assert roles.count("keeper") == 1 and roles.count("attacker") == 1
+
+
+def test_frame_rates_30_60_128_give_the_same_team_outcome():
+    finals = []
+    for rate in (30.0, 60.0, 128.0):
+        sim, _ = run_team(robots=4, opponents=3, seed=1, rate_hz=rate, seconds=5.0)
+        assert sum(sim.totals.values()) == 0
+        finals.append(np.asarray(sim.robot_positions_m))
+    assert np.max(np.abs(finals[0] - finals[2])) < 0.05 and np.max(np.abs(finals[1] - finals[2])) < 0.05
+
+
+def test_heading_stays_continuous_when_the_target_jumps():
+    def jump(k, world):  # the ball teleports to the other half after 2 s: every target jumps
+        if k < 120:
+            return world
+        return replace(world, ball=replace(world.ball, x_m=3.0, y_m=-2.0))
+
+    agent_limit = AgentConfig(0).params.max_yaw_rate_radps
+    _, log = run_team(robots=4, opponents=2, seed=3, seconds=4.0, on_frame=jump)
+    targets = np.array([[complex(c.target_x_m, c.target_y_m) for c in cmds.values()] for _, cmds in log])
+    assert np.abs(targets[120] - targets[119]).max() > 1.0, "the targets did jump"
+    headings = np.array([[c.heading_rad for c in cmds.values()] for _, cmds in log])
+    per_frame = np.abs(wrap_angle(np.diff(headings, axis=0)))
+    assert per_frame.max() <= agent_limit / 60.0 * 1.01 + 1e-9
+
+
+def test_halt_stops_at_once_and_stop_keeps_speed_and_ball_distance():
+    _, halted = run_team(robots=3, opponents=0, seconds=0.5, game_state="HALT")
+    assert all(c.status == "HALT" and c.forward_speed_mps == 0 for _, cmds in halted for c in cmds.values())
+    sim, stopped = run_team(robots=5, opponents=2, seed=4, seconds=5.0, game_state="STOP")
+    speeds = [abs(c.forward_speed_mps) for _, cmds in stopped[30:] for c in cmds.values()]
+    assert max(speeds) <= STOP_SPEED_MPS + 1e-9
+    ball = complex(sim.ball_position_m)
+    gaps = np.abs(np.asarray(sim.robot_positions_m) - ball) - sim.params.robot_radius_m
+    assert gaps.min() >= STOP_BALL_DISTANCE_M - 0.02  # the rules' 0.5 m, edge to ball centre
+
+
+def test_stale_world_commands_a_stop_and_says_why():
+    sim = make_sim("kickoff", 2, 0, 0)
+    agent = Agent(AgentConfig(1))
+    agent.on_world(world_state(sim, 1, "blue", 0.0))
+    stop = agent.stale(1, 0.25)
+    assert stop.status == "STALE" and stop.forward_speed_mps == 0 and stop.vx_mps == 0 == stop.vy_mps
+    assert "250 ms" in stop.reason and stop.role  # it still says what it was doing
+
+
+def test_a_dead_robot_gives_up_its_role_and_is_avoided():
+    _, log = run_team(robots=4, opponents=0, seed=5, seconds=3.0, alive={0, 2, 3})
+    world, commands = log[-1]
+    assert set(commands) == {0, 2, 3} and "attacker" in {c.role for c in commands.values()}
+    dead = next(r for r in world.robots if r.id == 1)
+    for r in world.robots:
+        if r.id != 1:
+            assert abs(complex(r.x_m - dead.x_m, r.y_m - dead.y_m)) > 2 * 0.09
+
+
+def test_a_robot_missing_from_the_frame_is_stopped():
+    sim = make_sim("kickoff", 2, 0, 0)
+    command = Agent(AgentConfig(7)).on_world(world_state(sim, 1, "blue", 0.0))
+    assert command.status == "STOPPED" and "not in world frame" in command.reason
