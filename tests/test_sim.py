@@ -212,6 +212,16 @@ def test_two_robots_driven_into_each_other_count_one_contact():
     assert sim.totals == {"contact_robot_robot": 1, "contact_robot_ball": 0, "left_field": 0, "defense_area": 0}
 
 
+def test_a_near_miss_is_no_contact():
+    """Two robots passing 1 cm apart, and one passing the ball 1 cm clear: no event."""
+    gap = 0.01
+    sim = sim_with([-1.0 + 0j, 1.0 + (2 * R + gap) * 1j], headings=[0.0, np.pi])
+    events = drive(sim, 3.0, {0: (1.0, 0.0), 1: (1.0, 0.0)})
+    assert events == [] and np.abs(np.diff(sim.robot_positions_m))[0] > 1.0, "they passed each other"
+    clear = sim_with([-1.0 + (R + sim.params.ball_radius_m + gap) * 1j], ball=0j)
+    assert drive(clear, 2.0, {0: (1.0, 0.0)}) == [] and clear.robot_positions_m[0].real > 0.5
+
+
 def test_a_continuing_contact_is_not_counted_again():
     sim = sim_with([-1.0 + 0j, 0.0 + 0j])
     events = []

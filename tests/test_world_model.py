@@ -120,3 +120,15 @@ def test_a_killed_world_model_leaves_the_liveliness_view(processes):
         os.killpg(world.pid, signal.SIGKILL)
         gone = collect(alive, 1, 10)
     assert [s.kind for s in gone] == [zenoh.SampleKind.DELETE]
+
+
+def test_a_killed_subscriber_process_does_not_stop_the_frames(processes):
+    world = processes.start("world-model", "--rate", "60", "--duration", "60")
+    first = processes.start("echo", "world", "--timeout", "60")
+    assert first.stdout.readline().startswith("{"), "the first subscriber receives frames"
+    os.killpg(first.pid, signal.SIGKILL)  # dies without a goodbye: its session just vanishes
+    second = processes.start("echo", "world", "--count", "5", "--timeout", "30")
+    out, _ = second.communicate(timeout=60)
+    frames = [json.loads(line)["frame"] for line in out.splitlines()]
+    assert len(frames) == 5 and frames == sorted(frames)
+    assert world.poll() is None, "the world model kept running"
