@@ -78,13 +78,21 @@ class Agent:
         self._frame_s = DEFAULT_FRAME_S
         self._stopped = False
 
-    def on_world(self, world: WorldState, alive: set[int] | None = None) -> RobotCommand:
-        """The command answering ``world``; ``alive``: ids whose agent is live (None: all)."""
+    def on_world(
+        self, world: WorldState, alive: set[int] | None = None, team_previous: coordination.Assignment | None = None
+    ) -> RobotCommand:
+        """The command answering ``world``; ``alive``: ids whose agent is live (None: all).
+
+        ``team_previous``: the assignment the team published last (see :attr:`publishes`). The
+        role hysteresis starts from it rather than from this agent's own history, so agents that
+        skipped different frames still agree.
+        """
         me = next((r for r in world.robots if r.id == self.config.robot_id), None)
         if me is None:
             return self._halt(world.frame, "STOPPED", f"robot {self.config.robot_id} is not in world frame")
         self._track_frame_rate(world.capture_time_s)
-        self._assignment = _assign(world, alive, self._assignment)
+        previous = team_previous if team_previous is not None else self._assignment
+        self._assignment = _assign(world, alive, previous)
         role, target = _role_and_target(self._assignment, me.id, complex(me.x_m, me.y_m))
         if world.game_state == "HALT":
             self._state = None  # restart from rest, at the observed pose
@@ -94,6 +102,15 @@ class Agent:
         if self.config.mode == "paper":
             return self._paper(world, me, role, target)
         return self._robust(world, role, target)
+
+    @property
+    def assignment(self) -> coordination.Assignment | None:
+        """The team assignment of the last frame."""
+        return self._assignment
+
+    def publishes(self, alive: set[int]) -> bool:
+        """Whether this agent publishes the team's assignment: the live agent of lowest id does."""
+        return self.config.robot_id == min(alive | {self.config.robot_id})
 
     def stale(self, frame: int, silence_s: float) -> RobotCommand:
         """A stop command when no world frame has come for ``silence_s`` (>= the timeout)."""

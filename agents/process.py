@@ -13,8 +13,9 @@ import sys
 import time
 
 from agents.core import MODES, Agent, AgentConfig
+from team_planner import coordination
 from team_planner.cli import network
-from team_planner.protocol import Event, ProtocolError, decode_world, encode
+from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
 
 
 def add_parser(commands) -> None:
@@ -54,6 +55,9 @@ def _serve(session, agent: Agent, keys, args) -> dict:
     world = network.Latest(session, keys.world)
     alive = network.AliveTracker(session, keys)
     publisher = session.declare_publisher(keys.command(args.robot))
+    team_assignment = network.Latest(session, keys.assignment)
+    assignment_pub = session.declare_publisher(keys.assignment)
+    team_previous = None
     events = session.declare_publisher(keys.events)
     log = network.RateLimitedLog(sys.stderr)
     stats = {"frames": 0, "commands": 0, "stale_stops": 0, "rejected": 0}
@@ -82,15 +86,32 @@ def _serve(session, agent: Agent, keys, args) -> dict:
             log("rejected", f"agent {args.robot}: world frame rejected: {exc}")
             continue
         alive.poll()
-        command = agent.on_world(frame, alive.agents() | {args.robot})
+        team_previous = _newest_assignment(team_assignment, team_previous, log, stats)
+        live = alive.agents() | {args.robot}
+        command = agent.on_world(frame, live, team_previous)
         elapsed = time.perf_counter() - start
         publisher.put(encode(_stamped(command, elapsed)))
+        if agent.assignment is not None and agent.publishes(live):
+            assignment_pub.put(encode(coordination.to_wire(agent.assignment, frame.frame)))
         compute_s.append(elapsed)
         stats["frames"] += 1
         stats["commands"] += 1
         last_frame, last_seen, stale_sent = frame.frame, now, 0.0
     token.undeclare()
     return {**stats, **_percentiles_ms(compute_s)}
+
+
+def _newest_assignment(latest, previous, log, stats):
+    """The team's newest published assignment, or the one before if none (or a bad one) came."""
+    payload = latest.take()
+    if payload is None:
+        return previous
+    try:
+        return coordination.from_wire(decode_assignment(payload))
+    except ProtocolError as exc:
+        stats["rejected"] += 1
+        log("assignment", f"assignment rejected: {exc}")
+        return previous
 
 
 def _stamped(command, compute_s: float):

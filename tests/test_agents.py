@@ -109,3 +109,17 @@ def test_a_robot_missing_from_the_frame_is_stopped():
     sim = make_sim("kickoff", 2, 0, 0)
     command = Agent(AgentConfig(7)).on_world(world_state(sim, 1, "blue", 0.0))
     assert command.status == "STOPPED" and "not in world frame" in command.reason
+
+
+def test_the_team_assignment_seeds_the_hysteresis_so_agents_agree():
+    """Two agents with different histories give the same roles once both start from the team's."""
+    sim = make_sim("kickoff", 5, 0, 6)
+    frames = [world_state(sim, 1, "blue", 0.0)]
+    moved = replace(frames[0], ball=replace(frames[0].ball, x_m=-1.0, y_m=2.5), frame=2)
+    a, b = Agent(AgentConfig(1)), Agent(AgentConfig(2))
+    a.on_world(frames[0])  # a saw the kickoff frame, b did not (it skipped it)
+    team = a.assignment
+    a.on_world(moved, team_previous=team)
+    b.on_world(moved, team_previous=team)
+    assert a.assignment == b.assignment
+    assert a.publishes({1, 2, 3}) and not b.publishes({1, 2, 3}) and b.publishes({2, 4})
