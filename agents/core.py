@@ -33,6 +33,7 @@ from team_planner.robust import (
 STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s ...
 STOP_BALL_DISTANCE_M = 0.5  # ... and keep 0.5 m from the ball
 DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been seen
+MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapolate over
 MODES = ("robust", "paper")
 
 
@@ -79,9 +80,18 @@ class Agent:
         self._stopped = False
 
     def on_world(
-        self, world: WorldState, alive: set[int] | None = None, team_previous: coordination.Assignment | None = None
+        self,
+        world: WorldState,
+        alive: set[int] | None = None,
+        team_previous: coordination.Assignment | None = None,
+        delay_s: float = 0.0,
     ) -> RobotCommand:
         """The command answering ``world``; ``alive``: ids whose agent is live (None: all).
+
+        ``delay_s``: how long after the frame's capture the command will take effect (transport
+        both ways and compute, as the shell measures it). The robot keeps moving meanwhile, so the
+        agent plans from where it will be then, extrapolated from the observed velocity and yaw
+        rate; a late brake would otherwise cost ``V * delay`` of the margin.
 
         ``team_previous``: the assignment the team published last (see :attr:`publishes`). The
         role hysteresis starts from it rather than from this agent's own history, so agents that
@@ -97,8 +107,10 @@ class Agent:
         if world.game_state == "HALT":
             self._state = None  # restart from rest, at the observed pose
             return self._halt(world.frame, "HALT", "game state HALT", role, target)
-        z, theta = complex(me.x_m, me.y_m), me.theta_rad
-        self._state = self._observed(z, theta, world.capture_time_s)
+        delay = min(max(delay_s, 0.0), MAX_DELAY_S)
+        z = complex(me.x_m + me.vx_mps * delay, me.y_m + me.vy_mps * delay)
+        theta = me.theta_rad + me.yaw_rate_radps * delay
+        self._state = self._observed(z, theta, world.capture_time_s + delay)
         if self.config.mode == "paper":
             return self._paper(world, me, role, target)
         return self._robust(world, role, target)
@@ -123,7 +135,7 @@ class Agent:
     def _robust(self, world: WorldState, role: str, target: complex) -> RobotCommand:
         params = self._params(world.game_state)
         model = with_obstacles(self._region(world, role), self._physical(world), self._offsets)
-        until = world.capture_time_s + self._frame_s
+        until = float(self._state.t_s[0]) + self._frame_s
         self._state, command = plan_interval(self._state, np.array([target]), model, params, until, teammates=False)
         velocity = complex(command.velocity_mps[0])
         return _command(

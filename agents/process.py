@@ -66,6 +66,7 @@ def _serve(session, agent: Agent, keys, args) -> dict:
     stale_sent = 0.0
     end = time.monotonic() + args.duration if args.duration > 0 else float("inf")
     timeout = agent.config.stale_timeout_s
+    compute_ema = 0.0
     while not stop.is_set() and time.monotonic() < end:
         payload = world.wait(min(timeout, max(last_seen + timeout - time.monotonic(), 0.001), 0.05))
         now = time.monotonic()
@@ -88,12 +89,15 @@ def _serve(session, agent: Agent, keys, args) -> dict:
         alive.poll()
         team_previous = _newest_assignment(team_assignment, team_previous, log, stats)
         live = alive.agents() | {args.robot}
-        command = agent.on_world(frame, live, team_previous)
+        # the command takes effect after the frame's trip here, our compute and the trip back
+        trip = min(max(time.time() - frame.publish_time_s, 0.0), 0.05)
+        command = agent.on_world(frame, live, team_previous, 2 * trip + compute_ema)
         elapsed = time.perf_counter() - start
         publisher.put(encode(_stamped(command, elapsed)))
         if agent.assignment is not None and agent.publishes(live):
             assignment_pub.put(encode(coordination.to_wire(agent.assignment, frame.frame)))
         compute_s.append(elapsed)
+        compute_ema = 0.9 * compute_ema + 0.1 * elapsed
         stats["frames"] += 1
         stats["commands"] += 1
         last_frame, last_seen, stale_sent = frame.frame, now, 0.0

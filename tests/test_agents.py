@@ -19,9 +19,12 @@ PHYSICS_HZ = 240
 
 
 def run_team(robots=6, opponents=6, seed=0, rate_hz=60.0, seconds=6.0, scenario="kickoff", game_state="RUNNING",
-             alive=None, on_frame=None):  # fmt: skip
-    """Drive the simulator with one agent per robot; returns (sim, commands per frame, totals)."""
-    sim = make_sim(scenario, robots, opponents, seed)
+             alive=None, on_frame=None, latency_s=0.0, delay_s=0.0):  # fmt: skip
+    """Drive the simulator with one agent per robot; returns (sim, [(world, commands)] per frame).
+
+    ``latency_s``: the simulator's command latency; ``delay_s``: what the agents are told of it.
+    """
+    sim = make_sim(scenario, robots, opponents, seed, command_latency_s=latency_s)
     agents = {i: Agent(AgentConfig(i)) for i in range(robots) if alive is None or i in alive}
     field, cache, log = field_of(sim), {}, []
     substeps = max(1, round(PHYSICS_HZ / rate_hz))
@@ -29,7 +32,7 @@ def run_team(robots=6, opponents=6, seed=0, rate_hz=60.0, seconds=6.0, scenario=
         world = world_state(sim, k + 1, "blue", 0.0, 0.3, game_state, field, cache)
         if on_frame is not None:
             world = on_frame(k, world)
-        commands = {i: a.on_world(world, alive) for i, a in agents.items()}
+        commands = {i: a.on_world(world, alive, delay_s=delay_s) for i, a in agents.items()}
         for c in commands.values():
             sim.command(c.robot_id, c.forward_speed_mps, c.yaw_rate_radps)
         for _ in range(substeps):
@@ -123,3 +126,14 @@ def test_the_team_assignment_seeds_the_hysteresis_so_agents_agree():
     b.on_world(moved, team_previous=team)
     assert a.assignment == b.assignment
     assert a.publishes({1, 2, 3}) and not b.publishes({1, 2, 3}) and b.publishes({2, 4})
+
+
+def test_planning_from_the_predicted_pose_absorbs_command_latency():
+    """30 ms between capture and effect: told of it, agents keep out of the defense areas; not told, they don't."""
+
+    def limits(delay_s):
+        runs = [run_team(seed=seed, seconds=6.0, latency_s=0.03, delay_s=delay_s)[0] for seed in (0, 2)]
+        return sum(sim.totals["defense_area"] + sim.totals["left_field"] for sim in runs)
+
+    assert limits(0.03) == 0
+    assert limits(0.0) > 0
