@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from team_planner.cli import bench, echo, plan, sim
+from team_planner.cli import bench, echo, plan, record, sim
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -18,6 +18,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_parser(commands)
     echo.add_parser(commands)
     sim.add_parser(commands)
+    record.add_parser(commands)
     from agents import process as agent  # the processes' shells live in their own packages
     from world_model import process as world_model
 

@@ -110,7 +110,7 @@ def run_team(args, progress=None) -> dict:
                 children[f"agent {i}"] = _spawn(["agent", "--robot", str(i), "--planner", args.planner], endpoint, keys)
             if getattr(args, "record", None):
                 children["recorder"] = _spawn(["record", "--out", args.record], endpoint, keys)
-            _wait_for_agents(alive, args.robots, children, stop)
+            _wait_for_team(alive, args.robots, "recorder" in children, children, stop)
             world_args = ["world-model", "--rate", str(args.rate), "--speed", str(args.speed)]
             world_args += ["--duration", str(args.duration), "--robots", str(args.robots)]
             world_args += ["--opponents", str(args.opponents), "--seed", str(args.seed), "--scenario", args.scenario]
@@ -155,9 +155,10 @@ def _die_with_parent() -> None:
         ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
 
 
-def _wait_for_agents(alive, robots: int, children, stop) -> None:
+def _wait_for_team(alive, robots: int, recorder: bool, children, stop) -> None:
+    """Until every agent (and the recorder, if any) is live, so the first frames are all answered and recorded."""
     deadline = time.monotonic() + START_TIMEOUT_S
-    while len(alive.agents()) < robots:
+    while len(alive.agents()) < robots or (recorder and not any(kind == "recorder" for kind, _ in alive.live)):
         dead = [name for name, child in children.items() if child.poll() is not None]
         if dead or stop.is_set() or time.monotonic() > deadline:
             raise RuntimeError(f"agents did not start: {', '.join(dead) or 'timeout'}")
