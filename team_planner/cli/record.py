@@ -36,6 +36,9 @@ Entity layout (world frame of the SSL field, m; the 2D view draws y downwards, s
   path (the planner replans every frame).
 - These three at most :data:`COMMAND_VISUAL_HZ` rows per second of world time per robot (and on
   every role change); the metrics below take every command.
+- ``robots/<id>/flow_path``: LineStrips2D, the path the planner's flow field leads the robot along
+  from its pose towards its target (:func:`flow_path`, up to :data:`PATH_LENGTH_M`), :data:`PATH_HZ`
+  rows per second: the flow alone, without the robust mode's braking, escapes and detours.
 - ``robots/<id>/trail``: LineStrips2D, the positions actually driven over the last
   :data:`TRAIL_S` (sampled at :data:`TRAIL_SAMPLE_HZ`, :data:`TRAIL_HZ` rows per second).
 - ``robots/<id>/flow`` (``--flow-field ID`` only): Arrows2D, the direction of the robust planner's
@@ -105,6 +108,7 @@ COMMAND_VISUAL_HZ = 32.0  # ... each robot's target, velocity arrow and command 
 PREVIEW_S, PREVIEW_POINTS = 1.0, 11
 TRAIL_S, TRAIL_SAMPLE_HZ, TRAIL_HZ = 2.0, 20.0, 10.0
 FLOW_HZ, FLOW_GRID, FLOW_SPAN_M = 4.0, 15, 3.0
+PATH_HZ, PATH_STEP_M, PATH_LENGTH_M = 2.0, 0.06, 1.5  # the flow path ahead of each robot
 ELLIPSE_POINTS = 16
 HEADING_ARROW_M = 0.15
 BALL_RADIUS_M = 0.0215  # SSL ball: 43 mm across
@@ -340,6 +344,7 @@ class _RobotLog:
     stale: bool = False
     target: complex | None = None
     visual_t: float = -math.inf  # world time of the last target/velocity/preview row
+    path_t: float = -math.inf  # world time of the last flow path
     trail: deque = field(default_factory=lambda: deque(maxlen=int(TRAIL_S * TRAIL_SAMPLE_HZ) + 1))
     rows: dict = field(default_factory=dict)  # entity path -> _Rows
 
@@ -446,6 +451,11 @@ class Recorder:
                 strip = np.array(log.trail if sample else [*log.trail, (x, y)])  # ending where the robot is
                 log.rows.setdefault(f"robots/{robot_id}/trail", _Rows()).add(f, t, strip)
         self._remember(f, _Frame(t, w.publish_time_s, poses))
+        for robot_id, pose in poses.items():
+            log = self._robots[robot_id]
+            if log.target is not None and t - log.path_t >= 1.0 / PATH_HZ - 1e-6:
+                log.path_t = t
+                self._log_path(w, robot_id, pose, log)
         if self.flow_robot is not None and self.flow_robot in poses and t - self._flow_t >= 1.0 / FLOW_HZ - 1e-6:
             self._log_flow(w, poses[self.flow_robot])
 
@@ -723,6 +733,14 @@ class Recorder:
             segments = [seg for p in (parts if isinstance(parts, list) else [parts]) for seg in _plate_segments(p)]
             self._static(path, rr.LineStrips2D(segments, colors=[orange], radii=[0.005]))
 
+    def _log_path(self, w: WorldState, robot_id: int, pose, log) -> None:
+        """The path the flow field would lead the robot along from here (rr.log: PATH_HZ per robot)."""
+        points = flow_path(w, robot_id, pose, log.target, log.role, self._regions, self._flow_cache)
+        self.rec.set_time("frame", sequence=w.frame)
+        self.rec.set_time("world_time", duration=w.capture_time_s)
+        strip = self.rr.LineStrips2D([points], colors=[(120, 200, 255)], radii=[0.008])
+        self.rr.log(f"robots/{robot_id}/flow_path", strip, recording=self.rec)
+
     def _log_flow(self, w: WorldState, pose) -> None:
         """The robust planner's flow direction on a grid around the flow robot (rr.log: a few per second)."""
         log = self._robots.get(self.flow_robot)
@@ -794,15 +812,14 @@ def _plate_segments(plates) -> list:
     return [[(p.real, p.imag) for p in seg] for seg in ends.reshape(-1, 2)]
 
 
-def flow_field(w: WorldState, robot_id: int, pose, target: complex, role, regions: dict, cache: dict):
-    """Origins and vectors of the flow direction on a grid around ``pose``, (K, 2) each.
+def _flow_sets(w: WorldState, robot_id: int, role, regions: dict, cache: dict):
+    """The robust planner's obstacle sets for ``robot_id`` in frame ``w``, and its params.
 
     The obstacles are the agent's: opponents' shapes and the other robots of ours as circles,
     offset to the robust mode's hard and soft shapes, with the field and defense-area plates (the
-    keeper may enter ours). Grid points inside a soft shape are dropped. The agents add a 2 cm
-    tracking margin to the robot radius on top of this (``AgentConfig.tracking_margin_m``).
+    keeper may enter ours). The agents add a 2 cm tracking margin to the robot radius on top of
+    this (``AgentConfig.tracking_margin_m``).
     """
-    from team_planner.kernel import flow
     from team_planner.obstacles import Obstacles
     from team_planner.robust import RobustParams, region_model, with_obstacles
 
@@ -817,7 +834,43 @@ def flow_field(w: WorldState, robot_id: int, pose, target: complex, role, region
     rows += [(r.x_m, r.y_m, f.robot_radius_m, f.robot_radius_m, 0.0) for r in w.robots if r.id != robot_id]
     s = np.array(rows, dtype=float).reshape(-1, 5).T
     physical = Obstacles(s[0] + 1j * s[1], s[2], s[3], s[4])
-    sets = with_obstacles(regions[key], physical, cache).static_sets
+    return with_obstacles(regions[key], physical, cache).static_sets, params
+
+
+def flow_path(w: WorldState, robot_id: int, pose, target: complex, role, regions: dict, cache: dict):
+    """Points (K, 2) of the path the flow leads the robot along from ``pose``: steps of
+    :data:`PATH_STEP_M` in the flow's direction (following source included) for up to
+    :data:`PATH_LENGTH_M` or to the target. The flow alone: the robust mode's braking, escapes
+    and detours are not in it.
+    """
+    from team_planner.kernel import flow
+
+    sets, params = _flow_sets(w, robot_id, role, regions, cache)
+    z, heading = complex(pose[0], pose[1]), complex(math.cos(pose[2]), math.sin(pose[2]))
+    points = [z]
+    with np.errstate(all="ignore"):  # a singular point ends the path
+        for _ in range(int(PATH_LENGTH_M / PATH_STEP_M)):
+            if abs(target - z) <= PATH_STEP_M:
+                points.append(target)
+                break
+            v = flow(np.array([z]), np.array([heading]), np.array([target]), sets.prepared, params.flow,
+                     params.nearest_k)[0][0]  # fmt: skip
+            if not np.isfinite(v) or abs(v) < 1e-12:
+                break
+            heading = v / abs(v)
+            z += PATH_STEP_M * heading
+            points.append(z)
+    return np.array([(p.real, p.imag) for p in points])
+
+
+def flow_field(w: WorldState, robot_id: int, pose, target: complex, role, regions: dict, cache: dict):
+    """Origins and vectors of the flow direction on a grid around ``pose``, (K, 2) each.
+
+    Obstacles as :func:`_flow_sets`; grid points inside a soft shape are dropped.
+    """
+    from team_planner.kernel import flow
+
+    sets, params = _flow_sets(w, robot_id, role, regions, cache)
     half = FLOW_SPAN_M / 2
     g = np.linspace(-half, half, FLOW_GRID)
     z = (pose[0] + g[None, :] + 1j * (pose[1] + g[:, None])).ravel()
