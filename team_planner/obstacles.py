@@ -214,15 +214,15 @@ DIVISION_B = Division("B", 9.0, 6.0, 2.0, 1.0)
 DIVISIONS = {"A": DIVISION_A, "B": DIVISION_B}
 
 
-def signed_distance(z, obstacles: Obstacles, iterations: int = 6):
+def signed_distance(z, obstacles: Obstacles, iterations: int = 8):
     """Signed Euclidean distance from points ``z`` to each obstacle's boundary, m.
 
     ``z`` broadcasts against the obstacles' shape S (pass ``z[..., None]`` for an ``(N, M)``
     table). Negative inside an ellipse; plates (``b = 0``) have no inside. Ellipses use a few
     fixed iterations of projecting onto the osculating circle (its centre on the evolute):
-    measured against dense sampling, 6 iterations are exact to ~1e-7 m for semi-axes up to 6 m
-    with ``b >= 0.09 m`` (every inflated shape), 8 to ~1e-12 m; much thinner ellipses converge
-    more slowly. Plates are closed form.
+    measured against 40 iterations on 3000 random ellipses (semi-axes 0.09-6 m, points within 8 m),
+    8 iterations are exact to ~1e-11 m; 6 leave up to 5e-5 m for thin ellipses seen from afar
+    (a = 1 m, b = 0.09 m, 6 m away: 9e-6 m). Plates are closed form.
     """
     return _nearest(z, obstacles, iterations)[0]
 
