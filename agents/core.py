@@ -134,7 +134,7 @@ class Agent:
 
     def _robust(self, world: WorldState, role: str, target: complex) -> RobotCommand:
         params = self._params(world.game_state)
-        model = with_obstacles(self._region(world, role), self._physical(world), self._offsets)
+        model = self.safety_model(world, role)
         until = float(self._state.t_s[0]) + self._frame_s
         self._state, command = plan_interval(self._state, np.array([target]), model, params, until, teammates=False)
         velocity = complex(command.velocity_mps[0])
@@ -164,6 +164,12 @@ class Agent:
         velocity = complex(s.velocity_mps[0])
         yaw = float(wrap_angle(theta - start)) / (steps * flow.step_s)
         return _command(self.config.robot_id, world.frame, velocity, theta, abs(velocity), yaw, "OK", "", role, target)
+
+    def safety_model(self, world: WorldState, role: str):
+        """What this robot's robust planner avoids in ``world`` when it plays ``role`` (the recorder
+        draws the same): opponents' shapes, teammates, field and defense areas, offset to hard and
+        soft shapes."""
+        return with_obstacles(self._region(world, role), self._physical(world), self._offsets)
 
     def _params(self, game_state: str) -> RobustParams:
         params = self.config.params

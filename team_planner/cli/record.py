@@ -373,8 +373,7 @@ class Recorder:
         self._series: set[str] = set()  # metric entities whose static series name is logged
         self._shape_t = self._trail_t = self._trail_sample_t = self._flow_t = -math.inf
         self._rejects: dict[str, list] = {}  # source -> [last logged wall time, suppressed count]
-        self._flow_cache: dict = {}
-        self._regions: dict = {}
+        self._planners: dict = {}  # robot id -> an agents.core.Agent, for the obstacles its planner sees
         ours, theirs = (BLUE, YELLOW) if keys.team == "blue" else (YELLOW, BLUE)
         self._colors = {"world/ours": ours, "world/opponents": theirs}
         self._static_world()
@@ -735,7 +734,7 @@ class Recorder:
 
     def _log_path(self, w: WorldState, robot_id: int, pose, log) -> None:
         """The path the flow field would lead the robot along from here (rr.log: PATH_HZ per robot)."""
-        points = flow_path(w, robot_id, pose, log.target, log.role, self._regions, self._flow_cache)
+        points = flow_path(w, robot_id, pose, log.target, log.role, self._planners)
         self.rec.set_time("frame", sequence=w.frame)
         self.rec.set_time("world_time", duration=w.capture_time_s)
         strip = self.rr.LineStrips2D([points], colors=[(120, 200, 255)], radii=[0.008])
@@ -747,7 +746,7 @@ class Recorder:
         if log is None or log.target is None:
             return  # no command yet: no target to flow to
         self._flow_t = w.capture_time_s
-        origins, vectors = flow_field(w, self.flow_robot, pose, log.target, log.role, self._regions, self._flow_cache)
+        origins, vectors = flow_field(w, self.flow_robot, pose, log.target, log.role, self._planners)
         rr = self.rr
         self.rec.set_time("frame", sequence=w.frame)
         self.rec.set_time("world_time", duration=w.capture_time_s)
@@ -812,32 +811,16 @@ def _plate_segments(plates) -> list:
     return [[(p.real, p.imag) for p in seg] for seg in ends.reshape(-1, 2)]
 
 
-def _flow_sets(w: WorldState, robot_id: int, role, regions: dict, cache: dict):
-    """The robust planner's obstacle sets for ``robot_id`` in frame ``w``, and its params.
+def _flow_sets(w: WorldState, robot_id: int, role, agents: dict):
+    """The robust planner's obstacle sets for ``robot_id`` in frame ``w``, and its params: the
+    agent's own (:meth:`agents.core.Agent.safety_model`), from an Agent kept per robot in ``agents``."""
+    from agents.core import Agent, AgentConfig
 
-    The obstacles are the agent's: opponents' shapes and the other robots of ours as circles,
-    offset to the robust mode's hard and soft shapes, with the field and defense-area plates (the
-    keeper may enter ours). The agents add a 2 cm tracking margin to the robot radius on top of
-    this (``AgentConfig.tracking_margin_m``).
-    """
-    from team_planner.obstacles import Obstacles
-    from team_planner.robust import RobustParams, region_model, with_obstacles
-
-    params = RobustParams()
-    f = w.field
-    keeper = role == "keeper"
-    key = (f, keeper)
-    if key not in regions:
-        areas = [(complex(x, 0.0), f.defense_depth_m, f.defense_width_m) for x in (-f.length_m / 2, f.length_m / 2)]
-        regions[key] = region_model(f.robot_radius_m, params.margin_m, (f.length_m, f.width_m), areas[keeper:])
-    rows = [(o.shape.cx_m, o.shape.cy_m, o.shape.a_m, o.shape.b_m, o.shape.angle_rad) for o in w.opponents]
-    rows += [(r.x_m, r.y_m, f.robot_radius_m, f.robot_radius_m, 0.0) for r in w.robots if r.id != robot_id]
-    s = np.array(rows, dtype=float).reshape(-1, 5).T
-    physical = Obstacles(s[0] + 1j * s[1], s[2], s[3], s[4])
-    return with_obstacles(regions[key], physical, cache).static_sets, params
+    agent = agents.setdefault(robot_id, Agent(AgentConfig(robot_id)))
+    return agent.safety_model(w, role).static_sets, agent.config.params
 
 
-def flow_path(w: WorldState, robot_id: int, pose, target: complex, role, regions: dict, cache: dict):
+def flow_path(w: WorldState, robot_id: int, pose, target: complex, role, agents: dict):
     """Points (K, 2) of the path the flow leads the robot along from ``pose``: steps of
     :data:`PATH_STEP_M` in the flow's direction (following source included) for up to
     :data:`PATH_LENGTH_M` or to the target. The flow alone: the robust mode's braking, escapes
@@ -845,7 +828,7 @@ def flow_path(w: WorldState, robot_id: int, pose, target: complex, role, regions
     """
     from team_planner.kernel import flow
 
-    sets, params = _flow_sets(w, robot_id, role, regions, cache)
+    sets, params = _flow_sets(w, robot_id, role, agents)
     z, heading = complex(pose[0], pose[1]), complex(math.cos(pose[2]), math.sin(pose[2]))
     points = [z]
     with np.errstate(all="ignore"):  # a singular point ends the path
@@ -863,14 +846,14 @@ def flow_path(w: WorldState, robot_id: int, pose, target: complex, role, regions
     return np.array([(p.real, p.imag) for p in points])
 
 
-def flow_field(w: WorldState, robot_id: int, pose, target: complex, role, regions: dict, cache: dict):
+def flow_field(w: WorldState, robot_id: int, pose, target: complex, role, agents: dict):
     """Origins and vectors of the flow direction on a grid around ``pose``, (K, 2) each.
 
     Obstacles as :func:`_flow_sets`; grid points inside a soft shape are dropped.
     """
     from team_planner.kernel import flow
 
-    sets, params = _flow_sets(w, robot_id, role, regions, cache)
+    sets, params = _flow_sets(w, robot_id, role, agents)
     half = FLOW_SPAN_M / 2
     g = np.linspace(-half, half, FLOW_GRID)
     z = (pose[0] + g[None, :] + 1j * (pose[1] + g[:, None])).ravel()
