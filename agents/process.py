@@ -42,7 +42,8 @@ def run(args) -> int:
     print(
         f"agent {args.robot}: {summary['commands']} commands for {summary['frames']} frames, "
         f"{summary['stale_stops']} stale stops, {summary['rejected']} rejected frames, "
-        f"compute p50 {summary['compute_ms_p50']:.2f} ms p99 {summary['compute_ms_p99']:.2f} ms"
+        f"compute p50 {summary['compute_ms_p50']:.2f} ms p99 {summary['compute_ms_p99']:.2f} ms "
+        f"(CPU p50 {summary['cpu_ms_p50']:.2f} ms)"
     )
     if args.json:
         print(json.dumps(summary))
@@ -62,6 +63,7 @@ def _serve(session, agent: Agent, keys, args) -> dict:
     log = network.RateLimitedLog(sys.stderr)
     stats = {"frames": 0, "commands": 0, "stale_stops": 0, "rejected": 0}
     compute_s: list[float] = []
+    cpu_s: list[float] = []  # the same frames in CPU time: wall minus waiting for a core
     last_frame, last_seen = 0, time.monotonic()
     stale_sent = 0.0
     end = time.monotonic() + args.duration if args.duration > 0 else float("inf")
@@ -79,7 +81,7 @@ def _serve(session, agent: Agent, keys, args) -> dict:
                     events.put(encode(Event("stale_world", last_frame, 0.0, (args.robot,), f"{silence:.3f} s silent")))
                 stale_sent = now
             continue
-        start = time.perf_counter()
+        start, cpu_start = time.perf_counter(), time.thread_time()
         try:
             frame = decode_world(payload)
         except ProtocolError as exc:
@@ -97,16 +99,17 @@ def _serve(session, agent: Agent, keys, args) -> dict:
         if agent.assignment is not None and agent.publishes(live):
             assignment_pub.put(encode(coordination.to_wire(agent.assignment, frame.frame)))
         compute_s.append(elapsed)
+        cpu_s.append(time.thread_time() - cpu_start)
         compute_ema = 0.9 * compute_ema + 0.1 * elapsed
         stats["frames"] += 1
         stats["commands"] += 1
         last_frame, last_seen, stale_sent = frame.frame, now, 0.0
     token.undeclare()
-    return {**stats, **_percentiles_ms(compute_s)}
+    return {**stats, **_percentiles_ms(compute_s, "compute"), **_percentiles_ms(cpu_s, "cpu")}
 
 
 def _newest_assignment(latest, previous, log, stats):
-    """The team's newest published assignment, or the one before if none (or a bad one) came."""
+    """The team's newest published assignment, or ``previous`` if none (or a bad one) came."""
     payload = latest.take()
     if payload is None:
         return previous
@@ -122,9 +125,7 @@ def _stamped(command, compute_s: float):
     return dataclasses.replace(command, compute_time_s=compute_s, publish_time_s=time.time())
 
 
-def _percentiles_ms(samples: list[float]) -> dict:
-    if not samples:
-        return {"compute_ms_p50": 0.0, "compute_ms_p99": 0.0}
-    ordered = sorted(samples)
+def _percentiles_ms(samples: list[float], name: str) -> dict:
+    ordered = sorted(samples) or [0.0]
     pick = lambda q: 1e3 * ordered[min(len(ordered) - 1, int(q * len(ordered)))]  # noqa: E731
-    return {"compute_ms_p50": pick(0.5), "compute_ms_p99": pick(0.99)}
+    return {f"{name}_ms_p50": pick(0.5), f"{name}_ms_p99": pick(0.99)}

@@ -14,6 +14,7 @@ import signal
 import socket
 import threading
 import time
+from collections import deque
 
 import zenoh
 
@@ -114,6 +115,27 @@ class Latest:
 
     def close(self) -> None:
         self._subscriber.undeclare()
+
+
+class Stamped:
+    """Every sample on a key with its arrival time, for a watcher that measures latency.
+
+    Zenoh's thread only appends ``(time.time(), payload)`` to a bounded deque (the oldest fall off
+    past ``limit``); the caller drains it whenever it likes, so the stamp is the arrival, not the
+    moment the loop got round to it, and the loop need not poll.
+    """
+
+    def __init__(self, session: zenoh.Session, key: str, limit: int = 16384):
+        self._samples: deque = deque(maxlen=limit)
+        self._subscriber = session.declare_subscriber(key, self._put)
+
+    def _put(self, sample) -> None:  # runs on Zenoh's thread
+        self._samples.append((time.time(), sample.payload.to_bytes()))
+
+    def drain(self):
+        """``(arrival_s, payload)`` of every sample since the last drain, oldest first."""
+        while self._samples:
+            yield self._samples.popleft()
 
 
 class RateLimitedLog:

@@ -29,6 +29,7 @@ from team_planner.protocol import Keys, ProtocolError, decode_command, decode_ev
 
 START_TIMEOUT_S = 60.0  # agents on a loaded 2-core machine take a few seconds to import and connect
 STOP_GRACE_S = 5.0
+WATCH_PERIOD_S = 0.02  # the watcher's nap: samples carry their arrival time, so it need not poll fast
 PR_SET_PDEATHSIG = 1
 
 
@@ -126,12 +127,7 @@ def run_team(args, progress=None) -> dict:
 
 
 def _subscribe(session, keys: Keys) -> dict:
-    fifo = zenoh.handlers.FifoChannel
-    return {
-        "world": session.declare_subscriber(keys.world, fifo(4096)),
-        "commands": session.declare_subscriber(keys.commands, fifo(16384)),
-        "events": session.declare_subscriber(keys.events, fifo(4096)),
-    }
+    return {name: network.Stamped(session, getattr(keys, name)) for name in ("world", "commands", "events")}
 
 
 def _spawn(argv: list[str], endpoint: str, keys: Keys) -> subprocess.Popen:
@@ -170,7 +166,7 @@ def _watch(watch: Watch, subs, children, world, stop, progress, died) -> None:
     last_print = time.monotonic()
     window_start = 0
     while world.poll() is None and not stop.is_set():
-        busy = _drain(watch, subs)
+        _drain(watch, subs)
         for name, child in children.items():
             if child is not world and child.poll() is not None and not any(d.startswith(name + ":") for d in died):
                 died.append(f"{name}: exit {child.returncode}: {last_words(child)}")
@@ -179,43 +175,41 @@ def _watch(watch: Watch, subs, children, world, stop, progress, died) -> None:
             print(progress_line(watch, frames, time.monotonic() - last_print), file=progress, flush=True)
             window_start = frames[-1] if frames else window_start
             last_print = time.monotonic()
-        if not busy:
-            time.sleep(0.001)
+        time.sleep(WATCH_PERIOD_S)
     time.sleep(0.2)  # the last commands are on their way
     _drain(watch, subs)
 
 
 def _drain(watch: Watch, subs) -> bool:
     """Take every sample that arrived; True if there were any."""
-    now = time.time()
     busy = False
-    while (s := subs["world"].try_recv()) is not None:
+    for _, payload in subs["world"].drain():
         busy = True
         try:
-            w = decode_world(s.payload.to_bytes())
+            w = decode_world(payload)
         except ProtocolError:
             watch.rejected += 1
             continue
         watch.published[w.frame] = w.publish_time_s
         watch.last_world = w
-    while (s := subs["commands"].try_recv()) is not None:
+    for arrival, payload in subs["commands"].drain():
         busy = True
         try:
-            c = decode_command(s.payload.to_bytes())
+            c = decode_command(payload)
         except ProtocolError:
             watch.rejected += 1
             continue
         if c.status == "STALE" and c.frame > 0:
             watch.stale_stops += 1
-        watch.answers.setdefault(c.frame, {})[c.robot_id] = now
+        watch.answers.setdefault(c.frame, {})[c.robot_id] = arrival
         if c.frame > 0:
             watch.target[c.robot_id] = complex(c.target_x_m, c.target_y_m)
             if c.robot_id not in watch.first_gap_m and (gap := watch.gap_m(c.robot_id)) is not None:
                 watch.first_gap_m[c.robot_id] = gap
-    while (s := subs["events"].try_recv()) is not None:
+    for _, payload in subs["events"].drain():
         busy = True
         try:
-            e = decode_event(s.payload.to_bytes())
+            e = decode_event(payload)
         except ProtocolError:
             watch.rejected += 1
             continue
