@@ -180,25 +180,12 @@ def _watch(watch: Watch, subs, children, world, stop, progress, died) -> None:
     _drain(watch, subs)
 
 
-def _drain(watch: Watch, subs) -> bool:
-    """Take every sample that arrived; True if there were any."""
-    busy = False
-    for _, payload in subs["world"].drain():
-        busy = True
-        try:
-            w = decode_world(payload)
-        except ProtocolError:
-            watch.rejected += 1
-            continue
+def _drain(watch: Watch, subs) -> None:
+    """Take every sample that arrived."""
+    for _, w in _decoded(subs["world"], decode_world, watch):
         watch.published[w.frame] = w.publish_time_s
         watch.last_world = w
-    for arrival, payload in subs["commands"].drain():
-        busy = True
-        try:
-            c = decode_command(payload)
-        except ProtocolError:
-            watch.rejected += 1
-            continue
+    for arrival, c in _decoded(subs["commands"], decode_command, watch):
         if c.status == "STALE" and c.frame > 0:
             watch.stale_stops += 1
         watch.answers.setdefault(c.frame, {})[c.robot_id] = arrival
@@ -206,15 +193,17 @@ def _drain(watch: Watch, subs) -> bool:
             watch.target[c.robot_id] = complex(c.target_x_m, c.target_y_m)
             if c.robot_id not in watch.first_gap_m and (gap := watch.gap_m(c.robot_id)) is not None:
                 watch.first_gap_m[c.robot_id] = gap
-    for _, payload in subs["events"].drain():
-        busy = True
+    for _, e in _decoded(subs["events"], decode_event, watch):
+        watch.contacts[e.kind] = watch.contacts.get(e.kind, 0) + 1
+
+
+def _decoded(inbox, decode, watch: Watch):
+    """``(arrival_s, message)`` of each good sample in ``inbox``; bad ones are counted."""
+    for arrival, payload in inbox.drain():
         try:
-            e = decode_event(payload)
+            yield arrival, decode(payload)
         except ProtocolError:
             watch.rejected += 1
-            continue
-        watch.contacts[e.kind] = watch.contacts.get(e.kind, 0) + 1
-    return busy
 
 
 def progress_line(watch: Watch, frames: list[int], seconds: float) -> str:
