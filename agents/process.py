@@ -12,9 +12,12 @@ import json
 import sys
 import time
 
+import numpy as np
+
 from agents.core import MODES, Agent, AgentConfig
 from team_planner import coordination
 from team_planner.cli import network
+from team_planner.cli.bench import percentiles
 from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
 
 
@@ -126,6 +129,4 @@ def _stamped(command, compute_s: float):
 
 
 def _percentiles_ms(samples: list[float], name: str) -> dict:
-    ordered = sorted(samples) or [0.0]
-    pick = lambda q: 1e3 * ordered[min(len(ordered) - 1, int(q * len(ordered)))]  # noqa: E731
-    return {f"{name}_ms_p50": pick(0.5), f"{name}_ms_p99": pick(0.99)}
+    return {f"{name}_ms_{q}": v or 0.0 for q, v in percentiles(1e3 * np.asarray(samples)).items()}

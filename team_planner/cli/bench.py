@@ -116,13 +116,29 @@ def _inflated(obstacles: Obstacles) -> Obstacles:
 
 
 def _median_us(call, count: int) -> float:
-    call(0)  # warm-up
+    return float(np.median(timings_us(call, count)))
+
+
+def timings_us(call, count: int) -> np.ndarray:
+    """Microseconds of ``count`` calls of ``call(i)`` after one warm-up call, (count,)."""
+    call(0)
     samples = np.empty(count)
     for i in range(count):
         start = time.perf_counter_ns()
         call(i)
         samples[i] = time.perf_counter_ns() - start
-    return float(np.median(samples) / 1e3)
+    return samples / 1e3
+
+
+def percentiles(values, names=("p50", "p99"), digits: int | None = None) -> dict:
+    """``{"p50": ..., "p99": ..., "max": ...}`` of ``values`` for the names asked; None when empty."""
+    values = np.asarray(values, dtype=float)
+    out = {}
+    for name in names:
+        q = 100.0 if name == "max" else float(name[1:])
+        value = float(np.percentile(values, q)) if values.size else None
+        out[name] = value if value is None or digits is None else round(value, digits)
+    return out
 
 
 def machine_line() -> str:

@@ -22,7 +22,7 @@ import numpy as np
 import zenoh
 
 from team_planner.cli import network
-from team_planner.cli.bench import machine_line
+from team_planner.cli.bench import machine_line, percentiles, timings_us
 from team_planner.protocol import Keys, RobotCommand, decode_command, decode_world, encode
 from world_model.frames import world_state
 from world_model.process import MAX_RATE_HZ
@@ -85,9 +85,7 @@ def _codec_rows(name: str, message, decoder, calls: int) -> list[dict]:
         raise RuntimeError(f"{name} does not survive a round trip")
     rows = []
     for call, fn in (("encode", lambda _: encode(message)), ("decode", lambda _: decoder(payload))):
-        rows.append(
-            {"message": name, "call": call, "bytes": len(payload), **_percentiles(_timings_us(fn, calls), "us")}
-        )
+        rows.append({"message": name, "call": call, "bytes": len(payload), **_percentiles(timings_us(fn, calls), "us")})
     return rows
 
 
@@ -185,16 +183,5 @@ def _stop(child: subprocess.Popen) -> dict:
         return {}
 
 
-def _timings_us(call, count: int) -> np.ndarray:
-    """Microseconds of ``count`` calls of ``call(i)`` after one warm-up call."""
-    call(0)
-    samples = np.empty(count)
-    for i in range(count):
-        start = time.perf_counter_ns()
-        call(i)
-        samples[i] = time.perf_counter_ns() - start
-    return samples / 1e3
-
-
 def _percentiles(samples: np.ndarray, unit: str) -> dict:
-    return {f"p50_{unit}": float(np.median(samples)), f"p99_{unit}": float(np.percentile(samples, 99))}
+    return {f"{name}_{unit}": value for name, value in percentiles(samples).items()}

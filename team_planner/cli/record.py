@@ -89,6 +89,7 @@ import numpy as np
 import zenoh
 
 from team_planner.cli import network
+from team_planner.cli.bench import percentiles
 from team_planner.protocol import (
     Event,
     Keys,
@@ -1003,10 +1004,7 @@ def review(path: str | Path) -> dict:
             "roles_s": _time_in_roles(labels, end_s),
             "min_clearance_m": None if clearance is None else round(float(np.min(clearance.scalars())), 3),
             "contacts": contacts.get(robot_id, 0),
-            "latency_ms": {
-                "p50": round(float(np.percentile(lat, 50)), 3) if len(lat) else None,
-                "p99": round(float(np.percentile(lat, 99)), 3) if len(lat) else None,
-            },
+            "latency_ms": percentiles(lat, digits=3),
             "latency_samples": len(lat),
             "commands": 0 if compute is None else len(compute.frame),
             "frames": len(world_frames),

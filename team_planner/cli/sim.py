@@ -25,6 +25,7 @@ import numpy as np
 import zenoh
 
 from team_planner.cli import network
+from team_planner.cli.bench import percentiles
 from team_planner.protocol import Keys, ProtocolError, decode_command, decode_event, decode_world
 
 START_TIMEOUT_S = 60.0  # agents on a loaded 2-core machine take a few seconds to import and connect
@@ -265,9 +266,7 @@ def _summary(watch: Watch, args, wall_s: float, died: list[str], children) -> di
 
 
 def _percentiles(lat_ms: np.ndarray) -> dict:
-    if not len(lat_ms):
-        return {"p50": None, "p99": None, "max": None}
-    return {k: round(float(np.percentile(lat_ms, q)), 3) for k, q in (("p50", 50), ("p99", 99), ("max", 100))}
+    return percentiles(lat_ms, ("p50", "p99", "max"), 3)
 
 
 def summary_line(s: dict) -> str:
