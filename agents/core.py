@@ -34,7 +34,7 @@ STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s ...
 STOP_BALL_DISTANCE_M = 0.5  # ... and keep 0.5 m from the ball
 DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been seen
 MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapolate over
-MODES = ("robust", "paper")
+MODES = ("robust", "paper", "none")  # none: answer every frame with a stop (measures the transport floor)
 
 
 @dataclass(frozen=True, slots=True)
@@ -43,7 +43,8 @@ class AgentConfig:
 
     Attributes:
         robot_id: the robot this agent drives.
-        mode: ``"robust"`` (default) or the paper's ``"paper"`` flow.
+        mode: ``"robust"`` (default), the paper's ``"paper"`` flow, or ``"none"``: no planning, a
+            stop for every frame (what the transport and decoding alone cost, for benchmarks).
         params: robust-mode settings (the paper mode uses ``params.flow``).
         stale_timeout_s: no world frame for this long commands a stop.
         tracking_margin_m: added to the robot radius for planning: a robot executing a frame's
@@ -98,6 +99,8 @@ class Agent:
         skipped different frames still agree.
         """
         me = next((r for r in world.robots if r.id == self.config.robot_id), None)
+        if self.config.mode == "none":
+            return self._halt(world.frame, "STOPPED", "planner none")
         if me is None:
             return self._halt(world.frame, "STOPPED", f"robot {self.config.robot_id} is not in world frame")
         self._track_frame_rate(world.capture_time_s)

@@ -108,6 +108,19 @@ def test_a_dead_robot_gives_up_its_role_and_is_avoided():
             assert abs(complex(r.x_m - dead.x_m, r.y_m - dead.y_m)) > 2 * 0.09
 
 
+def test_planner_none_answers_every_frame_with_a_stop():
+    """The benchmarks' transport floor: a command per frame, no planning, robots held."""
+    sim = make_sim("kickoff", 3, 2, 0)
+    agent = Agent(AgentConfig(1, "none"))
+    for frame in (1, 2, 5):
+        command = agent.on_world(world_state(sim, frame, "blue", 0.0))
+        assert (command.frame, command.robot_id, command.status) == (frame, 1, "STOPPED")
+        assert command.forward_speed_mps == command.yaw_rate_radps == command.vx_mps == command.vy_mps == 0
+    assert agent.assignment is None
+    with pytest.raises(ValueError, match="mode must be one of"):
+        AgentConfig(1, "fast")
+
+
 def test_a_robot_missing_from_the_frame_is_stopped():
     sim = make_sim("kickoff", 2, 0, 0)
     command = Agent(AgentConfig(7)).on_world(world_state(sim, 1, "blue", 0.0))

@@ -74,3 +74,16 @@ def test_a_killed_sim_takes_its_children_along():
     while team_processes(prefix) and time.monotonic() < deadline:
         time.sleep(0.2)
     assert team_processes(prefix) == []
+
+
+def test_planner_none_team_answers_nearly_every_frame():
+    """The transport floor the benchmark measures: agents that only decode and answer keep up."""
+    prefix = f"t{os.getpid()}d"
+    run = sim("--robots", "3", "--opponents", "2", "--duration", "3", "--planner", "none", prefix=prefix)
+    out, err = run.communicate(timeout=240)
+    assert run.returncode == 0, err[-2000:]
+    s = json.loads(out.splitlines()[-1])
+    assert s["ok"] and s["frames"] >= 0.9 * 3 * 60
+    assert s["frames_answered_by_all"] >= 0.9 and s["commands_per_frame"] >= 2.7
+    held = [abs(start - end) < 0.01 for start, end in s["distance_to_target_m"].values()]
+    assert len(held) == 3 and all(held), "every robot is held where it started"

@@ -24,6 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import zenoh
 
+from agents.core import MODES
 from team_planner.cli import network
 from team_planner.cli.bench import percentiles
 from team_planner.protocol import Keys, ProtocolError, decode_command, decode_event, decode_world
@@ -51,7 +52,8 @@ def add_team_arguments(p) -> None:
     p.add_argument("--scenario", default="kickoff", help="simulator scenario (default kickoff)")
     p.add_argument("--rate", type=float, default=60.0, help="world frames per second (default 60)")
     p.add_argument("--speed", type=float, default=1.0, help="world time per wall second (default 1)")
-    p.add_argument("--planner", default="robust", choices=("robust", "paper"), help="planner mode (default robust)")
+    p.add_argument("--planner", default="robust", choices=MODES, help="planner mode (default robust; none: agents "
+                   "answer every frame with a stop, the transport floor)")  # fmt: skip
     p.add_argument("--connect", metavar="ENDPOINT", help="join this router instead of embedding one")
     p.add_argument("--prefix", default="rc", help="key expression prefix (default rc)")
     p.add_argument("--team", default="blue", choices=("blue", "yellow"), help="team colour (default blue)")
@@ -288,6 +290,7 @@ def add_bench_parser(which) -> None:
     p = which.add_parser("team", help="frame-to-last-command latency of the whole team, separate processes")
     p.add_argument("--seconds", type=float, default=10.0, help="world time per case, s (default 10)")
     p.add_argument("--cases", default=",".join(f"{n}@{r:g}" for n, r in BENCH_CASES), help="AGENTS@HZ list")
+    p.add_argument("--planner", default="robust", choices=MODES, help="the agents' planner (none: the transport floor)")
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
     p.set_defaults(run=run_bench)
 
@@ -298,7 +301,7 @@ def run_bench(args) -> int:
     rows = []
     for case in args.cases.split(","):
         robots, rate = case.split("@")
-        team = _bench_args(int(robots), float(rate), args.seconds)
+        team = _bench_args(int(robots), float(rate), args.seconds, args.planner)
         s = run_team(team)
         lat = s["latency_ms"]
         rows.append({"agents": int(robots), "rate_hz": float(rate), "frames": s["frames"], **lat,
@@ -317,10 +320,10 @@ def run_bench(args) -> int:
     return 0 if all(r["ok"] for r in rows) else 1
 
 
-def _bench_args(robots: int, rate: float, seconds: float):
+def _bench_args(robots: int, rate: float, seconds: float, planner: str):
     import argparse
 
     return argparse.Namespace(
         duration=seconds, robots=robots, opponents=6, seed=0, scenario="kickoff", rate=rate, speed=1.0,
-        planner="robust", connect=None, prefix="rc", team="blue", record=None,
+        planner=planner, connect=None, prefix="rc", team="blue", record=None,
     )  # fmt: skip
