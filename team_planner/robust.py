@@ -326,6 +326,8 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
     speed = _brake_ahead(
         _accelerate(state.speed_mps, wanted_speed, params), state.speed_mps, clearance, closing_mps, params
     )
+    if model.field_half is not None or len(model.defense):
+        speed = _brake_for_region(z, theta_next, speed, state.speed_mps, model, params)
     velocity = speed * np.exp(1j * theta_next)
     z_next = z + h * velocity
     blocked = np.zeros(z.shape, dtype=bool)
@@ -391,6 +393,37 @@ def _brake_ahead(speed, previous_mps, clearance, closing_mps, params: RobustPara
     previous = np.abs(previous_mps)
     cap = np.where(approach, stoppable * previous / np.where(approach, closing_mps, 1.0), np.inf)
     cap = np.maximum(cap, previous - params.max_decel_mps2 * params.flow.step_s)
+    return np.sign(speed) * np.minimum(np.abs(speed), cap)
+
+
+def _brake_for_region(z, theta, speed, previous_mps, model: SafetyModel, params: RobustParams):
+    """Cap the speed so the robot can stop before the field edge or a defense area ahead, (N,) m/s.
+
+    A step into a hard limit is refused, but a real robot cannot stop within one step: driving
+    at a limit (an escape along a defense area, say) it must be able to brake to a halt at
+    ``max_decel`` along its heading before reaching it. Braking is never harder than that.
+    """
+    ahead = np.exp(1j * theta) * np.where(speed < 0, -1.0, 1.0)
+    distance = np.full(z.shape, np.inf)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        if model.field_half is not None:  # leaving the field rectangle from inside
+            for pos, dir_, half in (
+                (z.real, ahead.real, model.field_half.real),
+                (z.imag, ahead.imag, model.field_half.imag),
+            ):
+                exit_ = np.where(dir_ > 0, (half - pos) / dir_, np.where(dir_ < 0, (-half - pos) / dir_, np.inf))
+                distance = np.minimum(distance, np.maximum(exit_, 0.0))
+        for x0, x1, y0, y1 in model.defense:  # entering a rectangle from outside (slab method)
+            tx0, tx1 = (x0 - z.real) / ahead.real, (x1 - z.real) / ahead.real
+            ty0, ty1 = (y0 - z.imag) / ahead.imag, (y1 - z.imag) / ahead.imag
+            near = np.maximum(np.fmin(tx0, tx1), np.fmin(ty0, ty1))
+            far = np.minimum(np.fmax(tx0, tx1), np.fmax(ty0, ty1))
+            enters = (near >= 0) & (near <= far)  # inside already (near < 0 < far): its escape decides
+            distance = np.minimum(distance, np.where(enters, near, np.inf))
+    # the largest v with v^2 <= 2 a (distance - v h): still stoppable after this step's move
+    brake = params.max_decel_mps2 * params.flow.step_s
+    cap = np.sqrt(brake * brake + 2.0 * params.max_decel_mps2 * distance) - brake
+    cap = np.maximum(cap, np.abs(previous_mps) - brake)
     return np.sign(speed) * np.minimum(np.abs(speed), cap)
 
 
@@ -549,21 +582,23 @@ def _accelerate(speed, wanted, params: RobustParams):
 
 
 def _refused(z, z_next, hard: Obstacles, model: SafetyModel):
-    """Steps (N,) from a position within every hard limit to one that breaks one.
+    """Steps (N,) that break a hard limit the robot was not breaking already.
 
-    A robot already breaking a limit (pushed into a shape, off the field) is left to its escape.
+    A robot pushed into one shape (or off the field) may leave it however it must, but not
+    into another one: escaping a moving opponent never excuses entering a defense area.
     """
-    return _breaks(z_next, hard, model) & ~_breaks(z, hard, model)
+    return (_limits(z_next, hard, model) & ~_limits(z, hard, model)).any(axis=-1)
 
 
-def _breaks(z, hard: Obstacles, model: SafetyModel):
-    """Whether positions ``z`` (N,) are in a hard shape, off the field or in a defense area."""
-    bad = (_implicit(z, hard) < 1.0).any(axis=-1) if len(hard) else np.zeros(z.shape, dtype=bool)
+def _limits(z, hard: Obstacles, model: SafetyModel):
+    """Which hard limit each position ``z`` (N,) breaks, (N, L) bool: every hard shape, the
+    field, every defense area."""
+    broken = [_implicit(z, hard) < 1.0] if len(hard) else []
     if model.field_half is not None:
-        bad |= _off_field(z, model)
+        broken.append(_off_field(z, model)[:, None])
     if len(model.defense):
-        bad |= _in_defense(z, model).any(axis=-1)
-    return bad
+        broken.append(_in_defense(z, model))
+    return np.concatenate(broken, axis=-1) if broken else np.zeros((z.shape[0], 0), dtype=bool)
 
 
 def _implicit(z, shapes: Obstacles):

@@ -12,6 +12,7 @@ from team_planner.offset import swept_ellipse
 from team_planner.planner import FlowParams, wrap_angle
 from team_planner.robust import (
     DETOUR,
+    ESCAPING,
     RobustParams,
     initial_state,
     plan_interval,
@@ -273,3 +274,20 @@ def test_swept_ellipses_for_moving_opponents_give_fewer_contacts_than_circles():
     static = sum(crossing_contacts(False, seed) for seed in range(3))
     swept = sum(crossing_contacts(True, seed) for seed in range(3))
     assert static > 0 and swept < static
+
+
+def test_escaping_towards_a_defense_area_can_always_stop_before_it():
+    """Pushed into an obstacle whose shortest way out leads to a defense area, the robot keeps a
+    speed it can brake from at ``max_decel`` before the area: a refused step is no brake for a
+    real robot, which cannot stop within one step."""
+    params = RobustParams()
+    model = safety_model(circles(np.array([-3.9 + 0j]), 0.1), R, params.margin_m, (12.0, 9.0), [(-6 + 0j, 1.8, 3.6)])
+    front = -6.0 + 1.8 + R  # the robot's centre must stay at x > front (hard limit)
+    state = initial_state(np.array([-4.0 + 0.01j]), np.array([np.pi]), 0.5)
+    for _ in range(128):
+        state, command = plan_interval(state, np.array([-3.0 + 0j]), model, params, float(state.t_s[0]) + 1 / 128)
+        toward = -np.cos(state.theta_rad[0]) * np.sign(state.speed_mps[0])  # share of the motion towards -x
+        ahead = (state.z[0].real - front) / toward if toward > 0 else np.inf  # to the area along the heading
+        assert state.z[0].real > front
+        assert state.speed_mps[0] ** 2 <= 2 * params.max_decel_mps2 * ahead + 1e-9
+    assert command.mode[0] != ESCAPING and abs(state.z[0] - (-3.0)) < abs(-4.0 - (-3.0)), "it got out and on"
