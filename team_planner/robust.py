@@ -404,22 +404,22 @@ def _brake_for_region(z, theta, speed, previous_mps, model: SafetyModel, params:
     ``max_decel`` along its heading before reaching it. Braking is never harder than that.
     """
     ahead = np.exp(1j * theta) * np.where(speed < 0, -1.0, 1.0)
-    distance = np.full(z.shape, np.inf)
+    x, y = z.real[:, None], z.imag[:, None]
     with np.errstate(divide="ignore", invalid="ignore"):
+        per_x, per_y = 1.0 / ahead.real[:, None], 1.0 / ahead.imag[:, None]  # inf along an axis
+        distance = np.full(z.shape, np.inf)
         if model.field_half is not None:  # leaving the field rectangle from inside
-            for pos, dir_, half in (
-                (z.real, ahead.real, model.field_half.real),
-                (z.imag, ahead.imag, model.field_half.imag),
-            ):
-                exit_ = np.where(dir_ > 0, (half - pos) / dir_, np.where(dir_ < 0, (-half - pos) / dir_, np.inf))
-                distance = np.minimum(distance, np.maximum(exit_, 0.0))
-        for x0, x1, y0, y1 in model.defense:  # entering a rectangle from outside (slab method)
-            tx0, tx1 = (x0 - z.real) / ahead.real, (x1 - z.real) / ahead.real
-            ty0, ty1 = (y0 - z.imag) / ahead.imag, (y1 - z.imag) / ahead.imag
+            hx, hy = model.field_half.real, model.field_half.imag
+            exits = np.fmin((np.copysign(hx, per_x) - x) * per_x, (np.copysign(hy, per_y) - y) * per_y)
+            distance = np.maximum(exits[:, 0], 0.0)
+        if len(model.defense):  # entering a rectangle from outside (slab method), (N, K)
+            d = model.defense
+            tx0, tx1 = (d[:, 0] - x) * per_x, (d[:, 1] - x) * per_x
+            ty0, ty1 = (d[:, 2] - y) * per_y, (d[:, 3] - y) * per_y
             near = np.maximum(np.fmin(tx0, tx1), np.fmin(ty0, ty1))
             far = np.minimum(np.fmax(tx0, tx1), np.fmax(ty0, ty1))
             enters = (near >= 0) & (near <= far)  # inside already (near < 0 < far): its escape decides
-            distance = np.minimum(distance, np.where(enters, near, np.inf))
+            distance = np.minimum(distance, np.where(enters, near, np.inf).min(axis=1))
     # the largest v with v^2 <= 2 a (distance - v h): still stoppable after this step's move
     brake = params.max_decel_mps2 * params.flow.step_s
     cap = np.sqrt(brake * brake + 2.0 * params.max_decel_mps2 * distance) - brake
