@@ -105,7 +105,7 @@ class Agent:
             return self._halt(world.frame, "STOPPED", f"robot {self.config.robot_id} is not in world frame")
         self._track_frame_rate(world.capture_time_s)
         previous = team_previous if team_previous is not None else self._assignment
-        self._assignment = _assign(world, alive, previous)
+        self._assignment = assign_team(world, alive, previous)
         role, target = _role_and_target(self._assignment, me.id, complex(me.x_m, me.y_m))
         if world.game_state == "HALT":
             self._state = None  # restart from rest, at the observed pose
@@ -230,8 +230,11 @@ class Agent:
         return _command(self.config.robot_id, frame, 0j, 0.0, 0.0, 0.0, status, reason, role, target)
 
 
-def _assign(world: WorldState, alive, previous):
-    """The team's assignment for this frame: the same in every agent that sees the same frame."""
+def assign_team(world: WorldState, alive=None, previous=None) -> coordination.Assignment:
+    """The team's assignment for ``world``: the same in every agent that sees the same frame.
+
+    ``alive``: ids whose agent is live (None: all); ``previous``: the last assignment (hysteresis).
+    """
     ball = 0j if world.ball is None else complex(world.ball.x_m, world.ball.y_m)
     ids = [r.id for r in world.robots]
     positions = np.array([complex(r.x_m, r.y_m) for r in world.robots])

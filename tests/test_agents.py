@@ -1,7 +1,5 @@
-"""The planner agent at unit level: the simulator and one Agent per robot in one process, no Zenoh.
-
-The same code the agent processes run, fed frame by frame, so the outcome is deterministic.
-"""
+"""The planner agent at unit level: the simulator and one Agent per robot in one process, no Zenoh
+(``agents.local.run_team``), so the outcome is deterministic."""
 
 from __future__ import annotations
 
@@ -11,34 +9,10 @@ import numpy as np
 import pytest
 
 from agents.core import STOP_BALL_DISTANCE_M, STOP_SPEED_MPS, Agent, AgentConfig
+from agents.local import run_team
 from team_planner.planner import wrap_angle
-from world_model.frames import field_of, world_state
+from world_model.frames import world_state
 from world_model.scenarios import make_sim
-
-PHYSICS_HZ = 240
-
-
-def run_team(robots=6, opponents=6, seed=0, rate_hz=60.0, seconds=6.0, scenario="kickoff", game_state="RUNNING",
-             alive=None, on_frame=None, latency_s=0.0, delay_s=0.0):  # fmt: skip
-    """Drive the simulator with one agent per robot; returns (sim, [(world, commands)] per frame).
-
-    ``latency_s``: the simulator's command latency; ``delay_s``: what the agents are told of it.
-    """
-    sim = make_sim(scenario, robots, opponents, seed, command_latency_s=latency_s)
-    agents = {i: Agent(AgentConfig(i)) for i in range(robots) if alive is None or i in alive}
-    field, cache, log = field_of(sim), {}, []
-    substeps = max(1, round(PHYSICS_HZ / rate_hz))
-    for k in range(int(seconds * rate_hz)):
-        world = world_state(sim, k + 1, "blue", 0.0, 0.3, game_state, field, cache)
-        if on_frame is not None:
-            world = on_frame(k, world)
-        commands = {i: a.on_world(world, alive, delay_s=delay_s) for i, a in agents.items()}
-        for c in commands.values():
-            sim.command(c.robot_id, c.forward_speed_mps, c.yaw_rate_radps)
-        for _ in range(substeps):
-            sim.step(1.0 / rate_hz / substeps)
-        log.append((world, commands))
-    return sim, log
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -93,6 +93,16 @@ def test_missing_file_and_invalid_json_fail_cleanly(tmp_path):
     assert result.returncode == 2 and "NaN" in result.stderr and "Traceback" not in result.stderr
 
 
+def test_bench_agent_times_every_part_of_a_frame():
+    result = cli("bench", "agent", "--seconds", "0.2", "--robots", "2", "--opponents", "1", "--json")
+    assert result.returncode == 0, result.stderr
+    rows = {r["part"]: r for r in json.loads(result.stdout.splitlines()[-1])["rows"]}
+    assert list(rows) == ["decode", "assignment", "safety model", "on_world (all but decode)",
+                          "on_world, planner none", "CPU"]  # fmt: skip
+    assert all(0 < r["p50"] <= r["p99"] <= r["max"] for r in rows.values())
+    assert rows["on_world, planner none"]["p50"] < rows["on_world (all but decode)"]["p50"], "planning costs"
+
+
 def test_bench_planner_prints_every_row():
     result = cli("bench", "planner", "--calls", "20", "--json")
     assert result.returncode == 0, result.stderr

@@ -1,0 +1,52 @@
+"""The team in one process, no Zenoh: the simulator and one :class:`Agent` per robot, frame by frame.
+
+The same code the agent processes run, fed in lockstep (every agent answers every frame, at
+once), so the outcome is deterministic: the reference the tests and ``bench agent`` use.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from agents.core import Agent, AgentConfig
+from world_model.frames import DEFAULT_HORIZON_S, field_of, world_state
+from world_model.scenarios import make_sim
+
+PHYSICS_HZ = 240  # the world model's finest integration step
+
+
+def run_team(
+    robots: int = 6,
+    opponents: int = 6,
+    seed: int = 0,
+    rate_hz: float = 60.0,
+    seconds: float = 6.0,
+    scenario: str = "kickoff",
+    game_state: str = "RUNNING",
+    alive: set[int] | None = None,
+    on_frame: Callable | None = None,
+    latency_s: float = 0.0,
+    delay_s: float = 0.0,
+    mode: str = "robust",
+):
+    """Drive the simulator with one agent per robot; returns ``(sim, [(world, commands)] per frame)``.
+
+    ``alive``: the ids whose agent runs (None: all); ``on_frame(k, world) -> world`` may alter a
+    frame before the agents see it; ``latency_s``: the simulator's command latency; ``delay_s``:
+    what the agents are told of it.
+    """
+    sim = make_sim(scenario, robots, opponents, seed, command_latency_s=latency_s)
+    agents = {i: Agent(AgentConfig(i, mode)) for i in range(robots) if alive is None or i in alive}
+    field, cache, log = field_of(sim), {}, []
+    substeps = max(1, round(PHYSICS_HZ / rate_hz))
+    for k in range(int(seconds * rate_hz)):
+        world = world_state(sim, k + 1, "blue", 0.0, DEFAULT_HORIZON_S, game_state, field, cache)
+        if on_frame is not None:
+            world = on_frame(k, world)
+        commands = {i: a.on_world(world, alive, delay_s=delay_s) for i, a in agents.items()}
+        for c in commands.values():
+            sim.command(c.robot_id, c.forward_speed_mps, c.yaw_rate_radps)
+        for _ in range(substeps):
+            sim.step(1.0 / rate_hz / substeps)
+        log.append((world, commands))
+    return sim, log

@@ -1,0 +1,72 @@
+"""``team-planner bench agent``: where one agent's time per world frame goes, in one process.
+
+A seeded lockstep run of the team (``agents.local``) gives the frames; each robot's agent then
+answers them again from their wire bytes, timed part by part: strict decoding, the team
+assignment, the safety model (warm offset cache) and the whole ``on_world`` (assignment, model
+and the planner steps of one frame interval). No Zenoh here: ``bench team`` adds transport and
+six processes sharing two cores.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+
+import numpy as np
+
+from agents.core import Agent, AgentConfig, assign_team
+from agents.local import run_team
+from team_planner.cli.bench import machine_line, percentiles
+from team_planner.protocol import decode_world, encode
+
+PARTS = ("decode", "assignment", "safety model", "on_world (all but decode)", "on_world, planner none", "CPU")
+
+
+def add_bench_parser(which) -> None:
+    p = which.add_parser("agent", help="one agent's compute per world frame, part by part, in one process")
+    p.add_argument("--robots", type=int, default=6, help="our robots (default 6)")
+    p.add_argument("--opponents", type=int, default=6, help="opponents (default 6)")
+    p.add_argument("--rate", type=float, default=60.0, help="world frames per second (default 60)")
+    p.add_argument("--seconds", type=float, default=5.0, help="world time of the run (default 5)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the kickoff run (default 0)")
+    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    p.set_defaults(run=run_bench)
+
+
+def run_bench(args) -> int:
+    _, log = run_team(args.robots, args.opponents, args.seed, args.rate, args.seconds)
+    payloads = [encode(world) for world, _ in log]
+    samples = {part: [] for part in PARTS}
+    for robot in range(args.robots):
+        _replay(robot, payloads, samples)
+    rows = [{"part": part, **percentiles(1e3 * np.asarray(v), ("p50", "p99", "max"), 3)} for part, v in samples.items()]
+    print(machine_line())
+    print(f"{args.robots} agents x {len(payloads)} frames of a {args.robots}-against-{args.opponents} kickoff at "
+          f"{args.rate:g} Hz (seed {args.seed}), ms per frame:")  # fmt: skip
+    print(f"{'part':<28} {'p50':>7} {'p99':>7} {'max':>7}")
+    for r in rows:
+        print(f"{r['part']:<28} {r['p50']:>7.3f} {r['p99']:>7.3f} {r['max']:>7.3f}")
+    if args.json:
+        print(json.dumps({"machine": machine_line(), "rows": rows}))
+    return 0
+
+
+def _replay(robot: int, payloads: list[bytes], samples: dict) -> None:
+    """One robot's agent answers every frame again, each part timed (seconds)."""
+    agent, idle = Agent(AgentConfig(robot)), Agent(AgentConfig(robot, "none"))
+    for payload in payloads:
+        cpu = time.thread_time()
+        world = _timed(samples["decode"], decode_world, payload)
+        previous = agent.assignment
+        command = _timed(samples["on_world (all but decode)"], agent.on_world, world)
+        samples["CPU"].append(time.thread_time() - cpu)
+        _timed(samples["assignment"], assign_team, world, None, previous)
+        _timed(samples["safety model"], agent.safety_model, world, command.role)
+        _timed(samples["on_world, planner none"], idle.on_world, world)
+
+
+def _timed(into: list, call, *args):
+    start = time.perf_counter()
+    result = call(*args)
+    into.append(time.perf_counter() - start)
+    return result
