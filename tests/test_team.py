@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -87,3 +88,63 @@ def test_planner_none_team_answers_nearly_every_frame():
     assert s["frames_answered_by_all"] >= 0.9 and s["commands_per_frame"] >= 2.7
     held = [abs(start - end) < 0.01 for start, end in s["distance_to_target_m"].values()]
     assert len(held) == 3 and all(held), "every robot is held where it started"
+
+
+def _agent_pid(prefix: str, robot: int, timeout_s: float = 120) -> int:
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for pid in team_processes(prefix):
+            try:
+                argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if b"agent" in argv and argv[argv.index(b"--robot") + 1] == str(robot).encode():
+                return pid
+        time.sleep(0.2)
+    raise AssertionError(f"agent {robot} did not start")
+
+
+def _world_started(prefix: str, timeout_s: float = 120) -> None:
+    """The world model starts once every agent is live."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        for pid in team_processes(prefix):
+            try:
+                if b"world-model" in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0"):
+                    return
+            except OSError:
+                continue
+        time.sleep(0.2)
+    raise AssertionError("the world model did not start")
+
+
+def test_sim_fails_when_an_agent_dies_or_falls_silent():
+    """SIGKILL of one agent, SIGSTOP of another: both named, exit code 1, nothing left behind."""
+    prefix = f"t{os.getpid()}e"
+    run = sim("--robots", "3", "--opponents", "0", "--duration", "6", "--rate", "30", prefix=prefix)
+    killed, frozen = _agent_pid(prefix, 1), _agent_pid(prefix, 2)
+    _world_started(prefix)
+    time.sleep(1.0)
+    os.kill(killed, signal.SIGKILL)
+    os.kill(frozen, signal.SIGSTOP)
+    try:
+        out, err = run.communicate(timeout=120)
+    finally:
+        with contextlib.suppress(ProcessLookupError):
+            os.kill(frozen, signal.SIGCONT)
+    assert run.returncode == 1, err[-2000:]
+    s = json.loads(out.splitlines()[-1])
+    assert not s["ok"] and any(d.startswith("agent 1:") for d in s["died"]) and s["silent"] == [1, 2]
+    time.sleep(0.5)
+    assert team_processes(prefix) == []
+
+
+def test_bench_team_prints_a_row_per_case():
+    command = [sys.executable, "-m", "team_planner", "bench", "team", "--seconds", "2", "--cases", "2@30",
+               "--planner", "none", "--json"]  # fmt: skip
+    result = subprocess.run(command, capture_output=True, text=True, timeout=240, check=False)
+    assert result.returncode == 0, result.stderr[-2000:]
+    (row,) = json.loads(result.stdout.splitlines()[-1])["rows"]
+    assert (row["agents"], row["rate_hz"]) == (2, 30.0) and row["frames"] >= 50 and row["ok"]
+    assert 0 < row["p50"] <= row["p99"] <= row["max"] and row["commands_per_frame"] >= 1.8
+    assert row["steal_percent"] is None or 0 <= row["steal_percent"] <= 100

@@ -142,6 +142,27 @@ def percentiles(values, names=("p50", "p99"), digits: int | None = None) -> dict
     return out
 
 
+def cpu_ticks() -> np.ndarray | None:
+    """This machine's CPU ticks so far from /proc/stat (user ... steal), or None where there is none.
+
+    On a virtual machine ``steal`` counts the time the host gave our cores to someone else:
+    benchmarks report its share so a slow run can be told from a slow program.
+    """
+    try:
+        with open("/proc/stat", encoding="ascii") as stat:
+            return np.array(stat.readline().split()[1:9], dtype=float)
+    except (OSError, ValueError):
+        return None
+
+
+def steal_percent(before: np.ndarray | None, after: np.ndarray | None) -> float | None:
+    """The share of CPU time stolen by the host between two :func:`cpu_ticks` readings, %."""
+    if before is None or after is None or (after - before).sum() <= 0:
+        return None
+    spent = after - before
+    return round(100.0 * float(spent[7] / spent.sum()), 1)
+
+
 def machine_line() -> str:
     """CPU model, core count, Python and numpy versions of the measuring machine."""
     cpu = platform.processor() or platform.machine()

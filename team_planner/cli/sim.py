@@ -33,6 +33,7 @@ START_TIMEOUT_S = 60.0  # agents on a loaded 2-core machine take a few seconds t
 STOP_GRACE_S = 5.0
 WATCH_PERIOD_S = 0.02  # the watcher's nap: samples carry their arrival time, so it need not poll fast
 PR_SET_PDEATHSIG = 1
+MIN_ANSWERED = 0.1  # of the last second's frames, per robot: fewer and the team has stopped hearing it
 
 
 def add_parser(commands) -> None:
@@ -241,10 +242,9 @@ def _summary(watch: Watch, args, wall_s: float, died: list[str], children) -> di
     lat = watch.latencies_ms(frames)
     answered_all = len(lat) / max(len(frames), 1)
     per_frame = sum(len(watch.answers.get(f, ())) for f in frames) / max(len(frames), 1)
-    tail = frames[-max(int(args.rate), 1) :]  # the last second of frames
-    tail_answered = sum(len(watch.answers.get(f, ())) for f in tail) / max(len(tail) * args.robots, 1)
     codes = {name: child.returncode for name, child in children.items()}
-    ok = not died and bool(frames) and tail_answered >= 0.5 and codes.get("world model") == 0
+    silent = _silent_robots(watch, frames[-max(int(args.rate), 1) :], args.robots)  # over the last second
+    ok = not died and bool(frames) and not silent and codes.get("world model") == 0
     if codes.get("world model") not in (0, None) and "world model" in children:
         died.append(f"world model: exit {codes['world model']}: {last_words(children['world model'])}")
     return {
@@ -260,11 +260,22 @@ def _summary(watch: Watch, args, wall_s: float, died: list[str], children) -> di
         "stale_stops": watch.stale_stops,
         "rejected": watch.rejected,
         "died": died,
+        "silent": silent,
         "exit_codes": codes,
         "distance_to_target_m": {
             str(i): [round(first, 3), round(watch.gap_m(i) or 0.0, 3)] for i, first in sorted(watch.first_gap_m.items())
         },
     }
+
+
+def _silent_robots(watch: Watch, frames: list[int], robots: int) -> list[int]:
+    """Robots that answered fewer than :data:`MIN_ANSWERED` of ``frames``: the team stopped hearing them.
+
+    An agent short of CPU answers the newest frame it can and skips the others, so a share well
+    below 1 is a slow machine, not a dead agent; a robot with (almost) no commands is one.
+    """
+    counts = [sum(robot in watch.answers.get(f, ()) for f in frames) for robot in range(robots)]
+    return [robot for robot, n in enumerate(counts) if n < MIN_ANSWERED * len(frames)]
 
 
 def _percentiles(lat_ms: np.ndarray) -> dict:
@@ -274,7 +285,12 @@ def _percentiles(lat_ms: np.ndarray) -> dict:
 def summary_line(s: dict) -> str:
     lat = s["latency_ms"]
     contacts = ", ".join(f"{k} {v}" for k, v in s["contacts"].items())
-    verdict = "ok" if s["ok"] else f"FAILED (died: {', '.join(s['died']) or 'none'}, exit codes {s['exit_codes']})"
+    silent = ", ".join(map(str, s["silent"])) or "none"
+    verdict = (
+        "ok"
+        if s["ok"]
+        else f"FAILED (died: {', '.join(s['died']) or 'none'}; silent robots: {silent}; exit codes {s['exit_codes']})"
+    )
     return (
         f"sim: {s['robots']} agents, {s['frames']} frames in {s['wall_time_s']:.1f} s, "
         f"{100 * s['frames_answered_by_all']:.1f}% answered by every agent, "
@@ -296,24 +312,28 @@ def add_bench_parser(which) -> None:
 
 
 def run_bench(args) -> int:
-    from team_planner.cli.bench import machine_line
+    from team_planner.cli.bench import cpu_ticks, machine_line, steal_percent
 
     rows = []
     for case in args.cases.split(","):
         robots, rate = case.split("@")
         team = _bench_args(int(robots), float(rate), args.seconds, args.planner)
+        before = cpu_ticks()
         s = run_team(team)
         lat = s["latency_ms"]
         rows.append({"agents": int(robots), "rate_hz": float(rate), "frames": s["frames"], **lat,
-                     "answered_by_all": s["frames_answered_by_all"], "ok": s["ok"]})  # fmt: skip
+                     "answered_by_all": s["frames_answered_by_all"], "commands_per_frame": s["commands_per_frame"],
+                     "steal_percent": steal_percent(before, cpu_ticks()), "ok": s["ok"]})  # fmt: skip
     print(machine_line())
     print(
-        f"{'agents':>6} {'rate Hz':>7} {'frames':>6} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'answered by all':>15}"
+        f"{'agents':>6} {'rate Hz':>7} {'frames':>6} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'answered by all':>15} "
+        f"{'commands/frame':>14} {'CPU steal':>9}"
     )
     for r in rows:
+        steal = "-" if r["steal_percent"] is None else f"{r['steal_percent']:.1f}%"
         print(
             f"{r['agents']:>6} {r['rate_hz']:>7g} {r['frames']:>6} {r['p50']:>7} {r['p99']:>7} {r['max']:>7} "
-            f"{100 * r['answered_by_all']:>14.1f}%"
+            f"{100 * r['answered_by_all']:>14.1f}% {r['commands_per_frame']:>14.2f} {steal:>9}"
         )
     if args.json:
         print(json.dumps({"machine": machine_line(), "rows": rows}))
