@@ -286,11 +286,13 @@ def obstacle_sets(model: SafetyModel, z=None, teammates=True) -> ObstacleSets:
     return ObstacleSets(flow, hard, len(model.soft) + n, active)
 
 
-def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params: RobustParams):
+def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params: RobustParams, near_limits=None):
     """One robust step of h for N robots towards ``goal`` (N,) complex (already reachable).
 
     Returns the new :class:`RobotState` and :class:`Diagnostics`. The common case (no robot in
     a margin band, none detouring) is a short run of numpy calls; the rest only runs when needed.
+    ``near_limits``: whether any robot may come within braking distance of the field edge or a
+    defense area (:func:`plan_interval` works it out once per interval); None: assume so.
     """
     h = params.flow.step_s
     z, theta = state.z, state.theta_rad
@@ -326,7 +328,7 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
     speed = _brake_ahead(
         _accelerate(state.speed_mps, wanted_speed, params), state.speed_mps, clearance, closing_mps, params
     )
-    if model.field_half is not None or len(model.defense):
+    if near_limits is None or near_limits:
         speed = _brake_for_region(z, theta_next, speed, state.speed_mps, model, params)
     velocity = speed * np.exp(1j * theta_next)
     z_next = z + h * velocity
@@ -425,6 +427,30 @@ def _brake_for_region(z, theta, speed, previous_mps, model: SafetyModel, params:
     cap = np.sqrt(brake * brake + 2.0 * params.max_decel_mps2 * distance) - brake
     cap = np.maximum(cap, np.abs(previous_mps) - brake)
     return np.sign(speed) * np.minimum(np.abs(speed), cap)
+
+
+def _near_limits(state: RobotState, model: SafetyModel, params: RobustParams, steps: int) -> bool:
+    """Whether any robot may get within braking distance of the field edge or a defense area in
+    the next ``steps`` steps (speeds grow by at most ``max_accel h`` a step, up to V).
+
+    The straight-line distance bounds the distance along any heading, so robots farther than
+    the reach skip :func:`_brake_for_region`, which then could not cap their speed.
+    """
+    if model.field_half is None and not len(model.defense):
+        return False
+    h = params.flow.step_s
+    top = np.minimum(np.abs(state.speed_mps) + params.max_accel_mps2 * h * steps, params.flow.V_mps)
+    reach = top * h * (steps + 1) + top * top / (2.0 * params.max_decel_mps2)
+    x, y = state.z.real, state.z.imag
+    distance = np.full(x.shape, np.inf)
+    if model.field_half is not None:
+        distance = np.minimum(model.field_half.real - np.abs(x), model.field_half.imag - np.abs(y))
+    if len(model.defense):
+        d = model.defense
+        dx = np.maximum(np.maximum(d[:, 0] - x[:, None], x[:, None] - d[:, 1]), 0.0)
+        dy = np.maximum(np.maximum(d[:, 2] - y[:, None], y[:, None] - d[:, 3]), 0.0)
+        distance = np.minimum(distance, np.hypot(dx, dy).min(axis=1))
+    return bool((distance < reach).any())
 
 
 def _flow(z, heading, target, sets: ObstacleSets, params: RobustParams):
@@ -768,9 +794,10 @@ def plan_interval(
     travelled = np.zeros(state.z.shape)
     turned = np.zeros(state.z.shape)
     sets = obstacle_sets(model, state.z, teammates)  # the others hold still within one frame
+    near = _near_limits(state, model, params, count)
     for _ in range(count):
         before = state.theta_rad
-        state, diag = step(state, goal, sets, model, params)
+        state, diag = step(state, goal, sets, model, params, near)
         travelled += state.speed_mps * h
         turned += wrap_angle(state.theta_rad - before)
     duration = count * h

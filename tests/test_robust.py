@@ -291,3 +291,27 @@ def test_escaping_towards_a_defense_area_can_always_stop_before_it():
         assert state.z[0].real > front
         assert state.speed_mps[0] ** 2 <= 2 * params.max_decel_mps2 * ahead + 1e-9
     assert command.mode[0] != ESCAPING and abs(state.z[0] - (-3.0)) < abs(-4.0 - (-3.0)), "it got out and on"
+
+
+def test_skipping_the_region_brake_far_from_limits_changes_nothing(monkeypatch):
+    """plan_interval skips the field/defense-area brake for robots out of braking reach: the
+    plans are the same as with the brake evaluated every step."""
+    import team_planner.robust as robust
+
+    rng = np.random.default_rng(7)
+    params = RobustParams()
+    model = safety_model(circles(np.array([0.5 + 0.5j]), 0.2), R, params.margin_m, (12.0, 9.0),
+                         [(-6 + 0j, 1.8, 3.6), (6 + 0j, 1.8, 3.6)])  # fmt: skip
+    skipped = 0
+    for _ in range(200):
+        z = complex(rng.uniform(-5.8, 5.8), rng.uniform(-4.3, 4.3))
+        state = initial_state(np.array([z]), np.array([rng.uniform(-np.pi, np.pi)]), rng.uniform(0.0, 3.0))
+        target = np.array([complex(rng.uniform(-5, 5), rng.uniform(-4, 4))])
+        until = float(state.t_s[0]) + rng.choice([1 / 30, 1 / 60, 1 / 128])
+        skipped += not robust._near_limits(state, model, params, 4)
+        fast, _ = plan_interval(state, target, model, params, until)
+        with monkeypatch.context() as m:
+            m.setattr(robust, "_near_limits", lambda *_: True)
+            full, _ = plan_interval(state, target, model, params, until)
+        assert fast.z[0] == full.z[0] and fast.speed_mps[0] == full.speed_mps[0]
+    assert skipped > 20, "the shortcut is taken"
