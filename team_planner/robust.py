@@ -610,10 +610,14 @@ def _accelerate(speed, wanted, params: RobustParams):
 def _refused(z, z_next, hard: Obstacles, model: SafetyModel):
     """Steps (N,) that break a hard limit the robot was not breaking already.
 
-    A robot pushed into one shape (or off the field) may leave it however it must, but not
-    into another one: escaping a moving opponent never excuses entering a defense area.
+    A robot pushed into a shape may leave it however it must, through the others too (they may
+    overlap it), but never into a field or defense-area limit it was not breaking: escaping an
+    opponent never excuses entering a defense area.
     """
-    return (_limits(z_next, hard, model) & ~_limits(z, hard, model)).any(axis=-1)
+    now, after = _limits(z, hard, model), _limits(z_next, hard, model)
+    m = len(hard)
+    shapes = after[:, :m].any(axis=-1) & ~now[:, :m].any(axis=-1)
+    return shapes | (after[:, m:] & ~now[:, m:]).any(axis=-1)
 
 
 def _limits(z, hard: Obstacles, model: SafetyModel):

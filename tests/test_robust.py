@@ -315,3 +315,14 @@ def test_skipping_the_region_brake_far_from_limits_changes_nothing(monkeypatch):
             full, _ = plan_interval(state, target, model, params, until)
         assert fast.z[0] == full.z[0] and fast.speed_mps[0] == full.speed_mps[0]
     assert skipped > 20, "the shortcut is taken"
+
+
+@pytest.mark.parametrize("index", [444, 928])
+def test_a_robot_pushed_into_overlapping_shapes_leaves_through_the_others(index):
+    """Batch scenarios (seed 1) that start in contact where the way out crosses a neighbouring
+    shape: refusing every step into another shape left the robot stuck inside for good."""
+    from team_planner.cli.batch import evaluate
+
+    metrics = evaluate(1, index, ("robust",))["robust"]
+    assert metrics["started_in_contact"] and metrics["reached"]
+    assert metrics["collisions"] == 0 and metrics["defense_violations"] == 0 == metrics["field_violations"]
