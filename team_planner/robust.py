@@ -334,7 +334,7 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
     z_next = z + h * velocity
     blocked = np.zeros(z.shape, dtype=bool)
     if any_band:  # only near a hard shape can a step of V h < margin reach one
-        blocked = _refused(z, z_next, sets.hard, model)
+        blocked = _refused(z, z_next, sets.hard, model, sets.active)
         z_next = np.where(blocked, z, z_next)
         speed = np.where(blocked, 0.0, speed)
         velocity = np.where(blocked, 0.0, velocity)
@@ -607,16 +607,18 @@ def _accelerate(speed, wanted, params: RobustParams):
     return speed + np.minimum(np.maximum(wanted - speed, -down), up)
 
 
-def _refused(z, z_next, hard: Obstacles, model: SafetyModel):
+def _refused(z, z_next, hard: Obstacles, model: SafetyModel, active=None):
     """Steps (N,) that break a hard limit the robot was not breaking already.
 
     A robot pushed into a shape may leave it however it must, through the others too (they may
     overlap it), but never into a field or defense-area limit it was not breaking: escaping an
-    opponent never excuses entering a defense area.
+    opponent never excuses entering a defense area. ``active`` (N, >= M): which of the (N, M) hard
+    shapes count for each robot (not its own circle among the teammates); None: all.
     """
     now, after = _limits(z, hard, model), _limits(z_next, hard, model)
     m = len(hard)
-    shapes = after[:, :m].any(axis=-1) & ~now[:, :m].any(axis=-1)
+    mine = True if active is None else active[:, :m]
+    shapes = (after[:, :m] & mine).any(axis=-1) & ~(now[:, :m] & mine).any(axis=-1)
     return shapes | (after[:, m:] & ~now[:, m:]).any(axis=-1)
 
 

@@ -326,3 +326,16 @@ def test_a_robot_pushed_into_overlapping_shapes_leaves_through_the_others(index)
     metrics = evaluate(1, index, ("robust",))["robust"]
     assert metrics["started_in_contact"] and metrics["reached"]
     assert metrics["collisions"] == 0 and metrics["defense_violations"] == 0 == metrics["field_violations"]
+
+
+def test_a_step_into_a_hard_shape_is_refused_in_a_team_step_too():
+    """In a team step every robot is a circle for the others, not for itself: its own circle
+    once made it count as 'inside a hard shape already', so no step of a team was ever refused."""
+    from team_planner.robust import _refused, obstacle_sets
+
+    model = safety_model(circles(np.array([1.0 + 0j]), 0.2), R, RobustParams().margin_m)
+    z, z_next = np.array([0.705 + 0j, -2.0 + 0j]), np.array([0.72 + 0j, -2.01 + 0j])  # robot 0 steps in
+    sets = obstacle_sets(model, z)
+    assert _refused(z, z_next, sets.hard, model, sets.active).tolist() == [True, False]
+    alone = obstacle_sets(model, z[:1])
+    assert _refused(z[:1], z_next[:1], alone.hard, model, alone.active).tolist() == [True]
