@@ -11,6 +11,7 @@ the speed at 1.5 m/s and keeps 0.5 m from the ball. Frames that stop coming make
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -111,8 +112,7 @@ class Agent:
             self._state = None  # restart from rest, at the observed pose
             return self._halt(world.frame, "HALT", "game state HALT", role, target)
         delay = min(max(delay_s, 0.0), MAX_DELAY_S)
-        z = complex(me.x_m + me.vx_mps * delay, me.y_m + me.vy_mps * delay)
-        theta = me.theta_rad + me.yaw_rate_radps * delay
+        z, theta = predicted_pose(me, delay)
         self._state = self._observed(z, theta, world.capture_time_s + delay)
         if self.config.mode == "paper":
             return self._paper(world, me, role, target)
@@ -228,6 +228,21 @@ class Agent:
 
     def _halt(self, frame: int, status: str, reason: str, role: str = "", target: complex = 0j) -> RobotCommand:
         return _command(self.config.robot_id, frame, 0j, 0.0, 0.0, 0.0, status, reason, role, target)
+
+
+def predicted_pose(robot, delay_s: float) -> tuple[complex, float]:
+    """Where ``robot`` (a wire :class:`Robot`) will be ``delay_s`` after its capture: position (m,
+    complex) and heading (rad).
+
+    It drives our commands, a forward speed and a yaw rate held between frames, so it follows the
+    arc of its observed velocity and yaw rate: the chord is ``v t sinc(w t / 2)`` turned by half
+    the turn. A straight line would miss a robot turning at 3 rad/s at 1.5 m/s by 2 cm after 0.1 s.
+    """
+    half = 0.5 * robot.yaw_rate_radps * delay_s
+    chord = (math.sin(half) / half if half else 1.0) * delay_s
+    velocity = complex(robot.vx_mps, robot.vy_mps)
+    z = complex(robot.x_m, robot.y_m) + velocity * chord * complex(math.cos(half), math.sin(half))
+    return z, robot.theta_rad + 2.0 * half
 
 
 def assign_team(world: WorldState, alive=None, previous=None) -> coordination.Assignment:

@@ -8,7 +8,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from agents.core import STOP_BALL_DISTANCE_M, STOP_SPEED_MPS, Agent, AgentConfig
+from agents.core import STOP_BALL_DISTANCE_M, STOP_SPEED_MPS, Agent, AgentConfig, predicted_pose
 from agents.local import run_team
 from team_planner.planner import wrap_angle
 from world_model.frames import world_state
@@ -124,3 +124,22 @@ def test_planning_from_the_predicted_pose_absorbs_command_latency():
 
     assert limits(0.03) == 0
     assert limits(0.0) > 0
+
+
+def test_predicted_pose_follows_the_arc_the_robot_drives():
+    """A robot turning at 3 rad/s at 1.5 m/s: the simulator's pose 0.1 s later is where the agent
+    predicts it (the arc of the observed velocity and yaw rate), not on the straight line."""
+    sim = make_sim("empty", 1, 0, 0)
+    for _ in range(240):  # one second at a constant command: steady speed and yaw rate
+        sim.command(0, 1.5, 3.0)
+        sim.step(1 / 240)
+    (me,) = world_state(sim, 1, "blue", 0.0).robots
+    for _ in range(24):  # 0.1 s more
+        sim.command(0, 1.5, 3.0)
+        sim.step(1 / 240)
+    truth = complex(sim.robot_positions_m[0])
+    z, theta = predicted_pose(me, 0.1)
+    assert abs(z - truth) < 1e-3 and abs(wrap_angle(theta - sim.robot_headings_rad[0])) < 1e-6
+    straight = complex(me.x_m + 0.1 * me.vx_mps, me.y_m + 0.1 * me.vy_mps)
+    assert abs(straight - truth) > 0.01
+    assert predicted_pose(replace(me, yaw_rate_radps=0.0), 0.1)[0] == pytest.approx(straight)
