@@ -148,3 +148,12 @@ def test_bench_team_prints_a_row_per_case():
     assert (row["agents"], row["rate_hz"]) == (2, 30.0) and row["frames"] >= 50 and row["ok"]
     assert 0 < row["p50"] <= row["p99"] <= row["max"] and row["commands_per_frame"] >= 1.8
     assert row["steal_percent"] is None or 0 <= row["steal_percent"] <= 100
+
+
+def test_a_busy_machine_gets_a_hint_not_a_failure():
+    from team_planner.cli.sim import short_of_cpu
+
+    busy = {"died": [], "silent": [], "robots": 6, "rate_hz": 60.0, "commands_per_frame": 2.7}
+    assert "45% of the frames" in short_of_cpu(busy) and "6 agents at 60 Hz" in short_of_cpu(busy)
+    assert short_of_cpu({**busy, "commands_per_frame": 5.9}) is None
+    assert short_of_cpu({**busy, "silent": [2]}) is None  # a failure says so itself

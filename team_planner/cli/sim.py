@@ -63,6 +63,8 @@ def add_team_arguments(p) -> None:
 def run(args) -> int:
     summary = run_team(args, progress=None if args.quiet else sys.stdout)
     print(summary_line(summary))
+    if (hint := short_of_cpu(summary)) is not None:
+        print(hint)
     if args.json:
         print(json.dumps(summary))
     return 0 if summary["ok"] else 1
@@ -296,6 +298,18 @@ def summary_line(s: dict) -> str:
         f"{100 * s['frames_answered_by_all']:.1f}% answered by every agent, "
         f"{s['commands_per_frame']:.2f} commands/frame, "
         f"latency p50 {lat['p50']} ms p99 {lat['p99']} ms max {lat['max']} ms; contacts: {contacts}; {verdict}"
+    )
+
+
+def short_of_cpu(s: dict) -> str | None:
+    """A hint when the agents skipped many frames though none died: the machine is short of CPU."""
+    if s["died"] or s["silent"] or s["commands_per_frame"] >= 0.9 * s["robots"]:
+        return None
+    share = s["commands_per_frame"] / s["robots"]
+    return (
+        f"note: each agent answered {100 * share:.0f}% of the frames on average (it takes the newest and "
+        f"skips the rest when it falls behind): this machine is short of CPU for {s['robots']} agents at "
+        f"{s['rate_hz']:g} Hz; fewer robots or a lower --rate keep up (README, Benchmarks: The team)"
     )
 
 
