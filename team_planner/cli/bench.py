@@ -44,12 +44,12 @@ def bench_planner(args) -> int:
     rows += _team_rows(rng, params, max(args.calls // 4, 50))
     rows += [_robust_row(rng, m, args.calls) for m in OBSTACLE_COUNTS]
     rows.append(_robust_team_row(rng, max(args.calls // 4, 50)))
-    print(machine_line())
-    print(f"{'case':<22} {'call':<30} {'us/call':>9} {'us/robot':>9}")
-    for r in rows:
-        print(f"{r['case']:<22} {r['call']:<30} {r['median_us_per_call']:>9.1f} {r['median_us_per_robot']:>9.1f}")
-    if args.json:
-        print(json.dumps({"machine": machine_line(), "rows": rows}))
+    print_rows(
+        f"{'case':<22} {'call':<30} {'us/call':>9} {'us/robot':>9}",
+        rows,
+        lambda r: f"{r['case']:<22} {r['call']:<30} {r['median_us_per_call']:>9.1f} {r['median_us_per_robot']:>9.1f}",
+        args.json,
+    )
     return 0
 
 
@@ -161,6 +161,19 @@ def steal_percent(before: np.ndarray | None, after: np.ndarray | None) -> float 
         return None
     spent = after - before
     return round(100.0 * float(spent[7] / spent.sum()), 1)
+
+
+def print_rows(header: str, rows: list[dict], line, as_json: bool, lead=(), **extra) -> None:
+    """A benchmark's report: the machine, ``lead`` lines, ``header`` and ``line(row)`` per row; with
+    ``as_json`` a last line holding one JSON object of the machine, ``extra`` and the rows."""
+    print(machine_line())
+    for text in lead:
+        print(text)
+    print(header)
+    for r in rows:
+        print(line(r))
+    if as_json:
+        print(json.dumps({"machine": machine_line(), **extra, "rows": rows}))
 
 
 def machine_line() -> str:

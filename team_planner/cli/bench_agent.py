@@ -9,14 +9,13 @@ six processes sharing two cores.
 
 from __future__ import annotations
 
-import json
 import time
 
 import numpy as np
 
 from agents.core import Agent, AgentConfig, assign_team
 from agents.local import run_team
-from team_planner.cli.bench import machine_line, percentiles
+from team_planner.cli.bench import percentiles, print_rows
 from team_planner.protocol import decode_world, encode
 
 PARTS = ("decode", "assignment", "safety model", "on_world (all but decode)", "on_world, planner none", "CPU")
@@ -40,14 +39,15 @@ def run_bench(args) -> int:
     for robot in range(args.robots):
         _replay(robot, payloads, samples)
     rows = [{"part": part, **percentiles(1e3 * np.asarray(v), ("p50", "p99", "max"), 3)} for part, v in samples.items()]
-    print(machine_line())
-    print(f"{args.robots} agents x {len(payloads)} frames of a {args.robots}-against-{args.opponents} kickoff at "
-          f"{args.rate:g} Hz (seed {args.seed}), ms per frame:")  # fmt: skip
-    print(f"{'part':<28} {'p50':>7} {'p99':>7} {'max':>7}")
-    for r in rows:
-        print(f"{r['part']:<28} {r['p50']:>7.3f} {r['p99']:>7.3f} {r['max']:>7.3f}")
-    if args.json:
-        print(json.dumps({"machine": machine_line(), "rows": rows}))
+    lead = (f"{args.robots} agents x {len(payloads)} frames of a {args.robots}-against-{args.opponents} kickoff at "
+            f"{args.rate:g} Hz (seed {args.seed}), ms per frame:",)  # fmt: skip
+    print_rows(
+        f"{'part':<28} {'p50':>7} {'p99':>7} {'max':>7}",
+        rows,
+        lambda r: f"{r['part']:<28} {r['p50']:>7.3f} {r['p99']:>7.3f} {r['max']:>7.3f}",
+        args.json,
+        lead,
+    )
     return 0
 
 

@@ -22,7 +22,7 @@ import numpy as np
 import zenoh
 
 from team_planner.cli import network
-from team_planner.cli.bench import machine_line, percentiles, timings_us
+from team_planner.cli.bench import percentiles, print_rows, timings_us
 from team_planner.protocol import Keys, RobotCommand, decode_command, decode_world, encode
 from world_model.frames import world_state
 from world_model.process import MAX_RATE_HZ
@@ -69,12 +69,13 @@ def bench_protocol(args) -> int:
         return 2
     rows = _codec_rows("world (11 + 11)", full_world(), decode_world, args.calls)
     rows += _codec_rows("command", sample_command(), decode_command, args.calls)
-    print(machine_line())
-    print(f"{'message':<16} {'call':<7} {'bytes':>6} {'p50 us':>8} {'p99 us':>8}")
-    for r in rows:
-        print(f"{r['message']:<16} {r['call']:<7} {r['bytes']:>6} {r['p50_us']:>8.1f} {r['p99_us']:>8.1f}")
-    if args.json:
-        print(json.dumps({"machine": machine_line(), "calls": args.calls, "rows": rows}))
+    print_rows(
+        f"{'message':<16} {'call':<7} {'bytes':>6} {'p50 us':>8} {'p99 us':>8}",
+        rows,
+        lambda r: f"{r['message']:<16} {r['call']:<7} {r['bytes']:>6} {r['p50_us']:>8.1f} {r['p99_us']:>8.1f}",
+        args.json,
+        calls=args.calls,
+    )
     return 0
 
 
@@ -100,14 +101,14 @@ def bench_zenoh(args) -> int:
         )
         return 2
     rows = [measure_latency(rate, args.seconds) for rate in rates]
-    print(machine_line())
-    print(f"{'rate Hz':>7} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'received':>8} {'expected':>8} "
-          f"{'missing':>7} {'published':>9} {'got Hz':>7}")  # fmt: skip
-    for r in rows:
-        print(f"{r['rate_hz']:>7g} {r['p50_ms']:>7.2f} {r['p99_ms']:>7.2f} {r['max_ms']:>7.2f} {r['received']:>8} "
-              f"{r['expected']:>8} {r['missing']:>7} {r['published']:>9} {r['achieved_hz']:>7.1f}")  # fmt: skip
-    if args.json:
-        print(json.dumps({"machine": machine_line(), "seconds": args.seconds, "rows": rows}))
+    header = (f"{'rate Hz':>7} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'received':>8} {'expected':>8} "
+              f"{'missing':>7} {'published':>9} {'got Hz':>7}")  # fmt: skip
+
+    def line(r):
+        return (f"{r['rate_hz']:>7g} {r['p50_ms']:>7.2f} {r['p99_ms']:>7.2f} {r['max_ms']:>7.2f} {r['received']:>8} "
+                f"{r['expected']:>8} {r['missing']:>7} {r['published']:>9} {r['achieved_hz']:>7.1f}")  # fmt: skip
+
+    print_rows(header, rows, line, args.json, seconds=args.seconds)
     return 0
 
 

@@ -326,7 +326,7 @@ def add_bench_parser(which) -> None:
 
 
 def run_bench(args) -> int:
-    from team_planner.cli.bench import cpu_ticks, machine_line, steal_percent
+    from team_planner.cli.bench import cpu_ticks, print_rows, steal_percent
 
     rows = []
     for case in args.cases.split(","):
@@ -338,19 +338,19 @@ def run_bench(args) -> int:
         rows.append({"agents": int(robots), "rate_hz": float(rate), "frames": s["frames"], **lat,
                      "answered_by_all": s["frames_answered_by_all"], "commands_per_frame": s["commands_per_frame"],
                      "steal_percent": steal_percent(before, cpu_ticks()), "ok": s["ok"]})  # fmt: skip
-    print(machine_line())
-    print(
+    header = (
         f"{'agents':>6} {'rate Hz':>7} {'frames':>6} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'answered by all':>15} "
         f"{'commands/frame':>14} {'CPU steal':>9}"
     )
-    for r in rows:
+
+    def line(r):
         steal = "-" if r["steal_percent"] is None else f"{r['steal_percent']:.1f}%"
-        print(
+        return (
             f"{r['agents']:>6} {r['rate_hz']:>7g} {r['frames']:>6} {r['p50']:>7} {r['p99']:>7} {r['max']:>7} "
             f"{100 * r['answered_by_all']:>14.1f}% {r['commands_per_frame']:>14.2f} {steal:>9}"
         )
-    if args.json:
-        print(json.dumps({"machine": machine_line(), "rows": rows}))
+
+    print_rows(header, rows, line, args.json)
     return 0 if all(r["ok"] for r in rows) else 1
 
 
