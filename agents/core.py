@@ -92,16 +92,16 @@ class Agent:
 
         ``delay_s``: how long after the frame's capture the command will take effect (transport
         both ways and compute, as the shell measures it). The robot keeps moving meanwhile, so the
-        agent plans from where it will be then, extrapolated from the observed velocity and yaw
-        rate; a late brake would otherwise cost ``V * delay`` of the margin.
+        agent plans from where it will be then, along the arc of the observed velocity and yaw
+        rate (:func:`predicted_pose`); a late brake would otherwise cost ``V * delay`` of the margin.
 
         ``team_previous``: the assignment the team published last (see :attr:`publishes`). The
         role hysteresis starts from it rather than from this agent's own history, so agents that
         skipped different frames still agree.
         """
-        me = next((r for r in world.robots if r.id == self.config.robot_id), None)
-        if self.config.mode == "none":
+        if self.config.mode == "none":  # the transport floor: nothing but the answer
             return self._halt(world.frame, "STOPPED", "planner none")
+        me = next((r for r in world.robots if r.id == self.config.robot_id), None)
         if me is None:
             return self._halt(world.frame, "STOPPED", f"robot {self.config.robot_id} is not in world frame")
         self._track_frame_rate(world.capture_time_s)
