@@ -1,12 +1,758 @@
-"""Compiled (numba) kernels of the robust planner's hot path; the numpy code stays the reference.
+"""Compiled (numba) kernels of the robust planner's hot path; :mod:`robust` stays the reference.
 
-Filled in by the compiled-kernels work of issue 11; :func:`warm_up` compiles (or loads from the
-on-disk cache) every kernel, so a process calls it before it declares itself alive.
+:func:`plan_steps` runs the robust steps of one world-frame interval for N robots in one call,
+with scalar loops over robots and obstacles instead of ~150 numpy calls per step: the flow of
+:mod:`kernel` (circle theorem, exterior-branch inverse Joukowsky, eq. 15 on the k nearest), the
+margin-band escape, arrival, turning and acceleration limits, both brakes and the refusal of
+steps into a hard limit, each written after its numpy function in :mod:`robust` (named in the
+comments) and tested against it to 1e-9 (``tests/test_jit.py``).
+
+What stays in numpy: a robot that stalls asks the grid for a detour (:func:`robust._detour_target`);
+:func:`plan_steps` then returns early and :func:`robust.plan_interval` runs that one step with
+:func:`robust.step` before it hands the rest back. Batch-level choices of the numpy step (run the
+escape for every robot when any one is in a band, refuse steps only then, brake for the region
+only when any robot may reach it) are kept, so both give the same numbers for a whole team.
+
+Complex divisions are written with real arithmetic (:func:`_div`): numba raises
+ZeroDivisionError on a complex division by zero even with ``error_model="numpy"`` (a robot
+exactly on its target), where numpy gives a non-finite value that the step then replaces.
+
+Shapes: N robots; obstacle arrays are ``(L, M)`` with ``L`` 1 (shared by all robots) or N.
 """
 
 from __future__ import annotations
 
+import math
 
-def warm_up() -> float:
-    """Compile or load every kernel once; returns the seconds it took."""
-    return 0.0
+import numba
+import numpy as np
+
+JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+NORMAL, ESCAPING, DETOUR, ARRIVED = 0, 1, 2, 3  # robust.MODE_NAMES
+HEADING_AWAY_RAD = math.radians(172.0)  # robust.HEADING_AWAY_RAD
+TWO_PI = 2.0 * math.pi
+MIN_WEIGHT_DISTANCE_M = 1e-9  # planner.MIN_WEIGHT_DISTANCE_M
+SIDES = np.array([-1.0 + 0j, 1.0 + 0j, -1j, 1j])  # robust.SIDES: outward normals of a rectangle
+EXIT_SAMPLES = np.linspace(0.1, 1.0, 8)  # robust._exit_blocked's points along a way out
+
+# the float parameters, in this order (see pack_params)
+(
+    H,
+    V,
+    QE,
+    QS,
+    D,
+    MAX_ACCEL,
+    MAX_DECEL,
+    MAX_YAW,
+    STOP_RADIUS,
+    ESCAPE_SPEED,
+    APPROACH_SPEED,
+    STALL_TIME,
+    FINAL_HEADING,
+) = range(13)
+
+
+def pack_params(params) -> np.ndarray:
+    """A :class:`robust.RobustParams` as the float array the kernels read (nan: no final heading)."""
+    f = params.flow
+    final = np.nan if params.final_heading_rad is None else params.final_heading_rad
+    return np.array(
+        [
+            f.step_s,
+            f.V_mps,
+            f.Qe,
+            f.Qs,
+            f.d_m,
+            params.max_accel_mps2,
+            params.max_decel_mps2,
+            params.max_yaw_rate_radps,
+            params.stop_radius_m,
+            params.escape_speed_mps,
+            params.approach_speed_mps,
+            params.stall_time_s,
+            final,
+        ]
+    )
+
+
+# -- scalar helpers with numpy's semantics ---------------------------------------------------------
+
+
+@numba.njit(**JIT)
+def _div(a, b):
+    """``a / b`` for complex numbers, inf or nan instead of an exception when ``b`` is 0."""
+    den = b.real * b.real + b.imag * b.imag
+    return complex((a.real * b.real + a.imag * b.imag) / den, (a.imag * b.real - a.real * b.imag) / den)
+
+
+@numba.njit(**JIT)
+def _maximum(a, b):
+    """np.maximum: nan if either is nan."""
+    if a != a or b != b:
+        return math.nan
+    return a if a >= b else b
+
+
+@numba.njit(**JIT)
+def _minimum(a, b):
+    """np.minimum: nan if either is nan."""
+    if a != a or b != b:
+        return math.nan
+    return a if a <= b else b
+
+
+@numba.njit(**JIT)
+def _fmin(a, b):
+    """np.fmin: the other one if one is nan."""
+    if a != a:
+        return b
+    if b != b:
+        return a
+    return a if a <= b else b
+
+
+@numba.njit(**JIT)
+def _fmax(a, b):
+    """np.fmax: the other one if one is nan."""
+    if a != a:
+        return b
+    if b != b:
+        return a
+    return a if a >= b else b
+
+
+@numba.njit(**JIT)
+def _sign(x):
+    """np.sign of a float (nan stays nan)."""
+    if x > 0:
+        return 1.0
+    if x < 0:
+        return -1.0
+    return x  # 0.0, -0.0 or nan
+
+
+@numba.njit(**JIT)
+def _wrap(angle):
+    """planner.wrap_angle: to [-pi, pi)."""
+    return (angle + math.pi) % TWO_PI - math.pi
+
+
+@numba.njit(**JIT)
+def _angle(w):
+    return math.atan2(w.imag, w.real)
+
+
+@numba.njit(**JIT)
+def _unit(velocity, heading):
+    """robust._unit: unit vector along ``velocity``; ``heading`` where it is zero or not finite."""
+    speed = abs(velocity)
+    if math.isfinite(speed) and speed > 1e-300:
+        return _div(velocity, complex(speed, 0.0))
+    return heading
+
+
+# -- the flow (kernel.flow) ------------------------------------------------------------------------
+
+
+@numba.njit(**JIT)
+def _flow_row(z, heading, target, row, prep, qe, qs, d_m, eq6, nearest_k, work):
+    """kernel.flow for one robot with the confocal weighting: the (total, sink) velocities; the
+    eq. 15 distances (M,) are left in ``work[0]``.
+
+    ``prep``: the (L, M) arrays (rot, crot, four_lam2, lam2, r, r2, turn) of kernel.Prepared;
+    ``work``: (5, M) scratch (distances, p, alpha, and the real and imaginary parts unused).
+    """
+    rot, crot, four_lam2, lam2, r, r2, turn = prep
+    m_count = rot.shape[1]
+    dist, p, alpha = work[0], work[1], work[2]
+    source = z - d_m * heading
+    total_src = 0j
+    total_sink = 0j
+    terms_src = np.empty(m_count, dtype=np.complex128)
+    terms_sink = np.empty(m_count, dtype=np.complex128)
+    for m in range(m_count):
+        ro, cr, rr, rr2 = rot[row, m], crot[row, m], r[row, m], r2[row, m]
+        fl, l2 = complex(four_lam2[row, m], 0.0), complex(lam2[row, m], 0.0)
+        lz, ls, lt = z * ro - cr, source * ro - cr, target * ro - cr
+        # the exterior branch of the inverse Joukowsky map: the principal root's cut is the focal segment
+        zc = lz * (0.5 + 0.5 * np.sqrt(1.0 - _div(fl, lz * lz)))
+        sc = ls * (0.5 + 0.5 * np.sqrt(1.0 - _div(fl, ls * ls)))
+        tc = lt * (0.5 + 0.5 * np.sqrt(1.0 - _div(fl, lt * lt)))
+        jprime = 1.0 - _div(l2, zc * zc)
+        to_world = (jprime if eq6 else _div(1.0 + 0j, jprime.conjugate())) * turn[row, m]
+        c2 = complex(rr2, 0.0)
+        d_src = _div(1.0 + 0j, zc - sc) - _div(c2, zc * (c2 - sc.conjugate() * zc))
+        d_sink = _div(1.0 + 0j, zc - tc) - _div(c2, zc * (c2 - tc.conjugate() * zc))
+        terms_src[m] = to_world * d_src.conjugate()
+        terms_sink[m] = to_world * d_sink.conjugate()
+        radius = abs(zc)
+        foot = zc * (rr / radius)
+        dist[m] = math.copysign(abs(lz - (foot + _div(l2, foot))), radius - rr)
+    _weights(dist, nearest_k, p, alpha)
+    for m in range(m_count):
+        total_src += alpha[m] * terms_src[m]
+        total_sink += alpha[m] * terms_sink[m]
+    sink = qe * (total_sink / TWO_PI)
+    total = sink + qs * (total_src / TWO_PI) if qs != 0.0 else sink
+    return total, sink
+
+
+@numba.njit(**JIT)
+def _weights(dist, nearest_k, p, alpha):
+    """kernel.weights into ``alpha`` (M,): eq. 15 for the k nearest (k <= 0: all), each exact."""
+    m_count = dist.shape[0]
+    for m in range(m_count):
+        d = _maximum(dist[m], MIN_WEIGHT_DISTANCE_M)
+        p[m] = (d * d) * (d * d)
+        alpha[m] = 0.0
+    if nearest_k <= 0 or nearest_k >= m_count:
+        for i in range(m_count):
+            alpha[i] = 2.0 * _product(p, p[i])
+    else:
+        for i in np.argsort(p)[:nearest_k]:
+            alpha[i] = 2.0 * _product(p, p[i])
+
+
+@numba.njit(**JIT)
+def _product(p, p_i):
+    prod = 1.0
+    for j in range(p.shape[0]):
+        prod *= p[j] / (p_i + p[j])
+    return prod
+
+
+@numba.njit(**JIT)
+def _free_flow(z, heading, target, qe, qs, d_m):
+    """robust._flow with no obstacle: planner.free_velocity with and without the source."""
+    sink = (_div(complex(qe, 0.0), TWO_PI * (z - target))).conjugate()
+    if qs == 0.0:
+        return sink, sink
+    source = z - d_m * heading
+    return (
+        _div(complex(qe, 0.0), TWO_PI * (z - target)) + _div(complex(qs, 0.0), TWO_PI * (z - source))
+    ).conjugate(), sink
+
+
+# -- regions (robust._off_field, _in_defense, _defense_exits) ------------------------------------------
+
+
+@numba.njit(**JIT)
+def _off_field(z, hx, hy, margin):
+    return abs(z.real) > hx - margin or abs(z.imag) > hy - margin
+
+
+@numba.njit(**JIT)
+def _in_rect(z, rect, grow):
+    x, y = z.real, z.imag
+    return x > rect[0] - grow and x < rect[1] + grow and y > rect[2] - grow and y < rect[3] + grow
+
+
+@numba.njit(**JIT)
+def _in_region_band(z, has_field, hx, hy, defense, margin):
+    """robust._in_region_band for one robot."""
+    if has_field and _off_field(z, hx, hy, margin):
+        return True
+    for k in range(defense.shape[0]):  # noqa: SIM110 (no generators in nopython mode)
+        if _in_rect(z, defense[k], margin):
+            return True
+    return False
+
+
+@numba.njit(**JIT)
+def _defense_exits(z, rect, grow, exits):
+    """robust._defense_exits for one robot into ``exits`` (4,); returns whether it is inside."""
+    x0, x1, y0, y1 = rect[0], rect[1], rect[2], rect[3]
+    exits[0] = z.real - (x0 - grow)
+    exits[1] = (x1 + grow) - z.real
+    exits[2] = z.imag - (y0 - grow)
+    exits[3] = (y1 + grow) - z.imag
+    inside = exits[0] > 0 and exits[1] > 0 and exits[2] > 0 and exits[3] > 0
+    exits[1 if abs(x1) > abs(x0) else 0] = np.inf  # the goal-line side is no way out
+    return inside
+
+
+@numba.njit(**JIT)
+def _implicit(z, center, a, b, turn):
+    """``(x/a)^2 + (y/b)^2`` of ``z`` in one ellipse's frame: < 1 inside."""
+    local = _div(z - center, turn)
+    return (local.real / a) ** 2 + (local.imag / b) ** 2
+
+
+# -- the escape (robust._escape, _exit_blocked, _blend_escape) -----------------------------------------
+
+
+@numba.njit(**JIT)
+def _escape(z, i, shapes, n_soft, active, has_active, hard, has_field, hx, hy, defense, margin):
+    """robust._escape for robot ``i``: the unit way out of every band it is in, and the depth.
+
+    ``shapes``: the flow set's (center, a, b, turn), soft ellipses first; ``hard``: likewise.
+    """
+    center, a, b, turn = shapes
+    row = i if center.shape[0] > 1 else 0
+    arow = i if active.shape[0] > 1 else 0
+    depth = 0.0
+    push = 0j
+    for m in range(n_soft):
+        if has_active and not active[arow, m]:
+            continue
+        tu = turn[row, m]
+        local = _div(z - center[row, m], tu)
+        am, bm = a[row, m], b[row, m]
+        f = (local.real / am) ** 2 + (local.imag / bm) ** 2
+        if f < 1.0:
+            d = (1.0 - math.sqrt(f)) * bm + 1e-9
+            grad = complex(local.real / am**2, local.imag / bm**2) * tu
+            norm = abs(grad)
+            outward = _div(grad, complex(norm, 0.0)) if norm > 0 else 1.0 + 0j
+            push += d * outward
+            depth = max(depth, d)
+    if has_field:
+        over_x, over_y = abs(z.real) - (hx - margin), abs(z.imag) - (hy - margin)
+        push -= _sign(z.real) * max(over_x, 0.0) + 1j * _sign(z.imag) * max(over_y, 0.0)
+        depth = _maximum(depth, _maximum(over_x, over_y))
+    exits = np.empty(4)
+    for k in range(defense.shape[0]):
+        if not _defense_exits(z, defense[k], margin, exits):
+            continue
+        deeper, other = _exit_blocked(z, i, exits, hard)
+        for pass_ in range(2):  # a side with nothing in the way, then one that leads out of the shape
+            free = np.empty(4)
+            any_free = False
+            for s in range(4):
+                blocked = deeper[s] or other[s] if pass_ == 0 else deeper[s]
+                free[s] = np.inf if blocked else exits[s]
+                any_free = any_free or math.isfinite(free[s])
+            if any_free:
+                exits[:] = free
+        best = 0
+        for s in range(1, 4):
+            if exits[s] < exits[best]:
+                best = s
+        d = exits[best]
+        push += d * SIDES[best]
+        depth = _maximum(depth, d)
+    norm = abs(push)
+    return (_div(push, complex(norm, 0.0)) if norm > 0 else 0j), depth
+
+
+@numba.njit(**JIT)
+def _exit_blocked(z, i, exits, hard):
+    """robust._exit_blocked for robot ``i``: whether each side's way out goes deeper into a hard
+    shape it is in, and whether it runs into another; two (4,) bool arrays."""
+    center, a, b, turn = hard
+    deeper = np.zeros(4, dtype=np.bool_)
+    other = np.zeros(4, dtype=np.bool_)
+    row = i if center.shape[0] > 1 else 0
+    for m in range(center.shape[1]):
+        c, am, bm, tu = center[row, m], a[row, m], b[row, m], turn[row, m]
+        now = _implicit(z, c, am, bm, tu)
+        for s in range(4):
+            reach = exits[s] if math.isfinite(exits[s]) else 0.0
+            for t in EXIT_SAMPLES:
+                f = _implicit(z + (SIDES[s] * reach) * t, c, am, bm, tu)
+                if now < 1.0 and f < now - 1e-9:
+                    deeper[s] = True
+                if now >= 1.0 and f < 1.0:
+                    other[s] = True
+    return deeper, other
+
+
+@numba.njit(**JIT)
+def _blend_escape(direction, escape, depth, margin):
+    """robust._blend_escape for one robot."""
+    if not depth > 0:
+        return direction
+    along = direction * escape.conjugate()
+    inward = min(along.real, 0.0)
+    slide = direction - inward * escape
+    if abs(slide) < 0.5:
+        slide = escape * (1j if along.imag >= 0 else -1j)
+    w = min(max(depth / margin, 0.0), 1.0)
+    blended = (1.0 - w) * slide + w * escape
+    norm = abs(blended)
+    return _div(blended, complex(norm, 0.0)) if norm > 1e-12 else escape
+
+
+# -- speed (robust._steer, _wanted_speed, _accelerate, _brake_ahead, _brake_for_region) -----------------
+
+
+@numba.njit(**JIT)
+def _steer(theta, heading_error, goal_error, in_band, special, arrived, prm):
+    """robust._steer for one robot: (turn, heading_error, turn_error, reverse)."""
+    if not math.isfinite(heading_error):
+        heading_error = 0.0
+    if not math.isfinite(goal_error):
+        goal_error = 0.0
+    if goal_error > HEADING_AWAY_RAD and not special:
+        heading_error = math.pi / 2  # break the symmetry: turn left
+    if arrived:
+        final = prm[FINAL_HEADING]
+        heading_error = 0.0 if final != final else _wrap(final - theta)
+    reverse = in_band and abs(heading_error) > math.pi / 2 + 0.2
+    if reverse:
+        heading_error = _wrap(heading_error + math.pi)
+    size = abs(heading_error)
+    if size > math.pi - 0.15:
+        heading_error = size  # no flip-flop
+    limit = prm[MAX_YAW] * prm[H]
+    turn = min(max(heading_error, -limit), limit)
+    turn_error = size if special else max(goal_error, size)
+    return turn, heading_error, turn_error, reverse
+
+
+@numba.njit(**JIT)
+def _wanted_speed(distance, heading_error, turn_error, in_band, arrived, prm):
+    """robust._wanted_speed for one robot."""
+    if arrived:
+        return 0.0
+    arrival = math.sqrt(2.0 * prm[MAX_DECEL] * max(distance - prm[STOP_RADIUS], 0.0))
+    turning = prm[V] * max(math.cos(turn_error), 0.0)
+    wanted = min(min(prm[V], arrival), turning)
+    if in_band:
+        wanted = min(wanted, prm[ESCAPE_SPEED] * max(math.cos(heading_error), 0.0))
+    return wanted
+
+
+@numba.njit(**JIT)
+def _accelerate(speed, wanted, prm):
+    """robust._accelerate for one robot."""
+    h = prm[H]
+    up = (prm[MAX_ACCEL] if speed >= 0 else prm[MAX_DECEL]) * h
+    down = (prm[MAX_DECEL] if speed > 0 else prm[MAX_ACCEL]) * h
+    return speed + min(max(wanted - speed, -down), up)
+
+
+@numba.njit(**JIT)
+def _brake_ahead(speed, previous, clearance, closing, prm):
+    """robust._brake_ahead for one robot."""
+    if not closing > 1e-6:
+        return speed
+    stoppable = math.sqrt(2.0 * prm[MAX_DECEL] * max(clearance, 0.0) + prm[APPROACH_SPEED] ** 2)
+    previous = abs(previous)
+    cap = _maximum(stoppable * previous / closing, previous - prm[MAX_DECEL] * prm[H])
+    return _sign(speed) * _minimum(abs(speed), cap)
+
+
+@numba.njit(**JIT)
+def _brake_for_region(z, theta, speed, previous, has_field, hx, hy, defense, prm):
+    """robust._brake_for_region for one robot."""
+    ahead = complex(math.cos(theta), math.sin(theta)) * (-1.0 if speed < 0 else 1.0)
+    x, y = z.real, z.imag
+    per_x = 1.0 / ahead.real if ahead.real != 0.0 else math.copysign(np.inf, ahead.real)
+    per_y = 1.0 / ahead.imag if ahead.imag != 0.0 else math.copysign(np.inf, ahead.imag)
+    distance = np.inf
+    if has_field:  # leaving the field rectangle from inside
+        exits = _fmin((math.copysign(hx, per_x) - x) * per_x, (math.copysign(hy, per_y) - y) * per_y)
+        distance = _maximum(exits, 0.0)
+    for k in range(defense.shape[0]):  # entering a rectangle from outside (slab method)
+        tx0, tx1 = (defense[k, 0] - x) * per_x, (defense[k, 1] - x) * per_x
+        ty0, ty1 = (defense[k, 2] - y) * per_y, (defense[k, 3] - y) * per_y
+        near = _maximum(_fmin(tx0, tx1), _fmin(ty0, ty1))
+        far = _minimum(_fmax(tx0, tx1), _fmax(ty0, ty1))
+        if near >= 0 and near <= far:
+            distance = _minimum(distance, near)
+    brake = prm[MAX_DECEL] * prm[H]
+    cap = math.sqrt(brake * brake + 2.0 * prm[MAX_DECEL] * distance) - brake if distance == distance else math.nan
+    cap = _maximum(cap, abs(previous) - brake)
+    return _sign(speed) * _minimum(abs(speed), cap)
+
+
+@numba.njit(**JIT)
+def near_limits(z, speed, has_field, hx, hy, defense, prm, steps):
+    """robust._near_limits: whether any robot may come within braking reach of the field edge or a
+    defense area in the next ``steps`` steps."""
+    if not has_field and defense.shape[0] == 0:
+        return False
+    h = prm[H]
+    for i in range(z.shape[0]):
+        top = _minimum(abs(speed[i]) + prm[MAX_ACCEL] * h * steps, prm[V])
+        reach = top * h * (steps + 1) + top * top / (2.0 * prm[MAX_DECEL])
+        x, y = z[i].real, z[i].imag
+        distance = np.inf
+        if has_field:
+            distance = _minimum(hx - abs(x), hy - abs(y))
+        for k in range(defense.shape[0]):
+            dx = _maximum(_maximum(defense[k, 0] - x, x - defense[k, 1]), 0.0)
+            dy = _maximum(_maximum(defense[k, 2] - y, y - defense[k, 3]), 0.0)
+            distance = _minimum(distance, math.hypot(dx, dy))
+        if distance < reach:
+            return True
+    return False
+
+
+@numba.njit(**JIT)
+def _refused(z, z_next, i, hard, active, has_active, has_field, hx, hy, defense):
+    """robust._refused for robot ``i``: the step breaks a hard limit it was not breaking."""
+    center, a, b, turn = hard
+    row = i if center.shape[0] > 1 else 0
+    arow = i if active.shape[0] > 1 else 0
+    now_in = False
+    after_in = False
+    for m in range(center.shape[1]):
+        if has_active and not active[arow, m]:
+            continue
+        now_in = now_in or _implicit(z, center[row, m], a[row, m], b[row, m], turn[row, m]) < 1.0
+        after_in = after_in or _implicit(z_next, center[row, m], a[row, m], b[row, m], turn[row, m]) < 1.0
+    if after_in and not now_in:
+        return True
+    if has_field and _off_field(z_next, hx, hy, 0.0) and not _off_field(z, hx, hy, 0.0):
+        return True
+    for k in range(defense.shape[0]):  # noqa: SIM110 (no generators in nopython mode)
+        if _in_rect(z_next, defense[k], 0.0) and not _in_rect(z, defense[k], 0.0):
+            return True
+    return False
+
+
+# -- the interval (robust.step, robust.plan_interval) ----------------------------------------------
+
+
+@numba.njit(**JIT)
+def plan_steps(
+    sc,
+    sf,
+    goal,
+    fc,
+    ff,
+    hc,
+    hf,
+    n_soft,
+    active,
+    has_active,
+    has_field,
+    hx,
+    hy,
+    defense,
+    margin,
+    prm,
+    nearest_k,
+    eq6,
+    near,
+    count,
+    oc,
+    of,
+):
+    """Up to ``count`` robust steps of N robots (robust.step, repeated as robust.plan_interval does).
+
+    Arguments are few flat arrays, because numba types each argument on every call and a tuple
+    costs far more there than an array:
+
+    * ``sc`` (3, N) complex: z, goal, detour target; ``sf`` (8, N): theta, speed, t, best
+      distance, time since progress, detour time left, clearance, detours. Updated in place.
+    * ``goal`` (N,): the reachable goals of this interval.
+    * ``fc`` (5, L, M) complex: kernel.Prepared's rot, crot, turn (parked), the flow set's centre and
+      turn; ``ff`` (6, L, M): four_lam2, lam2, r, r2, and the flow set's a and b. Soft shapes first
+      (``n_soft``), then plates. ``hc`` (2, Lh, Mh): hard centres and turns; ``hf``: a and b.
+    * ``active`` (L, M) bool, read when ``has_active``: which shapes count for each robot.
+    * the region: field half extents ``hx, hy`` (when ``has_field``), ``defense`` (K, 4), ``margin``.
+    * ``prm``: :func:`pack_params`; ``near``: whether the region brake applies (robust._near_limits).
+    * ``oc`` (N,) complex: the last step's velocity; ``of`` (3, N): travelled distance and turned
+      angle (accumulated), the last step's mode.
+
+    Returns the number of steps taken: fewer than ``count`` when a robot stalled and needs a
+    grid detour, which only the numpy step plans; the state is then that of the step before.
+    """
+    z, state_goal, detour_target = sc[0], sc[1], sc[2]
+    theta, speed, t, best, since, detour_left, clearance = sf[0], sf[1], sf[2], sf[3], sf[4], sf[5], sf[6]
+    prep = (fc[0], fc[1], ff[0], ff[1], ff[2], ff[3], fc[2])
+    shapes = (fc[3], ff[4], ff[5], fc[4])
+    hard = (hc[0], hf[0], hf[1], hc[1])
+    travelled, turned, mode_out, velocity_out = of[0], of[1], of[2], oc
+    n = z.shape[0]
+    m_count = fc.shape[2]
+    h = prm[H]
+    work = np.empty((3, max(m_count, 1)))
+    wanted = np.empty(n, dtype=np.complex128)
+    sink = np.empty(n, dtype=np.complex128)
+    clear = np.empty(n)
+    distance = np.empty(n)
+    in_band = np.empty(n, dtype=np.bool_)
+    new_best = np.empty(n)
+    new_since = np.empty(n)
+    new_left = np.empty(n)
+    for k in range(count):
+        # progress (robust._track_progress); a stall needs the grid: hand the step back
+        for i in range(n):
+            distance[i] = abs(goal[i] - z[i])
+            new_goal = not (abs(goal[i] - state_goal[i]) <= 1e-9)
+            b = distance[i] if new_goal else best[i]
+            improved = distance[i] < b - 0.05
+            new_best[i] = distance[i] if improved else b
+            new_since[i] = 0.0 if (new_goal or improved) else since[i] + h
+            left = detour_left[i]
+            reached = False
+            if left > 0:
+                if new_goal:
+                    left = 0.0
+                reached = left > 0 and abs(detour_target[i] - z[i]) < 0.15
+                if reached:
+                    left = 0.0
+            new_left[i] = left
+            stalled = new_since[i] > prm[STALL_TIME] and distance[i] > 2 * prm[STOP_RADIUS] + 0.05 and left <= 0
+            if stalled or reached:
+                return k
+        any_detour = False
+        any_band = False
+        for i in range(n):  # the flow (robust._flow) and who is in a band
+            heading = complex(math.cos(theta[i]), math.sin(theta[i]))
+            detouring = new_left[i] > 0
+            any_detour = any_detour or detouring
+            target = detour_target[i] if detouring else goal[i]
+            if m_count:
+                row = i if fc.shape[1] > 1 else 0
+                wanted[i], sink[i] = _flow_row(
+                    z[i], heading, target, row, prep, prm[QE], prm[QS], prm[D], eq6, nearest_k, work
+                )
+                c = np.inf
+                for m in range(n_soft):
+                    c = _minimum(c, work[0, m])
+                clear[i] = c
+            else:
+                wanted[i], sink[i] = _free_flow(z[i], heading, target, prm[QE], prm[QS], prm[D])
+                clear[i] = np.inf
+            if detouring:  # a detour waypoint is in plain sight: head straight at it
+                wanted[i] = detour_target[i] - z[i]
+            in_band[i] = clear[i] < 0 or _in_region_band(z[i], has_field, hx, hy, defense, margin)
+            any_band = any_band or in_band[i]
+        for i in range(n):
+            zi, th = z[i], theta[i]
+            heading = complex(math.cos(th), math.sin(th))
+            detouring = new_left[i] > 0
+            w = wanted[i]
+            if any_band:
+                escape, depth = _escape(
+                    zi, i, shapes, n_soft, active, has_active, hard, has_field, hx, hy, defense, margin
+                )
+                w = _blend_escape(_unit(w, heading), escape, depth, margin)
+            heading_error = _angle(w * heading.conjugate())
+            goal_error = abs(_angle(sink[i] * heading.conjugate()))  # the source only delays this turn
+            closing = (clearance[i] - clear[i]) / h
+            arrived = distance[i] <= prm[STOP_RADIUS] and not detouring
+            special = in_band[i] or detouring
+            turn, heading_error, turn_error, reverse = _steer(
+                th, heading_error, goal_error, in_band[i], special, arrived, prm
+            )
+            theta_next = th + turn
+            wanted_speed = _wanted_speed(distance[i], heading_error, turn_error, in_band[i], arrived, prm)
+            if reverse:
+                wanted_speed = -wanted_speed
+            v = _brake_ahead(_accelerate(speed[i], wanted_speed, prm), speed[i], clear[i], closing, prm)
+            if near:
+                v = _brake_for_region(zi, theta_next, v, speed[i], has_field, hx, hy, defense, prm)
+            velocity = v * complex(math.cos(theta_next), math.sin(theta_next))
+            z_next = zi + h * velocity
+            blocked = False
+            if any_band:  # only near a hard shape can a step of V h < margin reach one
+                blocked = _refused(zi, z_next, i, hard, active, has_active, has_field, hx, hy, defense)
+                if blocked:
+                    z_next, v, velocity = zi, 0.0, 0j
+            mode = ARRIVED if arrived else NORMAL
+            if in_band[i]:
+                mode = ESCAPING
+            elif detouring:
+                mode = DETOUR
+            theta_wrapped = _wrap(theta_next)
+            travelled[i] += v * h
+            turned[i] += _wrap(theta_wrapped - th)
+            mode_out[i], velocity_out[i] = mode, velocity
+            z[i], theta[i], speed[i], t[i] = z_next, theta_wrapped, v, t[i] + h
+            state_goal[i], best[i], since[i] = goal[i], new_best[i], new_since[i]
+            detour_left[i] = max(new_left[i] - h, 0.0) if any_detour else new_left[i]
+            clearance[i] = clear[i]
+    return count
+
+
+@numba.njit(**JIT)
+def targets_clear(goal, soft_c, soft_f, has_field, hx, hy, defense, margin):
+    """Whether no goal (N,) lies in a soft shape, off the field's soft rectangle or in a defense
+    area's band: then robust.reachable_target leaves every goal where it is. ``soft_c`` (2, 1, M):
+    centres and turns of the soft shapes; ``soft_f``: their a and b."""
+    center, turn, a, b = soft_c[0], soft_c[1], soft_f[0], soft_f[1]
+    eps = 1e-3
+    for i in range(goal.shape[0]):
+        g = goal[i]
+        for m in range(center.shape[1]):
+            if _implicit(g, center[0, m], a[0, m], b[0, m], turn[0, m]) < 1.0:
+                return False
+        if has_field and _off_field(g, hx, hy, margin + eps):
+            return False
+        exits = np.empty(4)
+        for k in range(defense.shape[0]):
+            if _defense_exits(g, defense[k], margin + eps, exits):
+                return False
+    return True
+
+
+# -- offset shapes (offset._ellipse_growth_m) ---------------------------------------------------------
+
+
+@numba.njit(**JIT)
+def ellipse_growth_m(
+    a, b, delta, floor, cos2, sin2, radial_factor, tangential_factor, sin2_mid, cos_mid, sin_mid, bisections, safety
+):
+    """offset._ellipse_growth_m for non-circles (n,): the growth of both semi-axes, m.
+
+    The angle tables (K + 1 normals, K mid-angles) and factors come from :mod:`offset`, computed
+    there with numpy, so both versions do the same arithmetic on the same numbers.
+    """
+    n, k = a.shape[0], sin2_mid.shape[0]
+    grow = np.empty(n)
+    x2 = np.empty(k)
+    y2 = np.empty(k)
+    for i in range(n):
+        ai, bi = a[i], b[i]
+        d = max(delta[i], floor * ai)
+        lo, hi = -np.inf, -np.inf
+        h_prev = math.sqrt((ai * ai) * cos2[0] + (bi * bi) * sin2[0])
+        for j in range(k):
+            h_next = math.sqrt((ai * ai) * cos2[j + 1] + (bi * bi) * sin2[j + 1])
+            hsum = h_prev + h_next
+            radial = (hsum + 2.0 * d) * radial_factor
+            tangential = (tangential_factor * (ai * ai - bi * bi)) * (sin2_mid[j] / hsum)
+            x = radial * cos_mid[j] - tangential * sin_mid[j]
+            y = radial * sin_mid[j] + tangential * cos_mid[j]
+            x2[j], y2[j] = x * x, y * y
+            lo = max(lo, max(x - ai, y - bi))
+            hi = max(hi, max(SQRT2 * x - ai, SQRT2 * y - bi))
+            h_prev = h_next
+        lo = max(lo, d)
+        hi = max(hi, lo)
+        for _ in range(bisections):
+            mid = 0.5 * (lo + hi)
+            big_a = ai + mid
+            ratio = (big_a / (bi + mid)) ** 2
+            worst = -np.inf
+            for j in range(k):
+                worst = max(worst, x2[j] + y2[j] * ratio)
+            if worst <= big_a * big_a:
+                hi = mid
+            else:
+                lo = mid
+        g = max(hi * (1.0 + safety) + safety * 1e-3 * ai, delta[i])
+        grow[i] = g if delta[i] > 0 else 0.0
+    return grow
+
+
+SQRT2 = math.sqrt(2.0)
+
+
+def warm_up() -> None:
+    """Compile (or load from the on-disk cache) every kernel for the types the planner passes.
+
+    A process calls it before it declares itself alive, so no robot waits for the compiler.
+    """
+    from team_planner import robust  # the planner's own entry points, so every signature is the one used
+
+    model = robust.safety_model(
+        _warm_obstacles(), 0.09, 0.05, (12.0, 9.0), [(complex(-6.0, 0.0), 1.8, 3.6), (complex(6.0, 0.0), 1.8, 3.6)]
+    )
+    params = robust.RobustParams()
+    for teammates, z in ((False, np.array([0.3 + 0.1j])), (True, np.array([0.3 + 0.1j, -1.0 + 0.5j]))):
+        state = robust.initial_state(z, np.zeros(z.shape))
+        robust.plan_interval(state, np.full(z.shape, 2.0 + 0j), model, params, 1 / 60, teammates=teammates)
+
+
+def _warm_obstacles():
+    from team_planner.obstacles import ellipses
+
+    return ellipses(np.array([1.0 + 0j]), 0.3, 0.2, 0.1)

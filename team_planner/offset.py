@@ -61,6 +61,7 @@ import math
 
 import numpy as np
 
+from team_planner import jit
 from team_planner.obstacles import Obstacles
 
 _NORMALS = 64  # support lines per quadrant, at uniform normal angles
@@ -169,8 +170,27 @@ def _growth_m(a, b, delta):
     grow = delta.copy()  # circles grow by exactly the offset; only the others need the polygon
     odd = a != b
     if odd.any():
-        grow[odd] = _ellipse_growth_m(a[odd], b[odd], delta[odd])
+        grow[odd] = _compiled_growth_m(a[odd], b[odd], delta[odd])
     return grow.reshape(shape)
+
+
+def _angle_tables():
+    """The normals' and mid-angles' tables of :func:`_polygon_vertices`, computed as it does."""
+    theta = np.linspace(0.0, 0.5 * math.pi, _NORMALS + 1)
+    cos2, sin2 = np.cos(theta) ** 2, np.sin(theta) ** 2
+    cos2[-1], sin2[-1] = 0.0, 1.0
+    half = 0.5 * theta[1]
+    mid = theta[:-1] + half
+    return cos2, sin2, 0.5 / math.cos(half), -math.cos(half), np.sin(2.0 * mid), np.cos(mid), np.sin(mid)
+
+
+_TABLES = _angle_tables()
+
+
+def _compiled_growth_m(a, b, delta):
+    """:func:`_ellipse_growth_m` in :func:`jit.ellipse_growth_m` (the same arithmetic, compiled)."""
+    a, b, delta = (np.ascontiguousarray(v, dtype=float) for v in (a, b, delta))
+    return jit.ellipse_growth_m(a, b, delta, _FLOOR, *_TABLES, _BISECTIONS, _SAFETY)
 
 
 def _ellipse_growth_m(a, b, delta):

@@ -34,6 +34,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from team_planner import jit
 from team_planner.grid import farthest_visible, free_cells, grid_path
 from team_planner.kernel import Prepared, prepare
 from team_planner.kernel import flow as fused_flow
@@ -139,9 +140,24 @@ class ObstacleSets:
     n_soft: int
     active: np.ndarray | None
     prepared: Prepared = field(init=False, repr=False)
+    compiled: tuple = field(init=False, repr=False)  # the same arrays as jit.plan_steps reads them
 
     def __post_init__(self):
-        object.__setattr__(self, "prepared", prepare(self.flow, self.active))
+        prep = prepare(self.flow, self.active)
+        object.__setattr__(self, "prepared", prep)
+        flow_c = _rows(prep.rot, prep.crot, prep.turn, self.flow.center, self.flow.turn)
+        flow_f = _rows(prep.four_lam2, prep.lam2, prep.r, prep.r2, self.flow.a_m, self.flow.b_m)
+        hard_c, hard_f = _rows(self.hard.center, self.hard.turn), _rows(self.hard.a_m, self.hard.b_m)
+        active = NO_MASK if self.active is None else self.active
+        object.__setattr__(self, "compiled", (flow_c, flow_f, hard_c, hard_f, active, self.active is not None))
+
+
+NO_MASK = np.ones((1, 1), dtype=bool)
+
+
+def _rows(*arrays) -> np.ndarray:
+    """Arrays of one shape, (M,) or (L, M), stacked as (len(arrays), L, M) (L = 1 for a shared set)."""
+    return np.stack([np.atleast_2d(a) for a in arrays])
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -165,6 +181,7 @@ class SafetyModel:
     margin_m: float
     robot_radius_m: float
     static_sets: ObstacleSets | None = None  # the arrays a step uses when no teammate is added
+    compiled: tuple | None = None  # the soft shapes and the region as the jit kernels read them
 
 
 def safety_model(
@@ -213,7 +230,9 @@ def with_obstacles(region: SafetyModel, physical: Obstacles, cache: dict | None 
     hard = offset_containing(physical, region.robot_radius_m, cache) if len(physical) else EMPTY
     soft = offset_containing(hard, region.margin_m, cache) if len(hard) else EMPTY
     static_sets = ObstacleSets(Obstacles.concat(soft, region.plates), hard, len(soft), None)
-    return replace(region, hard=hard, soft=soft, static_sets=static_sets)
+    model = replace(region, hard=hard, soft=soft, static_sets=static_sets)
+    object.__setattr__(model, "compiled", _compiled_model(model))
+    return model
 
 
 def _defense_rect(center, depth_m, width_m, grow_m):
@@ -786,14 +805,24 @@ class Command:
 
 
 def plan_interval(
-    state: RobotState, target, model: SafetyModel, params: RobustParams, until_t_s: float, teammates: bool = True
+    state: RobotState,
+    target,
+    model: SafetyModel,
+    params: RobustParams,
+    until_t_s: float,
+    teammates: bool = True,
+    compiled: bool = True,
 ):
     """Run robust steps of h until the planner's clock reaches ``until_t_s`` (at least one).
 
     The frame-rate independent entry point: a world frame arrives, the caller puts the observed
     poses into ``state`` and asks for the interval to the next frame. Returns the new state and
     the :class:`Command` (average forward speed and yaw rate over the planned interval).
+    ``compiled``: run the steps in :mod:`jit` (the confocal weighting; others always run here);
+    False runs this module's numpy steps, the reference the compiled ones are tested against.
     """
+    if compiled and params.flow.weighting == "confocal":
+        return _compiled_interval(state, target, model, params, until_t_s, teammates)
     goal, adjusted = reachable_target(np.broadcast_to(target, state.z.shape), model)
     h = params.flow.step_s
     count = max(1, round((until_t_s - float(state.t_s.max())) / h))
@@ -811,3 +840,89 @@ def plan_interval(
         travelled / duration, turned / duration, diag.velocity_mps, state.theta_rad, diag.mode, goal, adjusted, count
     )
     return state, command
+
+
+def _compiled_interval(state: RobotState, target, model: SafetyModel, params: RobustParams, until_t_s, teammates):
+    """:func:`plan_interval` with the steps in :func:`jit.plan_steps`; a stalled robot's step (the
+    grid detour) runs in :func:`step`."""
+    n = state.z.shape[0]
+    soft, region = model.compiled or _compiled_model(model)
+    goal = np.array(np.broadcast_to(target, (n,)), dtype=complex)
+    if jit.targets_clear(goal, *soft, *region):
+        adjusted = np.zeros(n, dtype=bool)
+    else:
+        goal, adjusted = reachable_target(goal, model)
+    h = params.flow.step_s
+    count = max(1, round((until_t_s - float(state.t_s.max())) / h))
+    sets = obstacle_sets(model, state.z, teammates)
+    flow_c, flow_f, hard_c, hard_f, active, has_active = sets.compiled
+    prm = _packed(params)
+    near = jit.near_limits(state.z, state.speed_mps, *region[:4], prm, count)
+    sc, sf = _pack_state(state)
+    oc, of = np.zeros(n, dtype=complex), np.zeros((3, n))
+    k, eq6 = params.nearest_k or 0, params.flow.velocity_map == "eq6"
+    done = 0
+    while True:
+        done += jit.plan_steps(
+            sc, sf, goal, flow_c, flow_f, hard_c, hard_f, sets.n_soft, active, has_active, *region, prm, k, eq6, near,
+            count - done, oc, of,
+        )  # fmt: skip
+        if done >= count:
+            break
+        # a robot stalled: this step plans a grid detour, which only the numpy step does
+        before = _unpack_state(sc, sf)
+        after, diag = step(before, goal, sets, model, params, near)
+        of[0] += after.speed_mps * h
+        of[1] += wrap_angle(after.theta_rad - before.theta_rad)
+        of[2], oc[:] = diag.mode, diag.velocity_mps
+        sc, sf = _pack_state(after)
+        done += 1
+    state = _unpack_state(sc, sf)
+    duration = count * h
+    mode = of[2].astype(int)
+    command = Command(of[0] / duration, of[1] / duration, oc, state.theta_rad, mode, goal, adjusted, count)
+    return state, command
+
+
+def _pack_state(state: RobotState) -> tuple[np.ndarray, np.ndarray]:
+    """``state`` as :func:`jit.plan_steps` reads it: (3, N) complex and (8, N) float, new arrays."""
+    s = state
+    sc = np.array([s.z, s.goal, s.detour_target], dtype=complex)
+    sf = np.array(
+        [
+            s.theta_rad,
+            s.speed_mps,
+            s.t_s,
+            s.best_distance_m,
+            s.since_progress_s,
+            s.detour_left_s,
+            s.clearance_m,
+            s.detours,
+        ],
+        dtype=float,
+    )
+    return sc, sf
+
+
+def _unpack_state(sc: np.ndarray, sf: np.ndarray) -> RobotState:
+    return RobotState(sc[0], sf[0], sf[1], sf[2], sc[1], sf[3], sf[4], sf[5], sc[2], sf[7].astype(np.int64), sf[6])
+
+
+def _compiled_model(model: SafetyModel) -> tuple:
+    """The soft shapes and the region as :mod:`jit` reads them: ``(soft_c, soft_f)`` (see
+    :func:`jit.targets_clear`) and ``(has_field, hx, hy, defense, margin)``."""
+    half = model.field_half
+    region = (half is not None, 0.0 if half is None else half.real, 0.0 if half is None else half.imag)
+    soft = (_rows(model.soft.center, model.soft.turn), _rows(model.soft.a_m, model.soft.b_m))
+    return soft, (*region, np.ascontiguousarray(model.defense, dtype=float), model.margin_m)
+
+
+_PACKED: dict = {}
+
+
+def _packed(params: RobustParams) -> np.ndarray:
+    """:func:`jit.pack_params`, once per parameter set."""
+    packed = _PACKED.get(params)
+    if packed is None:
+        packed = _PACKED.setdefault(params, jit.pack_params(params))
+    return packed

@@ -11,7 +11,12 @@ ALLOWED = {"__future__", "dataclasses", "math", "numpy", "team_planner", "typing
 SHELL = "cli"  # team_planner.cli is the process shell around the core
 # the one wire-schema module owns the encoding (pure bytes in, bytes out); compiled kernels and the
 # optimal assignment come from their standard libraries (numba, scipy), still no I/O
-ALSO_ALLOWED = {"protocol.py": {"msgpack", "msgspec"}, "jit.py": {"numba"}, "coordination.py": {"scipy"}}
+ALSO_ALLOWED = {
+    "protocol.py": {"msgpack", "msgspec"},
+    "jit.py": {"numba"},
+    "jit_paper.py": {"numba"},
+    "coordination.py": {"scipy"},
+}
 
 
 def core_modules():

@@ -1,0 +1,186 @@
+"""The compiled kernels (team_planner.jit) against their numpy references, to 1e-9.
+
+Every comparison runs the same inputs through ``robust.plan_interval(..., compiled=False)`` (the
+numpy steps) and the default compiled path, state after state, so a difference anywhere in the
+step (flow, escape, brakes, refusals, progress and detours) shows as a drift in the poses.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from team_planner import jit, offset, robust, scenario
+from team_planner.generate import random_obstacles, random_points, random_scenario
+from team_planner.obstacles import DIVISION_A, Obstacles, circles
+from team_planner.planner import FlowParams
+from team_planner.robust import RobustParams, initial_state, plan_interval
+
+TOL_M = 1e-9
+HALF = DIVISION_A.field_length_m / 2
+AREAS = [(complex(x, 0.0), DIVISION_A.defense_depth_m, DIVISION_A.defense_width_m) for x in (-HALF, HALF)]
+FIELD = (DIVISION_A.field_length_m, DIVISION_A.field_width_m)
+
+
+def _model(rng, count, field=True):
+    physical = random_obstacles(rng, count)
+    return robust.safety_model(physical, 0.09, 0.05, FIELD if field else None, AREAS if field else ())
+
+
+def _same_state(a: robust.RobotState, b: robust.RobotState):
+    assert np.abs(a.z - b.z).max() <= TOL_M
+    assert np.abs(np.exp(1j * a.theta_rad) - np.exp(1j * b.theta_rad)).max() <= TOL_M
+    assert np.abs(a.speed_mps - b.speed_mps).max() <= TOL_M
+    np.testing.assert_allclose(a.t_s, b.t_s, atol=1e-12)
+    np.testing.assert_allclose(a.detour_left_s, b.detour_left_s, atol=1e-9)
+    np.testing.assert_array_equal(a.detours, b.detours)
+
+
+def _same_command(a: robust.Command, b: robust.Command):
+    np.testing.assert_array_equal(a.mode, b.mode)
+    np.testing.assert_array_equal(a.goal_adjusted, b.goal_adjusted)
+    assert a.steps == b.steps
+    for name in ("forward_speed_mps", "yaw_rate_radps", "velocity_mps", "goal"):
+        assert np.abs(getattr(a, name) - getattr(b, name)).max() <= 1e-7, name  # /h of 1e-9 m
+
+
+def _drive_both(state, target, model, params, frames, rate_hz, teammates):
+    """Replan every frame from each version's own state; returns the modes seen."""
+    reference = compiled = state
+    modes = set()
+    for k in range(frames):
+        until = float(state.t_s.max()) + (k + 1) / rate_hz
+        reference, c_ref = plan_interval(reference, target, model, params, until, teammates, compiled=False)
+        compiled, c_jit = plan_interval(compiled, target, model, params, until, teammates)
+        _same_state(reference, compiled)
+        _same_command(c_ref, c_jit)
+        modes.update(c_ref.mode.tolist())
+    return modes
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_team_intervals_match_numpy(seed):
+    """Teams of 1-8 among random obstacles, each robot an obstacle for the others."""
+    rng = np.random.default_rng(seed)
+    model = _model(rng, int(rng.integers(2, 14)))
+    n = int(rng.integers(1, 9))
+    state = initial_state(random_points(rng, n), rng.uniform(-np.pi, np.pi, n))
+    rate = (60.0, 75.0, 128.0)[seed % 3]
+    _drive_both(state, random_points(rng, n), model, RobustParams(), 120, rate, teammates=True)
+
+
+def test_every_mode_and_the_detour_fallback_match_numpy():
+    """Robots pushed into shapes, in bands, arriving, stalled in a trap (grid detour, numpy) all
+    match; the scenario is chosen so each of those happens."""
+    # a U of plates open away from the goal (tests/test_robust.py's trap)
+    cup = Obstacles(np.array([0.6 + 0j, 1j, -1j]), np.array([1.0, 0.6, 0.6]), 0.0, np.array([np.pi / 2, 0.0, 0.0]))
+    model = robust.safety_model(cup, 0.09, 0.05, FIELD, AREAS)
+    # in the trap, inside the wall's margin band, in a defense area, next to its target
+    z = np.array([-0.1 + 0j, 0.62 - 0.5j, -HALF + 1.2 + 0.3j, -3.0 + 2.0j])
+    state = initial_state(z, np.zeros(4))
+    targets = np.array([3.0 + 0j, 2.0 - 2.0j, -2.0 + 0.3j, -2.95 + 2.0j])
+    modes = _drive_both(state, targets, model, RobustParams(), 240, 60.0, teammates=True)
+    assert {robust.NORMAL, robust.ESCAPING, robust.ARRIVED, robust.DETOUR} <= modes
+
+
+def test_single_robot_options_match_numpy():
+    """Without a field, the exact velocity map, all weights, a final heading, a target inside a
+    shape (moved out by reachable_target) and a robot exactly on its target."""
+    rng = np.random.default_rng(11)
+    flow = FlowParams(weighting="confocal", velocity_map="exact")
+    cases = [
+        (RobustParams(), True),
+        (RobustParams(flow=flow), True),
+        (RobustParams(nearest_k=None, final_heading_rad=1.0), True),
+        (RobustParams(nearest_k=2), False),
+    ]
+    for params, field in cases:
+        model = _model(rng, 10, field)
+        target = complex(model.soft.center[0])  # inside a soft shape: moved out
+        state = initial_state(np.array([target + 1.5]), np.array([2.0]))
+        _drive_both(state, np.array([target]), model, params, 90, 60.0, teammates=False)
+        on_target = initial_state(np.array([1.0 + 1.0j]), np.array([0.3]))
+        _drive_both(on_target, np.array([1.0 + 1.0j]), model, params, 5, 60.0, teammates=False)
+
+
+def test_no_obstacles_at_all_match_numpy():
+    model = robust.safety_model(Obstacles(np.zeros(0, complex), np.zeros(0), np.zeros(0), np.zeros(0)), 0.09, 0.05)
+    state = initial_state(np.array([0j, 1 + 1j]), np.array([0.0, 1.0]))
+    _drive_both(state, np.array([2 + 0j, -1 + 0j]), model, RobustParams(), 60, 60.0, teammates=True)
+
+
+@settings(max_examples=60)
+@given(
+    seed=st.integers(0, 2**31 - 1),
+    count=st.integers(0, 24),
+    robots=st.integers(1, 6),
+    speed=st.floats(0.0, 3.0),
+    teammates=st.booleans(),
+)
+def test_random_states_match_numpy(seed, count, robots, speed, teammates):
+    """Any pose, heading and speed (in bands, inside shapes, off the field), one frame of steps."""
+    rng = np.random.default_rng(seed)
+    model = _model(rng, count) if count else _model(rng, 1)
+    z = random_points(rng, robots, margin_m=-0.2)
+    state = initial_state(z, rng.uniform(-np.pi, np.pi, robots), speed)
+    _drive_both(state, random_points(rng, robots), model, RobustParams(), 3, 60.0, teammates)
+
+
+def test_robust_scenarios_match_numpy(monkeypatch):
+    """Whole robust scenario runs (the batch's generator): the same trajectories both ways."""
+    rng = np.random.default_rng(5)
+    runs = [scenario.parse_scenario(random_scenario(rng, f"s{k}")) for k in range(12)]
+    compiled = [scenario.run(s, mode="robust") for s in runs]
+
+    def reference(*args, **kwargs):
+        return plan_interval(*args, **kwargs, compiled=False)
+
+    monkeypatch.setattr(scenario, "plan_interval", reference)
+    for s, fast in zip(runs, compiled, strict=True):
+        slow = scenario.run(s, mode="robust")
+        assert len(slow.z) == len(fast.z)
+        assert np.abs(slow.z - fast.z).max() <= TOL_M
+        np.testing.assert_array_equal(slow.mode, fast.mode)
+
+
+def test_offset_growth_matches_numpy():
+    """The compiled growth does the numpy version's arithmetic: the same numbers, bit for bit."""
+    rng = np.random.default_rng(3)
+    a = rng.uniform(0.05, 6.0, 4000)
+    b = a * rng.uniform(0.0, 1.0, 4000)
+    b[::7] = 0.0  # plates
+    delta = rng.uniform(0.0, 1.0, 4000)
+    delta[::11] = 0.0
+    np.testing.assert_array_equal(offset._compiled_growth_m(a, b, delta), offset._ellipse_growth_m(a, b, delta))
+
+
+def test_near_limits_matches_numpy():
+    rng = np.random.default_rng(8)
+    model = _model(rng, 4)
+    _, region = model.compiled
+    params = RobustParams()
+    for _ in range(300):
+        n = int(rng.integers(1, 5))
+        state = initial_state(random_points(rng, n, margin_m=-0.1), np.zeros(n), rng.uniform(0, 3))
+        steps = int(rng.integers(1, 4))
+        expected = robust._near_limits(state, model, params, steps)
+        assert jit.near_limits(state.z, state.speed_mps, *region[:4], robust._packed(params), steps) == expected
+
+
+def test_teammate_sets_pack_each_robots_own_row():
+    """A team's obstacle sets are (N, M): every robot reads its own row, with itself masked."""
+    rng = np.random.default_rng(2)
+    model = _model(rng, 3)
+    z = random_points(rng, 4)
+    sets = robust.obstacle_sets(model, z)
+    flow_c, _, hard_c, _, active, has_active = sets.compiled
+    assert has_active and active.shape == flow_c.shape[1:] == (4, len(model.soft) + 4 + len(model.plates))
+    assert hard_c.shape == (2, 4, len(model.hard) + 4)
+    np.testing.assert_array_equal(hard_c[0, 1, len(model.hard) :], circles(z, 0.18).center)
+
+
+def test_warm_up_compiles_every_kernel():
+    jit.warm_up()
+    assert all(f.signatures for f in (jit.plan_steps, jit.targets_clear, jit.near_limits, jit.ellipse_growth_m))
