@@ -546,8 +546,8 @@ def plan_steps(
     * ``active`` (L, M) bool, read when ``has_active``: which shapes count for each robot.
     * the region: field half extents ``hx, hy`` (when ``has_field``), ``defense`` (K, 4), ``margin``.
     * ``prm``: :func:`pack_params`; ``near``: whether the region brake applies (robust._near_limits).
-    * ``oc`` (N,) complex: the last step's velocity; ``of`` (3, N): travelled distance and turned
-      angle (accumulated), the last step's mode.
+    * ``oc`` (N,) complex: the last step's velocity; ``of`` (4, N): travelled distance and turned
+      angle (accumulated), the last step's mode and whether it was refused (1.0).
 
     Returns the number of steps taken: fewer than ``count`` when a robot stalled and needs a
     grid detour, which only the numpy step plans; the state is then that of the step before.
@@ -557,7 +557,7 @@ def plan_steps(
     prep = (fc[0], fc[1], ff[0], ff[1], ff[2], ff[3], fc[2])
     shapes = (fc[3], ff[4], ff[5], fc[4])
     hard = (hc[0], hf[0], hf[1], hc[1])
-    travelled, turned, mode_out, velocity_out = of[0], of[1], of[2], oc
+    travelled, turned, mode_out, blocked_out, velocity_out = of[0], of[1], of[2], of[3], oc
     n = z.shape[0]
     m_count = fc.shape[2]
     h = prm[H]
@@ -654,7 +654,7 @@ def plan_steps(
             theta_wrapped = _wrap(theta_next)
             travelled[i] += v * h
             turned[i] += _wrap(theta_wrapped - th)
-            mode_out[i], velocity_out[i] = mode, velocity
+            mode_out[i], velocity_out[i], blocked_out[i] = mode, velocity, 1.0 if blocked else 0.0
             z[i], theta[i], speed[i], t[i] = z_next, theta_wrapped, v, t[i] + h
             state_goal[i], best[i], since[i] = goal[i], new_best[i], new_since[i]
             detour_left[i] = max(new_left[i] - h, 0.0) if any_detour else new_left[i]
@@ -734,6 +734,61 @@ def ellipse_growth_m(
 
 
 SQRT2 = math.sqrt(2.0)
+
+
+@numba.njit(**JIT)
+def _grown(a, b, delta, quantum, growth_args):
+    """offset.offset_containing's semi-axes for each shape (n,): non-circles rounded up to whole
+    ``quantum`` first when it is > 0 (as its cache does), then grown. Returns new (a, b)."""
+    n = a.shape[0]
+    qa, qb = a.copy(), b.copy()
+    odd = np.zeros(n, dtype=np.bool_)
+    for i in range(n):
+        if a[i] != b[i]:
+            if quantum > 0:
+                qa[i], qb[i] = np.ceil(a[i] / quantum) * quantum, np.ceil(b[i] / quantum) * quantum
+            odd[i] = qa[i] != qb[i]  # rounding may make a circle of it
+    grow = delta.copy()
+    idx = np.flatnonzero(odd)
+    if idx.size:
+        floor, cos2, sin2, rf, tf, s2m, cm, sm, bisections, safety = growth_args
+        grow[idx] = ellipse_growth_m(
+            qa[idx], qb[idx], delta[idx], floor, cos2, sin2, rf, tf, s2m, cm, sm, bisections, safety
+        )
+    return qa + grow, qb + grow
+
+
+@numba.njit(**JIT)
+def scene(center, a, b, turn, robot_radius_m, margin_m, quantum, plates_c, plates_f, growth_args):
+    """robust.with_obstacles' arrays in one call: the hard and soft offset shapes of physical
+    obstacles (M,) and the flow set (soft shapes, then plates (P,)) with kernel.prepare's constants.
+
+    ``plates_c`` (2, P): centres and turns; ``plates_f`` (4, P): a, b, r, lam. Returns
+    ``(hard_f, soft_f, flow_c, flow_f)``: (4, M) a, b, r, lam of the hard and soft shapes and the
+    (5, 1, M + P) / (6, 1, M + P) arrays of :func:`plan_steps` (the shapes' own centres and turns).
+    """
+    m, p = center.shape[0], plates_c.shape[1]
+    hard_f = np.empty((4, m))
+    soft_f = np.empty((4, m))
+    hard_f[0], hard_f[1] = _grown(a, b, np.full(m, robot_radius_m), quantum, growth_args)
+    soft_f[0], soft_f[1] = _grown(hard_f[0], hard_f[1], np.full(m, margin_m), quantum, growth_args)
+    for shapes in (hard_f, soft_f):  # flows.ellipse_radius_lambda
+        shapes[2] = 0.5 * (shapes[0] + shapes[1])
+        shapes[3] = 0.5 * np.sqrt(np.maximum(shapes[0] * shapes[0] - shapes[1] * shapes[1], 0.0))
+    flow_c = np.empty((5, 1, m + p), dtype=np.complex128)
+    flow_f = np.empty((6, 1, m + p))
+    for j in range(m + p):
+        c, tu = (center[j], turn[j]) if j < m else (plates_c[0, j - m], plates_c[1, j - m])
+        if j < m:
+            fa, fb, r, lam = soft_f[0, j], soft_f[1, j], soft_f[2, j], soft_f[3, j]
+        else:
+            fa, fb, r, lam = plates_f[0, j - m], plates_f[1, j - m], plates_f[2, j - m], plates_f[3, j - m]
+        rot = tu.conjugate()  # kernel.prepare
+        flow_c[0, 0, j], flow_c[1, 0, j], flow_c[2, 0, j] = rot, c * rot, rot.conjugate()
+        flow_c[3, 0, j], flow_c[4, 0, j] = c, tu
+        flow_f[0, 0, j], flow_f[1, 0, j], flow_f[2, 0, j], flow_f[3, 0, j] = 4.0 * lam * lam, lam * lam, r, r * r
+        flow_f[4, 0, j], flow_f[5, 0, j] = fa, fb
+    return hard_f, soft_f, flow_c, flow_f
 
 
 def warm_up() -> None:

@@ -42,11 +42,14 @@ class Obstacles:
     turn: np.ndarray = field(init=False, repr=False)
 
     def __post_init__(self):
-        c, a, b, ang = np.broadcast_arrays(
-            np.atleast_1d(np.asarray(self.center, dtype=complex)),
-            np.asarray(self.a_m, dtype=float),
-            np.asarray(self.b_m, dtype=float),
-            np.asarray(self.angle_rad, dtype=float),
+        c, a, b, ang = (  # own copies: broadcast views are read-only to the compiled kernels
+            np.array(x)
+            for x in np.broadcast_arrays(
+                np.atleast_1d(np.asarray(self.center, dtype=complex)),
+                np.asarray(self.a_m, dtype=float),
+                np.asarray(self.b_m, dtype=float),
+                np.asarray(self.angle_rad, dtype=float),
+            )
         )
         _validate(c, a, b, ang)
         r, lam = ellipse_radius_lambda(a, b)

@@ -185,12 +185,13 @@ def _angle_tables():
 
 
 _TABLES = _angle_tables()
+GROWTH_ARGS = (_FLOOR, *_TABLES, _BISECTIONS, _SAFETY)  # what jit.ellipse_growth_m takes after a, b, delta
 
 
 def _compiled_growth_m(a, b, delta):
     """:func:`_ellipse_growth_m` in :func:`jit.ellipse_growth_m` (the same arithmetic, compiled)."""
     a, b, delta = (np.ascontiguousarray(v, dtype=float) for v in (a, b, delta))
-    return jit.ellipse_growth_m(a, b, delta, _FLOOR, *_TABLES, _BISECTIONS, _SAFETY)
+    return jit.ellipse_growth_m(a, b, delta, *GROWTH_ARGS)
 
 
 def _ellipse_growth_m(a, b, delta):

@@ -46,7 +46,7 @@ from team_planner.obstacles import (
     field_boundary,
     nearest_boundary_point,
 )
-from team_planner.offset import offset_containing
+from team_planner.offset import CACHE_QUANTUM_M, GROWTH_ARGS, offset_containing
 from team_planner.planner import (
     FlowParams,
     _as_robots,
@@ -151,6 +151,14 @@ class ObstacleSets:
         active = NO_MASK if self.active is None else self.active
         object.__setattr__(self, "compiled", (flow_c, flow_f, hard_c, hard_f, active, self.active is not None))
 
+    @classmethod
+    def _packed(cls, flow, hard, n_soft, prepared, compiled) -> ObstacleSets:
+        """An instance from arrays :func:`jit.scene` built already (no :func:`kernel.prepare`)."""
+        self = object.__new__(cls)
+        for name, value in zip(cls.__slots__, (flow, hard, n_soft, None, prepared, compiled), strict=True):
+            object.__setattr__(self, name, value)
+        return self
+
 
 NO_MASK = np.ones((1, 1), dtype=bool)
 
@@ -210,7 +218,7 @@ def region_model(robot_radius_m: float, margin_m: float, field_size_m=None, defe
     half = None
     if field_size_m is not None:
         half = complex(field_size_m[0] / 2 - robot_radius_m, field_size_m[1] / 2 - robot_radius_m)
-    return SafetyModel(
+    model = SafetyModel(
         hard=EMPTY,
         soft=EMPTY,
         plates=Obstacles.concat(*plates),
@@ -219,14 +227,22 @@ def region_model(robot_radius_m: float, margin_m: float, field_size_m=None, defe
         margin_m=float(margin_m),
         robot_radius_m=float(robot_radius_m),
     )
+    object.__setattr__(model, "compiled", _compiled_model(model))
+    return model
 
 
-def with_obstacles(region: SafetyModel, physical: Obstacles, cache: dict | None = None) -> SafetyModel:
+def with_obstacles(
+    region: SafetyModel, physical: Obstacles, cache: dict | None = None, compiled: bool = True
+) -> SafetyModel:
     """``region``'s field and defense areas with the physical obstacles ``physical`` (M,).
 
     ``cache``: kept by the caller between calls to solve each offset shape once (see
-    :func:`offset.offset_containing`).
+    :func:`offset.offset_containing`); the compiled path (:func:`jit.scene`) solves every shape
+    each time, as fast, and rounds the shapes up as the cache does when one is given.
+    ``compiled=False``: the numpy reference.
     """
+    if compiled and len(physical) and physical.center.ndim == 1:
+        return _compiled_scene(region, physical, cache is not None)
     hard = offset_containing(physical, region.robot_radius_m, cache) if len(physical) else EMPTY
     soft = offset_containing(hard, region.margin_m, cache) if len(hard) else EMPTY
     static_sets = ObstacleSets(Obstacles.concat(soft, region.plates), hard, len(soft), None)
@@ -846,7 +862,7 @@ def _compiled_interval(state: RobotState, target, model: SafetyModel, params: Ro
     """:func:`plan_interval` with the steps in :func:`jit.plan_steps`; a stalled robot's step (the
     grid detour) runs in :func:`step`."""
     n = state.z.shape[0]
-    soft, region = model.compiled or _compiled_model(model)
+    soft, region, _ = model.compiled or _compiled_model(model)
     goal = np.array(np.broadcast_to(target, (n,)), dtype=complex)
     if jit.targets_clear(goal, *soft, *region):
         adjusted = np.zeros(n, dtype=bool)
@@ -855,18 +871,12 @@ def _compiled_interval(state: RobotState, target, model: SafetyModel, params: Ro
     h = params.flow.step_s
     count = max(1, round((until_t_s - float(state.t_s.max())) / h))
     sets = obstacle_sets(model, state.z, teammates)
-    flow_c, flow_f, hard_c, hard_f, active, has_active = sets.compiled
-    prm = _packed(params)
-    near = jit.near_limits(state.z, state.speed_mps, *region[:4], prm, count)
+    near = jit.near_limits(state.z, state.speed_mps, *region[:4], _packed(params), count)
     sc, sf = _pack_state(state)
-    oc, of = np.zeros(n, dtype=complex), np.zeros((3, n))
-    k, eq6 = params.nearest_k or 0, params.flow.velocity_map == "eq6"
+    oc, of = np.zeros(n, dtype=complex), np.zeros((4, n))
     done = 0
     while True:
-        done += jit.plan_steps(
-            sc, sf, goal, flow_c, flow_f, hard_c, hard_f, sets.n_soft, active, has_active, *region, prm, k, eq6, near,
-            count - done, oc, of,
-        )  # fmt: skip
+        done += _run_compiled(sc, sf, goal, sets, region, params, near, count - done, oc, of)
         if done >= count:
             break
         # a robot stalled: this step plans a grid detour, which only the numpy step does
@@ -874,7 +884,7 @@ def _compiled_interval(state: RobotState, target, model: SafetyModel, params: Ro
         after, diag = step(before, goal, sets, model, params, near)
         of[0] += after.speed_mps * h
         of[1] += wrap_angle(after.theta_rad - before.theta_rad)
-        of[2], oc[:] = diag.mode, diag.velocity_mps
+        of[2], of[3], oc[:] = diag.mode, diag.blocked, diag.velocity_mps
         sc, sf = _pack_state(after)
         done += 1
     state = _unpack_state(sc, sf)
@@ -882,6 +892,35 @@ def _compiled_interval(state: RobotState, target, model: SafetyModel, params: Ro
     mode = of[2].astype(int)
     command = Command(of[0] / duration, of[1] / duration, oc, state.theta_rad, mode, goal, adjusted, count)
     return state, command
+
+
+def _run_compiled(sc, sf, goal, sets: ObstacleSets, region, params: RobustParams, near, count, oc, of) -> int:
+    flow_c, flow_f, hard_c, hard_f, active, has_active = sets.compiled
+    k, eq6 = params.nearest_k or 0, params.flow.velocity_map == "eq6"
+    return jit.plan_steps(
+        sc, sf, goal, flow_c, flow_f, hard_c, hard_f, sets.n_soft, active, has_active, *region, _packed(params), k, eq6,
+        near, count, oc, of,
+    )  # fmt: skip
+
+
+def compiled_step(
+    state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params: RobustParams, near_limits=None
+):
+    """:func:`step` in :func:`jit.plan_steps`: the same arguments and results (confocal weighting).
+
+    A robot that stalls (it needs a grid detour) is handed to :func:`step` itself.
+    """
+    n = state.z.shape[0]
+    goal = np.array(np.broadcast_to(goal, (n,)), dtype=complex)
+    sc, sf = _pack_state(state)
+    oc, of = np.zeros(n, dtype=complex), np.zeros((4, n))
+    near = True if near_limits is None else near_limits
+    _, region, _ = model.compiled or _compiled_model(model)
+    if not _run_compiled(sc, sf, goal, sets, region, params, near, 1, oc, of):
+        return step(state, goal, sets, model, params, near_limits)
+    h = params.flow.step_s
+    diag = Diagnostics(of[2].astype(int), oc, of[1] / h, sf[6].copy(), of[3] > 0)
+    return _unpack_state(sc, sf), diag
 
 
 def _pack_state(state: RobotState) -> tuple[np.ndarray, np.ndarray]:
@@ -909,12 +948,38 @@ def _unpack_state(sc: np.ndarray, sf: np.ndarray) -> RobotState:
 
 
 def _compiled_model(model: SafetyModel) -> tuple:
-    """The soft shapes and the region as :mod:`jit` reads them: ``(soft_c, soft_f)`` (see
-    :func:`jit.targets_clear`) and ``(has_field, hx, hy, defense, margin)``."""
+    """The soft shapes, the region and the plates as :mod:`jit` reads them: ``(soft_c, soft_f)``
+    (see :func:`jit.targets_clear`), ``(has_field, hx, hy, defense, margin)`` and the plates'
+    ``(centre, turn)`` (2, P) and ``(a, b, r, lam)`` (4, P)."""
     half = model.field_half
     region = (half is not None, 0.0 if half is None else half.real, 0.0 if half is None else half.imag)
     soft = (_rows(model.soft.center, model.soft.turn), _rows(model.soft.a_m, model.soft.b_m))
-    return soft, (*region, np.ascontiguousarray(model.defense, dtype=float), model.margin_m)
+    p = model.plates
+    plates = (np.array([p.center, p.turn], dtype=complex), np.array([p.a_m, p.b_m, p.r_m, p.lam_m], dtype=float))
+    return soft, (*region, np.ascontiguousarray(model.defense, dtype=float), model.margin_m), plates
+
+
+def _compiled_scene(region: SafetyModel, physical: Obstacles, rounded: bool) -> SafetyModel:
+    """:func:`with_obstacles` with the offset shapes and the flow's constants from :func:`jit.scene`."""
+    _, limits, plates = region.compiled
+    c, turn, angle = physical.center, physical.turn, physical.angle_rad
+    hard_f, soft_f, flow_c, flow_f = jit.scene(
+        c, physical.a_m, physical.b_m, turn, region.robot_radius_m, region.margin_m,
+        CACHE_QUANTUM_M if rounded else 0.0, *plates, GROWTH_ARGS,
+    )  # fmt: skip
+    hard = Obstacles._trusted(c, hard_f[0], hard_f[1], angle, hard_f[2], hard_f[3], turn)
+    soft = Obstacles._trusted(c, soft_f[0], soft_f[1], angle, soft_f[2], soft_f[3], turn)
+    p, m = region.plates, len(physical)
+    angles, lams = (np.concatenate([x, y]) for x, y in ((angle, p.angle_rad), (soft_f[3], p.lam_m)))
+    flow = Obstacles._trusted(flow_c[3, 0], flow_f[4, 0], flow_f[5, 0], angles, flow_f[2, 0], lams, flow_c[4, 0])
+    prepared = Prepared(flow, flow_c[0], flow_c[1], flow_f[0], flow_f[1], flow_f[2], flow_f[3], flow_c[2])
+    hard_c = np.array([c, turn]).reshape(2, 1, m)
+    hard_ab = hard_f[:2].reshape(2, 1, m)
+    sets = ObstacleSets._packed(flow, hard, m, prepared, (flow_c, flow_f, hard_c, hard_ab, NO_MASK, False))
+    soft_packed = (hard_c, soft_f[:2].reshape(2, 1, m))
+    model = replace(region, hard=hard, soft=soft, static_sets=sets)
+    object.__setattr__(model, "compiled", (soft_packed, limits, plates))
+    return model
 
 
 _PACKED: dict = {}

@@ -159,7 +159,7 @@ def test_offset_growth_matches_numpy():
 def test_near_limits_matches_numpy():
     rng = np.random.default_rng(8)
     model = _model(rng, 4)
-    _, region = model.compiled
+    _, region, _ = model.compiled
     params = RobustParams()
     for _ in range(300):
         n = int(rng.integers(1, 5))
@@ -184,3 +184,49 @@ def test_teammate_sets_pack_each_robots_own_row():
 def test_warm_up_compiles_every_kernel():
     jit.warm_up()
     assert all(f.signatures for f in (jit.plan_steps, jit.targets_clear, jit.near_limits, jit.ellipse_growth_m))
+
+
+@pytest.mark.parametrize("teammates", [False, True])
+def test_compiled_step_matches_numpy_step(teammates):
+    """robust.compiled_step (what bench planner times) gives robust.step's state and diagnostics."""
+    rng = np.random.default_rng(21)
+    model = _model(rng, 16)
+    params = RobustParams()
+    for _ in range(40):
+        n = 5 if teammates else 1
+        state = initial_state(random_points(rng, n, margin_m=-0.1), rng.uniform(-np.pi, np.pi, n), rng.uniform(0, 3))
+        goal, _ = robust.reachable_target(random_points(rng, n), model)
+        sets = robust.obstacle_sets(model, state.z, teammates)
+        ref_state, ref = robust.step(state, goal, sets, model, params)
+        new_state, new = robust.compiled_step(state, goal, sets, model, params)
+        _same_state(ref_state, new_state)
+        np.testing.assert_array_equal(ref.mode, new.mode)
+        np.testing.assert_array_equal(ref.blocked, new.blocked)
+        assert np.abs(ref.velocity_mps - new.velocity_mps).max() <= 1e-7
+        assert np.abs(ref.yaw_rate_radps - new.yaw_rate_radps).max() <= 1e-6
+        both = np.isfinite(ref.clearance_m)
+        np.testing.assert_array_equal(both, np.isfinite(new.clearance_m))
+        assert np.abs(ref.clearance_m[both] - new.clearance_m[both]).max(initial=0) <= TOL_M
+
+
+@pytest.mark.parametrize("cached", [False, True])
+def test_compiled_scene_matches_numpy(cached):
+    """with_obstacles' compiled path builds the same shapes, flow constants and packed arrays."""
+    rng = np.random.default_rng(31)
+    region = robust.region_model(0.11, 0.05, FIELD, AREAS)
+    for count in (1, 5, 16, 40):
+        physical = random_obstacles(rng, count)
+        cache = {} if cached else None
+        ref = robust.with_obstacles(region, physical, cache, compiled=False)
+        new = robust.with_obstacles(region, physical, {} if cached else None)
+        for name in ("hard", "soft"):
+            a, b = getattr(ref, name), getattr(new, name)
+            for f in ("center", "a_m", "b_m", "angle_rad", "r_m", "lam_m", "turn"):
+                np.testing.assert_allclose(getattr(b, f), getattr(a, f), rtol=0, atol=1e-12)
+        p_ref, p_new = ref.static_sets.prepared, new.static_sets.prepared
+        for f in ("rot", "crot", "four_lam2", "lam2", "r", "r2", "turn"):
+            np.testing.assert_allclose(getattr(p_new, f), getattr(p_ref, f), rtol=0, atol=1e-12)
+        for x, y in zip(new.static_sets.compiled[:4], ref.static_sets.compiled[:4], strict=True):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
+        for x, y in zip(new.compiled[0], ref.compiled[0], strict=True):
+            np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
