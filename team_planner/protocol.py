@@ -5,7 +5,9 @@ fields in SI units and the world frame (the SSL field frame: origin at the field
 the opponents' goal), so a client in any language can read it. See ``docs/protocol.md``.
 
 Decoders trust nothing: any payload either decodes to a valid message or raises
-:class:`ProtocolError` naming the field at fault. ``encode`` stays lean (a world frame is published
+:class:`ProtocolError` naming the field at fault. The schema is declared once, as msgspec Structs
+with constrained field types, so msgspec checks a payload while it decodes it (in C); the messages
+themselves stay the frozen dataclasses below. ``encode`` stays lean (a world frame is published
 every vision frame) and refuses non-finite numbers, values msgpack cannot carry and oversized
 payloads; every other constraint is enforced by the decoders of the receivers.
 Pure: no I/O, no clock, no Zenoh.
@@ -14,10 +16,11 @@ Pure: no I/O, no clock, no Zenoh.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields, is_dataclass
-from typing import Any, Callable  # noqa: UP035 (the purity test admits typing, not collections.abc)
+from dataclasses import dataclass
+from dataclasses import fields as dataclass_fields
+from typing import Annotated, Any, Callable, Literal, Union  # noqa: UP035 (the purity test admits typing, not collections.abc)
 
-import msgpack
+import msgspec
 
 VERSION = 1
 MAX_PAYLOAD_BYTES = 65536
@@ -252,19 +255,21 @@ class Keys:
 
 
 # ---------------------------------------------------------------------------------------------
-# Decoding: one small table-driven validator. A kind turns a wire value into a field value or raises
-# _Invalid; records and arrays prepend the location while it propagates (no path strings on success).
+# The wire schema. A kind pairs the annotation msgspec checks a wire value against (in C, while it
+# decodes) with the words that explain a value it rejected. Records become msgspec Structs: maps with
+# exactly their fields, no more, no fewer. The words are only ever computed for a rejected payload.
 
-Kind = Callable[[Any], Any]
+_LARGEST_FLOAT = math.nextafter(math.inf, 0.0)  # bounds of +-this reject NaN (no comparison holds) and +-inf
 
 
-class _Invalid(Exception):
-    """A rejected wire value; ``path`` grows (".x_m", "[3]", ...) on the way up to the message."""
+@dataclass(frozen=True, slots=True)
+class _Kind:
+    """One wire type: ``type`` for msgspec; ``reason(value)`` says why a wire value is not one (None: it is)."""
 
-    def __init__(self, reason: str, path: str = "") -> None:
-        super().__init__(reason)
-        self.reason = reason
-        self.path = path
+    type: Any
+    reason: Callable[[Any], str | None]
+    fields: dict[str, _Kind] | None = None  # a record's
+    item: _Kind | None = None  # an array's
 
 
 def _show(value: Any) -> str:
@@ -276,260 +281,224 @@ def _show(value: Any) -> str:
     return {dict: "a map", list: "an array"}.get(type(value), type(value).__name__)
 
 
-def _real(value: Any) -> float:
-    if type(value) is float and math.isfinite(value):
-        return value
-    if type(value) is int:  # not bool: type(True) is bool
-        return float(value)
-    raise _Invalid(f"expected a finite number, got {_show(value)}")
+def _finite_reason(value: Any) -> str | None:
+    if type(value) is int or (type(value) is float and math.isfinite(value)):  # not bool: type(True) is bool
+        return None
+    return f"expected a finite number, got {_show(value)}"
 
 
-def _positive(value: Any) -> float:
-    if (number := _real(value)) > 0.0:
-        return number
-    raise _Invalid(f"expected a number > 0, got {number!r}")
+def _bounded(meta: msgspec.Meta, words: str, holds: Callable[[float], bool]) -> _Kind:
+    """A finite number (an int on the wire decodes as a float) for which ``holds``, as ``words`` says."""
+
+    def reason(value: Any) -> str | None:
+        if (problem := _finite_reason(value)) is not None:
+            return problem
+        return None if holds(float(value)) else f"expected a number {words}, got {float(value)!r}"
+
+    return _Kind(Annotated[float, meta], reason)
 
 
-def _nonnegative(value: Any) -> float:
-    if (number := _real(value)) >= 0.0:
-        return number
-    raise _Invalid(f"expected a number >= 0, got {number!r}")
+def _integer(high: int, words: str) -> _Kind:
+    def reason(value: Any) -> str | None:
+        return None if type(value) is int and 0 <= value <= high else f"expected {words}, got {_show(value)}"
+
+    return _Kind(Annotated[int, msgspec.Meta(ge=0, le=high)], reason)
 
 
-def _id(value: Any) -> int:
-    if type(value) is int and 0 <= value <= MAX_ID:
-        return value
-    raise _Invalid(f"expected an integer id 0..{MAX_ID}, got {_show(value)}")
+def _text(max_chars: int) -> _Kind:
+    """A string of at most ``max_chars`` characters (msgspec counts code points, as ``len`` does)."""
 
-
-def _frame(value: Any) -> int:
-    if type(value) is int and 0 <= value <= MAX_FRAME:
-        return value
-    raise _Invalid(f"expected an integer 0..2**63-1, got {_show(value)}")
-
-
-def _text(max_chars: int) -> Kind:
-    def check(value: Any) -> str:
+    def reason(value: Any) -> str | None:
         if type(value) is not str:
-            raise _Invalid(f"expected a string, got {_show(value)}")
-        if len(value) > max_chars:
-            raise _Invalid(f"{len(value)} characters, at most {max_chars} allowed")
-        return value
+            return f"expected a string, got {_show(value)}"
+        return f"{len(value)} characters, at most {max_chars} allowed" if len(value) > max_chars else None
 
-    return check
+    return _Kind(Annotated[str, msgspec.Meta(max_length=max_chars)], reason)
 
 
-def _one_of(options: tuple[str, ...]) -> Kind:
-    def check(value: Any) -> str:
+def _one_of(options: tuple[str, ...]) -> _Kind:
+    def reason(value: Any) -> str | None:
         if type(value) is str and value in options:
-            return value
-        raise _Invalid(f"expected one of {', '.join(options)}, got {_show(value)}")
+            return None
+        return f"expected one of {', '.join(options)}, got {_show(value)}"
 
-    return check
-
-
-def _optional(kind: Kind) -> Kind:
-    def check(value: Any) -> Any:
-        return None if value is None else kind(value)
-
-    return check
+    return _Kind(Literal[options], reason)
 
 
-def _array(kind: Kind, max_len: int, unique: Callable[[Any], int] | None = None) -> Kind:
-    """A msgpack array of ``kind`` as a tuple; ``unique`` gives the id that may not repeat."""
+def _optional(kind: _Kind) -> _Kind:
+    return _Kind(kind.type | None, lambda value: None if value is None else kind.reason(value), kind.fields, kind.item)
 
-    def check(value: Any) -> tuple:
+
+def _array(kind: _Kind, max_len: int) -> _Kind:
+    """An array of ``kind``, decoded as a tuple (ids that may not repeat are checked after decoding)."""
+
+    def reason(value: Any) -> str | None:
         if type(value) is not list:
-            raise _Invalid(f"expected an array, got {_show(value)}")
-        if len(value) > max_len:
-            raise _Invalid(f"{len(value)} entries, at most {max_len} allowed")
-        items = []
-        try:
-            for item in value:
-                items.append(kind(item))
-        except _Invalid as exc:
-            exc.path = f"[{len(items)}]{exc.path}"
-            raise
-        if unique is not None:
-            _require_unique([unique(item) for item in items])
-        return tuple(items)
+            return f"expected an array, got {_show(value)}"
+        return f"{len(value)} entries, at most {max_len} allowed" if len(value) > max_len else None
 
-    return check
+    return _Kind(Annotated[tuple[kind.type, ...], msgspec.Meta(max_length=max_len)], reason, item=kind)
 
 
-def _require_unique(ids: list[int]) -> None:
+def _map_reason(value: Any, names: tuple[str, ...]) -> str | None:
+    if type(value) is not dict:
+        return f"expected a map, got {_show(value)}"
+    for name in names:
+        if name not in value:
+            return f"missing field {name!r}"
+    unknown = [key for key in value if key not in names]  # non-string keys too: no field has such a name
+    return f"unknown field {_show(unknown[0])}" if unknown else None
+
+
+def _record(public: type | str, fields: dict[str, _Kind], tag: str | None = None) -> _Kind:
+    """A map holding exactly ``fields``, decoded as a Struct; ``public`` is the dataclass it becomes, or a name.
+
+    A message (``tag`` is its ``"type"``) also holds ``"v"``, the protocol version.
+    """
+    if isinstance(public, type):
+        assert tuple(fields) == tuple(f.name for f in dataclass_fields(public)), public
+    wire_fields = [(name, kind.type) for name, kind in fields.items()]
+    options: dict[str, Any] = {}
+    if tag is not None:
+        wire_fields.insert(0, ("v", Literal[VERSION]))
+        options = {"tag_field": "type", "tag": tag}
+    name = public if isinstance(public, str) else public.__name__
+    # gc=False: a world frame is 36 of these, none in a cycle; keeping them from the collector is cheaper
+    struct = msgspec.defstruct(f"_{name}Wire", wire_fields, forbid_unknown_fields=True, gc=False, **options)
+    names = tuple(fields)
+    return _Kind(struct, lambda value: _map_reason(value, names), fields)
+
+
+_REAL = _Kind(Annotated[float, msgspec.Meta(ge=-_LARGEST_FLOAT, le=_LARGEST_FLOAT)], _finite_reason)
+_POSITIVE = _bounded(msgspec.Meta(gt=0.0, le=_LARGEST_FLOAT), "> 0", lambda number: number > 0.0)
+_NONNEGATIVE = _bounded(msgspec.Meta(ge=0.0, le=_LARGEST_FLOAT), ">= 0", lambda number: number >= 0.0)
+_ID = _integer(MAX_ID, f"an integer id 0..{MAX_ID}")
+_FRAME = _integer(MAX_FRAME, "an integer 0..2**63-1")
+_NAME = _text(MAX_STRING_CHARS)
+
+_FIELD = _record(Field, {f.name: _POSITIVE for f in dataclass_fields(Field)})
+_BALL = _record(Ball, {"x_m": _REAL, "y_m": _REAL, "vx_mps": _REAL, "vy_mps": _REAL})
+_SHAPE = _record(Shape, {"cx_m": _REAL, "cy_m": _REAL, "a_m": _NONNEGATIVE, "b_m": _NONNEGATIVE, "angle_rad": _REAL})
+_POSE = {"id": _ID, "x_m": _REAL, "y_m": _REAL, "theta_rad": _REAL, "vx_mps": _REAL, "vy_mps": _REAL}
+_ROBOT = _record(Robot, _POSE | {"yaw_rate_radps": _REAL})
+_OPPONENT = _record(Opponent, _POSE | {"shape": _SHAPE})
+_ROLE = _record("Role", {"robot_id": _ID, "role": _NAME, "target_x_m": _REAL, "target_y_m": _REAL})
+_MESSAGES: dict[str, _Kind] = {
+    "world": _record(
+        WorldState,
+        {
+            "frame": _FRAME,
+            "capture_time_s": _REAL,
+            "publish_time_s": _REAL,
+            "team": _one_of(TEAMS),
+            "field": _FIELD,
+            "ball": _optional(_BALL),
+            "robots": _array(_ROBOT, MAX_ROBOTS_PER_TEAM),
+            "opponents": _array(_OPPONENT, MAX_ROBOTS_PER_TEAM),
+            "game_state": _one_of(GAME_STATES),
+            "keeper_id": _optional(_ID),
+        },
+        tag="world",
+    ),
+    "command": _record(
+        RobotCommand,
+        {
+            "robot_id": _ID,
+            "frame": _FRAME,
+            "vx_mps": _REAL,
+            "vy_mps": _REAL,
+            "heading_rad": _REAL,
+            "forward_speed_mps": _REAL,
+            "yaw_rate_radps": _REAL,
+            "compute_time_s": _NONNEGATIVE,
+            "status": _one_of(STATUSES),
+            "reason": _NAME,
+            "role": _NAME,
+            "target_x_m": _REAL,
+            "target_y_m": _REAL,
+            "publish_time_s": _REAL,
+        },
+        tag="command",
+    ),
+    "event": _record(
+        Event,
+        {
+            "kind": _one_of(EVENT_KINDS),
+            "frame": _FRAME,
+            "time_s": _REAL,
+            "robot_ids": _array(_ID, MAX_EVENT_ROBOTS),
+            "detail": _text(MAX_DETAIL_CHARS),
+        },
+        tag="event",
+    ),
+    "assignment": _record(Assignment, {"frame": _FRAME, "roles": _array(_ROLE, MAX_ROBOTS_PER_TEAM)}, tag="assignment"),
+}
+_TYPE_NAMES: dict[type, str] = {WorldState: "world", RobotCommand: "command", Event: "event", Assignment: "assignment"}
+
+# ---------------------------------------------------------------------------------------------
+# Decoding: msgspec decodes a payload straight into the Structs of its message type (the "type" tag
+# picks one), checking every type, bound and length on the way; then the rules msgspec cannot
+# express (unique ids, a_m >= b_m), and msgspec converts the Structs to the public dataclasses.
+
+
+def _require_unique(ids: list[int], where: str) -> None:
     seen: set[int] = set()
     for i, robot_id in enumerate(ids):
         if robot_id in seen:
-            raise _Invalid(f"duplicate id {robot_id}", f"[{i}]")
+            raise ProtocolError(f"{where}[{i}]: duplicate id {robot_id}")
         seen.add(robot_id)
 
 
-def _record(spec: tuple[tuple[str, Kind], ...], build: Callable[..., Any]) -> Kind:
-    """A msgpack map holding exactly the fields of ``spec`` (in ``build``'s argument order)."""
-    names = tuple(name for name, _ in spec)
-    if is_dataclass(build):
-        assert names == tuple(f.name for f in fields(build)), build
-    name_set = frozenset(names)
-
-    def check(value: Any) -> Any:
-        if type(value) is not dict:
-            raise _Invalid(f"expected a map, got {_show(value)}")
-        if value.keys() != name_set:
-            _reject_keys(value, names)
-        values = []
-        try:
-            for name, kind in spec:
-                values.append(kind(value[name]))
-        except _Invalid as exc:
-            exc.path = f".{names[len(values)]}{exc.path}"
-            raise
-        return build(*values)
-
-    return check
+def _world(wire: Any) -> WorldState:
+    robots, opponents = wire.robots, wire.opponents
+    if len({robot.id for robot in robots}) < len(robots):  # the set is the cheap test, the loop finds the culprit
+        _require_unique([robot.id for robot in robots], "world.robots")
+    for i, opponent in enumerate(opponents):
+        a_m, b_m = opponent.shape.a_m, opponent.shape.b_m
+        if not a_m >= b_m or a_m <= 0.0:
+            raise ProtocolError(
+                f"world.opponents[{i}].shape: semi-axes need a_m >= b_m and a_m > 0, got {a_m=}, {b_m=}"
+            )
+    if len({opponent.id for opponent in opponents}) < len(opponents):
+        _require_unique([opponent.id for opponent in opponents], "world.opponents")
+    return msgspec.convert(wire, WorldState, from_attributes=True)  # in C: a Python loop costs twice as much
 
 
-def _reject_keys(value: dict, names: tuple[str, ...]) -> None:
-    for name in names:
-        if name not in value:
-            raise _Invalid(f"missing field {name!r}")
-    unknown = next(key for key in value if key not in names)
-    raise _Invalid(f"unknown field {_show(unknown)}")
+def _command(wire: Any) -> RobotCommand:
+    return msgspec.convert(wire, RobotCommand, from_attributes=True)
 
 
-def _then(kind: Kind, rule: Callable[[Any], None]) -> Kind:
-    """``kind``, then a check across its fields."""
-
-    def check(value: Any) -> Any:
-        decoded = kind(value)
-        rule(decoded)
-        return decoded
-
-    return check
+def _event(wire: Any) -> Event:
+    return Event(wire.kind, wire.frame, wire.time_s, wire.robot_ids, wire.detail)
 
 
-def _shape_rule(shape: Shape) -> None:
-    if not shape.a_m >= shape.b_m or shape.a_m <= 0.0:
-        raise _Invalid(f"semi-axes need a_m >= b_m and a_m > 0, got a_m={shape.a_m}, b_m={shape.b_m}")
+def _assignment(wire: Any) -> Assignment:
+    if len({role.robot_id for role in wire.roles}) < len(wire.roles):
+        _require_unique([role.robot_id for role in wire.roles], "assignment.roles")
+    return Assignment(wire.frame, tuple((r.robot_id, r.role, r.target_x_m, r.target_y_m) for r in wire.roles))
 
 
-_NAME = _text(MAX_STRING_CHARS)
-_FIELD = _record(
-    (
-        ("length_m", _positive),
-        ("width_m", _positive),
-        ("defense_depth_m", _positive),
-        ("defense_width_m", _positive),
-        ("goal_width_m", _positive),
-        ("robot_radius_m", _positive),
-    ),
-    Field,
-)
-_BALL = _record((("x_m", _real), ("y_m", _real), ("vx_mps", _real), ("vy_mps", _real)), Ball)
-_SHAPE = _then(
-    _record(
-        (("cx_m", _real), ("cy_m", _real), ("a_m", _nonnegative), ("b_m", _nonnegative), ("angle_rad", _real)), Shape
-    ),
-    _shape_rule,
-)
-_POSE = (("id", _id), ("x_m", _real), ("y_m", _real), ("theta_rad", _real), ("vx_mps", _real), ("vy_mps", _real))
-_ROBOT = _record((*_POSE, ("yaw_rate_radps", _real)), Robot)
-_OPPONENT = _record((*_POSE, ("shape", _SHAPE)), Opponent)
-_WORLD = _record(
-    (
-        ("frame", _frame),
-        ("capture_time_s", _real),
-        ("publish_time_s", _real),
-        ("team", _one_of(TEAMS)),
-        ("field", _FIELD),
-        ("ball", _optional(_BALL)),
-        ("robots", _array(_ROBOT, MAX_ROBOTS_PER_TEAM, unique=lambda robot: robot.id)),
-        ("opponents", _array(_OPPONENT, MAX_ROBOTS_PER_TEAM, unique=lambda robot: robot.id)),
-        ("game_state", _one_of(GAME_STATES)),
-        ("keeper_id", _optional(_id)),
-    ),
-    WorldState,
-)
-_COMMAND = _record(
-    (
-        ("robot_id", _id),
-        ("frame", _frame),
-        ("vx_mps", _real),
-        ("vy_mps", _real),
-        ("heading_rad", _real),
-        ("forward_speed_mps", _real),
-        ("yaw_rate_radps", _real),
-        ("compute_time_s", _nonnegative),
-        ("status", _one_of(STATUSES)),
-        ("reason", _NAME),
-        ("role", _NAME),
-        ("target_x_m", _real),
-        ("target_y_m", _real),
-        ("publish_time_s", _real),
-    ),
-    RobotCommand,
-)
-_EVENT = _record(
-    (
-        ("kind", _one_of(EVENT_KINDS)),
-        ("frame", _frame),
-        ("time_s", _real),
-        ("robot_ids", _array(_id, MAX_EVENT_ROBOTS)),
-        ("detail", _text(MAX_DETAIL_CHARS)),
-    ),
-    Event,
-)
-_ROLE_NAMES = ("robot_id", "role", "target_x_m", "target_y_m")
-_ROLE = _record((("robot_id", _id), ("role", _NAME), ("target_x_m", _real), ("target_y_m", _real)), lambda *v: v)
-_ASSIGNMENT = _record(
-    (("frame", _frame), ("roles", _array(_ROLE, MAX_ROBOTS_PER_TEAM, unique=lambda role: role[0]))), Assignment
-)
-_DECODERS: dict[str, Kind] = {"world": _WORLD, "command": _COMMAND, "event": _EVENT, "assignment": _ASSIGNMENT}
-_TYPE_NAMES: dict[type, str] = {WorldState: "world", RobotCommand: "command", Event: "event", Assignment: "assignment"}
+_BUILDERS: dict[type, tuple[str, Callable[[Any], Message]]] = {
+    _MESSAGES[tag].type: (tag, build)
+    for tag, build in (("world", _world), ("command", _command), ("event", _event), ("assignment", _assignment))
+}
+_DECODER = msgspec.msgpack.Decoder(Union[tuple(_BUILDERS)])  # noqa: UP007 (a union built at run time)
 
 
-def _unpack(payload: bytes) -> Any:
+def _decode(payload: bytes, expected: str | None) -> Message:
     if not isinstance(payload, bytes | bytearray | memoryview):
         raise ProtocolError(f"expected a bytes payload, got {type(payload).__name__}")
     size = payload.nbytes if isinstance(payload, memoryview) else len(payload)
     if size > MAX_PAYLOAD_BYTES:
         raise ProtocolError(f"payload of {size} bytes, at most {MAX_PAYLOAD_BYTES} allowed")
     try:
-        return msgpack.unpackb(
-            payload,
-            raw=False,
-            strict_map_key=True,
-            max_str_len=4 * MAX_DETAIL_CHARS,  # UTF-8 takes at most 4 bytes a character
-            max_bin_len=4 * MAX_DETAIL_CHARS,  # bytes are invalid everywhere, but named as such by the validator
-            max_array_len=256,
-            max_map_len=64,
-            max_ext_len=0,
-        )
-    except Exception as exc:  # msgpack: "other exceptions can be raised during unpacking"
-        raise ProtocolError(f"truncated or invalid msgpack: {str(exc) or type(exc).__name__}") from None
-
-
-def _decode(payload: bytes, expected: str | None) -> Message:
-    data = _unpack(payload)
-    if type(data) is not dict:
-        raise ProtocolError(f"expected a message map, got {_show(data)}")
-    if "v" not in data:
-        raise ProtocolError("missing field 'v' (the protocol version)")
-    version = data["v"]
-    if type(version) is not int or version != VERSION:
-        raise ProtocolError(f"unsupported protocol version {_show(version)} (this build speaks {VERSION})")
-    if "type" not in data:
-        raise ProtocolError("missing field 'type'")
-    kind = data["type"]
-    decoder = _DECODERS.get(kind) if type(kind) is str else None
-    if decoder is None:
-        raise ProtocolError(f"unknown message type {_show(kind)}, known: {', '.join(_DECODERS)}")
-    if expected is not None and kind != expected:
-        raise ProtocolError(f"expected message type {expected!r}, got {kind!r}")
-    try:
-        return decoder({key: value for key, value in data.items() if key != "v" and key != "type"})
-    except _Invalid as exc:
-        raise ProtocolError(f"{kind}{exc.path}: {exc.reason}") from None
+        wire = _DECODER.decode(payload)
+    except Exception as exc:  # msgspec's DecodeError and ValidationError, RecursionError on absurd nesting
+        raise ProtocolError(_explain(payload, expected, str(exc))) from None
+    tag, build = _BUILDERS[type(wire)]
+    if expected is not None and tag != expected:
+        raise ProtocolError(f"expected message type {expected!r}, got {tag!r}")
+    return build(wire)
 
 
 def decode(payload: bytes) -> Message:
@@ -554,48 +523,75 @@ def decode_assignment(payload: bytes) -> Assignment:
 
 
 # ---------------------------------------------------------------------------------------------
-# Encoding: plain dicts built directly (a world frame goes out every vision frame), then a cheap
-# finiteness probe; only when the probe fails do we decode our own payload, for the precise error.
+# Explaining a rejection (the slow path): msgspec names the place of the first fault in wire order,
+# e.g. "Expected `float` >= -1.79e+308 - at `$.robots[3].x_m`"; the payload decoded without a schema
+# shows the value there, and the kind of that place says what is wrong with it in our words.
 
 
-def _field_wire(f: Field) -> dict[str, Any]:
-    return {
-        "length_m": f.length_m,
-        "width_m": f.width_m,
-        "defense_depth_m": f.defense_depth_m,
-        "defense_width_m": f.defense_width_m,
-        "goal_width_m": f.goal_width_m,
-        "robot_radius_m": f.robot_radius_m,
-    }
+def _explain(payload: bytes, expected: str | None, error: str) -> str:
+    """The message of the :class:`ProtocolError` for a payload msgspec rejected with ``error``."""
+    try:
+        data = msgspec.msgpack.decode(payload)
+    except Exception as exc:  # malformed or truncated msgpack, or nesting deeper than the interpreter's stack
+        return f"truncated or invalid msgpack: {str(exc) or type(exc).__name__}"
+    header = _header_problem(data, expected)
+    if header is not None:
+        return header
+    words, at, place = error.rpartition(" - at `")
+    words, place = (words, place.removeprefix("key` in `").removesuffix("`")) if at else (error, "$")
+    tag = data["type"]
+    kind, where = _MESSAGES[tag], tag
+    node = {key: value for key, value in data.items() if key not in ("v", "type")}
+    for step in _steps(place):
+        if (child := _child(kind, node, step)) is None:  # a repeated key: msgspec saw a value the map does not keep
+            break
+        kind, node = child
+        where += f".{step}" if type(step) is str else f"[{step}]"
+    reason = kind.reason(node)
+    return f"{where}: {reason}" if reason is not None else f"{tag}{place[1:]}: {words[:1].lower()}{words[1:]}"
 
 
-def _robot_wire(r: Robot) -> dict[str, Any]:
-    return {
-        "id": r.id,
-        "x_m": r.x_m,
-        "y_m": r.y_m,
-        "theta_rad": r.theta_rad,
-        "vx_mps": r.vx_mps,
-        "vy_mps": r.vy_mps,
-        "yaw_rate_radps": r.yaw_rate_radps,
-    }
+def _header_problem(data: Any, expected: str | None) -> str | None:
+    """What is wrong with the version and the type of a message, checked in that order; None if nothing."""
+    if type(data) is not dict:
+        return f"expected a message map, got {_show(data)}"
+    if "v" not in data:
+        return "missing field 'v' (the protocol version)"
+    version = data["v"]
+    if type(version) is not int or version != VERSION:
+        return f"unsupported protocol version {_show(version)} (this build speaks {VERSION})"
+    if "type" not in data:
+        return "missing field 'type'"
+    kind = data["type"]
+    if type(kind) is not str or kind not in _MESSAGES:
+        return f"unknown message type {_show(kind)}, known: {', '.join(_MESSAGES)}"
+    if expected is not None and kind != expected:
+        return f"expected message type {expected!r}, got {kind!r}"
+    return None
 
 
-def _opponent_wire(o: Opponent) -> dict[str, Any]:
-    s = o.shape
-    return {
-        "id": o.id,
-        "x_m": o.x_m,
-        "y_m": o.y_m,
-        "theta_rad": o.theta_rad,
-        "vx_mps": o.vx_mps,
-        "vy_mps": o.vy_mps,
-        "shape": {"cx_m": s.cx_m, "cy_m": s.cy_m, "a_m": s.a_m, "b_m": s.b_m, "angle_rad": s.angle_rad},
-    }
+def _steps(place: str) -> list[str | int]:
+    """msgspec's ``$.robots[3].x_m`` as ``["robots", 3, "x_m"]``."""
+    parts = place[1:].replace("[", ".[").split(".")[1:]
+    return [int(p[1:-1]) if p[:1] == "[" and p[1:-1].isascii() and p[1:-1].isdigit() else p for p in parts]
+
+
+def _child(kind: _Kind, node: Any, step: str | int) -> tuple[_Kind, Any] | None:
+    """The kind and the wire value one step down, or None when the data does not go there."""
+    if type(step) is str and kind.fields is not None and step in kind.fields and type(node) is dict and step in node:
+        return kind.fields[step], node[step]
+    if type(step) is int and kind.item is not None and type(node) is list and step < len(node):
+        return kind.item, node[step]
+    return None
+
+
+# ---------------------------------------------------------------------------------------------
+# Encoding: one map per message (a world frame goes out every vision frame), msgspec writing the
+# nested dataclasses field by field, in the wire's order; then a cheap finiteness probe. Only when the
+# probe fails do we decode our own payload, for the receivers' precise error.
 
 
 def _world_wire(w: WorldState) -> dict[str, Any]:
-    b = w.ball
     return {
         "v": VERSION,
         "type": "world",
@@ -603,10 +599,10 @@ def _world_wire(w: WorldState) -> dict[str, Any]:
         "capture_time_s": w.capture_time_s,
         "publish_time_s": w.publish_time_s,
         "team": w.team,
-        "field": _field_wire(w.field),
-        "ball": None if b is None else {"x_m": b.x_m, "y_m": b.y_m, "vx_mps": b.vx_mps, "vy_mps": b.vy_mps},
-        "robots": [_robot_wire(r) for r in w.robots],
-        "opponents": [_opponent_wire(o) for o in w.opponents],
+        "field": w.field,
+        "ball": w.ball,
+        "robots": w.robots,
+        "opponents": w.opponents,
         "game_state": w.game_state,
         "keeper_id": w.keeper_id,
     }
@@ -658,13 +654,13 @@ def _event_wire(e: Event) -> dict[str, Any]:
         "kind": e.kind,
         "frame": e.frame,
         "time_s": e.time_s,
-        "robot_ids": list(e.robot_ids),
+        "robot_ids": e.robot_ids,
         "detail": e.detail,
     }
 
 
 def _assignment_wire(a: Assignment) -> dict[str, Any]:
-    roles = [dict(zip(_ROLE_NAMES, role, strict=True)) for role in a.roles]
+    roles = [dict(zip(_ROLE.fields, role, strict=True)) for role in a.roles]
     return {"v": VERSION, "type": "assignment", "frame": a.frame, "roles": roles}
 
 
@@ -677,12 +673,15 @@ _ENCODERS: dict[type, tuple[Callable[[Any], dict], Callable[[Any], float]]] = {
 
 
 def _builtin(value: Any) -> Any:
-    """msgpack's fallback: numpy (and other) scalars become plain ints and floats."""
+    """msgspec's hook for what it cannot write: numpy (and other) scalars become plain ints and floats."""
     if hasattr(value, "__index__"):
         return value.__index__()
     if hasattr(value, "__float__"):
         return float(value)
     raise TypeError(f"cannot serialize {type(value).__name__}")
+
+
+_ENCODER = msgspec.msgpack.Encoder(enc_hook=_builtin)
 
 
 def encode(message: Message) -> bytes:
@@ -692,12 +691,12 @@ def encode(message: Message) -> bytes:
         raise ProtocolError(f"cannot encode {type(message).__name__}: not a protocol message")
     to_wire, probe = coder
     try:
-        payload = msgpack.packb(to_wire(message), use_bin_type=True, default=_builtin)
-    except (AttributeError, TypeError, ValueError, OverflowError) as exc:
+        payload = _ENCODER.encode(to_wire(message))
+    except (AttributeError, TypeError, ValueError, OverflowError, msgspec.EncodeError) as exc:
         raise ProtocolError(f"cannot encode {_TYPE_NAMES[type(message)]}: {exc}") from None
     try:
         suspect = not math.isfinite(probe(message))
-    except (TypeError, ValueError):  # a non-number where a number belongs
+    except (AttributeError, TypeError, ValueError):  # a non-number where a number belongs, or no record at all
         suspect = True
     if suspect or len(payload) > MAX_PAYLOAD_BYTES:
         _decode(payload, None)  # raises the receivers' precise error (a mere sum overflow passes)

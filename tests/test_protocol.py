@@ -1,4 +1,9 @@
-"""The wire protocol: round trips, pinned bytes, strict rejection that names the field, key expressions."""
+"""The wire protocol: round trips, pinned bytes, strict rejection that names the field, key expressions.
+
+The payload corpora (random bytes, mutations, truncations, arbitrary values in any field) also hold
+the msgspec codec to the msgpack one it replaced (``tests/protocol_reference.py``): the same
+payloads accepted, as equal messages, the same rejected, the same bytes written.
+"""
 
 from __future__ import annotations
 
@@ -38,6 +43,7 @@ from team_planner.protocol import (
     decode_world,
     encode,
 )
+from tests import protocol_reference as reference
 
 # --- sample messages: every float field holds a float, every optional field a value -------------
 
@@ -205,6 +211,40 @@ def test_decode_dispatches_on_type(message):
     assert type(decoded) is type(message) and decoded == message
 
 
+@given(messages)
+def test_the_codec_writes_and_reads_what_the_msgpack_one_did(message):
+    assert encode(message) == reference.encode(message)
+    assert decode(reference.encode(message)) == reference.decode(encode(message)) == message
+
+
+def encoded(encoder, message) -> bytes | str:
+    """The payload, or the error (what msgpack and msgspec say after "cannot encode world:" differs)."""
+    try:
+        return encoder(message)
+    except ProtocolError as exc:
+        return str(exc).split(":")[0] if str(exc).startswith("cannot encode") else str(exc)
+
+
+@pytest.mark.parametrize(
+    "message",
+    [
+        *(world(frame=frame) for frame in (0, 127, 128, 255, 256, 65535, 65536, 2**32 - 1, 2**32, 2**63 - 1, 2**64)),
+        *(world(keeper_id=keeper_id) for keeper_id in (-1, -32, -33, -128, -129, -32768, -32769, -(2**31) - 1)),
+        *(dataclasses.replace(COMMAND, reason="r" * n) for n in (31, 32, 255, 256, 65535, 65536)),
+        dataclasses.replace(EVENT, detail="é🤖" * 100, robot_ids=tuple(range(16))),
+        dataclasses.replace(COMMAND, robot_id=np.uint8(3), frame=np.int64(9), vx_mps=np.float32(0.1), vy_mps=-0.0),
+        world(robots=tuple(robot(i) for i in range(16)), opponents=tuple(opponent(i) for i in range(15))),
+        Assignment(2**40, tuple((i, "s" * i, -1e300, 5e-324) for i in range(16))),
+        world(robots=(robot(0), dataclasses.replace(robot(1), vx_mps=math.nan))),
+        dataclasses.replace(COMMAND, vx_mps="fast"),
+        dataclasses.replace(COMMAND, vx_mps=object()),
+    ],
+    ids=lambda message: type(message).__name__,
+)
+def test_edge_encodings_are_the_msgpack_codec_bytes_and_errors(message):
+    assert encoded(encode, message) == encoded(reference.encode, message)
+
+
 def test_messages_are_string_keyed_maps_with_version_and_type():
     for kind, message in SAMPLES.items():
         data = wire(message)
@@ -274,16 +314,36 @@ def test_encoding_a_full_world_is_lean():
     assert best_s < 500e-6  # target: well under 100 us; this bound only catches an accidental slow path
 
 
+def test_decoding_a_full_world_is_lean():
+    payload = encode(world(robots=tuple(robot(i) for i in range(11)), opponents=tuple(opponent(i) for i in range(11))))
+    best_s = min(timeit.repeat(lambda: decode_world(payload), number=20, repeat=20)) / 20
+    assert best_s < 100e-6  # target: under 30 us (the msgpack validator took over 100); catches a slow path
+
+
 # --- rejection: bytes ----------------------------------------------------------------------------
 
 
-def decodes_or_rejects(payload: bytes) -> None:
-    """The decoder's contract on arbitrary input: a valid message (that re-encodes) or ProtocolError."""
+def verdict(decoder, payload: bytes) -> tuple[bool, object]:
+    """(True, message) or (False, the ProtocolError's text)."""
     try:
-        message = decode(payload)
-    except ProtocolError:
-        return
-    assert decode(encode(message)) == message
+        return True, decoder(payload)
+    except ProtocolError as exc:
+        return False, str(exc)
+
+
+def decodes_or_rejects(payload: bytes) -> None:
+    """The decoder's contract on arbitrary input: a valid message (that re-encodes) or ProtocolError.
+
+    And the reference decoder's verdict: accepted by both as equal messages, or rejected by both.
+    """
+    (accepted, message), (accepted_before, message_before) = (
+        verdict(decode, payload),
+        verdict(reference.decode, payload),
+    )
+    assert accepted == accepted_before, (payload, message, message_before)
+    if accepted:
+        assert type(message) is type(message_before) and message == message_before
+        assert decode(encode(message)) == message
 
 
 def test_random_bytes_are_rejected_cleanly():
@@ -307,6 +367,7 @@ def test_every_truncation_is_rejected(kind):
     payload = encode(SAMPLES[kind])
     for end in range(len(payload)):
         rejected(payload[:end], "truncated or invalid msgpack")
+        decodes_or_rejects(payload[:end])
     rejected(payload + b"\x00", "truncated or invalid msgpack")  # extra data
 
 
@@ -328,7 +389,12 @@ def test_deeply_nested_data_is_rejected():
     nested: list = []
     for _ in range(500):
         nested = [nested]
-    rejected(pack({"v": VERSION, "type": "world", "robots": nested}), "world: missing field 'frame'")
+    rejected(
+        pack({"v": VERSION, "type": "world", "robots": nested}), r"^world.robots\[0\]: expected a map, got an array$"
+    )
+    rejected(pack(wire(world()) | {"colour": nested}), "^world: unknown field 'colour'$")
+    deeper = b"\x83\xa1v\x01\xa4type\xa5world\xa6robots" + b"\x91" * 60_000 + b"\x90"
+    rejected(deeper, "^truncated or invalid msgpack: maximum recursion depth exceeded")
 
 
 def test_oversized_payload_is_rejected_before_unpacking():
@@ -341,9 +407,19 @@ def test_non_bytes_payload_is_rejected():
     assert decode(bytearray(encode(EVENT))) == decode(memoryview(encode(EVENT))) == EVENT
 
 
+def test_a_repeated_key_needs_every_value_valid_and_the_last_one_counts():
+    pairs = list(wire(EVENT).items())
+    assert decode_event(msgpack.Packer().pack_map_pairs([*pairs, ("time_s", 1.5)])).time_s == 1.5
+    # the msgpack decoder only saw the last value, so it took this one: the one payload the two disagree on
+    rejected(msgpack.Packer().pack_map_pairs([("time_s", math.nan), *pairs]), r"^event.time_s: ")
+    rejected(msgpack.Packer().pack_map_pairs([("v", 7), *pairs]), r"^event.v: ")
+
+
 def test_top_level_must_be_a_map_with_string_keys():
     rejected(pack([1, 2]), "expected a message map, got an array")
-    rejected(pack({1: 2}), "truncated or invalid msgpack")  # strict_map_key
+    rejected(pack({1: 2}), "^missing field 'v'")  # a key that is not a string is no field's name
+    rejected(pack(wire(EVENT) | {1: 2}), "^event: unknown field 1$")
+    rejected(pack(replaced(wire(world()), ("field", 2.5), 1.0)), "^world.field: unknown field 2.5$")
     rejected(pack({"v": VERSION, "type": "event", b"kind": "left_field"}), "event: missing field 'kind'")
 
 
@@ -408,8 +484,10 @@ def field_cases():
 
 @pytest.mark.parametrize(("kind", "keys", "bad", "path"), list(field_cases()))
 def test_bad_value_in_any_field_is_rejected_and_located(kind, keys, bad, path):
-    message = rejected(pack(replaced(wire(SAMPLES[kind]), keys, bad)))
+    payload = pack(replaced(wire(SAMPLES[kind]), keys, bad))
+    message = rejected(payload)
     assert message.startswith(path), message
+    assert message == verdict(reference.decode, payload)[1]  # word for word: one fault, one way to name it
 
 
 def test_rejection_messages_read_well():
