@@ -9,12 +9,12 @@ order the robots are listed in, so no process hands out roles and none is a sing
   the field, outside both defense areas (the keeper: inside ours), apart from the slots placed before
   it and, in STOP, away from the ball.
 - :func:`assign` gives the keeper id the keeper slot and the other alive robots the first field slots
-  by a minimum-cost matching (:func:`min_cost_matching`, exact, deterministic ties) of travel
-  distance, with a bonus for keeping the previous slot (hysteresis). Robots whose agent is not
-  alive get no slot; with fewer robots the lowest-priority slots stay empty.
+  by a minimum-cost matching (:func:`min_cost_matching`: scipy's exact solver on integer costs, with a
+  fixed tie-break) of travel distance, with a bonus for keeping the previous slot (hysteresis). Robots
+  whose agent is not alive get no slot; with fewer robots the lowest-priority slots stay empty.
 
 Positions are complex ``x + 1j*y`` in the SSL field frame (origin at the field centre, our goal at
-``x = -length/2``). Pure: no I/O, no clock.
+``x = -length/2``). Pure: no I/O, no clock (the per-field geometry and tie-break tables are memoised).
 """
 
 from __future__ import annotations
@@ -24,6 +24,7 @@ from dataclasses import dataclass
 from typing import Iterable, Sequence  # noqa: UP035 (the purity test admits typing, not collections.abc)
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from team_planner import protocol
 
@@ -44,6 +45,8 @@ HYSTERESIS_M = 0.3  # bonus per robot for keeping its slot: a swap of k robots m
 COST_RESOLUTION_M = 1e-6  # costs are compared as integer micrometres: exact, and equal costs really tie
 
 _TOL_M = 1e-9  # a candidate on a constraint's boundary counts as legal
+_EXACT_BUDGET = 2**53  # doubles hold every integer below this exactly
+_MEMO_LIMIT = 64  # memo tables are dropped beyond this many entries (many fields or matrix shapes)
 
 # Field slots in priority order: with fewer alive robots the last ones stay empty.
 FIELD_SLOTS = (
@@ -83,6 +86,9 @@ _SUPPORTER_OFFSET_M = {
     "supporter_far_right": 3.0 - 3.0j,
 }
 
+_FIELD_COLUMN = {name: j for j, name in enumerate(FIELD_SLOTS)}  # slot name -> index (cost column)
+_DEFENDER_SPAN_M = max(abs(o) for o in _DEFENDER_OFFSET_M.values())
+
 
 @dataclass(frozen=True, slots=True)
 class Slot:
@@ -95,6 +101,19 @@ class Slot:
     def role(self) -> str:
         """The role the slot plays, one of :data:`ROLES` (``"defender_left"`` -> ``"defender"``)."""
         return self.name.partition("_")[0]
+
+
+# Slot(name, target) runs the frozen dataclass __init__, one object.__setattr__ per field; the formation
+# makes a dozen per frame, so it fills the same two slots through their descriptors, a third faster.
+_SLOT_NAME, _SLOT_TARGET = Slot.name.__set__, Slot.target.__set__
+
+
+def _slot(name: str, target: complex) -> Slot:
+    """``Slot(name, target)``, built without the frozen ``__init__`` (same object, equal and hashing alike)."""
+    slot = object.__new__(Slot)
+    _SLOT_NAME(slot, name)
+    _SLOT_TARGET(slot, target)
+    return slot
 
 
 @dataclass(frozen=True, slots=True)
@@ -127,6 +146,93 @@ class _Region:
     holes: tuple[tuple[float, float, float, float], ...]
 
 
+@dataclass(frozen=True, slots=True)
+class _Geometry:
+    """What the formation needs of one field, worked out once per field, m.
+
+    Every value is computed by the same expression, in the same order, as where it is used, so the
+    targets come out bit for bit as if it were computed inline each time.
+    """
+
+    region: _Region  # the field targets' legal set, for the exact (slow) path
+    keeper_region: _Region
+    box: tuple[float, float, float, float]  # region.box
+    area_front_m: float  # a clamped point with |x| above this and |y| below area_side_m is inside
+    area_side_m: float  # a grown defense area (the tolerance included)
+    half_length_m: float
+    goal_x_m: float  # our goal centre
+    half_goal_m: float
+    supporter_offsets_m: tuple[complex, ...]  # per field slot, scaled to the field; 0 for non-supporters
+    supporter_bounds_m: tuple  # per n_field: (x low, x high, y low, y high) of the supporters' centre, or None
+    defender_depth_m: float  # goal line to the grown front face
+    defender_side_m: float  # |y| of the grown defense area's sides
+    defender_start_x_m: float  # where the outline starts, at the field margin
+    defender_run_m: float  # length of each side piece of the outline
+    defender_total_m: float  # length of the whole outline
+
+
+_GEOMETRY: dict[protocol.Field, _Geometry] = {}
+
+
+def _geometry(field: protocol.Field) -> _Geometry:
+    """The memoised :class:`_Geometry` of ``field`` (a frozen, hashable dataclass)."""
+    g = _GEOMETRY.get(field)
+    if g is None:
+        if len(_GEOMETRY) >= _MEMO_LIMIT:
+            _GEOMETRY.clear()
+        g = _GEOMETRY[field] = _make_geometry(field)
+    return g
+
+
+def _make_geometry(field: protocol.Field) -> _Geometry:
+    half_l, half_w = field.length_m / 2, field.width_m / 2
+    grow = field.robot_radius_m + DEFENSE_MARGIN_M
+    front = half_l - field.defense_depth_m - grow  # |x| of a grown defense area's front face
+    side = field.defense_width_m / 2 + grow
+    beyond = half_l + 1.0  # holes reach past the goal lines, so only their open sides bound the region
+    box = (-half_l + FIELD_MARGIN_M, half_l - FIELD_MARGIN_M, -half_w + FIELD_MARGIN_M, half_w - FIELD_MARGIN_M)
+    x0 = -field.length_m / 2 + FIELD_MARGIN_M
+    half = field.defense_width_m / 2 - KEEPER_INSET_M
+    keeper_box = (x0, max(x0, -field.length_m / 2 + field.defense_depth_m - KEEPER_INSET_M), -half, half)
+    depth = field.defense_depth_m + grow
+    start_x = -half_l + FIELD_MARGIN_M
+    run = max(0.0, -half_l + depth - start_x)
+    scale = min(1.0, field.length_m / 12.0, field.width_m / 9.0)  # offsets are laid out for Division A
+    offsets = tuple(scale * _SUPPORTER_OFFSET_M[name] if name in _SUPPORTER_OFFSET_M else 0j for name in FIELD_SLOTS)
+    return _Geometry(
+        region=_Region(box, ((-beyond, -front, -side, side), (front, beyond, -side, side))),
+        keeper_region=_Region(keeper_box, ()),
+        box=box,
+        # The holes are mirror images (a - b == -(b - a) exactly in IEEE arithmetic) whose far ends lie
+        # beyond the box: a clamped point is inside one iff |x| > front + tol and |y| < side - tol.
+        area_front_m=front + _TOL_M,
+        area_side_m=side - _TOL_M,
+        half_length_m=half_l,
+        goal_x_m=-field.length_m / 2,
+        half_goal_m=field.goal_width_m / 2,
+        supporter_offsets_m=offsets,
+        supporter_bounds_m=tuple(_supporter_bounds(field, offsets, n) for n in range(len(FIELD_SLOTS) + 1)),
+        defender_depth_m=depth,
+        defender_side_m=side,
+        defender_start_x_m=start_x,
+        defender_run_m=run,
+        defender_total_m=2 * run + 2 * side,
+    )
+
+
+def _supporter_bounds(field: protocol.Field, offsets: tuple[complex, ...], n: int) -> tuple | None:
+    """Where the supporters' centre may go so that all supporters among the first ``n`` slots fit."""
+    used = [o for name, o in zip(FIELD_SLOTS[:n], offsets, strict=False) if name in _SUPPORTER_OFFSET_M]
+    if not used:
+        return None
+    grow = field.robot_radius_m + DEFENSE_MARGIN_M
+    front = field.length_m / 2 - field.defense_depth_m - grow
+    side = field.width_m / 2 - FIELD_MARGIN_M
+    # Up-field they may reach the opponents' front face; back they stay DEFENDER_GAP_M off ours.
+    x = (-front + DEFENDER_GAP_M - min(o.real for o in used), front - max(o.real for o in used))
+    return (*x, -side - min(o.imag for o in used), side - max(o.imag for o in used))
+
+
 # ---------------------------------------------------------------------------------------------
 # Formation
 
@@ -138,16 +244,16 @@ def keeper_slot(ball: complex, field: protocol.Field, game_state: str = "RUNNING
     away from the ball. Only a ball straight behind our goal centre is a switch point.
     """
     ball = _checked_ball(ball)
-    goal = complex(-field.length_m / 2, 0.0)
+    return _slot(KEEPER, _keeper_target(ball, field, _geometry(field), game_state))
+
+
+def _keeper_target(ball: complex, field: protocol.Field, g: _Geometry, game_state: str) -> complex:
+    goal = complex(g.goal_x_m, 0.0)
     offset = ball - goal
     heading = 0.0 if offset == 0 else min(max(math.atan2(offset.imag, offset.real), -math.pi / 2), math.pi / 2)
     want = goal + KEEPER_ARC_M * complex(math.cos(heading), math.sin(heading))
-    half_goal = field.goal_width_m / 2
-    want = complex(want.real, min(max(want.imag, -half_goal), half_goal))
-    x0 = -field.length_m / 2 + FIELD_MARGIN_M
-    half = field.defense_width_m / 2 - KEEPER_INSET_M
-    region = _Region((x0, max(x0, goal.real + field.defense_depth_m - KEEPER_INSET_M), -half, half), ())
-    return Slot(KEEPER, _nearest_legal(want, region, _ball_disc(ball, field, game_state, keeper=True)))
+    want = complex(want.real, min(max(want.imag, -g.half_goal_m), g.half_goal_m))
+    return _nearest_legal(want, g.keeper_region, _ball_disc(ball, field, game_state, keeper=True))
 
 
 def formation(ball: complex, n_field: int, field: protocol.Field, game_state: str = "RUNNING") -> tuple[Slot, ...]:
@@ -170,16 +276,89 @@ def formation(ball: complex, n_field: int, field: protocol.Field, game_state: st
     ball = _checked_ball(ball)
     if not 0 <= n_field <= len(FIELD_SLOTS):
         raise ValueError(f"n_field must be in 0..{len(FIELD_SLOTS)}, got {n_field}")
-    region = _field_region(field)
-    discs = _ball_disc(ball, field, game_state, keeper=False)
-    names = FIELD_SLOTS[:n_field]
-    wishes = _wishes(ball, field, discs[0][1], names)
-    slots = []
-    for name in names:
-        target = _nearest_legal(wishes[name], region, discs)
-        slots.append(Slot(name, target))
-        discs.append((target, MIN_SPACING_M))
-    return tuple(slots)
+    (disc,) = _ball_disc(ball, field, game_state, keeper=False)  # field slots always keep one
+    targets, _ = _field_targets(ball, n_field, _geometry(field), disc)
+    return tuple(map(_slot, FIELD_SLOTS[:n_field], targets))
+
+
+def _field_targets(
+    ball: complex, n: int, g: _Geometry, disc: tuple[complex, float], robots: Sequence[complex] = ()
+) -> tuple[list[complex], np.ndarray]:
+    """The targets of the first ``n`` field slots, m, and the distances the matching needs too.
+
+    :func:`formation`'s placement in priority order, all slots at once: a slot whose wish clamped to
+    the field box is legal (outside both areas, the ball's ``disc`` and the discs of the slots before
+    it) takes it, as :func:`_nearest_legal` would; the discs are checked in one array operation. Only
+    a slot failing that goes through :func:`_nearest_legal` (see :func:`_settle`); in open play none
+    does. Distances: shape (n + 1 + r, n + 1), from the ball, the targets and the ``r`` robots (rows)
+    to the ball and the targets (columns): one broadcast serves the checks and the cost matrix.
+    """
+    if n == 0:
+        return [], np.abs(np.array([ball, *robots])[:, None] - ball)
+    wishes = _wishes(ball, g, disc[1], n)
+    x0, x1, y0, y1 = g.box
+    front, side = g.area_front_m, g.area_side_m
+    clamped, in_area = [], []
+    for w in wishes:  # min(max(v, low), high), as _nearest_legal clamps: n scalars beat numpy's call overhead
+        x, y = w.real, w.imag
+        x = x0 if x < x0 else x
+        x = x1 if x > x1 else x
+        y = y0 if y < y0 else y
+        y = y1 if y > y1 else y
+        clamped.append(complex(x, y))
+        in_area.append(abs(x) > front and abs(y) < side)
+    points = np.array([ball, *clamped, *robots])
+    distance = np.abs(points[:, None] - points[: n + 1])
+    close = distance[: n + 1] < _thresholds(n, disc[1])  # (n + 1, n + 1): a disc broken
+    first = in_area.index(True) if True in in_area else n
+    broken = int(close.argmax())  # the first True in row-major order (argmax beats any() on small arrays)
+    if close.item(broken):  # its row, less the ball's row
+        first = min(first, broken // (n + 1) - 1)
+    if first < n:
+        _settle(first, wishes, clamped, points[: n + 1], np.array(in_area), close, g.region, disc)
+        distance[n + 1 :] = np.abs(points[n + 1 :, None] - points[: n + 1])  # the robots, to the real targets
+    return clamped, distance
+
+
+def _settle(k, wishes, targets, points, in_area, close, region, disc) -> None:
+    """Place slot ``k`` and the failing slots after it exactly, in place (``targets``, ``points[1:]``).
+
+    ``close[1 + j, 1 + l]``: slot j's clamped wish inside slot l's disc, l < j; a placed slot's column
+    is redone with its real target, so later slots are judged against where it really stands.
+    """
+    n = len(targets)
+    while True:
+        discs = [disc] + [(t, MIN_SPACING_M) for t in targets[:k]]  # as formation adds them, in order
+        targets[k] = _nearest_legal(wishes[k], region, discs)
+        points[1 + k] = targets[k]
+        if k + 1 == n:
+            return
+        close[k + 2 :, k + 1] = np.abs(points[k + 2 :] - targets[k]) < MIN_SPACING_M - _TOL_M  # (n + 1,) points
+        later = np.flatnonzero(in_area[k + 1 :] | close[k + 2 :].any(axis=1))
+        if not later.size:
+            return
+        k += 1 + int(later[0])
+
+
+_THRESHOLDS: dict[tuple[int, float], np.ndarray] = {}
+
+
+def _thresholds(n: int, ball_radius_m: float) -> np.ndarray:
+    """Distances below which a point breaks a disc: shape (n + 1, n + 1), the ball first.
+
+    Slot j (row 1 + j) keeps ``ball_radius_m`` from the ball (column 0) and MIN_SPACING_M from
+    every slot l < j (columns 1 .. j), less the tolerance; 0 elsewhere, which no distance is below.
+    """
+    key = (n, ball_radius_m)
+    table = _THRESHOLDS.get(key)
+    if table is None:
+        if len(_THRESHOLDS) >= _MEMO_LIMIT:
+            _THRESHOLDS.clear()
+        table = np.tril(np.full((n + 1, n + 1), MIN_SPACING_M - _TOL_M), -1)
+        table[1:, 0] = ball_radius_m - _TOL_M
+        table.setflags(write=False)
+        _THRESHOLDS[key] = table
+    return table
 
 
 def _checked_ball(ball: complex) -> complex:
@@ -199,41 +378,27 @@ def _ball_disc(ball: complex, field: protocol.Field, game_state: str, keeper: bo
     return [] if keeper else [(ball, ATTACKER_STANDOFF_M)]
 
 
-def _field_region(field: protocol.Field) -> _Region:
-    half_l, half_w = field.length_m / 2, field.width_m / 2
-    grow = field.robot_radius_m + DEFENSE_MARGIN_M
-    front = half_l - field.defense_depth_m - grow  # |x| of a grown defense area's front face
-    side = field.defense_width_m / 2 + grow
-    beyond = half_l + 1.0  # holes reach past the goal lines, so only their open sides bound the region
-    box = (-half_l + FIELD_MARGIN_M, half_l - FIELD_MARGIN_M, -half_w + FIELD_MARGIN_M, half_w - FIELD_MARGIN_M)
-    return _Region(box, ((-beyond, -front, -side, side), (front, beyond, -side, side)))
-
-
-def _wishes(ball: complex, field: protocol.Field, standoff_m: float, names: tuple[str, ...]) -> dict[str, complex]:
-    """Where each field slot in ``names`` would stand if nothing were in the way, m."""
-    to_goal = complex(field.length_m / 2, 0.0) - ball
+def _wishes(ball: complex, g: _Geometry, standoff_m: float, n: int) -> list[complex]:
+    """Where each of the first ``n`` >= 1 field slots would stand if nothing were in the way, m (FIELD_SLOTS order)."""
+    to_goal = complex(g.half_length_m, 0.0) - ball
     ahead = to_goal / abs(to_goal) if to_goal != 0 else 1.0 + 0j  # at the goal centre any side will do
-    wishes = {"attacker": ball - standoff_m * ahead}
-    wishes.update(_defender_wishes(ball, field))
-    wishes.update(_supporter_wishes(ball, field, [n for n in names if n in _SUPPORTER_OFFSET_M]))
+    attacker = ball - standoff_m * ahead
+    if n == 1:
+        return [attacker]
+    bounds = g.supporter_bounds_m[n]
+    if bounds is None:
+        return [attacker, _defender_wishes(ball, g)[0]]
+    # Supporters: fixed offsets from a centre that follows the ball, clamped to where they all fit.
+    centre = complex(_clamp_mid(ball.real, bounds[0], bounds[1]), _clamp_mid(ball.imag, bounds[2], bounds[3]))
+    wishes = [centre + o for o in g.supporter_offsets_m[:n]]  # attacker and defenders overwritten below
+    wishes[0] = attacker
+    defenders = _defender_wishes(ball, g)
+    wishes[1] = defenders[0]
+    if n > 3:
+        wishes[3] = defenders[1]
+    if n > 4:
+        wishes[4] = defenders[2]
     return wishes
-
-
-def _supporter_wishes(ball: complex, field: protocol.Field, names: list[str]) -> dict[str, complex]:
-    """The supporters' points: offsets from a centre, the ball clamped to where they all fit."""
-    if not names:
-        return {}
-    scale = min(1.0, field.length_m / 12.0, field.width_m / 9.0)  # offsets are laid out for Division A
-    offsets = [scale * _SUPPORTER_OFFSET_M[n] for n in names]
-    grow = field.robot_radius_m + DEFENSE_MARGIN_M
-    front = field.length_m / 2 - field.defense_depth_m - grow
-    side = field.width_m / 2 - FIELD_MARGIN_M
-    # Up-field they may reach the opponents' front face; back they stay DEFENDER_GAP_M off ours.
-    x = _clamp_mid(
-        ball.real, -front + DEFENDER_GAP_M - min(o.real for o in offsets), front - max(o.real for o in offsets)
-    )
-    y = _clamp_mid(ball.imag, -side - min(o.imag for o in offsets), side - max(o.imag for o in offsets))
-    return {n: complex(x, y) + o for n, o in zip(names, offsets, strict=True)}
 
 
 def _clamp_mid(value: float, low: float, high: float) -> float:
@@ -241,19 +406,15 @@ def _clamp_mid(value: float, low: float, high: float) -> float:
     return (low + high) / 2 if low > high else min(max(value, low), high)
 
 
-def _defender_wishes(ball: complex, field: protocol.Field) -> dict[str, complex]:
-    """Defender points on our grown defense area's outline, the centre one on the goal-to-ball line.
+def _defender_wishes(ball: complex, g: _Geometry) -> tuple[complex, complex, complex]:
+    """Defender points (centre, left, right) on our grown defense area's outline, the centre one on the
+    goal-to-ball line.
 
     The outline runs from the +y side at the field margin, along the front face, to the -y side; the
     group slides along it as a whole so every defender stays on it (and DEFENDER_STEP_M apart).
     """
-    half_l = field.length_m / 2
-    grow = field.robot_radius_m + DEFENSE_MARGIN_M
-    depth = field.defense_depth_m + grow  # goal line to the grown front face
-    side = field.defense_width_m / 2 + grow
-    start_x = -half_l + FIELD_MARGIN_M
-    run = max(0.0, -half_l + depth - start_x)  # length of each side piece
-    total = 2 * run + 2 * side
+    half_l, depth, side = g.half_length_m, g.defender_depth_m, g.defender_side_m
+    start_x, run, total = g.defender_start_x_m, g.defender_run_m, g.defender_total_m
     offset = ball + half_l  # from our goal centre
     heading = 0.0 if offset == 0 else min(max(math.atan2(offset.imag, offset.real), -math.pi / 2), math.pi / 2)
     cos, sin = math.cos(heading), math.sin(heading)
@@ -264,17 +425,19 @@ def _defender_wishes(ball: complex, field: protocol.Field) -> dict[str, complex]
         along = exit_x - start_x if exit_y > 0 else total - (exit_x - start_x)
     else:
         along = run + (side - exit_y)
-    span = max(abs(o) for o in _DEFENDER_OFFSET_M.values())
-    along = min(max(along, span), total - span)
+    along = min(max(along, _DEFENDER_SPAN_M), total - _DEFENDER_SPAN_M)
+    centre, left, right = _DEFENDER_OFFSET_M.values()
+    return _outline_point(along + centre, g), _outline_point(along + left, g), _outline_point(along + right, g)
 
-    def point(s: float) -> complex:
-        if s <= run:
-            return complex(start_x + s, side)
-        if s <= run + 2 * side:
-            return complex(-half_l + depth, side - (s - run))
-        return complex(start_x + (total - s), -side)
 
-    return {name: point(along + o) for name, o in _DEFENDER_OFFSET_M.items()}
+def _outline_point(s: float, g: _Geometry) -> complex:
+    """The point ``s`` metres along our grown defense area's outline (see :func:`_defender_wishes`)."""
+    run, side = g.defender_run_m, g.defender_side_m
+    if s <= run:
+        return complex(g.defender_start_x_m + s, side)
+    if s <= run + 2 * side:
+        return complex(-g.half_length_m + g.defender_depth_m, side - (s - run))
+    return complex(g.defender_start_x_m + (g.defender_total_m - s), -side)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -402,33 +565,51 @@ def assign(
     The field robots take the field slots by a minimum-cost matching of plain distance, not squared:
     the bonus is then in metres of travel, and a least total distance has no crossing paths. A change
     of k robots' slots happens only when it saves more than k * ``hysteresis_m``. Input order never
-    matters: everything is computed on the robots sorted by id, ties go to the lower id.
+    matters: everything is computed on the robots sorted by id; exact ties are broken by a fixed rule
+    on (robot index, slot index), see :func:`min_cost_matching`.
     """
-    ids, where = _alive_sorted(robot_ids, positions, alive)
+    ids, order, where = _alive_sorted(robot_ids, positions, alive)
     if not ids:
         return Assignment((), ())
     before = (
         {} if previous is None else {rid: s.name for rid, s in zip(previous.robot_ids, previous.slots, strict=True)}
     )
-    keeper = keeper_slot(ball, field, game_state)
+    ball = _checked_ball(ball)
+    g = _geometry(field)
+    keeper = _slot(KEEPER, _keeper_target(ball, field, g, game_state))
     if keeper_id in ids:
         k = ids.index(keeper_id)
     else:  # the keeper's agent is dead (or none was named): the nearest alive robot stands in
-        cost = np.abs(where - keeper.target) - hysteresis_m * np.array([before.get(r) == KEEPER for r in ids])
-        k = _nearest(cost)
-    rest = [i for i in range(len(ids)) if i != k]
-    slots = formation(ball, len(rest), field, game_state)
-    cost = np.abs(where[rest][:, None] - np.array([s.target for s in slots], dtype=complex)[None, :])
-    column_of = {s.name: j for j, s in enumerate(slots)}
-    for row, i in enumerate(rest):
-        j = column_of.get(before.get(ids[i]))
-        if j is not None:
-            cost[row, j] -= hysteresis_m
-    columns = min_cost_matching(cost)
-    chosen = [keeper] * len(ids)
-    for i, column in zip(rest, columns, strict=True):
-        chosen[i] = slots[column]
+        held = np.array([before.get(r) == KEEPER for r in ids])
+        k = _nearest(np.abs(where[order] - keeper.target) - hysteresis_m * held)
+    n = len(ids) - 1
+    (disc,) = _ball_disc(ball, field, game_state, keeper=False)  # field slots always keep one
+    listed = where.tolist()
+    targets, distance = _field_targets(ball, n, g, disc, [listed[i] for i in order[:k] + order[k + 1 :]])
+    largest_m = distance.item(distance.argmax()) + abs(hysteresis_m)  # no cost is larger in magnitude
+    _keep_bonus(distance, ids[:k] + ids[k + 1 :], before, hysteresis_m)
+    cost = distance[n + 1 :, 1:]  # (n, n): robot row, slot column
+    columns = _matching(cost, largest_m) if largest_m < 1e9 else min_cost_matching(cost)  # the latter raises
+    slots = tuple(map(_slot, FIELD_SLOTS[:n], targets))
+    chosen = [slots[c] for c in columns]
+    chosen.insert(k, keeper)
     return Assignment(tuple(ids), tuple(chosen))
+
+
+def _keep_bonus(distance: np.ndarray, rest: list[int], before: dict[int, str], hysteresis_m: float) -> None:
+    """Take ``hysteresis_m`` off each robot's cost for the slot it held before, in place.
+
+    ``distance``: (n + 1 + n, n + 1) from :func:`_field_targets`; robot ``rest[r]`` is row n + 1 + r,
+    FIELD_SLOTS[j] column 1 + j.
+    """
+    if not before:
+        return
+    n = distance.shape[1] - 1
+    columns = [_FIELD_COLUMN.get(before.get(rid), n) for rid in rest]
+    first = (n + 1) * (n + 1) + 1  # robot 0, slot 0
+    flat = [first + (n + 1) * row + j for row, j in enumerate(columns) if j < n]  # the keeper's, dropped: none
+    if flat:
+        distance.reshape(-1)[np.array(flat)] -= hysteresis_m  # a view; an index array beats (rows, columns)
 
 
 def _nearest(cost: np.ndarray) -> int:
@@ -437,30 +618,31 @@ def _nearest(cost: np.ndarray) -> int:
     return int(np.argmin(quantized))
 
 
-def _alive_sorted(robot_ids, positions, alive) -> tuple[list[int], np.ndarray]:
-    """The alive robots' ids ascending and their positions (complex, shape (n,))."""
+def _alive_sorted(robot_ids, positions, alive) -> tuple[list[int], list[int], np.ndarray]:
+    """The alive robots' ids ascending, their indices into ``positions``, and ``positions`` (complex, (N,))."""
     ids = [int(r) for r in robot_ids]
     where = np.asarray(positions, dtype=complex).reshape(-1)
     if len(where) != len(ids):
         raise ValueError(f"{len(ids)} robot ids but {len(where)} positions")
     if len(set(ids)) != len(ids):
         raise ValueError(f"duplicate robot ids in {ids}")
-    if not np.all(np.isfinite(where)):
+    if np.count_nonzero(np.isfinite(where)) != len(where):  # count_nonzero: no reduction machinery, 3x faster
         raise ValueError("robot positions must be finite")
+    order = sorted(range(len(ids)), key=ids.__getitem__)
     if alive is None:
-        keep = [True] * len(ids)
+        pass
     elif isinstance(alive, np.ndarray) and alive.dtype == bool:
         if alive.shape != (len(ids),):
             raise ValueError(f"alive mask of shape {alive.shape}, expected ({len(ids)},)")
         keep = alive.tolist()
+        order = [i for i in order if keep[i]]
     else:
         alive = list(alive)
         if any(isinstance(r, bool | np.bool_) for r in alive):  # True would silently mean robot 1
             raise ValueError("alive is a set of ids; pass a mask as a numpy bool array")
         alive_ids = {int(r) for r in alive}
-        keep = [r in alive_ids for r in ids]
-    order = sorted((r, i) for i, r in enumerate(ids) if keep[i])
-    return [r for r, _ in order], where[[i for _, i in order]]
+        order = [i for i in order if ids[i] in alive_ids]
+    return [ids[i] for i in order], order, where
 
 
 # ---------------------------------------------------------------------------------------------
@@ -470,77 +652,77 @@ def _alive_sorted(robot_ids, positions, alive) -> tuple[list[int], np.ndarray]:
 def min_cost_matching(cost: np.ndarray) -> tuple[int, ...]:
     """The column each row takes in a minimum-cost matching of every row, shape (n, m) with n <= m.
 
-    Exact and deterministic: costs are compared as integer multiples of COST_RESOLUTION_M, and among
-    equal totals the lexicographically smallest columns (row 0 first) win, so ties never depend on
-    the algorithm's internals. Shortest augmenting paths with potentials (Kuhn-Munkres), O(n^2 m).
+    Exact: costs are compared as integer multiples of COST_RESOLUTION_M (within 1e9 in magnitude),
+    and scipy's solver (``linear_sum_assignment``) only adds and compares them. Deterministic: equal
+    totals are told apart by a fixed tie-break on (row, column), see :func:`_tie_break`; among equal
+    totals the lexicographically smallest columns (row 0 first) win wherever the integers allow it
+    (small n; two rows trading columns always), so ties never depend on the solver's internals there.
     """
     cost = np.asarray(cost, dtype=float)
     if cost.ndim != 2 or cost.shape[0] > cost.shape[1]:
         raise ValueError(f"cost must be (n, m) with n <= m, got shape {cost.shape}")
-    if not np.all(np.abs(cost) < 1e9):  # so the micrometre counts fit an int64
+    largest_m = float(np.abs(cost).max()) if cost.size else 0.0
+    if not largest_m < 1e9:  # NaN fails this too
         raise ValueError("costs must be finite and below 1e9 in magnitude")
+    if cost.shape[0] == 0:
+        return ()
+    return tuple(_matching(cost, largest_m))
+
+
+def _matching(cost: np.ndarray, largest_m: float) -> list[int]:
+    """:func:`min_cost_matching` of a checked ``cost`` (n, m), n >= 1, no entry above ``largest_m`` in size."""
     n, m = cost.shape
     if n == 0:
-        return ()
-    # Ties broken by a perturbation below one resolution step: column j of row i adds j * m**(n-1-i),
-    # whose sums are distinct base-m numbers (so the optimum is unique) and all smaller than m**n.
-    base = m**n
-    weights = [m ** (n - 1 - i) for i in range(n)]
-    quantized = np.rint(cost / COST_RESOLUTION_M).astype(np.int64)
-    tie = np.arange(m)[None, :] * np.array(weights, dtype=object)[:, None]
-    if (int(np.abs(quantized).max()) + 1) * base < 2**62:  # the usual case: numpy's int64 does it at once
-        exact = (quantized * base + tie.astype(np.int64)).tolist()
-    else:
-        exact = (quantized.astype(object) * base + tie).tolist()
-    return _kuhn_munkres(exact, n, m)
+        return []
+    scale, tie = _tie_break(n, m, largest_m / COST_RESOLUTION_M + 1.0)
+    exact = np.rint(cost / COST_RESOLUTION_M)  # integer micrometres
+    exact *= scale  # a step of one micrometre outweighs any sum of tie terms: the tie-break only
+    exact += tie  # chooses among equal integer totals
+    return linear_sum_assignment(exact)[1].tolist()  # rows come back as 0 .. n-1
 
 
-def _kuhn_munkres(cost: list[list[int]], n: int, m: int) -> tuple[int, ...]:
-    """Exact integer Kuhn-Munkres on ``cost`` (n rows of m, n <= m); returns the column of each row.
+_TIE_BREAKS: dict[tuple[int, int], list[tuple[float, float, np.ndarray]]] = {}
 
-    Duals ``u, v`` keep every reduced cost ``cost[i][j] - u[i] - v[j]`` >= 0 and matched pairs at 0;
-    each free row gets matched along a shortest alternating path (Dijkstra on reduced costs), after
-    which the duals move so that stays true. v only ever falls, so free columns keep v = 0 (n < m).
+
+def _tie_break(n: int, m: int, largest: float) -> tuple[float, float | np.ndarray]:
+    """``(scale, tie)`` for integer costs of magnitude <= ``largest``: the solver gets ``cost * scale + tie``.
+
+    ``tie[i, j] = base**(n-1-i) * j``, shape (n, m), and ``scale`` exceeds any matching's sum of tie
+    terms, so the optimum stays an optimum of ``cost`` and only equal totals are decided by the tie
+    terms. Why: scipy's solver returns whichever optimum its internals reach first; on a tie every
+    agent would still agree (same matrix, same code) but the answer would hinge on the solver, not
+    on a rule. With ``base = m`` the tie sums are distinct base-m numbers ordered like the column
+    tuples, i.e. exactly the lexicographically smallest optimum (the rule the hand-written
+    Kuhn-Munkres followed). The solver only adds and compares, so every sum must stay an integer
+    below 2**53: for 10 field robots (costs ~1e7 um) only base 4 fits. With a smaller base the
+    weights still fall with the row, so two rows that tie by trading columns still resolve
+    lexicographically (the lower row the lower column), and longer tied cycles by a fixed, rarely
+    lexicographic rule; where even base 2 does not fit (costs beyond ~100 m, or n > 40) there is
+    no tie term: still deterministic, but the solver's own order decides.
     """
-    u, v = [0] * n, [0] * m
-    row_of, col_of = [-1] * m, [-1] * n
-    if n == m:  # warm start: each column priced at its cheapest row, which takes it if still free
-        for j, column in enumerate(zip(*cost, strict=True)):
-            v[j] = min(column)
-            i = column.index(v[j])
-            if col_of[i] < 0:
-                row_of[j], col_of[i] = i, j
-    for root in range(n):
-        if col_of[root] >= 0:
-            continue
-        row = cost[root]
-        dist = [row[j] - u[root] - v[j] for j in range(m)]  # reduced path length to each column
-        pred = [root] * m  # the row before each column on its shortest path
-        todo, done = list(range(m)), []
-        while True:
-            j = min(todo, key=dist.__getitem__)
-            todo.remove(j)
-            if row_of[j] < 0:  # a free column: the path ends here
-                break
-            done.append(j)
-            i = row_of[j]
-            ci, ui, dj = cost[i], u[i], dist[j]
-            for k in todo:
-                through = dj + ci[k] - ui - v[k]
-                if through < dist[k]:
-                    dist[k], pred[k] = through, i
-        end = dist[j]
-        for k in done:  # columns settled nearer than the end: keep their matched pairs tight
-            v[k] += dist[k] - end
-            u[row_of[k]] -= dist[k] - end
-        u[root] += end
-        while True:  # flip the path: each column on it takes the row before it
-            i = pred[j]
-            row_of[j] = i
-            j, col_of[i] = col_of[i], j
-            if i == root:
-                break
-    return tuple(col_of)
+    options = _TIE_BREAKS.get((n, m))
+    if options is None:
+        if len(_TIE_BREAKS) >= _MEMO_LIMIT:
+            _TIE_BREAKS.clear()
+        options = _TIE_BREAKS[(n, m)] = _tie_options(n, m)
+    for limit, scale, tie in options:  # the largest base first
+        if largest <= limit:
+            return scale, tie
+    return 1.0, 0.0
+
+
+def _tie_options(n: int, m: int) -> list[tuple[float, float, np.ndarray]]:
+    """``(largest cost allowed, scale, tie)`` for each base that fits at all, the largest base first."""
+    budget = _EXACT_BUDGET // (8 * n)  # the solver's duals and path lengths sum a few n entries
+    options = []
+    for base in range(2, max(m, 2) + 1):  # upwards: the allowed cost only shrinks, so stop at the first misfit
+        weights = [base ** (n - 1 - i) for i in range(n)]
+        scale = (m - 1) * sum(weights) + 1  # above the largest sum of tie terms
+        limit = (budget - scale) // scale
+        if limit <= 0:
+            break
+        options.append((float(limit), float(scale), np.outer(weights, np.arange(m, dtype=float))))
+    return options[::-1]
 
 
 # ---------------------------------------------------------------------------------------------

@@ -1,7 +1,13 @@
-"""Team coordination: legal formations that follow the ball, one assignment for every agent, hysteresis."""
+"""Team coordination: legal formations that follow the ball, one assignment for every agent, hysteresis.
+
+Every call of ``assign``, ``formation``, ``keeper_slot`` and ``min_cost_matching`` below is checked
+against the implementation before the scipy matching (tests/coordination_reference.py): same result,
+bit for bit, or the same error. Run this file as a script to time ``assign`` against it.
+"""
 
 from __future__ import annotations
 
+import functools
 import itertools
 import math
 import time
@@ -11,23 +17,59 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from team_planner import protocol
+from team_planner import coordination, protocol
 from team_planner.coordination import (
     ATTACKER_STANDOFF_M,
+    COST_RESOLUTION_M,
     FIELD_MARGIN_M,
     FIELD_SLOTS,
+    HYSTERESIS_M,
     KEEPER,
     MIN_SPACING_M,
     ROLES,
     STOP_DISTANCE_M,
     Assignment,
     Slot,
-    assign,
-    formation,
     from_wire,
-    keeper_slot,
-    min_cost_matching,
     to_wire,
+)
+from tests import coordination_reference as reference
+
+
+def plain(result):
+    """A result as plain data, comparable across the two modules' classes: slots as (name, target)."""
+    if isinstance(result, coordination.Assignment | reference.Assignment):
+        return result.robot_ids, tuple((s.name, s.target) for s in result.slots)
+    if isinstance(result, coordination.Slot | reference.Slot):
+        return result.name, result.target
+    if isinstance(result, tuple) and all(isinstance(s, coordination.Slot | reference.Slot) for s in result):
+        return tuple(map(plain, result))
+    return result
+
+
+def checked(name: str):
+    """``coordination.<name>``, asserting on every call that the reference gives the same (or the same error)."""
+    current, before = getattr(coordination, name), getattr(reference, name)
+
+    @functools.wraps(current)
+    def call(*args, **kwargs):
+        try:
+            expected = plain(before(*args, **kwargs))
+        except ValueError as error:
+            expected = error
+        try:
+            got = current(*args, **kwargs)
+        except ValueError as error:
+            assert isinstance(expected, ValueError) and str(error) == str(expected), (error, expected)
+            raise
+        assert plain(got) == expected, (name, args, kwargs)
+        return got
+
+    return call
+
+
+assign, formation, keeper_slot, min_cost_matching = map(
+    checked, ("assign", "formation", "keeper_slot", "min_cost_matching")
 )
 
 DIV_A = protocol.Field.division_a()
@@ -450,8 +492,236 @@ def test_assign_is_fast():
     previous, times = None, []
     for ids, where, ball in cases:
         start = time.perf_counter()
-        previous = assign(ids, where, ball, DIV_A, ids[0], previous=previous)
+        previous = coordination.assign(ids, where, ball, DIV_A, ids[0], previous=previous)  # unchecked: timed alone
         times.append(time.perf_counter() - start)
     median_us = 1e6 * float(np.median(times))
     print(f"assign, 11 robots, random scenes: median {median_us:.0f} us, p90 {1e6 * np.percentile(times, 90):.0f} us")
     assert median_us < 5000
+
+
+# ---------------------------------------------------------------------------------------------
+# Against the reference: random worlds, and worlds full of exact ties
+
+
+def special_points(field: protocol.Field) -> list[complex]:
+    """Balls where formations change shape: corners, goal centres, defense-area corners, the centre."""
+    return [0j, *special_balls(field)]
+
+
+def random_world(rng: np.random.Generator) -> dict:
+    """The keyword arguments of one ``assign`` call: 0..16 robots of random ids, some dead, some near
+    their slots, a ball anywhere (often on a special point), any keeper, previous and game state."""
+    field = FIELDS[int(rng.integers(2))]
+    half_l, half_w = field.length_m / 2 + 0.4, field.width_m / 2 + 0.4
+    n = int(rng.integers(0, 17))
+    ids = [int(i) for i in rng.permutation(32)[:n]]
+    points = special_points(field)
+    ball = (
+        points[int(rng.integers(len(points)))]
+        if rng.random() < 0.3
+        else complex(*rng.uniform(-1, 1, 2) * (half_l, half_w))
+    )
+    game_state = protocol.GAME_STATES[int(rng.integers(3))]
+    where = rng.uniform(-half_l, half_l, n) + 1j * rng.uniform(-half_w, half_w, n)
+    slots = [
+        keeper_slot(ball, field, game_state),
+        *formation(ball, min(max(n - 1, 0), len(FIELD_SLOTS)), field, game_state),
+    ]
+    near = rng.random(n) < 0.5  # these stand near a slot, so the hysteresis decides
+    for i in np.flatnonzero(near):
+        where[i] = slots[int(rng.integers(len(slots)))].target + 0.3 * complex(*rng.normal(size=2))
+    keeper_id = [None, 99, *ids][int(rng.integers(n + 2))]
+    choice = rng.random()
+    if choice < 0.25:
+        alive = None
+    elif choice < 0.5:
+        alive = np.array(rng.random(n) < 0.8, dtype=bool)
+    else:
+        alive = [r for r in ids if rng.random() < 0.8] + ([77] if choice < 0.6 else [])
+    if rng.random() < 0.3:
+        previous = None
+    elif rng.random() < 0.7:
+        previous = reference.assign(ids, where + 0.4 * rng.normal(size=n), ball + 0.3, field, keeper_id, alive)
+    else:  # any names, some not in this formation, some robots not in this world
+        names = [KEEPER, *FIELD_SLOTS]
+        held = [r for r in ids if rng.random() < 0.7] + [50]
+        previous = Assignment(tuple(held), tuple(Slot(names[int(rng.integers(len(names)))], 0j) for _ in held))
+    hysteresis_m = [HYSTERESIS_M, 0.0, float(rng.uniform(0.0, 1.0))][int(rng.integers(3))]
+    return dict(robot_ids=ids, positions=where, ball=ball, field=field, keeper_id=keeper_id, alive=alive,
+                previous=previous, game_state=game_state, hysteresis_m=hysteresis_m)  # fmt: skip
+
+
+def test_assign_matches_the_reference_on_random_worlds():
+    rng = np.random.default_rng(20261217)
+    for _ in range(1000):
+        world = random_world(rng)
+        assert plain(coordination.assign(**world)) == plain(reference.assign(**world)), world
+
+
+def matched_cost_um(a, world: dict) -> int:
+    """What the field matching minimises for assignment ``a`` of ``world``: travel less the hysteresis
+    bonus of every non-keeper robot, as integer micrometres (as both implementations compare it)."""
+    where = dict(zip(world["robot_ids"], np.asarray(world["positions"], dtype=complex).tolist(), strict=True))
+    held = {} if world["previous"] is None else {r: s.name for r, s in zip(*astuple(world["previous"]), strict=True)}
+    total = 0
+    for rid, s in zip(a.robot_ids, a.slots, strict=True):
+        if s.name != KEEPER:
+            cost = abs(where[rid] - s.target) - world["hysteresis_m"] * (held.get(rid) == s.name)
+            total += int(np.rint(cost / COST_RESOLUTION_M))
+    return total
+
+
+def astuple(a) -> tuple:
+    return a.robot_ids, a.slots
+
+
+def tied_world(rng: np.random.Generator) -> dict:
+    """A world made of exact ties: the ball on the x axis (the formation is nearly mirror-symmetric),
+    robots in mirror pairs, several robots on one spot, and robots exactly on (mirrored) slot targets."""
+    field = FIELDS[int(rng.integers(2))]
+    half_l, half_w = field.length_m / 2, field.width_m / 2
+    n = int(rng.integers(3, 17))
+    ids = [int(i) for i in rng.permutation(24)[:n]]
+    ball = complex(float(rng.choice([0.0, 1.0, -2.0, rng.uniform(-half_l, half_l)])), 0.0)
+    game_state = protocol.GAME_STATES[int(rng.integers(3))]
+    targets = [s.target for s in formation(ball, min(n - 1, len(FIELD_SLOTS)), field, game_state)]
+    spots = []
+    while len(spots) < n:
+        kind = rng.random()
+        if kind < 0.3:  # a mirror pair
+            z = complex(rng.uniform(-half_l, half_l), rng.uniform(0, half_w))
+            spots += [z, z.conjugate()]
+        elif kind < 0.55 and spots:  # on the same spot as another robot
+            spots.append(spots[int(rng.integers(len(spots)))])
+        elif kind < 0.8:  # exactly on a slot's target, or on its mirror image
+            z = targets[int(rng.integers(len(targets)))]
+            spots += [z, z.conjugate()]
+        else:  # on the axis, on a coarse grid: equal distances to mirrored slots
+            spots.append(complex(0.5 * int(rng.integers(-2 * half_l, 2 * half_l)), 0.0))
+    where = np.array(spots[:n])
+    keeper_id = ids[0] if rng.random() < 0.8 else None
+    previous = None
+    if rng.random() < 0.3:  # everyone's bonus on slots that now tie anyway
+        previous = reference.assign(ids, where[::-1].copy(), ball, field, keeper_id)
+    return dict(robot_ids=ids, positions=where, ball=ball, field=field, keeper_id=keeper_id, alive=None,
+                previous=previous, game_state=game_state, hysteresis_m=HYSTERESIS_M)  # fmt: skip
+
+
+def test_exact_ties_are_deterministic_and_optimal():
+    # On exact ties (equal integer-micrometre totals) scipy may reach another optimum than the hand-written
+    # Kuhn-Munkres did; the tie-break term makes two rows trading columns resolve as before (lower row, lower
+    # column), so differences are rare and only where longer cycles tie. Either way: the same answer for every
+    # caller and every input order, and the reference's optimal cost.
+    rng = np.random.default_rng(1217)
+    differ = 0
+    for _ in range(1000):
+        world = tied_world(rng)
+        got = coordination.assign(**world)
+        assert plain(coordination.assign(**world)) == plain(got)
+        order = rng.permutation(len(world["robot_ids"]))
+        shuffled = {
+            **world,
+            "robot_ids": [world["robot_ids"][i] for i in order],
+            "positions": world["positions"][order],
+        }
+        assert plain(coordination.assign(**shuffled)) == plain(got)
+        expected = reference.assign(**world)
+        assert got.robot_ids == expected.robot_ids
+        assert sorted(plain(got)[1]) == sorted(plain(expected)[1])  # the same slots and targets...
+        assert got.robot_of(KEEPER) == expected.robot_of(KEEPER)
+        assert matched_cost_um(got, world) == matched_cost_um(expected, world)  # ...matched at the same cost
+        differ += plain(got) != plain(expected)
+    print(f"exact-tie worlds where scipy chose another optimum than the reference: {differ} of 1000")
+    assert differ < 100
+
+
+def test_matching_ties_cost_what_the_reference_costs(rng):
+    # Half-metre steps tie all the time; an offset of 50 m leaves no room for a lexicographic tie-break on
+    # 15 rows, so the smaller bases (and none at all) are exercised too.
+    for _ in range(400):
+        n = int(rng.integers(1, 16))
+        m = min(n + int(rng.integers(0, 3)), 16)
+        cost = 0.5 * rng.integers(0, 4, (n, m)) + float(rng.choice([0.0, 12.0, 50.0, 2e5]))
+        got, expected = coordination.min_cost_matching(cost), reference.min_cost_matching(cost)
+        assert len(set(got)) == n and got == coordination.min_cost_matching(cost.copy())
+        quantized = np.rint(cost / COST_RESOLUTION_M).astype(np.int64)
+        assert quantized[np.arange(n), got].sum() == quantized[np.arange(n), expected].sum()
+        if n <= 6 and cost.max() < 20:  # room for the lexicographic base: the reference's very answer
+            assert got == expected
+
+
+def test_matching_equal_rows_resolve_as_the_reference(rng):
+    # Robots on one spot have equal cost rows: the lower row takes the lower column, as before, at any size.
+    for _ in range(200):
+        n = int(rng.integers(2, 16))
+        cost = rng.uniform(0.0, 12.0, (n, n))
+        for _ in range(int(rng.integers(1, n))):
+            cost[int(rng.integers(n))] = cost[int(rng.integers(n))]
+        assert coordination.min_cost_matching(cost) == reference.min_cost_matching(cost)
+
+
+# ---------------------------------------------------------------------------------------------
+# Timing, not a test: ``python3 -m tests.test_coordination`` prints assign's p50/p99 before and after
+
+
+def kickoff_frames(game_state: str = "RUNNING", robots: int = 11) -> list[dict]:
+    """``assign``'s arguments on the simulator's kickoff frame (ball on the centre spot, our robots in
+    their kickoff layout), with last frame's answer as ``previous``, as an agent calls it."""
+    from world_model.frames import field_of, world_state
+    from world_model.scenarios import make_sim
+
+    sim = make_sim("kickoff", robots, robots, 0)
+    world = world_state(sim, 1, "blue", 0.0, game_state=game_state, field=field_of(sim), cache={})
+    ids, where = [r.id for r in world.robots], np.array([complex(r.x_m, r.y_m) for r in world.robots])
+    ball = complex(world.ball.x_m, world.ball.y_m)
+    frame = dict(robot_ids=ids, positions=where, ball=ball, field=world.field, keeper_id=world.keeper_id,
+                 game_state=game_state)  # fmt: skip
+    return [{**frame, "previous": coordination.assign(**frame)}]
+
+
+def random_frames(count: int = 300) -> list[dict]:
+    """``assign``'s arguments on random 11-robot scenes (the ball anywhere, so some slots are placed the
+    slow, exact way), each with the one before's answer as ``previous``."""
+    rng = np.random.default_rng(3)
+    frames, previous = [], None
+    for _ in range(count):
+        ids, where, ball = scene(rng, 11)
+        frames.append(dict(robot_ids=ids, positions=where, ball=ball, field=DIV_A, keeper_id=ids[0], previous=previous))
+        previous = coordination.assign(**frames[-1])
+    return frames
+
+
+def time_assign_us(frames: list[dict], calls: int = 2000, implementation=None) -> dict:
+    """p50 and p99 microseconds of ``implementation(**frame)`` (default ``coordination.assign``) over
+    ``calls`` calls cycling through ``frames``, after one warm-up call."""
+    run = coordination.assign if implementation is None else implementation
+    run(**frames[0])
+    samples = np.empty(calls)
+    for i in range(calls):
+        frame = frames[i % len(frames)]
+        start = time.perf_counter_ns()
+        run(**frame)
+        samples[i] = time.perf_counter_ns() - start
+    return {"p50": float(np.percentile(samples, 50)) / 1e3, "p99": float(np.percentile(samples, 99)) / 1e3}
+
+
+def compare_timings(calls: int = 2000, rounds: int = 5) -> None:
+    """Before (the reference) and after, interleaved in ``rounds`` so both see the same machine load."""
+    cases = {"kickoff, RUNNING": kickoff_frames("RUNNING"), "kickoff, STOP": kickoff_frames("STOP"),
+             "random scenes": random_frames()}  # fmt: skip
+    implementations = {"before": reference.assign, "after": coordination.assign}
+    for case, frames in cases.items():
+        runs = {name: [] for name in implementations}
+        for _ in range(rounds):
+            for name, run in implementations.items():
+                runs[name].append(time_assign_us(frames, calls // rounds, run))
+        for name, timed in runs.items():
+            p50, p99 = (sorted(r[q] for r in timed)[rounds // 2] for q in ("p50", "p99"))
+            best = min(r["p50"] for r in timed)
+            print(
+                f"assign, 11 robots, {case:<17} {name:<6} p50 {p50:7.1f} us  p99 {p99:7.1f} us  (best p50 {best:.1f})"
+            )
+
+
+if __name__ == "__main__":
+    compare_timings()
