@@ -47,11 +47,19 @@ def test_plan_prints_metrics_and_json_last_line(scenario_file):
     }
     assert expected <= set(report)
     assert report["reached"] and report["compute_us_per_step"] > 0
+    assert report["mode"] == "robust"  # the default; the paper's method is one flag away
+
+
+def test_plan_runs_the_paper_mode_on_request(scenario_file):
+    result = cli("plan", str(scenario_file), "--json", "--mode", "paper")
+    assert result.returncode == 0, result.stderr
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    assert report["mode"] == "paper" and report["reached"]
 
 
 def test_plan_writes_the_path_csv(scenario_file, tmp_path):
     out = tmp_path / "path.csv"
-    result = cli("plan", str(scenario_file), "--json", "--out", str(out))
+    result = cli("plan", str(scenario_file), "--json", "--out", str(out), "--mode", "paper")  # regulated: speed V
     report = json.loads(result.stdout.splitlines()[-1])
     lines = out.read_text().splitlines()
     assert lines[0] == "t,x,y,theta,u,v"

@@ -19,7 +19,7 @@ NAMES = sorted(p.stem for p in EXAMPLES.glob("*.json"))
 @cache
 def outcome(name: str):
     scenario = parse_scenario(json.loads((EXAMPLES / f"{name}.json").read_text()))
-    traj = run(scenario)
+    traj = run(scenario, mode="paper")  # the figures are the paper's
     return scenario, traj, summarize(scenario, traj)
 
 
@@ -97,7 +97,7 @@ def test_eq6_and_exact_give_the_same_single_obstacle_path_on_fig5():
     paths = []
     for velocity_map in ("eq6", "exact"):
         data["params"]["velocity_map"] = velocity_map
-        paths.append(run(parse_scenario(data)).z)
+        paths.append(run(parse_scenario(data), mode="paper").z)
     assert len(paths[0]) == len(paths[1]) and np.abs(paths[0] - paths[1]).max() < 1e-9
 
 

@@ -19,7 +19,12 @@ def add_parser(commands) -> None:
     p.add_argument("scenario", type=Path, help="scenario .json, or .jsonl with one scenario per line")
     p.add_argument("--json", action="store_true", help="print one JSON object per scenario (last line(s) of stdout)")
     p.add_argument("--out", type=Path, help="CSV path t,x,y,theta,u,v (a directory of <name>.csv for .jsonl)")
-    p.add_argument("--mode", choices=MODES, default="paper", help="planner: the paper as printed, or robust")
+    p.add_argument(
+        "--mode",
+        choices=MODES,
+        default="robust",
+        help="planner: robust (the default: what the team runs), or paper, the method as printed",
+    )
     p.add_argument(
         "--frame-rate",
         type=float,
