@@ -25,6 +25,7 @@ from team_planner.robust import (
     MODE_NAMES,
     RobotState,
     RobustParams,
+    evolve,
     initial_state,
     plan_interval,
     region_model,
@@ -218,7 +219,7 @@ class Agent:
         """The planner state at the observed pose: speed, progress and detours carry over."""
         if self._state is None:
             return initial_state(np.array([z]), np.array([theta]), 0.0, t_s)
-        return replace(self._state, z=np.array([z]), theta_rad=np.array([theta]), t_s=np.array([t_s]))
+        return evolve(self._state, z=np.array([z]), theta_rad=np.array([theta]), t_s=np.array([t_s]))
 
     def _track_frame_rate(self, capture_s: float) -> None:
         if self._last_capture_s is not None and capture_s > self._last_capture_s:

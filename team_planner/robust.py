@@ -863,7 +863,8 @@ def _compiled_interval(state: RobotState, target, model: SafetyModel, params: Ro
     grid detour) runs in :func:`step`."""
     n = state.z.shape[0]
     soft, region, _ = model.compiled or _compiled_model(model)
-    goal = np.array(np.broadcast_to(target, (n,)), dtype=complex)
+    shaped = isinstance(target, np.ndarray) and target.shape == (n,)
+    goal = np.array(target if shaped else np.broadcast_to(target, (n,)), dtype=complex)
     if jit.targets_clear(goal, *soft, *region):
         adjusted = np.zeros(n, dtype=bool)
     else:
@@ -977,9 +978,17 @@ def _compiled_scene(region: SafetyModel, physical: Obstacles, rounded: bool) -> 
     hard_ab = hard_f[:2].reshape(2, 1, m)
     sets = ObstacleSets._packed(flow, hard, m, prepared, (flow_c, flow_f, hard_c, hard_ab, NO_MASK, False))
     soft_packed = (hard_c, soft_f[:2].reshape(2, 1, m))
-    model = replace(region, hard=hard, soft=soft, static_sets=sets)
-    object.__setattr__(model, "compiled", (soft_packed, limits, plates))
-    return model
+    return evolve(region, hard=hard, soft=soft, static_sets=sets, compiled=(soft_packed, limits, plates))
+
+
+def evolve(instance, **changes):
+    """``dataclasses.replace`` for this module's frozen slotted records without a ``__post_init__``
+    (:class:`SafetyModel`, :class:`RobotState`), at a fraction of its cost: agents do it each frame."""
+    cls = type(instance)
+    new = object.__new__(cls)
+    for name in cls.__slots__:
+        object.__setattr__(new, name, changes[name] if name in changes else getattr(instance, name))
+    return new
 
 
 _PACKED: dict = {}

@@ -16,9 +16,19 @@ import numpy as np
 from agents.core import Agent, AgentConfig, assign_team
 from agents.local import run_team
 from team_planner.cli.bench import percentiles, print_rows
+from team_planner import jit
 from team_planner.protocol import decode_world, encode
 
-PARTS = ("decode", "assignment", "safety model", "on_world (all but decode)", "on_world, planner none", "CPU")
+PARTS = (
+    "decode",
+    "assignment",
+    "scene (safety model)",
+    "on_world (assign, scene, plan)",
+    "encode",
+    "frame (decode, on_world, encode)",
+    "CPU of the frame",
+    "on_world, planner none",
+)
 
 
 def add_bench_parser(which) -> None:
@@ -33,6 +43,7 @@ def add_bench_parser(which) -> None:
 
 
 def run_bench(args) -> int:
+    jit.warm_up()  # as an agent process does before it declares itself alive
     _, log = run_team(args.robots, args.opponents, args.seed, args.rate, args.seconds)
     payloads = [encode(world) for world, _ in log]
     samples = {part: [] for part in PARTS}
@@ -42,9 +53,9 @@ def run_bench(args) -> int:
     lead = (f"{args.robots} agents x {len(payloads)} frames of a {args.robots}-against-{args.opponents} kickoff at "
             f"{args.rate:g} Hz (seed {args.seed}), ms per frame:",)  # fmt: skip
     print_rows(
-        f"{'part':<28} {'p50':>7} {'p99':>7} {'max':>7}",
+        f"{'part':<34} {'p50':>7} {'p99':>7} {'max':>7}",
         rows,
-        lambda r: f"{r['part']:<28} {r['p50']:>7.3f} {r['p99']:>7.3f} {r['max']:>7.3f}",
+        lambda r: f"{r['part']:<34} {r['p50']:>7.3f} {r['p99']:>7.3f} {r['max']:>7.3f}",
         args.json,
         lead,
     )
@@ -55,13 +66,15 @@ def _replay(robot: int, payloads: list[bytes], samples: dict) -> None:
     """One robot's agent answers every frame again, each part timed (seconds)."""
     agent, idle = Agent(AgentConfig(robot)), Agent(AgentConfig(robot, "none"))
     for payload in payloads:
-        cpu = time.thread_time()
+        cpu, start = time.thread_time(), time.perf_counter()
         world = _timed(samples["decode"], decode_world, payload)
         previous = agent.assignment
-        command = _timed(samples["on_world (all but decode)"], agent.on_world, world)
-        samples["CPU"].append(time.thread_time() - cpu)
+        command = _timed(samples["on_world (assign, scene, plan)"], agent.on_world, world)
+        _timed(samples["encode"], encode, command)
+        samples["frame (decode, on_world, encode)"].append(time.perf_counter() - start)
+        samples["CPU of the frame"].append(time.thread_time() - cpu)
         _timed(samples["assignment"], assign_team, world, None, previous)
-        _timed(samples["safety model"], agent.safety_model, world, command.role)
+        _timed(samples["scene (safety model)"], agent.safety_model, world, command.role)
         _timed(samples["on_world, planner none"], idle.on_world, world)
 
 
