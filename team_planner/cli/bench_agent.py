@@ -15,8 +15,8 @@ import numpy as np
 
 from agents.core import Agent, AgentConfig, assign_team
 from agents.local import run_team
-from team_planner.cli.bench import percentiles, print_rows
 from team_planner import jit
+from team_planner.cli.bench import percentiles, print_rows
 from team_planner.protocol import decode_world, encode
 
 PARTS = (
