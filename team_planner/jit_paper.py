@@ -33,6 +33,7 @@ from __future__ import annotations
 
 import math
 import time
+from dataclasses import fields
 
 import numba
 import numpy as np
@@ -84,6 +85,24 @@ def _cdiv(x, y):
     rat = yr / yi
     scl = 1.0 / (yi + yr * rat)
     return complex((xr * rat + xi) * scl, (xi * rat - xr) * scl)
+
+
+@_jit
+def _smith_divisor(y):
+    """The part of :func:`_cdiv` that depends on a nonzero divisor alone: ``(real_major, rat, scl)``."""
+    if abs(y.real) >= abs(y.imag):
+        rat = y.imag / y.real
+        return True, rat, 1.0 / (y.real + y.imag * rat)
+    rat = y.real / y.imag
+    return False, rat, 1.0 / (y.imag + y.real * rat)
+
+
+@_jit
+def _div_by(x, real_major, rat, scl):
+    """``x / y`` with ``y``'s :func:`_smith_divisor`: :func:`_cdiv` bit for bit, two divisions saved."""
+    if real_major:
+        return complex((x.real + x.imag * rat) * scl, (x.imag - x.real * rat) * scl)
+    return complex((x.real * rat + x.imag) * scl, (x.imag * rat - x.real) * scl)
 
 
 @_jit
@@ -247,14 +266,24 @@ def _to_world(vel_c, j_prime, velocity_map):
 
 @_jit
 def _obstacle_velocity(z_c, source_c, target_c, turn, r, lam, qe_2pi, qs_2pi, velocity_map):
-    """Sink plus source velocity about one obstacle alone, world frame (planner.obstacle_velocities)."""
+    """Sink plus source velocity about one obstacle alone, world frame (planner.obstacle_velocities).
+
+    A circle (``lam = 0``) has ``J' = 1 - 0/z^2``, 1 but for the sign of a zero imaginary part,
+    and both maps are then the identity but for signed zeros and inf/nan in a non-finite velocity:
+    differences the sum and :func:`_regulate` cannot see, so the map is skipped (a third of the
+    divisions of a robot's circle).
+    """
     r2 = r * r
-    q = _rdiv(lam * lam, _cmul(z_c, z_c))
-    j_prime = complex(1.0 - q.real, 0.0 - q.imag)
-    vel = _cmul(_to_world(_point_velocity(z_c, target_c, qe_2pi, r2), j_prime, velocity_map), turn)
+    sink = _point_velocity(z_c, target_c, qe_2pi, r2)
+    source = _point_velocity(z_c, source_c, qs_2pi, r2) if qs_2pi != 0.0 else complex(0.0, 0.0)
+    if lam != 0.0:
+        q = _rdiv(lam * lam, _cmul(z_c, z_c))
+        j_prime = complex(1.0 - q.real, 0.0 - q.imag)
+        sink = _to_world(sink, j_prime, velocity_map)
+        source = _to_world(source, j_prime, velocity_map)
+    vel = _cmul(sink, turn)
     if qs_2pi != 0.0:
-        source = _point_velocity(z_c, source_c, qs_2pi, r2)
-        vel = vel + _cmul(_to_world(source, j_prime, velocity_map), turn)
+        vel = vel + _cmul(source, turn)
     return vel
 
 
@@ -429,6 +458,21 @@ def _obstacle(packed, row, j, m_static, z, robot_a):
 
 
 @_jit
+def _turn_divisors(packed):
+    """:func:`_smith_divisor` of every static obstacle's turn, (1 or N, M_s, 3) ``[real_major, rat, scl]``.
+
+    Once per call instead of three times per robot and obstacle (the world-to-obstacle frame map).
+    """
+    rows, m_static = packed.shape[0], packed.shape[1]
+    out = np.empty((rows, m_static, 3))
+    for k in range(rows):
+        for j in range(m_static):
+            real_major, rat, scl = _smith_divisor(complex(packed[k, j, 2], packed[k, j, 3]))
+            out[k, j, 0], out[k, j, 1], out[k, j, 2] = 1.0 if real_major else 0.0, rat, scl
+    return out
+
+
+@_jit
 def _is_active(active, i, j, m_static):
     """The mask ((1 or N, 1 or M), broadcast) for the given obstacles; a robot is not its own."""
     if j >= m_static:
@@ -441,19 +485,24 @@ def _robot_velocity(i, z, source, target, packed, active, m_static, robot_a, par
     """Eq. 14 for robot ``i``: fills ``alpha`` (M,), returns the unregulated velocity.
 
     ``scratch``: the kernel's buffers, distances (M,), terms (M,) complex, mask (M,) bool, ellipse
-    indices (M,) int and :func:`_ellipse_feet`'s (6, M).
+    indices (M,) int, :func:`_ellipse_feet`'s (6, M) and the :func:`_turn_divisors`.
     """
-    dist, terms, act, queued, feet = scratch
+    dist, terms, act, queued, feet, divisors = scratch
     qe_2pi, qs_2pi, weighting, velocity_map = params[0] / TWO_PI, params[1] / TWO_PI, params[6], params[7]
     m = alpha.shape[0]
     row = i if packed.shape[0] > 1 else 0
+    robot_major, robot_rat, robot_scl = _smith_divisor(complex(1.0, 0.0))  # a robot's turn
     count = 0
     for j in range(m):
         center, turn, a, b, r, lam = _obstacle(packed, row, j, m_static, z, robot_a)
-        local = _cdiv(z[i] - center, turn)
+        if j < m_static:
+            major, rat, scl = divisors[row, j, 0] != 0.0, divisors[row, j, 1], divisors[row, j, 2]
+        else:
+            major, rat, scl = robot_major, robot_rat, robot_scl
+        local = _div_by(z[i] - center, major, rat, scl)
         z_c = _joukowsky_inverse(local, lam)
-        source_c = _joukowsky_inverse(_cdiv(source - center, turn), lam) if qs_2pi != 0.0 else source
-        target_c = _joukowsky_inverse(_cdiv(target - center, turn), lam)
+        source_c = _joukowsky_inverse(_div_by(source - center, major, rat, scl), lam) if qs_2pi != 0.0 else source
+        target_c = _joukowsky_inverse(_div_by(target - center, major, rat, scl), lam)
         terms[j] = _obstacle_velocity(z_c, source_c, target_c, turn, r, lam, qe_2pi, qs_2pi, velocity_map)
         dist[j] = _distance(weighting, z[i], center, local, z_c, a, b, r, lam)
         if weighting == 0 and _needs_foot(a, b):  # queued for the vectorized iteration
@@ -519,7 +568,8 @@ def paper_step_kernel(z, theta, target, packed, active, robot_radius_m, params, 
     m = alpha.shape[1]
     m_static = packed.shape[1]
     robot_a = 2.0 * robot_radius_m
-    scratch = (np.empty(m), np.empty(m, np.complex128), np.empty(m, np.bool_), np.empty(m, np.int64), np.empty((6, m)))
+    buffers = (np.empty(m), np.empty(m, np.complex128), np.empty(m, np.bool_), np.empty(m, np.int64), np.empty((6, m)))
+    scratch = (*buffers, _turn_divisors(packed))
     for i in range(z.shape[0]):
         heading = complex(math.cos(theta[i]), math.sin(theta[i]))  # np.exp(1j theta), bit for bit
         source = z[i] - _rmul(d_m, heading)
@@ -537,9 +587,25 @@ def paper_step_kernel(z, theta, target, packed, active, robot_radius_m, params, 
     return True
 
 
+@_jit
+def paper_step_kernel_one(z, theta, target, packed, active, params, out_c, out_f, alpha):
+    """:func:`paper_step_kernel` for one robot given as scalars (complex, float rad, complex).
+
+    Saves the wrapper three numpy conversions (~1.5 us here): the (1,) arrays are made in here.
+    """
+    zs, thetas, targets = np.empty(1, np.complex128), np.empty(1), np.empty(1, np.complex128)
+    zs[0], thetas[0], targets[0] = z, theta, target
+    return paper_step_kernel(zs, thetas, targets, packed, active, 0.0, params, out_c, out_f, alpha)
+
+
 # ---------------------------------------------------------------- Python wrappers
 
 _ALL_ACTIVE = np.ones((1, 1), dtype=np.bool_)
+_POINT_SCALARS = (complex, float, int, np.number)  # what numpy turns into one complex position
+_ANGLE_SCALARS = (float, int, np.floating, np.integer)
+# Step's fields set through its slots: the frozen dataclass's __init__ goes through
+# object.__setattr__ for each field, 2.5 us a Step here against 1 us this way
+_STEP_SETTERS = tuple(getattr(Step, f.name).__set__ for f in fields(Step))
 _last_packed: tuple = (None, None)
 _last_params: tuple = (None, None)
 
@@ -592,8 +658,13 @@ def pack_params(params: FlowParams) -> np.ndarray:
 
 def step(z, theta_rad, target, obstacles: Obstacles, params: FlowParams, active=None) -> Step:
     """:func:`planner.step`, compiled: same arguments, same :class:`planner.Step`, same errors."""
-    poses = _poses(z, theta_rad, target)
     packed = pack_obstacles(obstacles)
+    one = isinstance(z, _POINT_SCALARS) and isinstance(theta_rad, _ANGLE_SCALARS) and isinstance(target, _POINT_SCALARS)
+    if one and packed is not None:
+        mask = _mask(active, 1, packed)
+        result = None if mask is None else _run_one(complex(z), float(theta_rad), complex(target), packed, mask, params)
+        return planner.step(z, theta_rad, target, obstacles, params, active) if result is None else result
+    poses = _poses(z, theta_rad, target)
     mask = None if poses is None or packed is None else _mask(active, poses[0].shape[0], packed)
     if mask is None:
         return planner.step(z, theta_rad, target, obstacles, params, active)
@@ -650,7 +721,24 @@ def _run(poses, packed, mask, robot_radius_m: float, params: FlowParams, m: int)
         z, theta_rad, target, packed, mask, robot_radius_m, pack_params(params), out_c, out_f, alpha
     ):
         return None
-    return Step(out_c[0], out_f[0], out_c[1], out_f[1], out_f[2], alpha)
+    return _make_step(out_c, out_f, alpha)
+
+
+def _run_one(z: complex, theta_rad: float, target: complex, packed, mask, params: FlowParams) -> Step | None:
+    """:func:`_run` for one robot given as scalars."""
+    out_c, out_f, alpha = np.empty((2, 1), np.complex128), np.empty((3, 1)), np.empty((1, packed.shape[1]))
+    if not paper_step_kernel_one(z, theta_rad, target, packed, mask, pack_params(params), out_c, out_f, alpha):
+        return None
+    return _make_step(out_c, out_f, alpha)
+
+
+def _make_step(out_c, out_f, alpha) -> Step:
+    """The Step of the kernel's outputs: views of ``out_c`` (2, N) and ``out_f`` (3, N), and ``alpha``."""
+    result = object.__new__(Step)
+    values = (out_c[0], out_f[0], out_c[1], out_f[1], out_f[2], alpha)
+    for setter, value in zip(_STEP_SETTERS, values, strict=True):
+        setter(result, value)
+    return result
 
 
 def warm_up() -> float:
@@ -665,6 +753,7 @@ def warm_up() -> float:
         for velocity_map in VELOCITY_MAP_CODES:
             params = FlowParams(weighting=weighting, velocity_map=velocity_map)
             step(0j, 0.0, 3.0 + 0j, obstacles, params, active=np.array([True, False, True]))
+            step(np.array([0j]), np.zeros(1), np.array([3.0 + 0j]), obstacles, params)
             team_step(np.array([0j, 1j]), np.zeros(2), np.array([3.0 + 0j, 3j]), obstacles, 0.09, params)
     step(0j, 0.0, 3.0 + 0j, Obstacles.concat(), FlowParams(V_mps=None))
     return time.perf_counter() - start
