@@ -156,40 +156,40 @@ def _unit(velocity, heading):
 
 
 @numba.njit(**JIT)
-def _flow_row(z, heading, target, row, prep, qe, qs, d_m, eq6, nearest_k, work):
+def _flow_row(z, heading, target, row, prep, qe, qs, d_m, eq6, nearest_k, work, cwork, chosen):
     """kernel.flow for one robot with the confocal weighting: the (total, sink) velocities; the
     eq. 15 distances (M,) are left in ``work[0]``.
 
     ``prep``: the (L, M) arrays (rot, crot, four_lam2, lam2, r, r2, turn) of kernel.Prepared;
-    ``work``: (5, M) scratch (distances, p, alpha, and the real and imaginary parts unused).
+    ``work`` (3, M), ``cwork`` (2, M) complex and ``chosen`` (k,) int: scratch.
     """
     rot, crot, four_lam2, lam2, r, r2, turn = prep
     m_count = rot.shape[1]
     dist, p, alpha = work[0], work[1], work[2]
+    terms_src, terms_sink = cwork[0], cwork[1]
     source = z - d_m * heading
     total_src = 0j
     total_sink = 0j
-    terms_src = np.empty(m_count, dtype=np.complex128)
-    terms_sink = np.empty(m_count, dtype=np.complex128)
     for m in range(m_count):
-        ro, cr, rr, rr2 = rot[row, m], crot[row, m], r[row, m], r2[row, m]
-        fl, l2 = complex(four_lam2[row, m], 0.0), complex(lam2[row, m], 0.0)
+        ro, cr, rr, rr2, fl = rot[row, m], crot[row, m], r[row, m], r2[row, m], four_lam2[row, m]
         lz, ls, lt = z * ro - cr, source * ro - cr, target * ro - cr
-        # the exterior branch of the inverse Joukowsky map: the principal root's cut is the focal segment
-        zc = lz * (0.5 + 0.5 * np.sqrt(1.0 - _div(fl, lz * lz)))
-        sc = ls * (0.5 + 0.5 * np.sqrt(1.0 - _div(fl, ls * ls)))
-        tc = lt * (0.5 + 0.5 * np.sqrt(1.0 - _div(fl, lt * lt)))
-        jprime = 1.0 - _div(l2, zc * zc)
-        to_world = (jprime if eq6 else _div(1.0 + 0j, jprime.conjugate())) * turn[row, m]
+        zc, sc, tc = _exterior(lz, fl), _exterior(ls, fl), _exterior(lt, fl)
         c2 = complex(rr2, 0.0)
         d_src = _div(1.0 + 0j, zc - sc) - _div(c2, zc * (c2 - sc.conjugate() * zc))
         d_sink = _div(1.0 + 0j, zc - tc) - _div(c2, zc * (c2 - tc.conjugate() * zc))
-        terms_src[m] = to_world * d_src.conjugate()
-        terms_sink[m] = to_world * d_sink.conjugate()
         radius = abs(zc)
         foot = zc * (rr / radius)
-        dist[m] = math.copysign(abs(lz - (foot + _div(l2, foot))), radius - rr)
-    _weights(dist, nearest_k, p, alpha)
+        if fl == 0.0:  # a circle: J is the identity (lam2 / z = 0 exactly in the general form)
+            to_world = turn[row, m]
+            dist[m] = math.copysign(abs(lz - foot), radius - rr)
+        else:
+            l2 = complex(lam2[row, m], 0.0)
+            jprime = 1.0 - _div(l2, zc * zc)
+            to_world = (jprime if eq6 else _div(1.0 + 0j, jprime.conjugate())) * turn[row, m]
+            dist[m] = math.copysign(abs(lz - (foot + _div(l2, foot))), radius - rr)
+        terms_src[m] = to_world * d_src.conjugate()
+        terms_sink[m] = to_world * d_sink.conjugate()
+    _weights(dist, nearest_k, p, alpha, chosen)
     for m in range(m_count):
         total_src += alpha[m] * terms_src[m]
         total_sink += alpha[m] * terms_sink[m]
@@ -199,7 +199,17 @@ def _flow_row(z, heading, target, row, prep, qe, qs, d_m, eq6, nearest_k, work):
 
 
 @numba.njit(**JIT)
-def _weights(dist, nearest_k, p, alpha):
+def _exterior(local, four_lam2):
+    """The exterior branch of the inverse Joukowsky map (the principal root's cut is the focal
+    segment); a circle's is the identity, taken as such except at its centre, where the general
+    form's 0/0 is what numpy gives."""
+    if four_lam2 == 0.0 and (local.real != 0.0 or local.imag != 0.0):
+        return local
+    return local * (0.5 + 0.5 * np.sqrt(1.0 - _div(complex(four_lam2, 0.0), local * local)))
+
+
+@numba.njit(**JIT)
+def _weights(dist, nearest_k, p, alpha, chosen):
     """kernel.weights into ``alpha`` (M,): eq. 15 for the k nearest (k <= 0: all), each exact."""
     m_count = dist.shape[0]
     for m in range(m_count):
@@ -209,9 +219,32 @@ def _weights(dist, nearest_k, p, alpha):
     if nearest_k <= 0 or nearest_k >= m_count:
         for i in range(m_count):
             alpha[i] = 2.0 * _product(p, p[i])
-    else:
-        for i in np.argsort(p)[:nearest_k]:
-            alpha[i] = 2.0 * _product(p, p[i])
+        return
+    _k_smallest(p, nearest_k, chosen)
+    for c in range(nearest_k):
+        alpha[chosen[c]] = 2.0 * _product(p, p[chosen[c]])
+
+
+@numba.njit(**JIT)
+def _k_smallest(p, k, chosen):
+    """Indices of the ``k`` smallest of ``p`` into ``chosen`` (an insertion sort of k slots; nan
+    counts as largest, as in np.argpartition)."""
+    count = 0
+    for m in range(p.shape[0]):
+        value = p[m] if p[m] == p[m] else np.inf
+        if count == k and not value < _key(p, chosen[k - 1]):
+            continue
+        slot = count if count < k else k - 1
+        while slot > 0 and value < _key(p, chosen[slot - 1]):
+            chosen[slot] = chosen[slot - 1]
+            slot -= 1
+        chosen[slot] = m
+        count = min(count + 1, k)
+
+
+@numba.njit(**JIT)
+def _key(p, i):
+    return p[i] if p[i] == p[i] else np.inf
 
 
 @numba.njit(**JIT)
@@ -531,6 +564,8 @@ def plan_steps(
     count,
     oc,
     of,
+    mode_out,
+    blocked_out,
 ):
     """Up to ``count`` robust steps of N robots (robust.step, repeated as robust.plan_interval does).
 
@@ -546,8 +581,9 @@ def plan_steps(
     * ``active`` (L, M) bool, read when ``has_active``: which shapes count for each robot.
     * the region: field half extents ``hx, hy`` (when ``has_field``), ``defense`` (K, 4), ``margin``.
     * ``prm``: :func:`pack_params`; ``near``: whether the region brake applies (robust._near_limits).
-    * ``oc`` (N,) complex: the last step's velocity; ``of`` (4, N): travelled distance and turned
-      angle (accumulated), the last step's mode and whether it was refused (1.0).
+    * ``oc`` (N,) complex: the last step's velocity; ``of`` (2, N): travelled distance and turned
+      angle (accumulated); ``mode_out`` (N,) int and ``blocked_out`` (N,) bool: the last step's
+      mode and whether it was refused.
 
     Returns the number of steps taken: fewer than ``count`` when a robot stalled and needs a
     grid detour, which only the numpy step plans; the state is then that of the step before.
@@ -557,11 +593,13 @@ def plan_steps(
     prep = (fc[0], fc[1], ff[0], ff[1], ff[2], ff[3], fc[2])
     shapes = (fc[3], ff[4], ff[5], fc[4])
     hard = (hc[0], hf[0], hf[1], hc[1])
-    travelled, turned, mode_out, blocked_out, velocity_out = of[0], of[1], of[2], of[3], oc
+    travelled, turned, velocity_out = of[0], of[1], oc
     n = z.shape[0]
     m_count = fc.shape[2]
     h = prm[H]
     work = np.empty((3, max(m_count, 1)))
+    cwork = np.empty((2, max(m_count, 1)), dtype=np.complex128)
+    chosen = np.empty(max(nearest_k, 1), dtype=np.int64)
     wanted = np.empty(n, dtype=np.complex128)
     sink = np.empty(n, dtype=np.complex128)
     clear = np.empty(n)
@@ -601,7 +639,7 @@ def plan_steps(
             if m_count:
                 row = i if fc.shape[1] > 1 else 0
                 wanted[i], sink[i] = _flow_row(
-                    z[i], heading, target, row, prep, prm[QE], prm[QS], prm[D], eq6, nearest_k, work
+                    z[i], heading, target, row, prep, prm[QE], prm[QS], prm[D], eq6, nearest_k, work, cwork, chosen
                 )
                 c = np.inf
                 for m in range(n_soft):
@@ -654,7 +692,7 @@ def plan_steps(
             theta_wrapped = _wrap(theta_next)
             travelled[i] += v * h
             turned[i] += _wrap(theta_wrapped - th)
-            mode_out[i], velocity_out[i], blocked_out[i] = mode, velocity, 1.0 if blocked else 0.0
+            mode_out[i], velocity_out[i], blocked_out[i] = mode, velocity, blocked
             z[i], theta[i], speed[i], t[i] = z_next, theta_wrapped, v, t[i] + h
             state_goal[i], best[i], since[i] = goal[i], new_best[i], new_since[i]
             detour_left[i] = max(new_left[i] - h, 0.0) if any_detour else new_left[i]

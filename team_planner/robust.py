@@ -863,8 +863,7 @@ def _compiled_interval(state: RobotState, target, model: SafetyModel, params: Ro
     grid detour) runs in :func:`step`."""
     n = state.z.shape[0]
     soft, region, _ = model.compiled or _compiled_model(model)
-    shaped = isinstance(target, np.ndarray) and target.shape == (n,)
-    goal = np.array(target if shaped else np.broadcast_to(target, (n,)), dtype=complex)
+    goal = _goals(target, n)
     if jit.targets_clear(goal, *soft, *region):
         adjusted = np.zeros(n, dtype=bool)
     else:
@@ -874,33 +873,47 @@ def _compiled_interval(state: RobotState, target, model: SafetyModel, params: Ro
     sets = obstacle_sets(model, state.z, teammates)
     near = jit.near_limits(state.z, state.speed_mps, *region[:4], _packed(params), count)
     sc, sf = _pack_state(state)
-    oc, of = np.zeros(n, dtype=complex), np.zeros((4, n))
+    out = _outputs(n)
     done = 0
     while True:
-        done += _run_compiled(sc, sf, goal, sets, region, params, near, count - done, oc, of)
+        done += _run_compiled(sc, sf, goal, sets, region, params, near, count - done, out)
         if done >= count:
             break
         # a robot stalled: this step plans a grid detour, which only the numpy step does
         before = _unpack_state(sc, sf)
         after, diag = step(before, goal, sets, model, params, near)
-        of[0] += after.speed_mps * h
-        of[1] += wrap_angle(after.theta_rad - before.theta_rad)
-        of[2], of[3], oc[:] = diag.mode, diag.blocked, diag.velocity_mps
+        out[1][0] += after.speed_mps * h
+        out[1][1] += wrap_angle(after.theta_rad - before.theta_rad)
+        out[0][:], out[2][:], out[3][:] = diag.velocity_mps, diag.mode, diag.blocked
         sc, sf = _pack_state(after)
         done += 1
     state = _unpack_state(sc, sf)
+    velocity, (travelled, turned), mode, _ = out
     duration = count * h
-    mode = of[2].astype(int)
-    command = Command(of[0] / duration, of[1] / duration, oc, state.theta_rad, mode, goal, adjusted, count)
-    return state, command
+    return state, Command(
+        travelled / duration, turned / duration, velocity, state.theta_rad, mode, goal, adjusted, count
+    )
 
 
-def _run_compiled(sc, sf, goal, sets: ObstacleSets, region, params: RobustParams, near, count, oc, of) -> int:
+def _goals(target, n: int) -> np.ndarray:
+    """Targets as an (N,) complex array the kernels read (the caller's own when it is one)."""
+    if isinstance(target, np.ndarray) and target.shape == (n,) and target.dtype == complex and target.flags.writeable:
+        return target
+    return np.array(np.broadcast_to(target, (n,)), dtype=complex)
+
+
+def _outputs(n: int) -> tuple:
+    """What :func:`jit.plan_steps` writes: velocity (N,) complex, travelled and turned (2, N),
+    mode (N,) int and refusals (N,) bool."""
+    return np.zeros(n, dtype=complex), np.zeros((2, n)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
+
+
+def _run_compiled(sc, sf, goal, sets: ObstacleSets, region, params: RobustParams, near, count, out) -> int:
     flow_c, flow_f, hard_c, hard_f, active, has_active = sets.compiled
     k, eq6 = params.nearest_k or 0, params.flow.velocity_map == "eq6"
     return jit.plan_steps(
         sc, sf, goal, flow_c, flow_f, hard_c, hard_f, sets.n_soft, active, has_active, *region, _packed(params), k, eq6,
-        near, count, oc, of,
+        near, count, *out,
     )  # fmt: skip
 
 
@@ -912,16 +925,14 @@ def compiled_step(
     A robot that stalls (it needs a grid detour) is handed to :func:`step` itself.
     """
     n = state.z.shape[0]
-    goal = np.array(np.broadcast_to(goal, (n,)), dtype=complex)
+    goal = _goals(goal, n)
     sc, sf = _pack_state(state)
-    oc, of = np.zeros(n, dtype=complex), np.zeros((4, n))
+    out = _outputs(n)
     near = True if near_limits is None else near_limits
-    _, region, _ = model.compiled or _compiled_model(model)
-    if not _run_compiled(sc, sf, goal, sets, region, params, near, 1, oc, of):
+    if not _run_compiled(sc, sf, goal, sets, model.compiled[1], params, near, 1, out):
         return step(state, goal, sets, model, params, near_limits)
-    h = params.flow.step_s
-    diag = Diagnostics(of[2].astype(int), oc, of[1] / h, sf[6].copy(), of[3] > 0)
-    return _unpack_state(sc, sf), diag
+    velocity, (_, turned), mode, blocked = out
+    return _unpack_state(sc, sf), Diagnostics(mode, velocity, turned / params.flow.step_s, sf[6], blocked)
 
 
 def _pack_state(state: RobotState) -> tuple[np.ndarray, np.ndarray]:
