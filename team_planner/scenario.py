@@ -11,6 +11,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
+from team_planner import jit_paper
 from team_planner.obstacles import (
     DEFAULT_ROBOT_RADIUS_M,
     EMPTY,
@@ -129,20 +130,29 @@ def active_target(scenario: Scenario, t_s: float, reached_index: int) -> int:
     return int(np.searchsorted(scenario.target_times_s, t_s, side="right")) - 1
 
 
-def run(scenario: Scenario, obstacles: Obstacles | None = None, mode: str = "paper", frame_rate_hz=None) -> Trajectory:
+def run(
+    scenario: Scenario,
+    obstacles: Obstacles | None = None,
+    mode: str = "paper",
+    frame_rate_hz=None,
+    compiled: bool = True,
+) -> Trajectory:
     """Integrate until the last target is reached or ``max_time`` passes.
 
     ``mode="paper"``: Algorithm 1 as printed, one row per Euler step. ``mode="robust"``: the
     robust planner drives a unicycle; world frames arrive at ``frame_rate_hz`` (default: every
     planner step), each one re-plans from the observed pose and the robot follows the command
-    until the next frame. One row per frame.
+    until the next frame. One row per frame. ``compiled=False`` runs the numpy reference
+    (:func:`planner.step`, :func:`robust.plan_interval` with ``compiled=False``) instead of the
+    compiled kernels.
     """
     if mode == "robust":
-        return _run_robust(scenario, frame_rate_hz)
+        return _run_robust(scenario, frame_rate_hz, compiled)
     if mode != "paper":
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
     obstacles = scenario.planning_obstacles() if obstacles is None else obstacles
     params = scenario.params
+    paper_step = jit_paper.step if compiled else step
     h = params.step_s
     last = len(scenario.targets) - 1
     max_steps = math.ceil(scenario.max_time_s / h - 1e-9)
@@ -158,7 +168,7 @@ def run(scenario: Scenario, obstacles: Obstacles | None = None, mode: str = "pap
             checkpoint = index = index + 1
             target = scenario.targets[index]
             within = abs(z - target) <= scenario.goal_tolerance_m
-        result = step(z, theta, target, obstacles, params)
+        result = paper_step(z, theta, target, obstacles, params)
         rows.append((t, z, theta, result.velocity_mps[0], result.yaw_rate_radps[0], index))
         if within and index == last:
             reached = True
@@ -171,7 +181,7 @@ def run(scenario: Scenario, obstacles: Obstacles | None = None, mode: str = "pap
 STOPPED_MPS = 0.01
 
 
-def _run_robust(scenario: Scenario, frame_rate_hz) -> Trajectory:
+def _run_robust(scenario: Scenario, frame_rate_hz, compiled: bool = True) -> Trajectory:
     params = scenario.robust_params()
     model = scenario.safety_model(params.margin_m)
     frame_s = params.flow.step_s if frame_rate_hz is None else 1.0 / frame_rate_hz
@@ -184,7 +194,7 @@ def _run_robust(scenario: Scenario, frame_rate_hz) -> Trajectory:
         t = k * frame_s
         index = active_target(scenario, t, checkpoint)
         state = replace(state, z=np.array([z]), theta_rad=np.array([theta]))  # the observed pose
-        state, command = plan_interval(state, scenario.targets[index], model, params, t + frame_s, teammates=False)
+        state, command = plan_interval(state, scenario.targets[index], model, params, t + frame_s, False, compiled)
         goal = complex(command.goal[0])
         within = abs(z - goal) <= scenario.goal_tolerance_m
         if within and scenario.advance_on_reach and index < last:

@@ -7,6 +7,9 @@ step (flow, escape, brakes, refusals, progress and detours) shows as a drift in 
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -19,6 +22,7 @@ from team_planner.planner import FlowParams
 from team_planner.robust import RobustParams, initial_state, plan_interval
 
 TOL_M = 1e-9
+EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 HALF = DIVISION_A.field_length_m / 2
 AREAS = [(complex(x, 0.0), DIVISION_A.defense_depth_m, DIVISION_A.defense_width_m) for x in (-HALF, HALF)]
 FIELD = (DIVISION_A.field_length_m, DIVISION_A.field_width_m)
@@ -128,21 +132,26 @@ def test_random_states_match_numpy(seed, count, robots, speed, teammates):
     _drive_both(state, random_points(rng, robots), model, RobustParams(), 3, 60.0, teammates)
 
 
-def test_robust_scenarios_match_numpy(monkeypatch):
-    """Whole robust scenario runs (the batch's generator): the same trajectories both ways."""
+@pytest.mark.parametrize("mode", ["robust", "paper"])
+def test_random_scenarios_match_numpy(mode):
+    """Whole scenario runs (the batch's generator), compiled and numpy: the same trajectories."""
     rng = np.random.default_rng(5)
-    runs = [scenario.parse_scenario(random_scenario(rng, f"s{k}")) for k in range(12)]
-    compiled = [scenario.run(s, mode="robust") for s in runs]
-
-    def reference(*args, **kwargs):
-        return plan_interval(*args, **kwargs, compiled=False)
-
-    monkeypatch.setattr(scenario, "plan_interval", reference)
-    for s, fast in zip(runs, compiled, strict=True):
-        slow = scenario.run(s, mode="robust")
+    for k in range(12):
+        s = scenario.parse_scenario(random_scenario(rng, f"s{k}"))
+        fast, slow = scenario.run(s, mode=mode), scenario.run(s, mode=mode, compiled=False)
         assert len(slow.z) == len(fast.z)
         assert np.abs(slow.z - fast.z).max() <= TOL_M
-        np.testing.assert_array_equal(slow.mode, fast.mode)
+        if mode == "robust":
+            np.testing.assert_array_equal(slow.mode, fast.mode)
+
+
+@pytest.mark.parametrize("path", sorted(EXAMPLES.glob("*.json")), ids=lambda p: p.stem)
+def test_paper_examples_match_numpy(path):
+    """The paper's figures in the paper mode: the compiled step stays within 1e-9 m of numpy."""
+    s = scenario.parse_scenario(json.loads(path.read_text()))
+    fast, slow = scenario.run(s, mode="paper"), scenario.run(s, mode="paper", compiled=False)
+    assert len(slow.z) == len(fast.z) and fast.reached == slow.reached
+    assert np.abs(slow.z - fast.z).max() <= TOL_M
 
 
 def test_offset_growth_matches_numpy():
