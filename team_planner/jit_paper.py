@@ -54,6 +54,9 @@ SQRT_HALF = math.sqrt(0.5)
 PACK_WIDTH = 8
 
 _jit = numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=False)
+# inlined by numba itself: LLVM leaves a call to a function of this size in the loop of
+# _flow_lanes, and a call stops the vectorizer
+_jit_inline = numba.njit(cache=True, nogil=True, error_model="numpy", fastmath=False, inline="always")
 
 
 # ---------------------------------------------------------------- complex arithmetic as numpy does it
@@ -447,29 +450,158 @@ def _weights(dist, active, alpha):
 # ---------------------------------------------------------------- one robot, the team loop
 
 
-@_jit
-def _obstacle(packed, row, j, m_static, z, robot_a):
-    """Centre, turn, a, b, r, lam of obstacle ``j``; past ``m_static`` the robots' own circles."""
-    if j < m_static:
-        o = packed[row, j]
-        return complex(o[0], o[1]), complex(o[2], o[3]), o[4], o[5], o[6], o[7]
-    lam = 0.5 * math.sqrt(max(robot_a * robot_a - robot_a * robot_a, 0.0))
-    return z[j - m_static], complex(1.0, 0.0), robot_a, robot_a, 0.5 * (robot_a + robot_a), lam
+# one robot's obstacles as rows of a (11, M) table, filled once per call (per robot for per-robot sets)
+CX, CY, MAJOR, RAT, SCL, TURN_X, TURN_Y, A, B, RADIUS, LAM = range(11)
+LANE_ROWS = 11
+# the flows of one robot, (6, M): velocity, obstacle-frame position and circle-plane position
+VEL_X, VEL_Y, LOCAL_X, LOCAL_Y, ZC_X, ZC_Y = range(6)
+FLOW_ROWS = 6
 
 
 @_jit
-def _turn_divisors(packed):
-    """:func:`_smith_divisor` of every static obstacle's turn, (1 or N, M_s, 3) ``[real_major, rat, scl]``.
+def _fill_lanes(lanes, packed, row, z, robot_a):
+    """The obstacles of ``packed[row]``, then (team_step) every robot as a circle of ``a = 2 R``.
 
-    Once per call instead of three times per robot and obstacle (the world-to-obstacle frame map).
+    Each turn's :func:`_smith_divisor` is taken here, once, instead of three times per robot.
     """
-    rows, m_static = packed.shape[0], packed.shape[1]
-    out = np.empty((rows, m_static, 3))
-    for k in range(rows):
-        for j in range(m_static):
-            real_major, rat, scl = _smith_divisor(complex(packed[k, j, 2], packed[k, j, 3]))
-            out[k, j, 0], out[k, j, 1], out[k, j, 2] = 1.0 if real_major else 0.0, rat, scl
-    return out
+    m_static = packed.shape[1]
+    for j in range(lanes.shape[1]):
+        if j < m_static:
+            o = packed[row, j]
+            center, turn, a, b, r, lam = complex(o[0], o[1]), complex(o[2], o[3]), o[4], o[5], o[6], o[7]
+        else:  # as planner.team_obstacles builds it: circles(z, 2 R), angle 0
+            center, turn, a, b = z[j - m_static], complex(1.0, 0.0), robot_a, robot_a
+            r, lam = 0.5 * (a + b), 0.5 * math.sqrt(max(a * a - b * b, 0.0))
+        major, rat, scl = _smith_divisor(turn)
+        lanes[CX, j], lanes[CY, j], lanes[MAJOR, j], lanes[RAT, j], lanes[SCL, j] = (
+            center.real,
+            center.imag,
+            1.0 if major else 0.0,
+            rat,
+            scl,
+        )
+        lanes[TURN_X, j], lanes[TURN_Y, j], lanes[A, j], lanes[B, j], lanes[RADIUS, j], lanes[LAM, j] = (
+            turn.real,
+            turn.imag,
+            a,
+            b,
+            r,
+            lam,
+        )
+
+
+@_jit
+def _lane_obstacle(lanes, j):
+    """Centre, turn, its divisor (real_major, rat, scl), r and lam of obstacle ``j``."""
+    center, turn = complex(lanes[CX, j], lanes[CY, j]), complex(lanes[TURN_X, j], lanes[TURN_Y, j])
+    return center, turn, lanes[MAJOR, j] != 0.0, lanes[RAT, j], lanes[SCL, j], lanes[RADIUS, j], lanes[LAM, j]
+
+
+@_jit
+def _store_flow(flow, j, vel, local, z_c):
+    flow[VEL_X, j], flow[VEL_Y, j], flow[LOCAL_X, j], flow[LOCAL_Y, j] = vel.real, vel.imag, local.real, local.imag
+    flow[ZC_X, j], flow[ZC_Y, j] = z_c.real, z_c.imag
+
+
+@_jit
+def _flow_scalar(lanes, flow, z, source, target, qe_2pi, qs_2pi, velocity_map):
+    """Every obstacle's velocity, local and circle-plane position into ``flow``: the reference path."""
+    for j in range(flow.shape[1]):
+        center, turn, major, rat, scl, r, lam = _lane_obstacle(lanes, j)
+        local = _div_by(z - center, major, rat, scl)
+        z_c = _joukowsky_inverse(local, lam)
+        source_c = _joukowsky_inverse(_div_by(source - center, major, rat, scl), lam) if qs_2pi != 0.0 else source
+        target_c = _joukowsky_inverse(_div_by(target - center, major, rat, scl), lam)
+        vel = _obstacle_velocity(z_c, source_c, target_c, turn, r, lam, qe_2pi, qs_2pi, velocity_map)
+        _store_flow(flow, j, vel, local, z_c)
+
+
+@_jit_inline
+def _csqrt_lane(x):
+    """:func:`_csqrt` without branches, bit for bit, and whether ``x`` needs the real one.
+
+    That is a zero part (glibc's special branches, signed zeros) or a square out of range.
+    """
+    re, im = x.real, x.imag
+    s = re * re + im * im
+    t = math.sqrt(0.5 * (math.sqrt(s) + abs(re)))
+    u = 0.5 * (im / t)
+    root = complex(t, u) if re > 0.0 else complex(abs(u), math.copysign(t, im))
+    return root, (re == 0.0) | (im == 0.0) | (s <= 1e-290) | (s >= 1e290) | (s != s)
+
+
+@_jit_inline
+def _cdiv_lane(x, y):
+    """:func:`_cdiv` with Smith's branches as selects, bit for bit, and whether ``y`` is zero."""
+    xr, xi, yr, yi = x.real, x.imag, y.real, y.imag
+    major = abs(yr) >= abs(yi)
+    big, small = (yr, yi) if major else (yi, yr)
+    rat = small / big
+    scl = 1.0 / (big + small * rat)
+    re = (xr + xi * rat) if major else (xr * rat + xi)
+    im = (xi - xr * rat) if major else (xi * rat - xr)
+    return complex(re * scl, im * scl), (yr == 0.0) & (yi == 0.0)
+
+
+@_jit_inline
+def _joukowsky_inverse_lane(z_e, lam):
+    """:func:`_joukowsky_inverse` from :func:`_csqrt_lane`; flags a point that needs the real one."""
+    two_lam = 2.0 * lam
+    below, s1 = _csqrt_lane(complex(z_e.real - two_lam, z_e.imag - 0.0))
+    above, s2 = _csqrt_lane(complex(z_e.real + two_lam, z_e.imag + 0.0))
+    return _rmul(0.5, z_e + _cmul(below, above)), s1 | s2
+
+
+@_jit_inline
+def _point_velocity_lane(z_c, at, strength_over_2pi, r2):
+    """:func:`_point_velocity` from :func:`_cdiv_lane`, and its flag."""
+    t = _cmul(at.conjugate(), z_c)
+    image, s1 = _cdiv_lane(complex(r2, 0.0), _cmul(z_c, complex(r2 - t.real, 0.0 - t.imag)))
+    inverse, s2 = _cdiv_lane(complex(1.0, 0.0), z_c - at)
+    return _rmul(strength_over_2pi, inverse - image).conjugate(), s1 | s2
+
+
+@_jit_inline
+def _to_world_lane(vel_c, j_prime, exact):
+    """:func:`_to_world` with both maps computed and one selected (a branch would stop LLVM)."""
+    pushed = _cmul(vel_c, j_prime)
+    conformal, special = _cdiv_lane(vel_c, j_prime.conjugate())
+    return (conformal, special) if exact else (pushed, False)
+
+
+@_jit
+def _flow_lanes(lanes, flow, act, z, source, target, qe_2pi, qs_2pi, velocity_map):
+    """:func:`_flow_scalar` vectorized over obstacles (4 per AVX2 instruction, ~2x faster).
+
+    The scalar path's arithmetic, operation for operation, with branches as selects, so the
+    results are bit for bit the same wherever no flag is raised; what the scalar path skips (the
+    source without Qs, the map of a circle) is computed anyway and its flags ignored. Returns True
+    when an active obstacle raised a flag: then ``flow`` must be redone by :func:`_flow_scalar`
+    (inactive ones are masked out later, whatever their values).
+    """
+    exact, has_source = velocity_map != 0, qs_2pi != 0.0
+    special = False
+    for j in range(flow.shape[1]):
+        center, turn, major, rat, scl, r, lam = _lane_obstacle(lanes, j)
+        local = _div_by(z - center, major, rat, scl)
+        z_c, s_z = _joukowsky_inverse_lane(local, lam)
+        target_c, s_t = _joukowsky_inverse_lane(_div_by(target - center, major, rat, scl), lam)
+        source_c, s_s = _joukowsky_inverse_lane(_div_by(source - center, major, rat, scl), lam)
+        r2 = r * r
+        sink, s_sink = _point_velocity_lane(z_c, target_c, qe_2pi, r2)
+        src, s_src = _point_velocity_lane(z_c, source_c, qs_2pi, r2)
+        q, s_q = _cdiv_lane(complex(lam * lam, 0.0), _cmul(z_c, z_c))
+        j_prime = complex(1.0 - q.real, 0.0 - q.imag)
+        sink_map, s_sink_map = _to_world_lane(sink, j_prime, exact)
+        src_map, s_src_map = _to_world_lane(src, j_prime, exact)
+        mapped = lam != 0.0  # (bool flags combine with & and |: ~True is -2)
+        sink, src = (sink_map, src_map) if mapped else (sink, src)
+        vel = _cmul(sink, turn)
+        vel = vel + _cmul(src, turn) if has_source else vel
+        _store_flow(flow, j, vel, local, z_c)
+        source_flags = (s_s | s_src | (s_src_map & mapped)) & has_source
+        special |= (s_z | s_t | s_sink | source_flags | ((s_q | s_sink_map) & mapped)) & act[j]
+    return special
 
 
 @_jit
@@ -481,35 +613,32 @@ def _is_active(active, i, j, m_static):
 
 
 @_jit
-def _robot_velocity(i, z, source, target, packed, active, m_static, robot_a, params, scratch, alpha):
+def _robot_velocity(i, z, source, target, packed, active, robot_a, params, scratch, alpha):
     """Eq. 14 for robot ``i``: fills ``alpha`` (M,), returns the unregulated velocity.
 
     ``scratch``: the kernel's buffers, distances (M,), terms (M,) complex, mask (M,) bool, ellipse
-    indices (M,) int, :func:`_ellipse_feet`'s (6, M) and the :func:`_turn_divisors`.
+    indices (M,) int, :func:`_ellipse_feet`'s (6, M), the obstacle table (11, M) of
+    :func:`_fill_lanes` and the flows (6, M).
     """
-    dist, terms, act, queued, feet, divisors = scratch
+    dist, terms, act, queued, feet, lanes, flow = scratch
     qe_2pi, qs_2pi, weighting, velocity_map = params[0] / TWO_PI, params[1] / TWO_PI, params[6], params[7]
-    m = alpha.shape[0]
-    row = i if packed.shape[0] > 1 else 0
-    robot_major, robot_rat, robot_scl = _smith_divisor(complex(1.0, 0.0))  # a robot's turn
+    m, m_static = alpha.shape[0], packed.shape[1]
+    if packed.shape[0] > 1:  # one obstacle set per robot
+        _fill_lanes(lanes, packed, i, z, robot_a)
+    for j in range(m):
+        act[j] = _is_active(active, i, j, m_static)
+    if _flow_lanes(lanes, flow, act, z[i], source, target, qe_2pi, qs_2pi, velocity_map):
+        _flow_scalar(lanes, flow, z[i], source, target, qe_2pi, qs_2pi, velocity_map)
     count = 0
     for j in range(m):
-        center, turn, a, b, r, lam = _obstacle(packed, row, j, m_static, z, robot_a)
-        if j < m_static:
-            major, rat, scl = divisors[row, j, 0] != 0.0, divisors[row, j, 1], divisors[row, j, 2]
-        else:
-            major, rat, scl = robot_major, robot_rat, robot_scl
-        local = _div_by(z[i] - center, major, rat, scl)
-        z_c = _joukowsky_inverse(local, lam)
-        source_c = _joukowsky_inverse(_div_by(source - center, major, rat, scl), lam) if qs_2pi != 0.0 else source
-        target_c = _joukowsky_inverse(_div_by(target - center, major, rat, scl), lam)
-        terms[j] = _obstacle_velocity(z_c, source_c, target_c, turn, r, lam, qe_2pi, qs_2pi, velocity_map)
-        dist[j] = _distance(weighting, z[i], center, local, z_c, a, b, r, lam)
+        terms[j] = complex(flow[VEL_X, j], flow[VEL_Y, j])
+        local, z_c = complex(flow[LOCAL_X, j], flow[LOCAL_Y, j]), complex(flow[ZC_X, j], flow[ZC_Y, j])
+        a, b, r, lam = lanes[A, j], lanes[B, j], lanes[RADIUS, j], lanes[LAM, j]
+        dist[j] = _distance(weighting, z[i], complex(lanes[CX, j], lanes[CY, j]), local, z_c, a, b, r, lam)
         if weighting == 0 and _needs_foot(a, b):  # queued for the vectorized iteration
             queued[count] = j
             feet[0, count], feet[1, count], feet[2, count], feet[3, count] = abs(local.real), abs(local.imag), a, b
             count += 1
-        act[j] = _is_active(active, i, j, m_static)
     _ellipse_feet(feet, count)
     for k in range(count):
         dist[queued[k]] = _foot_distance(feet[0, k], feet[1, k], feet[2, k], feet[3, k], feet[4, k], feet[5, k])
@@ -566,17 +695,18 @@ def paper_step_kernel(z, theta, target, packed, active, robot_radius_m, params, 
         return False
     qe, qs, d_m, v_mps, h_s = params[0], params[1], params[2], params[3], params[4]
     m = alpha.shape[1]
-    m_static = packed.shape[1]
     robot_a = 2.0 * robot_radius_m
     buffers = (np.empty(m), np.empty(m, np.complex128), np.empty(m, np.bool_), np.empty(m, np.int64), np.empty((6, m)))
-    scratch = (*buffers, _turn_divisors(packed))
+    scratch = (*buffers, np.empty((LANE_ROWS, m)), np.empty((FLOW_ROWS, m)))
+    if packed.shape[0] == 1:  # one obstacle set for every robot
+        _fill_lanes(scratch[5], packed, 0, z, robot_a)
     for i in range(z.shape[0]):
         heading = complex(math.cos(theta[i]), math.sin(theta[i]))  # np.exp(1j theta), bit for bit
         source = z[i] - _rmul(d_m, heading)
         if m == 0:
             raw = _free_velocity(z[i], source, target[i], qe, qs)
         else:
-            raw = _robot_velocity(i, z, source, target[i], packed, active, m_static, robot_a, params, scratch, alpha[i])
+            raw = _robot_velocity(i, z, source, target[i], packed, active, robot_a, params, scratch, alpha[i])
         vel = _regulate(raw, heading, v_mps)
         theta_next = math.atan2(vel.imag, vel.real) if (vel.real != 0.0 or vel.imag != 0.0) else theta[i]
         out_c[0, i] = z[i] + _rmul(h_s, vel)
