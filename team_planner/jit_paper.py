@@ -202,21 +202,27 @@ def _block_sum(terms, start, count):
 
 
 @_jit
-def _pairwise_sum(terms, count):
+def _sum_stack():
+    """The buffers :func:`_pairwise_sum` needs above 64 terms."""
+    return np.zeros((3, 64), np.int64), np.zeros(64, np.complex128)
+
+
+@_jit
+def _pairwise_sum(terms, count, stack):
     """``terms[:count].sum()`` in numpy's order: halves split at a multiple of 8 doubles, leaves of 64.
 
     numpy recurses; here an explicit stack does, because numba's on-disk cache cannot hold a
-    recursive function (numba issue 6061: the cached copy segfaults).
+    recursive function (numba issue 6061: the cached copy segfaults). ``stack``: (3, 64) int
+    (start, count, is-right-half) and (64,) complex (left sums) buffers, depth log2(count / 64).
     """
     if count <= 64:
         return _block_sum(terms, 0, count)
-    starts, counts, right = np.zeros(64, np.int64), np.zeros(64, np.int64), np.zeros(64, np.bool_)
-    lefts = np.zeros(64, np.complex128)
-    top, counts[0] = 0, count
+    (starts, counts, right), lefts = stack
+    top, starts[0], counts[0] = 0, 0, count
     while True:
         if counts[top] > 64:  # descend into the left half
             half = (counts[top] - counts[top] % 8) // 2
-            starts[top + 1], counts[top + 1], right[top + 1] = starts[top], half, False
+            starts[top + 1], counts[top + 1], right[top + 1] = starts[top], half, 0
             top += 1
             continue
         value = _block_sum(terms, starts[top], counts[top])
@@ -224,10 +230,10 @@ def _pairwise_sum(terms, count):
             top -= 1
             if top < 0:
                 return value
-            if not right[top + 1]:
+            if right[top + 1] == 0:
                 lefts[top] = value
                 half = (counts[top] - counts[top] % 8) // 2
-                starts[top + 1], counts[top + 1], right[top + 1] = starts[top] + half, counts[top] - half, True
+                starts[top + 1], counts[top + 1], right[top + 1] = starts[top] + half, counts[top] - half, 1
                 top += 1
                 break
             value = lefts[top] + value
@@ -324,7 +330,7 @@ def _ellipse_foot(px, py, a, b):
     return a * tx, b * ty
 
 
-@_jit
+@_jit_inline
 def _foot_step(tx, ty, px, py, a, b, ca, cb, inv_a, inv_b):
     """One iteration of :func:`_ellipse_foot` with plain square roots; flags a square out of range."""
     ex, ey = ca * (tx * tx * tx), -cb * (ty * ty * ty)
@@ -342,28 +348,26 @@ def _foot_step(tx, ty, px, py, a, b, ca, cb, inv_a, inv_b):
 
 @_jit
 def _ellipse_feet(feet, count):
-    """:func:`_ellipse_foot` of ``count`` points at once, in place: ``feet`` (6, M) rows px, py, a, b -> fx, fy.
+    """:func:`_ellipse_foot` of ``count`` points at once, in place in ``feet`` (12, M).
 
-    The 8 iterations are written out, so the loop over ellipses is innermost and branch-free and
-    LLVM vectorizes it (4 ellipses per AVX2 instruction: 160 ns a foot instead of 480). Bit for bit
-    :func:`_ellipse_foot` where no square leaves [1e-290, 1e290]; if one does, that one is redone.
+    Rows px, py, a, b in; fx, fy out; then tx, ty, 1/a, 1/b, ca, cb of the iteration. The
+    iteration is the outer loop and the ellipses the inner one, branch-free: every ellipse's step
+    is independent, so LLVM vectorizes it (4 per AVX2 instruction) and nothing waits on one
+    ellipse's chain of square roots (40 ns a foot instead of 480). Bit for bit
+    :func:`_ellipse_foot` where no square leaves [1e-290, 1e290]; if one does, all are redone.
     """
-    px, py, a, b, fx, fy = feet[0], feet[1], feet[2], feet[3], feet[4], feet[5]
-    unsafe = False
+    px, py, a, b, fx, fy, tx, ty = feet[0], feet[1], feet[2], feet[3], feet[4], feet[5], feet[6], feet[7]
+    inv_a, inv_b, ca, cb = feet[8], feet[9], feet[10], feet[11]
     for k in range(count):
-        x, y, ak, bk = px[k], py[k], a[k], b[k]
-        inv_a, inv_b = 1.0 / ak, 1.0 / bk
-        ca, cb = (ak * ak - bk * bk) / ak, (ak * ak - bk * bk) / bk
-        tx, ty, u0 = _foot_step(SQRT_HALF, SQRT_HALF, x, y, ak, bk, ca, cb, inv_a, inv_b)
-        tx, ty, u1 = _foot_step(tx, ty, x, y, ak, bk, ca, cb, inv_a, inv_b)
-        tx, ty, u2 = _foot_step(tx, ty, x, y, ak, bk, ca, cb, inv_a, inv_b)
-        tx, ty, u3 = _foot_step(tx, ty, x, y, ak, bk, ca, cb, inv_a, inv_b)
-        tx, ty, u4 = _foot_step(tx, ty, x, y, ak, bk, ca, cb, inv_a, inv_b)
-        tx, ty, u5 = _foot_step(tx, ty, x, y, ak, bk, ca, cb, inv_a, inv_b)
-        tx, ty, u6 = _foot_step(tx, ty, x, y, ak, bk, ca, cb, inv_a, inv_b)
-        tx, ty, u7 = _foot_step(tx, ty, x, y, ak, bk, ca, cb, inv_a, inv_b)  # ELLIPSE_ITERATIONS = 8
-        unsafe |= u0 | u1 | u2 | u3 | u4 | u5 | u6 | u7
-        fx[k], fy[k] = ak * tx, bk * ty
+        tx[k], ty[k], inv_a[k], inv_b[k] = SQRT_HALF, SQRT_HALF, 1.0 / a[k], 1.0 / b[k]
+        ca[k], cb[k] = (a[k] * a[k] - b[k] * b[k]) / a[k], (a[k] * a[k] - b[k] * b[k]) / b[k]
+    unsafe = False
+    for _ in range(ELLIPSE_ITERATIONS):
+        for k in range(count):
+            tx[k], ty[k], u = _foot_step(tx[k], ty[k], px[k], py[k], a[k], b[k], ca[k], cb[k], inv_a[k], inv_b[k])
+            unsafe |= u
+    for k in range(count):
+        fx[k], fy[k] = a[k] * tx[k], b[k] * ty[k]
     if unsafe:
         for k in range(count):
             fx[k], fy[k] = _ellipse_foot(px[k], py[k], a[k], b[k])
@@ -430,7 +434,8 @@ def _weights(dist, active, alpha):
     ``alpha_i = 1 / prod_{j != i} (1 + d_i^4 d_j^-4)``. An inactive obstacle (``active`` False)
     has ``d_j^-4 = 0``, a factor 1 for the others, and weight 0; a nan distance makes every
     weight nan, as in planner.obstacle_weights. ``d`` in [1e-9, 1e77] m keeps ``d^4`` finite.
-    The i loops are innermost and branch-free so they vectorize (0.3 us at M = 32).
+    The i loop is innermost, branch-free and over all i, so it vectorizes (2 us at M = 128); the
+    diagonal factor it includes is divided out at the end (an ulp).
     """
     m = dist.shape[0]
     for i in range(m):
@@ -439,12 +444,11 @@ def _weights(dist, active, alpha):
         alpha[i] = 1.0
     for j in range(m):
         inv = 1.0 / dist[j] if active[j] else 0.0
-        for i in range(j):
-            alpha[i] *= 1.0 + dist[i] * inv
-        for i in range(j + 1, m):
+        for i in range(m):
             alpha[i] *= 1.0 + dist[i] * inv
     for i in range(m):
-        alpha[i] = 1.0 / alpha[i] if active[i] else 0.0
+        own = 1.0 + dist[i] * (1.0 / dist[i] if active[i] else 0.0)  # the factor j = i, as in the loop
+        alpha[i] = own / alpha[i] if active[i] else 0.0
 
 
 # ---------------------------------------------------------------- one robot, the team loop
@@ -617,10 +621,10 @@ def _robot_velocity(i, z, source, target, packed, active, robot_a, params, scrat
     """Eq. 14 for robot ``i``: fills ``alpha`` (M,), returns the unregulated velocity.
 
     ``scratch``: the kernel's buffers, distances (M,), terms (M,) complex, mask (M,) bool, ellipse
-    indices (M,) int, :func:`_ellipse_feet`'s (6, M), the obstacle table (11, M) of
-    :func:`_fill_lanes` and the flows (6, M).
+    indices (M,) int, :func:`_ellipse_feet`'s (12, M), the obstacle table (11, M) of
+    :func:`_fill_lanes`, the flows (6, M) and :func:`_sum_stack`.
     """
-    dist, terms, act, queued, feet, lanes, flow = scratch
+    dist, terms, act, queued, feet, lanes, flow, stack = scratch
     qe_2pi, qs_2pi, weighting, velocity_map = params[0] / TWO_PI, params[1] / TWO_PI, params[6], params[7]
     m, m_static = alpha.shape[0], packed.shape[1]
     if packed.shape[0] > 1:  # one obstacle set per robot
@@ -648,7 +652,7 @@ def _robot_velocity(i, z, source, target, packed, active, robot_a, params, scrat
     _weights(dist, act, alpha)
     for j in range(m):
         terms[j] = _rmul(alpha[j], terms[j]) if act[j] else complex(0.0, 0.0)
-    return 0.0 + _pairwise_sum(terms, m)
+    return 0.0 + _pairwise_sum(terms, m, stack)
 
 
 @_jit
@@ -696,8 +700,8 @@ def paper_step_kernel(z, theta, target, packed, active, robot_radius_m, params, 
     qe, qs, d_m, v_mps, h_s = params[0], params[1], params[2], params[3], params[4]
     m = alpha.shape[1]
     robot_a = 2.0 * robot_radius_m
-    buffers = (np.empty(m), np.empty(m, np.complex128), np.empty(m, np.bool_), np.empty(m, np.int64), np.empty((6, m)))
-    scratch = (*buffers, np.empty((LANE_ROWS, m)), np.empty((FLOW_ROWS, m)))
+    buffers = (np.empty(m), np.empty(m, np.complex128), np.empty(m, np.bool_), np.empty(m, np.int64), np.empty((12, m)))
+    scratch = (*buffers, np.empty((LANE_ROWS, m)), np.empty((FLOW_ROWS, m)), _sum_stack())
     if packed.shape[0] == 1:  # one obstacle set for every robot
         _fill_lanes(scratch[5], packed, 0, z, robot_a)
     for i in range(z.shape[0]):

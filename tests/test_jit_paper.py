@@ -123,7 +123,7 @@ def test_sum_over_obstacles_is_numpys_pairwise_sum():
     for count in [*range(0, 140), 200, 257, 300, 513]:
         terms = rng.normal(size=count) * 10 ** rng.uniform(-8, 8, count) + 1j * rng.normal(size=count)
         expected = np.sum(terms[None, :], axis=-1)[0]
-        got = jit_paper._pairwise_sum(terms, count)
+        got = jit_paper._pairwise_sum(terms, count, jit_paper._sum_stack())
         assert (got.real, got.imag) == (expected.real, expected.imag), count
 
 
