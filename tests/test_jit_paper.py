@@ -235,6 +235,71 @@ def test_team_step_equals_step_with_the_team_obstacles(rng):
     assert_steps_match(team, got, FlowParams().step_s)
 
 
+# ---------------------------------------------------------------- the vectorized passes against the scalar ones
+
+
+def flows_both_ways(packed, z, source, target, params, robots=None, active=None):
+    """The flow table by the vectorized pass and by the scalar one, and the vector pass's flag."""
+    robots = np.zeros(0, complex) if robots is None else robots
+    m = packed.shape[1] + robots.size
+    lanes = np.empty((jit_paper.LANE_ROWS, m))
+    jit_paper._fill_lanes(lanes, packed, 0, np.ascontiguousarray(robots), 2 * R)
+    act = np.ones(m, dtype=bool) if active is None else active
+    qe, qs, code = (
+        params.Qe / (2 * np.pi),
+        params.Qs / (2 * np.pi),
+        float(jit_paper.VELOCITY_MAP_CODES[params.velocity_map]),
+    )
+    vector, scalar = np.empty((jit_paper.FLOW_ROWS, m)), np.empty((jit_paper.FLOW_ROWS, m))
+    special = jit_paper._flow_lanes(lanes, vector, act, complex(z), complex(source), complex(target), qe, qs, code)
+    jit_paper._flow_scalar(lanes, scalar, complex(z), complex(source), complex(target), qe, qs, code)
+    return vector, scalar, special
+
+
+@given(seed=st.integers(0, 2**32 - 1), m=st.integers(1, 40), params=PARAMS)
+def test_vectorized_flows_are_the_scalar_path_bit_for_bit(seed, m, params):
+    rng = np.random.default_rng(seed)
+    packed = jit_paper.pack_obstacles(random_set(rng, (m,)))
+    z, source, target = random_points(rng, 3)
+    vector, scalar, special = flows_both_ways(packed, z, source, target, params, random_points(rng, 3))
+    assert not special
+    assert np.array_equal(vector.view(np.uint64), scalar.view(np.uint64))
+
+
+def test_a_zero_coordinate_sends_the_robot_to_the_scalar_path():
+    """On an obstacle's axis exactly (angle 0, same y) the local y is a signed zero: glibc's branch."""
+    packed = jit_paper.pack_obstacles(ellipses(np.array([2.0 + 1j, -3.0 - 2j]), [0.5, 0.4], [0.2, 0.4], 0.0))
+    params = FlowParams()
+    vector, scalar, special = flows_both_ways(packed, 0.0 + 1j, -0.03 + 1j, 4.0 - 1j, params)
+    assert special
+    np.testing.assert_array_equal(vector[:, 1], scalar[:, 1])  # the other obstacle is unaffected
+    _, _, special = flows_both_ways(packed, 0.0 + 1j, -0.03 + 1j, 4.0 - 1j, params, active=np.array([False, True]))
+    assert not special  # an inactive obstacle's lane does not count
+    obstacles = ellipses(np.array([2.0 + 1j, -3.0 - 2j]), [0.5, 0.4], [0.2, 0.4], 0.0)
+    for theta in (0.0, -0.0, np.pi):
+        both_steps(0.0 + 1j, theta, 4.0 - 1j, obstacles, params)
+        both_steps(0.0 + 1j, theta, 4.0 + 1j, obstacles, FlowParams(weighting="confocal", velocity_map="exact"))
+
+
+def test_vectorized_ellipse_feet_are_the_scalar_iteration_bit_for_bit():
+    rng = np.random.default_rng(7)
+    count = 37
+    a = rng.uniform(0.1, 2.0, count)
+    feet = np.zeros((12, count))
+    feet[0], feet[1], feet[2], feet[3] = (
+        rng.uniform(0, 5, count),
+        rng.uniform(0, 5, count),
+        a,
+        a * rng.uniform(0.05, 0.99, count),
+    )
+    for far in (False, True):  # a point 1e150 m away squares out of range: everything is redone
+        if far:
+            feet[0, 5] = 1e150
+        jit_paper._ellipse_feet(feet, count)
+        expected = np.array([jit_paper._ellipse_foot(*feet[:4, k]) for k in range(count)]).T
+        assert np.array_equal(feet[4:6].view(np.uint64), expected.view(np.uint64))
+
+
 # ---------------------------------------------------------------- singular points
 
 
