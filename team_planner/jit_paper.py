@@ -1,30 +1,35 @@
 """Compiled (numba) PAPER-mode planner step: :func:`planner.step` and :func:`planner.team_step` as loops.
 
 Same maths as :mod:`planner` (Algorithm 1: following source, circle theorem per obstacle through
-the exterior-branch inverse Joukowsky map, eq. 14/15/16), written as one loop over robots and
-obstacles with scalar arithmetic, so a step costs microseconds instead of a thousand numpy calls.
-The numpy code stays the reference; tests/test_jit_paper.py holds the two together.
+the exterior-branch inverse Joukowsky map, eq. 14/15/16) as loops over robots and obstacles, so a
+step costs microseconds instead of a thousand numpy calls. The numpy code stays the reference;
+tests/test_jit_paper.py holds the two together (1e-9; measured ~1e-14).
 
 How close to the reference, and why:
 
-* numpy's own algorithms are reproduced where it decides a branch or a singularity: complex
-  division is numpy's Smith's method (``x / 0`` gives inf/nan, never ZeroDivisionError), the
-  complex square root is glibc's ``csqrt`` that numpy calls (principal branch, signed zeros, so
-  the inverse Joukowsky map takes the same root everywhere, ERRATA 2), a real scalar times a
-  complex is numpy's promoted ``(s + 0j) * w``, sums over obstacles are numpy's pairwise blocks.
-* Elsewhere results differ by rounding only (~1e-15 relative): numpy fuses complex products with
-  FMA and takes ``|w|`` with FMA too; eq. 15 is ``1 / prod(1 + q^4)`` with ``q^4 = (q^2)^2``
-  (numpy: ``prod(1 / (1 + q**4))`` with ``pow``), the ellipse-foot iteration cubes by
-  multiplying, and a circle's boundary distance is ``|p| - a`` in closed form (the reference
-  iterates 8 times to the same point).
-* Singular points behave as in the reference: on its target, on an obstacle's centre or at a
-  stagnation point the velocity is inf/nan/0 and the regulated robot keeps its heading at V,
-  the unregulated one stands still.
+* numpy's own algorithms are reproduced where they decide a branch or a singularity: complex
+  division is numpy's Smith's method, bit for bit (``x / 0`` gives inf/nan, never numba's
+  ZeroDivisionError); the complex square root takes glibc's ``csqrt`` branches and signed zeros
+  (what ``np.sqrt`` calls), so the inverse Joukowsky map takes numpy's root everywhere, cut
+  included (ERRATA 2); a real times a complex is numpy's promoted ``(s + 0j) * w``; the sum over
+  obstacles is numpy's pairwise sum, bit for bit.
+* Elsewhere the results differ by rounding only: numpy fuses complex products and ``|w|`` with
+  FMA, eq. 15 here is ``f_ii / prod_j (1 + d_i^4 d_j^-4)`` (numpy: ``prod(1 / (1 + (d_i/d_j)**4))``
+  with ``pow``), moduli are ``sqrt(x^2 + y^2)`` where that cannot over- or underflow (libm's
+  hypot otherwise), the ellipse-foot iteration multiplies where the reference divides or calls
+  ``pow``, and a circle's boundary distance is ``|p| - a`` in closed form.
+* Singular points behave as in the reference: on its target, on a circle's centre or at a
+  stagnation point the flow is inf/nan/0 and the regulated robot keeps its heading at V, the
+  unregulated one stands still.
 
-Wrapper costs: the poses are validated inside the kernel (the numpy :func:`planner._as_robots`
-costs ~14 us here) and only a failure, or an unusual shape, goes to the reference, which raises
-its own error or computes the result. An :class:`Obstacles` is packed once into one C array and
-remembered by identity (it is a frozen dataclass; mutating its arrays in place is not supported).
+Speed: the flows (:func:`_flow_lanes`), the ellipse feet and eq. 15 are branch-free loops over
+obstacles that LLVM vectorizes (AVX2: 4 at a time); an input that needs one of numpy's special
+branches (a zero coordinate, a zero divisor) sends that robot's flows through the scalar path,
+which the vector one equals bit for bit elsewhere. The wrappers validate the poses inside the
+kernel (numpy's :func:`planner._as_robots` costs ~14 us here); a failure, or an unusual shape,
+goes to the reference, which raises its own error or computes the result. An :class:`Obstacles`
+is packed once into a C array and remembered by identity (it is a frozen dataclass; mutating its
+arrays in place is not supported), a :class:`FlowParams` likewise.
 
 Shapes: N robots, M obstacles; positions complex ``x + 1j*y`` (m), world frame.
 """
@@ -353,7 +358,7 @@ def _ellipse_feet(feet, count):
     Rows px, py, a, b in; fx, fy out; then tx, ty, 1/a, 1/b, ca, cb of the iteration. The
     iteration is the outer loop and the ellipses the inner one, branch-free: every ellipse's step
     is independent, so LLVM vectorizes it (4 per AVX2 instruction) and nothing waits on one
-    ellipse's chain of square roots (40 ns a foot instead of 480). Bit for bit
+    ellipse's chain of square roots (60-100 ns a foot instead of ~360 here). Bit for bit
     :func:`_ellipse_foot` where no square leaves [1e-290, 1e290]; if one does, all are redone.
     """
     px, py, a, b, fx, fy, tx, ty = feet[0], feet[1], feet[2], feet[3], feet[4], feet[5], feet[6], feet[7]
@@ -575,7 +580,7 @@ def _to_world_lane(vel_c, j_prime, exact):
 
 @_jit
 def _flow_lanes(lanes, flow, act, z, source, target, qe_2pi, qs_2pi, velocity_map):
-    """:func:`_flow_scalar` vectorized over obstacles (4 per AVX2 instruction, ~2x faster).
+    """:func:`_flow_scalar` vectorized over obstacles (4 per AVX2 instruction, ~2x faster here).
 
     The scalar path's arithmetic, operation for operation, with branches as selects, so the
     results are bit for bit the same wherever no flag is raised; what the scalar path skips (the
@@ -700,10 +705,11 @@ def paper_step_kernel(z, theta, target, packed, active, robot_radius_m, params, 
     qe, qs, d_m, v_mps, h_s = params[0], params[1], params[2], params[3], params[4]
     m = alpha.shape[1]
     robot_a = 2.0 * robot_radius_m
-    buffers = (np.empty(m), np.empty(m, np.complex128), np.empty(m, np.bool_), np.empty(m, np.int64), np.empty((12, m)))
-    scratch = (*buffers, np.empty((LANE_ROWS, m)), np.empty((FLOW_ROWS, m)), _sum_stack())
+    lanes = np.empty((LANE_ROWS, m))
     if packed.shape[0] == 1:  # one obstacle set for every robot
-        _fill_lanes(scratch[5], packed, 0, z, robot_a)
+        _fill_lanes(lanes, packed, 0, z, robot_a)
+    buffers = (np.empty(m), np.empty(m, np.complex128), np.empty(m, np.bool_), np.empty(m, np.int64), np.empty((12, m)))
+    scratch = (*buffers, lanes, np.empty((FLOW_ROWS, m)), _sum_stack())
     for i in range(z.shape[0]):
         heading = complex(math.cos(theta[i]), math.sin(theta[i]))  # np.exp(1j theta), bit for bit
         source = z[i] - _rmul(d_m, heading)
