@@ -843,6 +843,9 @@ def warm_up() -> None:
     for teammates, z in ((False, np.array([0.3 + 0.1j])), (True, np.array([0.3 + 0.1j, -1.0 + 0.5j]))):
         state = robust.initial_state(z, np.zeros(z.shape))
         robust.plan_interval(state, np.full(z.shape, 2.0 + 0j), model, params, 1 / 60, teammates=teammates)
+    from team_planner import jit_paper
+
+    jit_paper.warm_up()
 
 
 def _warm_obstacles():

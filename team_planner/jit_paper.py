@@ -37,7 +37,6 @@ Shapes: N robots, M obstacles; positions complex ``x + 1j*y`` (m), world frame.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import fields
 
 import numba
@@ -881,13 +880,12 @@ def _make_step(out_c, out_f, alpha) -> Step:
     return result
 
 
-def warm_up() -> float:
+def warm_up() -> None:
     """Compile (or load from numba's on-disk cache) the kernel for every signature the wrappers use.
 
     Weightings and velocity maps are runtime codes, so one signature covers them; the tiny
-    calls below still run every branch once. Returns the seconds it took.
+    calls below still run every branch once.
     """
-    start = time.perf_counter()
     obstacles = Obstacles(np.array([2.0 + 0.5j, -1.0 + 0j, 1.0 - 2j]), [0.4, 0.3, 0.5], [0.2, 0.3, 0.0], 0.3)
     for weighting in WEIGHTING_CODES:
         for velocity_map in VELOCITY_MAP_CODES:
@@ -896,4 +894,3 @@ def warm_up() -> float:
             step(np.array([0j]), np.zeros(1), np.array([3.0 + 0j]), obstacles, params)
             team_step(np.array([0j, 1j]), np.zeros(2), np.array([3.0 + 0j, 3j]), obstacles, 0.09, params)
     step(0j, 0.0, 3.0 + 0j, Obstacles.concat(), FlowParams(V_mps=None))
-    return time.perf_counter() - start

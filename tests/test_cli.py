@@ -105,10 +105,11 @@ def test_bench_agent_times_every_part_of_a_frame():
     result = cli("bench", "agent", "--seconds", "0.2", "--robots", "2", "--opponents", "1", "--json")
     assert result.returncode == 0, result.stderr
     rows = {r["part"]: r for r in json.loads(result.stdout.splitlines()[-1])["rows"]}
-    assert list(rows) == ["decode", "assignment", "safety model", "on_world (all but decode)",
-                          "on_world, planner none", "CPU"]  # fmt: skip
+    assert list(rows) == ["decode", "assignment", "scene (safety model)", "on_world (assign, scene, plan)", "encode",
+                          "frame (decode, on_world, encode)", "CPU of the frame", "on_world, planner none"]  # fmt: skip
     assert all(0 < r["p50"] <= r["p99"] <= r["max"] for r in rows.values())
-    assert rows["on_world, planner none"]["p50"] < rows["on_world (all but decode)"]["p50"], "planning costs"
+    assert rows["on_world, planner none"]["p50"] < rows["on_world (assign, scene, plan)"]["p50"], "planning costs"
+    assert rows["frame (decode, on_world, encode)"]["p50"] >= rows["on_world (assign, scene, plan)"]["p50"]
 
 
 def test_bench_planner_prints_every_row():
@@ -119,6 +120,8 @@ def test_bench_planner_prints_every_row():
     assert cases[:4] == [f"1 robot, M = {m}" for m in (1, 8, 32, 128)]
     assert cases[4:6] == ["11 robots, M = 32"] * 2
     assert cases[6:10] == [f"1 robot, M = {m}" for m in (1, 8, 32, 128)] and cases[10] == "11 robots, M = 32"
-    assert [r["call"] for r in rows[6:]] == ["robust step"] * 4 + ["robust step (one batched call)"]
+    assert [r["call"] for r in rows[6:]] == ["robust step"] * 4 + ["robust step (one call)"]
     assert all(r["median_us_per_call"] > 0 for r in rows)
+    # every compiled row carries its numpy reference's time beside it
+    assert all(r["numpy_us_per_call"] > 0 for i, r in enumerate(rows) if i != 5)
     assert "cores" in result.stdout.splitlines()[0]

@@ -390,8 +390,9 @@ def test_an_obstacle_set_is_packed_once_and_repacked_when_it_changes(rng):
     np.testing.assert_array_equal(packed[0, :, 7], second.lam_m)
 
 
-def test_warm_up_returns_seconds():
-    assert 0.0 <= jit_paper.warm_up() < 120.0
+def test_warm_up_compiles_the_kernels():
+    jit_paper.warm_up()
+    assert jit_paper.paper_step_kernel.signatures
 
 
 # ---------------------------------------------------------------- the paper's scenarios, integrated
