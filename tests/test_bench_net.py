@@ -47,3 +47,13 @@ def test_zenoh_bench_receives_the_frames_of_a_world_model_child():
     assert row["missing"] == row["expected"] - row["received"]
     assert row["received"] <= row["published"] <= 2 * 60 + 1  # the child ran its 2 s of world time and stopped
     assert 20 < row["achieved_hz"] < 200
+
+
+def test_reply_bench_measures_each_variant_of_a_receive_and_reply_child():
+    report = run_bench("reply", "--messages", "40", "--repeats", "1", timeout_s=240)
+    rows = {r["variant"]: r for r in report["rows"]}
+    assert list(rows) == ["zenoh defaults, callback", "one worker, callback", "one worker, ring (Latest)"]
+    for row in rows.values():
+        assert 1 < row["cpu_us_min"] <= row["cpu_us_per_message"] <= row["cpu_us_max"] < 1e5
+        assert 0 < row["rtt_ms_p50"] <= row["rtt_ms_p99"] < 1000
+    assert rows["one worker, ring (Latest)"]["threads"] < rows["zenoh defaults, callback"]["threads"], "fewer threads"

@@ -1,4 +1,4 @@
-"""``team-planner bench protocol`` and ``bench zenoh``: what the wire costs on this machine.
+"""``team-planner bench protocol``, ``bench zenoh`` and ``bench reply``: what the wire costs on this machine.
 
 ``protocol`` times the codec on a full Division A world frame (11 + 11 robots and the ball, from
 the simulator's "crossing" scenario after half a second, so velocities and swept ellipses are not
@@ -8,6 +8,16 @@ world key, a ``team-planner world-model`` child publishes; each frame's latency 
 ``time.time()`` at receipt minus its ``publish_time_s`` (one host, one clock). The publisher reads
 its clock before building and encoding the frame, so the figure includes that work; the receiver
 polls its channel every :data:`POLL_S`, which adds up to that much.
+
+``reply`` measures what a small process pays per message, the cost that dominates an agent with
+a cheap planner: a child receives a full world frame and publishes one command in reply (no
+decoding), this process sends the next frame one period later; the child's CPU time
+(``time.process_time()``, all its threads, Zenoh's included) over ``--messages`` frames after a
+warm-up, divided by their number. Each variant is one way to run the child: Zenoh's defaults
+with a Python callback per sample (how every process ran before), the project's runtime (one
+Zenoh worker thread, no shared memory) with that callback, and the project's runtime with
+:class:`network.Latest` (Zenoh's ring channel, no Python on Zenoh's threads). The variants take
+turns, ``--repeats`` times, so a busy machine hurts them alike; the row gives the median.
 """
 
 from __future__ import annotations
@@ -16,6 +26,7 @@ import json
 import os
 import subprocess
 import sys
+import threading
 import time
 
 import numpy as np
@@ -33,6 +44,14 @@ WARM_STEPS = 30  # simulator steps of 1/60 s before the frame is taken
 POLL_S = 0.0002
 STARTUP_ALLOWANCE_S = 30.0  # the child's imports and session, on a slow machine
 CHANNEL_CAPACITY = 4096  # bounded FIFO; drained continuously, so it never fills at 128 Hz
+REPLY_WARM_UP = 50  # frames the reply child answers before its clock starts
+REPLY_KEYS = ("bench/reply/world", "bench/reply/command", "bench/reply/alive")
+# variant -> (ZENOH_RUNTIME of the child, shared memory on?, how it receives)
+REPLY_VARIANTS = {
+    "zenoh defaults, callback": ("()", True, "callback"),
+    "one worker, callback": (network.SMALL_PROCESS_RUNTIME, False, "callback"),
+    "one worker, ring (Latest)": (network.SMALL_PROCESS_RUNTIME, False, "ring"),
+}
 
 
 def add_bench_parser(which) -> None:
@@ -45,6 +64,12 @@ def add_bench_parser(which) -> None:
     z.add_argument("--rates", default="60,128", help="comma-separated frame rates, Hz (default 60,128)")
     z.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
     z.set_defaults(run=bench_zenoh)
+    r = which.add_parser("reply", help="CPU per message of a process that receives a world frame and replies")
+    r.add_argument("--messages", type=int, default=1000, help="timed frames per run, 1..10000 (default 1000)")
+    r.add_argument("--rate", type=float, default=128.0, help="frames per second, at most 128 (default 128)")
+    r.add_argument("--repeats", type=int, default=3, help="runs of each variant, taking turns (default 3)")
+    r.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    r.set_defaults(run=bench_reply)
 
 
 def full_world():
@@ -186,3 +211,157 @@ def _stop(child: subprocess.Popen) -> dict:
 
 def _percentiles(samples: np.ndarray, unit: str) -> dict:
     return {f"{name}_{unit}": value for name, value in percentiles(samples).items()}
+
+
+def bench_reply(args) -> int:
+    if not 1 <= args.messages <= 10000 or not 0 < args.rate <= MAX_RATE_HZ or not 1 <= args.repeats <= 20:
+        print(f"error: --messages in 1..10000, --rate in (0, {MAX_RATE_HZ:g}], --repeats in 1..20", file=sys.stderr)
+        return 2
+    runs: dict[str, list[dict]] = {name: [] for name in REPLY_VARIANTS}
+    for _ in range(args.repeats):
+        for name in REPLY_VARIANTS:
+            runs[name].append(measure_reply(name, args.messages, args.rate))
+    rows = [_reply_row(name, results) for name, results in runs.items()]
+    header = (
+        f"{'variant':<28} {'CPU us/message':>14} {'min':>7} {'max':>7} {'RTT p50 ms':>10} {'RTT p99 ms':>10} "
+        f"{'threads':>7}"
+    )
+
+    def line(r):
+        return (f"{r['variant']:<28} {r['cpu_us_per_message']:>14.0f} {r['cpu_us_min']:>7.0f} {r['cpu_us_max']:>7.0f} "
+                f"{r['rtt_ms_p50']:>10.2f} {r['rtt_ms_p99']:>10.2f} {r['threads']:>7}")  # fmt: skip
+
+    lead = [f"{args.messages} frames of {len(encode(full_world()))} bytes at {args.rate:g} Hz per run, "
+            f"{args.repeats} runs per variant, the median"]  # fmt: skip
+    print_rows(header, rows, line, args.json, lead=lead, messages=args.messages, rate_hz=args.rate)
+    return 0
+
+
+def _reply_row(name: str, results: list[dict]) -> dict:
+    cpu = [r["cpu_us_per_message"] for r in results]
+    return {
+        "variant": name,
+        "cpu_us_per_message": float(np.median(cpu)),
+        "cpu_us_min": min(cpu),
+        "cpu_us_max": max(cpu),
+        "rtt_ms_p50": float(np.median([r["rtt_ms_p50"] for r in results])),
+        "rtt_ms_p99": float(np.median([r["rtt_ms_p99"] for r in results])),
+        "threads": results[-1]["threads"],
+        "steal_percent": [r["steal_percent"] for r in results],
+    }
+
+
+def measure_reply(variant: str, messages: int, rate_hz: float) -> dict:
+    """One run of the reply child in ``variant``: its CPU per message, the round trips seen from here."""
+    from team_planner.cli.bench import cpu_ticks, steal_percent
+
+    world_key, command_key, alive_key = REPLY_KEYS
+    payload, period = encode(full_world()), 1.0 / rate_hz
+    endpoint = network.free_loopback_endpoint()
+    with (
+        zenoh.open(network.make_config("router", listen=[endpoint])),
+        zenoh.open(network.make_config("peer", connect=[endpoint])) as session,
+    ):
+        replies = session.declare_subscriber(command_key, zenoh.handlers.FifoChannel(CHANNEL_CAPACITY))
+        alive = session.liveliness().declare_subscriber(alive_key, history=True)
+        publisher = session.declare_publisher(world_key)
+        child = _start_reply_child(variant, endpoint, messages)
+        try:
+            _wait_live(alive, child)
+            before = cpu_ticks()
+            rtt = _ping(
+                publisher, payload, replies, child, period, deadline_s=3 * (messages + REPLY_WARM_UP) * period + 30
+            )
+            out, err = child.communicate(timeout=30)
+        finally:
+            if child.poll() is None:
+                child.kill()
+                child.communicate()
+    if child.returncode != 0:
+        raise RuntimeError(f"reply child ({variant}) exited with {child.returncode}: {err.strip()[-500:]}")
+    result = json.loads(out.strip().splitlines()[-1])
+    q = percentiles(1e3 * np.array(rtt))
+    rtt_ms = {f"rtt_ms_{name}": float("nan") if v is None else v for name, v in q.items()}
+    return {**result, **rtt_ms, "steal_percent": steal_percent(before, cpu_ticks())}
+
+
+def _start_reply_child(variant: str, endpoint: str, messages: int) -> subprocess.Popen:
+    runtime, _, _ = REPLY_VARIANTS[variant]
+    code = "import sys; from team_planner.cli.bench_net import reply_child; reply_child(*sys.argv[1:])"
+    env = {**os.environ, network.RUNTIME_ENV: runtime}
+    return subprocess.Popen([sys.executable, "-c", code, variant, endpoint, str(messages)],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip
+
+
+def _wait_live(alive, child: subprocess.Popen) -> None:
+    deadline = time.monotonic() + STARTUP_ALLOWANCE_S
+    while alive.try_recv() is None:
+        if child.poll() is not None or time.monotonic() > deadline:
+            raise RuntimeError(f"the reply child did not come up: {child.poll()}")
+        time.sleep(0.01)
+    time.sleep(0.2)  # the child's subscription reaches this side too
+
+
+def _ping(publisher, payload: bytes, replies, child, period_s: float, deadline_s: float) -> list[float]:
+    """Send a frame each period until the child exits; the round trip of each frame answered within it."""
+    rtt, next_s, end = [], time.monotonic(), time.monotonic() + deadline_s
+    while child.poll() is None and time.monotonic() < end:
+        sent = time.perf_counter()
+        publisher.put(payload)
+        while time.perf_counter() - sent < period_s:
+            if replies.try_recv() is not None:
+                rtt.append(time.perf_counter() - sent)
+                break
+            time.sleep(POLL_S)
+        next_s += period_s
+        time.sleep(max(next_s - time.monotonic(), 0.0))
+    return rtt
+
+
+def reply_child(variant: str, endpoint: str, messages: str) -> None:
+    """The child of :func:`measure_reply`: answer ``REPLY_WARM_UP + messages`` frames, print its CPU per message."""
+    _, shared_memory, receive = REPLY_VARIANTS[variant]
+    world_key, command_key, alive_key = REPLY_KEYS
+    count, reply = int(messages), encode(sample_command())
+    config = network.make_config("peer", connect=[endpoint])
+    config.insert_json5("transport/shared_memory/enabled", json.dumps(shared_memory))
+    with network.open_session(config) as session:
+        inbox = network.Latest(session, world_key) if receive == "ring" else _CallbackLatest(session, world_key)
+        publisher = session.declare_publisher(command_key)
+        token = session.liveliness().declare_token(alive_key)
+        answered, cpu_start = 0, 0.0
+        while answered < REPLY_WARM_UP + count:
+            if inbox.wait(1.0) is None:
+                continue
+            publisher.put(reply)
+            answered += 1
+            if answered == REPLY_WARM_UP:
+                cpu_start = time.process_time()
+        cpu_s = time.process_time() - cpu_start
+        threads = len(os.listdir("/proc/self/task")) if os.path.isdir("/proc/self/task") else 0
+        token.undeclare()
+        inbox.close()
+    print(json.dumps({"cpu_us_per_message": round(1e6 * cpu_s / count, 1), "threads": threads}))
+
+
+class _CallbackLatest:
+    """How :class:`network.Latest` received before: a Python callback on Zenoh's thread, a slot and an Event."""
+
+    def __init__(self, session, key: str):
+        self._payload, self._ready = None, threading.Event()
+        self._subscriber = session.declare_subscriber(key, self._put)
+
+    def _put(self, sample) -> None:
+        self._payload = sample.payload.to_bytes()
+        self._ready.set()
+
+    def wait(self, timeout_s: float) -> bytes | None:
+        self._ready.wait(timeout_s)
+        if not self._ready.is_set():
+            return None
+        self._ready.clear()
+        payload, self._payload = self._payload, None
+        return payload
+
+    def close(self) -> None:
+        self._subscriber.undeclare()

@@ -5,11 +5,21 @@ Defaults never touch the network: multicast scouting is off and every endpoint i
 ``--mode`` and ``--zenoh-config FILE.json5`` reach real deployments (a router on the field
 network, robots on other hosts). A short transport lease lets liveliness tokens of a process that
 died vanish within about a second.
+
+Small processes (an agent, the world model: a few hundred small messages a second) pay mostly for
+Zenoh's own threads, not for their Python: :func:`open_session` gives every peer and client one
+Zenoh worker thread instead of Zenoh's five pools of seven to twelve threads (``ZENOH_RUNTIME``,
+read once, when the process opens its first session), and :func:`make_config` turns the
+shared-memory transport off (on loopback it costs more than it saves for frames of a few kB, and
+it adds a watchdog thread). :class:`Latest` hands samples over without running Python on Zenoh's
+threads. Together they cut the CPU of a receive-and-reply process from about 0.45 to 0.3 ms a
+message here (``team-planner bench reply``).
 """
 
 from __future__ import annotations
 
 import json
+import os
 import signal
 import socket
 import threading
@@ -24,6 +34,14 @@ DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"  # where the team's router (or `sim`'s e
 LOOPBACK_ANY_PORT = "tcp/127.0.0.1:0"
 LEASE_MS = 1000
 MODES = ("peer", "client", "router")
+# every Zenoh pool handed over to one worker thread: a small process has no use for parallel I/O,
+# and each extra thread is a wake-up (and a context switch) per message
+SMALL_PROCESS_RUNTIME = (
+    "(app: (worker_threads: 1), rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app))"
+)
+RUNTIME_ENV = "ZENOH_RUNTIME"  # Zenoh reads it once, when the process opens its first session
+LATEST_RING = 2  # the newest sample and a wake-up (see Latest.wake) both fit: a wake-up never displaces a frame
+WAKE = b"team-planner/wake"  # the attachment that marks Latest's own wake-up samples
 
 
 def add_arguments(parser, team: bool = True) -> None:
@@ -57,6 +75,8 @@ def make_config(mode="peer", connect=None, listen=None, file=None, lease_ms: int
     config = zenoh.Config.from_file(file) if file else zenoh.Config()
     if not file or json.loads(config.get_json("scouting/multicast/enabled")) is None:
         config.insert_json5("scouting/multicast/enabled", "false")
+    if not file:  # a file that asks for shared memory gets it
+        config.insert_json5("transport/shared_memory/enabled", "false")
     if connect is None:
         connect = [] if mode == "router" else [DEFAULT_ENDPOINT]
     if listen is None:
@@ -69,7 +89,19 @@ def make_config(mode="peer", connect=None, listen=None, file=None, lease_ms: int
 
 
 def open_session(config: zenoh.Config) -> zenoh.Session:
-    return zenoh.open(config)
+    """Open a session; a peer or client that is this process's first gets :data:`SMALL_PROCESS_RUNTIME`.
+
+    A router keeps Zenoh's thread pools (it forwards for the whole team), and so does a process
+    whose environment already sets ``ZENOH_RUNTIME`` (an empty ``()`` asks for Zenoh's defaults).
+    The variable is set only while the session opens, so no child process inherits it.
+    """
+    if json.loads(config.get_json("mode")) == "router" or RUNTIME_ENV in os.environ:
+        return zenoh.open(config)
+    os.environ[RUNTIME_ENV] = SMALL_PROCESS_RUNTIME
+    try:
+        return zenoh.open(config)
+    finally:
+        del os.environ[RUNTIME_ENV]
 
 
 def keys_from_args(args) -> Keys:
@@ -84,37 +116,88 @@ def free_loopback_endpoint() -> str:
 
 
 class Latest:
-    """The newest sample on a key: a ring of size 1 that the caller's own loop reads.
+    """The newest sample on a key, kept by Zenoh's own ring channel; the caller's loop reads it.
 
-    Zenoh's thread only swaps the payload into the slot and wakes the loop; nothing blocks or
-    calls Zenoh there, a slow loop never builds a backlog, and a waiting loop sleeps instead of
-    polling (six agents polling every 0.2 ms would eat a core between them).
+    No Python runs on Zenoh's threads: a Python callback there costs a hand-over of the GIL and a
+    second wake-up per message (about 0.15 ms of CPU here), and makes Zenoh wait for the GIL. A
+    slow loop never builds a backlog (the ring keeps the newest), and :meth:`wait` sleeps inside
+    Zenoh instead of polling. Zenoh's blocking receive has no timeout, so for :meth:`wait` an
+    alarm thread sends this session an empty, session-local sample (:meth:`wake`) once nothing
+    has arrived for the timeout: it wakes up about once per timeout, not once per sample.
     """
 
     def __init__(self, session: zenoh.Session, key: str):
-        self._payload: bytes | None = None
-        self._ready = threading.Event()
-        self._subscriber = session.declare_subscriber(key, self._put)
-
-    def _put(self, sample) -> None:  # runs on Zenoh's thread
-        self._payload = sample.payload.to_bytes()
-        self._ready.set()
+        self._session, self._key = session, key
+        self._subscriber = session.declare_subscriber(key, zenoh.handlers.RingChannel(LATEST_RING))
+        self._alarm: _Alarm | None = None
 
     def take(self) -> bytes | None:
         """The newest payload, or None if none arrived since the last take."""
-        if not self._ready.is_set():
-            return None
-        self._ready.clear()
-        payload, self._payload = self._payload, None
-        return payload
+        return self._newest(self._subscriber.try_recv())
 
     def wait(self, timeout_s: float) -> bytes | None:
-        """Like :meth:`take`, but sleep up to ``timeout_s`` for a sample."""
-        self._ready.wait(max(timeout_s, 0.0))
-        return self.take()
+        """The newest payload; sleeps until one arrives, or returns None after about ``timeout_s`` without one.
+
+        The main thread runs Python's signal handlers only between two waits, so a SIGTERM takes
+        effect within one frame or one timeout.
+        """
+        if self._alarm is None:
+            self._alarm = _Alarm(self.wake, timeout_s)
+        self._alarm.arm(timeout_s)
+        return self._newest(self._subscriber.recv())
+
+    def wake(self) -> None:
+        """Make a :meth:`wait` under way return None now (only this session sees the sample)."""
+        self._session.put(self._key, b"", attachment=WAKE, allowed_destination=zenoh.Locality.SESSION_LOCAL)
+
+    def _newest(self, sample) -> bytes | None:
+        newest = None
+        while sample is not None:
+            if not _is_wake(sample):
+                newest = sample
+            sample = self._subscriber.try_recv()
+        return None if newest is None else newest.payload.to_bytes()
 
     def close(self) -> None:
+        if self._alarm is not None:
+            self._alarm.close()
         self._subscriber.undeclare()
+
+
+def _is_wake(sample) -> bool:
+    attachment = sample.attachment
+    return attachment is not None and attachment.to_bytes() == WAKE
+
+
+class _Alarm:
+    """A thread that calls ``wake`` when :meth:`arm` was last called more than the timeout ago."""
+
+    def __init__(self, wake, timeout_s: float):
+        self._wake, self._timeout_s = wake, timeout_s
+        self._armed_at = time.monotonic()
+        self._closed = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="latest-alarm", daemon=True)
+        self._thread.start()
+
+    def arm(self, timeout_s: float) -> None:
+        # two plain assignments, no lock or notify: the alarm thread reads them when it wakes
+        self._timeout_s, self._armed_at = max(timeout_s, 0.001), time.monotonic()
+
+    def _run(self) -> None:
+        while not self._closed.is_set():
+            left = self._armed_at + self._timeout_s - time.monotonic()
+            if left > 0:
+                self._closed.wait(left)
+                continue
+            self._armed_at = time.monotonic()  # once per timeout while nothing comes, not in a loop
+            try:
+                self._wake()
+            except zenoh.ZError:  # the session closed before its Latest did: nobody is waiting
+                return
+
+    def close(self) -> None:
+        self._closed.set()
+        self._thread.join(timeout=1.0)
 
 
 class Stamped:
