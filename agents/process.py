@@ -1,8 +1,16 @@
-"""``team-planner agent --robot ID``: one robot's planner as its own process on Zenoh.
+"""``team-planner agent --robot ID [--robot ID ...]``: the planners of one or several robots as one process on Zenoh.
 
-The loop takes the newest world frame from a ring channel of size 1 (never a backlog), answers
-it with one :class:`RobotCommand`, and commands a stop (status STALE) while frames stay away
-longer than the timeout. A malformed frame is counted and logged; the last good one is kept.
+Each robot keeps its own :class:`Agent` (its own state), its own liveliness token and its own
+command publisher; the process receives each world frame once, decodes it once and answers it for
+every robot it hosts, in the order given. One process for several robots saves the per-process
+cost of the transport (a Zenoh session's threads and a wake-up per frame), which on a small
+machine is more than a cheap planner's own.
+
+The loop takes the newest world frame from a ring channel (never a backlog), answers it with one
+:class:`RobotCommand` per robot, and commands a stop (status STALE) while frames stay away longer
+than the timeout. A malformed frame is counted and logged; the last good one is kept. The numba
+kernels are compiled (or loaded from the on-disk cache) before any token is declared, so a live
+agent never stalls on a compilation.
 """
 
 from __future__ import annotations
@@ -11,19 +19,23 @@ import dataclasses
 import json
 import sys
 import time
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from agents.core import MODES, Agent, AgentConfig
-from team_planner import coordination
+from team_planner import coordination, jit
 from team_planner.cli import network
 from team_planner.cli.bench import percentiles
 from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
 
+MAX_WAIT_S = 0.1  # the longest nap between two looks at the clock (duration, stale stops)
+
 
 def add_parser(commands) -> None:
-    p = commands.add_parser("agent", help="run the planner of one robot")
-    p.add_argument("--robot", type=int, required=True, help="the robot id this agent drives")
+    p = commands.add_parser("agent", help="run the planner of one robot (or of several, in one process)")
+    p.add_argument("--robot", type=int, action="append", required=True, metavar="ID",
+                   help="a robot this process drives; repeat it to host several robots in one process")  # fmt: skip
     p.add_argument("--planner", choices=MODES, default="robust", help="planner mode (default robust)")
     p.add_argument("--stale-timeout", type=float, default=0.1, help="stop when no frame came for this long, s")
     p.add_argument("--duration", type=float, default=0.0, help="exit after this many wall-clock seconds (0: never)")
@@ -32,56 +44,94 @@ def add_parser(commands) -> None:
     p.set_defaults(run=run)
 
 
+@dataclass
+class Hosted:
+    """One robot's agent in this process: its planner, its publisher and its figures."""
+
+    agent: Agent
+    publisher: object
+    compute_ema_s: float = 0.0  # frame receipt to this robot's command, smoothed: the delay it plans for
+    commands: int = 0
+    stale_stops: int = 0
+    compute_s: list = field(default_factory=list)  # frame receipt to this robot's command published
+    cpu_s: list = field(default_factory=list)  # CPU of this robot's own planning and publishing
+
+    @property
+    def robot_id(self) -> int:
+        return self.agent.config.robot_id
+
+    def summary(self) -> dict:
+        return {
+            "commands": self.commands,
+            "stale_stops": self.stale_stops,
+            **_percentiles_ms(self.compute_s, "compute"),
+            **_percentiles_ms(self.cpu_s, "cpu"),
+        }
+
+
 def run(args) -> int:
+    robots = list(args.robot)
     try:
-        agent = Agent(AgentConfig(args.robot, args.planner, stale_timeout_s=args.stale_timeout))
+        if len(set(robots)) != len(robots):
+            raise ValueError(f"each --robot once, got {robots}")
+        agents = [Agent(AgentConfig(i, args.planner, stale_timeout_s=args.stale_timeout)) for i in robots]
         keys = network.keys_from_args(args)
-        keys.command(args.robot)
+        for i in robots:
+            keys.command(i)
     except (ValueError, ProtocolError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    warm_up_s = _warm_up()  # before the session, so no token is live while kernels compile
     with network.open_session(network.config_from_args(args)) as session:
-        summary = _serve(session, agent, keys, args)
-    print(
-        f"agent {args.robot}: {summary['commands']} commands for {summary['frames']} frames, "
-        f"{summary['stale_stops']} stale stops, {summary['rejected']} rejected frames, "
-        f"compute p50 {summary['compute_ms_p50']:.2f} ms p99 {summary['compute_ms_p99']:.2f} ms "
-        f"(CPU p50 {summary['cpu_ms_p50']:.2f} ms)"
-    )
+        summary = _serve(session, agents, keys, args)
+    summary["warm_up_s"] = round(warm_up_s, 3)
+    for robot, s in summary["robots"].items():
+        print(
+            f"agent {robot}: {s['commands']} commands for {summary['frames']} frames, "
+            f"{s['stale_stops']} stale stops, {summary['rejected']} rejected frames, "
+            f"compute p50 {s['compute_ms_p50']:.2f} ms p99 {s['compute_ms_p99']:.2f} ms "
+            f"(CPU p50 {s['cpu_ms_p50']:.2f} ms)"
+        )
     if args.json:
         print(json.dumps(summary))
     return 0
 
 
-def _serve(session, agent: Agent, keys, args) -> dict:
+def _warm_up() -> float:
+    """Compile or load the numba kernels; the seconds it took."""
+    start = time.perf_counter()
+    jit.warm_up()
+    return time.perf_counter() - start
+
+
+def _serve(session, agents: list[Agent], keys, args) -> dict:
+    """Answer world frames until stopped; the process's figures, with one entry per robot under ``robots``."""
     stop = network.stop_event()
-    token = session.liveliness().declare_token(keys.alive("agent", str(args.robot)))
     world = network.Latest(session, keys.world)
     alive = network.AliveTracker(session, keys)
-    publisher = session.declare_publisher(keys.command(args.robot))
     team_assignment = network.Latest(session, keys.assignment)
     assignment_pub = session.declare_publisher(keys.assignment)
-    team_previous = None
     events = session.declare_publisher(keys.events)
+    hosted = [Hosted(a, session.declare_publisher(keys.command(a.config.robot_id))) for a in agents]
+    ids = {h.robot_id for h in hosted}
+    # the tokens last: whoever waits for them (sim starts the world model then) finds us subscribed
+    tokens = [session.liveliness().declare_token(keys.alive("agent", str(i))) for i in ids]
     log = network.RateLimitedLog(sys.stderr)
-    stats = {"frames": 0, "commands": 0, "stale_stops": 0, "rejected": 0}
-    compute_s: list[float] = []
-    cpu_s: list[float] = []  # the same frames in CPU time: wall minus waiting for a core
-    last_frame, last_seen = 0, time.monotonic()
-    stale_sent = 0.0
+    stats = {"frames": 0, "rejected": 0}
+    decode_s: list[float] = []
+    frame_cpu_s: list[float] = []  # CPU of a whole frame: the decode and every robot's answer
+    team_previous = None
+    last_frame, last_seen, stale_sent = 0, time.monotonic(), 0.0
     end = time.monotonic() + args.duration if args.duration > 0 else float("inf")
-    timeout = agent.config.stale_timeout_s
-    compute_ema = 0.0
+    timeout = args.stale_timeout
     while not stop.is_set() and time.monotonic() < end:
-        payload = world.wait(min(timeout, max(last_seen + timeout - time.monotonic(), 0.001), 0.05))
+        until_stale = last_seen + timeout - time.monotonic()
+        payload = world.wait(min(until_stale if until_stale > 0 else timeout, MAX_WAIT_S))
         now = time.monotonic()
         if payload is None:
             silence = now - last_seen
             if silence >= timeout and now - stale_sent >= timeout:
-                publisher.put(encode(_stamped(agent.stale(last_frame, silence), 0.0)))
-                stats["stale_stops"] += 1
-                if not stale_sent:
-                    events.put(encode(Event("stale_world", last_frame, 0.0, (args.robot,), f"{silence:.3f} s silent")))
+                _stale_stops(hosted, events, last_frame, silence, first=not stale_sent)
                 stale_sent = now
             continue
         start, cpu_start = time.perf_counter(), time.thread_time()
@@ -89,26 +139,55 @@ def _serve(session, agent: Agent, keys, args) -> dict:
             frame = decode_world(payload)
         except ProtocolError as exc:
             stats["rejected"] += 1
-            log("rejected", f"agent {args.robot}: world frame rejected: {exc}")
+            log("rejected", f"agents {sorted(ids)}: world frame rejected: {exc}")
             continue
+        decode_s.append(time.perf_counter() - start)
         alive.poll()
         team_previous = _newest_assignment(team_assignment, team_previous, log, stats)
-        live = alive.agents() | {args.robot}
-        # the command takes effect after the frame's trip here, our compute and the trip back
+        live = alive.agents() | ids
+        # a command takes effect after the frame's trip here, our work and the trip back
         trip = min(max(time.time() - frame.publish_time_s, 0.0), 0.05)
-        command = agent.on_world(frame, live, team_previous, 2 * trip + compute_ema)
-        elapsed = time.perf_counter() - start
-        publisher.put(encode(_stamped(command, elapsed)))
-        if agent.assignment is not None and agent.publishes(live):
-            assignment_pub.put(encode(coordination.to_wire(agent.assignment, frame.frame)))
-        compute_s.append(elapsed)
-        cpu_s.append(time.thread_time() - cpu_start)
-        compute_ema = 0.9 * compute_ema + 0.1 * elapsed
+        for h in hosted:
+            _answer(h, frame, live, team_previous, 2 * trip, start, assignment_pub)
+        frame_cpu_s.append(time.thread_time() - cpu_start)
         stats["frames"] += 1
-        stats["commands"] += 1
         last_frame, last_seen, stale_sent = frame.frame, now, 0.0
-    token.undeclare()
-    return {**stats, **_percentiles_ms(compute_s, "compute"), **_percentiles_ms(cpu_s, "cpu")}
+    for token in tokens:
+        token.undeclare()
+    world.close()
+    return {
+        **stats,
+        "stale_stops": sum(h.stale_stops for h in hosted),
+        **_percentiles_ms(decode_s, "decode"),
+        **_percentiles_ms(frame_cpu_s, "frame_cpu"),
+        # one robot: its figures at the top level too, as before several robots could share a process
+        **(hosted[0].summary() if len(hosted) == 1 else {}),
+        "robots": {str(h.robot_id): h.summary() for h in hosted},
+    }
+
+
+def _answer(h: Hosted, frame, live: set[int], team_previous, trips_s: float, received: float, assignment_pub) -> None:
+    """One robot's command for ``frame``, published; its assignment too if it is the team's publisher."""
+    cpu_start = time.thread_time()
+    command = h.agent.on_world(frame, live, team_previous, trips_s + h.compute_ema_s)
+    elapsed = time.perf_counter() - received  # includes the decode and the robots answered before this one
+    h.publisher.put(encode(_stamped(command, elapsed)))
+    if h.agent.assignment is not None and h.agent.publishes(live):
+        assignment_pub.put(encode(coordination.to_wire(h.agent.assignment, frame.frame)))
+    h.compute_s.append(elapsed)
+    h.cpu_s.append(time.thread_time() - cpu_start)
+    h.compute_ema_s = 0.9 * h.compute_ema_s + 0.1 * elapsed
+    h.commands += 1
+
+
+def _stale_stops(hosted: list[Hosted], events, last_frame: int, silence_s: float, first: bool) -> None:
+    """A stop for every hosted robot; the first time, one event naming them all."""
+    for h in hosted:
+        h.publisher.put(encode(_stamped(h.agent.stale(last_frame, silence_s), 0.0)))
+        h.stale_stops += 1
+    if first:
+        robots = tuple(h.robot_id for h in hosted)
+        events.put(encode(Event("stale_world", last_frame, 0.0, robots, f"{silence_s:.3f} s silent")))
 
 
 def _newest_assignment(latest, previous, log, stats):

@@ -157,3 +157,148 @@ def test_a_busy_machine_gets_a_hint_not_a_failure():
     assert "45% of the frames" in short_of_cpu(busy) and "6 agents at 60 Hz" in short_of_cpu(busy)
     assert short_of_cpu({**busy, "commands_per_frame": 5.9}) is None
     assert short_of_cpu({**busy, "silent": [2]}) is None  # a failure says so itself
+
+
+def _agent_processes(prefix: str, count: int, timeout_s: float = 120) -> dict[int, tuple[int, ...]]:
+    """Pid -> the robots it hosts, of ``prefix``'s agent processes, once ``count`` of them run."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        hosts = {}
+        for pid in team_processes(prefix):
+            try:
+                argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+            except OSError:
+                continue
+            if b"agent" in argv:
+                hosts[pid] = tuple(int(argv[i + 1]) for i, a in enumerate(argv) if a == b"--robot")
+        if len(hosts) >= count:
+            return hosts
+        time.sleep(0.2)
+    raise AssertionError(f"{count} agent processes did not start")
+
+
+def _agent_tokens(session, prefix: str):
+    """A liveliness subscriber on the team's agent tokens, and a function: robot ids whose token is live now."""
+    import zenoh
+
+    from team_planner.protocol import Keys
+
+    keys = Keys(prefix)
+    subscriber = session.liveliness().declare_subscriber(keys.alive_all, history=True)
+    live: set[int] = set()
+
+    def poll() -> set[int]:
+        while (sample := subscriber.try_recv()) is not None:
+            kind, _, name = str(sample.key_expr).removeprefix(f"{keys.root}/alive/").partition("/")
+            if kind == "agent":
+                (live.add if sample.kind == zenoh.SampleKind.PUT else live.discard)(int(name))
+        return set(live)
+
+    return poll
+
+
+def _wait_for(poll, condition, timeout_s: float = 120):
+    deadline = time.monotonic() + timeout_s
+    while not condition(got := poll()) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    return got
+
+
+def test_agents_sharing_processes_answer_for_every_robot(router):
+    """6 robots in 2 agent processes: a token per robot, every robot answered, no contacts."""
+    from tests.zenoh_fixtures import peer
+
+    prefix = f"t{os.getpid()}f"
+    args = ("--robots", "6", "--agents-per-process", "3", "--opponents", "3", "--duration", "6", "--rate", "30")
+    with peer(router) as session:
+        tokens = _agent_tokens(session, prefix)
+        run = sim(*args, "--seed", "2", "--connect", router, prefix=prefix)
+        hosts = _agent_processes(prefix, 2)
+        assert sorted(hosts.values()) == [(0, 1, 2), (3, 4, 5)], "one process per three robots, in order"
+        assert _wait_for(tokens, lambda live: live == set(range(6))) == set(range(6)), "one token per robot"
+        out, err = run.communicate(timeout=240)
+    assert run.returncode == 0, err[-2000:]
+    s = json.loads(out.splitlines()[-1])
+    assert s["ok"] and s["died"] == [] and s["agents_per_process"] == 3
+    assert set(s["exit_codes"]) == {"agents 0-2", "agents 3-5", "world model"} and set(s["exit_codes"].values()) == {0}
+    assert s["frames_answered_by_all"] >= 0.8 and s["commands_per_frame"] >= 0.8 * 6
+    assert s["contacts"]["contact_robot_robot"] == 0 and s["contacts"]["defense_area"] == 0
+    assert len(s["distance_to_target_m"]) == 6, "every robot was commanded"
+    assert 0 < s["startup_s"]["team_ready_s"] < s["startup_s"]["first_command_s"]
+    time.sleep(0.5)
+    assert team_processes(prefix) == [], "no orphan process"
+
+
+def test_a_killed_multi_agent_process_is_its_robots_dying(router):
+    """SIGKILL of the process hosting robots 3-5: their tokens vanish, sim names each of them; 0-2 go on."""
+    from tests.zenoh_fixtures import peer
+
+    prefix = f"t{os.getpid()}g"
+    args = ("--robots", "6", "--agents-per-process", "3", "--opponents", "0", "--duration", "6", "--rate", "30")
+    with peer(router) as session:
+        tokens = _agent_tokens(session, prefix)
+        run = sim(*args, "--connect", router, prefix=prefix)
+        victim = next(pid for pid, robots in _agent_processes(prefix, 2).items() if robots == (3, 4, 5))
+        _world_started(prefix)
+        assert _wait_for(tokens, lambda live: live == set(range(6))) == set(range(6))
+        time.sleep(1.0)
+        os.kill(victim, signal.SIGKILL)
+        assert _wait_for(tokens, lambda live: live == {0, 1, 2}, 15) == {0, 1, 2}, "its robots' tokens vanish"
+        out, err = run.communicate(timeout=120)
+    assert run.returncode == 1, err[-2000:]
+    s = json.loads(out.splitlines()[-1])
+    assert not s["ok"] and s["silent"] == [3, 4, 5]
+    assert sorted(d.split(":")[0] for d in s["died"]) == ["agent 3", "agent 4", "agent 5"], s["died"]
+    assert all("exit -9" in d for d in s["died"]), "the process's exit, not only its vanished tokens"
+    time.sleep(0.5)
+    assert team_processes(prefix) == []
+
+
+def test_one_agent_process_answers_each_frame_for_every_robot_it_hosts(processes):
+    """``agent --robot 0 --robot 1``: one decode per frame, a command and a token per robot, figures per robot."""
+    import zenoh
+
+    from team_planner.protocol import Keys, decode_command
+    from tests.zenoh_fixtures import collect, peer
+
+    keys = Keys()
+    with peer(processes.endpoint) as session:
+        tokens = _agent_tokens(session, "rc")
+        commands = session.declare_subscriber(keys.commands, zenoh.handlers.FifoChannel(4096))
+        agent = processes.start("agent", "--robot", "0", "--robot", "1", "--planner", "none", "--duration", "120",
+                                "--json")  # fmt: skip
+        assert _wait_for(tokens, lambda live: live == {0, 1}) == {0, 1}, "a token per robot"
+        world = processes.start("world-model", "--rate", "60", "--duration", "3", "--robots", "2", "--opponents", "0")
+        world.communicate(timeout=120)
+        time.sleep(0.3)  # the last answers are on their way
+        answers = [decode_command(s.payload.to_bytes()) for s in collect(commands, 4096, 0.5)]
+        agent.send_signal(signal.SIGTERM)
+        out, err = agent.communicate(timeout=60)
+    assert agent.returncode == 0, err
+    by_frame: dict[int, set[int]] = {}
+    for c in answers:
+        if c.frame > 0 and c.status != "STALE":
+            by_frame.setdefault(c.frame, set()).add(c.robot_id)
+    assert len(by_frame) >= 100 and sum(r == {0, 1} for r in by_frame.values()) >= 0.9 * len(by_frame)
+    s = json.loads(out.splitlines()[-1])
+    assert set(s["robots"]) == {"0", "1"} and s["frames"] >= 100
+    assert all(r["commands"] == s["frames"] for r in s["robots"].values()), "each robot answers each decoded frame"
+    assert s["robots"]["0"]["compute_ms_p50"] <= s["robots"]["1"]["compute_ms_p50"], "robot 1 waits for robot 0"
+    assert [line.split(":")[0] for line in out.splitlines()[:2]] == ["agent 0", "agent 1"]
+
+
+def test_an_agent_process_refuses_a_robot_twice():
+    command = [
+        sys.executable,
+        "-m",
+        "team_planner",
+        "agent",
+        "--robot",
+        "1",
+        "--robot",
+        "1",
+        "--connect",
+        "tcp/127.0.0.1:9",
+    ]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
+    assert result.returncode == 2 and "each --robot once" in result.stderr

@@ -1,12 +1,20 @@
 """``team-planner sim``: the whole team as separate processes on this host, over Zenoh.
 
 An embedded router on a free loopback port (or ``--connect`` to an existing one), one agent
-process per robot, then the world model (started once every agent is live, so no frame goes
-unanswered for lack of a planner), and optionally the recorder. This process watches the team
-like any other subscriber: every second it prints the frame rate, commands per frame, the
-latency from a world frame's publication to the last agent's command for it, and the contacts;
-at the end a summary. Ctrl-C or the end of the duration stops every child; children also get
-SIGTERM if this process dies, so none is left behind.
+process per robot (or one per ``--agents-per-process`` robots: each robot keeps its own agent,
+token and publisher, the process receives and decodes each frame once), then the world model
+(started once every agent is live, so no frame goes unanswered for lack of a planner), and
+optionally the recorder. The numba kernels are compiled here first, so each agent only loads
+them from the on-disk cache. This process watches the team like any other subscriber: every
+second it prints the frame rate, commands per frame, the latency from a world frame's
+publication to the last agent's command for it, and the contacts; at the end a summary. An agent
+whose process exits or whose liveliness token vanishes is reported by robot. Ctrl-C or the end
+of the duration stops every child; children also get SIGTERM if this process dies, so none is
+left behind.
+
+The watcher stays cheap, so it never limits the team: world frames and events wait in Zenoh's
+own queues (no Python on Zenoh's threads) and are decoded in its loop; only commands run a Python
+callback, for their arrival time.
 """
 
 from __future__ import annotations
@@ -25,6 +33,7 @@ import numpy as np
 import zenoh
 
 from agents.core import MODES
+from team_planner import jit
 from team_planner.cli import network
 from team_planner.cli.bench import percentiles
 from team_planner.protocol import Keys, ProtocolError, decode_command, decode_event, decode_world
@@ -34,6 +43,8 @@ STOP_GRACE_S = 5.0
 WATCH_PERIOD_S = 0.02  # the watcher's nap: samples carry their arrival time, so it need not poll fast
 PR_SET_PDEATHSIG = 1
 MIN_ANSWERED = 0.1  # of the last second's frames, per robot: fewer and the team has stopped hearing it
+QUEUE_DEPTH = 4096  # world frames and events waiting for the watcher's loop (it drains every WATCH_PERIOD_S)
+LEFT_TEAM = "left the team (its liveliness token vanished)"
 
 
 def add_parser(commands) -> None:
@@ -55,6 +66,8 @@ def add_team_arguments(p) -> None:
     p.add_argument("--speed", type=float, default=1.0, help="world time per wall second (default 1)")
     p.add_argument("--planner", default="robust", choices=MODES, help="planner mode (default robust; none: agents "
                    "answer every frame with a stop, the transport floor)")  # fmt: skip
+    p.add_argument("--agents-per-process", type=int, default=1, metavar="K", help="robots whose agents share one "
+                   "process (default 1: a process per robot)")  # fmt: skip
     p.add_argument("--connect", metavar="ENDPOINT", help="join this router instead of embedding one")
     p.add_argument("--prefix", default="rc", help="key expression prefix (default rc)")
     p.add_argument("--team", default="blue", choices=("blue", "yellow"), help="team colour (default blue)")
@@ -83,6 +96,9 @@ class Watch:
     stale_stops: int = 0
     first_gap_m: dict[int, float] = field(default_factory=dict)  # robot -> distance to its first target
     target: dict[int, complex] = field(default_factory=dict)  # robot -> its latest target
+    lost: dict[int, str] = field(default_factory=dict)  # robot -> why its agent is gone
+    rejoined: int = 0  # tokens that vanished and came back (a link that timed out on a starved machine)
+    first_answer_s: float | None = None  # wall time of the first command for a world frame
 
     def gap_m(self, robot_id: int) -> float | None:
         """Distance from the robot (newest world frame) to its latest target, m."""
@@ -99,13 +115,19 @@ class Watch:
 
 def run_team(args, progress=None) -> dict:
     """Start the team, watch it for ``args.duration`` of world time, stop it; the summary dict."""
+    begun = time.time()
     keys = Keys(args.prefix, args.team)
+    per_process = getattr(args, "agents_per_process", 1)
+    if per_process < 1:
+        raise ValueError(f"--agents-per-process must be at least 1, got {per_process}")
+    timing = {"warm_up_s": _warm_up()}  # once here: the agents then load the kernels from the on-disk cache
     router = None
     endpoint = args.connect
     if endpoint is None:
         endpoint = network.free_loopback_endpoint()
         router = zenoh.open(network.make_config("router", listen=[endpoint]))
     children: dict[str, subprocess.Popen] = {}
+    hosts = agent_hosts(args.robots, per_process)
     watch = Watch(args.robots)
     died: list[str] = []
     stop = network.stop_event()
@@ -113,27 +135,61 @@ def run_team(args, progress=None) -> dict:
         with zenoh.open(network.make_config("peer", connect=[endpoint])) as session:
             subs = _subscribe(session, keys)
             alive = network.AliveTracker(session, keys)
-            for i in range(args.robots):
-                children[f"agent {i}"] = _spawn(["agent", "--robot", str(i), "--planner", args.planner], endpoint, keys)
+            for name, robots in hosts.items():
+                argv = ["agent", *(a for i in robots for a in ("--robot", str(i))), "--planner", args.planner]
+                children[name] = _spawn(argv, endpoint, keys)
             if getattr(args, "record", None):
                 children["recorder"] = _spawn(["record", "--out", args.record], endpoint, keys)
             _wait_for_team(alive, args.robots, "recorder" in children, children, stop)
+            timing["team_ready_s"] = time.time() - begun
             world_args = ["world-model", "--rate", str(args.rate), "--speed", str(args.speed)]
             world_args += ["--duration", str(args.duration), "--robots", str(args.robots)]
             world_args += ["--opponents", str(args.opponents), "--seed", str(args.seed), "--scenario", args.scenario]
             world = children["world model"] = _spawn(world_args, endpoint, keys)
             started = time.monotonic()
-            _watch(watch, subs, children, world, stop, progress, died)
+            _watch(watch, subs, alive, (children, hosts), world, stop, progress, died)
             wall = time.monotonic() - started
     finally:
         _stop_children(children)
         if router is not None:
             router.close()
-    return _summary(watch, args, wall, died, children)
+    if watch.first_answer_s is not None:
+        timing["first_command_s"] = watch.first_answer_s - begun
+    return _summary(watch, args, wall, died, children, {k: round(v, 3) for k, v in timing.items()})
+
+
+def agent_hosts(robots: int, per_process: int) -> dict[str, list[int]]:
+    """Agent process name -> the robots it hosts: ``per_process`` consecutive ids each ("agent 3", "agents 0-2")."""
+    groups = [list(range(first, min(first + per_process, robots))) for first in range(0, robots, per_process)]
+    return {(f"agent {g[0]}" if len(g) == 1 else f"agents {g[0]}-{g[-1]}"): g for g in groups}
+
+
+def _warm_up() -> float:
+    start = time.perf_counter()
+    jit.warm_up()
+    return time.perf_counter() - start
+
+
+class Queued:
+    """Every sample on a key in Zenoh's own bounded queue, drained by the caller's loop: no Python runs
+    on Zenoh's threads, for messages whose arrival time does not matter (world frames carry their
+    publication time; events their frame)."""
+
+    def __init__(self, session, key: str, depth: int = QUEUE_DEPTH):
+        self._subscriber = session.declare_subscriber(key, zenoh.handlers.FifoChannel(depth))
+
+    def drain(self):
+        """``(None, payload)`` of every queued sample, oldest first (the shape of :meth:`network.Stamped.drain`)."""
+        while (sample := self._subscriber.try_recv()) is not None:
+            yield None, sample.payload.to_bytes()
 
 
 def _subscribe(session, keys: Keys) -> dict:
-    return {name: network.Stamped(session, getattr(keys, name)) for name in ("world", "commands", "events")}
+    return {
+        "world": Queued(session, keys.world),
+        "commands": network.Stamped(session, keys.commands),  # the latency is measured at their arrival
+        "events": Queued(session, keys.events),
+    }
 
 
 def _spawn(argv: list[str], endpoint: str, keys: Keys) -> subprocess.Popen:
@@ -168,14 +224,13 @@ def _wait_for_team(alive, robots: int, recorder: bool, children, stop) -> None:
         time.sleep(0.01)
 
 
-def _watch(watch: Watch, subs, children, world, stop, progress, died) -> None:
+def _watch(watch: Watch, subs, alive, team, world, stop, progress, died) -> None:
     last_print = time.monotonic()
     window_start = 0
+    exited: set[str] = set()
     while world.poll() is None and not stop.is_set():
         _drain(watch, subs)
-        for name, child in children.items():
-            if child is not world and child.poll() is not None and not any(d.startswith(name + ":") for d in died):
-                died.append(f"{name}: exit {child.returncode}: {last_words(child)}")
+        _casualties(watch, alive, team, world, exited, died)
         if progress is not None and time.monotonic() - last_print >= 1.0:
             frames = sorted(f for f in watch.published if f > window_start)
             print(progress_line(watch, frames, time.monotonic() - last_print), file=progress, flush=True)
@@ -184,6 +239,29 @@ def _watch(watch: Watch, subs, children, world, stop, progress, died) -> None:
         time.sleep(WATCH_PERIOD_S)
     time.sleep(0.2)  # the last commands are on their way
     _drain(watch, subs)
+
+
+def _casualties(watch: Watch, alive, team, world, exited: set[str], died: list[str]) -> None:
+    """Record, by robot, agents whose process exited or whose liveliness token vanished."""
+    children, hosts = team
+    for name, child in children.items():
+        if child is world or name in exited or child.poll() is None:
+            continue
+        exited.add(name)
+        reason = f"exit {child.returncode}: {last_words(child)}"
+        if name not in hosts:
+            died.append(f"{name}: {reason}")
+        for robot in hosts.get(name, ()):
+            watch.lost[robot] = reason  # says more than the vanished token that may have come first
+    for kind, name, joined in alive.poll():
+        if kind != "agent" or not name.isdigit():
+            continue
+        robot = int(name)
+        if not joined:
+            watch.lost.setdefault(robot, LEFT_TEAM)
+        elif watch.lost.get(robot) == LEFT_TEAM:
+            del watch.lost[robot]
+            watch.rejoined += 1
 
 
 def _drain(watch: Watch, subs) -> None:
@@ -195,6 +273,8 @@ def _drain(watch: Watch, subs) -> None:
         if c.status == "STALE" and c.frame > 0:
             watch.stale_stops += 1
         watch.answers.setdefault(c.frame, {})[c.robot_id] = arrival
+        if c.frame > 0 and watch.first_answer_s is None:
+            watch.first_answer_s = arrival
         if c.frame > 0:
             watch.target[c.robot_id] = complex(c.target_x_m, c.target_y_m)
             if c.robot_id not in watch.first_gap_m and (gap := watch.gap_m(c.robot_id)) is not None:
@@ -239,19 +319,21 @@ def _stop_children(children: dict[str, subprocess.Popen]) -> None:
             child.wait()
 
 
-def _summary(watch: Watch, args, wall_s: float, died: list[str], children) -> dict:
+def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timing: dict) -> dict:
     frames = sorted(watch.published)
     lat = watch.latencies_ms(frames)
     answered_all = len(lat) / max(len(frames), 1)
     per_frame = sum(len(watch.answers.get(f, ())) for f in frames) / max(len(frames), 1)
     codes = {name: child.returncode for name, child in children.items()}
     silent = _silent_robots(watch, frames[-max(int(args.rate), 1) :], args.robots)  # over the last second
+    died = [f"agent {robot}: {why}" for robot, why in sorted(watch.lost.items())] + died
     ok = not died and bool(frames) and not silent and codes.get("world model") == 0
     if codes.get("world model") not in (0, None) and "world model" in children:
         died.append(f"world model: exit {codes['world model']}: {last_words(children['world model'])}")
     return {
         "ok": ok,
         "robots": args.robots,
+        "agents_per_process": getattr(args, "agents_per_process", 1),
         "rate_hz": args.rate,
         "frames": len(frames),
         "wall_time_s": round(wall_s, 3),
@@ -263,6 +345,8 @@ def _summary(watch: Watch, args, wall_s: float, died: list[str], children) -> di
         "rejected": watch.rejected,
         "died": died,
         "silent": silent,
+        "rejoined": watch.rejoined,
+        "startup_s": timing,
         "exit_codes": codes,
         "distance_to_target_m": {
             str(i): [round(first, 3), round(watch.gap_m(i) or 0.0, 3)] for i, first in sorted(watch.first_gap_m.items())
@@ -293,8 +377,11 @@ def summary_line(s: dict) -> str:
         if s["ok"]
         else f"FAILED (died: {', '.join(s['died']) or 'none'}; silent robots: {silent}; exit codes {s['exit_codes']})"
     )
+    layout = f" in {-(-s['robots'] // s['agents_per_process'])} processes" if s["agents_per_process"] > 1 else ""
+    start = s["startup_s"]
+    first = f", first command {start['first_command_s']:.1f} s after start" if "first_command_s" in start else ""
     return (
-        f"sim: {s['robots']} agents, {s['frames']} frames in {s['wall_time_s']:.1f} s, "
+        f"sim: {s['robots']} agents{layout}, {s['frames']} frames in {s['wall_time_s']:.1f} s{first}, "
         f"{100 * s['frames_answered_by_all']:.1f}% answered by every agent, "
         f"{s['commands_per_frame']:.2f} commands/frame, "
         f"latency p50 {lat['p50']} ms p99 {lat['p99']} ms max {lat['max']} ms; contacts: {contacts}; {verdict}"
@@ -320,44 +407,63 @@ def add_bench_parser(which) -> None:
     p = which.add_parser("team", help="frame-to-last-command latency of the whole team, separate processes")
     p.add_argument("--seconds", type=float, default=10.0, help="world time per case, s (default 10)")
     p.add_argument("--cases", default=",".join(f"{n}@{r:g}" for n, r in BENCH_CASES), help="AGENTS@HZ list")
-    p.add_argument("--planner", default="robust", choices=MODES, help="the agents' planner (none: the transport floor)")
+    p.add_argument("--agents-per-process", default="1", metavar="K,...", help="layouts to run each case in: robots "
+                   "per agent process, comma-separated (default 1: a process per robot)")  # fmt: skip
+    p.add_argument("--planner", default="robust", metavar="MODE,...", help="the agents' planners, comma-separated, "
+                   f"side by side in each case and layout ({', '.join(MODES)}; none: the transport floor)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
     p.set_defaults(run=run_bench)
 
 
 def run_bench(args) -> int:
-    from team_planner.cli.bench import cpu_ticks, print_rows, steal_percent
+    from team_planner.cli.bench import print_rows
 
-    rows = []
-    for case in args.cases.split(","):
-        robots, rate = case.split("@")
-        team = _bench_args(int(robots), float(rate), args.seconds, args.planner)
-        before = cpu_ticks()
-        s = run_team(team)
-        lat = s["latency_ms"]
-        rows.append({"agents": int(robots), "rate_hz": float(rate), "frames": s["frames"], **lat,
-                     "answered_by_all": s["frames_answered_by_all"], "commands_per_frame": s["commands_per_frame"],
-                     "steal_percent": steal_percent(before, cpu_ticks()), "ok": s["ok"]})  # fmt: skip
+    try:
+        cases = [(int(n), float(r)) for n, r in (case.split("@") for case in args.cases.split(","))]
+        layouts = [int(k) for k in args.agents_per_process.split(",")]
+        planners = args.planner.split(",")
+        if any(k < 1 for k in layouts) or any(m not in MODES for m in planners):
+            raise ValueError
+    except ValueError:
+        print(f"error: --cases AGENTS@HZ,..., --agents-per-process K,... (K >= 1), --planner among {MODES}",
+              file=sys.stderr)  # fmt: skip
+        return 2
+    rows = [_bench_row(n, r, k, m, args.seconds) for n, r in cases for k in layouts for m in planners]
     header = (
-        f"{'agents':>6} {'rate Hz':>7} {'frames':>6} {'p50 ms':>7} {'p99 ms':>7} {'max ms':>7} {'answered by all':>15} "
-        f"{'commands/frame':>14} {'CPU steal':>9}"
+        f"{'agents':>6} {'rate Hz':>7} {'K':>2} {'planner':>7} {'frames':>6} {'p50 ms':>7} {'p99 ms':>7} "
+        f"{'max ms':>7} {'answered by all':>15} {'commands/frame':>14} {'CPU steal':>9} {'start s':>7}"
     )
 
     def line(r):
         steal = "-" if r["steal_percent"] is None else f"{r['steal_percent']:.1f}%"
+        start = "-" if r["first_command_s"] is None else f"{r['first_command_s']:.1f}"
         return (
-            f"{r['agents']:>6} {r['rate_hz']:>7g} {r['frames']:>6} {r['p50']:>7} {r['p99']:>7} {r['max']:>7} "
-            f"{100 * r['answered_by_all']:>14.1f}% {r['commands_per_frame']:>14.2f} {steal:>9}"
+            f"{r['agents']:>6} {r['rate_hz']:>7g} {r['agents_per_process']:>2} {r['planner']:>7} {r['frames']:>6} "
+            f"{r['p50']:>7} {r['p99']:>7} {r['max']:>7} {100 * r['answered_by_all']:>14.1f}% "
+            f"{r['commands_per_frame']:>14.2f} {steal:>9} {start:>7}"
         )
 
-    print_rows(header, rows, line, args.json)
+    lead = ["K: robots per agent process; start s: from the start of the run to the first command"]
+    print_rows(header, rows, line, args.json, lead=lead)
     return 0 if all(r["ok"] for r in rows) else 1
 
 
-def _bench_args(robots: int, rate: float, seconds: float, planner: str):
+def _bench_row(robots: int, rate: float, per_process: int, planner: str, seconds: float) -> dict:
+    """One team run: its latency, how many frames every agent answered, and the host's CPU steal meanwhile."""
+    from team_planner.cli.bench import cpu_ticks, steal_percent
+
+    before = cpu_ticks()
+    s = run_team(_bench_args(robots, rate, seconds, planner, per_process))
+    return {"agents": robots, "rate_hz": rate, "agents_per_process": per_process, "planner": planner,
+            "frames": s["frames"], **s["latency_ms"], "answered_by_all": s["frames_answered_by_all"],
+            "commands_per_frame": s["commands_per_frame"], "steal_percent": steal_percent(before, cpu_ticks()),
+            "first_command_s": s["startup_s"].get("first_command_s"), "ok": s["ok"]}  # fmt: skip
+
+
+def _bench_args(robots: int, rate: float, seconds: float, planner: str, per_process: int = 1):
     import argparse
 
     return argparse.Namespace(
         duration=seconds, robots=robots, opponents=6, seed=0, scenario="kickoff", rate=rate, speed=1.0,
-        planner=planner, connect=None, prefix="rc", team="blue", record=None,
+        planner=planner, connect=None, prefix="rc", team="blue", record=None, agents_per_process=per_process,
     )  # fmt: skip
