@@ -13,8 +13,12 @@ of the duration stops every child; children also get SIGTERM if this process die
 left behind.
 
 The watcher stays cheap, so it never limits the team: world frames and events wait in Zenoh's
-own queues (no Python on Zenoh's threads) and are decoded in its loop; only commands run a Python
-callback, for their arrival time.
+own queues (no Python on Zenoh's threads) and are read in its loop; only commands run a Python
+callback, for their arrival time. Of a world frame it reads only the frame number and the
+publication time, of a command the fields its summary shows (:class:`WorldHead`,
+:class:`CommandHead`); the newest world frame is decoded in full only when a robot's distance to
+its target is asked for. So it counts as rejected only samples whose type, version or those
+fields are wrong.
 """
 
 from __future__ import annotations
@@ -29,6 +33,7 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 
+import msgspec
 import numpy as np
 import zenoh
 
@@ -36,7 +41,7 @@ from agents.core import MODES
 from team_planner import jit
 from team_planner.cli import network
 from team_planner.cli.bench import percentiles
-from team_planner.protocol import Keys, ProtocolError, decode_command, decode_event, decode_world
+from team_planner.protocol import VERSION, Keys, ProtocolError, decode_event, decode_world
 
 START_TIMEOUT_S = 60.0  # agents on a loaded 2-core machine take a few seconds to import and connect
 STOP_GRACE_S = 5.0
@@ -83,6 +88,50 @@ def run(args) -> int:
     return 0 if summary["ok"] else 1
 
 
+class WorldHead(msgspec.Struct):
+    """What the watcher reads of a world frame; the other fields are skipped, not checked.
+
+    A stopgap: a partial decoder belongs in :mod:`team_planner.protocol` (``decode_world_head``).
+    """
+
+    v: int
+    type: str
+    frame: int
+    publish_time_s: float
+
+
+class CommandHead(msgspec.Struct):
+    """What the watcher reads of a command (a stopgap too, see :class:`WorldHead`)."""
+
+    v: int
+    type: str
+    robot_id: int
+    frame: int
+    status: str
+    target_x_m: float
+    target_y_m: float
+
+
+def head_decoder(head: type, tag: str):
+    """``decode(payload) -> head`` for a message of type ``tag``; :class:`ProtocolError` for anything else."""
+    decoder = msgspec.msgpack.Decoder(head)
+
+    def decode(payload: bytes):
+        try:
+            message = decoder.decode(payload)
+        except (msgspec.DecodeError, msgspec.ValidationError, RecursionError) as exc:
+            raise ProtocolError(str(exc)) from None
+        if message.type != tag or message.v != VERSION:
+            raise ProtocolError(f"expected a version {VERSION} {tag}, got {message.type!r} version {message.v!r}")
+        return message
+
+    return decode
+
+
+decode_world_head = head_decoder(WorldHead, "world")
+decode_command_head = head_decoder(CommandHead, "command")
+
+
 @dataclass
 class Watch:
     """What this process sees of the team, frame by frame."""
@@ -90,7 +139,8 @@ class Watch:
     robots: int
     published: dict[int, float] = field(default_factory=dict)  # frame -> publish wall time
     answers: dict[int, dict[int, float]] = field(default_factory=dict)  # frame -> robot -> receive time
-    last_world: object = None
+    last_world_payload: bytes | None = None  # decoded only when asked for (last_world)
+    _last_world: tuple = (None, None)  # (payload, its WorldState): the last one decoded
     contacts: dict[str, int] = field(default_factory=dict)
     rejected: int = 0
     stale_stops: int = 0
@@ -102,10 +152,21 @@ class Watch:
 
     def gap_m(self, robot_id: int) -> float | None:
         """Distance from the robot (newest world frame) to its latest target, m."""
-        me = next((r for r in self.last_world.robots if r.id == robot_id), None) if self.last_world else None
+        world = self.last_world()
+        me = next((r for r in world.robots if r.id == robot_id), None) if world is not None else None
         if me is None or robot_id not in self.target:
             return None
         return abs(complex(me.x_m, me.y_m) - self.target[robot_id])
+
+    def last_world(self):
+        """The newest world frame in full, or None (none yet, or it does not decode)."""
+        payload = self.last_world_payload
+        if payload is not None and self._last_world[0] is not payload:
+            try:
+                self._last_world = (payload, decode_world(payload))
+            except ProtocolError:
+                self._last_world = (payload, None)
+        return self._last_world[1]
 
     def latencies_ms(self, frames) -> np.ndarray:
         """Publish-to-last-command latency of the frames every agent answered, ms."""
@@ -266,10 +327,10 @@ def _casualties(watch: Watch, alive, team, world, exited: set[str], died: list[s
 
 def _drain(watch: Watch, subs) -> None:
     """Take every sample that arrived."""
-    for _, w in _decoded(subs["world"], decode_world, watch):
+    for _, payload, w in _decoded(subs["world"], decode_world_head, watch):
         watch.published[w.frame] = w.publish_time_s
-        watch.last_world = w
-    for arrival, c in _decoded(subs["commands"], decode_command, watch):
+        watch.last_world_payload = payload
+    for arrival, _, c in _decoded(subs["commands"], decode_command_head, watch):
         if c.status == "STALE" and c.frame > 0:
             watch.stale_stops += 1
         watch.answers.setdefault(c.frame, {})[c.robot_id] = arrival
@@ -279,15 +340,15 @@ def _drain(watch: Watch, subs) -> None:
             watch.target[c.robot_id] = complex(c.target_x_m, c.target_y_m)
             if c.robot_id not in watch.first_gap_m and (gap := watch.gap_m(c.robot_id)) is not None:
                 watch.first_gap_m[c.robot_id] = gap
-    for _, e in _decoded(subs["events"], decode_event, watch):
+    for _, _, e in _decoded(subs["events"], decode_event, watch):
         watch.contacts[e.kind] = watch.contacts.get(e.kind, 0) + 1
 
 
 def _decoded(inbox, decode, watch: Watch):
-    """``(arrival_s, message)`` of each good sample in ``inbox``; bad ones are counted."""
+    """``(arrival_s, payload, message)`` of each good sample in ``inbox``; bad ones are counted."""
     for arrival, payload in inbox.drain():
         try:
-            yield arrival, decode(payload)
+            yield arrival, payload, decode(payload)
         except ProtocolError:
             watch.rejected += 1
 
