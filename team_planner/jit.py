@@ -829,10 +829,12 @@ def scene(center, a, b, turn, robot_radius_m, margin_m, quantum, plates_c, plate
     return hard_f, soft_f, flow_c, flow_f
 
 
-def warm_up() -> None:
+def warm_up(paper: bool = True) -> None:
     """Compile (or load from the on-disk cache) every kernel for the types the planner passes.
 
     A process calls it before it declares itself alive, so no robot waits for the compiler.
+    ``paper=False`` leaves out the paper mode's kernel (:mod:`jit_paper`), which a robust agent
+    never calls: each kernel loaded costs start-up time in every process.
     """
     from team_planner import robust  # the planner's own entry points, so every signature is the one used
 
@@ -843,9 +845,10 @@ def warm_up() -> None:
     for teammates, z in ((False, np.array([0.3 + 0.1j])), (True, np.array([0.3 + 0.1j, -1.0 + 0.5j]))):
         state = robust.initial_state(z, np.zeros(z.shape))
         robust.plan_interval(state, np.full(z.shape, 2.0 + 0j), model, params, 1 / 60, teammates=teammates)
-    from team_planner import jit_paper
+    if paper:
+        from team_planner import jit_paper
 
-    jit_paper.warm_up()
+        jit_paper.warm_up()
 
 
 def _warm_obstacles():
