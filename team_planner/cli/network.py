@@ -12,8 +12,8 @@ Zenoh worker thread instead of Zenoh's five pools of seven to twelve threads (``
 read once, when the process opens its first session), and :func:`make_config` turns the
 shared-memory transport off (on loopback it costs more than it saves for frames of a few kB, and
 it adds a watchdog thread). :class:`Latest` hands samples over without running Python on Zenoh's
-threads. Together they cut the CPU of a receive-and-reply process from about 0.45 to 0.3 ms a
-message here (``team-planner bench reply``).
+threads. Together they cut the CPU of a receive-and-reply process from 0.40 to 0.27 ms a
+message here (``team-planner bench reply``: 3.3 kB frames at 128 Hz, 11 threads down to 7).
 """
 
 from __future__ import annotations
