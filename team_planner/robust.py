@@ -1002,12 +1002,17 @@ def evolve(instance, **changes):
     return new
 
 
-_PACKED: dict = {}
+_PACKED: dict = {}  # id(params) -> (params, packed): hashing a RobustParams costs more than a step's setup
+_PACKED_MAX = 64  # agents in STOP build a new RobustParams each frame
 
 
 def _packed(params: RobustParams) -> np.ndarray:
-    """:func:`jit.pack_params`, once per parameter set."""
-    packed = _PACKED.get(params)
-    if packed is None:
-        packed = _PACKED.setdefault(params, jit.pack_params(params))
+    """:func:`jit.pack_params`, once per parameter object."""
+    entry = _PACKED.get(id(params))
+    if entry is not None and entry[0] is params:
+        return entry[1]
+    if len(_PACKED) >= _PACKED_MAX:
+        _PACKED.clear()
+    packed = jit.pack_params(params)
+    _PACKED[id(params)] = (params, packed)  # the object kept alive, so its id is not reused meanwhile
     return packed
