@@ -523,6 +523,51 @@ def decode_assignment(payload: bytes) -> Assignment:
 
 
 # ---------------------------------------------------------------------------------------------
+# Partial decoding for watchers (``sim``'s summary): a few fields of a message, the rest skipped
+# unchecked. Never for planning: an agent decodes strictly. The type and version are checked.
+
+
+class WorldHead(msgspec.Struct, gc=False):
+    """What a watcher reads of a world frame: its number and publication time."""
+
+    v: int
+    type: str
+    frame: int
+    publish_time_s: float
+
+
+class CommandHead(msgspec.Struct, gc=False):
+    """What a watcher reads of a command: who, which frame, its status and target."""
+
+    v: int
+    type: str
+    robot_id: int
+    frame: int
+    status: str
+    target_x_m: float
+    target_y_m: float
+
+
+def _head_decoder(head: type, tag: str) -> Callable[[bytes], Any]:
+    decoder = msgspec.msgpack.Decoder(head)
+
+    def decode_head(payload: bytes):
+        try:
+            message = decoder.decode(payload)
+        except Exception as exc:  # msgspec's DecodeError and ValidationError, RecursionError
+            raise ProtocolError(f"{tag}: {exc}") from None
+        if message.type != tag or message.v != VERSION:
+            raise ProtocolError(f"expected a version {VERSION} {tag}, got {message.type!r} version {message.v!r}")
+        return message
+
+    return decode_head
+
+
+decode_world_head = _head_decoder(WorldHead, "world")
+decode_command_head = _head_decoder(CommandHead, "command")
+
+
+# ---------------------------------------------------------------------------------------------
 # Explaining a rejection (the slow path): msgspec names the place of the first fault in wire order,
 # e.g. "Expected `float` >= -1.79e+308 - at `$.robots[3].x_m`"; the payload decoded without a schema
 # shows the value there, and the kind of that place says what is wrong with it in our words.

@@ -695,3 +695,26 @@ def test_robot_id_from_command_key_rejects_other_keys(key):
 def test_robot_id_from_command_key_rejects_out_of_range_ids():
     with pytest.raises(ProtocolError, match="out of range"):
         Keys().robot_id_from_command_key("rc/blue/robot/256/cmd")
+
+
+def test_watcher_heads_read_a_few_fields_and_reject_what_is_not_that_message():
+    """decode_world_head / decode_command_head (sim's watcher): the fields shown, type and version
+    checked, garbage rejected with a ProtocolError."""
+    from agents.local import run_team
+    from team_planner.protocol import decode_command_head, decode_world_head
+
+    _, log = run_team(2, 1, 0, 60.0, 0.1)
+    world, commands = log[-1]
+    command = commands[0]
+    head = decode_world_head(encode(world))
+    assert (head.frame, head.publish_time_s) == (world.frame, world.publish_time_s)
+    c = decode_command_head(encode(command))
+    assert (c.robot_id, c.frame, c.status, c.target_x_m) == (0, command.frame, command.status, command.target_x_m)
+    with pytest.raises(ProtocolError, match="expected a version 1 world, got 'command'"):
+        decode_world_head(encode(command))
+    with pytest.raises(ProtocolError, match="robot_id"):
+        decode_command_head(encode(world))
+    for garbage in (b"", b"\xc1", b"\x93\x01\x02\x03", bytes(range(40))):
+        for decoder in (decode_world_head, decode_command_head):
+            with pytest.raises(ProtocolError):
+                decoder(garbage)
