@@ -331,9 +331,13 @@ def _drain(watch: Watch, subs) -> None:
         watch.published[w.frame] = w.publish_time_s
         watch.last_world_payload = payload
     for arrival, _, c in _decoded(subs["commands"], decode_command_head, watch):
-        if c.status == "STALE" and c.frame > 0:
-            watch.stale_stops += 1
-        watch.answers.setdefault(c.frame, {})[c.robot_id] = arrival
+        if c.status == "STALE":
+            # a stop for want of frames carries the last frame's number but answers nothing: counted
+            # as an answer it would move that frame's latency to the stop's arrival (the last frame of
+            # every run, ~0.7 s late, once the world model had gone)
+            watch.stale_stops += c.frame > 0
+            continue
+        watch.answers.setdefault(c.frame, {}).setdefault(c.robot_id, arrival)  # the first answer counts
         if c.frame > 0 and watch.first_answer_s is None:
             watch.first_answer_s = arrival
         if c.frame > 0:
