@@ -24,9 +24,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from agents.core import MODES, Agent, AgentConfig
-from team_planner import coordination, jit
+from team_planner import coordination
 from team_planner.cli import network
-from team_planner.cli.bench import percentiles
+from team_planner.cli.bench import percentiles, warmed_up_s
 from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
 
 MAX_WAIT_S = 0.1  # the longest nap between two looks at the clock (duration, stale stops)
@@ -81,7 +81,7 @@ def run(args) -> int:
     except (ValueError, ProtocolError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    warm_up_s = _warm_up()  # before the session, so no token is live while kernels compile
+    warm_up_s = warmed_up_s()  # before the session, so no token is live while kernels compile
     with network.open_session(network.config_from_args(args)) as session:
         summary = _serve(session, agents, keys, args)
     summary["warm_up_s"] = round(warm_up_s, 3)
@@ -95,13 +95,6 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(summary))
     return 0
-
-
-def _warm_up() -> float:
-    """Compile or load the numba kernels; the seconds it took."""
-    start = time.perf_counter()
-    jit.warm_up()
-    return time.perf_counter() - start
 
 
 def _serve(session, agents: list[Agent], keys, args) -> dict:

@@ -136,6 +136,13 @@ def _median_us(call, count: int) -> float:
     return float(np.median(timings_us(call, count)))
 
 
+def warmed_up_s() -> float:
+    """:func:`jit.warm_up` for the robust kernels (what agents run), timed: seconds."""
+    start = time.perf_counter()
+    jit.warm_up(paper=False)
+    return time.perf_counter() - start
+
+
 def timings_us(call, count: int) -> np.ndarray:
     """Microseconds of ``count`` calls of ``call(i)`` after one warm-up call, (count,)."""
     call(0)

@@ -15,8 +15,8 @@ left behind.
 The watcher stays cheap, so it never limits the team: world frames and events wait in Zenoh's
 own queues (no Python on Zenoh's threads) and are read in its loop; only commands run a Python
 callback, for their arrival time. Of a world frame it reads only the frame number and the
-publication time, of a command the fields its summary shows (:class:`WorldHead`,
-:class:`CommandHead`); the newest world frame is decoded in full only when a robot's distance to
+publication time, of a command the fields its summary shows (:func:`protocol.decode_world_head`,
+:func:`protocol.decode_command_head`); the newest world frame is decoded in full only when a robot's distance to
 its target is asked for. So it counts as rejected only samples whose type, version or those
 fields are wrong.
 """
@@ -33,15 +33,20 @@ import tempfile
 import time
 from dataclasses import dataclass, field
 
-import msgspec
 import numpy as np
 import zenoh
 
 from agents.core import MODES
-from team_planner import jit
 from team_planner.cli import network
-from team_planner.cli.bench import percentiles
-from team_planner.protocol import VERSION, Keys, ProtocolError, decode_event, decode_world
+from team_planner.cli.bench import percentiles, warmed_up_s
+from team_planner.protocol import (
+    Keys,
+    ProtocolError,
+    decode_command_head,
+    decode_event,
+    decode_world,
+    decode_world_head,
+)
 
 START_TIMEOUT_S = 60.0  # agents on a loaded 2-core machine take a few seconds to import and connect
 STOP_GRACE_S = 5.0
@@ -86,50 +91,6 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(summary))
     return 0 if summary["ok"] else 1
-
-
-class WorldHead(msgspec.Struct):
-    """What the watcher reads of a world frame; the other fields are skipped, not checked.
-
-    A stopgap: a partial decoder belongs in :mod:`team_planner.protocol` (``decode_world_head``).
-    """
-
-    v: int
-    type: str
-    frame: int
-    publish_time_s: float
-
-
-class CommandHead(msgspec.Struct):
-    """What the watcher reads of a command (a stopgap too, see :class:`WorldHead`)."""
-
-    v: int
-    type: str
-    robot_id: int
-    frame: int
-    status: str
-    target_x_m: float
-    target_y_m: float
-
-
-def head_decoder(head: type, tag: str):
-    """``decode(payload) -> head`` for a message of type ``tag``; :class:`ProtocolError` for anything else."""
-    decoder = msgspec.msgpack.Decoder(head)
-
-    def decode(payload: bytes):
-        try:
-            message = decoder.decode(payload)
-        except (msgspec.DecodeError, msgspec.ValidationError, RecursionError) as exc:
-            raise ProtocolError(str(exc)) from None
-        if message.type != tag or message.v != VERSION:
-            raise ProtocolError(f"expected a version {VERSION} {tag}, got {message.type!r} version {message.v!r}")
-        return message
-
-    return decode
-
-
-decode_world_head = head_decoder(WorldHead, "world")
-decode_command_head = head_decoder(CommandHead, "command")
 
 
 @dataclass
@@ -181,7 +142,7 @@ def run_team(args, progress=None) -> dict:
     per_process = getattr(args, "agents_per_process", 1)
     if per_process < 1:
         raise ValueError(f"--agents-per-process must be at least 1, got {per_process}")
-    timing = {"warm_up_s": _warm_up()}  # once here: the agents then load the kernels from the on-disk cache
+    timing = {"warm_up_s": warmed_up_s()}  # once here: the agents then load the kernels from the on-disk cache
     router = None
     endpoint = args.connect
     if endpoint is None:
@@ -223,12 +184,6 @@ def agent_hosts(robots: int, per_process: int) -> dict[str, list[int]]:
     """Agent process name -> the robots it hosts: ``per_process`` consecutive ids each ("agent 3", "agents 0-2")."""
     groups = [list(range(first, min(first + per_process, robots))) for first in range(0, robots, per_process)]
     return {(f"agent {g[0]}" if len(g) == 1 else f"agents {g[0]}-{g[-1]}"): g for g in groups}
-
-
-def _warm_up() -> float:
-    start = time.perf_counter()
-    jit.warm_up()
-    return time.perf_counter() - start
 
 
 class Queued:
