@@ -84,6 +84,9 @@ def add_team_arguments(p) -> None:
 
 
 def run(args) -> int:
+    if args.agents_per_process < 1:
+        print(f"error: --agents-per-process must be at least 1, got {args.agents_per_process}", file=sys.stderr)
+        return 2
     summary = run_team(args, progress=None if args.quiet else sys.stdout)
     print(summary_line(summary))
     if (hint := short_of_cpu(summary)) is not None:
