@@ -453,6 +453,8 @@ def _weights(dist, active, alpha):
     for i in range(m):
         own = 1.0 + dist[i] * (1.0 / dist[i] if active[i] else 0.0)  # the factor j = i, as in the loop
         alpha[i] = own / alpha[i] if active[i] else 0.0
+    if m == 1 and active[0]:  # no other factor: 1 even for a nan distance (a robot on a circle's centre)
+        alpha[0] = 1.0
 
 
 # ---------------------------------------------------------------- one robot, the team loop

@@ -417,3 +417,12 @@ def test_example_trajectories_match(name, monkeypatch):
     assert np.max(np.abs(got.velocity_mps - ref.velocity_mps)) <= TOL * max(1.0, np.max(np.abs(ref.velocity_mps)))
     h = loaded.params.step_s
     assert np.max(np.abs(wrap_angle((got.yaw_rate_radps - ref.yaw_rate_radps) * h) / h)) <= TOL * math.pi / h
+
+
+def test_a_robot_on_the_centre_of_its_only_circle_weighs_it_fully():
+    """Found by hypothesis 6.175 in CI: one obstacle, the robot exactly on its centre (a nan
+    confocal distance). numpy's eq. 15 has no other factor there, so the weight is 1."""
+    circle = Obstacles(np.array([4.71032125 - 3.43663539j]), 0.19484835, 0.19484835, -2.32619888)
+    params = FlowParams(Qs_over_Qe=0.0, weighting="confocal")
+    z = complex(circle.center[0])
+    both_steps(z, -1.41177635, 0.12984625 + 1.3678808j, circle, params)
