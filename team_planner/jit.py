@@ -759,10 +759,13 @@ def ellipse_growth_m(
             mid = 0.5 * (lo + hi)
             big_a = ai + mid
             ratio = (big_a / (bi + mid)) ** 2
-            worst = -np.inf
-            for j in range(k):
-                worst = max(worst, x2[j] + y2[j] * ratio)
-            if worst <= big_a * big_a:
+            limit = big_a * big_a
+            inside = True
+            for j in range(k):  # the first vertex outside decides, as the maximum would
+                if not x2[j] + y2[j] * ratio <= limit:
+                    inside = False
+                    break
+            if inside:
                 hi = mid
             else:
                 lo = mid
