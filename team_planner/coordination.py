@@ -87,7 +87,9 @@ _SUPPORTER_OFFSET_M = {
 }
 
 _FIELD_COLUMN = {name: j for j, name in enumerate(FIELD_SLOTS)}  # slot name -> index (cost column)
-_DEFENDER_SPAN_M = max(abs(o) for o in _DEFENDER_OFFSET_M.values())
+_DEFENDER_OFFSETS_M = tuple(_DEFENDER_OFFSET_M.values())  # centre, left, right
+_DEFENDER_SPAN_M = max(abs(o) for o in _DEFENDER_OFFSETS_M)
+_HALF_PI = math.pi / 2
 
 
 @dataclass(frozen=True, slots=True)
@@ -114,6 +116,14 @@ def _slot(name: str, target: complex) -> Slot:
     _SLOT_NAME(slot, name)
     _SLOT_TARGET(slot, target)
     return slot
+
+
+def _slots(names: Sequence[str], targets: list[complex]) -> tuple[Slot, ...]:
+    """``tuple(map(_slot, names, targets))`` in C-level loops, without a Python frame per slot."""
+    slots = list(map(object.__new__, [Slot] * len(targets)))
+    list(map(_SLOT_NAME, slots, names))  # the setters return None: the lists only drive the loops
+    list(map(_SLOT_TARGET, slots, targets))
+    return tuple(slots)
 
 
 @dataclass(frozen=True, slots=True)
@@ -159,16 +169,16 @@ class _Geometry:
     box: tuple[float, float, float, float]  # region.box
     area_front_m: float  # a clamped point with |x| above this and |y| below area_side_m is inside
     area_side_m: float  # a grown defense area (the tolerance included)
-    half_length_m: float
-    goal_x_m: float  # our goal centre
+    our_goal: complex  # its centre
     half_goal_m: float
     supporter_offsets_m: tuple[complex, ...]  # per field slot, scaled to the field; 0 for non-supporters
     supporter_bounds_m: tuple  # per n_field: (x low, x high, y low, y high) of the supporters' centre, or None
-    defender_depth_m: float  # goal line to the grown front face
-    defender_side_m: float  # |y| of the grown defense area's sides
-    defender_start_x_m: float  # where the outline starts, at the field margin
-    defender_run_m: float  # length of each side piece of the outline
-    defender_total_m: float  # length of the whole outline
+    their_goal: complex
+    # Our grown defense area's outline (see _defender_wishes), m: half length, goal line to the grown
+    # front face, |y| of its sides, where the outline starts (x, at the field margin), the length of a
+    # side piece, of the whole outline, the front face's x, where the face ends along the outline, the
+    # x below which the goal-to-ball ray leaves by a side, and the furthest the defenders' centre goes.
+    outline: tuple[float, float, float, float, float, float, float, float, float, float]
 
 
 _GEOMETRY: dict[protocol.Field, _Geometry] = {}
@@ -207,16 +217,15 @@ def _make_geometry(field: protocol.Field) -> _Geometry:
         # beyond the box: a clamped point is inside one iff |x| > front + tol and |y| < side - tol.
         area_front_m=front + _TOL_M,
         area_side_m=side - _TOL_M,
-        half_length_m=half_l,
-        goal_x_m=-field.length_m / 2,
+        our_goal=complex(-field.length_m / 2, 0.0),
         half_goal_m=field.goal_width_m / 2,
         supporter_offsets_m=offsets,
         supporter_bounds_m=tuple(_supporter_bounds(field, offsets, n) for n in range(len(FIELD_SLOTS) + 1)),
-        defender_depth_m=depth,
-        defender_side_m=side,
-        defender_start_x_m=start_x,
-        defender_run_m=run,
-        defender_total_m=2 * run + 2 * side,
+        their_goal=complex(field.length_m / 2, 0.0),
+        outline=(
+            *(half_l, depth, side, start_x, run, 2 * run + 2 * side),
+            *(-half_l + depth, run + 2 * side, -half_l + depth - 1e-12, 2 * run + 2 * side - _DEFENDER_SPAN_M),
+        ),
     )
 
 
@@ -248,12 +257,26 @@ def keeper_slot(ball: complex, field: protocol.Field, game_state: str = "RUNNING
 
 
 def _keeper_target(ball: complex, field: protocol.Field, g: _Geometry, game_state: str) -> complex:
-    goal = complex(g.goal_x_m, 0.0)
-    offset = ball - goal
-    heading = 0.0 if offset == 0 else min(max(math.atan2(offset.imag, offset.real), -math.pi / 2), math.pi / 2)
-    want = goal + KEEPER_ARC_M * complex(math.cos(heading), math.sin(heading))
-    want = complex(want.real, min(max(want.imag, -g.half_goal_m), g.half_goal_m))
-    return _nearest_legal(want, g.keeper_region, _ball_disc(ball, field, game_state, keeper=True))
+    """:func:`keeper_slot`'s target (clamps as conditionals, not min/max calls: same values, faster)."""
+    offset = ball - g.our_goal
+    heading = 0.0
+    if offset != 0:
+        heading = math.atan2(offset.imag, offset.real)
+        heading = -_HALF_PI if heading < -_HALF_PI else heading
+        heading = _HALF_PI if heading > _HALF_PI else heading
+    want = g.our_goal + KEEPER_ARC_M * complex(math.cos(heading), math.sin(heading))
+    y = want.imag
+    y = -g.half_goal_m if y < -g.half_goal_m else y
+    y = g.half_goal_m if y > g.half_goal_m else y
+    discs = _ball_disc(ball, field, game_state, keeper=True)
+    if discs:
+        return _nearest_legal(complex(want.real, y), g.keeper_region, discs)
+    x0, x1, y0, y1 = g.keeper_region.box  # no holes, no discs: _nearest_legal would only clamp
+    x = want.real
+    x = x0 if x < x0 else x
+    x = x1 if x > x1 else x
+    y = y0 if y < y0 else y
+    return complex(x, y1 if y > y1 else y)
 
 
 def formation(ball: complex, n_field: int, field: protocol.Field, game_state: str = "RUNNING") -> tuple[Slot, ...]:
@@ -278,7 +301,7 @@ def formation(ball: complex, n_field: int, field: protocol.Field, game_state: st
         raise ValueError(f"n_field must be in 0..{len(FIELD_SLOTS)}, got {n_field}")
     (disc,) = _ball_disc(ball, field, game_state, keeper=False)  # field slots always keep one
     targets, _ = _field_targets(ball, n_field, _geometry(field), disc)
-    return tuple(map(_slot, FIELD_SLOTS[:n_field], targets))
+    return _slots(FIELD_SLOTS[:n_field], targets)
 
 
 def _field_targets(
@@ -289,7 +312,7 @@ def _field_targets(
     :func:`formation`'s placement in priority order, all slots at once: a slot whose wish clamped to
     the field box is legal (outside both areas, the ball's ``disc`` and the discs of the slots before
     it) takes it, as :func:`_nearest_legal` would; the discs are checked in one array operation. Only
-    a slot failing that goes through :func:`_nearest_legal` (see :func:`_settle`); in open play none
+    a slot failing that goes through :func:`_nearest_legal` (see :func:`_settle`); mostly none
     does. Distances: shape (n + 1 + r, n + 1), from the ball, the targets and the ``r`` robots (rows)
     to the ball and the targets (columns): one broadcast serves the checks and the cost matrix.
     """
@@ -298,24 +321,25 @@ def _field_targets(
     wishes = _wishes(ball, g, disc[1], n)
     x0, x1, y0, y1 = g.box
     front, side = g.area_front_m, g.area_side_m
-    clamped, in_area = [], []
-    for w in wishes:  # min(max(v, low), high), as _nearest_legal clamps: n scalars beat numpy's call overhead
+    clamped, first = [], n  # the clamped wishes; the first in a defense area
+    for w in wishes:  # min(max(v, low), high) as _nearest_legal clamps: for n points, scalars beat numpy calls
         x, y = w.real, w.imag
         x = x0 if x < x0 else x
         x = x1 if x > x1 else x
         y = y0 if y < y0 else y
         y = y1 if y > y1 else y
+        if first == n and (x > front or x < -front) and -side < y < side:  # |x| > front, |y| < side
+            first = len(clamped)
         clamped.append(complex(x, y))
-        in_area.append(abs(x) > front and abs(y) < side)
-    points = np.array([ball, *clamped, *robots])
+    points = np.fromiter([ball, *clamped, *robots], complex, n + 1 + len(robots))  # a quarter of np.array's cost
     distance = np.abs(points[:, None] - points[: n + 1])
     close = distance[: n + 1] < _thresholds(n, disc[1])  # (n + 1, n + 1): a disc broken
-    first = in_area.index(True) if True in in_area else n
     broken = int(close.argmax())  # the first True in row-major order (argmax beats any() on small arrays)
     if close.item(broken):  # its row, less the ball's row
         first = min(first, broken // (n + 1) - 1)
     if first < n:
-        _settle(first, wishes, clamped, points[: n + 1], np.array(in_area), close, g.region, disc)
+        in_area = np.array([(z.real > front or z.real < -front) and -side < z.imag < side for z in clamped])
+        _settle(first, wishes, clamped, points[: n + 1], in_area, close, g.region, disc)
         distance[n + 1 :] = np.abs(points[n + 1 :, None] - points[: n + 1])  # the robots, to the real targets
     return clamped, distance
 
@@ -379,8 +403,11 @@ def _ball_disc(ball: complex, field: protocol.Field, game_state: str, keeper: bo
 
 
 def _wishes(ball: complex, g: _Geometry, standoff_m: float, n: int) -> list[complex]:
-    """Where each of the first ``n`` >= 1 field slots would stand if nothing were in the way, m (FIELD_SLOTS order)."""
-    to_goal = complex(g.half_length_m, 0.0) - ball
+    """Where each of the first ``n`` >= 1 field slots would stand if nothing were in the way, m (FIELD_SLOTS order).
+
+    Scalar Python on purpose: a dozen points cost less than the numpy calls that would hold them.
+    """
+    to_goal = g.their_goal - ball
     ahead = to_goal / abs(to_goal) if to_goal != 0 else 1.0 + 0j  # at the goal centre any side will do
     attacker = ball - standoff_m * ahead
     if n == 1:
@@ -403,41 +430,49 @@ def _wishes(ball: complex, g: _Geometry, standoff_m: float, n: int) -> list[comp
 
 def _clamp_mid(value: float, low: float, high: float) -> float:
     """``value`` clamped to [low, high]; the midpoint when the interval is empty (a tiny field)."""
-    return (low + high) / 2 if low > high else min(max(value, low), high)
+    if low > high:
+        return (low + high) / 2
+    value = low if value < low else value  # min(max(value, low), high) without two builtin calls
+    return high if value > high else value
 
 
-def _defender_wishes(ball: complex, g: _Geometry) -> tuple[complex, complex, complex]:
+def _defender_wishes(ball: complex, g: _Geometry) -> list[complex]:
     """Defender points (centre, left, right) on our grown defense area's outline, the centre one on the
     goal-to-ball line.
 
     The outline runs from the +y side at the field margin, along the front face, to the -y side; the
-    group slides along it as a whole so every defender stays on it (and DEFENDER_STEP_M apart).
+    group slides along it as a whole so every defender stays on it (and DEFENDER_STEP_M apart). Clamps
+    are written as conditionals rather than min/max calls: the same values, in a third of the time.
     """
-    half_l, depth, side = g.half_length_m, g.defender_depth_m, g.defender_side_m
-    start_x, run, total = g.defender_start_x_m, g.defender_run_m, g.defender_total_m
+    half_l, depth, side, start_x, run, total, face_x, face_end, side_exit_x, top = g.outline
     offset = ball + half_l  # from our goal centre
-    heading = 0.0 if offset == 0 else min(max(math.atan2(offset.imag, offset.real), -math.pi / 2), math.pi / 2)
+    heading = 0.0
+    if offset != 0:
+        heading = math.atan2(offset.imag, offset.real)
+        heading = -_HALF_PI if heading < -_HALF_PI else heading
+        heading = _HALF_PI if heading > _HALF_PI else heading
     cos, sin = math.cos(heading), math.sin(heading)
     # Where the goal-to-ball ray leaves the grown box: the front face or a side, whichever comes first.
-    reach = min(depth / cos if cos > 0 else math.inf, side / abs(sin) if sin != 0 else math.inf)
+    to_face = depth / cos if cos > 0 else math.inf
+    to_side = side / abs(sin) if sin != 0 else math.inf
+    reach = to_side if to_side < to_face else to_face
     exit_x, exit_y = reach * cos - half_l, reach * sin
-    if exit_x < -half_l + depth - 1e-12:  # on a side
+    if exit_x < side_exit_x:  # on a side
         along = exit_x - start_x if exit_y > 0 else total - (exit_x - start_x)
     else:
         along = run + (side - exit_y)
-    along = min(max(along, _DEFENDER_SPAN_M), total - _DEFENDER_SPAN_M)
-    centre, left, right = _DEFENDER_OFFSET_M.values()
-    return _outline_point(along + centre, g), _outline_point(along + left, g), _outline_point(along + right, g)
-
-
-def _outline_point(s: float, g: _Geometry) -> complex:
-    """The point ``s`` metres along our grown defense area's outline (see :func:`_defender_wishes`)."""
-    run, side = g.defender_run_m, g.defender_side_m
-    if s <= run:
-        return complex(g.defender_start_x_m + s, side)
-    if s <= run + 2 * side:
-        return complex(-g.half_length_m + g.defender_depth_m, side - (s - run))
-    return complex(g.defender_start_x_m + (g.defender_total_m - s), -side)
+    along = _DEFENDER_SPAN_M if along < _DEFENDER_SPAN_M else along
+    along = top if along > top else along
+    points = []
+    for o in _DEFENDER_OFFSETS_M:
+        s = along + o
+        if s <= run:
+            points.append(complex(start_x + s, side))
+        elif s <= face_end:
+            points.append(complex(face_x, side - (s - run)))
+        else:
+            points.append(complex(start_x + (total - s), -side))
+    return points
 
 
 # ---------------------------------------------------------------------------------------------
@@ -568,48 +603,52 @@ def assign(
     matters: everything is computed on the robots sorted by id; exact ties are broken by a fixed rule
     on (robot index, slot index), see :func:`min_cost_matching`.
     """
-    ids, order, where = _alive_sorted(robot_ids, positions, alive)
+    ids, order, listed = _alive_sorted(robot_ids, positions, alive)
     if not ids:
         return Assignment((), ())
-    before = (
-        {} if previous is None else {rid: s.name for rid, s in zip(previous.robot_ids, previous.slots, strict=True)}
-    )
+    # Each robot's previous slot, the last listed winning (a dict, as ever); C-level zip, no per-robot frame.
+    held = {} if previous is None else dict(zip(previous.robot_ids, previous.slots, strict=True))
     ball = _checked_ball(ball)
     g = _geometry(field)
     keeper = _slot(KEEPER, _keeper_target(ball, field, g, game_state))
     if keeper_id in ids:
         k = ids.index(keeper_id)
     else:  # the keeper's agent is dead (or none was named): the nearest alive robot stands in
-        held = np.array([before.get(r) == KEEPER for r in ids])
-        k = _nearest(np.abs(where[order] - keeper.target) - hysteresis_m * held)
+        keeps = np.array([r in held and held[r].name == KEEPER for r in ids])
+        k = _nearest(np.abs(np.array([listed[i] for i in order]) - keeper.target) - hysteresis_m * keeps)
     n = len(ids) - 1
     (disc,) = _ball_disc(ball, field, game_state, keeper=False)  # field slots always keep one
-    listed = where.tolist()
-    targets, distance = _field_targets(ball, n, g, disc, [listed[i] for i in order[:k] + order[k + 1 :]])
+    targets, distance = _field_targets(ball, n, g, disc, list(map(listed.__getitem__, order[:k] + order[k + 1 :])))
     largest_m = distance.item(distance.argmax()) + abs(hysteresis_m)  # no cost is larger in magnitude
-    _keep_bonus(distance, ids[:k] + ids[k + 1 :], before, hysteresis_m)
+    if held:
+        _keep_bonus(distance, ids[:k] + ids[k + 1 :], held, hysteresis_m)
     cost = distance[n + 1 :, 1:]  # (n, n): robot row, slot column
     columns = _matching(cost, largest_m) if largest_m < 1e9 else min_cost_matching(cost)  # the latter raises
-    slots = tuple(map(_slot, FIELD_SLOTS[:n], targets))
-    chosen = [slots[c] for c in columns]
+    slots = _slots(FIELD_SLOTS[:n], targets)
+    chosen = list(map(slots.__getitem__, columns))
     chosen.insert(k, keeper)
     return Assignment(tuple(ids), tuple(chosen))
 
 
-def _keep_bonus(distance: np.ndarray, rest: list[int], before: dict[int, str], hysteresis_m: float) -> None:
-    """Take ``hysteresis_m`` off each robot's cost for the slot it held before, in place.
+def _keep_bonus(distance: np.ndarray, rest: list[int], held: dict[int, Slot], hysteresis_m: float) -> None:
+    """Take ``hysteresis_m`` off each robot's cost for the slot it ``held`` before, in place.
 
-    ``distance``: (n + 1 + n, n + 1) from :func:`_field_targets`; robot ``rest[r]`` is row n + 1 + r,
-    FIELD_SLOTS[j] column 1 + j.
+    ``distance``: (n + 1 + n, n + 1) from :func:`_field_targets`: robot ``rest[r]`` is row n + 1 + r,
+    FIELD_SLOTS[j] column 1 + j. The keeper's slot and names beyond this formation carry no bonus.
     """
-    if not before:
-        return
-    n = distance.shape[1] - 1
-    columns = [_FIELD_COLUMN.get(before.get(rid), n) for rid in rest]
-    first = (n + 1) * (n + 1) + 1  # robot 0, slot 0
-    flat = [first + (n + 1) * row + j for row, j in enumerate(columns) if j < n]  # the keeper's, dropped: none
-    if flat:
-        distance.reshape(-1)[np.array(flat)] -= hysteresis_m  # a view; an index array beats (rows, columns)
+    n = len(rest)
+    row_of = dict(zip(rest, range(n), strict=True))
+    first = (n + 1) * (n + 1) + 1  # robot 0, slot 0, in the flat table
+    flat = [
+        first + (n + 1) * row + j
+        for rid, slot in held.items()
+        if (row := row_of.get(rid)) is not None and (j := _FIELD_COLUMN.get(slot.name, n)) < n
+    ]
+    # Entry by entry as Python floats through a flat memoryview: the same IEEE subtraction as
+    # ``cost[r, j] -= hysteresis_m``, without numpy's fancy-indexing round trip for ten numbers.
+    cells = distance.data.cast("B").cast("d")
+    for at in flat:
+        cells[at] -= hysteresis_m
 
 
 def _nearest(cost: np.ndarray) -> int:
@@ -618,15 +657,17 @@ def _nearest(cost: np.ndarray) -> int:
     return int(np.argmin(quantized))
 
 
-def _alive_sorted(robot_ids, positions, alive) -> tuple[list[int], list[int], np.ndarray]:
-    """The alive robots' ids ascending, their indices into ``positions``, and ``positions`` (complex, (N,))."""
-    ids = [int(r) for r in robot_ids]
-    where = np.asarray(positions, dtype=complex).reshape(-1)
-    if len(where) != len(ids):
-        raise ValueError(f"{len(ids)} robot ids but {len(where)} positions")
+def _alive_sorted(robot_ids, positions, alive) -> tuple[list[int], list[int], list[complex]]:
+    """The alive robots' ids ascending, their indices into ``positions``, and all positions as a list, m."""
+    ids = list(map(int, robot_ids))
+    where = np.asarray(positions, dtype=complex)
+    listed = where.reshape(-1).tolist()
+    if len(listed) != len(ids):
+        raise ValueError(f"{len(ids)} robot ids but {len(listed)} positions")
     if len(set(ids)) != len(ids):
         raise ValueError(f"duplicate robot ids in {ids}")
-    if np.count_nonzero(np.isfinite(where)) != len(where):  # count_nonzero: no reduction machinery, 3x faster
+    total = sum(listed)  # inf or nan if any is; a sum of finite values overflowing is told apart below
+    if not (math.isfinite(total.real) and math.isfinite(total.imag)) and not np.isfinite(where).all():
         raise ValueError("robot positions must be finite")
     order = sorted(range(len(ids)), key=ids.__getitem__)
     if alive is None:
@@ -642,7 +683,7 @@ def _alive_sorted(robot_ids, positions, alive) -> tuple[list[int], list[int], np
             raise ValueError("alive is a set of ids; pass a mask as a numpy bool array")
         alive_ids = {int(r) for r in alive}
         order = [i for i in order if ids[i] in alive_ids]
-    return [ids[i] for i in order], order, where
+    return list(map(ids.__getitem__, order)), order, listed
 
 
 # ---------------------------------------------------------------------------------------------
@@ -675,7 +716,8 @@ def _matching(cost: np.ndarray, largest_m: float) -> list[int]:
     if n == 0:
         return []
     scale, tie = _tie_break(n, m, largest_m / COST_RESOLUTION_M + 1.0)
-    exact = np.rint(cost / COST_RESOLUTION_M)  # integer micrometres
+    exact = cost / COST_RESOLUTION_M
+    np.rint(exact, out=exact)  # integer micrometres
     exact *= scale  # a step of one micrometre outweighs any sum of tie terms: the tie-break only
     exact += tie  # chooses among equal integer totals
     return linear_sum_assignment(exact)[1].tolist()  # rows come back as 0 .. n-1

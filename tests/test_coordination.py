@@ -477,6 +477,16 @@ def test_nobody_alive_and_bad_input():
         assign([1, 2], [0j, 1j], ball, DIV_A, alive=[True, False])
 
 
+def test_slots_of_an_assignment_are_ordinary_frozen_slots():
+    # The formation fills its slots without the dataclass __init__ (for speed): they must be the same objects.
+    ids, where, ball = scene(np.random.default_rng(4), 11)
+    a = assign(ids, where, ball, DIV_A, ids[0])
+    for s in a.slots:
+        assert type(s) is Slot and s == Slot(s.name, s.target) and hash(s) == hash(Slot(s.name, s.target))
+        with pytest.raises(AttributeError):
+            s.name = "attacker"
+
+
 def test_the_wire_round_trip():
     ids, where, ball = scene(np.random.default_rng(2), 11)
     a = assign(ids, where, ball, DIV_A, ids[0])
