@@ -660,14 +660,12 @@ def _nearest(cost: np.ndarray) -> int:
 def _alive_sorted(robot_ids, positions, alive) -> tuple[list[int], list[int], list[complex]]:
     """The alive robots' ids ascending, their indices into ``positions``, and all positions as a list, m."""
     ids = list(map(int, robot_ids))
-    where = np.asarray(positions, dtype=complex)
-    listed = where.reshape(-1).tolist()
+    listed = _position_list(positions, len(ids))
     if len(listed) != len(ids):
         raise ValueError(f"{len(ids)} robot ids but {len(listed)} positions")
     if len(set(ids)) != len(ids):
         raise ValueError(f"duplicate robot ids in {ids}")
-    total = sum(listed)  # inf or nan if any is; a sum of finite values overflowing is told apart below
-    if not (math.isfinite(total.real) and math.isfinite(total.imag)) and not np.isfinite(where).all():
+    if not _finite(sum(listed)) and not all(map(_finite, listed)):  # the sum is not finite if any term is
         raise ValueError("robot positions must be finite")
     order = sorted(range(len(ids)), key=ids.__getitem__)
     if alive is None:
@@ -679,11 +677,30 @@ def _alive_sorted(robot_ids, positions, alive) -> tuple[list[int], list[int], li
         order = [i for i in order if keep[i]]
     else:
         alive = list(alive)
-        if any(isinstance(r, bool | np.bool_) for r in alive):  # True would silently mean robot 1
+        kinds = set(map(type, alive))  # neither bool nor numpy's bool can be subclassed: isinstance, C-level
+        if bool in kinds or np.bool_ in kinds:  # True would silently mean robot 1
             raise ValueError("alive is a set of ids; pass a mask as a numpy bool array")
-        alive_ids = {int(r) for r in alive}
+        alive_ids = set(map(int, alive))
         order = [i for i in order if ids[i] in alive_ids]
     return list(map(ids.__getitem__, order)), order, listed
+
+
+def _position_list(positions, n: int) -> list[complex]:
+    """``positions`` flattened to Python complex numbers, m.
+
+    A list of n numbers goes through ``np.fromiter``: ``np.asarray`` spends four times as long on
+    working out the type of a list. Anything else, or a list fromiter refuses, as before.
+    """
+    if type(positions) is list and len(positions) == n:
+        try:
+            return np.fromiter(positions, complex, n).tolist()
+        except (TypeError, ValueError):
+            pass
+    return np.asarray(positions, dtype=complex).reshape(-1).tolist()
+
+
+def _finite(z: complex) -> bool:
+    return math.isfinite(z.real) and math.isfinite(z.imag)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -557,6 +557,8 @@ def random_world(rng: np.random.Generator) -> dict:
         held = [r for r in ids if rng.random() < 0.7] + [50]
         previous = Assignment(tuple(held), tuple(Slot(names[int(rng.integers(len(names)))], 0j) for _ in held))
     hysteresis_m = [HYSTERESIS_M, 0.0, float(rng.uniform(0.0, 1.0))][int(rng.integers(3))]
+    if rng.random() < 0.3:  # positions as a list of Python complex, ids as a numpy array: both are read
+        where, ids = where.tolist(), np.array(ids, dtype=int)
     return dict(robot_ids=ids, positions=where, ball=ball, field=field, keeper_id=keeper_id, alive=alive,
                 previous=previous, game_state=game_state, hysteresis_m=hysteresis_m)  # fmt: skip
 
@@ -572,17 +574,14 @@ def matched_cost_um(a, world: dict) -> int:
     """What the field matching minimises for assignment ``a`` of ``world``: travel less the hysteresis
     bonus of every non-keeper robot, as integer micrometres (as both implementations compare it)."""
     where = dict(zip(world["robot_ids"], np.asarray(world["positions"], dtype=complex).tolist(), strict=True))
-    held = {} if world["previous"] is None else {r: s.name for r, s in zip(*astuple(world["previous"]), strict=True)}
+    previous = world["previous"]
+    held = {} if previous is None else {r: s.name for r, s in zip(previous.robot_ids, previous.slots, strict=True)}
     total = 0
     for rid, s in zip(a.robot_ids, a.slots, strict=True):
         if s.name != KEEPER:
             cost = abs(where[rid] - s.target) - world["hysteresis_m"] * (held.get(rid) == s.name)
             total += int(np.rint(cost / COST_RESOLUTION_M))
     return total
-
-
-def astuple(a) -> tuple:
-    return a.robot_ids, a.slots
 
 
 def tied_world(rng: np.random.Generator) -> dict:
