@@ -756,8 +756,9 @@ def _tie_break(n: int, m: int, largest: float) -> tuple[float, float | np.ndarra
     below 2**53: for 10 field robots (costs ~1e7 um) only base 4 fits. With a smaller base the
     weights still fall with the row, so two rows that tie by trading columns still resolve
     lexicographically (the lower row the lower column), and longer tied cycles by a fixed, rarely
-    lexicographic rule; where even base 2 does not fit (costs beyond ~100 m, or n > 40) there is
-    no tie term: still deterministic, but the solver's own order decides.
+    lexicographic rule; where even base 2 does not fit (costs beyond ~160 m with 15 rows, ~12 km with
+    10; any real cost from some 25 rows on) there is no tie term: still deterministic, but the solver's
+    own order decides.
     """
     options = _TIE_BREAKS.get((n, m))
     if options is None:

@@ -645,8 +645,8 @@ def test_exact_ties_are_deterministic_and_optimal():
 
 
 def test_matching_ties_cost_what_the_reference_costs(rng):
-    # Half-metre steps tie all the time; an offset of 50 m leaves no room for a lexicographic tie-break on
-    # 15 rows, so the smaller bases (and none at all) are exercised too.
+    # Half-metre steps tie all the time; offsets of 12 m and 50 m leave room only for smaller tie-break
+    # bases, 200 km for none at all, so every branch of the tie-break is exercised.
     for _ in range(400):
         n = int(rng.integers(1, 16))
         m = min(n + int(rng.integers(0, 3)), 16)
