@@ -253,9 +253,8 @@ def assign_team(world: WorldState, alive=None, previous=None) -> coordination.As
     """
     ball = 0j if world.ball is None else complex(world.ball.x_m, world.ball.y_m)
     ids = [r.id for r in world.robots]
-    positions = np.array([complex(r.x_m, r.y_m) for r in world.robots])
-    live = None if alive is None else [i for i in ids if i in alive]
-    return coordination.assign(ids, positions, ball, world.field, world.keeper_id, live, previous, world.game_state)
+    positions = [complex(r.x_m, r.y_m) for r in world.robots]  # assign reads a list faster than an array
+    return coordination.assign(ids, positions, ball, world.field, world.keeper_id, alive, previous, world.game_state)
 
 
 def _role_and_target(assignment, robot_id: int, fallback: complex) -> tuple[str, complex]:
