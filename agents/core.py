@@ -77,7 +77,7 @@ class Agent:
         self._state: RobotState | None = None
         self._assignment: coordination.Assignment | None = None
         self._regions: dict = {}  # (field, keeper?) -> region model, built once
-        self._offsets: dict = {}  # offset shapes solved so far (offset.offset_containing)
+        self._offsets: dict = {}  # makes with_obstacles round shapes as its cache does (filled only on its numpy path)
         self._last_capture_s: float | None = None
         self._frame_s = DEFAULT_FRAME_S
         self._stopped = False

@@ -27,12 +27,14 @@ import math
 import numba
 import numpy as np
 
+from team_planner.flows import TWO_PI
+from team_planner.planner import MIN_WEIGHT_DISTANCE_M
+
 JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
-NORMAL, ESCAPING, DETOUR, ARRIVED = 0, 1, 2, 3  # robust.MODE_NAMES
-HEADING_AWAY_RAD = math.radians(172.0)  # robust.HEADING_AWAY_RAD
-TWO_PI = 2.0 * math.pi
-MIN_WEIGHT_DISTANCE_M = 1e-9  # planner.MIN_WEIGHT_DISTANCE_M
-SIDES = np.array([-1.0 + 0j, 1.0 + 0j, -1j, 1j])  # robust.SIDES: outward normals of a rectangle
+# robust's step modes (robust.MODE_NAMES) and constants, defined here because robust imports this module
+NORMAL, ESCAPING, DETOUR, ARRIVED = 0, 1, 2, 3
+HEADING_AWAY_RAD = math.radians(172.0)  # the source keeps a robot this far off its goal going away
+SIDES = np.array([-1.0 + 0j, 1.0 + 0j, -1j, 1j])  # the outward directions of a rectangle's four sides
 EXIT_SAMPLES = np.linspace(0.1, 1.0, 8)  # robust._exit_blocked's points along a way out
 
 # the float parameters, in this order (see pack_params)

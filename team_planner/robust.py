@@ -36,6 +36,7 @@ import numpy as np
 
 from team_planner import jit
 from team_planner.grid import farthest_visible, free_cells, grid_path
+from team_planner.jit import ARRIVED, DETOUR, ESCAPING, HEADING_AWAY_RAD, NORMAL, SIDES
 from team_planner.kernel import Prepared, prepare
 from team_planner.kernel import flow as fused_flow
 from team_planner.obstacles import (
@@ -54,9 +55,7 @@ from team_planner.planner import (
     wrap_angle,
 )
 
-NORMAL, ESCAPING, DETOUR, ARRIVED = 0, 1, 2, 3
-MODE_NAMES = ("OK", "ESCAPING", "DETOUR", "ARRIVED")
-HEADING_AWAY_RAD = np.deg2rad(172.0)  # the source keeps a robot this far off its goal going away
+MODE_NAMES = ("OK", "ESCAPING", "DETOUR", "ARRIVED")  # NORMAL, ESCAPING, DETOUR, ARRIVED
 GRID_RESOLUTION_M = 0.1
 
 
@@ -568,9 +567,6 @@ def _escape(z, sets: ObstacleSets, model: SafetyModel):
         depth = np.maximum(depth, d)
     norm = np.abs(push)
     return np.where(norm > 0, push / np.where(norm > 0, norm, 1.0), 0.0), depth
-
-
-SIDES = np.array([-1.0, 1.0, -1j, 1j])  # the outward directions of a rectangle's four sides
 
 
 def _defense_exits(z, rect, grow_m):
