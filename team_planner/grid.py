@@ -11,6 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 SQRT2 = np.sqrt(2.0)
+RESOLUTION_M = 0.1  # cell size: a robot's diameter is under two cells
 NEIGHBOURS = [(-1, 0, 1.0), (1, 0, 1.0), (0, -1, 1.0), (0, 1, 1.0),
               (-1, -1, SQRT2), (-1, 1, SQRT2), (1, -1, SQRT2), (1, 1, SQRT2)]  # fmt: skip
 
@@ -31,7 +32,7 @@ def free_cells(points, soft_center, soft_a, soft_b, soft_turn, field_half, defen
     return free
 
 
-def grid_path(start: complex, goal: complex, is_free, extent: complex, resolution_m: float = 0.1):
+def grid_path(start: complex, goal: complex, is_free, extent: complex, resolution_m: float = RESOLUTION_M):
     """Shortest 8-connected grid path from ``start`` to ``goal`` through free cells, or None.
 
     ``is_free(points) -> bool array`` tells free space; ``extent = hx + 1j*hy`` is the half size of

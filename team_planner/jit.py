@@ -7,9 +7,9 @@ margin-band escape, arrival, turning and acceleration limits, both brakes and th
 steps into a hard limit, each written after its numpy function in :mod:`robust` (named in the
 comments) and tested against it to 1e-9 (``tests/test_jit.py``).
 
-What stays in numpy: a robot that stalls asks the grid for a detour (:func:`robust._detour_target`);
-:func:`plan_steps` then returns early and :func:`robust.plan_interval` runs that one step with
-:func:`robust.step` before it hands the rest back. Batch-level choices of the numpy step (run the
+A robot that stalls takes a grid detour here too (:func:`_detour_target`, after
+:func:`robust._detour_target`): Dijkstra on the same grid instead of :mod:`grid`'s repeated
+sweeps, the same distances, a millisecond instead of tens. Batch-level choices of the numpy step (run the
 escape for every robot when any one is in a band, refuse steps only then, brake for the region
 only when any robot may reach it) are kept, so both give the same numbers for a whole team.
 
@@ -22,12 +22,15 @@ Shapes: N robots; obstacle arrays are ``(L, M)`` with ``L`` 1 (shared by all rob
 
 from __future__ import annotations
 
+import heapq
 import math
 
 import numba
 import numpy as np
 
 from team_planner.flows import TWO_PI
+from team_planner.grid import NEIGHBOURS as GRID_NEIGHBOURS
+from team_planner.grid import RESOLUTION_M
 from team_planner.planner import MIN_WEIGHT_DISTANCE_M
 
 JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
@@ -52,7 +55,8 @@ EXIT_SAMPLES = np.linspace(0.1, 1.0, 8)  # robust._exit_blocked's points along a
     APPROACH_SPEED,
     STALL_TIME,
     FINAL_HEADING,
-) = range(13)
+    DETOUR_DISTANCE,
+) = range(14)
 
 
 def pack_params(params) -> np.ndarray:
@@ -74,6 +78,7 @@ def pack_params(params) -> np.ndarray:
             params.approach_speed_mps,
             params.stall_time_s,
             final,
+            params.detour_distance_m,
         ]
     )
 
@@ -539,6 +544,214 @@ def _refused(z, z_next, i, hard, active, has_active, has_field, hx, hy, defense)
     return False
 
 
+# -- the detour (robust._detour_target, grid.grid_path, grid.farthest_visible) ----------------------
+
+LINE_SAMPLES = np.linspace(0.0, 1.0, 32)  # robust._detour_target's look along the straight way
+VISIBLE_SAMPLES = np.linspace(0.0, 1.0, 24)  # grid.farthest_visible's samples of each segment
+NEIGHBOURS = np.array([(di, dj) for di, dj, _ in GRID_NEIGHBOURS], dtype=np.int64)
+NEIGHBOUR_STEPS = np.array([w for _, _, w in GRID_NEIGHBOURS])
+
+
+@numba.njit(**JIT)
+def _live_soft(i, shapes, n_soft, active, has_active):
+    """Robot ``i``'s soft ellipses (the ones its detour must go around): (4, S) complex rows
+    centre, a, b, turn."""
+    center, a, b, turn = shapes
+    row = i if center.shape[0] > 1 else 0
+    arow = i if active.shape[0] > 1 else 0
+    live = np.empty((4, n_soft), dtype=np.complex128)
+    count = 0
+    for m in range(n_soft):
+        if has_active and not active[arow, m]:
+            continue
+        live[0, count], live[1, count] = center[row, m], a[row, m]
+        live[2, count], live[3, count] = b[row, m], turn[row, m]
+        count += 1
+    return live[:, :count]
+
+
+@numba.njit(**JIT)
+def _free(p, soft, region):
+    """grid.free_cells for one point: outside every soft shape, the field band and the areas.
+
+    ``region``: ``(has_field, hx, hy, defense, margin)`` as :func:`plan_steps` takes them."""
+    has_field, hx, hy, defense, margin = region
+    for m in range(soft.shape[1]):
+        if _implicit(p, soft[0, m], soft[1, m].real, soft[2, m].real, soft[3, m]) < 1.0:
+            return False
+    if has_field and _off_field(p, hx, hy, margin):
+        return False
+    for k in range(defense.shape[0]):  # noqa: SIM110 (no generators in nopython mode)
+        if _in_rect(p, defense[k], margin):
+            return False
+    return True
+
+
+@numba.njit(**JIT)
+def _arange(start, stop, step):
+    """np.arange(start, stop, step) for floats, value for value: numpy fills ``start + i * delta``
+    with ``delta = (start + step) - start``, not ``step``."""
+    n = max(math.ceil((stop - start) / step), 0)
+    out = np.empty(n)
+    delta = (start + step) - start
+    for i in range(n):
+        out[i] = start if i == 0 else start + i * delta
+    return out
+
+
+@numba.njit(**JIT)
+def _cell(v, axis):
+    """grid._cell along one axis."""
+    return int(min(max(np.rint((v - axis[0]) / (axis[1] - axis[0])), 0.0), axis.shape[0] - 1))
+
+
+@numba.njit(**JIT)
+def _free_grid(xs, ys, soft, region):
+    """grid.free_cells at every cell centre ``xs[i] + 1j ys[j]``: (X, Y) bool.
+
+    Each ellipse is tested only on the cells of the square of half side ``a`` (+ a cell) around
+    it: every cell outside lies farther than ``a`` from the centre, outside the ellipse. That is
+    a few hundred tests per obstacle instead of one per cell of the field.
+    """
+    none = np.zeros((4, 0), dtype=np.complex128)
+    free = np.empty((xs.shape[0], ys.shape[0]), dtype=np.bool_)
+    for i in range(xs.shape[0]):
+        for j in range(ys.shape[0]):
+            free[i, j] = _free(complex(xs[i], ys[j]), none, region)
+    step_x, step_y = xs[1] - xs[0], ys[1] - ys[0]
+    for m in range(soft.shape[1]):
+        c, a = soft[0, m], soft[1, m].real
+        i0 = max(math.floor((c.real - a - xs[0]) / step_x) - 1, 0)
+        i1 = min(math.ceil((c.real + a - xs[0]) / step_x) + 1, xs.shape[0] - 1)
+        j0 = max(math.floor((c.imag - a - ys[0]) / step_y) - 1, 0)
+        j1 = min(math.ceil((c.imag + a - ys[0]) / step_y) + 1, ys.shape[0] - 1)
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                if free[i, j] and _implicit(complex(xs[i], ys[j]), c, a, soft[2, m].real, soft[3, m]) < 1.0:
+                    free[i, j] = False
+    return free
+
+
+@numba.njit(**JIT)
+def _nearest_free(ci, cj, free, xs, ys):
+    """grid._nearest_free: the cell itself when free, else the free cell closest to its centre
+    (the first in row-major order on a tie); (-1, -1) when no cell is free."""
+    if free[ci, cj]:
+        return ci, cj
+    best, bi, bj = np.inf, -1, -1
+    here = complex(xs[ci], ys[cj])
+    for i in range(free.shape[0]):
+        for j in range(free.shape[1]):
+            if free[i, j]:
+                d = abs(complex(xs[i], ys[j]) - here)
+                if d < best:
+                    best, bi, bj = d, i, j
+    return bi, bj
+
+
+@numba.njit(**JIT)
+def _distances(free, gi, gj, si, sj):
+    """grid._wavefront's cell distances to the goal, by Dijkstra instead of repeated sweeps.
+
+    Both solve ``cost = min over neighbours (cost + step)`` in the same floating-point sums, so
+    the values are the same; Dijkstra stops once the start is settled: every cell cheaper than
+    the start (all the read-out can pick) is final by then.
+    """
+    nx, ny = free.shape
+    cost = np.full((nx, ny), np.inf)
+    done = np.zeros((nx, ny), dtype=np.bool_)
+    cost[gi, gj] = 0.0
+    heap = [(0.0, gi * ny + gj)]
+    while heap:
+        c, index = heapq.heappop(heap)
+        i, j = index // ny, index % ny
+        if done[i, j]:
+            continue
+        done[i, j] = True
+        if i == si and j == sj:
+            break
+        for k in range(NEIGHBOURS.shape[0]):
+            ni, nj = i + NEIGHBOURS[k, 0], j + NEIGHBOURS[k, 1]
+            if 0 <= ni < nx and 0 <= nj < ny and free[ni, nj] and not done[ni, nj]:
+                candidate = c + NEIGHBOUR_STEPS[k]
+                if candidate < cost[ni, nj]:
+                    cost[ni, nj] = candidate
+                    heapq.heappush(heap, (candidate, ni * ny + nj))
+    return cost
+
+
+@numba.njit(**JIT)
+def _grid_path(z, goal, ex, ey, soft, region):
+    """grid.grid_path on the rectangle of half size ``ex, ey``: (P,) complex cell centres from
+    near ``z`` to ``goal``; empty when there is no path."""
+    xs = _arange(-ex, ex + 1e-9, RESOLUTION_M)
+    ys = _arange(-ey, ey + 1e-9, RESOLUTION_M)
+    free = _free_grid(xs, ys, soft, region)
+    none = np.empty(0, dtype=np.complex128)
+    si, sj = _nearest_free(_cell(z.real, xs), _cell(z.imag, ys), free, xs, ys)
+    gi, gj = _nearest_free(_cell(goal.real, xs), _cell(goal.imag, ys), free, xs, ys)
+    if si < 0 or gi < 0:
+        return none
+    cost = _distances(free, gi, gj, si, sj)
+    if not math.isfinite(cost[si, sj]):
+        return none
+    path = np.empty(free.size, dtype=np.complex128)
+    path[0] = complex(xs[si], ys[sj])
+    length, i, j = 1, si, sj
+    while not (i == gi and j == gj) and length < free.size:
+        bi, bj, best = -1, -1, cost[i, j]
+        for k in range(NEIGHBOURS.shape[0]):
+            ni, nj = i + NEIGHBOURS[k, 0], j + NEIGHBOURS[k, 1]
+            if 0 <= ni < free.shape[0] and 0 <= nj < free.shape[1] and cost[ni, nj] < best:
+                bi, bj, best = ni, nj, cost[ni, nj]
+        if bi < 0:
+            return none
+        i, j = bi, bj
+        path[length] = complex(xs[i], ys[j])
+        length += 1
+    return path[:length]
+
+
+@numba.njit(**JIT)
+def _farthest_visible(path, soft, region):
+    """grid.farthest_visible from the path's first point: the farthest point in plain sight."""
+    z = path[0]
+    for p in range(path.shape[0] - 1, -1, -1):
+        visible = True
+        for t in VISIBLE_SAMPLES[1:]:  # the robot's own cell may be in a band
+            if not _free(z + (path[p] - z) * t, soft, region):
+                visible = False
+                break
+        if visible:
+            return path[p]
+    return path[min(path.shape[0] - 1, 3)]
+
+
+@numba.njit(**JIT)
+def _detour_target(z, goal, i, detours, shapes, n_soft, active, has_active, region, prm):
+    """robust._detour_target for robot ``i``: the farthest visible point of a grid path to the
+    goal, the goal itself when the way is clear, a side step when there is no path."""
+    soft = _live_soft(i, shapes, n_soft, active, has_active)
+    has_field, hx, hy = region[0], region[1], region[2]
+    clear = True
+    for t in LINE_SAMPLES:
+        if not _free(z + (goal - z) * t, soft, region):
+            clear = False
+            break
+    if clear:
+        return goal
+    if has_field:
+        ex, ey = hx, hy
+    else:
+        ex, ey = max(abs(z.real), abs(goal.real)) + 2.0, max(abs(z.imag), abs(goal.imag)) + 2.0
+    path = _grid_path(z, goal, ex, ey, soft, region)
+    if path.shape[0] < 2:
+        side = 1j if detours % 2 == 0 else -1j
+        angle = _angle(goal - z)
+        return z + prm[DETOUR_DISTANCE] * side * complex(math.cos(angle), math.sin(angle))
+    return _farthest_visible(path, soft, region)
+
+
 # -- the interval (robust.step, robust.plan_interval) ----------------------------------------------
 
 
@@ -569,7 +782,7 @@ def plan_steps(
     mode_out,
     blocked_out,
 ):
-    """Up to ``count`` robust steps of N robots (robust.step, repeated as robust.plan_interval does).
+    """``count`` robust steps of N robots (robust.step, repeated as robust.plan_interval does).
 
     Arguments are few flat arrays, because numba types each argument on every call and a tuple
     costs far more there than an array:
@@ -586,9 +799,6 @@ def plan_steps(
     * ``oc`` (N,) complex: the last step's velocity; ``of`` (2, N): travelled distance and turned
       angle (accumulated); ``mode_out`` (N,) int and ``blocked_out`` (N,) bool: the last step's
       mode and whether it was refused.
-
-    Returns the number of steps taken: fewer than ``count`` when a robot stalled and needs a
-    grid detour, which only the numpy step plans; the state is then that of the step before.
     """
     z, state_goal, detour_target = sc[0], sc[1], sc[2]
     theta, speed, t, best, since, detour_left, clearance = sf[0], sf[1], sf[2], sf[3], sf[4], sf[5], sf[6]
@@ -610,8 +820,8 @@ def plan_steps(
     new_best = np.empty(n)
     new_since = np.empty(n)
     new_left = np.empty(n)
-    for k in range(count):
-        # progress (robust._track_progress); a stall needs the grid: hand the step back
+    for _ in range(count):
+        # progress and detours (robust._track_progress)
         for i in range(n):
             distance[i] = abs(goal[i] - z[i])
             new_goal = not (abs(goal[i] - state_goal[i]) <= 1e-9)
@@ -629,8 +839,13 @@ def plan_steps(
                     left = 0.0
             new_left[i] = left
             stalled = new_since[i] > prm[STALL_TIME] and distance[i] > 2 * prm[STOP_RADIUS] + 0.05 and left <= 0
-            if stalled or reached:
-                return k
+            if stalled or reached:  # stuck, or at a detour's waypoint: the grid's next one, if still needed
+                region = (has_field, hx, hy, defense, margin)
+                target = _detour_target(z[i], goal[i], i, sf[7, i], shapes, n_soft, active, has_active, region, prm)
+                new_best[i], new_since[i] = distance[i], 0.0
+                new_left[i] = 2.0 * abs(target - z[i]) / prm[ESCAPE_SPEED] + 1.0
+                detour_target[i] = target
+                sf[7, i] += 1.0
         any_detour = False
         any_band = False
         for i in range(n):  # the flow (robust._flow) and who is in a band
@@ -699,7 +914,6 @@ def plan_steps(
             state_goal[i], best[i], since[i] = goal[i], new_best[i], new_since[i]
             detour_left[i] = max(new_left[i] - h, 0.0) if any_detour else new_left[i]
             clearance[i] = clear[i]
-    return count
 
 
 @numba.njit(**JIT)

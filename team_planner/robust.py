@@ -56,7 +56,6 @@ from team_planner.planner import (
 )
 
 MODE_NAMES = ("OK", "ESCAPING", "DETOUR", "ARRIVED")  # NORMAL, ESCAPING, DETOUR, ARRIVED
-GRID_RESOLUTION_M = 0.1
 
 
 @dataclass(frozen=True, slots=True)
@@ -749,7 +748,7 @@ def _detour_target(
     )
     if is_free(z + (goal - z) * np.linspace(0.0, 1.0, 32)).all():
         return goal  # nothing in the way any more
-    path = grid_path(z, goal, is_free, extent, GRID_RESOLUTION_M)
+    path = grid_path(z, goal, is_free, extent)
     if path is None or len(path) < 2:
         side = 1j if state.detours[i] % 2 == 0 else -1j
         return z + params.detour_distance_m * side * np.exp(1j * np.angle(goal - z))
@@ -855,8 +854,7 @@ def plan_interval(
 
 
 def _compiled_interval(state: RobotState, target, model: SafetyModel, params: RobustParams, until_t_s, teammates):
-    """:func:`plan_interval` with the steps in :func:`jit.plan_steps`; a stalled robot's step (the
-    grid detour) runs in :func:`step`."""
+    """:func:`plan_interval` with the steps in :func:`jit.plan_steps`."""
     n = state.z.shape[0]
     soft, region, _ = model.compiled or _compiled_model(model)
     goal = _goals(target, n)
@@ -864,28 +862,15 @@ def _compiled_interval(state: RobotState, target, model: SafetyModel, params: Ro
         adjusted = np.zeros(n, dtype=bool)
     else:
         goal, adjusted = reachable_target(goal, model)
-    h = params.flow.step_s
-    count = max(1, round((until_t_s - float(state.t_s.max())) / h))
+    count = max(1, round((until_t_s - float(state.t_s.max())) / params.flow.step_s))
     sets = obstacle_sets(model, state.z, teammates)
     near = jit.near_limits(state.z, state.speed_mps, *region[:4], _packed(params), count)
     sc, sf = _pack_state(state)
     out = _outputs(n)
-    done = 0
-    while True:
-        done += _run_compiled(sc, sf, goal, sets, region, params, near, count - done, out)
-        if done >= count:
-            break
-        # a robot stalled: this step plans a grid detour, which only the numpy step does
-        before = _unpack_state(sc, sf)
-        after, diag = step(before, goal, sets, model, params, near)
-        out[1][0] += after.speed_mps * h
-        out[1][1] += wrap_angle(after.theta_rad - before.theta_rad)
-        out[0][:], out[2][:], out[3][:] = diag.velocity_mps, diag.mode, diag.blocked
-        sc, sf = _pack_state(after)
-        done += 1
+    _run_compiled(sc, sf, goal, sets, region, params, near, count, out)
     state = _unpack_state(sc, sf)
     velocity, (travelled, turned), mode, _ = out
-    duration = count * h
+    duration = count * params.flow.step_s
     return state, Command(
         travelled / duration, turned / duration, velocity, state.theta_rad, mode, goal, adjusted, count
     )
@@ -904,10 +889,10 @@ def _outputs(n: int) -> tuple:
     return np.zeros(n, dtype=complex), np.zeros((2, n)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
 
 
-def _run_compiled(sc, sf, goal, sets: ObstacleSets, region, params: RobustParams, near, count, out) -> int:
+def _run_compiled(sc, sf, goal, sets: ObstacleSets, region, params: RobustParams, near, count, out) -> None:
     flow_c, flow_f, hard_c, hard_f, active, has_active = sets.compiled
     k, eq6 = params.nearest_k or 0, params.flow.velocity_map == "eq6"
-    return jit.plan_steps(
+    jit.plan_steps(
         sc, sf, goal, flow_c, flow_f, hard_c, hard_f, sets.n_soft, active, has_active, *region, _packed(params), k, eq6,
         near, count, *out,
     )  # fmt: skip
@@ -916,17 +901,12 @@ def _run_compiled(sc, sf, goal, sets: ObstacleSets, region, params: RobustParams
 def compiled_step(
     state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params: RobustParams, near_limits=None
 ):
-    """:func:`step` in :func:`jit.plan_steps`: the same arguments and results (confocal weighting).
-
-    A robot that stalls (it needs a grid detour) is handed to :func:`step` itself.
-    """
+    """:func:`step` in :func:`jit.plan_steps`: the same arguments and results (confocal weighting)."""
     n = state.z.shape[0]
     goal = _goals(goal, n)
     sc, sf = _pack_state(state)
     out = _outputs(n)
-    near = True if near_limits is None else near_limits
-    if not _run_compiled(sc, sf, goal, sets, model.compiled[1], params, near, 1, out):
-        return step(state, goal, sets, model, params, near_limits)
+    _run_compiled(sc, sf, goal, sets, model.compiled[1], params, True if near_limits is None else near_limits, 1, out)
     velocity, (_, turned), mode, blocked = out
     return _unpack_state(sc, sf), Diagnostics(mode, velocity, turned / params.flow.step_s, sf[6], blocked)
 

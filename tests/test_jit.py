@@ -15,7 +15,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from team_planner import jit, offset, robust, scenario
+from team_planner import grid, jit, offset, robust, scenario
 from team_planner.generate import random_obstacles, random_points, random_scenario
 from team_planner.obstacles import DIVISION_A, Obstacles, circles
 from team_planner.planner import FlowParams
@@ -75,9 +75,9 @@ def test_team_intervals_match_numpy(seed):
     _drive_both(state, random_points(rng, n), model, RobustParams(), 120, rate, teammates=True)
 
 
-def test_every_mode_and_the_detour_fallback_match_numpy():
-    """Robots pushed into shapes, in bands, arriving, stalled in a trap (grid detour, numpy) all
-    match; the scenario is chosen so each of those happens."""
+def test_every_mode_and_the_detour_match_numpy():
+    """Robots pushed into shapes, in bands, arriving, stalled in a trap (grid detour) all match;
+    the scenario is chosen so each of those happens."""
     # a U of plates open away from the goal (tests/test_robust.py's trap)
     cup = Obstacles(np.array([0.6 + 0j, 1j, -1j]), np.array([1.0, 0.6, 0.6]), 0.0, np.array([np.pi / 2, 0.0, 0.0]))
     model = robust.safety_model(cup, 0.09, 0.05, FIELD, AREAS)
@@ -239,3 +239,81 @@ def test_compiled_scene_matches_numpy(cached):
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
         for x, y in zip(new.compiled[0], ref.compiled[0], strict=True):
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
+
+
+@settings(max_examples=200)
+@given(
+    half=st.floats(0.05, 7.0),
+    step=st.sampled_from([0.1, 0.05, 0.25, 0.3]),
+)
+def test_grid_axis_is_numpys_arange_value_for_value(half, step):
+    np.testing.assert_array_equal(jit._arange(-half, half + 1e-9, step), np.arange(-half, half + 1e-9, step))
+
+
+@pytest.mark.parametrize("field", [True, False])
+def test_free_grid_is_free_cells(field):
+    """The compiled grid's free cells (each ellipse tested near itself only) are grid.free_cells'."""
+    rng = np.random.default_rng(43)
+    for _ in range(6):
+        model = _model(rng, int(rng.integers(1, 40)), field)
+        soft = model.soft
+        xs, ys = np.arange(-6.2, 6.2 + 1e-9, 0.1), np.arange(-4.7, 4.7 + 1e-9, 0.1)
+        centres = xs[:, None] + 1j * ys[None, :]
+        expected = grid.free_cells(centres, soft.center, soft.a_m, soft.b_m, soft.turn, model.field_half,
+                                   model.defense, model.margin_m)  # fmt: skip
+        packed = np.array([soft.center, soft.a_m, soft.b_m, soft.turn], dtype=complex)
+        np.testing.assert_array_equal(jit._free_grid(xs, ys, packed, model.compiled[1]), expected)
+
+
+def _detour_pair(state, i, goal, sets, model, params):
+    flow_c, flow_f, *_, active, has_active = sets.compiled
+    shapes = (flow_c[3], flow_f[4], flow_f[5], flow_c[4])
+    _, region, _ = model.compiled
+    z, detours = complex(state.z[i]), float(state.detours[i])
+    compiled = jit._detour_target(
+        z, goal, i, detours, shapes, sets.n_soft, active, has_active, region, robust._packed(params)
+    )
+    return robust._detour_target(state, i, goal, sets, model, params), compiled
+
+
+@pytest.mark.parametrize("field", [True, False])
+def test_detour_targets_match_numpy(field):
+    """The compiled grid detour (Dijkstra) picks robust._detour_target's point (the numpy sweeps)
+    for robots anywhere — in bands, behind walls, with no way through (the side step) — and each
+    robot of a team reads only its own obstacles."""
+    rng = np.random.default_rng(41 if field else 42)
+    params = RobustParams()
+    kinds = set()
+    for case in range(40):
+        model = _model(rng, int(rng.integers(4, 30)), field)
+        n = int(rng.integers(1, 4))
+        state = initial_state(random_points(rng, n, margin_m=-0.1), np.zeros(n))
+        state = robust.evolve(state, detours=rng.integers(0, 3, n))
+        sets = robust.obstacle_sets(model, state.z, teammates=case % 2 == 0)
+        for i in range(n):
+            goal = complex(random_points(rng, 1)[0])
+            expected, got = _detour_pair(state, i, goal, sets, model, params)
+            assert abs(expected - got) <= TOL_M, (case, i)
+            kinds.add("goal" if expected == goal else "detour")
+    wall = Obstacles(np.array([0j]), np.array([5.9 if field else 30.0]), 0.0, np.array([np.pi / 2]))  # no way past
+    model = robust.safety_model(wall, 0.09, 0.05, FIELD if field else None, AREAS if field else ())
+    state = initial_state(np.array([-1.0 + 0j]), np.zeros(1))
+    sets = model.static_sets
+    expected, got = _detour_pair(state, 0, 1.0 + 0j, sets, model, params)
+    assert abs(expected - got) <= TOL_M and abs(abs(got + 1.0) - params.detour_distance_m) < 1e-9  # the side step
+    assert kinds == {"goal", "detour"}
+
+
+@settings(max_examples=80)
+@given(seed=st.integers(0, 2**31 - 1), density=st.floats(0.0, 0.6))
+def test_dijkstra_distances_are_the_wavefronts(seed, density):
+    """Every cell cheaper than the start, all the path read-out can pick, has the same distance."""
+    rng = np.random.default_rng(seed)
+    free = rng.random((int(rng.integers(2, 30)), int(rng.integers(2, 30)))) >= density
+    start, goal = (tuple(int(rng.integers(0, d)) for d in free.shape) for _ in range(2))
+    free[start] = free[goal] = True
+    reference = grid._wavefront(free, goal, start)
+    compiled = jit._distances(free, *goal, *start)
+    settled = reference < reference[start]
+    np.testing.assert_array_equal(compiled[settled], reference[settled])
+    assert compiled[start] == reference[start] or not np.isfinite(reference[start])
