@@ -256,21 +256,71 @@ def _defense_rect(center, depth_m, width_m, grow_m):
     return [xs[0], xs[1], c.imag - width_m / 2 - grow_m, c.imag + width_m / 2 + grow_m]
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class RobotState:
-    """Planner state of N robots, carried from step to step (all arrays ``(N,)``)."""
+STATE_COMPLEX_ROWS = ("z", "goal", "detour_target")  # RobotState.packed's rows
+STATE_FLOAT_ROWS = ("theta_rad", "speed_mps", "t_s", "best_distance_m", "since_progress_s", "detour_left_s",
+                    "clearance_m", "detours")  # fmt: skip
 
-    z: np.ndarray
-    theta_rad: np.ndarray
-    speed_mps: np.ndarray  # signed: negative while backing out of a band
-    t_s: np.ndarray
-    goal: np.ndarray  # the (reachable) goal the progress below refers to
-    best_distance_m: np.ndarray
-    since_progress_s: np.ndarray
-    detour_left_s: np.ndarray
-    detour_target: np.ndarray
-    detours: np.ndarray  # count; its parity picks the detour side
-    clearance_m: np.ndarray  # the last step's clearance to the soft shapes (closing speed)
+
+class RobotState:
+    """Planner state of N robots, carried from step to step (every field an ``(N,)`` array).
+
+    Fields: ``z``, ``theta_rad``, ``speed_mps`` (signed: negative while backing out of a band),
+    ``t_s``, ``goal`` (the reachable goal the progress refers to), ``best_distance_m``,
+    ``since_progress_s``, ``detour_left_s``, ``detour_target``, ``detours`` (a count; its parity
+    picks the detour side) and ``clearance_m`` (the last step's clearance to the soft shapes, for
+    the closing speed).
+
+    Stored packed, the way :func:`jit.plan_steps` reads it: ``packed`` is ``(c, f)``, (3, N)
+    complex (z, goal, detour target) and (8, N) float (the others, in order), so a frame's call
+    neither packs nor unpacks. The fields are read-only views of those rows; a new state is a
+    new object (:func:`evolve`).
+    """
+
+    __slots__ = ("_c", "_f")
+    FIELDS = ("z", "theta_rad", "speed_mps", "t_s", "goal", "best_distance_m", "since_progress_s",
+              "detour_left_s", "detour_target", "detours", "clearance_m")  # fmt: skip
+
+    def __init__(self, z, theta_rad, speed_mps, t_s, goal, best_distance_m, since_progress_s, detour_left_s,
+                 detour_target, detours, clearance_m):  # fmt: skip
+        c = np.array([z, goal, detour_target], dtype=complex)
+        f = np.array([theta_rad, speed_mps, t_s, best_distance_m, since_progress_s, detour_left_s, clearance_m,
+                      detours], dtype=float)  # fmt: skip
+        self._set(c, f)
+
+    @classmethod
+    def from_packed(cls, c: np.ndarray, f: np.ndarray) -> RobotState:
+        """The state whose rows ``c`` (3, N) complex and ``f`` (8, N) are (kept, made read-only)."""
+        self = object.__new__(cls)
+        self._set(c, f)
+        return self
+
+    def _set(self, c, f):
+        c.flags.writeable = f.flags.writeable = False
+        object.__setattr__(self, "_c", c)
+        object.__setattr__(self, "_f", f)
+
+    def __setattr__(self, name, value):
+        raise AttributeError(f"RobotState is immutable: make a new one with evolve(state, {name}=...)")
+
+    @property
+    def packed(self) -> tuple[np.ndarray, np.ndarray]:
+        """Writable copies of the packed rows, for a kernel that updates them in place."""
+        return self._c.copy(), self._f.copy()
+
+    z = property(lambda self: self._c[0])
+    goal = property(lambda self: self._c[1])
+    detour_target = property(lambda self: self._c[2])
+    theta_rad = property(lambda self: self._f[0])
+    speed_mps = property(lambda self: self._f[1])
+    t_s = property(lambda self: self._f[2])
+    best_distance_m = property(lambda self: self._f[3])
+    since_progress_s = property(lambda self: self._f[4])
+    detour_left_s = property(lambda self: self._f[5])
+    clearance_m = property(lambda self: self._f[6])
+    detours = property(lambda self: self._f[7].astype(np.int64))
+
+    def __repr__(self):
+        return f"RobotState({', '.join(f'{n}={getattr(self, n)!r}' for n in self.FIELDS)})"
 
 
 def initial_state(z, theta_rad, speed_mps=0.0, t_s=0.0) -> RobotState:
@@ -293,8 +343,7 @@ def initial_state(z, theta_rad, speed_mps=0.0, t_s=0.0) -> RobotState:
     )
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class Diagnostics:
+class Diagnostics(NamedTuple):  # a tuple: built at every step, where a frozen dataclass costs 2 us
     """Why the robust step did what it did, per robot (arrays ``(N,)``)."""
 
     mode: np.ndarray  # NORMAL, ESCAPING, DETOUR or ARRIVED
@@ -797,8 +846,7 @@ def reachable_target(target, model: SafetyModel, passes: int = 3):
     return goal, np.abs(goal - np.atleast_1d(target)) > 1e-12
 
 
-@dataclass(frozen=True, slots=True, eq=False)
-class Command:
+class Command(NamedTuple):  # a tuple: built every frame, cheaply
     """What a robot should do until the next world frame (arrays ``(N,)``).
 
     ``forward_speed_mps`` and ``yaw_rate_radps`` drive a unicycle along the planned arc;
@@ -865,10 +913,10 @@ def _compiled_interval(state: RobotState, target, model: SafetyModel, params: Ro
     count = max(1, round((until_t_s - float(state.t_s.max())) / params.flow.step_s))
     sets = obstacle_sets(model, state.z, teammates)
     near = jit.near_limits(state.z, state.speed_mps, *region[:4], _packed(params), count)
-    sc, sf = _pack_state(state)
+    sc, sf = state.packed
     out = _outputs(n)
     _run_compiled(sc, sf, goal, sets, region, params, near, count, out)
-    state = _unpack_state(sc, sf)
+    state = RobotState.from_packed(sc, sf)
     velocity, (travelled, turned), mode, _ = out
     duration = count * params.flow.step_s
     return state, Command(
@@ -904,35 +952,11 @@ def compiled_step(
     """:func:`step` in :func:`jit.plan_steps`: the same arguments and results (confocal weighting)."""
     n = state.z.shape[0]
     goal = _goals(goal, n)
-    sc, sf = _pack_state(state)
+    sc, sf = state.packed
     out = _outputs(n)
     _run_compiled(sc, sf, goal, sets, model.compiled[1], params, True if near_limits is None else near_limits, 1, out)
     velocity, (_, turned), mode, blocked = out
-    return _unpack_state(sc, sf), Diagnostics(mode, velocity, turned / params.flow.step_s, sf[6], blocked)
-
-
-def _pack_state(state: RobotState) -> tuple[np.ndarray, np.ndarray]:
-    """``state`` as :func:`jit.plan_steps` reads it: (3, N) complex and (8, N) float, new arrays."""
-    s = state
-    sc = np.array([s.z, s.goal, s.detour_target], dtype=complex)
-    sf = np.array(
-        [
-            s.theta_rad,
-            s.speed_mps,
-            s.t_s,
-            s.best_distance_m,
-            s.since_progress_s,
-            s.detour_left_s,
-            s.clearance_m,
-            s.detours,
-        ],
-        dtype=float,
-    )
-    return sc, sf
-
-
-def _unpack_state(sc: np.ndarray, sf: np.ndarray) -> RobotState:
-    return RobotState(sc[0], sf[0], sf[1], sf[2], sc[1], sf[3], sf[4], sf[5], sc[2], sf[7].astype(np.int64), sf[6])
+    return RobotState.from_packed(sc, sf), Diagnostics(mode, velocity, turned / params.flow.step_s, sf[6], blocked)
 
 
 def _compiled_model(model: SafetyModel) -> tuple:
@@ -970,7 +994,16 @@ def _compiled_scene(region: SafetyModel, physical: Obstacles, rounded: bool) -> 
 
 def evolve(instance, **changes):
     """``dataclasses.replace`` for this module's frozen slotted records without a ``__post_init__``
-    (:class:`SafetyModel`, :class:`RobotState`), at a fraction of its cost: agents do it each frame."""
+    (:class:`SafetyModel`) and for :class:`RobotState`, at a fraction of its cost: agents do it
+    each frame."""
+    if isinstance(instance, RobotState):
+        c, f = instance.packed
+        for name, value in changes.items():
+            if name in STATE_COMPLEX_ROWS:
+                c[STATE_COMPLEX_ROWS.index(name)] = value
+            else:
+                f[STATE_FLOAT_ROWS.index(name)] = value
+        return RobotState.from_packed(c, f)
     cls = type(instance)
     new = object.__new__(cls)
     for name in cls.__slots__:

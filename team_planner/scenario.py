@@ -22,7 +22,7 @@ from team_planner.obstacles import (
     signed_distance,
 )
 from team_planner.planner import FlowParams, step, wrap_angle
-from team_planner.robust import RobustParams, SafetyModel, initial_state, plan_interval, safety_model
+from team_planner.robust import RobustParams, SafetyModel, evolve, initial_state, plan_interval, safety_model
 
 SCENARIO_KEYS = {
     "name",
@@ -193,7 +193,7 @@ def _run_robust(scenario: Scenario, frame_rate_hz, compiled: bool = True) -> Tra
     for k in range(frames + 1):
         t = k * frame_s
         index = active_target(scenario, t, checkpoint)
-        state = replace(state, z=np.array([z]), theta_rad=np.array([theta]))  # the observed pose
+        state = evolve(state, z=np.array([z]), theta_rad=np.array([theta]))  # the observed pose
         state, command = plan_interval(state, scenario.targets[index], model, params, t + frame_s, False, compiled)
         goal = complex(command.goal[0])
         within = abs(z - goal) <= scenario.goal_tolerance_m

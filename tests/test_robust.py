@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 import pytest
 
@@ -14,6 +12,7 @@ from team_planner.robust import (
     DETOUR,
     ESCAPING,
     RobustParams,
+    evolve,
     initial_state,
     plan_interval,
     reachable_target,
@@ -260,7 +259,7 @@ def crossing_contacts(swept: bool, seed: int) -> int:
     for k in range(int(6.0 / frame)):
         physical = swept_ellipse(pos, R, vel, 0.6) if swept else circles(pos, R)
         model = safety_model(physical, R, params.margin_m, (12.0, 9.0))
-        state = replace(state, z=np.array([z]), theta_rad=np.array([theta]))
+        state = evolve(state, z=np.array([z]), theta_rad=np.array([theta]))
         state, command = plan_interval(state, 3.5 + 0j, model, params, (k + 1) * frame, teammates=False)
         z, theta = unicycle(z, theta, command.forward_speed_mps[0], command.yaw_rate_radps[0], frame)
         pos = pos + vel * frame
