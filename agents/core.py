@@ -1,10 +1,11 @@
 """One robot's planner agent: a world frame in, a :class:`RobotCommand` out. No I/O, no clock.
 
 Each frame the agent takes its role and target from the team assignment (every agent computes
-the same one), builds the obstacles it must avoid — opponents as the world model's shapes,
-teammates as circles, the field boundary and the defense areas (its own keeper excepted) — and
-runs the robust planner over the interval to the next frame at the planner's own step, keeping
-its state (speed, progress, detours) between frames. Game states: HALT stops at once; STOP caps
+the same one), and plans in the frame's :class:`scene.Scene` — opponents as the world model's
+shapes, teammates as circles, the field boundary and the defense areas (its own keeper excepted)
+— the robust planner's interval to the next frame at the planner's own step, keeping its state
+(speed, progress, detours) between frames. Agents hosted in one process share one scene per
+frame. Game states: HALT stops at once; STOP caps
 the speed at 1.5 m/s and keeps 0.5 m from the ball. Frames that stop coming make the shell call
 :meth:`Agent.stale`, which commands a stop and says why.
 """
@@ -17,23 +18,14 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from team_planner import coordination
-from team_planner.obstacles import EMPTY, Obstacles
+from team_planner.obstacles import Obstacles
 from team_planner.planner import step as paper_step
 from team_planner.planner import wrap_angle
 from team_planner.protocol import RobotCommand, WorldState
-from team_planner.robust import (
-    MODE_NAMES,
-    RobotState,
-    RobustParams,
-    evolve,
-    initial_state,
-    plan_interval,
-    region_model,
-    with_obstacles,
-)
+from team_planner.robust import MODE_NAMES, RobotState, RobustParams, evolve, initial_state
+from team_planner.scene import Scene, SceneCache
 
-STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s ...
-STOP_BALL_DISTANCE_M = 0.5  # ... and keep 0.5 m from the ball
+STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s (and keep 0.5 m from the ball: scene)
 DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been seen
 MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapolate over
 MODES = ("robust", "paper", "none")  # none: answer every frame with a stop (measures the transport floor)
@@ -76,8 +68,7 @@ class Agent:
         self.config = config
         self._state: RobotState | None = None
         self._assignment: coordination.Assignment | None = None
-        self._regions: dict = {}  # (field, keeper?) -> region model, built once
-        self._offsets: dict = {}  # makes with_obstacles round shapes as its cache does (filled only on its numpy path)
+        self._cache = SceneCache()  # region models and offsets, for scenes this agent builds itself
         self._last_capture_s: float | None = None
         self._frame_s = DEFAULT_FRAME_S
         self._stopped = False
@@ -88,6 +79,7 @@ class Agent:
         alive: set[int] | None = None,
         team_previous: coordination.Assignment | None = None,
         delay_s: float = 0.0,
+        scene: Scene | None = None,
     ) -> RobotCommand:
         """The command answering ``world``; ``alive``: ids whose agent is live (None: all).
 
@@ -99,6 +91,9 @@ class Agent:
         ``team_previous``: the assignment the team published last (see :attr:`publishes`). The
         role hysteresis starts from it rather than from this agent's own history, so agents that
         skipped different frames still agree.
+
+        ``scene``: the frame's :class:`Scene` when the caller hosts several agents (built once for
+        all of them); None builds this agent's own.
         """
         if self.config.mode == "none":  # the transport floor: nothing but the answer
             return self._halt(world.frame, "STOPPED", "planner none")
@@ -107,7 +102,8 @@ class Agent:
             return self._halt(world.frame, "STOPPED", f"robot {self.config.robot_id} is not in world frame")
         self._track_frame_rate(world.capture_time_s)
         previous = team_previous if team_previous is not None else self._assignment
-        self._assignment = assign_team(world, alive, previous)
+        scene = self.scene(world, scene)
+        self._assignment = scene.assignment(alive, previous)
         role, target = _role_and_target(self._assignment, me.id, complex(me.x_m, me.y_m))
         if world.game_state == "HALT":
             self._state = None  # restart from rest, at the observed pose
@@ -116,8 +112,8 @@ class Agent:
         z, theta = predicted_pose(me, delay)
         self._state = self._observed(z, theta, world.capture_time_s + delay)
         if self.config.mode == "paper":
-            return self._paper(world, me, role, target)
-        return self._robust(world, role, target)
+            return self._paper(scene, me, role, target)
+        return self._robust(scene, role, target)
 
     @property
     def assignment(self) -> coordination.Assignment | None:
@@ -136,11 +132,19 @@ class Agent:
 
     # -- planning ------------------------------------------------------------------------------
 
-    def _robust(self, world: WorldState, role: str, target: complex) -> RobotCommand:
+    def scene(self, world: WorldState, shared: Scene | None = None) -> Scene:
+        """``shared`` when it was built with this agent's margins, else a scene of its own."""
+        margins = (self.config.params.margin_m, self.config.tracking_margin_m)
+        if shared is not None and shared.world is world and (shared.margin_m, shared.tracking_margin_m) == margins:
+            return shared
+        return Scene(world, *margins, self._cache)
+
+    def _robust(self, scene: Scene, role: str, target: complex) -> RobotCommand:
+        world = scene.world
         params = self._params(world.game_state)
-        model = self.safety_model(world, role)
         until = float(self._state.t_s[0]) + self._frame_s
-        self._state, command = plan_interval(self._state, np.array([target]), model, params, until, teammates=False)
+        keeper = role == coordination.KEEPER
+        self._state, command = scene.plan(self.config.robot_id, keeper, self._state, target, params, until)
         velocity = complex(command.velocity_mps[0])
         return _command(
             self.config.robot_id,
@@ -155,11 +159,13 @@ class Agent:
             complex(command.goal[0]),
         )
 
-    def _paper(self, world: WorldState, me, role: str, target: complex) -> RobotCommand:
+    def _paper(self, scene: Scene, me, role: str, target: complex) -> RobotCommand:
         """The paper's flow as it stands: no margin, no braking, one Euler step per h."""
+        world = scene.world
         flow = self._params(world.game_state).flow
         radius = world.field.robot_radius_m
-        obstacles = Obstacles.concat(self._physical(world).inflated(radius), self._region(world, role).plates)
+        physical = scene.physical(self.config.robot_id).inflated(radius)
+        obstacles = Obstacles.concat(physical, scene.region(role == coordination.KEEPER).plates)
         steps = max(1, round(self._frame_s / flow.step_s))
         z, theta, start = complex(me.x_m, me.y_m), me.theta_rad, me.theta_rad
         for _ in range(steps):
@@ -171,49 +177,14 @@ class Agent:
 
     def safety_model(self, world: WorldState, role: str):
         """What this robot's robust planner avoids in ``world`` when it plays ``role`` (the recorder
-        draws the same): opponents' shapes, teammates, field and defense areas, offset to hard and
-        soft shapes."""
-        return with_obstacles(self._region(world, role), self._physical(world), self._offsets)
+        draws the same): see :meth:`Scene.safety_model`."""
+        return self.scene(world).safety_model(self.config.robot_id, role == coordination.KEEPER)
 
     def _params(self, game_state: str) -> RobustParams:
         params = self.config.params
         if game_state == "STOP" and params.flow.V_mps > STOP_SPEED_MPS:
             return replace(params, flow=replace(params.flow, V_mps=STOP_SPEED_MPS))
         return params
-
-    def _region(self, world: WorldState, role: str):
-        """Field and defense areas; the keeper may enter its own area (at x < 0)."""
-        f = world.field
-        keeper = role == "keeper"
-        key = (f, keeper, self.config.params.margin_m)
-        if key not in self._regions:
-            half = f.length_m / 2
-            areas = [(complex(x, 0.0), f.defense_depth_m, f.defense_width_m) for x in (-half, half)]
-            if keeper:
-                areas = areas[1:]
-            self._regions[key] = region_model(
-                f.robot_radius_m + self.config.tracking_margin_m,
-                self.config.params.margin_m,
-                (f.length_m, f.width_m),
-                areas,
-            )
-        return self._regions[key]
-
-    def _physical(self, world: WorldState) -> Obstacles:
-        """Opponents as the world model's shapes, teammates as circles, the ball in STOP, (M,).
-
-        The protocol has checked every number (finite, ``a >= b >= 0``), so the arrays go in as
-        they are: re-validating them would cost more than the planner step.
-        """
-        radius = world.field.robot_radius_m
-        rows = [(o.shape.cx_m, o.shape.cy_m, o.shape.a_m, o.shape.b_m, o.shape.angle_rad) for o in world.opponents]
-        rows += [(r.x_m, r.y_m, radius, radius, 0.0) for r in world.robots if r.id != self.config.robot_id]
-        if world.game_state == "STOP" and world.ball is not None:
-            rows.append((world.ball.x_m, world.ball.y_m, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0))
-        if not rows:
-            return EMPTY
-        s = np.array(rows).T
-        return Obstacles._trusted(s[0] + 1j * s[1], s[2].copy(), s[3].copy(), s[4].copy())
 
     def _observed(self, z: complex, theta: float, t_s: float) -> RobotState:
         """The planner state at the observed pose: speed, progress and detours carry over."""
@@ -244,17 +215,6 @@ def predicted_pose(robot, delay_s: float) -> tuple[complex, float]:
     velocity = complex(robot.vx_mps, robot.vy_mps)
     z = complex(robot.x_m, robot.y_m) + velocity * chord * complex(math.cos(half), math.sin(half))
     return z, robot.theta_rad + 2.0 * half
-
-
-def assign_team(world: WorldState, alive=None, previous=None) -> coordination.Assignment:
-    """The team's assignment for ``world``: the same in every agent that sees the same frame.
-
-    ``alive``: ids whose agent is live (None: all); ``previous``: the last assignment (hysteresis).
-    """
-    ball = 0j if world.ball is None else complex(world.ball.x_m, world.ball.y_m)
-    ids = [r.id for r in world.robots]
-    positions = [complex(r.x_m, r.y_m) for r in world.robots]  # assign reads a list faster than an array
-    return coordination.assign(ids, positions, ball, world.field, world.keeper_id, alive, previous, world.game_state)
 
 
 def _role_and_target(assignment, robot_id: int, fallback: complex) -> tuple[str, complex]:

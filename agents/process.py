@@ -140,8 +140,9 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
         live = alive.agents() | ids
         # a command takes effect after the frame's trip here, our work and the trip back
         trip = min(max(time.time() - frame.publish_time_s, 0.0), 0.05)
+        scene = hosted[0].agent.scene(frame)  # built once for every robot hosted here
         for h in hosted:
-            _answer(h, frame, live, team_previous, 2 * trip, start, assignment_pub)
+            _answer(h, frame, scene, live, team_previous, 2 * trip, start, assignment_pub)
         frame_cpu_s.append(time.thread_time() - cpu_start)
         stats["frames"] += 1
         last_frame, last_seen, stale_sent = frame.frame, now, 0.0
@@ -159,14 +160,15 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
     }
 
 
-def _answer(h: Hosted, frame, live: set[int], team_previous, trips_s: float, received: float, assignment_pub) -> None:
-    """One robot's command for ``frame``, published; its assignment too if it is the team's publisher."""
+def _answer(h: Hosted, frame, scene, live: set[int], team_previous, trips_s: float, received: float, pub) -> None:
+    """One robot's command for ``frame``, published; its assignment too (on ``pub``) if it is the
+    team's publisher. ``scene``: the frame's, shared by the robots of this process."""
     cpu_start = time.thread_time()
-    command = h.agent.on_world(frame, live, team_previous, trips_s + h.compute_ema_s)
+    command = h.agent.on_world(frame, live, team_previous, trips_s + h.compute_ema_s, scene)
     elapsed = time.perf_counter() - received  # includes the decode and the robots answered before this one
     h.publisher.put(encode(_stamped(command, elapsed)))
     if h.agent.assignment is not None and h.agent.publishes(live):
-        assignment_pub.put(encode(coordination.to_wire(h.agent.assignment, frame.frame)))
+        pub.put(encode(coordination.to_wire(h.agent.assignment, frame.frame)))
     h.compute_s.append(elapsed)
     h.cpu_s.append(time.thread_time() - cpu_start)
     h.compute_ema_s = 0.9 * h.compute_ema_s + 0.1 * elapsed

@@ -8,9 +8,10 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from agents.core import STOP_BALL_DISTANCE_M, STOP_SPEED_MPS, Agent, AgentConfig, predicted_pose
+from agents.core import STOP_SPEED_MPS, Agent, AgentConfig, predicted_pose
 from agents.local import run_team
 from team_planner.planner import wrap_angle
+from team_planner.scene import STOP_BALL_DISTANCE_M
 from world_model.frames import world_state
 from world_model.scenarios import make_sim
 

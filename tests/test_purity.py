@@ -13,7 +13,7 @@ SHELL = "cli"  # team_planner.cli is the process shell around the core
 # optimal assignment come from their standard libraries (numba, scipy), still no I/O
 ALSO_ALLOWED = {
     "protocol.py": {"msgpack", "msgspec"},
-    "jit.py": {"numba"},
+    "jit.py": {"numba", "heapq"},  # heapq: the grid detour's Dijkstra
     "jit_paper.py": {"numba"},
     "coordination.py": {"scipy"},
 }

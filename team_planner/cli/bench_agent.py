@@ -13,11 +13,12 @@ import time
 
 import numpy as np
 
-from agents.core import Agent, AgentConfig, assign_team
+from agents.core import Agent, AgentConfig
 from agents.local import run_team
 from team_planner import jit
 from team_planner.cli.bench import percentiles, print_rows
 from team_planner.protocol import decode_world, encode
+from team_planner.scene import assign_team
 
 PARTS = (
     "decode",

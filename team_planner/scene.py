@@ -1,0 +1,123 @@
+"""One world frame as the planner sees it, built once for every robot of our team.
+
+A :class:`Scene` holds what our robots must avoid in one frame: the opponents as the shapes the
+world model published, our robots as circles, the ball in STOP (kept 0.5 m from, SSL rules), the
+field boundary and both defense areas, of which the keeper may enter ours. Each robot's
+:class:`robust.SafetyModel` (that set less its own circle, offset to hard and soft shapes, with
+the flow's constants) is built on its first request and kept for the frame, and so is the team
+assignment: agents hosted in one process share the frame's work. :meth:`Scene.plan` plans one
+robot's interval in it. Region models (field and areas) and offset shapes are solved once per
+process, in the :class:`SceneCache` the caller keeps between frames.
+
+Pure: no I/O, no clock; the frame is the wire's :class:`protocol.WorldState`, already checked.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from team_planner import coordination
+from team_planner.obstacles import EMPTY, Obstacles
+from team_planner.protocol import WorldState
+from team_planner.robust import RobustParams, SafetyModel, plan_interval, region_model, with_obstacles
+
+STOP_BALL_DISTANCE_M = 0.5  # SSL rules: in STOP robots keep 0.5 m from the ball
+
+
+@dataclass
+class SceneCache:
+    """What outlives a frame: region models by (field, keeper rule, margins), offset shapes."""
+
+    regions: dict = field(default_factory=dict)
+    offsets: dict = field(default_factory=dict)  # robust.with_obstacles' cache (its numpy path fills it)
+
+
+class Scene:
+    """The obstacles of one world frame for every robot of our team.
+
+    ``margin_m``: the planner's margin band (``RobustParams.margin_m``); ``tracking_margin_m``:
+    added to the robot radius, for the way a robot executing a frame's command ends up a little
+    off the planned arc (see ``agents.core.AgentConfig``).
+    """
+
+    def __init__(self, world: WorldState, margin_m: float, tracking_margin_m: float, cache: SceneCache | None = None):
+        self.world = world
+        self.margin_m = float(margin_m)
+        self.tracking_margin_m = float(tracking_margin_m)
+        self._cache = cache if cache is not None else SceneCache()
+        self._rows: tuple | None = None  # (rows, ids) of _obstacle_rows, on first use
+        self._models: dict = {}
+        self._assignments: dict = {}
+
+    def assignment(self, alive: set[int] | None, previous: coordination.Assignment | None) -> coordination.Assignment:
+        """The team's assignment (:func:`assign_team`), once per (alive, previous) in this frame."""
+        key = (None if alive is None else frozenset(alive), id(previous))
+        entry = self._assignments.get(key)
+        if entry is None or entry[0] is not previous:
+            entry = self._assignments[key] = (previous, assign_team(self.world, alive, previous))
+        return entry[1]
+
+    def physical(self, robot_id: int) -> Obstacles:
+        """What robot ``robot_id`` avoids before any offset, (M,): opponents' shapes, the other
+        robots as circles, the ball in STOP."""
+        if self._rows is None:
+            self._rows = _obstacle_rows(self.world)
+        rows, ids = self._rows
+        if robot_id in ids:
+            rows = np.delete(rows, ids[robot_id], axis=1)
+        if not rows.shape[1]:
+            return EMPTY
+        # the protocol has checked every number (finite, a >= b >= 0): no second validation
+        return Obstacles._trusted(rows[0] + 1j * rows[1], rows[2], rows[3], rows[4])
+
+    def region(self, keeper: bool) -> SafetyModel:
+        """Field and defense areas; the keeper may enter its own area (at x < 0)."""
+        f = self.world.field
+        key = (f, keeper, self.margin_m, self.tracking_margin_m)
+        model = self._cache.regions.get(key)
+        if model is None:
+            half = f.length_m / 2
+            areas = [(complex(x, 0.0), f.defense_depth_m, f.defense_width_m) for x in (-half, half)]
+            size = (f.length_m, f.width_m)
+            radius = f.robot_radius_m + self.tracking_margin_m
+            model = self._cache.regions[key] = region_model(radius, self.margin_m, size, areas[1:] if keeper else areas)
+        return model
+
+    def safety_model(self, robot_id: int, keeper: bool) -> SafetyModel:
+        """What robot ``robot_id``'s robust planner avoids (the recorder draws the same)."""
+        key = (robot_id, keeper)
+        model = self._models.get(key)
+        if model is None:
+            physical = self.physical(robot_id)
+            model = self._models[key] = with_obstacles(self.region(keeper), physical, self._cache.offsets)
+        return model
+
+    def plan(self, robot_id: int, keeper: bool, state, target: complex, params: RobustParams, until_t_s: float):
+        """Robot ``robot_id``'s robust interval to ``until_t_s`` from ``state`` (one robot):
+        ``(state, robust.Command)``, see :func:`robust.plan_interval`."""
+        model = self.safety_model(robot_id, keeper)
+        return plan_interval(state, np.array([target]), model, params, until_t_s, teammates=False)
+
+
+def _obstacle_rows(world: WorldState) -> tuple[np.ndarray, dict[int, int]]:
+    """The frame's obstacles as rows x, y, a, b, angle, (5, M), and each of our robots' column."""
+    radius = world.field.robot_radius_m
+    rows = [(o.shape.cx_m, o.shape.cy_m, o.shape.a_m, o.shape.b_m, o.shape.angle_rad) for o in world.opponents]
+    ids = {r.id: len(rows) + k for k, r in enumerate(world.robots)}
+    rows += [(r.x_m, r.y_m, radius, radius, 0.0) for r in world.robots]
+    if world.game_state == "STOP" and world.ball is not None:
+        rows.append((world.ball.x_m, world.ball.y_m, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0))
+    return np.array(rows, dtype=float).reshape(-1, 5).T.copy(), ids
+
+
+def assign_team(world: WorldState, alive=None, previous=None) -> coordination.Assignment:
+    """The team's assignment for ``world``: the same in every agent that sees the same frame.
+
+    ``alive``: ids whose agent is live (None: all); ``previous``: the last assignment (hysteresis).
+    """
+    ball = 0j if world.ball is None else complex(world.ball.x_m, world.ball.y_m)
+    ids = [r.id for r in world.robots]
+    positions = [complex(r.x_m, r.y_m) for r in world.robots]  # assign reads a list faster than an array
+    return coordination.assign(ids, positions, ball, world.field, world.keeper_id, alive, previous, world.game_state)

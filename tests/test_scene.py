@@ -1,0 +1,114 @@
+"""The per-frame scene (team_planner.scene): what each robot avoids, built once per frame."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from agents.core import Agent, AgentConfig
+from agents.local import run_team
+from team_planner import robust
+from team_planner.obstacles import Obstacles
+from team_planner.scene import STOP_BALL_DISTANCE_M, Scene, SceneCache
+from world_model.frames import world_state
+from world_model.scenarios import make_sim
+
+MARGIN_M, TRACKING_M = 0.05, 0.02
+
+
+def _world(game_state="RUNNING", robots=4, opponents=3, seed=2):
+    sim = make_sim("random", robots, opponents, seed)
+    return world_state(sim, 1, "blue", 0.0, 0.3, game_state)
+
+
+def test_each_robot_avoids_opponents_and_the_others_not_itself():
+    world = _world()
+    scene = Scene(world, MARGIN_M, TRACKING_M)
+    radius = world.field.robot_radius_m
+    for me in world.robots:
+        physical = scene.physical(me.id)
+        assert len(physical) == len(world.opponents) + len(world.robots) - 1
+        np.testing.assert_array_equal(physical.center[: len(world.opponents)],
+                                      [complex(o.shape.cx_m, o.shape.cy_m) for o in world.opponents])  # fmt: skip
+        others = [complex(r.x_m, r.y_m) for r in world.robots if r.id != me.id]
+        np.testing.assert_array_equal(physical.center[len(world.opponents) :], others)
+        np.testing.assert_array_equal(physical.a_m[len(world.opponents) :], radius)
+        assert complex(me.x_m, me.y_m) not in physical.center.tolist()
+
+
+def test_the_ball_is_an_obstacle_in_stop_only():
+    for state, extra in (("RUNNING", 0), ("HALT", 0), ("STOP", 1)):
+        world = _world(state)
+        physical = Scene(world, MARGIN_M, TRACKING_M).physical(world.robots[0].id)
+        assert len(physical) == len(world.opponents) + len(world.robots) - 1 + extra
+    assert physical.a_m[-1] == STOP_BALL_DISTANCE_M and physical.center[-1] == complex(world.ball.x_m, world.ball.y_m)
+
+
+def test_a_frame_without_obstacles_gives_an_empty_set():
+    world = _world(robots=1, opponents=0)
+    assert len(Scene(world, MARGIN_M, TRACKING_M).physical(world.robots[0].id)) == 0
+
+
+def test_models_are_built_once_per_frame_and_match_the_robust_reference():
+    """The scene's model is robust.with_obstacles of its region and physical set (compiled and
+    numpy alike), kept for the frame; the keeper's region leaves our own defense area out."""
+    world = _world()
+    cache = SceneCache()
+    scene = Scene(world, MARGIN_M, TRACKING_M, cache)
+    me = world.robots[1].id
+    model = scene.safety_model(me, keeper=False)
+    assert scene.safety_model(me, keeper=False) is model
+    reference = robust.with_obstacles(scene.region(False), scene.physical(me), {}, compiled=False)
+    np.testing.assert_allclose(model.soft.a_m, reference.soft.a_m, atol=1e-12)
+    np.testing.assert_allclose(model.hard.b_m, reference.hard.b_m, atol=1e-12)
+    assert len(scene.region(False).defense) == 2 and len(scene.region(True).defense) == 1
+    assert scene.region(True).defense[0][0] > 0  # the opponents' area stays
+    later = Scene(replace(world, frame=2), MARGIN_M, TRACKING_M, cache)
+    assert later.region(False) is scene.region(False)  # regions outlive the frame, in the cache
+    assert later.safety_model(me, keeper=False) is not model
+
+
+def test_the_assignment_is_computed_once_per_alive_set_and_previous():
+    world = _world()
+    scene = Scene(world, MARGIN_M, TRACKING_M)
+    first = scene.assignment(None, None)
+    assert scene.assignment(None, None) is first
+    fewer = scene.assignment({0, 1}, None)
+    assert fewer is not first and set(fewer.robot_ids) == {0, 1}
+    assert scene.assignment(None, first) is not first  # hysteresis from another previous: its own answer
+
+
+@pytest.mark.parametrize("state", ["RUNNING", "STOP"])
+def test_agents_sharing_a_scene_answer_as_agents_with_their_own(state):
+    """What --agents-per-process relies on: one scene per frame for K agents changes no command."""
+    _, log = run_team(robots=5, opponents=4, seed=6, seconds=1.0, game_state=state)
+    shared = {i: Agent(AgentConfig(i)) for i in range(5)}
+    alone = {i: Agent(AgentConfig(i)) for i in range(5)}
+    for world, _ in log:
+        scene = shared[0].scene(world)
+        for i in range(5):
+            assert shared[i].on_world(world, scene=scene) == alone[i].on_world(world)
+
+
+def test_a_scene_built_for_other_margins_is_not_used():
+    world = _world()
+    wide = Agent(AgentConfig(0, tracking_margin_m=0.1))
+    scene = Scene(world, MARGIN_M, TRACKING_M)
+    assert wide.scene(world, scene) is not scene and wide.scene(world, scene).tracking_margin_m == 0.1
+    assert Agent(AgentConfig(0)).scene(world, scene) is scene
+
+
+def test_plan_runs_the_robust_interval_in_the_robots_model():
+    world = _world()
+    scene = Scene(world, MARGIN_M, TRACKING_M)
+    me = world.robots[0]
+    state = robust.initial_state(np.array([complex(me.x_m, me.y_m)]), np.array([me.theta_rad]))
+    params = robust.RobustParams()
+    new, command = scene.plan(me.id, False, state, 0j, params, 1 / 60)
+    model = scene.safety_model(me.id, False)
+    ref, ref_command = robust.plan_interval(state, np.array([0j]), model, params, 1 / 60, teammates=False)
+    np.testing.assert_array_equal(new.z, ref.z)
+    assert command.steps == ref_command.steps == 2
+    assert isinstance(model.soft, Obstacles)
