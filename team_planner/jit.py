@@ -917,24 +917,74 @@ def plan_steps(
 
 
 @numba.njit(**JIT)
-def targets_clear(goal, soft_c, soft_f, has_field, hx, hy, defense, margin):
-    """Whether no goal (N,) lies in a soft shape, off the field's soft rectangle or in a defense
-    area's band: then robust.reachable_target leaves every goal where it is. ``soft_c`` (2, 1, M):
-    centres and turns of the soft shapes; ``soft_f``: their a and b."""
+def reachable_targets(target, soft_c, soft_f, has_field, hx, hy, defense, margin):
+    """robust.reachable_target: targets (N,) inside a soft shape, off the field or in a defense
+    area moved to the nearest point a little outside (three passes for overlapping shapes).
+    ``soft_c`` (2, 1, M): centres and turns of the soft shapes; ``soft_f``: their a and b.
+    Returns the goals (N,) and whether each moved (N,) bool."""
     center, turn, a, b = soft_c[0], soft_c[1], soft_f[0], soft_f[1]
     eps = 1e-3
+    goal = target.copy()
+    exits = np.empty(4)
     for i in range(goal.shape[0]):
         g = goal[i]
-        for m in range(center.shape[1]):
-            if _implicit(g, center[0, m], a[0, m], b[0, m], turn[0, m]) < 1.0:
-                return False
-        if has_field and _off_field(g, hx, hy, margin + eps):
-            return False
-        exits = np.empty(4)
-        for k in range(defense.shape[0]):
-            if _defense_exits(g, defense[k], margin + eps, exits):
-                return False
-    return True
+        for _ in range(3):  # a pass that moves nothing would move nothing again
+            moved = False
+            k, best = -1, 1.0
+            for m in range(center.shape[1]):
+                f = _implicit(g, center[0, m], a[0, m], b[0, m], turn[0, m])
+                if f < best:
+                    k, best = m, f
+            if k >= 0:
+                foot = _nearest_outline_point(g, center[0, k], a[0, k], b[0, k], turn[0, k])
+                outward = foot - center[0, k]
+                norm = max(abs(outward), 1e-12)
+                g = foot + complex(eps * outward.real / norm, eps * outward.imag / norm)
+                moved = True
+            if has_field:
+                x, y = g.real, g.imag
+                lx, ly = hx - margin - eps, hy - margin - eps
+                clamped = complex(min(max(x, -lx), lx), min(max(y, -ly), ly))
+                moved = moved or clamped != g
+                g = clamped
+            for r in range(defense.shape[0]):
+                if not _defense_exits(g, defense[r], margin + eps, exits):
+                    continue
+                side = 0
+                for s in range(1, 4):
+                    if exits[s] < exits[side]:
+                        side = s
+                g = g + exits[side] * SIDES[side]
+                moved = True
+            if not moved:
+                break
+        goal[i] = g
+    return goal, np.abs(goal - target) > 1e-12
+
+
+@numba.njit(**JIT)
+def _nearest_outline_point(z, center, a, b, turn):
+    """obstacles.nearest_boundary_point for one point and one shape (8 iterations)."""
+    p = _div(z - center, turn)
+    px, py = abs(p.real), abs(p.imag)
+    plate = b <= 1e-9 * a
+    if plate:
+        fx, fy = min(px, a), 0.0
+    else:
+        tx = ty = math.sqrt(0.5)
+        ca, cb = (a * a - b * b) / a, (a * a - b * b) / b
+        for _ in range(8):  # obstacles._ellipse_foot
+            ex, ey = ca * tx**3, -cb * ty**3
+            qx, qy = px - ex, py - ey
+            scale = math.hypot(a * tx - ex, b * ty - ey) / max(math.hypot(qx, qy), 1e-300)
+            tx = min(max((qx * scale + ex) / a, 1e-300), 1.0)
+            ty = min(max((qy * scale + ey) / b, 1e-300), 1.0)
+            norm = math.hypot(tx, ty)
+            tx, ty = tx / norm, ty / norm
+        fx, fy = a * tx, b * ty
+    sx = -1.0 if p.real < 0 else 1.0
+    sy = -1.0 if p.imag < 0 else 1.0
+    return center + turn * complex(fx * sx, fy * sy)
 
 
 # -- offset shapes (offset._ellipse_growth_m) ---------------------------------------------------------

@@ -905,11 +905,7 @@ def _compiled_interval(state: RobotState, target, model: SafetyModel, params: Ro
     """:func:`plan_interval` with the steps in :func:`jit.plan_steps`."""
     n = state.z.shape[0]
     soft, region, _ = model.compiled or _compiled_model(model)
-    goal = _goals(target, n)
-    if jit.targets_clear(goal, *soft, *region):
-        adjusted = np.zeros(n, dtype=bool)
-    else:
-        goal, adjusted = reachable_target(goal, model)
+    goal, adjusted = jit.reachable_targets(_goals(target, n), *soft, *region)
     count = max(1, round((until_t_s - float(state.t_s.max())) / params.flow.step_s))
     sets = obstacle_sets(model, state.z, teammates)
     near = jit.near_limits(state.z, state.speed_mps, *region[:4], _packed(params), count)
@@ -961,7 +957,7 @@ def compiled_step(
 
 def _compiled_model(model: SafetyModel) -> tuple:
     """The soft shapes, the region and the plates as :mod:`jit` reads them: ``(soft_c, soft_f)``
-    (see :func:`jit.targets_clear`), ``(has_field, hx, hy, defense, margin)`` and the plates'
+    (see :func:`jit.reachable_targets`), ``(has_field, hx, hy, defense, margin)`` and the plates'
     ``(centre, turn)`` (2, P) and ``(a, b, r, lam)`` (4, P)."""
     half = model.field_half
     region = (half is not None, 0.0 if half is None else half.real, 0.0 if half is None else half.imag)

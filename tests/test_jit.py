@@ -192,7 +192,7 @@ def test_teammate_sets_pack_each_robots_own_row():
 
 def test_warm_up_compiles_every_kernel():
     jit.warm_up()
-    assert all(f.signatures for f in (jit.plan_steps, jit.targets_clear, jit.near_limits, jit.ellipse_growth_m))
+    assert all(f.signatures for f in (jit.plan_steps, jit.reachable_targets, jit.near_limits, jit.ellipse_growth_m))
 
 
 @pytest.mark.parametrize("teammates", [False, True])
@@ -317,3 +317,22 @@ def test_dijkstra_distances_are_the_wavefronts(seed, density):
     settled = reference < reference[start]
     np.testing.assert_array_equal(compiled[settled], reference[settled])
     assert compiled[start] == reference[start] or not np.isfinite(reference[start])
+
+
+@pytest.mark.parametrize("field", [True, False])
+def test_reachable_targets_match_numpy(field):
+    """Targets inside soft shapes (overlapping ones too), off the field, in a defense area or
+    clear: moved where robust.reachable_target moves them, and flagged alike."""
+    rng = np.random.default_rng(51 if field else 52)
+    moved = 0
+    for _ in range(60):
+        model = _model(rng, int(rng.integers(1, 30)), field)
+        targets = np.concatenate([random_points(rng, 6, margin_m=-0.3), model.soft.center[:3]])
+        targets[-1] += 0.05  # off a centre: the nearest outline point is one point
+        soft, region, _ = model.compiled
+        goal, adjusted = jit.reachable_targets(targets, *soft, *region)
+        ref_goal, ref_adjusted = robust.reachable_target(targets, model)
+        assert np.abs(goal - ref_goal).max() <= TOL_M
+        np.testing.assert_array_equal(adjusted, ref_adjusted)
+        moved += int(adjusted.sum())
+    assert moved > 100
