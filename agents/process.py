@@ -23,9 +23,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+import transport
 from agents.core import MODES, Agent, AgentConfig
 from team_planner import coordination
-from team_planner.cli import network
 from team_planner.cli.bench import percentiles, warmed_up_s
 from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
 
@@ -40,7 +40,7 @@ def add_parser(commands) -> None:
     p.add_argument("--stale-timeout", type=float, default=0.1, help="stop when no frame came for this long, s")
     p.add_argument("--duration", type=float, default=0.0, help="exit after this many wall-clock seconds (0: never)")
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
-    network.add_arguments(p)
+    transport.add_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -75,14 +75,14 @@ def run(args) -> int:
         if len(set(robots)) != len(robots):
             raise ValueError(f"each --robot once, got {robots}")
         agents = [Agent(AgentConfig(i, args.planner, stale_timeout_s=args.stale_timeout)) for i in robots]
-        keys = network.keys_from_args(args)
+        keys = transport.keys_from_args(args)
         for i in robots:
             keys.command(i)
     except (ValueError, ProtocolError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     warm_up_s = warmed_up_s()  # before the session, so no token is live while kernels compile
-    with network.open_session(network.config_from_args(args)) as session:
+    with transport.open_session(transport.config_from_args(args)) as session:
         summary = _serve(session, agents, keys, args)
     summary["warm_up_s"] = round(warm_up_s, 3)
     for robot, s in summary["robots"].items():
@@ -99,17 +99,17 @@ def run(args) -> int:
 
 def _serve(session, agents: list[Agent], keys, args) -> dict:
     """Answer world frames until stopped; the process's figures, with one entry per robot under ``robots``."""
-    stop = network.stop_event()
-    world = network.Latest(session, keys.world)
-    alive = network.AliveTracker(session, keys)
-    team_assignment = network.Latest(session, keys.assignment)
-    assignment_pub = session.declare_publisher(keys.assignment)
-    events = session.declare_publisher(keys.events)
-    hosted = [Hosted(a, session.declare_publisher(keys.command(a.config.robot_id))) for a in agents]
+    stop = transport.stop_event()
+    world = transport.Latest(session, keys.world)
+    alive = transport.AliveTracker(session, keys)
+    team_assignment = transport.Latest(session, keys.assignment)
+    assignment_pub = transport.publisher(session, keys.assignment)
+    events = transport.publisher(session, keys.events)
+    hosted = [Hosted(a, transport.publisher(session, keys.command(a.config.robot_id))) for a in agents]
     ids = {h.robot_id for h in hosted}
     # the tokens last: whoever waits for them (sim starts the world model then) finds us subscribed
-    tokens = [session.liveliness().declare_token(keys.alive("agent", str(i))) for i in ids]
-    log = network.RateLimitedLog(sys.stderr)
+    tokens = [transport.token(session, keys.alive("agent", str(i))) for i in ids]
+    log = transport.RateLimitedLog(sys.stderr)
     stats = {"frames": 0, "rejected": 0}
     decode_s: list[float] = []
     frame_cpu_s: list[float] = []  # CPU of a whole frame: the decode and every robot's answer

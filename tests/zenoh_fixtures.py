@@ -15,7 +15,7 @@ import time
 import pytest
 import zenoh
 
-from team_planner.cli import network
+import transport
 
 
 class Processes:
@@ -48,8 +48,8 @@ class Processes:
 @pytest.fixture
 def router():
     """A router session in the test process on a free loopback port; yields its endpoint."""
-    endpoint = network.free_loopback_endpoint()
-    session = zenoh.open(network.make_config("router", listen=[endpoint]))
+    endpoint = transport.free_loopback_endpoint()
+    session = zenoh.open(transport.make_config("router", listen=[endpoint]))
     yield endpoint
     session.close()
 
@@ -62,7 +62,7 @@ def processes(router):
 
 
 def peer(endpoint: str) -> zenoh.Session:
-    return zenoh.open(network.make_config("peer", connect=[endpoint]))
+    return zenoh.open(transport.make_config("peer", connect=[endpoint]))
 
 
 def collect(subscriber, count: int, timeout_s: float) -> list:

@@ -15,7 +15,7 @@ import sys
 import time
 from dataclasses import replace
 
-from team_planner.cli import network
+import transport
 from team_planner.protocol import GAME_STATES, Event, ProtocolError, decode_command, encode
 from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, world_state
 from world_model.scenarios import SCENARIOS, make_sim
@@ -38,7 +38,7 @@ def add_parser(commands) -> None:
     p.add_argument("--keeper", type=int, default=0, help="our keeper's id (default 0)")
     p.add_argument("--game-state", default="RUNNING", choices=GAME_STATES, help="referee state to publish")
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
-    network.add_arguments(p)
+    transport.add_arguments(p)
     p.set_defaults(run=run)
 
 
@@ -53,8 +53,8 @@ def run(args) -> int:
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
-    keys = network.keys_from_args(args)
-    with network.open_session(network.config_from_args(args)) as session:
+    keys = transport.keys_from_args(args)
+    with transport.open_session(transport.config_from_args(args)) as session:
         summary = _serve(session, sim, keys, args)
     print(_summary_line(summary))
     if args.json:
@@ -63,19 +63,19 @@ def run(args) -> int:
 
 
 def _serve(session, sim, keys, args) -> dict:
-    stop = network.stop_event()
-    token = session.liveliness().declare_token(keys.alive("world-model", "sim"))
-    world_pub = session.declare_publisher(keys.world)
-    events_pub = session.declare_publisher(keys.events)
-    inboxes = {int(i): network.Latest(session, keys.command(int(i))) for i in sim.robot_ids}
-    log = network.RateLimitedLog(sys.stderr)
+    stop = transport.stop_event()
+    token = transport.token(session, keys.alive("world-model", "sim"))
+    world_pub = transport.publisher(session, keys.world)
+    events_pub = transport.publisher(session, keys.events)
+    inboxes = {int(i): transport.Latest(session, keys.command(int(i))) for i in sim.robot_ids}
+    log = transport.RateLimitedLog(sys.stderr)
     field = field_of(sim)
     shapes: dict = {}  # the opponents' swept shapes, solved once each (offset.swept_ellipse)
     dt = 1.0 / args.rate
     substeps = max(1, math.ceil(dt / PHYSICS_STEP_S - 1e-9))
     stats = {"frames": 0, "commands": 0, "rejected": 0, "overruns": 0}
     start = time.monotonic()
-    clock = network.Ticker(dt / args.speed)
+    clock = transport.Ticker(dt / args.speed)
     frame = 0
     while not stop.is_set() and (args.duration <= 0 or sim.time_s < args.duration - 1e-9):
         for robot_id, inbox in inboxes.items():

@@ -16,7 +16,7 @@ decoding), this process sends the next frame one period later; the child's CPU t
 warm-up, divided by their number. Each variant is one way to run the child: Zenoh's defaults
 with a Python callback per sample (how every process ran before), the project's runtime (one
 Zenoh worker thread, no shared memory) with that callback, and the project's runtime with
-:class:`network.Latest` (Zenoh's ring channel, no Python on Zenoh's threads). The variants take
+:class:`transport.Latest` (Zenoh's ring channel, no Python on Zenoh's threads). The variants take
 turns, ``--repeats`` times, so a busy machine hurts them alike; the row gives the median.
 """
 
@@ -26,13 +26,11 @@ import json
 import os
 import subprocess
 import sys
-import threading
 import time
 
 import numpy as np
-import zenoh
 
-from team_planner.cli import network
+import transport
 from team_planner.cli.bench import percentiles, print_rows, timings_us
 from team_planner.protocol import Keys, RobotCommand, decode_command, decode_world, encode
 from world_model.frames import world_state
@@ -49,8 +47,8 @@ REPLY_KEYS = ("bench/reply/world", "bench/reply/command", "bench/reply/alive")
 # variant -> (ZENOH_RUNTIME of the child, shared memory on?, how it receives)
 REPLY_VARIANTS = {
     "zenoh defaults, callback": ("()", True, "callback"),
-    "one worker, callback": (network.SMALL_PROCESS_RUNTIME, False, "callback"),
-    "one worker, ring (Latest)": (network.SMALL_PROCESS_RUNTIME, False, "ring"),
+    "one worker, callback": (transport.SMALL_PROCESS_RUNTIME, False, "callback"),
+    "one worker, ring (Latest)": (transport.SMALL_PROCESS_RUNTIME, False, "ring"),
 }
 
 
@@ -144,16 +142,16 @@ def measure_latency(rate_hz: float, seconds: float) -> dict:
     gaps in it; ``published`` is the child's own count (frames before the subscription reached the
     publisher are published but not expected).
     """
-    endpoint = network.free_loopback_endpoint()
+    endpoint = transport.free_loopback_endpoint()
     frames, latencies, received_at = [], [], []
-    with network.open_session(network.make_config("router", listen=[endpoint])) as session:
-        subscriber = session.declare_subscriber(Keys().world, zenoh.handlers.FifoChannel(CHANNEL_CAPACITY))
+    with transport.open_router(endpoint) as session:
+        inbox = transport.Queued(session, Keys().world, CHANNEL_CAPACITY)
         child = _start_world_model(rate_hz, seconds, endpoint)
         try:
             deadline = time.monotonic() + seconds + STARTUP_ALLOWANCE_S
             quiet_since = None
             while time.monotonic() < deadline:
-                sample = subscriber.try_recv()
+                sample = inbox.take()
                 now = time.time()
                 if sample is None:
                     if child.poll() is not None:  # drain what is still in flight, then stop
@@ -162,7 +160,7 @@ def measure_latency(rate_hz: float, seconds: float) -> dict:
                             break
                     time.sleep(POLL_S)
                     continue
-                world = decode_world(sample.payload.to_bytes())
+                world = decode_world(sample[1])
                 frames.append(world.frame)
                 latencies.append(now - world.publish_time_s)
                 received_at.append(now)
@@ -257,14 +255,14 @@ def measure_reply(variant: str, messages: int, rate_hz: float) -> dict:
 
     world_key, command_key, alive_key = REPLY_KEYS
     payload, period = encode(full_world()), 1.0 / rate_hz
-    endpoint = network.free_loopback_endpoint()
+    endpoint = transport.free_loopback_endpoint()
     with (
-        zenoh.open(network.make_config("router", listen=[endpoint])),
-        zenoh.open(network.make_config("peer", connect=[endpoint])) as session,
+        transport.open_router(endpoint),
+        transport.open_session(transport.make_config("peer", connect=[endpoint]), small=False) as session,
     ):
-        replies = session.declare_subscriber(command_key, zenoh.handlers.FifoChannel(CHANNEL_CAPACITY))
-        alive = session.liveliness().declare_subscriber(alive_key, history=True)
-        publisher = session.declare_publisher(world_key)
+        replies = transport.Queued(session, command_key, CHANNEL_CAPACITY)
+        alive = transport.Tokens(session, alive_key)
+        publisher = transport.publisher(session, world_key)
         child = _start_reply_child(variant, endpoint, messages)
         try:
             _wait_live(alive, child)
@@ -288,14 +286,14 @@ def measure_reply(variant: str, messages: int, rate_hz: float) -> dict:
 def _start_reply_child(variant: str, endpoint: str, messages: int) -> subprocess.Popen:
     runtime, _, _ = REPLY_VARIANTS[variant]
     code = "import sys; from team_planner.cli.bench_net import reply_child; reply_child(*sys.argv[1:])"
-    env = {**os.environ, network.RUNTIME_ENV: runtime}
+    env = {**os.environ, transport.RUNTIME_ENV: runtime}
     return subprocess.Popen([sys.executable, "-c", code, variant, endpoint, str(messages)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip
 
 
 def _wait_live(alive, child: subprocess.Popen) -> None:
     deadline = time.monotonic() + STARTUP_ALLOWANCE_S
-    while alive.try_recv() is None:
+    while next(alive.changes(), None) is None:
         if child.poll() is not None or time.monotonic() > deadline:
             raise RuntimeError(f"the reply child did not come up: {child.poll()}")
         time.sleep(0.01)
@@ -309,7 +307,7 @@ def _ping(publisher, payload: bytes, replies, child, period_s: float, deadline_s
         sent = time.perf_counter()
         publisher.put(payload)
         while time.perf_counter() - sent < period_s:
-            if replies.try_recv() is not None:
+            if replies.take() is not None:
                 rtt.append(time.perf_counter() - sent)
                 break
             time.sleep(POLL_S)
@@ -323,12 +321,12 @@ def reply_child(variant: str, endpoint: str, messages: str) -> None:
     _, shared_memory, receive = REPLY_VARIANTS[variant]
     world_key, command_key, alive_key = REPLY_KEYS
     count, reply = int(messages), encode(sample_command())
-    config = network.make_config("peer", connect=[endpoint])
-    config.insert_json5("transport/shared_memory/enabled", json.dumps(shared_memory))
-    with network.open_session(config) as session:
-        inbox = network.Latest(session, world_key) if receive == "ring" else _CallbackLatest(session, world_key)
-        publisher = session.declare_publisher(command_key)
-        token = session.liveliness().declare_token(alive_key)
+    config = transport.make_config("peer", connect=[endpoint], shared_memory=shared_memory)
+    with transport.open_session(config) as session:
+        latest = transport.Latest if receive == "ring" else transport.CallbackLatest
+        inbox = latest(session, world_key)
+        publisher = transport.publisher(session, command_key)
+        token = transport.token(session, alive_key)
         answered, cpu_start = 0, 0.0
         while answered < REPLY_WARM_UP + count:
             if inbox.wait(1.0) is None:
@@ -342,26 +340,3 @@ def reply_child(variant: str, endpoint: str, messages: str) -> None:
         token.undeclare()
         inbox.close()
     print(json.dumps({"cpu_us_per_message": round(1e6 * cpu_s / count, 1), "threads": threads}))
-
-
-class _CallbackLatest:
-    """How :class:`network.Latest` received before: a Python callback on Zenoh's thread, a slot and an Event."""
-
-    def __init__(self, session, key: str):
-        self._payload, self._ready = None, threading.Event()
-        self._subscriber = session.declare_subscriber(key, self._put)
-
-    def _put(self, sample) -> None:
-        self._payload = sample.payload.to_bytes()
-        self._ready.set()
-
-    def wait(self, timeout_s: float) -> bytes | None:
-        self._ready.wait(timeout_s)
-        if not self._ready.is_set():
-            return None
-        self._ready.clear()
-        payload, self._payload = self._payload, None
-        return payload
-
-    def close(self) -> None:
-        self._subscriber.undeclare()

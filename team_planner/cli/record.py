@@ -86,9 +86,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-import zenoh
 
-from team_planner.cli import network
+import transport
 from team_planner.cli.bench import percentiles
 from team_planner.protocol import (
     Event,
@@ -158,7 +157,7 @@ def add_parser(commands) -> None:
     p.add_argument("--duration", type=float, default=0.0, help="stop after this many wall-clock seconds (0: never)")
     p.add_argument("--flow-field", type=int, metavar="ROBOT_ID", help="also log the flow field around this robot")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON line at the end")
-    network.add_arguments(p)
+    transport.add_arguments(p)
     p.set_defaults(run=run)
     r = commands.add_parser("review", help="per-robot summary of a Rerun recording made by `record`")
     r.add_argument("file", metavar="FILE.rrd")
@@ -173,9 +172,9 @@ def run(args) -> int:
     if args.out and not Path(args.out).resolve().parent.is_dir():
         print(f"error: no directory for {args.out}", file=sys.stderr)
         return 2
-    stop = network.stop_event()  # before the slow imports: a SIGTERM meanwhile still ends cleanly
-    keys = network.keys_from_args(args)
-    with network.open_session(network.config_from_args(args)) as session:
+    stop = transport.stop_event()  # before the slow imports: a SIGTERM meanwhile still ends cleanly
+    keys = transport.keys_from_args(args)
+    with transport.open_session(transport.config_from_args(args)) as session:
         subs = subscribe(session, keys)  # first, so what is published while rerun loads waits in the FIFOs
         rr = import_rerun()
         rec = open_recording(rr, keys, args.out, spawn=args.spawn, viewer=args.viewer)
@@ -228,12 +227,11 @@ def default_blueprint():
 
 def subscribe(session, keys: Keys) -> dict:
     """The recorder's subscribers: bounded FIFO channels (read in :func:`serve`'s loop) and liveliness."""
-    fifo = zenoh.handlers.FifoChannel
     return {
-        "world": session.declare_subscriber(keys.world, fifo(QUEUE["world"])),
-        "commands": session.declare_subscriber(keys.commands, fifo(QUEUE["commands"])),
-        "events": session.declare_subscriber(keys.events, fifo(QUEUE["events"])),
-        "alive": network.AliveTracker(session, keys),
+        "world": transport.Queued(session, keys.world, QUEUE["world"]),
+        "commands": transport.Queued(session, keys.commands, QUEUE["commands"]),
+        "events": transport.Queued(session, keys.events, QUEUE["events"]),
+        "alive": transport.AliveTracker(session, keys),
     }
 
 
@@ -243,8 +241,8 @@ def serve(session, recorder: Recorder, subs: dict, keys: Keys, duration_s: float
     One loop does everything: drain the FIFOs, then one pending ``send_columns`` (a flush is spread
     over many turns so receive times stay fresh), or sleep 1 ms when there was nothing to do.
     """
-    stop = network.stop_event() if stop is None else stop
-    token = session.liveliness().declare_token(keys.alive("recorder", str(os.getpid())))
+    stop = transport.stop_event() if stop is None else stop
+    token = transport.token(session, keys.alive("recorder", str(os.getpid())))
     print(f"# recording {keys.root}", file=sys.stderr, flush=True)
     started = time.monotonic()
     end = started + duration_s if duration_s > 0 else float("inf")
@@ -288,17 +286,17 @@ class _Drain:
         for kind, name, joined in subs["alive"].poll():  # first: stamped with the frames seen before them
             busy = True
             recorder.on_alive(kind, name, joined)
-        while (s := subs["world"].try_recv()) is not None:
+        while (s := subs["world"].take()) is not None:
             busy = True
-            recorder.ingest_world(s.payload.to_bytes(), time.time())
-        while (s := subs["commands"].try_recv()) is not None:
+            recorder.ingest_world(s[1], time.time())
+        while (s := subs["commands"].take()) is not None:
             busy = True
             now = time.time()
-            recorder.ingest_command(str(s.key_expr), s.payload.to_bytes(), now, now - self.commands_empty_at)
+            recorder.ingest_command(*s, now, now - self.commands_empty_at)
         self.commands_empty_at = time.time()
-        while (s := subs["events"].try_recv()) is not None:
+        while (s := subs["events"].take()) is not None:
             busy = True
-            recorder.ingest_event(s.payload.to_bytes())
+            recorder.ingest_event(s[1])
         return busy
 
 

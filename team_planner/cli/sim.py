@@ -34,10 +34,9 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import zenoh
 
+import transport
 from agents.core import MODES
-from team_planner.cli import network
 from team_planner.cli.bench import percentiles, warmed_up_s
 from team_planner.protocol import (
     Keys,
@@ -149,17 +148,18 @@ def run_team(args, progress=None) -> dict:
     router = None
     endpoint = args.connect
     if endpoint is None:
-        endpoint = network.free_loopback_endpoint()
-        router = zenoh.open(network.make_config("router", listen=[endpoint]))
+        endpoint = transport.free_loopback_endpoint()
+        router = transport.open_router(endpoint)
     children: dict[str, subprocess.Popen] = {}
     hosts = agent_hosts(args.robots, per_process)
     watch = Watch(args.robots)
     died: list[str] = []
-    stop = network.stop_event()
+    stop = transport.stop_event()
     try:
-        with zenoh.open(network.make_config("peer", connect=[endpoint])) as session:
+        # Zenoh's own thread pools, not a small process's (the embedded router's process has them anyway)
+        with transport.open_session(transport.make_config("peer", connect=[endpoint]), small=False) as session:
             subs = _subscribe(session, keys)
-            alive = network.AliveTracker(session, keys)
+            alive = transport.AliveTracker(session, keys)
             for name, robots in hosts.items():
                 argv = ["agent", *(a for i in robots for a in ("--robot", str(i))), "--planner", args.planner]
                 children[name] = _spawn(argv, endpoint, keys)
@@ -189,25 +189,11 @@ def agent_hosts(robots: int, per_process: int) -> dict[str, list[int]]:
     return {(f"agent {g[0]}" if len(g) == 1 else f"agents {g[0]}-{g[-1]}"): g for g in groups}
 
 
-class Queued:
-    """Every sample on a key in Zenoh's own bounded queue, drained by the caller's loop: no Python runs
-    on Zenoh's threads, for messages whose arrival time does not matter (world frames carry their
-    publication time; events their frame)."""
-
-    def __init__(self, session, key: str, depth: int = QUEUE_DEPTH):
-        self._subscriber = session.declare_subscriber(key, zenoh.handlers.FifoChannel(depth))
-
-    def drain(self):
-        """``(None, payload)`` of every queued sample, oldest first (the shape of :meth:`network.Stamped.drain`)."""
-        while (sample := self._subscriber.try_recv()) is not None:
-            yield None, sample.payload.to_bytes()
-
-
 def _subscribe(session, keys: Keys) -> dict:
     return {
-        "world": Queued(session, keys.world),
-        "commands": network.Stamped(session, keys.commands),  # the latency is measured at their arrival
-        "events": Queued(session, keys.events),
+        "world": transport.Queued(session, keys.world, QUEUE_DEPTH),
+        "commands": transport.Stamped(session, keys.commands),  # the latency is measured at their arrival
+        "events": transport.Queued(session, keys.events, QUEUE_DEPTH),
     }
 
 

@@ -1,0 +1,49 @@
+"""The team's transport: everything that touches Zenoh, and the loop a process runs around it.
+
+Every process reaches Zenoh through this package only (no other module imports ``zenoh``): the
+sessions and their configuration (:mod:`transport.session`), the ways to receive
+(:mod:`transport.inbox`), and the clock, log and stop signal of a process's loop
+(:mod:`transport.loop`). It knows the wire only through :mod:`team_planner.protocol`'s key
+expressions; what the payloads mean is the processes' business.
+"""
+
+from transport.inbox import AliveTracker, CallbackLatest, Latest, Queued, Stamped, Tokens
+from transport.loop import RateLimitedLog, Ticker, stop_event
+from transport.session import (
+    DEFAULT_ENDPOINT,
+    RUNTIME_ENV,
+    SMALL_PROCESS_RUNTIME,
+    add_arguments,
+    config_from_args,
+    free_loopback_endpoint,
+    keys_from_args,
+    make_config,
+    open_router,
+    open_session,
+    publisher,
+    token,
+)
+
+__all__ = [
+    "DEFAULT_ENDPOINT",
+    "RUNTIME_ENV",
+    "SMALL_PROCESS_RUNTIME",
+    "AliveTracker",
+    "CallbackLatest",
+    "Latest",
+    "Queued",
+    "RateLimitedLog",
+    "Stamped",
+    "Ticker",
+    "Tokens",
+    "add_arguments",
+    "config_from_args",
+    "free_loopback_endpoint",
+    "keys_from_args",
+    "make_config",
+    "open_router",
+    "open_session",
+    "publisher",
+    "stop_event",
+    "token",
+]

@@ -1,0 +1,129 @@
+"""Zenoh sessions for every process of the team, configured in one place.
+
+Defaults never touch the network: multicast scouting is off and every endpoint is on
+127.0.0.1, so a team runs on one host with nothing else installed. ``--connect``/``--listen``,
+``--mode`` and ``--zenoh-config FILE.json5`` reach real deployments (a router on the field
+network, robots on other hosts). A short transport lease lets liveliness tokens of a process that
+died vanish within about a second.
+
+Small processes (an agent, the world model: a few hundred small messages a second) pay mostly for
+Zenoh's own threads, not for their Python: :func:`open_session` gives every peer and client one
+Zenoh worker thread instead of Zenoh's five pools of seven to twelve threads (``ZENOH_RUNTIME``,
+read once, when the process opens its first session), and :func:`make_config` turns the
+shared-memory transport off (on loopback it costs more than it saves for frames of a few kB, and
+it adds a watchdog thread). :class:`transport.inbox.Latest` hands samples over without running
+Python on Zenoh's threads. Together they cut the CPU of a receive-and-reply process from 0.40 to
+0.27 ms a message here (``team-planner bench reply``: 3.3 kB frames at 128 Hz, 11 threads down to 7).
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+
+import zenoh
+
+from team_planner.protocol import Keys
+
+DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"  # where the team's router (or `sim`'s embedded one) listens
+LOOPBACK_ANY_PORT = "tcp/127.0.0.1:0"
+LEASE_MS = 1000
+MODES = ("peer", "client", "router")
+# every Zenoh pool handed over to one worker thread: a small process has no use for parallel I/O,
+# and each extra thread is a wake-up (and a context switch) per message
+SMALL_PROCESS_RUNTIME = (
+    "(app: (worker_threads: 1), rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app))"
+)
+RUNTIME_ENV = "ZENOH_RUNTIME"  # Zenoh reads it once, when the process opens its first session
+
+
+def add_arguments(parser, team: bool = True) -> None:
+    """The network options shared by every long-running command."""
+    g = parser.add_argument_group("network (Zenoh)")
+    g.add_argument("--connect", action="append", metavar="ENDPOINT", help=f"endpoint to connect to, repeatable "
+                   f"(default {DEFAULT_ENDPOINT}, the router of `team-planner router` or `sim`)")  # fmt: skip
+    g.add_argument("--listen", action="append", metavar="ENDPOINT", help=f"endpoint to listen on, repeatable "
+                   f"(default {LOOPBACK_ANY_PORT} for a peer)")  # fmt: skip
+    g.add_argument("--mode", choices=MODES, default="peer", help="Zenoh mode (default peer)")
+    g.add_argument("--zenoh-config", metavar="FILE.json5", help="a Zenoh configuration file; the options above "
+                   "override its endpoints, and multicast scouting stays off unless the file turns it on")  # fmt: skip
+    if team:
+        g.add_argument("--prefix", default="rc", help="key expression prefix (default rc)")
+        g.add_argument("--team", default="blue", choices=("blue", "yellow"), help="team colour (default blue)")
+
+
+def config_from_args(args) -> zenoh.Config:
+    return make_config(args.mode, args.connect, args.listen, args.zenoh_config)
+
+
+def make_config(
+    mode="peer", connect=None, listen=None, file=None, lease_ms: int = LEASE_MS, shared_memory: bool = False
+) -> zenoh.Config:
+    """A Zenoh configuration that stays on loopback unless told otherwise.
+
+    ``connect``/``listen``: endpoint lists, or None for the defaults (connect to
+    :data:`DEFAULT_ENDPOINT`; a peer listens on a free loopback port, a router on the default
+    endpoint, a client nowhere). ``shared_memory``: Zenoh's shared-memory transport, off unless
+    asked for (``bench reply`` asks, to measure Zenoh's defaults) or a ``file`` turns it on.
+    """
+    if mode not in MODES:
+        raise ValueError(f"Zenoh mode must be one of {MODES}, got {mode!r}")
+    config = zenoh.Config.from_file(file) if file else zenoh.Config()
+    if not file or json.loads(config.get_json("scouting/multicast/enabled")) is None:
+        config.insert_json5("scouting/multicast/enabled", "false")
+    if not file:  # a file that asks for shared memory gets it
+        config.insert_json5("transport/shared_memory/enabled", json.dumps(shared_memory))
+    if connect is None:
+        connect = [] if mode == "router" else [DEFAULT_ENDPOINT]
+    if listen is None:
+        listen = {"peer": [LOOPBACK_ANY_PORT], "router": [DEFAULT_ENDPOINT], "client": []}[mode]
+    config.insert_json5("mode", json.dumps(mode))
+    config.insert_json5("connect/endpoints", json.dumps(list(connect)))
+    config.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    config.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
+    return config
+
+
+def open_session(config: zenoh.Config, small: bool = True) -> zenoh.Session:
+    """Open a session; a peer or client that is this process's first gets :data:`SMALL_PROCESS_RUNTIME`.
+
+    A router keeps Zenoh's thread pools (it forwards for the whole team), and so does a process
+    whose environment already sets ``ZENOH_RUNTIME`` (an empty ``()`` asks for Zenoh's defaults),
+    or that asks for them with ``small=False`` (``sim``'s watcher and ``bench reply``'s sender take
+    every message of the team). The variable is set only while the session opens, so no child
+    process inherits it.
+    """
+    if not small or json.loads(config.get_json("mode")) == "router" or RUNTIME_ENV in os.environ:
+        return zenoh.open(config)
+    os.environ[RUNTIME_ENV] = SMALL_PROCESS_RUNTIME
+    try:
+        return zenoh.open(config)
+    finally:
+        del os.environ[RUNTIME_ENV]
+
+
+def open_router(endpoint: str) -> zenoh.Session:
+    """A router listening on ``endpoint`` only (Zenoh's own thread pools: it forwards for the whole team)."""
+    return open_session(make_config("router", listen=[endpoint]))
+
+
+def publisher(session: zenoh.Session, key: str):
+    """A publisher on ``key``: ``.put(payload)`` sends, ``.undeclare()`` ends it."""
+    return session.declare_publisher(key)
+
+
+def token(session: zenoh.Session, key: str):
+    """A liveliness token on ``key``: live until ``.undeclare()`` or until the session (or process) ends."""
+    return session.liveliness().declare_token(key)
+
+
+def keys_from_args(args) -> Keys:
+    return Keys(prefix=args.prefix, team=args.team)
+
+
+def free_loopback_endpoint() -> str:
+    """A TCP endpoint on a port of 127.0.0.1 that is free now (for an embedded router)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return f"tcp/127.0.0.1:{s.getsockname()[1]}"
