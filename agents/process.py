@@ -25,9 +25,9 @@ import numpy as np
 
 import transport
 from agents.core import MODES, Agent, AgentConfig
-from team_planner import coordination
-from team_planner.cli.bench import percentiles, warmed_up_s
+from team_planner import coordination, jit
 from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
+from team_planner.stats import percentiles
 
 MAX_WAIT_S = 0.1  # the longest nap between two looks at the clock (duration, stale stops)
 
@@ -95,6 +95,13 @@ def run(args) -> int:
     if args.json:
         print(json.dumps(summary))
     return 0
+
+
+def warmed_up_s() -> float:
+    """:func:`jit.warm_up` for the robust kernels (what agents run), timed: seconds."""
+    start = time.perf_counter()
+    jit.warm_up(paper=False)
+    return time.perf_counter() - start
 
 
 def _serve(session, agents: list[Agent], keys, args) -> dict:

@@ -8,7 +8,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from team_planner.cli.bench import machine_line
+from benchmarks.measure import machine_line
 from team_planner.generate import random_scenario
 from team_planner.grid import free_cells, grid_path
 from team_planner.robust import reachable_target

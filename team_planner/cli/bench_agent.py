@@ -15,9 +15,10 @@ import numpy as np
 
 from agents.core import Agent, AgentConfig, assign_team
 from agents.local import run_team
+from benchmarks.measure import print_rows
 from team_planner import jit
-from team_planner.cli.bench import percentiles, print_rows
 from team_planner.protocol import decode_world, encode
+from team_planner.stats import percentiles
 
 PARTS = (
     "decode",

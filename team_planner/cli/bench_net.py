@@ -31,8 +31,9 @@ import time
 import numpy as np
 
 import transport
-from team_planner.cli.bench import percentiles, print_rows, timings_us
+from benchmarks.measure import print_rows, timings_us
 from team_planner.protocol import Keys, RobotCommand, decode_command, decode_world, encode
+from team_planner.stats import percentiles
 from world_model.frames import world_state
 from world_model.process import MAX_RATE_HZ
 from world_model.scenarios import make_sim
@@ -251,7 +252,7 @@ def _reply_row(name: str, results: list[dict]) -> dict:
 
 def measure_reply(variant: str, messages: int, rate_hz: float) -> dict:
     """One run of the reply child in ``variant``: its CPU per message, the round trips seen from here."""
-    from team_planner.cli.bench import cpu_ticks, steal_percent
+    from benchmarks.measure import cpu_ticks, steal_percent
 
     world_key, command_key, alive_key = REPLY_KEYS
     payload, period = encode(full_world()), 1.0 / rate_hz

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from team_planner.cli.bench import machine_line
+from benchmarks.measure import machine_line
 from team_planner.planner import wrap_angle
 from team_planner.scenario import Scenario, parse_scenario, run, summarize
 

@@ -88,7 +88,6 @@ from pathlib import Path
 import numpy as np
 
 import transport
-from team_planner.cli.bench import percentiles
 from team_planner.protocol import (
     Event,
     Keys,
@@ -99,6 +98,7 @@ from team_planner.protocol import (
     decode_event,
     decode_world,
 )
+from team_planner.stats import percentiles
 
 APPLICATION_ID = "team-planner"
 FLUSH_S = 1.0  # wall time between column flushes: what a live viewer lags by, and a kill loses, at most

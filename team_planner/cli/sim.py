@@ -37,7 +37,7 @@ import numpy as np
 
 import transport
 from agents.core import MODES
-from team_planner.cli.bench import percentiles, warmed_up_s
+from agents.process import warmed_up_s
 from team_planner.protocol import (
     Keys,
     ProtocolError,
@@ -46,6 +46,7 @@ from team_planner.protocol import (
     decode_world,
     decode_world_head,
 )
+from team_planner.stats import percentiles
 
 START_TIMEOUT_S = 60.0  # agents on a loaded 2-core machine take a few seconds to import and connect
 STOP_GRACE_S = 5.0
@@ -425,7 +426,7 @@ def add_bench_parser(which) -> None:
 
 
 def run_bench(args) -> int:
-    from team_planner.cli.bench import print_rows
+    from benchmarks.measure import print_rows
 
     try:
         cases = [(int(n), float(r)) for n, r in (case.split("@") for case in args.cases.split(","))]
@@ -459,7 +460,7 @@ def run_bench(args) -> int:
 
 def _bench_row(robots: int, rate: float, per_process: int, planner: str, seconds: float) -> dict:
     """One team run: its latency, how many frames every agent answered, and the host's CPU steal meanwhile."""
-    from team_planner.cli.bench import cpu_ticks, steal_percent
+    from benchmarks.measure import cpu_ticks, steal_percent
 
     before = cpu_ticks()
     s = run_team(_bench_args(robots, rate, seconds, planner, per_process))
