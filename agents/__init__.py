@@ -1,1 +1,1 @@
-"""Planner agent processes, one per robot (built in a later issue)."""
+"""Planner agents: one robot's planner (:mod:`agents.core`, no I/O) and its process on Zenoh (:mod:`agents.process`)."""

@@ -1,5 +1,5 @@
 """The planner agent at unit level: the simulator and one Agent per robot in one process, no Zenoh
-(``agents.local.run_team``), so the outcome is deterministic."""
+(``team.local.run_team``), so the outcome is deterministic."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from agents.core import STOP_BALL_DISTANCE_M, STOP_SPEED_MPS, Agent, AgentConfig, predicted_pose
-from agents.local import run_team
+from team.local import run_team
 from team_planner.planner import wrap_angle
 from world_model.frames import world_state
 from world_model.scenarios import make_sim

@@ -151,7 +151,7 @@ def test_bench_team_prints_a_row_per_case():
 
 
 def test_a_busy_machine_gets_a_hint_not_a_failure():
-    from team_planner.cli.sim import short_of_cpu
+    from team.watch import short_of_cpu
 
     busy = {"died": [], "silent": [], "robots": 6, "rate_hz": 60.0, "commands_per_frame": 2.7}
     assert "45% of the frames" in short_of_cpu(busy) and "6 agents at 60 Hz" in short_of_cpu(busy)

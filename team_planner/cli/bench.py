@@ -25,13 +25,14 @@ def add_parser(commands) -> None:
     planner.add_argument("--seed", type=int, default=1, help="seed of the random obstacles and poses")
     planner.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
     planner.set_defaults(run=bench_planner)
-    from team_planner.cli import batch, bench_agent, bench_net, curvature, sim  # they build on these helpers
+    from benchmarks import team
+    from team_planner.cli import batch, bench_agent, bench_net, curvature
 
     batch.add_bench_parser(which)
     bench_agent.add_bench_parser(which)
     curvature.add_bench_parser(which)
     bench_net.add_bench_parser(which)
-    sim.add_bench_parser(which)
+    team.add_bench_parser(which)
 
 
 def bench_planner(args) -> int:

@@ -1,6 +1,6 @@
 """``team-planner bench agent``: where one agent's time per world frame goes, in one process.
 
-A seeded lockstep run of the team (``agents.local``) gives the frames; each robot's agent then
+A seeded lockstep run of the team (``team.local``) gives the frames; each robot's agent then
 answers them again from their wire bytes, timed part by part: strict decoding, the team
 assignment, the safety model (warm offset cache) and the whole ``on_world`` (assignment, model
 and the planner steps of one frame interval). No Zenoh here: ``bench team`` adds transport and
@@ -14,8 +14,8 @@ import time
 import numpy as np
 
 from agents.core import Agent, AgentConfig, assign_team
-from agents.local import run_team
 from benchmarks.measure import print_rows
+from team.local import run_team
 from team_planner import jit
 from team_planner.protocol import decode_world, encode
 from team_planner.stats import percentiles

@@ -1,0 +1,221 @@
+"""The whole team as separate processes on this host, over Zenoh: what ``team-planner sim`` runs.
+
+An embedded router on a free loopback port (or ``--connect`` to an existing one), one agent
+process per robot (or one per ``--agents-per-process`` robots: each robot keeps its own agent,
+token and publisher, the process receives and decodes each frame once), then the world model
+(started once every agent is live, so no frame goes unanswered for lack of a planner), and
+optionally the recorder. The numba kernels are compiled here first, so each agent only loads
+them from the on-disk cache. This process watches the team like any other subscriber: every
+second it prints the frame rate, commands per frame, the latency from a world frame's
+publication to the last agent's command for it, and the contacts; at the end a summary. An agent
+whose process exits or whose liveliness token vanishes is reported by robot. Ctrl-C or the end
+of the duration stops every child; children also get SIGTERM if this process dies, so none is
+left behind.
+
+Every child is a ``team-planner`` command (``python -m team_planner agent ...``, ``world-model``,
+``record``): this module imports none of their packages' processes, it starts them. What the
+watching sees and how it is summed up is :mod:`team.watch`.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import ctypes
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+
+import transport
+from agents.process import warmed_up_s
+from team.watch import CONTACT_KINDS, Watch, drain, progress_line, silent_robots
+from team_planner.protocol import Keys
+from team_planner.stats import percentiles
+
+START_TIMEOUT_S = 60.0  # agents on a loaded 2-core machine take a few seconds to import and connect
+STOP_GRACE_S = 5.0
+WATCH_PERIOD_S = 0.02  # the watcher's nap: samples carry their arrival time, so it need not poll fast
+PR_SET_PDEATHSIG = 1
+QUEUE_DEPTH = 4096  # world frames and events waiting for the watcher's loop (it drains every WATCH_PERIOD_S)
+LEFT_TEAM = "left the team (its liveliness token vanished)"
+
+
+def run_team(args, progress=None) -> dict:
+    """Start the team, watch it for ``args.duration`` of world time, stop it; the summary dict."""
+    begun = time.time()
+    keys = Keys(args.prefix, args.team)
+    per_process = getattr(args, "agents_per_process", 1)
+    if per_process < 1:
+        raise ValueError(f"--agents-per-process must be at least 1, got {per_process}")
+    timing = {"warm_up_s": warmed_up_s()}  # once here: the agents then load the kernels from the on-disk cache
+    router = None
+    endpoint = args.connect
+    if endpoint is None:
+        endpoint = transport.free_loopback_endpoint()
+        router = transport.open_router(endpoint)
+    children: dict[str, subprocess.Popen] = {}
+    hosts = agent_hosts(args.robots, per_process)
+    watch = Watch(args.robots)
+    died: list[str] = []
+    stop = transport.stop_event()
+    try:
+        # Zenoh's own thread pools, not a small process's (the embedded router's process has them anyway)
+        with transport.open_session(transport.make_config("peer", connect=[endpoint]), small=False) as session:
+            subs = _subscribe(session, keys)
+            alive = transport.AliveTracker(session, keys)
+            for name, robots in hosts.items():
+                argv = ["agent", *(a for i in robots for a in ("--robot", str(i))), "--planner", args.planner]
+                children[name] = _spawn(argv, endpoint, keys)
+            if getattr(args, "record", None):
+                children["recorder"] = _spawn(["record", "--out", args.record], endpoint, keys)
+            _wait_for_team(alive, args.robots, "recorder" in children, children, stop)
+            timing["team_ready_s"] = time.time() - begun
+            world_args = ["world-model", "--rate", str(args.rate), "--speed", str(args.speed)]
+            world_args += ["--duration", str(args.duration), "--robots", str(args.robots)]
+            world_args += ["--opponents", str(args.opponents), "--seed", str(args.seed), "--scenario", args.scenario]
+            world = children["world model"] = _spawn(world_args, endpoint, keys)
+            started = time.monotonic()
+            _watch(watch, subs, alive, (children, hosts), world, stop, progress, died)
+            wall = time.monotonic() - started
+    finally:
+        _stop_children(children)
+        if router is not None:
+            router.close()
+    if watch.first_answer_s is not None:
+        timing["first_command_s"] = watch.first_answer_s - begun
+    return _summary(watch, args, wall, died, children, {k: round(v, 3) for k, v in timing.items()})
+
+
+def agent_hosts(robots: int, per_process: int) -> dict[str, list[int]]:
+    """Agent process name -> the robots it hosts: ``per_process`` consecutive ids each ("agent 3", "agents 0-2")."""
+    groups = [list(range(first, min(first + per_process, robots))) for first in range(0, robots, per_process)]
+    return {(f"agent {g[0]}" if len(g) == 1 else f"agents {g[0]}-{g[-1]}"): g for g in groups}
+
+
+def _subscribe(session, keys: Keys) -> dict:
+    return {
+        "world": transport.Queued(session, keys.world, QUEUE_DEPTH),
+        "commands": transport.Stamped(session, keys.commands),  # the latency is measured at their arrival
+        "events": transport.Queued(session, keys.events, QUEUE_DEPTH),
+    }
+
+
+def _spawn(argv: list[str], endpoint: str, keys: Keys) -> subprocess.Popen:
+    command = [sys.executable, "-m", "team_planner", *argv, "--connect", endpoint]
+    command += ["--prefix", keys.prefix, "--team", keys.team]
+    log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (a file, not a pipe: a chatty child never blocks on it)
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=log, preexec_fn=_die_with_parent)
+    child.log = log
+    return child
+
+
+def last_words(child: subprocess.Popen, lines: int = 3) -> str:
+    """The end of a child's stderr (why it died)."""
+    child.log.seek(0)
+    return " | ".join(child.log.read().strip().splitlines()[-lines:])
+
+
+def _die_with_parent() -> None:
+    """In the child: SIGTERM when the parent dies, so no orphan outlives a killed ``sim``."""
+    with contextlib.suppress(OSError):
+        ctypes.CDLL("libc.so.6", use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGTERM)
+
+
+def _wait_for_team(alive, robots: int, recorder: bool, children, stop) -> None:
+    """Until every agent (and the recorder, if any) is live, so the first frames are all answered and recorded."""
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while len(alive.agents()) < robots or (recorder and not any(kind == "recorder" for kind, _ in alive.live)):
+        dead = [name for name, child in children.items() if child.poll() is not None]
+        if dead or stop.is_set() or time.monotonic() > deadline:
+            raise RuntimeError(f"agents did not start: {', '.join(dead) or 'timeout'}")
+        alive.poll()
+        time.sleep(0.01)
+
+
+def _watch(watch: Watch, subs, alive, team, world, stop, progress, died) -> None:
+    last_print = time.monotonic()
+    window_start = 0
+    exited: set[str] = set()
+    while world.poll() is None and not stop.is_set():
+        drain(watch, subs)
+        _casualties(watch, alive, team, world, exited, died)
+        if progress is not None and time.monotonic() - last_print >= 1.0:
+            frames = sorted(f for f in watch.published if f > window_start)
+            print(progress_line(watch, frames, time.monotonic() - last_print), file=progress, flush=True)
+            window_start = frames[-1] if frames else window_start
+            last_print = time.monotonic()
+        time.sleep(WATCH_PERIOD_S)
+    time.sleep(0.2)  # the last commands are on their way
+    drain(watch, subs)
+
+
+def _casualties(watch: Watch, alive, team, world, exited: set[str], died: list[str]) -> None:
+    """Record, by robot, agents whose process exited or whose liveliness token vanished."""
+    children, hosts = team
+    for name, child in children.items():
+        if child is world or name in exited or child.poll() is None:
+            continue
+        exited.add(name)
+        reason = f"exit {child.returncode}: {last_words(child)}"
+        if name not in hosts:
+            died.append(f"{name}: {reason}")
+        for robot in hosts.get(name, ()):
+            watch.lost[robot] = reason  # says more than the vanished token that may have come first
+    for kind, name, joined in alive.poll():
+        if kind != "agent" or not name.isdigit():
+            continue
+        robot = int(name)
+        if not joined:
+            watch.lost.setdefault(robot, LEFT_TEAM)
+        elif watch.lost.get(robot) == LEFT_TEAM:
+            del watch.lost[robot]
+            watch.rejoined += 1
+
+
+def _stop_children(children: dict[str, subprocess.Popen]) -> None:
+    for child in children.values():
+        if child.poll() is None:
+            child.send_signal(signal.SIGTERM)
+    deadline = time.monotonic() + STOP_GRACE_S
+    for child in children.values():
+        try:
+            child.wait(timeout=max(deadline - time.monotonic(), 0.1))
+        except subprocess.TimeoutExpired:
+            child.kill()
+            child.wait()
+
+
+def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timing: dict) -> dict:
+    frames = sorted(watch.published)
+    lat = watch.latencies_ms(frames)
+    answered_all = len(lat) / max(len(frames), 1)
+    per_frame = sum(len(watch.answers.get(f, ())) for f in frames) / max(len(frames), 1)
+    codes = {name: child.returncode for name, child in children.items()}
+    silent = silent_robots(watch, frames[-max(int(args.rate), 1) :], args.robots)  # over the last second
+    died = [f"agent {robot}: {why}" for robot, why in sorted(watch.lost.items())] + died
+    ok = not died and bool(frames) and not silent and codes.get("world model") == 0
+    if codes.get("world model") not in (0, None) and "world model" in children:
+        died.append(f"world model: exit {codes['world model']}: {last_words(children['world model'])}")
+    return {
+        "ok": ok,
+        "robots": args.robots,
+        "agents_per_process": getattr(args, "agents_per_process", 1),
+        "rate_hz": args.rate,
+        "frames": len(frames),
+        "wall_time_s": round(wall_s, 3),
+        "frames_answered_by_all": round(answered_all, 4),
+        "commands_per_frame": round(per_frame, 3),
+        "latency_ms": percentiles(lat, ("p50", "p99", "max"), 3),
+        "contacts": {k: watch.contacts.get(k, 0) for k in CONTACT_KINDS},
+        "stale_stops": watch.stale_stops,
+        "rejected": watch.rejected,
+        "died": died,
+        "silent": silent,
+        "rejoined": watch.rejoined,
+        "startup_s": timing,
+        "exit_codes": codes,
+        "distance_to_target_m": {
+            str(i): [round(first, 3), round(watch.gap_m(i) or 0.0, 3)] for i, first in sorted(watch.first_gap_m.items())
+        },
+    }

@@ -1,0 +1,154 @@
+"""What ``sim`` sees of the team, frame by frame, and the lines it prints about it.
+
+The watcher stays cheap, so it never limits the team: world frames and events wait in Zenoh's
+own queues (no Python on Zenoh's threads) and are read in its loop; only commands run a Python
+callback, for their arrival time. Of a world frame it reads only the frame number and the
+publication time, of a command the fields its summary shows (:func:`protocol.decode_world_head`,
+:func:`protocol.decode_command_head`); the newest world frame is decoded in full only when a robot's distance to
+its target is asked for. So it counts as rejected only samples whose type, version or those
+fields are wrong.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from team_planner.protocol import (
+    ProtocolError,
+    decode_command_head,
+    decode_event,
+    decode_world,
+    decode_world_head,
+)
+
+MIN_ANSWERED = 0.1  # of the last second's frames, per robot: fewer and the team has stopped hearing it
+CONTACT_KINDS = ("contact_robot_robot", "contact_robot_ball", "left_field", "defense_area")
+
+
+@dataclass
+class Watch:
+    """What this process sees of the team, frame by frame."""
+
+    robots: int
+    published: dict[int, float] = field(default_factory=dict)  # frame -> publish wall time
+    answers: dict[int, dict[int, float]] = field(default_factory=dict)  # frame -> robot -> receive time
+    last_world_payload: bytes | None = None  # decoded only when asked for (last_world)
+    _last_world: tuple = (None, None)  # (payload, its WorldState): the last one decoded
+    contacts: dict[str, int] = field(default_factory=dict)
+    rejected: int = 0
+    stale_stops: int = 0
+    first_gap_m: dict[int, float] = field(default_factory=dict)  # robot -> distance to its first target
+    target: dict[int, complex] = field(default_factory=dict)  # robot -> its latest target
+    lost: dict[int, str] = field(default_factory=dict)  # robot -> why its agent is gone
+    rejoined: int = 0  # tokens that vanished and came back (a link that timed out on a starved machine)
+    first_answer_s: float | None = None  # wall time of the first command for a world frame
+
+    def gap_m(self, robot_id: int) -> float | None:
+        """Distance from the robot (newest world frame) to its latest target, m."""
+        world = self.last_world()
+        me = next((r for r in world.robots if r.id == robot_id), None) if world is not None else None
+        if me is None or robot_id not in self.target:
+            return None
+        return abs(complex(me.x_m, me.y_m) - self.target[robot_id])
+
+    def last_world(self):
+        """The newest world frame in full, or None (none yet, or it does not decode)."""
+        payload = self.last_world_payload
+        if payload is not None and self._last_world[0] is not payload:
+            try:
+                self._last_world = (payload, decode_world(payload))
+            except ProtocolError:
+                self._last_world = (payload, None)
+        return self._last_world[1]
+
+    def latencies_ms(self, frames) -> np.ndarray:
+        """Publish-to-last-command latency of the frames every agent answered, ms."""
+        done = [f for f in frames if len(self.answers.get(f, ())) >= self.robots]
+        return np.array([1e3 * (max(self.answers[f].values()) - self.published[f]) for f in done])
+
+
+def drain(watch: Watch, subs) -> None:
+    """Take every sample that arrived."""
+    for _, payload, w in _decoded(subs["world"], decode_world_head, watch):
+        watch.published[w.frame] = w.publish_time_s
+        watch.last_world_payload = payload
+    for arrival, _, c in _decoded(subs["commands"], decode_command_head, watch):
+        if c.status == "STALE":
+            # a stop for want of frames carries the last frame's number but answers nothing: counted
+            # as an answer it would move that frame's latency to the stop's arrival (the last frame of
+            # every run, ~0.7 s late, once the world model had gone)
+            watch.stale_stops += c.frame > 0
+            continue
+        watch.answers.setdefault(c.frame, {}).setdefault(c.robot_id, arrival)  # the first answer counts
+        if c.frame > 0 and watch.first_answer_s is None:
+            watch.first_answer_s = arrival
+        if c.frame > 0:
+            watch.target[c.robot_id] = complex(c.target_x_m, c.target_y_m)
+            if c.robot_id not in watch.first_gap_m and (gap := watch.gap_m(c.robot_id)) is not None:
+                watch.first_gap_m[c.robot_id] = gap
+    for _, _, e in _decoded(subs["events"], decode_event, watch):
+        watch.contacts[e.kind] = watch.contacts.get(e.kind, 0) + 1
+
+
+def _decoded(inbox, decode, watch: Watch):
+    """``(arrival_s, payload, message)`` of each good sample in ``inbox``; bad ones are counted."""
+    for arrival, payload in inbox.drain():
+        try:
+            yield arrival, payload, decode(payload)
+        except ProtocolError:
+            watch.rejected += 1
+
+
+def progress_line(watch: Watch, frames: list[int], seconds: float) -> str:
+    answered = sum(len(watch.answers.get(f, ())) for f in frames)
+    lat = watch.latencies_ms(frames)
+    p50, p99 = (np.percentile(lat, 50), np.percentile(lat, 99)) if len(lat) else (float("nan"),) * 2
+    contacts = sum(v for k, v in watch.contacts.items() if k in CONTACT_KINDS)
+    return (
+        f"{len(frames) / seconds:6.1f} frames/s  {answered / max(len(frames), 1):4.1f} commands/frame  "
+        f"latency p50 {p50:5.2f} ms p99 {p99:5.2f} ms  contacts {contacts}"
+    )
+
+
+def silent_robots(watch: Watch, frames: list[int], robots: int) -> list[int]:
+    """Robots that answered fewer than :data:`MIN_ANSWERED` of ``frames``: the team stopped hearing them.
+
+    An agent short of CPU answers the newest frame it can and skips the others, so a share well
+    below 1 is a slow machine, not a dead agent; a robot with (almost) no commands is one.
+    """
+    counts = [sum(robot in watch.answers.get(f, ()) for f in frames) for robot in range(robots)]
+    return [robot for robot, n in enumerate(counts) if n < MIN_ANSWERED * len(frames)]
+
+
+def summary_line(s: dict) -> str:
+    lat = s["latency_ms"]
+    contacts = ", ".join(f"{k} {v}" for k, v in s["contacts"].items())
+    silent = ", ".join(map(str, s["silent"])) or "none"
+    verdict = (
+        "ok"
+        if s["ok"]
+        else f"FAILED (died: {', '.join(s['died']) or 'none'}; silent robots: {silent}; exit codes {s['exit_codes']})"
+    )
+    layout = f" in {-(-s['robots'] // s['agents_per_process'])} processes" if s["agents_per_process"] > 1 else ""
+    start = s["startup_s"]
+    first = f", first command {start['first_command_s']:.1f} s after start" if "first_command_s" in start else ""
+    return (
+        f"sim: {s['robots']} agents{layout}, {s['frames']} frames in {s['wall_time_s']:.1f} s{first}, "
+        f"{100 * s['frames_answered_by_all']:.1f}% answered by every agent, "
+        f"{s['commands_per_frame']:.2f} commands/frame, "
+        f"latency p50 {lat['p50']} ms p99 {lat['p99']} ms max {lat['max']} ms; contacts: {contacts}; {verdict}"
+    )
+
+
+def short_of_cpu(s: dict) -> str | None:
+    """A hint when the agents skipped many frames though none died: the machine is short of CPU."""
+    if s["died"] or s["silent"] or s["commands_per_frame"] >= 0.9 * s["robots"]:
+        return None
+    share = s["commands_per_frame"] / s["robots"]
+    return (
+        f"note: each agent answered {100 * share:.0f}% of the frames on average (it takes the newest and "
+        f"skips the rest when it falls behind): this machine is short of CPU for {s['robots']} agents at "
+        f"{s['rate_hz']:g} Hz; fewer robots or a lower --rate keep up (README, Benchmarks: The team)"
+    )
