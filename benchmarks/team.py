@@ -16,18 +16,6 @@ from team.processes import run_team
 BENCH_CASES = ((6, 60.0), (6, 128.0), (11, 60.0), (11, 128.0))
 
 
-def add_bench_parser(which) -> None:
-    p = which.add_parser("team", help="frame-to-last-command latency of the whole team, separate processes")
-    p.add_argument("--seconds", type=float, default=10.0, help="world time per case, s (default 10)")
-    p.add_argument("--cases", default=",".join(f"{n}@{r:g}" for n, r in BENCH_CASES), help="AGENTS@HZ list")
-    p.add_argument("--agents-per-process", default="1", metavar="K,...", help="layouts to run each case in: robots "
-                   "per agent process, comma-separated (default 1: a process per robot)")  # fmt: skip
-    p.add_argument("--planner", default="robust", metavar="MODE,...", help="the agents' planners, comma-separated, "
-                   f"side by side in each case and layout ({', '.join(MODES)}; none: the transport floor)")  # fmt: skip
-    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
-    p.set_defaults(run=run_bench)
-
-
 def run_bench(args) -> int:
     try:
         cases = [(int(n), float(r)) for n, r in (case.split("@") for case in args.cases.split(","))]

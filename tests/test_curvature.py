@@ -6,14 +6,14 @@ paper's faithful mode; the last test drives ``team-planner bench curvature --qui
 
 from __future__ import annotations
 
-import argparse
 import itertools
 import json
 
 import numpy as np
 import pytest
 
-from team_planner.cli import curvature
+from benchmarks import curvature
+from team_planner.cli import build_parser
 from team_planner.obstacles import EMPTY
 from team_planner.planner import FlowParams, step
 from team_planner.scenario import parse_scenario, run
@@ -125,9 +125,7 @@ def test_free_space_step_matches_the_exact_formula_and_its_bound():
 
 
 def test_bench_curvature_quick_prints_tables_and_one_json_line(capsys):
-    parser = argparse.ArgumentParser()
-    curvature.add_bench_parser(parser.add_subparsers(dest="bench", required=True))
-    args = parser.parse_args(["curvature", "--quick", "--json", "--jobs", "1"])
+    args = build_parser().parse_args(["bench", "curvature", "--quick", "--json", "--jobs", "1"])
     assert args.run(args) == 0
     out = capsys.readouterr().out.strip().splitlines()
     assert any(line.startswith("Qs/Qe x rate: max yaw rate") for line in out)

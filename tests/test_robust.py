@@ -321,7 +321,7 @@ def test_skipping_the_region_brake_far_from_limits_changes_nothing(monkeypatch):
 def test_a_robot_pushed_into_overlapping_shapes_leaves_through_the_others(index):
     """Batch scenarios (seed 1) that start in contact where the way out crosses a neighbouring
     shape: refusing every step into another shape left the robot stuck inside for good."""
-    from team_planner.cli.batch import evaluate
+    from benchmarks.batch import evaluate
 
     metrics = evaluate(1, index, ("robust",))["robust"]
     assert metrics["started_in_contact"] and metrics["reached"]

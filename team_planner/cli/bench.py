@@ -1,133 +1,81 @@
-"""``team-planner bench planner``: median compute time of planner steps on this machine."""
+"""``team-planner bench WHAT``: every benchmark's options, each dispatched to its module in :mod:`benchmarks`."""
 
 from __future__ import annotations
 
-import numpy as np
-
-from benchmarks.measure import print_rows, timings_us
-from team_planner import jit, jit_paper
-from team_planner.generate import random_obstacles, random_points
-from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, Obstacles, circles
-from team_planner.planner import FlowParams, step, team_step
-from team_planner.robust import RobustParams, compiled_step, initial_state, obstacle_sets, safety_model
-from team_planner.robust import step as robust_step
-
-OBSTACLE_COUNTS = (1, 8, 32, 128)
-TEAM_SIZE = 11
-TEAM_OBSTACLES = 32
+from agents.core import MODES
+from benchmarks import agent, batch, curvature, net, planner, team
 
 
 def add_parser(commands) -> None:
     p = commands.add_parser("bench", help="benchmarks that print their measured figures")
     which = p.add_subparsers(dest="bench", required=True, metavar="WHAT")
-    planner = which.add_parser("planner", help="median microseconds per planner step")
-    planner.add_argument("--calls", type=int, default=2000, help="timed calls per row (default 2000)")
-    planner.add_argument("--seed", type=int, default=1, help="seed of the random obstacles and poses")
-    planner.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
-    planner.set_defaults(run=bench_planner)
-    from benchmarks import team
-    from team_planner.cli import batch, bench_agent, bench_net, curvature
-
-    batch.add_bench_parser(which)
-    bench_agent.add_bench_parser(which)
-    curvature.add_bench_parser(which)
-    bench_net.add_bench_parser(which)
-    team.add_bench_parser(which)
+    for add in (_planner, _batch, _agent, _curvature, _wire, _team):  # the order of `bench --help`
+        add(which)
 
 
-def bench_planner(args) -> int:
-    jit.warm_up()  # no compilation inside a row
-    rng = np.random.default_rng(args.seed)
-    params = FlowParams()
-    rows = [_single_row(rng, params, m, args.calls) for m in OBSTACLE_COUNTS]
-    rows += _team_rows(rng, params, max(args.calls // 4, 50))
-    rows += [_robust_row(rng, m, args.calls) for m in OBSTACLE_COUNTS]
-    rows.append(_robust_team_row(rng, max(args.calls // 4, 50)))
-    print_rows(
-        f"{'case':<22} {'call':<30} {'us/call':>9} {'us/robot':>9} {'numpy us/call':>14}",
-        rows,
-        lambda r: (
-            f"{r['case']:<22} {r['call']:<30} {r['median_us_per_call']:>9.1f} {r['median_us_per_robot']:>9.1f} "
-            + ("" if r["numpy_us_per_call"] is None else f"{r['numpy_us_per_call']:>14.1f}")
-        ),
-        args.json,
-    )
-    return 0
+def _planner(which) -> None:
+    p = which.add_parser("planner", help="median microseconds per planner step")
+    p.add_argument("--calls", type=int, default=2000, help="timed calls per row (default 2000)")
+    p.add_argument("--seed", type=int, default=1, help="seed of the random obstacles and poses")
+    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    p.set_defaults(run=planner.bench_planner)
 
 
-def _row(case: str, call: str, us: float, robots: int, numpy_us: float | None = None) -> dict:
-    """One row: the compiled call's median and, beside it, the numpy reference's."""
-    return {
-        "case": case,
-        "call": call,
-        "median_us_per_call": us,
-        "median_us_per_robot": us / robots,
-        "numpy_us_per_call": numpy_us,
-    }
+def _batch(which) -> None:
+    p = which.add_parser("batch", help="paper vs robust mode over random Division A scenarios")
+    p.add_argument("--count", type=int, default=1000, help="scenarios (default 1000)")
+    p.add_argument("--seed", type=int, default=1, help="batch seed (scenario i uses [seed, i])")
+    p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--json", action="store_true", help="also print the summary as one JSON object")
+    p.set_defaults(run=batch.main)
 
 
-def _single_row(rng, params, m: int, calls: int) -> dict:
-    """One robot among ``m`` random inflated obstacles, a fresh random pose each call."""
-    obstacles = _inflated(random_obstacles(rng, m))
-    z, target = random_points(rng, calls), random_points(rng, calls)
-    theta = rng.uniform(-np.pi, np.pi, calls)
-    fast = _median_us(lambda i: jit_paper.step(z[i], theta[i], target[i], obstacles, params), calls)
-    reference = _median_us(lambda i: step(z[i], theta[i], target[i], obstacles, params), calls)
-    return _row(f"1 robot, M = {m}", "paper step", fast, 1, reference)
+def _agent(which) -> None:
+    p = which.add_parser("agent", help="one agent's compute per world frame, part by part, in one process")
+    p.add_argument("--robots", type=int, default=6, help="our robots (default 6)")
+    p.add_argument("--opponents", type=int, default=6, help="opponents (default 6)")
+    p.add_argument("--rate", type=float, default=60.0, help="world frames per second (default 60)")
+    p.add_argument("--seconds", type=float, default=5.0, help="world time of the run (default 5)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the kickoff run (default 0)")
+    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    p.set_defaults(run=agent.run_bench)
 
 
-def _team_rows(rng, params, calls):
-    """A team among 32 obstacles: one batched call against a plain loop of per-robot calls."""
-    static = _inflated(random_obstacles(rng, TEAM_OBSTACLES))
-    z = random_points(rng, (calls, TEAM_SIZE))
-    target = random_points(rng, (calls, TEAM_SIZE))
-    theta = rng.uniform(-np.pi, np.pi, (calls, TEAM_SIZE))
-    radius = DEFAULT_ROBOT_RADIUS_M
-
-    def looped(i):
-        for k in range(TEAM_SIZE):
-            others = circles(np.delete(z[i], k), 2 * radius)
-            step(z[i, k], theta[i, k], target[i, k], Obstacles.concat(static, others), params)
-
-    case = f"{TEAM_SIZE} robots, M = {TEAM_OBSTACLES}"
-    fast = _median_us(lambda i: jit_paper.team_step(z[i], theta[i], target[i], static, radius, params), calls)
-    batched = _median_us(lambda i: team_step(z[i], theta[i], target[i], static, radius, params), calls)
-    return [
-        _row(case, "paper team_step (one call)", fast, TEAM_SIZE, batched),
-        _row(case, "numpy step per robot (loop)", _median_us(looped, calls), TEAM_SIZE),
-    ]
+def _curvature(which) -> None:
+    p = which.add_parser("curvature", help="max yaw rate and min turning radius against Qs/Qe, d, V and h")
+    p.add_argument("--quick", action="store_true", help="1 m scenarios and a smaller grid (a few seconds)")
+    p.add_argument("--json", action="store_true", help="also print the tables as one JSON object (last line)")
+    p.add_argument("--all-runs", action="store_true", help="with --json, include every run's measurements")
+    p.add_argument("--jobs", type=int, default=0, help="worker processes (default: the CPU count, at most 8)")
+    p.set_defaults(run=curvature.main)
 
 
-def _robust_row(rng, m: int, calls: int) -> dict:
-    """One robust step of one robot among ``m`` random obstacles (shapes built beforehand)."""
-    params = RobustParams()
-    model = safety_model(random_obstacles(rng, m), DEFAULT_ROBOT_RADIUS_M, params.margin_m)
-    z, goal = random_points(rng, calls), random_points(rng, calls)
-    theta = rng.uniform(-np.pi, np.pi, calls)
-    states = [initial_state(z[i], theta[i], 2.0) for i in range(calls)]
-    sets = model.static_sets
-    fast = _median_us(lambda i: compiled_step(states[i], goal[i : i + 1], sets, model, params), calls)
-    reference = _median_us(lambda i: robust_step(states[i], goal[i : i + 1], sets, model, params), calls)
-    return _row(f"1 robot, M = {m}", "robust step", fast, 1, reference)
+def _wire(which) -> None:
+    """``protocol``, ``zenoh`` and ``reply``: what the wire costs (:mod:`benchmarks.net`)."""
+    p = which.add_parser("protocol", help="encode/decode time and size of a world frame and a command")
+    p.add_argument("--calls", type=int, default=2000, help="timed calls per row (default 2000)")
+    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    p.set_defaults(run=net.bench_protocol)
+    z = which.add_parser("zenoh", help="publish-to-receive latency of world frames between two processes")
+    z.add_argument("--seconds", type=float, default=5.0, help="world-model run time per rate, s (default 5)")
+    z.add_argument("--rates", default="60,128", help="comma-separated frame rates, Hz (default 60,128)")
+    z.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    z.set_defaults(run=net.bench_zenoh)
+    r = which.add_parser("reply", help="CPU per message of a process that receives a world frame and replies")
+    r.add_argument("--messages", type=int, default=1000, help="timed frames per run, 1..10000 (default 1000)")
+    r.add_argument("--rate", type=float, default=128.0, help="frames per second, at most 128 (default 128)")
+    r.add_argument("--repeats", type=int, default=3, help="runs of each variant, taking turns (default 3)")
+    r.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    r.set_defaults(run=net.bench_reply)
 
 
-def _robust_team_row(rng, calls: int) -> dict:
-    """A robust step of 11 robots among 32 obstacles in one call, teammates as circles."""
-    params = RobustParams()
-    model = safety_model(random_obstacles(rng, TEAM_OBSTACLES), DEFAULT_ROBOT_RADIUS_M, params.margin_m)
-    z = random_points(rng, (calls, TEAM_SIZE))
-    goal = random_points(rng, (calls, TEAM_SIZE))
-    theta = rng.uniform(-np.pi, np.pi, (calls, TEAM_SIZE))
-    states = [initial_state(z[i], theta[i], 2.0) for i in range(calls)]
-    sets = [obstacle_sets(model, z[i]) for i in range(calls)]
-    fast = _median_us(lambda i: compiled_step(states[i], goal[i], sets[i], model, params), calls)
-    reference = _median_us(lambda i: robust_step(states[i], goal[i], sets[i], model, params), calls)
-    return _row(f"{TEAM_SIZE} robots, M = {TEAM_OBSTACLES}", "robust step (one call)", fast, TEAM_SIZE, reference)
-
-
-def _inflated(obstacles: Obstacles) -> Obstacles:
-    return obstacles.inflated(DEFAULT_ROBOT_RADIUS_M)
-
-
-def _median_us(call, count: int) -> float:
-    return float(np.median(timings_us(call, count)))
+def _team(which) -> None:
+    p = which.add_parser("team", help="frame-to-last-command latency of the whole team, separate processes")
+    p.add_argument("--seconds", type=float, default=10.0, help="world time per case, s (default 10)")
+    p.add_argument("--cases", default=",".join(f"{n}@{r:g}" for n, r in team.BENCH_CASES), help="AGENTS@HZ list")
+    p.add_argument("--agents-per-process", default="1", metavar="K,...", help="layouts to run each case in: robots "
+                   "per agent process, comma-separated (default 1: a process per robot)")  # fmt: skip
+    p.add_argument("--planner", default="robust", metavar="MODE,...", help="the agents' planners, comma-separated, "
+                   f"side by side in each case and layout ({', '.join(MODES)}; none: the transport floor)")  # fmt: skip
+    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    p.set_defaults(run=team.run_bench)

@@ -15,15 +15,6 @@ from team_planner.robust import reachable_target
 from team_planner.scenario import MODES, parse_scenario, run, summarize
 
 
-def add_bench_parser(which) -> None:
-    p = which.add_parser("batch", help="paper vs robust mode over random Division A scenarios")
-    p.add_argument("--count", type=int, default=1000, help="scenarios (default 1000)")
-    p.add_argument("--seed", type=int, default=1, help="batch seed (scenario i uses [seed, i])")
-    p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
-    p.add_argument("--json", action="store_true", help="also print the summary as one JSON object")
-    p.set_defaults(run=main)
-
-
 def scenario_dict(seed: int, index: int) -> dict:
     """Scenario ``index`` of batch ``seed``: reproducible on its own, in any order."""
     return random_scenario(np.random.default_rng([seed, index]), f"random-{seed}-{index}")

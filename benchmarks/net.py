@@ -53,24 +53,6 @@ REPLY_VARIANTS = {
 }
 
 
-def add_bench_parser(which) -> None:
-    p = which.add_parser("protocol", help="encode/decode time and size of a world frame and a command")
-    p.add_argument("--calls", type=int, default=2000, help="timed calls per row (default 2000)")
-    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
-    p.set_defaults(run=bench_protocol)
-    z = which.add_parser("zenoh", help="publish-to-receive latency of world frames between two processes")
-    z.add_argument("--seconds", type=float, default=5.0, help="world-model run time per rate, s (default 5)")
-    z.add_argument("--rates", default="60,128", help="comma-separated frame rates, Hz (default 60,128)")
-    z.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
-    z.set_defaults(run=bench_zenoh)
-    r = which.add_parser("reply", help="CPU per message of a process that receives a world frame and replies")
-    r.add_argument("--messages", type=int, default=1000, help="timed frames per run, 1..10000 (default 1000)")
-    r.add_argument("--rate", type=float, default=128.0, help="frames per second, at most 128 (default 128)")
-    r.add_argument("--repeats", type=int, default=3, help="runs of each variant, taking turns (default 3)")
-    r.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
-    r.set_defaults(run=bench_reply)
-
-
 def full_world():
     """A Division A world frame: 11 of ours driving, 11 opponents crossing with their swept ellipses, the ball."""
     sim = make_sim("crossing", robots=TEAM_SIZE, opponents=TEAM_SIZE, seed=0)
@@ -286,7 +268,7 @@ def measure_reply(variant: str, messages: int, rate_hz: float) -> dict:
 
 def _start_reply_child(variant: str, endpoint: str, messages: int) -> subprocess.Popen:
     runtime, _, _ = REPLY_VARIANTS[variant]
-    code = "import sys; from team_planner.cli.bench_net import reply_child; reply_child(*sys.argv[1:])"
+    code = "import sys; from benchmarks.net import reply_child; reply_child(*sys.argv[1:])"
     env = {**os.environ, transport.RUNTIME_ENV: runtime}
     return subprocess.Popen([sys.executable, "-c", code, variant, endpoint, str(messages)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip

@@ -610,13 +610,3 @@ def _plain(value):
     if isinstance(value, float) and not math.isfinite(value):
         return None
     return value
-
-
-def add_bench_parser(which) -> None:
-    """Register ``curvature`` on the ``bench`` command's subparsers object (``which`` in cli/bench.py)."""
-    p = which.add_parser("curvature", help="max yaw rate and min turning radius against Qs/Qe, d, V and h")
-    p.add_argument("--quick", action="store_true", help="1 m scenarios and a smaller grid (a few seconds)")
-    p.add_argument("--json", action="store_true", help="also print the tables as one JSON object (last line)")
-    p.add_argument("--all-runs", action="store_true", help="with --json, include every run's measurements")
-    p.add_argument("--jobs", type=int, default=0, help="worker processes (default: the CPU count, at most 8)")
-    p.set_defaults(run=main)

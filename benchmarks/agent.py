@@ -32,17 +32,6 @@ PARTS = (
 )
 
 
-def add_bench_parser(which) -> None:
-    p = which.add_parser("agent", help="one agent's compute per world frame, part by part, in one process")
-    p.add_argument("--robots", type=int, default=6, help="our robots (default 6)")
-    p.add_argument("--opponents", type=int, default=6, help="opponents (default 6)")
-    p.add_argument("--rate", type=float, default=60.0, help="world frames per second (default 60)")
-    p.add_argument("--seconds", type=float, default=5.0, help="world time of the run (default 5)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the kickoff run (default 0)")
-    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
-    p.set_defaults(run=run_bench)
-
-
 def run_bench(args) -> int:
     jit.warm_up()  # as an agent process does before it declares itself alive
     _, log = run_team(args.robots, args.opponents, args.seed, args.rate, args.seconds)

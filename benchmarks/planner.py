@@ -1,0 +1,115 @@
+"""``team-planner bench planner``: median compute time of planner steps on this machine."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from benchmarks.measure import print_rows, timings_us
+from team_planner import jit, jit_paper
+from team_planner.generate import random_obstacles, random_points
+from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, Obstacles, circles
+from team_planner.planner import FlowParams, step, team_step
+from team_planner.robust import RobustParams, compiled_step, initial_state, obstacle_sets, safety_model
+from team_planner.robust import step as robust_step
+
+OBSTACLE_COUNTS = (1, 8, 32, 128)
+TEAM_SIZE = 11
+TEAM_OBSTACLES = 32
+
+
+def bench_planner(args) -> int:
+    jit.warm_up()  # no compilation inside a row
+    rng = np.random.default_rng(args.seed)
+    params = FlowParams()
+    rows = [_single_row(rng, params, m, args.calls) for m in OBSTACLE_COUNTS]
+    rows += _team_rows(rng, params, max(args.calls // 4, 50))
+    rows += [_robust_row(rng, m, args.calls) for m in OBSTACLE_COUNTS]
+    rows.append(_robust_team_row(rng, max(args.calls // 4, 50)))
+    print_rows(
+        f"{'case':<22} {'call':<30} {'us/call':>9} {'us/robot':>9} {'numpy us/call':>14}",
+        rows,
+        lambda r: (
+            f"{r['case']:<22} {r['call']:<30} {r['median_us_per_call']:>9.1f} {r['median_us_per_robot']:>9.1f} "
+            + ("" if r["numpy_us_per_call"] is None else f"{r['numpy_us_per_call']:>14.1f}")
+        ),
+        args.json,
+    )
+    return 0
+
+
+def _row(case: str, call: str, us: float, robots: int, numpy_us: float | None = None) -> dict:
+    """One row: the compiled call's median and, beside it, the numpy reference's."""
+    return {
+        "case": case,
+        "call": call,
+        "median_us_per_call": us,
+        "median_us_per_robot": us / robots,
+        "numpy_us_per_call": numpy_us,
+    }
+
+
+def _single_row(rng, params, m: int, calls: int) -> dict:
+    """One robot among ``m`` random inflated obstacles, a fresh random pose each call."""
+    obstacles = _inflated(random_obstacles(rng, m))
+    z, target = random_points(rng, calls), random_points(rng, calls)
+    theta = rng.uniform(-np.pi, np.pi, calls)
+    fast = _median_us(lambda i: jit_paper.step(z[i], theta[i], target[i], obstacles, params), calls)
+    reference = _median_us(lambda i: step(z[i], theta[i], target[i], obstacles, params), calls)
+    return _row(f"1 robot, M = {m}", "paper step", fast, 1, reference)
+
+
+def _team_rows(rng, params, calls):
+    """A team among 32 obstacles: one batched call against a plain loop of per-robot calls."""
+    static = _inflated(random_obstacles(rng, TEAM_OBSTACLES))
+    z = random_points(rng, (calls, TEAM_SIZE))
+    target = random_points(rng, (calls, TEAM_SIZE))
+    theta = rng.uniform(-np.pi, np.pi, (calls, TEAM_SIZE))
+    radius = DEFAULT_ROBOT_RADIUS_M
+
+    def looped(i):
+        for k in range(TEAM_SIZE):
+            others = circles(np.delete(z[i], k), 2 * radius)
+            step(z[i, k], theta[i, k], target[i, k], Obstacles.concat(static, others), params)
+
+    case = f"{TEAM_SIZE} robots, M = {TEAM_OBSTACLES}"
+    fast = _median_us(lambda i: jit_paper.team_step(z[i], theta[i], target[i], static, radius, params), calls)
+    batched = _median_us(lambda i: team_step(z[i], theta[i], target[i], static, radius, params), calls)
+    return [
+        _row(case, "paper team_step (one call)", fast, TEAM_SIZE, batched),
+        _row(case, "numpy step per robot (loop)", _median_us(looped, calls), TEAM_SIZE),
+    ]
+
+
+def _robust_row(rng, m: int, calls: int) -> dict:
+    """One robust step of one robot among ``m`` random obstacles (shapes built beforehand)."""
+    params = RobustParams()
+    model = safety_model(random_obstacles(rng, m), DEFAULT_ROBOT_RADIUS_M, params.margin_m)
+    z, goal = random_points(rng, calls), random_points(rng, calls)
+    theta = rng.uniform(-np.pi, np.pi, calls)
+    states = [initial_state(z[i], theta[i], 2.0) for i in range(calls)]
+    sets = model.static_sets
+    fast = _median_us(lambda i: compiled_step(states[i], goal[i : i + 1], sets, model, params), calls)
+    reference = _median_us(lambda i: robust_step(states[i], goal[i : i + 1], sets, model, params), calls)
+    return _row(f"1 robot, M = {m}", "robust step", fast, 1, reference)
+
+
+def _robust_team_row(rng, calls: int) -> dict:
+    """A robust step of 11 robots among 32 obstacles in one call, teammates as circles."""
+    params = RobustParams()
+    model = safety_model(random_obstacles(rng, TEAM_OBSTACLES), DEFAULT_ROBOT_RADIUS_M, params.margin_m)
+    z = random_points(rng, (calls, TEAM_SIZE))
+    goal = random_points(rng, (calls, TEAM_SIZE))
+    theta = rng.uniform(-np.pi, np.pi, (calls, TEAM_SIZE))
+    states = [initial_state(z[i], theta[i], 2.0) for i in range(calls)]
+    sets = [obstacle_sets(model, z[i]) for i in range(calls)]
+    fast = _median_us(lambda i: compiled_step(states[i], goal[i], sets[i], model, params), calls)
+    reference = _median_us(lambda i: robust_step(states[i], goal[i], sets[i], model, params), calls)
+    return _row(f"{TEAM_SIZE} robots, M = {TEAM_OBSTACLES}", "robust step (one call)", fast, TEAM_SIZE, reference)
+
+
+def _inflated(obstacles: Obstacles) -> Obstacles:
+    return obstacles.inflated(DEFAULT_ROBOT_RADIUS_M)
+
+
+def _median_us(call, count: int) -> float:
+    return float(np.median(timings_us(call, count)))
