@@ -29,8 +29,8 @@ import time
 
 import transport
 from agents.process import warmed_up_s
-from team.watch import CONTACT_KINDS, Watch, drain, progress_line, silent_robots
-from team_planner.protocol import Keys
+from team.watch import Watch, drain, progress_line, silent_robots
+from team_planner.protocol import CONTACT_KINDS, Keys
 from team_planner.stats import percentiles
 
 START_TIMEOUT_S = 60.0  # agents on a loaded 2-core machine take a few seconds to import and connect

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from team_planner.protocol import (
+    CONTACT_KINDS,
     ProtocolError,
     decode_command_head,
     decode_event,
@@ -24,7 +25,6 @@ from team_planner.protocol import (
 )
 
 MIN_ANSWERED = 0.1  # of the last second's frames, per robot: fewer and the team has stopped hearing it
-CONTACT_KINDS = ("contact_robot_robot", "contact_robot_ball", "left_field", "defense_area")
 
 
 @dataclass

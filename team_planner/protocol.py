@@ -33,11 +33,10 @@ MAX_FRAME = 2**63 - 1  # fits a signed 64-bit integer in every client language
 TEAMS = ("blue", "yellow")
 GAME_STATES = ("RUNNING", "STOP", "HALT")
 STATUSES = ("OK", "STOPPED", "STALE", "ESCAPING", "DETOUR", "ARRIVED", "HALT")
+# what the world model detects; the other kinds are the processes' own reports
+CONTACT_KINDS = ("contact_robot_robot", "contact_robot_ball", "left_field", "defense_area")
 EVENT_KINDS = (
-    "contact_robot_robot",
-    "contact_robot_ball",
-    "left_field",
-    "defense_area",
+    *CONTACT_KINDS,
     "agent_joined",
     "agent_left",
     "stale_world",

@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, settings
 
+from tests.rerun_fixtures import quiet  # noqa: F401 (Rerun's analytics off, for the recorder's tests)
 from tests.zenoh_fixtures import processes, router  # noqa: F401 (fixtures for the process-level tests)
 
 settings.register_profile(

@@ -1,0 +1,128 @@
+"""The shapes the recorder draws, in the SSL field's frame (m): numpy, no Rerun.
+
+The field's markings, the opponents' ellipses, a command's unicycle arc, each robot's clearance,
+and the planner's flow among the obstacles an agent sees (:func:`flow_path`, :func:`flow_field`):
+drawn from the agent's own safety model (:meth:`agents.core.Agent.safety_model`), so the picture
+is what the planner avoids.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from recorder.layout import ELLIPSE_POINTS, FLOW_GRID, FLOW_SPAN_M, GOAL_DEPTH_M, PATH_LENGTH_M, PATH_STEP_M
+from team_planner.protocol import WorldState
+
+
+def unicycle_arcs(rows: np.ndarray, horizon_s: float, points: int) -> np.ndarray:
+    """The path of a unicycle holding (v, w) for ``horizon_s`` from each pose, (R, points, 2).
+
+    ``rows``: (R, 5) of ``x, y, theta, forward speed v, yaw rate w``; closed form, straight where
+    ``|w|`` is tiny.
+    """
+    x, y, th, v, w = (rows[:, i : i + 1] for i in range(5))
+    t = np.linspace(0.0, horizon_s, points)[None, :]
+    turning = np.abs(w) > 1e-9
+    w_safe = np.where(turning, w, 1.0)
+    heading = th + w * t
+    dx = np.where(turning, v / w_safe * (np.sin(heading) - np.sin(th)), v * t * np.cos(th))
+    dy = np.where(turning, -v / w_safe * (np.cos(heading) - np.cos(th)), v * t * np.sin(th))
+    return np.stack([x + dx, y + dy], axis=-1)
+
+
+def clearance(ours: np.ndarray, theirs: np.ndarray, radius_m: float) -> np.ndarray:
+    """Per robot of ours, centre distance to the nearest other robot (either team) minus both radii."""
+    others = np.concatenate([ours, theirs])
+    if len(others) < 2 or not len(ours):
+        return np.full(len(ours), np.inf)
+    d = np.hypot(ours[:, None, 0] - others[None, :, 0], ours[:, None, 1] - others[None, :, 1])
+    d[np.arange(len(ours)), np.arange(len(ours))] = np.inf
+    return d.min(axis=1) - 2.0 * radius_m
+
+
+def ellipse(s, n: int = ELLIPSE_POINTS) -> np.ndarray:
+    u = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    px, py = s.a_m * np.cos(u), s.b_m * np.sin(u)
+    c, sn = math.cos(s.angle_rad), math.sin(s.angle_rad)
+    return np.stack([s.cx_m + c * px - sn * py, s.cy_m + sn * px + c * py], axis=1)
+
+
+def rect(x0, x1, y0, y1):
+    return [(x0, y0), (x1, y0), (x1, y1), (x0, y1), (x0, y0)]
+
+
+def circle(cx, cy, r, n: int = 48):
+    u = np.linspace(0.0, 2.0 * np.pi, n + 1)
+    return np.stack([cx + r * np.cos(u), cy + r * np.sin(u)], axis=1)
+
+
+def goal(x, side, half_w):
+    back = x + side * GOAL_DEPTH_M
+    return [(x, -half_w), (back, -half_w), (back, half_w), (x, half_w)]
+
+
+def plate_segments(plates) -> list:
+    """Each plate (b = 0 ellipse) of an obstacle set as its two end points."""
+    ends = np.stack([plates.center - plates.a_m * plates.turn, plates.center + plates.a_m * plates.turn], axis=-1)
+    return [[(p.real, p.imag) for p in seg] for seg in ends.reshape(-1, 2)]
+
+
+def flow_sets(w: WorldState, robot_id: int, role, agents: dict):
+    """The robust planner's obstacle sets for ``robot_id`` in frame ``w``, and its params: the
+    agent's own (:meth:`agents.core.Agent.safety_model`), from an Agent kept per robot in ``agents``."""
+    from agents.core import Agent, AgentConfig
+
+    agent = agents.setdefault(robot_id, Agent(AgentConfig(robot_id)))
+    return agent.safety_model(w, role).static_sets, agent.config.params
+
+
+def flow_path(w: WorldState, robot_id: int, pose, target: complex, role, agents: dict):
+    """Points (K, 2) of the path the flow leads the robot along from ``pose``: steps of
+    :data:`PATH_STEP_M` in the flow's direction (following source included) for up to
+    :data:`PATH_LENGTH_M` or to the target. The flow alone: the robust mode's braking, escapes
+    and detours are not in it.
+    """
+    from team_planner.kernel import flow
+
+    sets, params = flow_sets(w, robot_id, role, agents)
+    z, heading = complex(pose[0], pose[1]), complex(math.cos(pose[2]), math.sin(pose[2]))
+    points = [z]
+    with np.errstate(all="ignore"):  # a singular point ends the path
+        for _ in range(int(PATH_LENGTH_M / PATH_STEP_M)):
+            if abs(target - z) <= PATH_STEP_M:
+                points.append(target)
+                break
+            v = flow(np.array([z]), np.array([heading]), np.array([target]), sets.prepared, params.flow,
+                     params.nearest_k)[0][0]  # fmt: skip
+            if not np.isfinite(v) or abs(v) < 1e-12:
+                break
+            heading = v / abs(v)
+            z += PATH_STEP_M * heading
+            points.append(z)
+    return np.array([(p.real, p.imag) for p in points])
+
+
+def flow_field(w: WorldState, robot_id: int, pose, target: complex, role, agents: dict):
+    """Origins and vectors of the flow direction on a grid around ``pose``, (K, 2) each.
+
+    Obstacles as :func:`flow_sets`; grid points inside a soft shape are dropped.
+    """
+    from team_planner.kernel import flow
+
+    sets, params = flow_sets(w, robot_id, role, agents)
+    half = FLOW_SPAN_M / 2
+    g = np.linspace(-half, half, FLOW_GRID)
+    z = (pose[0] + g[None, :] + 1j * (pose[1] + g[:, None])).ravel()
+    heading = np.full(z.shape, complex(math.cos(pose[2]), math.sin(pose[2])))
+    with np.errstate(all="ignore"):  # singular points (a grid point on the target) come out inf/nan
+        velocity, _, distance = flow(z, heading, np.full(z.shape, target), sets.prepared, params.flow, params.nearest_k)
+        speed = np.abs(velocity)
+        keep = np.isfinite(speed) & (speed > 1e-12)
+        if sets.n_soft:
+            keep &= distance[:, : sets.n_soft].min(axis=1) > 0
+    step = 0.8 * FLOW_SPAN_M / (FLOW_GRID - 1)
+    unit = velocity[keep] / speed[keep]
+    origins = np.stack([z[keep].real, z[keep].imag], axis=1)
+    return origins, step * np.stack([unit.real, unit.imag], axis=1)
