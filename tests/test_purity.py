@@ -8,7 +8,9 @@ from pathlib import Path
 import team_planner
 
 ALLOWED = {"__future__", "dataclasses", "math", "numpy", "team_planner", "typing"}
-SHELL = "cli"  # team_planner.cli is the process shell around the core
+# team_planner.cli is the command shell around the core; the processes' shells are packages of their own
+# (transport, world_model, agents, recorder, team, benchmarks: see test_architecture), outside team_planner
+SHELL = "cli"
 # the one wire-schema module owns the encoding (pure bytes in, bytes out); compiled kernels and the
 # optimal assignment come from their standard libraries (numba, scipy), still no I/O
 ALSO_ALLOWED = {
@@ -32,8 +34,8 @@ def test_core_imports_only_numpy_and_pure_stdlib():
         for node in ast.walk(ast.parse(path.read_text())):
             if isinstance(node, ast.Import):
                 names = [alias.name for alias in node.names]
-            elif isinstance(node, ast.ImportFrom):
-                names = [node.module or ""]
+            elif isinstance(node, ast.ImportFrom):  # `from team_planner import cli` names team_planner.cli
+                names = [f"{node.module}.{alias.name}" for alias in node.names]
             else:
                 continue
             bad = [n for n in names if n.split(".")[0] not in allowed or n.startswith("team_planner.cli")]

@@ -1,6 +1,8 @@
-"""The ``team-planner`` command: thin process shells around the pure ``team_planner`` core.
+"""The ``team-planner`` command: the command table, each command's options and a thin main.
 
-Only this subpackage reads files, prints or looks at a clock.
+The processes' own shells live in their packages (``world_model``, ``agents``, ``recorder``,
+``team``, ``benchmarks``; Zenoh in ``transport``): the command registers them. Of ``team_planner``,
+only this subpackage reads files, prints or looks at a clock; the core does none of it.
 """
 
 from __future__ import annotations
