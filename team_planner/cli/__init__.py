@@ -1,8 +1,10 @@
-"""The ``team-planner`` command: the command table, each command's options and a thin main.
+"""The ``team-planner`` command: thin process shells around the pure ``team_planner`` core.
 
-The processes' own shells live in their packages (``world_model``, ``agents``, ``recorder``,
-``team``, ``benchmarks``; Zenoh in ``transport``): the command registers them. Of ``team_planner``,
-only this subpackage reads files, prints or looks at a clock; the core does none of it.
+This subpackage is the command table, each command's options and its thin main (the first line
+above is ``team-planner --help``'s description). The processes' own shells live in their packages
+(``world_model``, ``agents``, ``recorder``, ``team``, ``benchmarks``; Zenoh in ``transport``): the
+command registers them. Of ``team_planner``, only this subpackage reads files, prints or looks at
+a clock; the core does none of it.
 """
 
 from __future__ import annotations
