@@ -13,8 +13,9 @@ of the duration stops every child; children also get SIGTERM if this process die
 left behind.
 
 Every child is a ``team-planner`` command (``python -m team_planner agent ...``, ``world-model``,
-``record``): this module imports none of their packages' processes, it starts them. What the
-watching sees and how it is summed up is :mod:`team.watch`.
+``record``): this module starts them, and of their code imports only the agents' warm-up
+(:func:`agents.process.warmed_up_s`). What the watching sees and how it is summed up is
+:mod:`team.watch`.
 """
 
 from __future__ import annotations
