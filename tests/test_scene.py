@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from agents.core import Agent, AgentConfig
-from agents.local import run_team
+from team.local import run_team
 from team_planner import robust
 from team_planner.obstacles import Obstacles
 from team_planner.scene import STOP_BALL_DISTANCE_M, Scene, SceneCache

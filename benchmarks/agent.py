@@ -1,6 +1,6 @@
 """``team-planner bench agent``: where one agent's time per world frame goes, in one process.
 
-A seeded lockstep run of the team (``agents.local``) gives the frames; each robot's agent then
+A seeded lockstep run of the team (``team.local``) gives the frames; each robot's agent then
 answers them again from their wire bytes, timed part by part: strict decoding, the team
 assignment, the safety model (warm offset cache) and the whole ``on_world`` (assignment, model
 and the planner steps of one frame interval). No Zenoh here: ``bench team`` adds transport and
@@ -14,11 +14,12 @@ import time
 import numpy as np
 
 from agents.core import Agent, AgentConfig
-from agents.local import run_team
+from benchmarks.measure import print_rows
+from team.local import run_team
 from team_planner import jit
-from team_planner.cli.bench import percentiles, print_rows
 from team_planner.protocol import decode_world, encode
 from team_planner.scene import assign_team
+from team_planner.stats import percentiles
 
 PARTS = (
     "decode",
@@ -30,17 +31,6 @@ PARTS = (
     "CPU of the frame",
     "on_world, planner none",
 )
-
-
-def add_bench_parser(which) -> None:
-    p = which.add_parser("agent", help="one agent's compute per world frame, part by part, in one process")
-    p.add_argument("--robots", type=int, default=6, help="our robots (default 6)")
-    p.add_argument("--opponents", type=int, default=6, help="opponents (default 6)")
-    p.add_argument("--rate", type=float, default=60.0, help="world frames per second (default 60)")
-    p.add_argument("--seconds", type=float, default=5.0, help="world time of the run (default 5)")
-    p.add_argument("--seed", type=int, default=0, help="seed of the kickoff run (default 0)")
-    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
-    p.set_defaults(run=run_bench)
 
 
 def run_bench(args) -> int:
