@@ -23,7 +23,7 @@ from team_planner.planner import step as paper_step
 from team_planner.planner import wrap_angle
 from team_planner.protocol import RobotCommand, WorldState
 from team_planner.robust import MODE_NAMES, RobotState, RobustParams, evolve, initial_state
-from team_planner.scene import Scene, SceneCache
+from team_planner.scene import DEFAULT_TRACKING_MARGIN_M, Scene, SceneCache
 
 STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s (and keep 0.5 m from the ball: scene)
 DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been seen
@@ -50,7 +50,7 @@ class AgentConfig:
     mode: str = "robust"
     params: RobustParams = field(default_factory=RobustParams)
     stale_timeout_s: float = 0.1
-    tracking_margin_m: float = 0.02
+    tracking_margin_m: float = DEFAULT_TRACKING_MARGIN_M
 
     def __post_init__(self):
         if self.mode not in MODES:

@@ -25,7 +25,7 @@ import numpy as np
 
 import transport
 from agents.core import MODES, Agent, AgentConfig
-from team_planner import coordination, jit
+from team_planner import coordination, robust
 from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
 from team_planner.stats import percentiles
 
@@ -98,9 +98,9 @@ def run(args) -> int:
 
 
 def warmed_up_s() -> float:
-    """:func:`jit.warm_up` for the robust kernels (what agents run), timed: seconds."""
+    """:func:`robust.warm_up` for the robust kernels (what agents run), timed: seconds."""
     start = time.perf_counter()
-    jit.warm_up(paper=False)
+    robust.warm_up(paper=False)
     return time.perf_counter() - start
 
 

@@ -16,7 +16,7 @@ import numpy as np
 from agents.core import Agent, AgentConfig
 from benchmarks.measure import print_rows
 from team.local import run_team
-from team_planner import jit
+from team_planner import robust
 from team_planner.protocol import decode_world, encode
 from team_planner.scene import assign_team
 from team_planner.stats import percentiles
@@ -34,7 +34,7 @@ PARTS = (
 
 
 def run_bench(args) -> int:
-    jit.warm_up()  # as an agent process does before it declares itself alive
+    robust.warm_up()  # as an agent process does before it declares itself alive
     _, log = run_team(args.robots, args.opponents, args.seed, args.rate, args.seconds)
     payloads = [encode(world) for world, _ in log]
     samples = {part: [] for part in PARTS}

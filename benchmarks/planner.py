@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.measure import print_rows, timings_us
-from team_planner import jit, jit_paper
+from team_planner import jit_paper, robust
 from team_planner.generate import random_obstacles, random_points
 from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, Obstacles, circles
 from team_planner.planner import FlowParams, step, team_step
@@ -18,7 +18,7 @@ TEAM_OBSTACLES = 32
 
 
 def bench_planner(args) -> int:
-    jit.warm_up()  # no compilation inside a row
+    robust.warm_up()  # no compilation inside a row
     rng = np.random.default_rng(args.seed)
     params = FlowParams()
     rows = [_single_row(rng, params, m, args.calls) for m in OBSTACLE_COUNTS]

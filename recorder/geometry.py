@@ -2,7 +2,7 @@
 
 The field's markings, the opponents' ellipses, a command's unicycle arc, each robot's clearance,
 and the planner's flow among the obstacles an agent sees (:func:`flow_path`, :func:`flow_field`):
-drawn from the agent's own safety model (:meth:`agents.core.Agent.safety_model`), so the picture
+drawn from the agent's own safety model (:meth:`team_planner.scene.Scene.safety_model`), so the picture
 is what the planner avoids.
 """
 
@@ -13,7 +13,10 @@ import math
 import numpy as np
 
 from recorder.layout import ELLIPSE_POINTS, FLOW_GRID, FLOW_SPAN_M, GOAL_DEPTH_M, PATH_LENGTH_M, PATH_STEP_M
+from team_planner.coordination import KEEPER
 from team_planner.protocol import WorldState
+from team_planner.robust import RobustParams
+from team_planner.scene import DEFAULT_TRACKING_MARGIN_M, Scene, SceneCache
 
 
 def unicycle_arcs(rows: np.ndarray, horizon_s: float, points: int) -> np.ndarray:
@@ -69,16 +72,16 @@ def plate_segments(plates) -> list:
     return [[(p.real, p.imag) for p in seg] for seg in ends.reshape(-1, 2)]
 
 
-def flow_sets(w: WorldState, robot_id: int, role, agents: dict):
-    """The robust planner's obstacle sets for ``robot_id`` in frame ``w``, and its params: the
-    agent's own (:meth:`agents.core.Agent.safety_model`), from an Agent kept per robot in ``agents``."""
-    from agents.core import Agent, AgentConfig
+def flow_sets(w: WorldState, robot_id: int, role, cache: SceneCache):
+    """The robust planner's obstacle sets for ``robot_id`` in frame ``w``, and its params: what
+    an agent with the default settings plans in (:meth:`team_planner.scene.Scene.safety_model`);
+    ``cache`` is kept between frames."""
+    params = RobustParams()
+    scene = Scene(w, params.margin_m, DEFAULT_TRACKING_MARGIN_M, cache)
+    return scene.safety_model(robot_id, role == KEEPER).static_sets, params
 
-    agent = agents.setdefault(robot_id, Agent(AgentConfig(robot_id)))
-    return agent.safety_model(w, role).static_sets, agent.config.params
 
-
-def flow_path(w: WorldState, robot_id: int, pose, target: complex, role, agents: dict):
+def flow_path(w: WorldState, robot_id: int, pose, target: complex, role, cache: SceneCache):
     """Points (K, 2) of the path the flow leads the robot along from ``pose``: steps of
     :data:`PATH_STEP_M` in the flow's direction (following source included) for up to
     :data:`PATH_LENGTH_M` or to the target. The flow alone: the robust mode's braking, escapes
@@ -86,7 +89,7 @@ def flow_path(w: WorldState, robot_id: int, pose, target: complex, role, agents:
     """
     from team_planner.kernel import flow
 
-    sets, params = flow_sets(w, robot_id, role, agents)
+    sets, params = flow_sets(w, robot_id, role, cache)
     z, heading = complex(pose[0], pose[1]), complex(math.cos(pose[2]), math.sin(pose[2]))
     points = [z]
     with np.errstate(all="ignore"):  # a singular point ends the path
@@ -104,14 +107,14 @@ def flow_path(w: WorldState, robot_id: int, pose, target: complex, role, agents:
     return np.array([(p.real, p.imag) for p in points])
 
 
-def flow_field(w: WorldState, robot_id: int, pose, target: complex, role, agents: dict):
+def flow_field(w: WorldState, robot_id: int, pose, target: complex, role, cache: SceneCache):
     """Origins and vectors of the flow direction on a grid around ``pose``, (K, 2) each.
 
     Obstacles as :func:`flow_sets`; grid points inside a soft shape are dropped.
     """
     from team_planner.kernel import flow
 
-    sets, params = flow_sets(w, robot_id, role, agents)
+    sets, params = flow_sets(w, robot_id, role, cache)
     half = FLOW_SPAN_M / 2
     g = np.linspace(-half, half, FLOW_GRID)
     z = (pose[0] + g[None, :] + 1j * (pose[1] + g[:, None])).ravel()

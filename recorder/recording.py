@@ -49,6 +49,7 @@ from team_planner.protocol import (
     decode_event,
     decode_world,
 )
+from team_planner.scene import SceneCache
 
 FRAME_MEMORY = 1024  # world frames remembered for the commands that answer them (8 s at 128 Hz)
 REJECT_LOG_PERIOD_S = 1.0
@@ -115,7 +116,7 @@ class Recorder:
         self._series: set[str] = set()  # metric entities whose static series name is logged
         self._shape_t = self._trail_t = self._trail_sample_t = self._flow_t = -math.inf
         self._rejects: dict[str, list] = {}  # source -> [last logged wall time, suppressed count]
-        self._planners: dict = {}  # robot id -> an agents.core.Agent, for the obstacles its planner sees
+        self._planners = SceneCache()  # region models and offsets of the scenes the flow drawings use
         ours, theirs = (BLUE, YELLOW) if keys.team == "blue" else (YELLOW, BLUE)
         self._colors = {"world/ours": ours, "world/opponents": theirs}
         self._static_world()

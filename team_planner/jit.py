@@ -1096,31 +1096,3 @@ def scene(center, a, b, turn, robot_radius_m, margin_m, quantum, plates_c, plate
         flow_f[0, 0, j], flow_f[1, 0, j], flow_f[2, 0, j], flow_f[3, 0, j] = 4.0 * lam * lam, lam * lam, r, r * r
         flow_f[4, 0, j], flow_f[5, 0, j] = fa, fb
     return hard_f, soft_f, flow_c, flow_f
-
-
-def warm_up(paper: bool = True) -> None:
-    """Compile (or load from the on-disk cache) every kernel for the types the planner passes.
-
-    A process calls it before it declares itself alive, so no robot waits for the compiler.
-    ``paper=False`` leaves out the paper mode's kernel (:mod:`jit_paper`), which a robust agent
-    never calls: each kernel loaded costs start-up time in every process.
-    """
-    from team_planner import robust  # the planner's own entry points, so every signature is the one used
-
-    model = robust.safety_model(
-        _warm_obstacles(), 0.09, 0.05, (12.0, 9.0), [(complex(-6.0, 0.0), 1.8, 3.6), (complex(6.0, 0.0), 1.8, 3.6)]
-    )
-    params = robust.RobustParams()
-    for teammates, z in ((False, np.array([0.3 + 0.1j])), (True, np.array([0.3 + 0.1j, -1.0 + 0.5j]))):
-        state = robust.initial_state(z, np.zeros(z.shape))
-        robust.plan_interval(state, np.full(z.shape, 2.0 + 0j), model, params, 1 / 60, teammates=teammates)
-    if paper:
-        from team_planner import jit_paper
-
-        jit_paper.warm_up()
-
-
-def _warm_obstacles():
-    from team_planner.obstacles import ellipses
-
-    return ellipses(np.array([1.0 + 0j]), 0.3, 0.2, 0.1)

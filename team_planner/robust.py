@@ -44,6 +44,7 @@ from team_planner.obstacles import (
     Obstacles,
     circles,
     defense_area,
+    ellipses,
     field_boundary,
     nearest_boundary_point,
 )
@@ -1021,3 +1022,23 @@ def _packed(params: RobustParams) -> np.ndarray:
     packed = jit.pack_params(params)
     _PACKED[id(params)] = (params, packed)  # the object kept alive, so its id is not reused meanwhile
     return packed
+
+
+def warm_up(paper: bool = True) -> None:
+    """Compile (or load from the on-disk cache) every kernel for the types the planner passes.
+
+    A process calls it before it declares itself alive, so no robot waits for the compiler. It
+    runs this module's own entry points, so every signature compiled is one the planner uses.
+    ``paper=False`` leaves out the paper mode's kernel (:mod:`jit_paper`), which a robust agent
+    never calls: each kernel loaded costs start-up time in every process.
+    """
+    areas = [(complex(-6.0, 0.0), 1.8, 3.6), (complex(6.0, 0.0), 1.8, 3.6)]
+    model = safety_model(ellipses(np.array([1.0 + 0j]), 0.3, 0.2, 0.1), 0.09, 0.05, (12.0, 9.0), areas)
+    params = RobustParams()
+    for teammates, z in ((False, np.array([0.3 + 0.1j])), (True, np.array([0.3 + 0.1j, -1.0 + 0.5j]))):
+        state = initial_state(z, np.zeros(z.shape))
+        plan_interval(state, np.full(z.shape, 2.0 + 0j), model, params, 1 / 60, teammates=teammates)
+    if paper:
+        from team_planner import jit_paper  # loaded only when asked: a robust agent never runs it
+
+        jit_paper.warm_up()

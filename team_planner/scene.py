@@ -24,6 +24,7 @@ from team_planner.protocol import WorldState
 from team_planner.robust import RobustParams, SafetyModel, plan_interval, region_model, with_obstacles
 
 STOP_BALL_DISTANCE_M = 0.5  # SSL rules: in STOP robots keep 0.5 m from the ball
+DEFAULT_TRACKING_MARGIN_M = 0.02  # what a robot following a frame's command strays off the arc (agents' default)
 
 
 @dataclass

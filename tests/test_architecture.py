@@ -20,15 +20,11 @@ MAY_IMPORT = {
     "transport": {"transport", "team_planner.protocol"},
     "world_model": {"world_model", "transport", "core"},
     "agents": {"agents", "transport", "core"},
-    # the recorder draws the obstacles the agent's planner sees, from the agent's pure core
-    "recorder": {"recorder", "transport", "core", "agents.core"},
+    "recorder": {"recorder", "transport", "core"},
     "team": {"team", "agents", "world_model", "transport", "core"},
     "benchmarks": {"benchmarks", "team", "recorder", "agents", "world_model", "transport", "core"},
     "cli": {"cli", "benchmarks", "team", "recorder", "agents", "world_model", "transport", "core"},
 }
-# jit.warm_up compiles the kernels through robust's own entry points (a function-level import),
-# while robust imports jit's kernels: the one circle left, inside the core's performance work
-KNOWN_CIRCLE_EDGES = {("team_planner.jit", "team_planner.robust")}
 
 
 def modules() -> dict[str, Path]:
@@ -106,7 +102,7 @@ def test_the_graph_sees_every_package_and_its_imports():
     edges = graph()
     assert {layer_of(m) for m in edges} == set(MAY_IMPORT)
     assert "transport.session" in edges["agents.process"] or "transport" in edges["agents.process"]
-    assert "team_planner.robust" in edges["team_planner.jit"], "function-level imports count"
+    assert "team_planner.jit_paper" in edges["team_planner.robust"], "function-level imports count (warm_up's)"
 
 
 def test_only_transport_imports_zenoh():
@@ -120,7 +116,7 @@ def test_only_the_recorder_imports_rerun():
 
 
 def test_the_project_has_no_import_circle():
-    edges = {a: {b for b in targets if (a, b) not in KNOWN_CIRCLE_EDGES} for a, targets in graph().items()}
+    edges = graph()
     circles = {}  # one path per set of modules: every member of a circle finds it
     for module in sorted(edges):
         if (circle := circle_from(module, edges)) is not None:

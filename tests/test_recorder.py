@@ -15,6 +15,7 @@ from recorder.layout import PATH_STEP_M, open_recording
 from recorder.recording import Recorder
 from recorder.review import load_recording, review, review_lines
 from team_planner.protocol import Ball, Event, Field, Keys, Opponent, Robot, RobotCommand, Shape, WorldState, encode
+from team_planner.scene import SceneCache
 from tests.rerun_fixtures import rows, verify
 
 KEYS = Keys()
@@ -81,7 +82,7 @@ def test_recorder_logs_every_row_and_review_reads_the_known_figures(quiet):
     assert 4 <= len(flow.frame) <= 5, "4 flow fields per second of world time"
     assert flow.values[:, 0].mean() > 0.05, "the flow runs towards the target at x = 3"
     assert 2 <= rows(data, "/robots/0/flow_path", "LineStrips2D:radii") <= 3, "2 flow paths per second"
-    points = flow_path(world(1), 0, (0.0, 0.0, 0.0), 3 + 0j, "attacker", {})
+    points = flow_path(world(1), 0, (0.0, 0.0, 0.0), 3 + 0j, "attacker", SceneCache())
     assert len(points) > 5 and points[-1, 0] - points[0, 0] > 0.3, "the flow path leads towards the target at x = 3"
     assert np.allclose(np.linalg.norm(np.diff(points, axis=0), axis=1), PATH_STEP_M)
     texts = list(data["/events"]["TextLog:text"].values)
