@@ -166,9 +166,9 @@ def measure_latency(rate_hz: float, seconds: float) -> dict:
 
 
 def _start_world_model(rate_hz: float, seconds: float, endpoint: str) -> subprocess.Popen:
-    command = [sys.executable, "-m", "team_planner", "world-model", "--rate", f"{rate_hz:g}", "--scenario", "crossing",
-               "--robots", str(TEAM_SIZE), "--opponents", str(TEAM_SIZE), "--duration", f"{seconds:g}",
-               "--connect", endpoint, "--json"]  # fmt: skip
+    command = [sys.executable, "-P", "-m", "team_planner", "world-model", "--rate", f"{rate_hz:g}",
+               "--scenario", "crossing", "--robots", str(TEAM_SIZE), "--opponents", str(TEAM_SIZE),
+               "--duration", f"{seconds:g}", "--connect", endpoint, "--json"]  # fmt: skip
     env = {**os.environ, "PYTHONUNBUFFERED": "1"}
     return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
 
@@ -270,7 +270,7 @@ def _start_reply_child(variant: str, endpoint: str, messages: int) -> subprocess
     runtime, _, _ = REPLY_VARIANTS[variant]
     code = "import sys; from benchmarks.net import reply_child; reply_child(*sys.argv[1:])"
     env = {**os.environ, transport.RUNTIME_ENV: runtime}
-    return subprocess.Popen([sys.executable, "-c", code, variant, endpoint, str(messages)],
+    return subprocess.Popen([sys.executable, "-P", "-c", code, variant, endpoint, str(messages)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip
 
 

@@ -103,7 +103,8 @@ def _subscribe(session, keys: Keys) -> dict:
 
 
 def _spawn(argv: list[str], endpoint: str, keys: Keys) -> subprocess.Popen:
-    command = [sys.executable, "-m", "team_planner", *argv, "--connect", endpoint]
+    # -P: the working directory stays off sys.path, so a stray team.py or agents/ there shadows nothing
+    command = [sys.executable, "-P", "-m", "team_planner", *argv, "--connect", endpoint]
     command += ["--prefix", keys.prefix, "--team", keys.team]
     log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (a file, not a pipe: a chatty child never blocks on it)
     child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=log, preexec_fn=_die_with_parent)
@@ -129,7 +130,8 @@ def _wait_for_team(alive, robots: int, recorder: bool, children, stop) -> None:
     while len(alive.agents()) < robots or (recorder and not any(kind == "recorder" for kind, _ in alive.live)):
         dead = [name for name, child in children.items() if child.poll() is not None]
         if dead or stop.is_set() or time.monotonic() > deadline:
-            raise RuntimeError(f"agents did not start: {', '.join(dead) or 'timeout'}")
+            why = "; ".join(f"{name}: {last_words(children[name])}" for name in dead)
+            raise RuntimeError(f"agents did not start: {why or 'timeout'}")
         alive.poll()
         time.sleep(0.01)
 
