@@ -5,6 +5,11 @@ answers them again from their wire bytes, timed part by part: strict decoding, t
 assignment, the safety model (warm offset cache) and the whole ``on_world`` (assignment, model
 and the planner steps of one frame interval). No Zenoh here: ``bench team`` adds transport and
 six processes sharing two cores.
+
+The last row replays robot 0's frames again one frame period apart, as a real agent receives
+them: on this kind of VM a frame that follows a pause of a frame period costs several times the
+CPU of the same frame back to back (caches gone cold, whatever ran meanwhile), and it is that
+figure an agent process pays.
 """
 
 from __future__ import annotations
@@ -30,6 +35,7 @@ PARTS = (
     "frame (decode, on_world, encode)",
     "CPU of the frame",
     "on_world, planner none",
+    "CPU of the frame, one period apart",
 )
 
 
@@ -40,6 +46,7 @@ def run_bench(args) -> int:
     samples = {part: [] for part in PARTS}
     for robot in range(args.robots):
         _replay(robot, payloads, samples)
+    samples["CPU of the frame, one period apart"] = _spaced(payloads, 1.0 / args.rate)
     rows = [{"part": part, **percentiles(1e3 * np.asarray(v), ("p50", "p99", "max"), 3)} for part, v in samples.items()]
     lead = (f"{args.robots} agents x {len(payloads)} frames of a {args.robots}-against-{args.opponents} kickoff at "
             f"{args.rate:g} Hz (seed {args.seed}), ms per frame:",)  # fmt: skip
@@ -67,6 +74,17 @@ def _replay(robot: int, payloads: list[bytes], samples: dict) -> None:
         _timed(samples["assignment"], assign_team, world, None, previous)
         _timed(samples["scene (safety model)"], agent.safety_model, world, command.role)
         _timed(samples["on_world, planner none"], idle.on_world, world)
+
+
+def _spaced(payloads: list[bytes], period_s: float) -> list[float]:
+    """Robot 0's frames (decode, on_world, encode), each a frame period after the last: CPU s."""
+    agent, cpu = Agent(AgentConfig(0)), []
+    for payload in payloads:
+        time.sleep(period_s)
+        start = time.thread_time()
+        encode(agent.on_world(decode_world(payload)))
+        cpu.append(time.thread_time() - start)
+    return cpu
 
 
 def _timed(into: list, call, *args):
