@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from team_planner import coordination
+from team_planner.obstacles import _FIELDS as OBSTACLE_FIELDS
 from team_planner.obstacles import EMPTY, Obstacles
 from team_planner.protocol import WorldState
 from team_planner.robust import RobustParams, SafetyModel, plan_interval, region_model, with_obstacles
@@ -48,7 +49,7 @@ class Scene:
         self.margin_m = float(margin_m)
         self.tracking_margin_m = float(tracking_margin_m)
         self._cache = cache if cache is not None else SceneCache()
-        self._rows: tuple | None = None  # (rows, ids) of _obstacle_rows, on first use
+        self._rows: tuple | None = None  # (obstacles, ids) of _frame_obstacles, on first use
         self._models: dict = {}
         self._assignments: dict = {}
 
@@ -64,15 +65,14 @@ class Scene:
         """What robot ``robot_id`` avoids before any offset, (M,): opponents' shapes, the other
         robots as circles, the ball in STOP."""
         if self._rows is None:
-            self._rows = _obstacle_rows(self.world)
-        rows, ids = self._rows
-        if robot_id in ids:  # its own circle left out (two slices: a tenth of np.delete's cost)
-            j = ids[robot_id]
-            rows = np.concatenate((rows[:, :j], rows[:, j + 1 :]), axis=1)
-        if not rows.shape[1]:
-            return EMPTY
+            self._rows = _frame_obstacles(self.world)
+        every, ids = self._rows
+        if robot_id not in ids:
+            return every
+        keep = np.ones(len(every), dtype=bool)
+        keep[ids[robot_id]] = False  # its own circle
         # the protocol has checked every number (finite, a >= b >= 0): no second validation
-        return Obstacles._trusted(rows[0] + 1j * rows[1], rows[2], rows[3], rows[4])
+        return Obstacles._trusted(*(getattr(every, name)[keep] for name in OBSTACLE_FIELDS))
 
     def region(self, keeper: bool) -> SafetyModel:
         """Field and defense areas; the keeper may enter its own area (at x < 0)."""
@@ -103,15 +103,20 @@ class Scene:
         return plan_interval(state, np.array([target]), model, params, until_t_s, teammates=False)
 
 
-def _obstacle_rows(world: WorldState) -> tuple[np.ndarray, dict[int, int]]:
-    """The frame's obstacles as rows x, y, a, b, angle, (5, M), and each of our robots' column."""
+def _frame_obstacles(world: WorldState) -> tuple[Obstacles, dict[int, int]]:
+    """Every obstacle of the frame, (M,): the opponents' shapes, all our robots as circles, the
+    ball in STOP; and each of our robots' index in it. Derived arrays (r, lam, turn) computed
+    once here for every robot's set."""
     radius = world.field.robot_radius_m
     rows = [(o.shape.cx_m, o.shape.cy_m, o.shape.a_m, o.shape.b_m, o.shape.angle_rad) for o in world.opponents]
     ids = {r.id: len(rows) + k for k, r in enumerate(world.robots)}
     rows += [(r.x_m, r.y_m, radius, radius, 0.0) for r in world.robots]
     if world.game_state == "STOP" and world.ball is not None:
         rows.append((world.ball.x_m, world.ball.y_m, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0))
-    return np.array(rows, dtype=float).reshape(-1, 5).T.copy(), ids
+    if not rows:
+        return EMPTY, ids
+    x, y, a, b, angle = np.array(rows, dtype=float).T.copy()
+    return Obstacles._trusted(x + 1j * y, a, b, angle), ids
 
 
 def assign_team(world: WorldState, alive=None, previous=None) -> coordination.Assignment:
