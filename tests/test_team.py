@@ -302,3 +302,16 @@ def test_an_agent_process_refuses_a_robot_twice():
     ]
     result = subprocess.run(command, capture_output=True, text=True, timeout=120, check=False)
     assert result.returncode == 2 and "each --robot once" in result.stderr
+
+
+def test_files_in_the_working_directory_shadow_none_of_the_packages(tmp_path):
+    """Children start with ``python -P``: a ``team.py`` or ``agents.py`` where the user stands is
+    not imported in place of the project's packages (one was, and every agent died at once)."""
+    for name in ("team", "agents", "transport", "benchmarks"):
+        (tmp_path / f"{name}.py").write_text("raise ImportError('the stray file was imported')\n")
+    prefix = f"t{os.getpid()}p"
+    command = [sys.executable, "-P", "-m", "team_planner", "sim", "--quiet", "--json", "--prefix", prefix,
+               "--robots", "1", "--opponents", "0", "--duration", "1"]  # fmt: skip
+    run = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=240, check=False)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert json.loads(run.stdout.splitlines()[-1])["died"] == []
