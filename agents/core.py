@@ -61,6 +61,19 @@ class AgentConfig:
             raise ValueError(f"tracking_margin_m must be finite and >= 0, got {self.tracking_margin_m!r}")
 
 
+@dataclass(frozen=True, slots=True)
+class Turn:
+    """One agent's robust plan for a frame, ready for the planner (see :meth:`Agent.begin`)."""
+
+    agent: Agent
+    scene: Scene
+    role: str
+    target: complex
+    keeper: bool
+    params: RobustParams
+    interval_s: float  # to the next frame, as the agent tracks the frame rate
+
+
 class Agent:
     """The planner of one robot, carried from world frame to world frame."""
 
@@ -95,6 +108,15 @@ class Agent:
         ``scene``: the frame's :class:`Scene` when the caller hosts several agents (built once for
         all of them); None builds this agent's own.
         """
+        turn = self.begin(world, alive, team_previous, delay_s, scene)
+        if not isinstance(turn, Turn):
+            return turn
+        return self.plan(turn)
+
+    def begin(self, world: WorldState, alive=None, team_previous=None, delay_s: float = 0.0, scene=None):
+        """:meth:`on_world` up to the robust planner: the command when nothing is left to plan
+        (no planner, not in the frame, HALT, the paper mode), else the :class:`Turn` to plan,
+        alone (:meth:`on_world`) or with other agents' (:func:`answer_together`)."""
         if self.config.mode == "none":  # the transport floor: nothing but the answer
             return self._halt(world.frame, "STOPPED", "planner none")
         me = next((r for r in world.robots if r.id == self.config.robot_id), None)
@@ -113,7 +135,31 @@ class Agent:
         self._state = self._observed(z, theta, world.capture_time_s + delay)
         if self.config.mode == "paper":
             return self._paper(scene, me, role, target)
-        return self._robust(scene, role, target)
+        keeper = role == coordination.KEEPER
+        return Turn(self, scene, role, target, keeper, self._params(world.game_state), self._frame_s)
+
+    def plan(self, turn: Turn) -> RobotCommand:
+        """This agent's :class:`Turn` planned on its own, and its command."""
+        until = float(self._state.t_s[0]) + turn.interval_s
+        robot = self.config.robot_id
+        return self.finish(turn, *turn.scene.plan(robot, turn.keeper, self._state, turn.target, turn.params, until))
+
+    def finish(self, turn: Turn, state: RobotState, command) -> RobotCommand:
+        """The :class:`RobotCommand` of a planned :class:`Turn`; ``state`` is carried on."""
+        self._state = state
+        velocity = complex(command.velocity_mps[0])
+        return _command(
+            self.config.robot_id,
+            turn.scene.world.frame,
+            velocity,
+            float(command.heading_rad[0]),
+            float(command.forward_speed_mps[0]),
+            float(command.yaw_rate_radps[0]),
+            MODE_NAMES[int(command.mode[0])],
+            "target moved out of an obstacle" if command.goal_adjusted[0] else "",
+            turn.role,
+            complex(command.goal[0]),
+        )
 
     @property
     def assignment(self) -> coordination.Assignment | None:
@@ -138,26 +184,6 @@ class Agent:
         if shared is not None and shared.world is world and (shared.margin_m, shared.tracking_margin_m) == margins:
             return shared
         return Scene(world, *margins, self._cache)
-
-    def _robust(self, scene: Scene, role: str, target: complex) -> RobotCommand:
-        world = scene.world
-        params = self._params(world.game_state)
-        until = float(self._state.t_s[0]) + self._frame_s
-        keeper = role == coordination.KEEPER
-        self._state, command = scene.plan(self.config.robot_id, keeper, self._state, target, params, until)
-        velocity = complex(command.velocity_mps[0])
-        return _command(
-            self.config.robot_id,
-            world.frame,
-            velocity,
-            float(command.heading_rad[0]),
-            float(command.forward_speed_mps[0]),
-            float(command.yaw_rate_radps[0]),
-            MODE_NAMES[int(command.mode[0])],
-            "target moved out of an obstacle" if command.goal_adjusted[0] else "",
-            role,
-            complex(command.goal[0]),
-        )
 
     def _paper(self, scene: Scene, me, role: str, target: complex) -> RobotCommand:
         """The paper's flow as it stands: no margin, no braking, one Euler step per h."""
@@ -200,6 +226,32 @@ class Agent:
 
     def _halt(self, frame: int, status: str, reason: str, role: str = "", target: complex = 0j) -> RobotCommand:
         return _command(self.config.robot_id, frame, 0j, 0.0, 0.0, 0.0, status, reason, role, target)
+
+
+def answer_together(agents: list[Agent], world: WorldState, alive, team_previous, delays_s, scene: Scene):
+    """:meth:`Agent.on_world` of every agent a process hosts, in order: the robust field players
+    that share the frame's scene, parameters and frame interval are planned in one kernel call
+    (:meth:`Scene.plan_together`: each its own obstacles, the same answers), the rest one by one."""
+    turns = [a.begin(world, alive, team_previous, d, scene) for a, d in zip(agents, delays_s, strict=True)]
+    group = [t for t in turns if isinstance(t, Turn) and not t.keeper and t.scene is scene]
+    group = [t for t in group if t.params == group[0].params and t.interval_s == group[0].interval_s]
+    if len(group) > 1:
+        states = [t.agent._state for t in group]
+        until = max(float(s.t_s[0]) for s in states) + group[0].interval_s
+        ids = [t.agent.config.robot_id for t in group]
+        planned = scene.plan_together(ids, states, [t.target for t in group], group[0].params, until)
+        done = {id(t): t.agent.finish(t, *result) for t, result in zip(group, planned, strict=True)}
+    else:
+        done = {}
+    commands = []
+    for agent, turn in zip(agents, turns, strict=True):
+        if not isinstance(turn, Turn):
+            commands.append(turn)
+        elif id(turn) in done:
+            commands.append(done[id(turn)])
+        else:
+            commands.append(agent.plan(turn))
+    return commands
 
 
 def predicted_pose(robot, delay_s: float) -> tuple[complex, float]:

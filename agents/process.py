@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 import transport
-from agents.core import MODES, Agent, AgentConfig
+from agents.core import MODES, Agent, AgentConfig, answer_together
 from team_planner import coordination, robust
 from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
 from team_planner.stats import percentiles
@@ -147,9 +147,7 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
         live = alive.agents() | ids
         # a command takes effect after the frame's trip here, our work and the trip back
         trip = min(max(time.time() - frame.publish_time_s, 0.0), 0.05)
-        scene = hosted[0].agent.scene(frame)  # built once for every robot hosted here
-        for h in hosted:
-            _answer(h, frame, scene, live, team_previous, 2 * trip, start, assignment_pub)
+        _answer(hosted, frame, live, team_previous, 2 * trip, start, assignment_pub)
         frame_cpu_s.append(time.thread_time() - cpu_start)
         stats["frames"] += 1
         last_frame, last_seen, stale_sent = frame.frame, now, 0.0
@@ -167,19 +165,25 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
     }
 
 
-def _answer(h: Hosted, frame, scene, live: set[int], team_previous, trips_s: float, received: float, pub) -> None:
-    """One robot's command for ``frame``, published; its assignment too (on ``pub``) if it is the
-    team's publisher. ``scene``: the frame's, shared by the robots of this process."""
+def _answer(hosted: list[Hosted], frame, live: set[int], team_previous, trips_s: float, received: float, pub) -> None:
+    """Every hosted robot's command for ``frame``, published; the team's assignment too (on
+    ``pub``) if one of them is its publisher. One scene for all of them, and the field players
+    planned in one kernel call (:func:`agents.core.answer_together`)."""
     cpu_start = time.thread_time()
-    command = h.agent.on_world(frame, live, team_previous, trips_s + h.compute_ema_s, scene)
-    elapsed = time.perf_counter() - received  # includes the decode and the robots answered before this one
-    h.publisher.put(encode(_stamped(command, elapsed)))
-    if h.agent.assignment is not None and h.agent.publishes(live):
-        pub.put(encode(coordination.to_wire(h.agent.assignment, frame.frame)))
-    h.compute_s.append(elapsed)
-    h.cpu_s.append(time.thread_time() - cpu_start)
-    h.compute_ema_s = 0.9 * h.compute_ema_s + 0.1 * elapsed
-    h.commands += 1
+    agents = [h.agent for h in hosted]
+    scene = agents[0].scene(frame)
+    delays = [trips_s + h.compute_ema_s for h in hosted]
+    commands = answer_together(agents, frame, live, team_previous, delays, scene)
+    cpu_each = (time.thread_time() - cpu_start) / len(hosted)  # planned together: a share each
+    for h, command in zip(hosted, commands, strict=True):
+        elapsed = time.perf_counter() - received  # includes the decode and the robots published before
+        h.publisher.put(encode(_stamped(command, elapsed)))
+        if h.agent.assignment is not None and h.agent.publishes(live):
+            pub.put(encode(coordination.to_wire(h.agent.assignment, frame.frame)))
+        h.compute_s.append(elapsed)
+        h.cpu_s.append(cpu_each)
+        h.compute_ema_s = 0.9 * h.compute_ema_s + 0.1 * elapsed
+        h.commands += 1
 
 
 def _stale_stops(hosted: list[Hosted], events, last_frame: int, silence_s: float, first: bool) -> None:

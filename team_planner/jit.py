@@ -920,24 +920,25 @@ def plan_steps(
 def reachable_targets(target, soft_c, soft_f, has_field, hx, hy, defense, margin):
     """robust.reachable_target: targets (N,) inside a soft shape, off the field or in a defense
     area moved to the nearest point a little outside (three passes for overlapping shapes).
-    ``soft_c`` (2, 1, M): centres and turns of the soft shapes; ``soft_f``: their a and b.
-    Returns the goals (N,) and whether each moved (N,) bool."""
+    ``soft_c`` (2, L, M): centres and turns of the soft shapes (L = 1: every robot's, L = N: row
+    i robot i's own); ``soft_f``: their a and b. Returns the goals (N,) and whether each moved (N,)."""
     center, turn, a, b = soft_c[0], soft_c[1], soft_f[0], soft_f[1]
     eps = 1e-3
     goal = target.copy()
     exits = np.empty(4)
     for i in range(goal.shape[0]):
         g = goal[i]
+        row = i if center.shape[0] > 1 else 0
         for _ in range(3):  # a pass that moves nothing would move nothing again
             moved = False
             k, best = -1, 1.0
             for m in range(center.shape[1]):
-                f = _implicit(g, center[0, m], a[0, m], b[0, m], turn[0, m])
+                f = _implicit(g, center[row, m], a[row, m], b[row, m], turn[row, m])
                 if f < best:
                     k, best = m, f
             if k >= 0:
-                foot = _nearest_outline_point(g, center[0, k], a[0, k], b[0, k], turn[0, k])
-                outward = foot - center[0, k]
+                foot = _nearest_outline_point(g, center[row, k], a[row, k], b[row, k], turn[row, k])
+                outward = foot - center[row, k]
                 norm = max(abs(outward), 1e-12)
                 g = foot + complex(eps * outward.real / norm, eps * outward.imag / norm)
                 moved = True

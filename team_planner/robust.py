@@ -904,21 +904,44 @@ def plan_interval(
 
 def _compiled_interval(state: RobotState, target, model: SafetyModel, params: RobustParams, until_t_s, teammates):
     """:func:`plan_interval` with the steps in :func:`jit.plan_steps`."""
-    n = state.z.shape[0]
     soft, region, _ = model.compiled or _compiled_model(model)
-    goal, adjusted = jit.reachable_targets(_goals(target, n), *soft, *region)
-    count = max(1, round((until_t_s - float(state.t_s.max())) / params.flow.step_s))
     sets = obstacle_sets(model, state.z, teammates)
-    near = jit.near_limits(state.z, state.speed_mps, *region[:4], _packed(params), count)
     sc, sf = state.packed
-    out = _outputs(n)
-    _run_compiled(sc, sf, goal, sets, region, params, near, count, out)
-    state = RobotState.from_packed(sc, sf)
+    goal = _goals(target, state.z.shape[0])
+    done = run_interval(sc, sf, goal, sets.compiled, sets.n_soft, soft, region, params, until_t_s)
+    return interval_result(sc, sf, *done, params.flow.step_s)
+
+
+def run_interval(sc, sf, goal, sets, n_soft: int, soft, region, params: RobustParams, until_t_s: float) -> tuple:
+    """The compiled interval on packed arrays: targets moved out of shapes, then the steps to
+    ``until_t_s`` (:func:`jit.plan_steps`, ``sc``/``sf`` updated in place).
+
+    ``sets``: :attr:`ObstacleSets.compiled`; ``soft``/``region``: :attr:`SafetyModel.compiled`'s
+    first two (rows (L, M) as in ``sets``). Returns ``(out, goal, adjusted, count)``.
+    """
+    goal, adjusted = jit.reachable_targets(goal, *soft, *region)
+    count = max(1, round((until_t_s - float(sf[2].max())) / params.flow.step_s))
+    packed = packed_params(params)
+    near = jit.near_limits(sc[0], sf[1], *region[:4], packed, count)
+    out = outputs(sc.shape[1])
+    flow_c, flow_f, hard_c, hard_f, active, has_active = sets
+    k, eq6 = params.nearest_k or 0, params.flow.velocity_map == "eq6"
+    jit.plan_steps(
+        sc, sf, goal, flow_c, flow_f, hard_c, hard_f, n_soft, active, has_active, *region, packed, k, eq6, near,
+        count, *out,
+    )  # fmt: skip
+    return out, goal, adjusted, count
+
+
+def interval_result(sc, sf, out, goal, adjusted, count: int, h_s: float, cut=slice(None)):
+    """``(RobotState, Command)`` of the robots ``cut`` (a slice of columns) after :func:`run_interval`."""
+    state = RobotState.from_packed(sc[:, cut], sf[:, cut])
     velocity, (travelled, turned), mode, _ = out
-    duration = count * params.flow.step_s
+    duration = count * h_s
     return state, Command(
-        travelled / duration, turned / duration, velocity, state.theta_rad, mode, goal, adjusted, count
-    )
+        travelled[cut] / duration, turned[cut] / duration, velocity[cut], state.theta_rad, mode[cut], goal[cut],
+        adjusted[cut], count,
+    )  # fmt: skip
 
 
 def _goals(target, n: int) -> np.ndarray:
@@ -928,19 +951,10 @@ def _goals(target, n: int) -> np.ndarray:
     return np.array(np.broadcast_to(target, (n,)), dtype=complex)
 
 
-def _outputs(n: int) -> tuple:
+def outputs(n: int) -> tuple:
     """What :func:`jit.plan_steps` writes: velocity (N,) complex, travelled and turned (2, N),
     mode (N,) int and refusals (N,) bool."""
     return np.zeros(n, dtype=complex), np.zeros((2, n)), np.zeros(n, dtype=np.int64), np.zeros(n, dtype=bool)
-
-
-def _run_compiled(sc, sf, goal, sets: ObstacleSets, region, params: RobustParams, near, count, out) -> None:
-    flow_c, flow_f, hard_c, hard_f, active, has_active = sets.compiled
-    k, eq6 = params.nearest_k or 0, params.flow.velocity_map == "eq6"
-    jit.plan_steps(
-        sc, sf, goal, flow_c, flow_f, hard_c, hard_f, sets.n_soft, active, has_active, *region, _packed(params), k, eq6,
-        near, count, *out,
-    )  # fmt: skip
 
 
 def compiled_step(
@@ -950,8 +964,14 @@ def compiled_step(
     n = state.z.shape[0]
     goal = _goals(goal, n)
     sc, sf = state.packed
-    out = _outputs(n)
-    _run_compiled(sc, sf, goal, sets, model.compiled[1], params, True if near_limits is None else near_limits, 1, out)
+    out = outputs(n)
+    flow_c, flow_f, hard_c, hard_f, active, has_active = sets.compiled
+    near = True if near_limits is None else near_limits
+    k, eq6 = params.nearest_k or 0, params.flow.velocity_map == "eq6"
+    jit.plan_steps(
+        sc, sf, goal, flow_c, flow_f, hard_c, hard_f, sets.n_soft, active, has_active, *model.compiled[1],
+        packed_params(params), k, eq6, near, 1, *out,
+    )  # fmt: skip
     velocity, (_, turned), mode, blocked = out
     return RobotState.from_packed(sc, sf), Diagnostics(mode, velocity, turned / params.flow.step_s, sf[6], blocked)
 
@@ -1012,7 +1032,7 @@ _PACKED: dict = {}  # id(params) -> (params, packed): hashing a RobustParams cos
 _PACKED_MAX = 64  # agents in STOP build a new RobustParams each frame
 
 
-def _packed(params: RobustParams) -> np.ndarray:
+def packed_params(params: RobustParams) -> np.ndarray:
     """:func:`jit.pack_params`, once per parameter object."""
     entry = _PACKED.get(id(params))
     if entry is not None and entry[0] is params:

@@ -22,7 +22,16 @@ from team_planner import coordination
 from team_planner.obstacles import _FIELDS as OBSTACLE_FIELDS
 from team_planner.obstacles import EMPTY, Obstacles
 from team_planner.protocol import WorldState
-from team_planner.robust import RobustParams, SafetyModel, plan_interval, region_model, with_obstacles
+from team_planner.robust import (
+    NO_MASK,
+    RobustParams,
+    SafetyModel,
+    interval_result,
+    plan_interval,
+    region_model,
+    run_interval,
+    with_obstacles,
+)
 
 STOP_BALL_DISTANCE_M = 0.5  # SSL rules: in STOP robots keep 0.5 m from the ball
 DEFAULT_TRACKING_MARGIN_M = 0.02  # what a robot following a frame's command strays off the arc (agents' default)
@@ -64,9 +73,7 @@ class Scene:
     def physical(self, robot_id: int) -> Obstacles:
         """What robot ``robot_id`` avoids before any offset, (M,): opponents' shapes, the other
         robots as circles, the ball in STOP."""
-        if self._rows is None:
-            self._rows = _frame_obstacles(self.world)
-        every, ids = self._rows
+        every, ids = self._frame()
         if robot_id not in ids:
             return every
         keep = np.ones(len(every), dtype=bool)
@@ -96,11 +103,58 @@ class Scene:
             model = self._models[key] = with_obstacles(self.region(keeper), physical, self._cache.offsets)
         return model
 
+    def plan_together(self, robot_ids: list[int], states: list, targets: list[complex], params: RobustParams,
+                      until_t_s: float) -> list:  # fmt: skip
+        """:meth:`plan` for several of our robots (none the keeper) in one kernel call: each robot
+        avoids exactly what its :meth:`safety_model` holds (row by row), so the answers are
+        :meth:`plan`'s, but the Python around the kernel is paid once. ``states``: one robot
+        each, all at one time; returns ``[(state, robust.Command)]`` in order."""
+        if len(robot_ids) == 1:
+            return [self.plan(robot_ids[0], False, states[0], targets[0], params, until_t_s)]
+        every, ids = self._frame()
+        model = self._everything(False)
+        flow_c, flow_f, hard_c, hard_f, _, _ = model.static_sets.compiled
+        (soft_c, soft_f), region, _ = model.compiled
+        own = [ids[r] for r in robot_ids]
+        flow_c, flow_f = _without_own((flow_c, flow_f), own, extra=len(model.plates))
+        hard_c, hard_f, soft_c, soft_f = _without_own((hard_c, hard_f, soft_c, soft_f), own)
+        state_c = np.concatenate([s.packed[0] for s in states], axis=1)
+        state_f = np.concatenate([s.packed[1] for s in states], axis=1)
+        goal = np.array(targets, dtype=complex)
+        sets = (flow_c, flow_f, hard_c, hard_f, NO_MASK, False)
+        done = run_interval(state_c, state_f, goal, sets, len(every) - 1, (soft_c, soft_f), region, params, until_t_s)
+        h = params.flow.step_s
+        return [interval_result(state_c, state_f, *done, h, slice(i, i + 1)) for i in range(len(robot_ids))]
+
+    def _frame(self) -> tuple[Obstacles, dict[int, int]]:
+        if self._rows is None:
+            self._rows = _frame_obstacles(self.world)
+        return self._rows
+
+    def _everything(self, keeper: bool) -> SafetyModel:
+        """The safety model of every obstacle of the frame, our robots' circles included."""
+        key = ("everything", keeper)
+        model = self._models.get(key)
+        if model is None:
+            model = self._models[key] = with_obstacles(self.region(keeper), self._frame()[0], self._cache.offsets)
+        return model
+
     def plan(self, robot_id: int, keeper: bool, state, target: complex, params: RobustParams, until_t_s: float):
         """Robot ``robot_id``'s robust interval to ``until_t_s`` from ``state`` (one robot):
         ``(state, robust.Command)``, see :func:`robust.plan_interval`."""
         model = self.safety_model(robot_id, keeper)
         return plan_interval(state, np.array([target]), model, params, until_t_s, teammates=False)
+
+
+def _without_own(arrays: tuple, own: list[int], extra: int = 0) -> tuple:
+    """Row i of each (R, 1, M + extra) array without column ``own[i]``: (R, N, M - 1 + extra).
+
+    The ``extra`` trailing columns (the plates of a flow set) are kept in every row."""
+    m = arrays[0].shape[-1] - extra
+    keep = np.ones((len(own), m + extra), dtype=bool)
+    keep[np.arange(len(own)), own] = False
+    columns = np.nonzero(keep)[1].reshape(len(own), m - 1 + extra)
+    return tuple(np.ascontiguousarray(a[:, 0, columns]) for a in arrays)
 
 
 def _frame_obstacles(world: WorldState) -> tuple[Obstacles, dict[int, int]]:

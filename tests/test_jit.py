@@ -175,7 +175,7 @@ def test_near_limits_matches_numpy():
         state = initial_state(random_points(rng, n, margin_m=-0.1), np.zeros(n), rng.uniform(0, 3))
         steps = int(rng.integers(1, 4))
         expected = robust._near_limits(state, model, params, steps)
-        assert jit.near_limits(state.z, state.speed_mps, *region[:4], robust._packed(params), steps) == expected
+        assert jit.near_limits(state.z, state.speed_mps, *region[:4], robust.packed_params(params), steps) == expected
 
 
 def test_teammate_sets_pack_each_robots_own_row():
@@ -271,7 +271,7 @@ def _detour_pair(state, i, goal, sets, model, params):
     _, region, _ = model.compiled
     z, detours = complex(state.z[i]), float(state.detours[i])
     compiled = jit._detour_target(
-        z, goal, i, detours, shapes, sets.n_soft, active, has_active, region, robust._packed(params)
+        z, goal, i, detours, shapes, sets.n_soft, active, has_active, region, robust.packed_params(params)
     )
     return robust._detour_target(state, i, goal, sets, model, params), compiled
 

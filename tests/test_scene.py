@@ -7,7 +7,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from agents.core import Agent, AgentConfig
+from agents.core import Agent, AgentConfig, answer_together
 from team.local import run_team
 from team_planner import robust
 from team_planner.obstacles import Obstacles
@@ -112,3 +112,56 @@ def test_plan_runs_the_robust_interval_in_the_robots_model():
     np.testing.assert_array_equal(new.z, ref.z)
     assert command.steps == ref_command.steps == 2
     assert isinstance(model.soft, Obstacles)
+
+
+@pytest.mark.parametrize("state", ["RUNNING", "STOP"])
+def test_robots_planned_together_get_what_each_gets_alone(state):
+    """plan_together (one kernel call, each robot's own row) against plan (one call each), over a
+    whole kickoff: the same states and commands to 1e-9 m."""
+    _, log = run_team(robots=6, opponents=5, seed=8, seconds=2.0, game_state=state)
+    params = robust.RobustParams()
+    ids = [1, 2, 3, 4, 5]  # robot 0 keeps the keeper's region
+    alone = {i: None for i in ids}
+    together = dict(alone)
+    for world, commands in log:
+        scene = Scene(world, MARGIN_M, TRACKING_M)
+        robots = {r.id: r for r in world.robots}
+        for i in ids:
+            if alone[i] is None:
+                z = np.array([complex(robots[i].x_m, robots[i].y_m)])
+                alone[i] = together[i] = robust.initial_state(z, np.array([robots[i].theta_rad]), 0.0, 0.0)
+        targets = [complex(commands[i].target_x_m, commands[i].target_y_m) for i in ids]
+        until = float(alone[ids[0]].t_s[0]) + 1 / 60
+        batch = scene.plan_together(ids, [together[i] for i in ids], targets, params, until)
+        for i, target, (state_b, command_b) in zip(ids, targets, batch, strict=True):
+            state_a, command_a = scene.plan(i, False, alone[i], target, params, until)
+            assert np.abs(state_a.z - state_b.z).max() <= 1e-9
+            assert np.abs(command_a.velocity_mps - command_b.velocity_mps).max() <= 1e-7
+            np.testing.assert_array_equal(command_a.mode, command_b.mode)
+            np.testing.assert_array_equal(command_a.goal_adjusted, command_b.goal_adjusted)
+            assert command_a.steps == command_b.steps
+            alone[i], together[i] = state_a, state_b
+
+
+@pytest.mark.parametrize(("state", "mode"), [("RUNNING", "robust"), ("STOP", "robust"), ("RUNNING", "paper")])
+def test_agents_answered_together_answer_as_each_alone(state, mode):
+    """What an agent process with several robots runs (answer_together: the field players in one
+    kernel call): every command as the agent's own on_world gives it, to float noise."""
+    _, log = run_team(robots=6, opponents=4, seed=9, seconds=1.5, game_state=state)
+    together = [Agent(AgentConfig(i, mode)) for i in range(6)]
+    alone = [Agent(AgentConfig(i, mode)) for i in range(6)]
+    delays = [0.004, 0.006, 0.005, 0.004, 0.007, 0.005]  # each robot its own, as the shell measures
+    for world, _ in log:
+        scene = together[0].scene(world)
+        batch = answer_together(together, world, None, None, delays, scene)
+        for agent, delay, b in zip(alone, delays, batch, strict=True):
+            a = agent.on_world(world, delay_s=delay)
+            assert (a.status, a.role, a.reason, a.frame, a.robot_id) == (
+                b.status,
+                b.role,
+                b.reason,
+                b.frame,
+                b.robot_id,
+            )
+            for name in ("vx_mps", "vy_mps", "forward_speed_mps", "yaw_rate_radps", "target_x_m", "target_y_m"):
+                assert abs(getattr(a, name) - getattr(b, name)) <= 1e-7, name
