@@ -6,10 +6,12 @@ assignment, the safety model (warm offset cache) and the whole ``on_world`` (ass
 and the planner steps of one frame interval). No Zenoh here: ``bench team`` adds transport and
 six processes sharing two cores.
 
-The last row replays robot 0's frames again one frame period apart, as a real agent receives
-them: on this kind of VM a frame that follows a pause of a frame period costs several times the
+The "one period apart" rows replay the frames again one frame period apart, as a real agent
+receives them: on this kind of VM a frame that follows a pause of a frame period costs several times the
 CPU of the same frame back to back (caches gone cold, whatever ran meanwhile), and it is that
-figure an agent process pays.
+figure an agent process pays. The "team in one process" rows time (CPU per frame, all robots) what a process hosting
+the whole team does per frame (``--agents-per-process``): one decode and scene, the field players
+in one kernel call (:func:`agents.core.answer_together`).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ import time
 
 import numpy as np
 
-from agents.core import Agent, AgentConfig
+from agents.core import Agent, AgentConfig, answer_together
 from benchmarks.measure import print_rows
 from team.local import run_team
 from team_planner import robust
@@ -36,6 +38,8 @@ PARTS = (
     "CPU of the frame",
     "on_world, planner none",
     "CPU of the frame, one period apart",
+    "team in one process",
+    "team in one process, period apart",
 )
 
 
@@ -47,6 +51,8 @@ def run_bench(args) -> int:
     for robot in range(args.robots):
         _replay(robot, payloads, samples)
     samples["CPU of the frame, one period apart"] = _spaced(payloads, 1.0 / args.rate)
+    samples["team in one process"] = _hosted(payloads, args.robots, 0.0)
+    samples["team in one process, period apart"] = _hosted(payloads, args.robots, 1.0 / args.rate)
     rows = [{"part": part, **percentiles(1e3 * np.asarray(v), ("p50", "p99", "max"), 3)} for part, v in samples.items()]
     lead = (f"{args.robots} agents x {len(payloads)} frames of a {args.robots}-against-{args.opponents} kickoff at "
             f"{args.rate:g} Hz (seed {args.seed}), ms per frame:",)  # fmt: skip
@@ -83,6 +89,21 @@ def _spaced(payloads: list[bytes], period_s: float) -> list[float]:
         time.sleep(period_s)
         start = time.thread_time()
         encode(agent.on_world(decode_world(payload)))
+        cpu.append(time.thread_time() - start)
+    return cpu
+
+
+def _hosted(payloads: list[bytes], robots: int, period_s: float) -> list[float]:
+    """Every robot's agent in one process, as ``--agents-per-process`` runs them: one decode and
+    one scene per frame, the field players planned together. CPU s per frame, for all of them."""
+    agents, cpu = [Agent(AgentConfig(i)) for i in range(robots)], []
+    for payload in payloads:
+        if period_s:
+            time.sleep(period_s)
+        start = time.thread_time()
+        world = decode_world(payload)
+        for command in answer_together(agents, world, None, None, [0.0] * robots, agents[0].scene(world)):
+            encode(command)
         cpu.append(time.thread_time() - start)
     return cpu
 

@@ -107,7 +107,8 @@ def test_bench_agent_times_every_part_of_a_frame():
     rows = {r["part"]: r for r in json.loads(result.stdout.splitlines()[-1])["rows"]}
     assert list(rows) == ["decode", "assignment", "scene (safety model)", "on_world (assign, scene, plan)", "encode",
                           "frame (decode, on_world, encode)", "CPU of the frame", "on_world, planner none",
-                          "CPU of the frame, one period apart"]  # fmt: skip
+                          "CPU of the frame, one period apart", "team in one process",
+                          "team in one process, period apart"]  # fmt: skip
     assert all(0 < r["p50"] <= r["p99"] <= r["max"] for r in rows.values())
     assert rows["on_world, planner none"]["p50"] < rows["on_world (assign, scene, plan)"]["p50"], "planning costs"
     assert rows["frame (decode, on_world, encode)"]["p50"] >= rows["on_world (assign, scene, plan)"]["p50"]
