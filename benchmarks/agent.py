@@ -7,11 +7,11 @@ and the planner steps of one frame interval). No Zenoh here: ``bench team`` adds
 six processes sharing two cores.
 
 The "one period apart" rows replay the frames again one frame period apart, as a real agent
-receives them: on this kind of VM a frame that follows a pause of a frame period costs several times the
-CPU of the same frame back to back (caches gone cold, whatever ran meanwhile), and it is that
-figure an agent process pays. The "team in one process" rows time (CPU per frame, all robots) what a process hosting
-the whole team does per frame (``--agents-per-process``): one decode and scene, the field players
-in one kernel call (:func:`agents.core.answer_together`).
+receives them: on this kind of VM a frame that follows a pause of a frame period costs several
+times the CPU of the same frame back to back (caches gone cold, whatever ran meanwhile), and it
+is that figure an agent process pays. The "team in one process" rows time what a process hosting
+the whole team does per frame, CPU for all its robots together (``--agents-per-process``: one
+decode and scene, the field players in one kernel call, :func:`agents.core.answer_together`).
 """
 
 from __future__ import annotations
