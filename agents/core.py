@@ -13,7 +13,7 @@ the speed at 1.5 m/s and keeps 0.5 m from the ball. Frames that stop coming make
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
@@ -275,19 +275,14 @@ def _role_and_target(assignment, robot_id: int, fallback: complex) -> tuple[str,
 
 
 def _command(robot_id, frame, velocity, heading, forward, yaw, status, reason, role, target) -> RobotCommand:
-    return RobotCommand(
-        robot_id=robot_id,
-        frame=frame,
-        vx_mps=velocity.real,
-        vy_mps=velocity.imag,
-        heading_rad=heading,
-        forward_speed_mps=forward,
-        yaw_rate_radps=yaw,
-        compute_time_s=0.0,
-        status=status,
-        reason=reason[:64],
-        role=role,
-        target_x_m=target.real,
-        target_y_m=target.imag,
-        publish_time_s=0.0,
-    )
+    """A :class:`RobotCommand` (compute and publish times 0: the shell stamps them), built through
+    its slots' own setters: the frozen ``__init__`` costs three times as much, every frame."""
+    command = object.__new__(RobotCommand)
+    values = (robot_id, frame, velocity.real, velocity.imag, heading, forward, yaw, 0.0, status, reason[:64], role,
+              target.real, target.imag, 0.0)  # fmt: skip
+    for set_field, value in zip(_COMMAND_SETTERS, values, strict=True):
+        set_field(command, value)
+    return command
+
+
+_COMMAND_SETTERS = tuple(getattr(RobotCommand, f.name).__set__ for f in fields(RobotCommand))

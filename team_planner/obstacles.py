@@ -101,8 +101,8 @@ class Obstacles:
             r_m, lam_m = ellipse_radius_lambda(a_m, b_m)
         self = object.__new__(cls)
         values = (center, a_m, b_m, angle_rad, r_m, lam_m, np.exp(1j * angle_rad) if turn is None else turn)
-        for name, value in zip(_FIELDS, values, strict=True):
-            object.__setattr__(self, name, value)
+        for set_field, value in zip(_SETTERS, values, strict=True):
+            set_field(self, value)
         return self
 
     def to_dicts(self) -> list[dict]:
@@ -117,6 +117,10 @@ class Obstacles:
                 strict=True,
             )
         ]
+
+
+# the slots' own setters: what the frozen __init__ does, at half the cost of object.__setattr__
+_SETTERS = tuple(getattr(Obstacles, name).__set__ for name in _FIELDS)
 
 
 def _validate(c, a, b, ang) -> None:
