@@ -575,16 +575,10 @@ def _free(p, soft, region):
     """grid.free_cells for one point: outside every soft shape, the field band and the areas.
 
     ``region``: ``(has_field, hx, hy, defense, margin)`` as :func:`plan_steps` takes them."""
-    has_field, hx, hy, defense, margin = region
     for m in range(soft.shape[1]):
         if _implicit(p, soft[0, m], soft[1, m].real, soft[2, m].real, soft[3, m]) < 1.0:
             return False
-    if has_field and _off_field(p, hx, hy, margin):
-        return False
-    for k in range(defense.shape[0]):  # noqa: SIM110 (no generators in nopython mode)
-        if _in_rect(p, defense[k], margin):
-            return False
-    return True
+    return not _in_region_band(p, *region)
 
 
 @numba.njit(**JIT)

@@ -921,16 +921,20 @@ def run_interval(sc, sf, goal, sets, n_soft: int, soft, region, params: RobustPa
     """
     goal, adjusted = jit.reachable_targets(goal, *soft, *region)
     count = max(1, round((until_t_s - float(sf[2].max())) / params.flow.step_s))
-    packed = packed_params(params)
-    near = jit.near_limits(sc[0], sf[1], *region[:4], packed, count)
+    near = jit.near_limits(sc[0], sf[1], *region[:4], packed_params(params), count)
+    return _steps(sc, sf, goal, sets, n_soft, region, params, near, count), goal, adjusted, count
+
+
+def _steps(sc, sf, goal, sets, n_soft: int, region, params: RobustParams, near, count: int) -> tuple:
+    """``count`` steps of :func:`jit.plan_steps` on packed arrays (updated in place): its outputs."""
     out = outputs(sc.shape[1])
     flow_c, flow_f, hard_c, hard_f, active, has_active = sets
     k, eq6 = params.nearest_k or 0, params.flow.velocity_map == "eq6"
     jit.plan_steps(
-        sc, sf, goal, flow_c, flow_f, hard_c, hard_f, n_soft, active, has_active, *region, packed, k, eq6, near,
-        count, *out,
+        sc, sf, goal, flow_c, flow_f, hard_c, hard_f, n_soft, active, has_active, *region, packed_params(params), k,
+        eq6, near, count, *out,
     )  # fmt: skip
-    return out, goal, adjusted, count
+    return out
 
 
 def interval_result(sc, sf, out, goal, adjusted, count: int, h_s: float, cut=slice(None)):
@@ -961,17 +965,10 @@ def compiled_step(
     state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params: RobustParams, near_limits=None
 ):
     """:func:`step` in :func:`jit.plan_steps`: the same arguments and results (confocal weighting)."""
-    n = state.z.shape[0]
-    goal = _goals(goal, n)
     sc, sf = state.packed
-    out = outputs(n)
-    flow_c, flow_f, hard_c, hard_f, active, has_active = sets.compiled
     near = True if near_limits is None else near_limits
-    k, eq6 = params.nearest_k or 0, params.flow.velocity_map == "eq6"
-    jit.plan_steps(
-        sc, sf, goal, flow_c, flow_f, hard_c, hard_f, sets.n_soft, active, has_active, *model.compiled[1],
-        packed_params(params), k, eq6, near, 1, *out,
-    )  # fmt: skip
+    goal = _goals(goal, state.z.shape[0])
+    out = _steps(sc, sf, goal, sets.compiled, sets.n_soft, model.compiled[1], params, near, 1)
     velocity, (_, turned), mode, blocked = out
     return RobotState.from_packed(sc, sf), Diagnostics(mode, velocity, turned / params.flow.step_s, sf[6], blocked)
 
