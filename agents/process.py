@@ -98,9 +98,10 @@ def run(args) -> int:
 
 
 def warmed_up_s() -> float:
-    """:func:`robust.warm_up` for the robust kernels (what agents run), timed: seconds."""
+    """:func:`robust.warm_up` and :func:`coordination.warm_up`: the kernels agents run, timed: seconds."""
     start = time.perf_counter()
     robust.warm_up(paper=False)
+    coordination.warm_up()
     return time.perf_counter() - start
 
 

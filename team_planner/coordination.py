@@ -15,10 +15,13 @@ order the robots are listed in, so no process hands out roles and none is a sing
 
 Positions are complex ``x + 1j*y`` in the SSL field frame (origin at the field centre, our goal at
 ``x = -length/2``). Pure: no I/O, no clock (the per-field geometry and tie-break tables are memoised).
+The formation and the costs of the matching are compiled (:mod:`jit_formation`, bit for bit the
+scalar Python it replaced, tests/coordination_reference.py); the rare exact placement stays Python.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from typing import Iterable, Sequence  # noqa: UP035 (the purity test admits typing, not collections.abc)
@@ -26,7 +29,7 @@ from typing import Iterable, Sequence  # noqa: UP035 (the purity test admits typ
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from team_planner import protocol
+from team_planner import jit_formation, protocol
 
 ROLES = ("keeper", "attacker", "defender", "supporter")
 KEEPER = "keeper"
@@ -166,19 +169,17 @@ class _Geometry:
 
     region: _Region  # the field targets' legal set, for the exact (slow) path
     keeper_region: _Region
-    box: tuple[float, float, float, float]  # region.box
-    area_front_m: float  # a clamped point with |x| above this and |y| below area_side_m is inside
-    area_side_m: float  # a grown defense area (the tolerance included)
     our_goal: complex  # its centre
     half_goal_m: float
-    supporter_offsets_m: tuple[complex, ...]  # per field slot, scaled to the field; 0 for non-supporters
-    supporter_bounds_m: tuple  # per n_field: (x low, x high, y low, y high) of the supporters' centre, or None
-    their_goal: complex
-    # Our grown defense area's outline (see _defender_wishes), m: half length, goal line to the grown
-    # front face, |y| of its sides, where the outline starts (x, at the field margin), the length of a
-    # side piece, of the whole outline, the front face's x, where the face ends along the outline, the
-    # x below which the goal-to-ball ray leaves by a side, and the furthest the defenders' centre goes.
-    outline: tuple[float, float, float, float, float, float, float, float, float, float]
+    # The kernel's view (jit_formation.field_costs), read-only arrays: ``packed`` (GEOMETRY_SIZE,) the
+    # field box, the grown defense areas' |x| front and |y| side (a clamped point beyond both is inside
+    # one; tolerance included), their goal's x and our grown area's outline (see
+    # jit_formation._defender_wishes); ``offsets`` (15,) the supporters' offsets per field slot, scaled
+    # to the field, 0 for the others; ``bounds`` (16, 4) per slot count the supporters' centre bounds
+    # (x low, x high, y low, y high), NaN where no supporter is in use.
+    packed: np.ndarray = dataclasses.field(compare=False)
+    offsets: np.ndarray = dataclasses.field(compare=False)
+    bounds: np.ndarray = dataclasses.field(compare=False)
 
 
 _GEOMETRY: dict[protocol.Field, _Geometry] = {}
@@ -209,24 +210,34 @@ def _make_geometry(field: protocol.Field) -> _Geometry:
     run = max(0.0, -half_l + depth - start_x)
     scale = min(1.0, field.length_m / 12.0, field.width_m / 9.0)  # offsets are laid out for Division A
     offsets = tuple(scale * _SUPPORTER_OFFSET_M[name] if name in _SUPPORTER_OFFSET_M else 0j for name in FIELD_SLOTS)
+    # The holes are mirror images (a - b == -(b - a) exactly in IEEE arithmetic) whose far ends lie
+    # beyond the box: a clamped point is inside one iff |x| > front + tol and |y| < side - tol.
+    packed = (
+        *(*box, front + _TOL_M, side - _TOL_M, field.length_m / 2),
+        *(half_l, depth, side, start_x, run, 2 * run + 2 * side),
+        *(-half_l + depth, run + 2 * side, -half_l + depth - 1e-12, 2 * run + 2 * side - _DEFENDER_SPAN_M),
+    )
+    bounds = [_supporter_bounds(field, offsets, n) or (math.nan,) * 4 for n in range(len(FIELD_SLOTS) + 1)]
     return _Geometry(
         region=_Region(box, ((-beyond, -front, -side, side), (front, beyond, -side, side))),
         keeper_region=_Region(keeper_box, ()),
-        box=box,
-        # The holes are mirror images (a - b == -(b - a) exactly in IEEE arithmetic) whose far ends lie
-        # beyond the box: a clamped point is inside one iff |x| > front + tol and |y| < side - tol.
-        area_front_m=front + _TOL_M,
-        area_side_m=side - _TOL_M,
         our_goal=complex(-field.length_m / 2, 0.0),
         half_goal_m=field.goal_width_m / 2,
-        supporter_offsets_m=offsets,
-        supporter_bounds_m=tuple(_supporter_bounds(field, offsets, n) for n in range(len(FIELD_SLOTS) + 1)),
-        their_goal=complex(field.length_m / 2, 0.0),
-        outline=(
-            *(half_l, depth, side, start_x, run, 2 * run + 2 * side),
-            *(-half_l + depth, run + 2 * side, -half_l + depth - 1e-12, 2 * run + 2 * side - _DEFENDER_SPAN_M),
-        ),
+        packed=_frozen(np.array(packed)),
+        offsets=_frozen(np.array(offsets)),
+        bounds=_frozen(np.array(bounds)),
     )
+
+
+def _frozen(array: np.ndarray) -> np.ndarray:
+    array.setflags(write=False)
+    return array
+
+
+_DEFENDER_OFFSETS = _frozen(np.array(_DEFENDER_OFFSETS_M))
+_SPACING_LIMIT_M = MIN_SPACING_M - _TOL_M  # a point nearer an earlier slot than this breaks its disc
+_NO_ROBOTS = _frozen(np.empty(0, complex))
+_NO_HELD = _frozen(np.empty(0, np.int64))
 
 
 def _supporter_bounds(field: protocol.Field, offsets: tuple[complex, ...], n: int) -> tuple | None:
@@ -300,48 +311,47 @@ def formation(ball: complex, n_field: int, field: protocol.Field, game_state: st
     if not 0 <= n_field <= len(FIELD_SLOTS):
         raise ValueError(f"n_field must be in 0..{len(FIELD_SLOTS)}, got {n_field}")
     (disc,) = _ball_disc(ball, field, game_state, keeper=False)  # field slots always keep one
-    targets, _ = _field_targets(ball, n_field, _geometry(field), disc)
+    targets, _, _ = _field_targets(ball, n_field, _geometry(field), disc)
     return _slots(FIELD_SLOTS[:n_field], targets)
 
 
 def _field_targets(
-    ball: complex, n: int, g: _Geometry, disc: tuple[complex, float], robots: Sequence[complex] = ()
-) -> tuple[list[complex], np.ndarray]:
-    """The targets of the first ``n`` field slots, m, and the distances the matching needs too.
+    ball: complex,
+    n: int,
+    g: _Geometry,
+    disc: tuple[complex, float],
+    robots: np.ndarray = _NO_ROBOTS,
+    held: np.ndarray = _NO_HELD,
+    hysteresis_m: float = 0.0,
+) -> tuple[list[complex], np.ndarray, float]:
+    """The targets of the first ``n`` field slots, m, and the matching's costs for ``robots``.
 
-    :func:`formation`'s placement in priority order, all slots at once: a slot whose wish clamped to
-    the field box is legal (outside both areas, the ball's ``disc`` and the discs of the slots before
-    it) takes it, as :func:`_nearest_legal` would; the discs are checked in one array operation. Only
-    a slot failing that goes through :func:`_nearest_legal` (see :func:`_settle`); mostly none
-    does. Distances: shape (n + 1 + r, n + 1), from the ball, the targets and the ``r`` robots (rows)
-    to the ball and the targets (columns): one broadcast serves the checks and the cost matrix.
+    :func:`formation`'s placement in priority order, all slots at once, compiled
+    (:func:`jit_formation.field_costs`): a slot whose wish clamped to the field box is legal (outside
+    both areas, the ball's ``disc`` and the discs of the slots before it) takes it, as
+    :func:`_nearest_legal` would. Only a slot failing that goes through :func:`_nearest_legal` (see
+    :func:`_settle`); mostly none does. ``robots`` (r,), m; ``held`` (r,) each one's previous field
+    slot index or -1, which takes ``hysteresis_m`` off its cost. Returns the targets, the solver's
+    integer costs (r, n) and the largest cost magnitude, m (from 1e9 on the costs are not computed).
     """
     if n == 0:
-        return [], np.abs(np.array([ball, *robots])[:, None] - ball)
-    wishes = _wishes(ball, g, disc[1], n)
-    x0, x1, y0, y1 = g.box
-    front, side = g.area_front_m, g.area_side_m
-    clamped, first = [], n  # the clamped wishes; the first in a defense area
-    for w in wishes:  # min(max(v, low), high) as _nearest_legal clamps: for n points, scalars beat numpy calls
-        x, y = w.real, w.imag
-        x = x0 if x < x0 else x
-        x = x1 if x > x1 else x
-        y = y0 if y < y0 else y
-        y = y1 if y > y1 else y
-        if first == n and (x > front or x < -front) and -side < y < side:  # |x| > front, |y| < side
-            first = len(clamped)
-        clamped.append(complex(x, y))
-    points = np.fromiter([ball, *clamped, *robots], complex, n + 1 + len(robots))  # a quarter of np.array's cost
-    distance = np.abs(points[:, None] - points[: n + 1])
+        return [], np.empty((robots.size, 0)), abs(hysteresis_m)
+    tables = _tie_break(robots.size, n)
+    wishes, targets, first, distance, cost, largest_m = jit_formation.field_costs(
+        *(ball, disc[1], n, g.packed, g.offsets, g.bounds, _DEFENDER_OFFSETS, disc[1] - _TOL_M, _SPACING_LIMIT_M),
+        *(robots, held, hysteresis_m, COST_RESOLUTION_M, *tables),
+    )
+    if first == n:
+        return targets.tolist(), cost, largest_m
+    targets, points = targets.tolist(), np.concatenate(([ball], targets))
+    front, side = float(g.packed[jit_formation.AREA_FRONT]), float(g.packed[jit_formation.AREA_SIDE])
+    in_area = np.array([(z.real > front or z.real < -front) and -side < z.imag < side for z in targets])
     close = distance[: n + 1] < _thresholds(n, disc[1])  # (n + 1, n + 1): a disc broken
-    broken = int(close.argmax())  # the first True in row-major order (argmax beats any() on small arrays)
-    if close.item(broken):  # its row, less the ball's row
-        first = min(first, broken // (n + 1) - 1)
-    if first < n:
-        in_area = np.array([(z.real > front or z.real < -front) and -side < z.imag < side for z in clamped])
-        _settle(first, wishes, clamped, points[: n + 1], in_area, close, g.region, disc)
-        distance[n + 1 :] = np.abs(points[n + 1 :, None] - points[: n + 1])  # the robots, to the real targets
-    return clamped, distance
+    _settle(first, wishes.tolist(), targets, points, in_area, close, g.region, disc)
+    cost, largest_m = jit_formation.settled_costs(
+        distance, points, robots, held, hysteresis_m, COST_RESOLUTION_M, *tables
+    )
+    return targets, cost, largest_m
 
 
 def _settle(k, wishes, targets, points, in_area, close, region, disc) -> None:
@@ -400,79 +410,6 @@ def _ball_disc(ball: complex, field: protocol.Field, game_state: str, keeper: bo
         return [(ball, STOP_DISTANCE_M + field.robot_radius_m + STOP_MARGIN_M)]
     # While running the keeper may go for the ball; field players keep out of the attacker's way.
     return [] if keeper else [(ball, ATTACKER_STANDOFF_M)]
-
-
-def _wishes(ball: complex, g: _Geometry, standoff_m: float, n: int) -> list[complex]:
-    """Where each of the first ``n`` >= 1 field slots would stand if nothing were in the way, m (FIELD_SLOTS order).
-
-    Scalar Python on purpose: a dozen points cost less than the numpy calls that would hold them.
-    """
-    to_goal = g.their_goal - ball
-    ahead = to_goal / abs(to_goal) if to_goal != 0 else 1.0 + 0j  # at the goal centre any side will do
-    attacker = ball - standoff_m * ahead
-    if n == 1:
-        return [attacker]
-    bounds = g.supporter_bounds_m[n]
-    if bounds is None:
-        return [attacker, _defender_wishes(ball, g)[0]]
-    # Supporters: fixed offsets from a centre that follows the ball, clamped to where they all fit.
-    centre = complex(_clamp_mid(ball.real, bounds[0], bounds[1]), _clamp_mid(ball.imag, bounds[2], bounds[3]))
-    wishes = [centre + o for o in g.supporter_offsets_m[:n]]  # attacker and defenders overwritten below
-    wishes[0] = attacker
-    defenders = _defender_wishes(ball, g)
-    wishes[1] = defenders[0]
-    if n > 3:
-        wishes[3] = defenders[1]
-    if n > 4:
-        wishes[4] = defenders[2]
-    return wishes
-
-
-def _clamp_mid(value: float, low: float, high: float) -> float:
-    """``value`` clamped to [low, high]; the midpoint when the interval is empty (a tiny field)."""
-    if low > high:
-        return (low + high) / 2
-    value = low if value < low else value  # min(max(value, low), high) without two builtin calls
-    return high if value > high else value
-
-
-def _defender_wishes(ball: complex, g: _Geometry) -> list[complex]:
-    """Defender points (centre, left, right) on our grown defense area's outline, the centre one on the
-    goal-to-ball line.
-
-    The outline runs from the +y side at the field margin, along the front face, to the -y side; the
-    group slides along it as a whole so every defender stays on it (and DEFENDER_STEP_M apart). Clamps
-    are written as conditionals rather than min/max calls: the same values, in a third of the time.
-    """
-    half_l, depth, side, start_x, run, total, face_x, face_end, side_exit_x, top = g.outline
-    offset = ball + half_l  # from our goal centre
-    heading = 0.0
-    if offset != 0:
-        heading = math.atan2(offset.imag, offset.real)
-        heading = -_HALF_PI if heading < -_HALF_PI else heading
-        heading = _HALF_PI if heading > _HALF_PI else heading
-    cos, sin = math.cos(heading), math.sin(heading)
-    # Where the goal-to-ball ray leaves the grown box: the front face or a side, whichever comes first.
-    to_face = depth / cos if cos > 0 else math.inf
-    to_side = side / abs(sin) if sin != 0 else math.inf
-    reach = to_side if to_side < to_face else to_face
-    exit_x, exit_y = reach * cos - half_l, reach * sin
-    if exit_x < side_exit_x:  # on a side
-        along = exit_x - start_x if exit_y > 0 else total - (exit_x - start_x)
-    else:
-        along = run + (side - exit_y)
-    along = _DEFENDER_SPAN_M if along < _DEFENDER_SPAN_M else along
-    along = top if along > top else along
-    points = []
-    for o in _DEFENDER_OFFSETS_M:
-        s = along + o
-        if s <= run:
-            points.append(complex(start_x + s, side))
-        elif s <= face_end:
-            points.append(complex(face_x, side - (s - run)))
-        else:
-            points.append(complex(start_x + (total - s), -side))
-    return points
 
 
 # ---------------------------------------------------------------------------------------------
@@ -618,37 +555,19 @@ def assign(
         k = _nearest(np.abs(np.array([listed[i] for i in order]) - keeper.target) - hysteresis_m * keeps)
     n = len(ids) - 1
     (disc,) = _ball_disc(ball, field, game_state, keeper=False)  # field slots always keep one
-    targets, distance = _field_targets(ball, n, g, disc, list(map(listed.__getitem__, order[:k] + order[k + 1 :])))
-    largest_m = distance.item(distance.argmax()) + abs(hysteresis_m)  # no cost is larger in magnitude
-    if held:
-        _keep_bonus(distance, ids[:k] + ids[k + 1 :], held, hysteresis_m)
-    cost = distance[n + 1 :, 1:]  # (n, n): robot row, slot column
-    columns = _matching(cost, largest_m) if largest_m < 1e9 else min_cost_matching(cost)  # the latter raises
+    rest = order[:k] + order[k + 1 :]
+    robots = np.fromiter(map(listed.__getitem__, rest), complex, n)
+    # Each robot's previous field slot (FIELD_SLOTS index; -1: none, the keeper's or a name beyond them).
+    columns = [
+        -1 if (slot := held.get(r)) is None else _FIELD_COLUMN.get(slot.name, -1) for r in ids[:k] + ids[k + 1 :]
+    ]
+    targets, cost, largest_m = _field_targets(ball, n, g, disc, robots, np.array(columns, np.int64), hysteresis_m)
+    if not largest_m < 1e9:
+        raise ValueError("costs must be finite and below 1e9 in magnitude")
     slots = _slots(FIELD_SLOTS[:n], targets)
-    chosen = list(map(slots.__getitem__, columns))
+    chosen = list(map(slots.__getitem__, linear_sum_assignment(cost)[1].tolist())) if n else []
     chosen.insert(k, keeper)
     return Assignment(tuple(ids), tuple(chosen))
-
-
-def _keep_bonus(distance: np.ndarray, rest: list[int], held: dict[int, Slot], hysteresis_m: float) -> None:
-    """Take ``hysteresis_m`` off each robot's cost for the slot it ``held`` before, in place.
-
-    ``distance``: (n + 1 + n, n + 1) from :func:`_field_targets`: robot ``rest[r]`` is row n + 1 + r,
-    FIELD_SLOTS[j] column 1 + j. The keeper's slot and names beyond this formation carry no bonus.
-    """
-    n = len(rest)
-    row_of = dict(zip(rest, range(n), strict=True))
-    first = (n + 1) * (n + 1) + 1  # robot 0, slot 0, in the flat table
-    flat = [
-        first + (n + 1) * row + j
-        for rid, slot in held.items()
-        if (row := row_of.get(rid)) is not None and (j := _FIELD_COLUMN.get(slot.name, n)) < n
-    ]
-    # Entry by entry as Python floats through a flat memoryview: the same IEEE subtraction as
-    # ``cost[r, j] -= hysteresis_m``, without numpy's fancy-indexing round trip for ten numbers.
-    cells = distance.data.cast("B").cast("d")
-    for at in flat:
-        cells[at] -= hysteresis_m
 
 
 def _nearest(cost: np.ndarray) -> int:
@@ -730,21 +649,19 @@ def min_cost_matching(cost: np.ndarray) -> tuple[int, ...]:
 def _matching(cost: np.ndarray, largest_m: float) -> list[int]:
     """:func:`min_cost_matching` of a checked ``cost`` (n, m), n >= 1, no entry above ``largest_m`` in size."""
     n, m = cost.shape
-    if n == 0:
-        return []
-    scale, tie = _tie_break(n, m, largest_m / COST_RESOLUTION_M + 1.0)
-    exact = cost / COST_RESOLUTION_M
-    np.rint(exact, out=exact)  # integer micrometres
-    exact *= scale  # a step of one micrometre outweighs any sum of tie terms: the tie-break only
-    exact += tie  # chooses among equal integer totals
+    exact = jit_formation.scaled_costs(np.ascontiguousarray(cost), largest_m, COST_RESOLUTION_M, *_tie_break(n, m))
     return linear_sum_assignment(exact)[1].tolist()  # rows come back as 0 .. n-1
 
 
-_TIE_BREAKS: dict[tuple[int, int], list[tuple[float, float, np.ndarray]]] = {}
+_TIE_BREAKS: dict[tuple[int, int], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
 
-def _tie_break(n: int, m: int, largest: float) -> tuple[float, float | np.ndarray]:
-    """``(scale, tie)`` for integer costs of magnitude <= ``largest``: the solver gets ``cost * scale + tie``.
+def _tie_break(n: int, m: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The tie-break options for integer costs of shape (n, m): ``(limits (k,), scales (k,), ties (k, n, m))``.
+
+    The solver gets ``cost * scale + tie`` for the first option (the largest base) whose limit
+    admits the largest integer cost (:func:`jit_formation.scaled_costs`), the integer costs alone
+    when none does.
 
     ``tie[i, j] = base**(n-1-i) * j``, shape (n, m), and ``scale`` exceeds any matching's sum of tie
     terms, so the optimum stays an optimum of ``cost`` and only equal totals are decided by the tie
@@ -760,15 +677,17 @@ def _tie_break(n: int, m: int, largest: float) -> tuple[float, float | np.ndarra
     10; any real cost from some 25 rows on) there is no tie term: still deterministic, but the solver's
     own order decides.
     """
-    options = _TIE_BREAKS.get((n, m))
-    if options is None:
+    tables = _TIE_BREAKS.get((n, m))
+    if tables is None:
         if len(_TIE_BREAKS) >= _MEMO_LIMIT:
             _TIE_BREAKS.clear()
-        options = _TIE_BREAKS[(n, m)] = _tie_options(n, m)
-    for limit, scale, tie in options:  # the largest base first
-        if largest <= limit:
-            return scale, tie
-    return 1.0, 0.0
+        options = _tie_options(n, m) if n else []
+        tables = _TIE_BREAKS[(n, m)] = (
+            np.array([o[0] for o in options]),
+            np.array([o[1] for o in options]),
+            np.array([o[2] for o in options]).reshape(len(options), n, m),
+        )
+    return tables
 
 
 def _tie_options(n: int, m: int) -> list[tuple[float, float, np.ndarray]]:
@@ -802,3 +721,12 @@ def from_wire(message: protocol.Assignment) -> Assignment:
     """An :class:`Assignment` from the wire (e.g. to seed ``previous`` after an agent restarts)."""
     roles = sorted(message.roles)
     return Assignment(tuple(r[0] for r in roles), tuple(Slot(r[1], complex(r[2], r[3])) for r in roles))
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's on-disk cache) the formation kernels for the types :func:`assign`
+    passes, so no robot waits for the compiler: a process calls it before it declares itself alive.
+    The second ball stands in our defense area, so the rare exact placement's kernel loads too."""
+    field = protocol.Field.division_a()
+    for ball in (0j, complex(-5.5, 0.0)):
+        assign([0, 1, 2], [-5.0 + 0j, 1.0 + 1j, 2.0 - 1j], ball, field, 0)

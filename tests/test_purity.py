@@ -17,6 +17,7 @@ ALSO_ALLOWED = {
     "protocol.py": {"msgpack", "msgspec"},
     "jit.py": {"numba", "heapq"},  # heapq: the grid detour's Dijkstra
     "jit_paper.py": {"numba"},
+    "jit_formation.py": {"numba"},
     "coordination.py": {"scipy"},
 }
 
