@@ -1038,42 +1038,82 @@ def ellipse_growth_m(
 SQRT2 = math.sqrt(2.0)
 
 
+GROWTH_CACHE_MAX = 1 << 16  # entries: a 300 s match stays under a few thousand; beyond, start afresh
+_GROWTH_KEY = numba.types.UniTuple(numba.types.float64, 3)
+
+
+def growth_cache():
+    """An empty cache of offset growths that :func:`scene` reads and fills (a numba typed dict).
+
+    Keys are offset._cached_growth_m's: (ceil(a / quantum), ceil(b / quantum), offset), values the
+    growth of the rounded shape, m; so :func:`offset.offset_containing` (numpy) reads it too.
+    """
+    return numba.typed.Dict.empty(_GROWTH_KEY, numba.types.float64)
+
+
+_NO_CACHE = growth_cache()  # what scene gets when the caller keeps none (never filled)
+
+
+def scene_cache(cache):
+    """``(cache, keep)`` for :func:`scene`: the caller's growth cache, or a stand-in that is not used."""
+    if isinstance(cache, numba.typed.Dict):
+        return cache, True
+    return _NO_CACHE, False
+
+
 @numba.njit(**JIT)
-def _grown(a, b, delta, quantum, growth_args):
+def _grown(a, b, delta, quantum, growth_args, cache, keep):
     """offset.offset_containing's semi-axes for each shape (n,): non-circles rounded up to whole
-    ``quantum`` first when it is > 0 (as its cache does), then grown. Returns new (a, b)."""
+    ``quantum`` first when it is > 0 (as its cache does), then grown. Returns new (a, b).
+
+    ``keep`` (only with ``quantum > 0``): each rounded non-circle's growth is looked up in, or
+    added to, ``cache`` (:func:`growth_cache`): moving opponents' swept shapes repeat frame after
+    frame to the quantum, and solving one costs ~1.7 us.
+    """
     n = a.shape[0]
     qa, qb = a.copy(), b.copy()
+    grow = delta.copy()
     odd = np.zeros(n, dtype=np.bool_)
+    keys = np.zeros((n, 2))
     for i in range(n):
         if a[i] != b[i]:
             if quantum > 0:
-                qa[i], qb[i] = np.ceil(a[i] / quantum) * quantum, np.ceil(b[i] / quantum) * quantum
+                keys[i, 0], keys[i, 1] = np.ceil(a[i] / quantum), np.ceil(b[i] / quantum)
+                qa[i], qb[i] = keys[i, 0] * quantum, keys[i, 1] * quantum
             odd[i] = qa[i] != qb[i]  # rounding may make a circle of it
-    grow = delta.copy()
+            if odd[i] and keep:
+                known = cache.get((keys[i, 0], keys[i, 1], delta[i]), -1.0)  # a growth is >= 0
+                if known >= 0.0:
+                    grow[i], odd[i] = known, False
     idx = np.flatnonzero(odd)
     if idx.size:
         floor, cos2, sin2, rf, tf, s2m, cm, sm, bisections, safety = growth_args
         grow[idx] = ellipse_growth_m(
             qa[idx], qb[idx], delta[idx], floor, cos2, sin2, rf, tf, s2m, cm, sm, bisections, safety
         )
+        if keep:
+            if len(cache) + idx.size > GROWTH_CACHE_MAX:
+                cache.clear()
+            for i in idx:
+                cache[(keys[i, 0], keys[i, 1], delta[i])] = grow[i]
     return qa + grow, qb + grow
 
 
 @numba.njit(**JIT)
-def scene(center, a, b, turn, robot_radius_m, margin_m, quantum, plates_c, plates_f, growth_args):
+def scene(center, a, b, turn, robot_radius_m, margin_m, quantum, plates_c, plates_f, growth_args, cache, keep):
     """robust.with_obstacles' arrays in one call: the hard and soft offset shapes of physical
     obstacles (M,) and the flow set (soft shapes, then plates (P,)) with kernel.prepare's constants.
 
-    ``plates_c`` (2, P): centres and turns; ``plates_f`` (4, P): a, b, r, lam. Returns
+    ``plates_c`` (2, P): centres and turns; ``plates_f`` (4, P): a, b, r, lam; ``cache``, ``keep``:
+    see :func:`_grown` (:func:`scene_cache`). Returns
     ``(hard_f, soft_f, flow_c, flow_f)``: (4, M) a, b, r, lam of the hard and soft shapes and the
     (5, 1, M + P) / (6, 1, M + P) arrays of :func:`plan_steps` (the shapes' own centres and turns).
     """
     m, p = center.shape[0], plates_c.shape[1]
     hard_f = np.empty((4, m))
     soft_f = np.empty((4, m))
-    hard_f[0], hard_f[1] = _grown(a, b, np.full(m, robot_radius_m), quantum, growth_args)
-    soft_f[0], soft_f[1] = _grown(hard_f[0], hard_f[1], np.full(m, margin_m), quantum, growth_args)
+    hard_f[0], hard_f[1] = _grown(a, b, np.full(m, robot_radius_m), quantum, growth_args, cache, keep)
+    soft_f[0], soft_f[1] = _grown(hard_f[0], hard_f[1], np.full(m, margin_m), quantum, growth_args, cache, keep)
     for shapes in (hard_f, soft_f):  # flows.ellipse_radius_lambda
         shapes[2] = 0.5 * (shapes[0] + shapes[1])
         shapes[3] = 0.5 * np.sqrt(np.maximum(shapes[0] * shapes[0] - shapes[1] * shapes[1], 0.0))

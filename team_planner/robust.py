@@ -236,12 +236,13 @@ def with_obstacles(
     """``region``'s field and defense areas with the physical obstacles ``physical`` (M,).
 
     ``cache``: kept by the caller between calls to solve each offset shape once (see
-    :func:`offset.offset_containing`); the compiled path (:func:`jit.scene`) solves every shape
-    each time, as fast, and rounds the shapes up as the cache does when one is given.
+    :func:`offset.offset_containing`): a dict, or :func:`jit.growth_cache`, which both paths read
+    and fill; given a plain dict the compiled path (:func:`jit.scene`) rounds the shapes up as the
+    cache does but solves them each time.
     ``compiled=False``: the numpy reference.
     """
     if compiled and len(physical) and physical.center.ndim == 1:
-        return _compiled_scene(region, physical, cache is not None)
+        return _compiled_scene(region, physical, cache)
     hard = offset_containing(physical, region.robot_radius_m, cache) if len(physical) else EMPTY
     soft = offset_containing(hard, region.margin_m, cache) if len(hard) else EMPTY
     static_sets = ObstacleSets(Obstacles.concat(soft, region.plates), hard, len(soft), None)
@@ -985,13 +986,13 @@ def _compiled_model(model: SafetyModel) -> tuple:
     return soft, (*region, np.ascontiguousarray(model.defense, dtype=float), model.margin_m), plates
 
 
-def _compiled_scene(region: SafetyModel, physical: Obstacles, rounded: bool) -> SafetyModel:
+def _compiled_scene(region: SafetyModel, physical: Obstacles, cache) -> SafetyModel:
     """:func:`with_obstacles` with the offset shapes and the flow's constants from :func:`jit.scene`."""
     _, limits, plates = region.compiled
     c, turn, angle = physical.center, physical.turn, physical.angle_rad
     hard_f, soft_f, flow_c, flow_f = jit.scene(
         c, physical.a_m, physical.b_m, turn, region.robot_radius_m, region.margin_m,
-        CACHE_QUANTUM_M if rounded else 0.0, *plates, GROWTH_ARGS,
+        CACHE_QUANTUM_M if cache is not None else 0.0, *plates, GROWTH_ARGS, *jit.scene_cache(cache),
     )  # fmt: skip
     hard = Obstacles._trusted(c, hard_f[0], hard_f[1], angle, hard_f[2], hard_f[3], turn)
     soft = Obstacles._trusted(c, soft_f[0], soft_f[1], angle, soft_f[2], soft_f[3], turn)

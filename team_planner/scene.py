@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from team_planner import coordination
+from team_planner import coordination, jit
 from team_planner.obstacles import _FIELDS as OBSTACLE_FIELDS
 from team_planner.obstacles import EMPTY, Obstacles
 from team_planner.protocol import WorldState
@@ -42,7 +42,7 @@ class SceneCache:
     """What outlives a frame: region models by (field, keeper rule, margins), offset shapes."""
 
     regions: dict = field(default_factory=dict)
-    offsets: dict = field(default_factory=dict)  # robust.with_obstacles' cache (its numpy path fills it)
+    offsets: object = field(default_factory=jit.growth_cache)  # robust.with_obstacles' offset growths (a mapping)
 
 
 class Scene:

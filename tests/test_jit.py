@@ -241,6 +241,27 @@ def test_compiled_scene_matches_numpy(cached):
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
 
 
+def test_compiled_growth_cache_gives_the_shapes_of_the_dict_cache():
+    """jit.growth_cache is filled by the compiled scene and then answers it: the same rounded shapes
+    as with a plain dict (solved each time) and as the numpy path reading the same cache."""
+    rng = np.random.default_rng(32)
+    region = robust.region_model(0.11, 0.05, FIELD, AREAS)
+    cache = jit.growth_cache()
+    for count in (3, 16, 40):
+        physical = random_obstacles(rng, count)
+        solved = robust.with_obstacles(region, physical, {})
+        first = robust.with_obstacles(region, physical, cache)
+        size = len(cache)
+        again = robust.with_obstacles(region, physical, cache)  # every non-circle a hit now
+        assert len(cache) == size > 0
+        numpy_ = robust.with_obstacles(region, physical, cache, compiled=False)
+        for model in (first, again, numpy_):
+            for name in ("hard", "soft"):
+                for f in ("a_m", "b_m"):
+                    expected = getattr(getattr(solved, name), f)
+                    np.testing.assert_allclose(getattr(getattr(model, name), f), expected, rtol=0, atol=1e-12)
+
+
 @settings(max_examples=200)
 @given(
     half=st.floats(0.05, 7.0),
