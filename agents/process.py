@@ -25,7 +25,7 @@ import numpy as np
 
 import transport
 from agents.core import MODES, Agent, AgentConfig, answer_together
-from team_planner import coordination, robust
+from team_planner import coordination, scene
 from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
 from team_planner.stats import percentiles
 
@@ -98,10 +98,9 @@ def run(args) -> int:
 
 
 def warmed_up_s() -> float:
-    """:func:`robust.warm_up` and :func:`coordination.warm_up`: the kernels agents run, timed: seconds."""
+    """:func:`scene.warm_up` for the kernels robust agents run, timed: seconds."""
     start = time.perf_counter()
-    robust.warm_up(paper=False)
-    coordination.warm_up()
+    scene.warm_up(paper=False)
     return time.perf_counter() - start
 
 

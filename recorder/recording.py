@@ -414,9 +414,9 @@ class Recorder:
         not in the middle of the first flush while commands queue up."""
         rr, z = self.rr, np.zeros((1, 2))
         import team_planner.robust  # noqa: F401 (used by the static field and the flow field)
-        from team_planner import coordination
+        from team_planner import scene
 
-        coordination.warm_up()  # the scenes' assignment kernels, from numba's cache
+        scene.warm_up(paper=False)  # the scenes' kernels, from numba's cache
 
         rr.TimeColumn("frame", sequence=[0])
         rr.TimeColumn("world_time", duration=[0.0])

@@ -1052,13 +1052,31 @@ def growth_cache():
 
 
 _NO_CACHE = growth_cache()  # what scene gets when the caller keeps none (never filled)
+_TYPED_DICT = type(_NO_CACHE)  # numba.typed.Dict: looking it up there imports a module each time
 
 
 def scene_cache(cache):
     """``(cache, keep)`` for :func:`scene`: the caller's growth cache, or a stand-in that is not used."""
-    if isinstance(cache, numba.typed.Dict):
+    if isinstance(cache, _TYPED_DICT):
         return cache, True
     return _NO_CACHE, False
+
+
+@numba.njit(**JIT)
+def shape_rows(rows):
+    """Obstacle arrays from rows (M, 5) of ``x, y, a, b, angle`` (m, rad): ``(c, f)``, ``c`` (2, M)
+    complex the centres and turns ``exp(1j angle)``, ``f`` (5, M) a, b, angle and
+    flows.ellipse_radius_lambda's r and lam, in :data:`obstacles._FIELDS` order."""
+    m = rows.shape[0]
+    c = np.empty((2, m), dtype=np.complex128)
+    f = np.empty((5, m))
+    for j in range(m):
+        a, b, angle = rows[j, 2], rows[j, 3], rows[j, 4]
+        c[0, j] = complex(rows[j, 0], rows[j, 1])
+        c[1, j] = complex(math.cos(angle), math.sin(angle))
+        f[0, j], f[1, j], f[2, j] = a, b, angle
+        f[3, j], f[4, j] = 0.5 * (a + b), 0.5 * math.sqrt(max(a * a - b * b, 0.0))
+    return c, f
 
 
 @numba.njit(**JIT)

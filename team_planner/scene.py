@@ -18,8 +18,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from team_planner import coordination, jit
-from team_planner.obstacles import _FIELDS as OBSTACLE_FIELDS
+from team_planner import coordination, jit, robust
 from team_planner.obstacles import EMPTY, Obstacles
 from team_planner.protocol import WorldState
 from team_planner.robust import (
@@ -59,6 +58,7 @@ class Scene:
         self.tracking_margin_m = float(tracking_margin_m)
         self._cache = cache if cache is not None else SceneCache()
         self._rows: tuple | None = None  # (obstacles, ids) of _frame_obstacles, on first use
+        self._stacks: tuple = ()  # and its arrays, (2, M) complex and (5, M) float
         self._models: dict = {}
         self._assignments: dict = {}
 
@@ -78,8 +78,8 @@ class Scene:
             return every
         keep = np.ones(len(every), dtype=bool)
         keep[ids[robot_id]] = False  # its own circle
-        # the protocol has checked every number (finite, a >= b >= 0): no second validation
-        return Obstacles._trusted(*(getattr(every, name)[keep] for name in OBSTACLE_FIELDS))
+        c, f = self._stacks
+        return _obstacles(c[:, keep], f[:, keep])
 
     def region(self, keeper: bool) -> SafetyModel:
         """Field and defense areas; the keeper may enter its own area (at x < 0)."""
@@ -128,7 +128,8 @@ class Scene:
 
     def _frame(self) -> tuple[Obstacles, dict[int, int]]:
         if self._rows is None:
-            self._rows = _frame_obstacles(self.world)
+            every, ids, self._stacks = _frame_obstacles(self.world)
+            self._rows = every, ids
         return self._rows
 
     def _everything(self, keeper: bool) -> SafetyModel:
@@ -157,10 +158,11 @@ def _without_own(arrays: tuple, own: list[int], extra: int = 0) -> tuple:
     return tuple(np.ascontiguousarray(a[:, 0, columns]) for a in arrays)
 
 
-def _frame_obstacles(world: WorldState) -> tuple[Obstacles, dict[int, int]]:
+def _frame_obstacles(world: WorldState) -> tuple[Obstacles, dict[int, int], tuple]:
     """Every obstacle of the frame, (M,): the opponents' shapes, all our robots as circles, the
-    ball in STOP; and each of our robots' index in it. Derived arrays (r, lam, turn) computed
-    once here for every robot's set."""
+    ball in STOP; each of our robots' index in it; and its arrays stacked as :func:`jit.shape_rows`
+    gives them, so a robot's own set is two column selections. Derived arrays (r, lam, turn) are
+    computed once here for every robot's set."""
     radius = world.field.robot_radius_m
     rows = [(o.shape.cx_m, o.shape.cy_m, o.shape.a_m, o.shape.b_m, o.shape.angle_rad) for o in world.opponents]
     ids = {r.id: len(rows) + k for k, r in enumerate(world.robots)}
@@ -168,9 +170,15 @@ def _frame_obstacles(world: WorldState) -> tuple[Obstacles, dict[int, int]]:
     if world.game_state == "STOP" and world.ball is not None:
         rows.append((world.ball.x_m, world.ball.y_m, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0))
     if not rows:
-        return EMPTY, ids
-    x, y, a, b, angle = np.array(rows, dtype=float).T.copy()
-    return Obstacles._trusted(x + 1j * y, a, b, angle), ids
+        return EMPTY, ids, ()
+    c, f = jit.shape_rows(np.array(rows, dtype=float))
+    return _obstacles(c, f), ids, (c, f)
+
+
+def _obstacles(c: np.ndarray, f: np.ndarray) -> Obstacles:
+    """Obstacles from :func:`jit.shape_rows`' arrays, (2, M) and (5, M); the protocol has checked
+    every number (finite, a >= b >= 0): no second validation."""
+    return Obstacles._trusted(c[0], f[0], f[1], f[2], f[3], f[4], c[1])
 
 
 def assign_team(world: WorldState, alive=None, previous=None) -> coordination.Assignment:
@@ -182,3 +190,12 @@ def assign_team(world: WorldState, alive=None, previous=None) -> coordination.As
     ids = [r.id for r in world.robots]
     positions = [complex(r.x_m, r.y_m) for r in world.robots]  # assign reads a list faster than an array
     return coordination.assign(ids, positions, ball, world.field, world.keeper_id, alive, previous, world.game_state)
+
+
+def warm_up(paper: bool = True) -> None:
+    """Compile (or load from numba's cache) every kernel a scene and its planners run:
+    :func:`robust.warm_up` (``paper`` as there), :func:`coordination.warm_up` and the frame's
+    obstacle rows. A process calls it before it declares itself alive."""
+    robust.warm_up(paper)
+    coordination.warm_up()
+    jit.shape_rows(np.zeros((1, 5)))
