@@ -1063,19 +1063,23 @@ def scene_cache(cache):
 
 
 @numba.njit(**JIT)
-def shape_rows(rows):
-    """Obstacle arrays from rows (M, 5) of ``x, y, a, b, angle`` (m, rad): ``(c, f)``, ``c`` (2, M)
-    complex the centres and turns ``exp(1j angle)``, ``f`` (5, M) a, b, angle and
-    flows.ellipse_radius_lambda's r and lam, in :data:`obstacles._FIELDS` order."""
-    m = rows.shape[0]
+def shape_rows(rows, skip):
+    """Obstacle arrays from rows (M, 5) of ``x, y, a, b, angle`` (m, rad), less row ``skip`` (-1:
+    none): ``(c, f)``, ``c`` (2, M') complex the centres and turns ``exp(1j angle)``, ``f`` (5, M')
+    a, b, angle and flows.ellipse_radius_lambda's r and lam, in :data:`obstacles._FIELDS` order."""
+    m = rows.shape[0] - (1 if 0 <= skip < rows.shape[0] else 0)
     c = np.empty((2, m), dtype=np.complex128)
     f = np.empty((5, m))
-    for j in range(m):
-        a, b, angle = rows[j, 2], rows[j, 3], rows[j, 4]
-        c[0, j] = complex(rows[j, 0], rows[j, 1])
+    j = 0
+    for i in range(rows.shape[0]):
+        if i == skip:
+            continue
+        a, b, angle = rows[i, 2], rows[i, 3], rows[i, 4]
+        c[0, j] = complex(rows[i, 0], rows[i, 1])
         c[1, j] = complex(math.cos(angle), math.sin(angle))
         f[0, j], f[1, j], f[2, j] = a, b, angle
         f[3, j], f[4, j] = 0.5 * (a + b), 0.5 * math.sqrt(max(a * a - b * b, 0.0))
+        j += 1
     return c, f
 
 
@@ -1118,14 +1122,15 @@ def _grown(a, b, delta, quantum, growth_args, cache, keep):
 
 
 @numba.njit(**JIT)
-def scene(center, a, b, turn, robot_radius_m, margin_m, quantum, plates_c, plates_f, growth_args, cache, keep):
+def scene(center, a, b, angle, turn, robot_radius_m, margin_m, quantum, plates_c, plates_f, growth_args, cache, keep):
     """robust.with_obstacles' arrays in one call: the hard and soft offset shapes of physical
     obstacles (M,) and the flow set (soft shapes, then plates (P,)) with kernel.prepare's constants.
 
-    ``plates_c`` (2, P): centres and turns; ``plates_f`` (4, P): a, b, r, lam; ``cache``, ``keep``:
-    see :func:`_grown` (:func:`scene_cache`). Returns
-    ``(hard_f, soft_f, flow_c, flow_f)``: (4, M) a, b, r, lam of the hard and soft shapes and the
-    (5, 1, M + P) / (6, 1, M + P) arrays of :func:`plan_steps` (the shapes' own centres and turns).
+    ``plates_c`` (2, P): centres and turns; ``plates_f`` (5, P): a, b, r, lam, angle; ``cache``,
+    ``keep``: see :func:`_grown` (:func:`scene_cache`). Returns ``(hard_f, soft_f, flow_c, flow_f,
+    flow_g, hard_c)``: (4, M) a, b, r, lam of the hard and soft shapes, the (5, 1, M + P) /
+    (6, 1, M + P) arrays of :func:`plan_steps` (the shapes' own centres and turns), the flow set's
+    angles and lams (2, M + P) and the hard shapes' centres and turns (2, 1, M).
     """
     m, p = center.shape[0], plates_c.shape[1]
     hard_f = np.empty((4, m))
@@ -1137,15 +1142,20 @@ def scene(center, a, b, turn, robot_radius_m, margin_m, quantum, plates_c, plate
         shapes[3] = 0.5 * np.sqrt(np.maximum(shapes[0] * shapes[0] - shapes[1] * shapes[1], 0.0))
     flow_c = np.empty((5, 1, m + p), dtype=np.complex128)
     flow_f = np.empty((6, 1, m + p))
+    flow_g = np.empty((2, m + p))
+    hard_c = np.empty((2, 1, m), dtype=np.complex128)
     for j in range(m + p):
-        c, tu = (center[j], turn[j]) if j < m else (plates_c[0, j - m], plates_c[1, j - m])
         if j < m:
+            c, tu, ang = center[j], turn[j], angle[j]
             fa, fb, r, lam = soft_f[0, j], soft_f[1, j], soft_f[2, j], soft_f[3, j]
+            hard_c[0, 0, j], hard_c[1, 0, j] = c, tu
         else:
+            c, tu, ang = plates_c[0, j - m], plates_c[1, j - m], plates_f[4, j - m]
             fa, fb, r, lam = plates_f[0, j - m], plates_f[1, j - m], plates_f[2, j - m], plates_f[3, j - m]
         rot = tu.conjugate()  # kernel.prepare
         flow_c[0, 0, j], flow_c[1, 0, j], flow_c[2, 0, j] = rot, c * rot, rot.conjugate()
         flow_c[3, 0, j], flow_c[4, 0, j] = c, tu
         flow_f[0, 0, j], flow_f[1, 0, j], flow_f[2, 0, j], flow_f[3, 0, j] = 4.0 * lam * lam, lam * lam, r, r * r
         flow_f[4, 0, j], flow_f[5, 0, j] = fa, fb
-    return hard_f, soft_f, flow_c, flow_f
+        flow_g[0, j], flow_g[1, j] = ang, lam
+    return hard_f, soft_f, flow_c, flow_f, flow_g, hard_c

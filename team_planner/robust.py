@@ -977,12 +977,15 @@ def compiled_step(
 def _compiled_model(model: SafetyModel) -> tuple:
     """The soft shapes, the region and the plates as :mod:`jit` reads them: ``(soft_c, soft_f)``
     (see :func:`jit.reachable_targets`), ``(has_field, hx, hy, defense, margin)`` and the plates'
-    ``(centre, turn)`` (2, P) and ``(a, b, r, lam)`` (4, P)."""
+    ``(centre, turn)`` (2, P) and ``(a, b, r, lam, angle)`` (5, P)."""
     half = model.field_half
     region = (half is not None, 0.0 if half is None else half.real, 0.0 if half is None else half.imag)
     soft = (_rows(model.soft.center, model.soft.turn), _rows(model.soft.a_m, model.soft.b_m))
     p = model.plates
-    plates = (np.array([p.center, p.turn], dtype=complex), np.array([p.a_m, p.b_m, p.r_m, p.lam_m], dtype=float))
+    plates = (
+        np.array([p.center, p.turn], dtype=complex),
+        np.array([p.a_m, p.b_m, p.r_m, p.lam_m, p.angle_rad], dtype=float),
+    )
     return soft, (*region, np.ascontiguousarray(model.defense, dtype=float), model.margin_m), plates
 
 
@@ -990,17 +993,17 @@ def _compiled_scene(region: SafetyModel, physical: Obstacles, cache) -> SafetyMo
     """:func:`with_obstacles` with the offset shapes and the flow's constants from :func:`jit.scene`."""
     _, limits, plates = region.compiled
     c, turn, angle = physical.center, physical.turn, physical.angle_rad
-    hard_f, soft_f, flow_c, flow_f = jit.scene(
-        c, physical.a_m, physical.b_m, turn, region.robot_radius_m, region.margin_m,
+    hard_f, soft_f, flow_c, flow_f, flow_g, hard_c = jit.scene(
+        c, physical.a_m, physical.b_m, angle, turn, region.robot_radius_m, region.margin_m,
         CACHE_QUANTUM_M if cache is not None else 0.0, *plates, GROWTH_ARGS, *jit.scene_cache(cache),
     )  # fmt: skip
     hard = Obstacles._trusted(c, hard_f[0], hard_f[1], angle, hard_f[2], hard_f[3], turn)
     soft = Obstacles._trusted(c, soft_f[0], soft_f[1], angle, soft_f[2], soft_f[3], turn)
-    p, m = region.plates, len(physical)
-    angles, lams = (np.concatenate([x, y]) for x, y in ((angle, p.angle_rad), (soft_f[3], p.lam_m)))
-    flow = Obstacles._trusted(flow_c[3, 0], flow_f[4, 0], flow_f[5, 0], angles, flow_f[2, 0], lams, flow_c[4, 0])
+    flow = Obstacles._trusted(
+        flow_c[3, 0], flow_f[4, 0], flow_f[5, 0], flow_g[0], flow_f[2, 0], flow_g[1], flow_c[4, 0]
+    )
     prepared = Prepared(flow, flow_c[0], flow_c[1], flow_f[0], flow_f[1], flow_f[2], flow_f[3], flow_c[2])
-    hard_c = np.array([c, turn]).reshape(2, 1, m)
+    m = len(physical)
     hard_ab = hard_f[:2].reshape(2, 1, m)
     sets = ObstacleSets._packed(flow, hard, m, prepared, (flow_c, flow_f, hard_c, hard_ab, NO_MASK, False))
     soft_packed = (hard_c, soft_f[:2].reshape(2, 1, m))

@@ -57,8 +57,8 @@ class Scene:
         self.margin_m = float(margin_m)
         self.tracking_margin_m = float(tracking_margin_m)
         self._cache = cache if cache is not None else SceneCache()
-        self._rows: tuple | None = None  # (obstacles, ids) of _frame_obstacles, on first use
-        self._stacks: tuple = ()  # and its arrays, (2, M) complex and (5, M) float
+        self._rows: tuple | None = None  # (rows, ids) of _frame_rows, on first use
+        self._every: Obstacles | None = None  # all of them as obstacles, on first use
         self._models: dict = {}
         self._assignments: dict = {}
 
@@ -73,13 +73,10 @@ class Scene:
     def physical(self, robot_id: int) -> Obstacles:
         """What robot ``robot_id`` avoids before any offset, (M,): opponents' shapes, the other
         robots as circles, the ball in STOP."""
-        every, ids = self._frame()
+        rows, ids = self._table()
         if robot_id not in ids:
-            return every
-        keep = np.ones(len(every), dtype=bool)
-        keep[ids[robot_id]] = False  # its own circle
-        c, f = self._stacks
-        return _obstacles(c[:, keep], f[:, keep])
+            return self._frame()[0]
+        return _obstacles(*jit.shape_rows(rows, ids[robot_id]))  # less its own circle
 
     def region(self, keeper: bool) -> SafetyModel:
         """Field and defense areas; the keeper may enter its own area (at x < 0)."""
@@ -126,11 +123,18 @@ class Scene:
         h = params.flow.step_s
         return [interval_result(state_c, state_f, *done, h, slice(i, i + 1)) for i in range(len(robot_ids))]
 
-    def _frame(self) -> tuple[Obstacles, dict[int, int]]:
+    def _table(self) -> tuple[np.ndarray, dict[int, int]]:
+        """The frame's obstacle rows and our robots' rows in it (:func:`_frame_rows`), on first use."""
         if self._rows is None:
-            every, ids, self._stacks = _frame_obstacles(self.world)
-            self._rows = every, ids
+            self._rows = _frame_rows(self.world)
         return self._rows
+
+    def _frame(self) -> tuple[Obstacles, dict[int, int]]:
+        """Every obstacle of the frame (M,), our robots' circles included, and their indices."""
+        rows, ids = self._table()
+        if self._every is None:
+            self._every = _obstacles(*jit.shape_rows(rows, -1)) if len(rows) else EMPTY
+        return self._every, ids
 
     def _everything(self, keeper: bool) -> SafetyModel:
         """The safety model of every obstacle of the frame, our robots' circles included."""
@@ -158,21 +162,16 @@ def _without_own(arrays: tuple, own: list[int], extra: int = 0) -> tuple:
     return tuple(np.ascontiguousarray(a[:, 0, columns]) for a in arrays)
 
 
-def _frame_obstacles(world: WorldState) -> tuple[Obstacles, dict[int, int], tuple]:
-    """Every obstacle of the frame, (M,): the opponents' shapes, all our robots as circles, the
-    ball in STOP; each of our robots' index in it; and its arrays stacked as :func:`jit.shape_rows`
-    gives them, so a robot's own set is two column selections. Derived arrays (r, lam, turn) are
-    computed once here for every robot's set."""
+def _frame_rows(world: WorldState) -> tuple[np.ndarray, dict[int, int]]:
+    """Every obstacle of the frame as rows (M, 5) of ``x, y, a, b, angle`` (m, rad): the opponents'
+    shapes, all our robots as circles, the ball in STOP; and each of our robots' row in it."""
     radius = world.field.robot_radius_m
     rows = [(o.shape.cx_m, o.shape.cy_m, o.shape.a_m, o.shape.b_m, o.shape.angle_rad) for o in world.opponents]
     ids = {r.id: len(rows) + k for k, r in enumerate(world.robots)}
     rows += [(r.x_m, r.y_m, radius, radius, 0.0) for r in world.robots]
     if world.game_state == "STOP" and world.ball is not None:
         rows.append((world.ball.x_m, world.ball.y_m, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0))
-    if not rows:
-        return EMPTY, ids, ()
-    c, f = jit.shape_rows(np.array(rows, dtype=float))
-    return _obstacles(c, f), ids, (c, f)
+    return np.array(rows, dtype=float).reshape(len(rows), 5), ids
 
 
 def _obstacles(c: np.ndarray, f: np.ndarray) -> Obstacles:
@@ -198,4 +197,4 @@ def warm_up(paper: bool = True) -> None:
     obstacle rows. A process calls it before it declares itself alive."""
     robust.warm_up(paper)
     coordination.warm_up()
-    jit.shape_rows(np.zeros((1, 5)))
+    jit.shape_rows(np.zeros((1, 5)), -1)
