@@ -5,10 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from benchmarks.measure import print_rows, timings_us
-from team_planner import jit_paper, robust
+from team_planner import coordination, jit_paper, robust
 from team_planner.generate import random_obstacles, random_points
 from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, Obstacles, circles
 from team_planner.planner import FlowParams, step, team_step
+from team_planner.protocol import Field
 from team_planner.robust import RobustParams, compiled_step, initial_state, obstacle_sets, safety_model
 from team_planner.robust import step as robust_step
 
@@ -25,6 +26,7 @@ def bench_planner(args) -> int:
     rows += _team_rows(rng, params, max(args.calls // 4, 50))
     rows += [_robust_row(rng, m, args.calls) for m in OBSTACLE_COUNTS]
     rows.append(_robust_team_row(rng, max(args.calls // 4, 50)))
+    rows.append(_assignment_row(rng, args.calls))
     print_rows(
         f"{'case':<22} {'call':<30} {'us/call':>9} {'us/robot':>9} {'numpy us/call':>14}",
         rows,
@@ -105,6 +107,24 @@ def _robust_team_row(rng, calls: int) -> dict:
     fast = _median_us(lambda i: compiled_step(states[i], goal[i], sets[i], model, params), calls)
     reference = _median_us(lambda i: robust_step(states[i], goal[i], sets[i], model, params), calls)
     return _row(f"{TEAM_SIZE} robots, M = {TEAM_OBSTACLES}", "robust step (one call)", fast, TEAM_SIZE, reference)
+
+
+def _assignment_row(rng, calls: int) -> dict:
+    """The team assignment (formation and matching, coordination.assign) of 11 robots: each call a
+    world a little on from the last (robots and ball 5 cm apart), the last answer as ``previous``."""
+    coordination.warm_up()
+    field = Field.division_a()
+    ids = list(range(TEAM_SIZE))
+    start, ball0 = random_points(rng, TEAM_SIZE), complex(*rng.uniform(-3.0, 3.0, 2))
+    drift = np.cumsum(0.05 * (rng.normal(size=(calls, TEAM_SIZE)) + 1j * rng.normal(size=(calls, TEAM_SIZE))), axis=0)
+    where = [(start + drift[i]).tolist() for i in range(calls)]
+    balls = (ball0 + np.cumsum(0.05 * (rng.normal(size=calls) + 1j * rng.normal(size=calls)))).tolist()
+    previous = [None]
+
+    def assign(i):
+        previous[0] = coordination.assign(ids, where[i], balls[i], field, 0, None, previous[0])
+
+    return _row(f"{TEAM_SIZE} robots", "team assignment", _median_us(assign, calls), TEAM_SIZE)
 
 
 def _inflated(obstacles: Obstacles) -> Obstacles:
