@@ -911,6 +911,30 @@ def plan_steps(
 
 
 @numba.njit(**JIT)
+def interval(sc, sf, target, fc, ff, hc, hf, n_soft, active, has_active, soft_c, soft_f, has_field, hx, hy,
+             defense, margin, prm, nearest_k, eq6, until_t_s):  # fmt: skip
+    """robust.run_interval in one call: the targets moved out of the shapes
+    (:func:`reachable_targets`), then the steps up to ``until_t_s`` (at least one;
+    :func:`plan_steps` with :func:`near_limits`' brake flag), ``sc``/``sf`` updated in place.
+
+    Arguments as :func:`plan_steps`' plus ``target`` (N,) and the soft shapes ``soft_c``, ``soft_f``
+    of :func:`reachable_targets`. Returns ``(goal, adjusted, count, velocity, travelled_turned,
+    mode, blocked)``: the goals (N,) and whether each moved, the step count and plan_steps' outputs.
+    """
+    goal, adjusted = reachable_targets(target, soft_c, soft_f, has_field, hx, hy, defense, margin)
+    count = max(1, round((until_t_s - sf[2].max()) / prm[H]))
+    near = near_limits(sc[0], sf[1], has_field, hx, hy, defense, prm, count)
+    n = sc.shape[1]
+    velocity = np.zeros(n, dtype=np.complex128)
+    travelled_turned = np.zeros((2, n))
+    mode = np.zeros(n, dtype=np.int64)
+    blocked = np.zeros(n, dtype=np.bool_)
+    plan_steps(sc, sf, goal, fc, ff, hc, hf, n_soft, active, has_active, has_field, hx, hy, defense, margin, prm,
+               nearest_k, eq6, near, count, velocity, travelled_turned, mode, blocked)  # fmt: skip
+    return goal, adjusted, count, velocity, travelled_turned, mode, blocked
+
+
+@numba.njit(**JIT)
 def reachable_targets(target, soft_c, soft_f, has_field, hx, hy, defense, margin):
     """robust.reachable_target: targets (N,) inside a soft shape, off the field or in a defense
     area moved to the nearest point a little outside (three passes for overlapping shapes).

@@ -914,16 +914,20 @@ def _compiled_interval(state: RobotState, target, model: SafetyModel, params: Ro
 
 
 def run_interval(sc, sf, goal, sets, n_soft: int, soft, region, params: RobustParams, until_t_s: float) -> tuple:
-    """The compiled interval on packed arrays: targets moved out of shapes, then the steps to
-    ``until_t_s`` (:func:`jit.plan_steps`, ``sc``/``sf`` updated in place).
+    """The compiled interval on packed arrays (:func:`jit.interval`): targets moved out of shapes,
+    then the steps to ``until_t_s`` (``sc``/``sf`` updated in place).
 
     ``sets``: :attr:`ObstacleSets.compiled`; ``soft``/``region``: :attr:`SafetyModel.compiled`'s
-    first two (rows (L, M) as in ``sets``). Returns ``(out, goal, adjusted, count)``.
+    first two (rows (L, M) as in ``sets``). Returns ``(out, goal, adjusted, count)``, ``out`` as
+    :func:`outputs` lays it out.
     """
-    goal, adjusted = jit.reachable_targets(goal, *soft, *region)
-    count = max(1, round((until_t_s - float(sf[2].max())) / params.flow.step_s))
-    near = jit.near_limits(sc[0], sf[1], *region[:4], packed_params(params), count)
-    return _steps(sc, sf, goal, sets, n_soft, region, params, near, count), goal, adjusted, count
+    flow_c, flow_f, hard_c, hard_f, active, has_active = sets
+    k, eq6 = params.nearest_k or 0, params.flow.velocity_map == "eq6"
+    goal, adjusted, count, *out = jit.interval(
+        sc, sf, goal, flow_c, flow_f, hard_c, hard_f, n_soft, active, has_active, *soft, *region,
+        packed_params(params), k, eq6, float(until_t_s),
+    )  # fmt: skip
+    return out, goal, adjusted, count
 
 
 def _steps(sc, sf, goal, sets, n_soft: int, region, params: RobustParams, near, count: int) -> tuple:

@@ -192,7 +192,7 @@ def test_teammate_sets_pack_each_robots_own_row():
 
 def test_warm_up_compiles_every_kernel():
     robust.warm_up()
-    assert all(f.signatures for f in (jit.plan_steps, jit.reachable_targets, jit.near_limits, jit.ellipse_growth_m))
+    assert all(f.signatures for f in (jit.interval, jit.scene))  # what robust calls from Python per frame
 
 
 @pytest.mark.parametrize("teammates", [False, True])
