@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import heapq
 import math
+from typing import NamedTuple
 
 import numba
 import numpy as np
@@ -1062,28 +1063,87 @@ def ellipse_growth_m(
 SQRT2 = math.sqrt(2.0)
 
 
-GROWTH_CACHE_MAX = 1 << 16  # entries: a 300 s match stays under a few thousand; beyond, start afresh
-_GROWTH_KEY = numba.types.UniTuple(numba.types.float64, 3)
+GROWTH_SLOTS = 1 << 12  # a 300 s match meets a few hundred rounded shapes; a full table overwrites
+_PROBES = 8  # slots tried per key before the first of them is overwritten
 
 
-def growth_cache():
-    """An empty cache of offset growths that :func:`scene` reads and fills (a numba typed dict).
+class GrowthTable(NamedTuple):
+    """A fixed-size hash table of offset growths that :func:`scene` reads and fills, kept by the
+    caller between frames: ``keys`` (S, 3), as offset._cached_growth_m's (ceil(a / quantum),
+    ceil(b / quantum), offset), NaN where empty; ``growths`` (S,) the rounded shape's growth, m.
+    Plain arrays, not a typed dict: numba compiles a typed dict's code in every process (~0.5 s)."""
 
-    Keys are offset._cached_growth_m's: (ceil(a / quantum), ceil(b / quantum), offset), values the
-    growth of the rounded shape, m; so :func:`offset.offset_containing` (numpy) reads it too.
+    keys: np.ndarray
+    growths: np.ndarray
+
+
+def growth_table() -> GrowthTable:
+    """An empty :class:`GrowthTable` of :data:`GROWTH_SLOTS` slots."""
+    return GrowthTable(np.full((GROWTH_SLOTS, 3), np.nan), np.zeros(GROWTH_SLOTS))
+
+
+_NO_TABLE = GrowthTable(np.full((1, 3), np.nan), np.zeros(1))  # what scene gets when the caller keeps none
+
+
+def scene_table(cache) -> tuple:
+    """``(keys, growths, keep)`` for :func:`scene`: the caller's :class:`GrowthTable`, or an unused stand-in."""
+    if isinstance(cache, GrowthTable):
+        return cache.keys, cache.growths, True
+    return _NO_TABLE.keys, _NO_TABLE.growths, False
+
+
+@numba.njit(**JIT)
+def _slot(keys, ka, kb, d):
+    """The slot of key (ka, kb, d) in a :class:`GrowthTable`'s ``keys``: where it is, else the first
+    empty slot probed, else the first probed (to overwrite); and whether the key is there."""
+    size = keys.shape[0]
+    h = (np.int64(ka) * 73856093) ^ (np.int64(kb) * 19349663) ^ (np.int64(d * 1e9) * 83492791)
+    first = h & (size - 1)
+    for k in range(min(_PROBES, size)):
+        i = (first + k) & (size - 1)
+        if keys[i, 0] == ka and keys[i, 1] == kb and keys[i, 2] == d:
+            return i, True
+        if math.isnan(keys[i, 0]):
+            return i, False
+    return first, False
+
+
+@numba.njit(**JIT)
+def _grown(a, b, delta, quantum, growth_args, keys, growths, keep):
+    """offset.offset_containing's semi-axes for each shape (n,): non-circles rounded up to whole
+    ``quantum`` first when it is > 0 (as its cache does), then grown. Returns new (a, b).
+
+    ``keep`` (only with ``quantum > 0``): each rounded non-circle's growth is looked up in, or
+    added to, the :class:`GrowthTable` ``keys``/``growths``: moving opponents' swept shapes repeat
+    frame after frame to the quantum, and solving one costs ~1.7 us.
     """
-    return numba.typed.Dict.empty(_GROWTH_KEY, numba.types.float64)
-
-
-_NO_CACHE = growth_cache()  # what scene gets when the caller keeps none (never filled)
-_TYPED_DICT = type(_NO_CACHE)  # numba.typed.Dict: looking it up there imports a module each time
-
-
-def scene_cache(cache):
-    """``(cache, keep)`` for :func:`scene`: the caller's growth cache, or a stand-in that is not used."""
-    if isinstance(cache, _TYPED_DICT):
-        return cache, True
-    return _NO_CACHE, False
+    n = a.shape[0]
+    qa, qb = a.copy(), b.copy()
+    grow = delta.copy()
+    odd = np.zeros(n, dtype=np.bool_)
+    key = np.zeros((n, 2))
+    slot = np.zeros(n, dtype=np.int64)
+    for i in range(n):
+        if a[i] != b[i]:
+            if quantum > 0:
+                key[i, 0], key[i, 1] = np.ceil(a[i] / quantum), np.ceil(b[i] / quantum)
+                qa[i], qb[i] = key[i, 0] * quantum, key[i, 1] * quantum
+            odd[i] = qa[i] != qb[i]  # rounding may make a circle of it
+            if odd[i] and keep:
+                slot[i], known = _slot(keys, key[i, 0], key[i, 1], delta[i])
+                if known:
+                    grow[i], odd[i] = growths[slot[i]], False
+    idx = np.flatnonzero(odd)
+    if idx.size:
+        floor, cos2, sin2, rf, tf, s2m, cm, sm, bisections, safety = growth_args
+        grow[idx] = ellipse_growth_m(
+            qa[idx], qb[idx], delta[idx], floor, cos2, sin2, rf, tf, s2m, cm, sm, bisections, safety
+        )
+        if keep:
+            for i in idx:
+                j, _ = _slot(keys, key[i, 0], key[i, 1], delta[i])  # again: an earlier shape may have taken it
+                keys[j, 0], keys[j, 1], keys[j, 2], growths[j] = key[i, 0], key[i, 1], delta[i], grow[i]
+    return qa + grow, qb + grow
 
 
 @numba.njit(**JIT)
@@ -1108,50 +1168,13 @@ def shape_rows(rows, skip):
 
 
 @numba.njit(**JIT)
-def _grown(a, b, delta, quantum, growth_args, cache, keep):
-    """offset.offset_containing's semi-axes for each shape (n,): non-circles rounded up to whole
-    ``quantum`` first when it is > 0 (as its cache does), then grown. Returns new (a, b).
-
-    ``keep`` (only with ``quantum > 0``): each rounded non-circle's growth is looked up in, or
-    added to, ``cache`` (:func:`growth_cache`): moving opponents' swept shapes repeat frame after
-    frame to the quantum, and solving one costs ~1.7 us.
-    """
-    n = a.shape[0]
-    qa, qb = a.copy(), b.copy()
-    grow = delta.copy()
-    odd = np.zeros(n, dtype=np.bool_)
-    keys = np.zeros((n, 2))
-    for i in range(n):
-        if a[i] != b[i]:
-            if quantum > 0:
-                keys[i, 0], keys[i, 1] = np.ceil(a[i] / quantum), np.ceil(b[i] / quantum)
-                qa[i], qb[i] = keys[i, 0] * quantum, keys[i, 1] * quantum
-            odd[i] = qa[i] != qb[i]  # rounding may make a circle of it
-            if odd[i] and keep:
-                known = cache.get((keys[i, 0], keys[i, 1], delta[i]), -1.0)  # a growth is >= 0
-                if known >= 0.0:
-                    grow[i], odd[i] = known, False
-    idx = np.flatnonzero(odd)
-    if idx.size:
-        floor, cos2, sin2, rf, tf, s2m, cm, sm, bisections, safety = growth_args
-        grow[idx] = ellipse_growth_m(
-            qa[idx], qb[idx], delta[idx], floor, cos2, sin2, rf, tf, s2m, cm, sm, bisections, safety
-        )
-        if keep:
-            if len(cache) + idx.size > GROWTH_CACHE_MAX:
-                cache.clear()
-            for i in idx:
-                cache[(keys[i, 0], keys[i, 1], delta[i])] = grow[i]
-    return qa + grow, qb + grow
-
-
-@numba.njit(**JIT)
-def scene(center, a, b, angle, turn, robot_radius_m, margin_m, quantum, plates_c, plates_f, growth_args, cache, keep):
+def scene(center, a, b, angle, turn, robot_radius_m, margin_m, quantum, plates_c, plates_f, growth_args, keys,
+          growths, keep):  # fmt: skip
     """robust.with_obstacles' arrays in one call: the hard and soft offset shapes of physical
     obstacles (M,) and the flow set (soft shapes, then plates (P,)) with kernel.prepare's constants.
 
-    ``plates_c`` (2, P): centres and turns; ``plates_f`` (5, P): a, b, r, lam, angle; ``cache``,
-    ``keep``: see :func:`_grown` (:func:`scene_cache`). Returns ``(hard_f, soft_f, flow_c, flow_f,
+    ``plates_c`` (2, P): centres and turns; ``plates_f`` (5, P): a, b, r, lam, angle; ``keys``,
+    ``growths``, ``keep``: see :func:`_grown` (:func:`scene_table`). Returns ``(hard_f, soft_f, flow_c, flow_f,
     flow_g, hard_c)``: (4, M) a, b, r, lam of the hard and soft shapes, the (5, 1, M + P) /
     (6, 1, M + P) arrays of :func:`plan_steps` (the shapes' own centres and turns), the flow set's
     angles and lams (2, M + P) and the hard shapes' centres and turns (2, 1, M).
@@ -1159,8 +1182,9 @@ def scene(center, a, b, angle, turn, robot_radius_m, margin_m, quantum, plates_c
     m, p = center.shape[0], plates_c.shape[1]
     hard_f = np.empty((4, m))
     soft_f = np.empty((4, m))
-    hard_f[0], hard_f[1] = _grown(a, b, np.full(m, robot_radius_m), quantum, growth_args, cache, keep)
-    soft_f[0], soft_f[1] = _grown(hard_f[0], hard_f[1], np.full(m, margin_m), quantum, growth_args, cache, keep)
+    hard_f[0], hard_f[1] = _grown(a, b, np.full(m, robot_radius_m), quantum, growth_args, keys, growths, keep)
+    grown = _grown(hard_f[0], hard_f[1], np.full(m, margin_m), quantum, growth_args, keys, growths, keep)
+    soft_f[0], soft_f[1] = grown
     for shapes in (hard_f, soft_f):  # flows.ellipse_radius_lambda
         shapes[2] = 0.5 * (shapes[0] + shapes[1])
         shapes[3] = 0.5 * np.sqrt(np.maximum(shapes[0] * shapes[0] - shapes[1] * shapes[1], 0.0))

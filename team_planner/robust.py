@@ -235,14 +235,16 @@ def with_obstacles(
 ) -> SafetyModel:
     """``region``'s field and defense areas with the physical obstacles ``physical`` (M,).
 
-    ``cache``: kept by the caller between calls to solve each offset shape once (see
-    :func:`offset.offset_containing`): a dict, or :func:`jit.growth_cache`, which both paths read
-    and fill; given a plain dict the compiled path (:func:`jit.scene`) rounds the shapes up as the
-    cache does but solves them each time.
+    ``cache``: kept by the caller between calls to solve each offset shape once: a dict for the
+    numpy path (see :func:`offset.offset_containing`), a :func:`jit.growth_table` for the compiled
+    one (:func:`jit.scene`). Either path given the other's rounds the shapes up as a cache does
+    but solves them each time, so both give the same shapes with any cache.
     ``compiled=False``: the numpy reference.
     """
     if compiled and len(physical) and physical.center.ndim == 1:
         return _compiled_scene(region, physical, cache)
+    if cache is not None and not isinstance(cache, dict):
+        cache = {}  # a compiled path's table: round as a cache does, solve afresh
     hard = offset_containing(physical, region.robot_radius_m, cache) if len(physical) else EMPTY
     soft = offset_containing(hard, region.margin_m, cache) if len(hard) else EMPTY
     static_sets = ObstacleSets(Obstacles.concat(soft, region.plates), hard, len(soft), None)
@@ -999,7 +1001,7 @@ def _compiled_scene(region: SafetyModel, physical: Obstacles, cache) -> SafetyMo
     c, turn, angle = physical.center, physical.turn, physical.angle_rad
     hard_f, soft_f, flow_c, flow_f, flow_g, hard_c = jit.scene(
         c, physical.a_m, physical.b_m, angle, turn, region.robot_radius_m, region.margin_m,
-        CACHE_QUANTUM_M if cache is not None else 0.0, *plates, GROWTH_ARGS, *jit.scene_cache(cache),
+        CACHE_QUANTUM_M if cache is not None else 0.0, *plates, GROWTH_ARGS, *jit.scene_table(cache),
     )  # fmt: skip
     hard = Obstacles._trusted(c, hard_f[0], hard_f[1], angle, hard_f[2], hard_f[3], turn)
     soft = Obstacles._trusted(c, soft_f[0], soft_f[1], angle, soft_f[2], soft_f[3], turn)

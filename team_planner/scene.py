@@ -41,7 +41,7 @@ class SceneCache:
     """What outlives a frame: region models by (field, keeper rule, margins), offset shapes."""
 
     regions: dict = field(default_factory=dict)
-    offsets: object = field(default_factory=jit.growth_cache)  # robust.with_obstacles' offset growths (a mapping)
+    offsets: jit.GrowthTable = field(default_factory=jit.growth_table)  # robust.with_obstacles' offset growths
 
 
 class Scene:

@@ -241,25 +241,40 @@ def test_compiled_scene_matches_numpy(cached):
             np.testing.assert_allclose(x, y, rtol=0, atol=1e-12)
 
 
-def test_compiled_growth_cache_gives_the_shapes_of_the_dict_cache():
-    """jit.growth_cache is filled by the compiled scene and then answers it: the same rounded shapes
-    as with a plain dict (solved each time) and as the numpy path reading the same cache."""
+def test_compiled_growth_table_gives_the_shapes_of_the_dict_cache():
+    """jit.growth_table is filled by the compiled scene and then answers it: the same rounded shapes
+    as with a plain dict (solved each time) and as the numpy path given the table."""
     rng = np.random.default_rng(32)
     region = robust.region_model(0.11, 0.05, FIELD, AREAS)
-    cache = jit.growth_cache()
+    table = jit.growth_table()
     for count in (3, 16, 40):
         physical = random_obstacles(rng, count)
         solved = robust.with_obstacles(region, physical, {})
-        first = robust.with_obstacles(region, physical, cache)
-        size = len(cache)
-        again = robust.with_obstacles(region, physical, cache)  # every non-circle a hit now
-        assert len(cache) == size > 0
-        numpy_ = robust.with_obstacles(region, physical, cache, compiled=False)
+        first = robust.with_obstacles(region, physical, table)
+        filled = table.keys.copy()
+        again = robust.with_obstacles(region, physical, table)  # every non-circle a hit now
+        np.testing.assert_array_equal(table.keys, filled)  # nothing new solved or stored
+        assert (~np.isnan(filled[:, 0])).sum() > 0
+        numpy_ = robust.with_obstacles(region, physical, table, compiled=False)
         for model in (first, again, numpy_):
             for name in ("hard", "soft"):
                 for f in ("a_m", "b_m"):
                     expected = getattr(getattr(solved, name), f)
                     np.testing.assert_allclose(getattr(getattr(model, name), f), expected, rtol=0, atol=1e-12)
+
+
+def test_a_full_growth_table_overwrites_and_stays_right():
+    """A table far smaller than the shapes it meets keeps answering with each shape's own growth."""
+    rng = np.random.default_rng(33)
+    region = robust.region_model(0.11, 0.05, FIELD, AREAS)
+    table = jit.GrowthTable(np.full((4, 3), np.nan), np.zeros(4))
+    for _ in range(5):
+        physical = random_obstacles(rng, 12)
+        got = robust.with_obstacles(region, physical, table)
+        expected = robust.with_obstacles(region, physical, {})
+        np.testing.assert_allclose(got.soft.a_m, expected.soft.a_m, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got.hard.b_m, expected.hard.b_m, rtol=0, atol=1e-12)
+    assert not np.isnan(table.keys).any()  # every slot used
 
 
 @settings(max_examples=200)
