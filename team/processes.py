@@ -70,12 +70,14 @@ def run_team(args, progress=None) -> dict:
                 children[name] = _spawn(argv, endpoint, keys)
             if getattr(args, "record", None):
                 children["recorder"] = _spawn(["record", "--out", args.record], endpoint, keys)
-            _wait_for_team(alive, args.robots, "recorder" in children, children, stop)
-            timing["team_ready_s"] = time.time() - begun
+            # Started beside the agents (its own start-up overlaps theirs), it publishes once they are live.
             world_args = ["world-model", "--rate", str(args.rate), "--speed", str(args.speed)]
             world_args += ["--duration", str(args.duration), "--robots", str(args.robots)]
             world_args += ["--opponents", str(args.opponents), "--seed", str(args.seed), "--scenario", args.scenario]
+            world_args += ["--wait-agents", str(args.robots), *(["--wait-recorder"] if "recorder" in children else [])]
             world = children["world model"] = _spawn(world_args, endpoint, keys)
+            _wait_for_team(alive, args.robots, "recorder" in children, children, stop)
+            timing["team_ready_s"] = time.time() - begun
             started = time.monotonic()
             _watch(watch, subs, alive, (children, hosts), world, stop, progress, died)
             wall = time.monotonic() - started

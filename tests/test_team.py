@@ -104,26 +104,17 @@ def _agent_pid(prefix: str, robot: int, timeout_s: float = 120) -> int:
     raise AssertionError(f"agent {robot} did not start")
 
 
-def _world_started(prefix: str, timeout_s: float = 120) -> None:
-    """The world model starts once every agent is live."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        for pid in team_processes(prefix):
-            try:
-                if b"world-model" in Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0"):
-                    return
-            except OSError:
-                continue
-        time.sleep(0.2)
-    raise AssertionError("the world model did not start")
-
-
-def test_sim_fails_when_an_agent_dies_or_falls_silent():
+def test_sim_fails_when_an_agent_dies_or_falls_silent(router):
     """SIGKILL of one agent, SIGSTOP of another: both named, exit code 1, nothing left behind."""
+    from tests.zenoh_fixtures import peer
+
     prefix = f"t{os.getpid()}e"
-    run = sim("--robots", "3", "--opponents", "0", "--duration", "6", "--rate", "30", prefix=prefix)
-    killed, frozen = _agent_pid(prefix, 1), _agent_pid(prefix, 2)
-    _world_started(prefix)
+    with peer(router) as session:
+        tokens = _agent_tokens(session, prefix)
+        run = sim("--robots", "3", "--opponents", "0", "--duration", "6", "--rate", "30", "--connect", router,
+                  prefix=prefix)  # fmt: skip
+        killed, frozen = _agent_pid(prefix, 1), _agent_pid(prefix, 2)
+        assert _wait_for(tokens, lambda live: live == {0, 1, 2}) == {0, 1, 2}  # the world model starts now
     time.sleep(1.0)
     os.kill(killed, signal.SIGKILL)
     os.kill(frozen, signal.SIGSTOP)
@@ -239,7 +230,6 @@ def test_a_killed_multi_agent_process_is_its_robots_dying(router):
         tokens = _agent_tokens(session, prefix)
         run = sim(*args, "--connect", router, prefix=prefix)
         victim = next(pid for pid, robots in _agent_processes(prefix, 2).items() if robots == (3, 4, 5))
-        _world_started(prefix)
         assert _wait_for(tokens, lambda live: live == set(range(6))) == set(range(6))
         time.sleep(1.0)
         os.kill(victim, signal.SIGKILL)

@@ -132,3 +132,20 @@ def test_a_killed_subscriber_process_does_not_stop_the_frames(processes):
     frames = [json.loads(line)["frame"] for line in out.splitlines()]
     assert len(frames) == 5 and frames == sorted(frames)
     assert world.poll() is None, "the world model kept running"
+
+
+def test_wait_agents_holds_the_first_frame_until_the_agents_are_live(processes):
+    """``--wait-agents 2`` (how sim starts it, beside the agents): no frame while fewer than two
+    agent tokens are live; frames from 0 on once both are (the first frame is not lost)."""
+    processes.start("world-model", "--rate", "60", "--duration", "60", "--wait-agents", "2")
+    with peer(processes.endpoint) as session:
+        alive = session.liveliness().declare_subscriber(KEYS.alive_all, history=True)
+        subscriber = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(1024))
+        assert collect(alive, 1, 30)  # the world model is up
+        one = session.liveliness().declare_token(KEYS.alive("agent", "0"))
+        assert collect(subscriber, 1, 1.5) == []  # one agent of two: still waiting
+        two = session.liveliness().declare_token(KEYS.alive("agent", "1"))
+        frames = [decode_world(s.payload.to_bytes()).frame for s in collect(subscriber, 5, 10)]
+        one.undeclare()
+        two.undeclare()
+    assert frames == [1, 2, 3, 4, 5]

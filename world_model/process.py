@@ -22,6 +22,7 @@ from world_model.scenarios import SCENARIOS, make_sim
 
 MAX_RATE_HZ = 128.0
 PHYSICS_STEP_S = 1.0 / 240.0  # the simulator never integrates coarser than this
+START_TIMEOUT_S = 60.0  # --wait-agents: agents on a loaded 2-core machine take a few seconds each
 
 
 def add_parser(commands) -> None:
@@ -38,6 +39,8 @@ def add_parser(commands) -> None:
     p.add_argument("--keeper", type=int, default=0, help="our keeper's id (default 0)")
     p.add_argument("--game-state", default="RUNNING", choices=GAME_STATES, help="referee state to publish")
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
+    p.add_argument("--wait-agents", type=int, default=0, help="start once this many agents are live (default 0)")
+    p.add_argument("--wait-recorder", action="store_true", help="and a recorder (so it records the first frame)")
     transport.add_arguments(p)
     p.set_defaults(run=run)
 
@@ -45,6 +48,9 @@ def add_parser(commands) -> None:
 def run(args) -> int:
     if not 0 < args.rate <= MAX_RATE_HZ or not math.isfinite(args.speed) or args.speed <= 0:
         print(f"error: --rate must be in (0, {MAX_RATE_HZ:g}] and --speed > 0", file=sys.stderr)
+        return 2
+    if args.wait_agents < 0:
+        print(f"error: --wait-agents must be >= 0, got {args.wait_agents}", file=sys.stderr)
         return 2
     try:
         sim = make_sim(
@@ -74,6 +80,7 @@ def _serve(session, sim, keys, args) -> dict:
     dt = 1.0 / args.rate
     substeps = max(1, math.ceil(dt / PHYSICS_STEP_S - 1e-9))
     stats = {"frames": 0, "commands": 0, "rejected": 0, "overruns": 0}
+    _wait_for_team(session, keys, args, stop, log)
     start = time.monotonic()
     clock = transport.Ticker(dt / args.speed)
     frame = 0
@@ -97,6 +104,25 @@ def _serve(session, sim, keys, args) -> dict:
         "frame_rate_hz": round(frame / wall, 2) if wall > 0 else 0.0,
         "contacts": sim.totals,
     }
+
+
+def _wait_for_team(session, keys, args, stop, log) -> None:
+    """Until ``--wait-agents`` agents (and with ``--wait-recorder`` a recorder) are live, at most
+    START_TIMEOUT_S: ``sim`` starts this process beside the agents, so its own start-up overlaps
+    theirs, and the first frame still finds every agent listening."""
+    if args.wait_agents <= 0 and not args.wait_recorder:
+        return
+    alive = transport.AliveTracker(session, keys)
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while not stop.is_set():
+        alive.poll()
+        recorder = any(kind == "recorder" for kind, _ in alive.live)
+        if len(alive.agents()) >= args.wait_agents and (recorder or not args.wait_recorder):
+            return
+        if time.monotonic() > deadline:
+            log("start", f"starting without the team: {len(alive.agents())} of {args.wait_agents} agents live")
+            return
+        time.sleep(0.005)
 
 
 def _receive(sim, robot_id: int, payload, frame: int, events_pub, log, stats) -> None:
