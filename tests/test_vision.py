@@ -1,0 +1,156 @@
+"""SSL-Vision packets (encoded with the project's own .proto files) to the team's picture of the field."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from team_planner import protocol
+from world_model import ssl
+from world_model.vision import Cameras, VisionError, decode_packet, field_of, mirrored
+
+
+def detection(camera: int = 0, frame: int = 1, t: float = 100.0, blue=(), yellow=(), balls=()) -> bytes:
+    """A wrapper packet with one camera's frame: robots as (id, x_mm, y_mm, orientation, confidence),
+    balls as (x_mm, y_mm, confidence)."""
+    packet = ssl.WrapperPacket()
+    d = packet.detection
+    d.frame_number, d.t_capture, d.t_sent, d.camera_id = frame, t, t + 0.004, camera
+    for team, robots in ((d.robots_blue, blue), (d.robots_yellow, yellow)):
+        for robot_id, x, y, theta, confidence in robots:
+            team.add(confidence=confidence, robot_id=robot_id, x=x, y=y, orientation=theta, pixel_x=0, pixel_y=0)
+    for x, y, confidence in balls:
+        d.balls.add(confidence=confidence, x=x, y=y, pixel_x=0, pixel_y=0)
+    return packet.SerializeToString()
+
+
+def geometry(length=12000, width=9000, depth=1800, area=3600, goal=1800, radius=None) -> bytes:
+    packet = ssl.WrapperPacket()
+    f = packet.geometry.field
+    f.field_length, f.field_width, f.goal_width, f.goal_depth, f.boundary_width = length, width, goal, 180, 300
+    f.penalty_area_depth, f.penalty_area_width = depth, area
+    if radius is not None:
+        f.max_robot_radius = radius
+    return packet.SerializeToString()
+
+
+def test_detections_come_out_in_metres_and_radians():
+    p = decode_packet(detection(3, 7, 12.5, blue=[(4, 1000, -500, 0.5, 0.9)], balls=[(-250, 125, 0.8)]))
+    assert p.field is None and p.problems == ()
+    f = p.frame
+    assert (f.camera_id, f.frame_number, f.t_capture_s) == (3, 7, 12.5)
+    (robot,) = f.blue
+    assert robot.id == 4 and robot.z == pytest.approx(1.0 - 0.5j) and robot.theta_rad == pytest.approx(0.5)
+    assert f.yellow == () and f.balls[0].z == pytest.approx(-0.25 + 0.125j)
+
+
+def test_an_absurd_detection_is_dropped_and_named_the_rest_kept():
+    payload = detection(
+        blue=[(1, 100, 100, 0.0, 0.9), (2, float("nan"), 0, 0.0, 0.9), (3, 1e9, 0, 0.0, 0.9)],
+        yellow=[(5, 0, 0, 0.0, 1.5)],
+        balls=[(0, 0, 0.5), (float("inf"), 0, 0.5)],
+    )
+    p = decode_packet(payload)
+    assert [r.id for r in p.frame.blue] == [1] and p.frame.yellow == () and len(p.frame.balls) == 1
+    assert len(p.problems) == 4
+    assert any("blue robot 2" in why and "not finite" in why for why in p.problems)
+    assert any("yellow robot 5" in why and "confidence" in why for why in p.problems)
+
+
+def test_a_robot_without_id_or_heading_is_dropped():
+    packet = ssl.WrapperPacket()
+    d = packet.detection
+    d.frame_number, d.t_capture, d.t_sent, d.camera_id = 1, 1.0, 1.0, 0
+    d.robots_blue.add(confidence=1, x=0, y=0, orientation=0, pixel_x=0, pixel_y=0)  # no id
+    d.robots_blue.add(confidence=1, robot_id=2, x=0, y=0, pixel_x=0, pixel_y=0)  # no orientation
+    p = decode_packet(packet.SerializeToString())
+    assert p.frame.blue == () and ["no robot_id" in p.problems[0], "orientation" in p.problems[1]] == [True, True]
+
+
+@pytest.mark.parametrize(
+    "payload, why",
+    [
+        (detection(blue=[(1, 0, 0, 0.0, 1.0)])[:-3], "not an SSL_WrapperPacket"),
+        (b"\xff\x00garbage\x13", "not an SSL_WrapperPacket"),
+        (b"", "neither"),
+        (b"\x00" * 70_000, "at most"),
+    ],
+)
+def test_a_packet_that_is_no_wrapper_is_rejected_with_why(payload, why):
+    with pytest.raises(VisionError, match=why):
+        decode_packet(payload)
+
+
+@settings(max_examples=300, derandomize=True)
+@given(st.binary(max_size=300))
+def test_any_bytes_decode_or_raise_a_vision_error(payload):
+    try:
+        p = decode_packet(payload)
+    except VisionError:
+        return
+    assert p.frame is not None or p.field is not None
+
+
+def test_the_field_comes_from_the_geometry_packet():
+    p = decode_packet(geometry(10400, 7400, 1000, 2000, 1000, radius=90))
+    assert p.frame is None
+    assert p.field == protocol.Field(10.4, 7.4, 1.0, 2.0, 1.0, 0.09)
+    assert decode_packet(geometry()).field.robot_radius_m == 0.09  # no max_robot_radius: the default
+
+
+@pytest.mark.parametrize("sizes", [dict(length=0), dict(depth=7000), dict(area=9500), dict(radius=900)])
+def test_an_impossible_field_is_rejected(sizes):
+    with pytest.raises(VisionError, match="geometry"):
+        decode_packet(geometry(**sizes))
+
+
+def test_geometry_without_defense_area_sizes_is_rejected():
+    packet = ssl.WrapperPacket()
+    f = packet.geometry.field
+    f.field_length, f.field_width, f.goal_width, f.goal_depth, f.boundary_width = 12000, 9000, 1800, 180, 300
+    with pytest.raises(VisionError, match="missing"):
+        field_of(ssl.WrapperPacket.FromString(packet.SerializeToString()).geometry)
+
+
+def test_mirroring_turns_the_field_by_half_a_turn():
+    f = decode_packet(detection(blue=[(1, 2000, 1000, 3.0, 1.0)], balls=[(500, -100, 1.0)])).frame
+    m = mirrored(f)
+    assert m.blue[0].z == pytest.approx(-2.0 - 1.0j) and m.balls[0].z == pytest.approx(-0.5 + 0.1j)
+    assert m.blue[0].theta_rad == pytest.approx(3.0 - math.pi) and -math.pi <= m.blue[0].theta_rad <= math.pi
+    again = mirrored(m)
+    assert again.blue[0].z == pytest.approx(f.blue[0].z) and again.blue[0].theta_rad == pytest.approx(3.0)
+
+
+def test_two_cameras_seeing_one_robot_give_one_robot_at_the_weighted_mean():
+    cameras = Cameras()
+    cameras.add(decode_packet(detection(0, 1, 10.000, blue=[(1, 1000, 0, 0.1, 0.75), (2, -3000, 0, 0.0, 1.0)])).frame)
+    cameras.add(decode_packet(detection(1, 1, 10.010, blue=[(1, 1040, 40, -0.1, 0.25)], balls=[(1, 1, 0.9)])).frame)
+    merged = cameras.merged()
+    assert merged.cameras == (0, 1) and merged.t_capture_s == 10.010
+    one, two = merged.blue
+    assert one.id == 1 and one.z == pytest.approx(1.010 + 0.010j) and one.confidence == 0.75
+    assert one.theta_rad == pytest.approx(math.atan2(0.5 * math.sin(0.1), math.cos(0.1)), abs=1e-6)
+    assert two.id == 2 and two.z == pytest.approx(-3.0) and len(merged.balls) == 1
+
+
+def test_a_camera_gone_quiet_and_an_old_frame_are_left_out():
+    cameras = Cameras(max_age_s=0.1)
+    assert cameras.merged() is None
+    cameras.add(decode_packet(detection(0, 1, 10.0, blue=[(1, 0, 0, 0.0, 1.0)])).frame)
+    cameras.add(decode_packet(detection(1, 9, 10.5, blue=[(2, 0, 0, 0.0, 1.0)])).frame)
+    assert [r.id for r in cameras.merged().blue] == [2], "camera 0 is 0.5 s old"
+    assert not cameras.add(decode_packet(detection(1, 8, 10.4, blue=[(3, 0, 0, 0.0, 1.0)])).frame)
+    assert [r.id for r in cameras.merged().blue] == [2]
+
+
+def test_headings_average_across_the_wrap():
+    cameras = Cameras()
+    cameras.add(decode_packet(detection(0, 1, 1.0, yellow=[(7, 0, 0, math.pi - 0.05, 1.0)])).frame)
+    cameras.add(decode_packet(detection(1, 1, 1.0, yellow=[(7, 0, 0, -math.pi + 0.05, 1.0)])).frame)
+    (robot,) = cameras.merged().yellow
+    assert abs(abs(robot.theta_rad) - math.pi) < 1e-6, "pi, not 0"
+    assert np.isclose(robot.z, 0)

@@ -1,0 +1,45 @@
+"""The SSL protocols' message classes, built at import from the project's own ``.proto`` files.
+
+The ``.proto`` files beside this module are written from the league's public protocol
+definitions (field numbers as on the wire). protoc, as bundled by grpcio-tools, compiles them in
+this process into a ``FileDescriptorSet``, and Google's protobuf runtime makes the message
+classes from it: nothing is generated on disk or committed, and no toolchain is downloaded.
+"""
+
+from __future__ import annotations
+
+import tempfile
+from pathlib import Path
+
+from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from grpc_tools import protoc
+
+PROTO_DIR = Path(__file__).parent
+PROTO_FILES = ("ssl_vision_detection.proto", "ssl_vision_geometry.proto", "ssl_vision_wrapper.proto")
+
+
+def _descriptor_set(files: tuple[str, ...]) -> descriptor_pb2.FileDescriptorSet:
+    """``files`` (in PROTO_DIR) compiled by protoc, with every file they import."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "ssl.pb"
+        argv = ["protoc", f"-I{PROTO_DIR}", f"--descriptor_set_out={out}", "--include_imports", *files]
+        if protoc.main(argv) != 0:  # protoc has printed why on stderr
+            raise RuntimeError(f"protoc could not compile {', '.join(files)} in {PROTO_DIR}")
+        return descriptor_pb2.FileDescriptorSet.FromString(out.read_bytes())
+
+
+_POOL = descriptor_pool.DescriptorPool()  # our own, so no other protobuf user's names collide
+for _file in _descriptor_set(PROTO_FILES).file:
+    _POOL.Add(_file)
+
+
+def _message(name: str):
+    return message_factory.GetMessageClass(_POOL.FindMessageTypeByName(name))
+
+
+WrapperPacket = _message("SSL_WrapperPacket")
+DetectionFrame = _message("SSL_DetectionFrame")
+DetectionBall = _message("SSL_DetectionBall")
+DetectionRobot = _message("SSL_DetectionRobot")
+GeometryData = _message("SSL_GeometryData")
+GeometryFieldSize = _message("SSL_GeometryFieldSize")

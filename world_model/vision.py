@@ -1,0 +1,229 @@
+"""SSL-Vision packets to the team's picture of the field: decoding, SI units, mirroring, cameras merged.
+
+The functional core of the vision source (the UDP socket and the clock live in the process
+shell). Each datagram is an ``SSL_WrapperPacket`` (:mod:`world_model.ssl`) with a detection frame
+of one camera and/or the field's geometry. Here:
+
+- :func:`decode_packet` parses it, converts millimetres to metres at this one boundary, checks
+  every number (finite, on a plausible field, confidence in [0, 1]) and keeps the good
+  detections of a frame when one is absurd, saying which and why (:class:`Packet.problems`);
+  a datagram that is not a wrapper packet at all raises :class:`VisionError`.
+- :func:`field_of` reads the field (the venue's, up to 10% off the rule book) from the geometry.
+- :func:`mirrored` turns a frame by half a turn, so our goal is always at ``x < 0``: the planner
+  always plays the same way, whichever half the referee gives us.
+- :class:`Cameras` keeps each camera's newest frame and :meth:`Cameras.merged` joins them: a robot
+  seen by two cameras where their views overlap becomes one, at the confidence-weighted mean.
+
+Positions are complex ``x + 1j*y``, m, in the SSL field frame (origin at the centre).
+"""
+
+from __future__ import annotations
+
+import cmath
+import math
+from dataclasses import dataclass
+
+from google.protobuf.message import DecodeError
+
+from team_planner import protocol
+from world_model import ssl
+
+MM_M = 1e-3  # SSL-Vision's millimetres
+MAX_PACKET_BYTES = 65_507  # a UDP datagram's payload
+MAX_COORDINATE_M = 20.0  # beyond any field and its run-off area: a detection out there is absurd
+MAX_CAMERA_AGE_S = 0.1  # a camera whose newest frame is older than this is left out of a merge
+DEFAULT_ROBOT_RADIUS_M = 0.09  # when the geometry does not say (max_robot_radius is optional)
+
+
+class VisionError(ValueError):
+    """A datagram that is no usable SSL-Vision packet, with why."""
+
+
+@dataclass(frozen=True, slots=True)
+class RobotSeen:
+    """One robot detection: ``id``, position ``z`` (m), heading ``theta_rad`` and ``confidence``."""
+
+    id: int
+    z: complex
+    theta_rad: float
+    confidence: float
+
+
+@dataclass(frozen=True, slots=True)
+class BallSeen:
+    """One ball detection: position ``z`` (m) and ``confidence``."""
+
+    z: complex
+    confidence: float
+
+
+@dataclass(frozen=True, slots=True)
+class CameraFrame:
+    """One camera's detections at ``t_capture_s`` (Unix time, s), in SI units."""
+
+    camera_id: int
+    frame_number: int
+    t_capture_s: float
+    balls: tuple[BallSeen, ...]
+    blue: tuple[RobotSeen, ...]
+    yellow: tuple[RobotSeen, ...]
+
+
+@dataclass(frozen=True, slots=True)
+class Packet:
+    """What one datagram held: a camera frame, a field, or both; ``problems``: detections dropped and why."""
+
+    frame: CameraFrame | None
+    field: protocol.Field | None
+    problems: tuple[str, ...] = ()
+
+
+def decode_packet(payload: bytes) -> Packet:
+    """The detection frame and field geometry in ``payload``, in SI units; :class:`VisionError` if unusable."""
+    if len(payload) > MAX_PACKET_BYTES:
+        raise VisionError(f"datagram of {len(payload)} bytes, at most {MAX_PACKET_BYTES}")
+    try:
+        wrapper = ssl.WrapperPacket.FromString(bytes(payload))
+    except DecodeError as exc:
+        raise VisionError(f"not an SSL_WrapperPacket ({len(payload)} bytes): {exc}") from None
+    if not wrapper.HasField("detection") and not wrapper.HasField("geometry"):
+        raise VisionError("SSL_WrapperPacket with neither a detection frame nor geometry")
+    problems: list[str] = []
+    frame = _camera_frame(wrapper.detection, problems) if wrapper.HasField("detection") else None
+    field = field_of(wrapper.geometry) if wrapper.HasField("geometry") else None
+    return Packet(frame, field, tuple(problems))
+
+
+def _camera_frame(detection, problems: list[str]) -> CameraFrame:
+    if not math.isfinite(detection.t_capture):
+        raise VisionError(f"camera {detection.camera_id}: capture time {detection.t_capture} is not finite")
+    where = f"camera {detection.camera_id} frame {detection.frame_number}"
+    balls = []
+    for i, b in enumerate(detection.balls):
+        why = _absurd(b.x, b.y, b.confidence)
+        if why:
+            problems.append(f"{where}: ball {i} dropped: {why}")
+        else:
+            balls.append(BallSeen(complex(b.x, b.y) * MM_M, float(b.confidence)))
+    teams = {}
+    for colour, robots in (("blue", detection.robots_blue), ("yellow", detection.robots_yellow)):
+        seen = []
+        for r in robots:
+            why = _absurd(r.x, r.y, r.confidence) or _no_id_or_heading(r)
+            if why:
+                problems.append(f"{where}: {colour} robot {r.robot_id} dropped: {why}")
+            else:
+                seen.append(RobotSeen(int(r.robot_id), complex(r.x, r.y) * MM_M, float(r.orientation), r.confidence))
+        teams[colour] = tuple(seen)
+    return CameraFrame(
+        int(detection.camera_id), int(detection.frame_number), float(detection.t_capture), tuple(balls), **teams
+    )
+
+
+def _absurd(x_mm: float, y_mm: float, confidence: float) -> str:
+    """Why a detection cannot be real, or '' (NaN fails every comparison, so it is caught too)."""
+    limit_mm = MAX_COORDINATE_M / MM_M
+    if not (abs(x_mm) <= limit_mm and abs(y_mm) <= limit_mm):
+        return f"position ({x_mm}, {y_mm}) mm is not finite or beyond {MAX_COORDINATE_M:g} m"
+    if not 0.0 <= confidence <= 1.0:
+        return f"confidence {confidence} is not in [0, 1]"
+    return ""
+
+
+def _no_id_or_heading(robot) -> str:
+    if not robot.HasField("robot_id"):
+        return "no robot_id"
+    if not robot.HasField("orientation") or not math.isfinite(robot.orientation):
+        return "no finite orientation"
+    return ""
+
+
+def field_of(geometry) -> protocol.Field:
+    """The field of a geometry packet, m; :class:`VisionError` for a field no robot could play on."""
+    f = geometry.field
+    sizes_mm = (f.field_length, f.field_width, f.penalty_area_depth, f.penalty_area_width, f.goal_width)
+    if not all(s > 0 for s in sizes_mm) or not f.HasField("penalty_area_depth") or not f.HasField("penalty_area_width"):
+        raise VisionError(f"geometry with non-positive or missing sizes (mm): {sizes_mm}")
+    radius_m = f.max_robot_radius * MM_M if f.HasField("max_robot_radius") else DEFAULT_ROBOT_RADIUS_M
+    if not 0.0 < radius_m < 0.5:
+        raise VisionError(f"geometry: max_robot_radius {f.max_robot_radius} mm is not a robot's")
+    length, width, depth, area_width, goal = (s * MM_M for s in sizes_mm)
+    if not (depth < length / 2 and area_width < width):
+        raise VisionError(
+            f"geometry: a {area_width} x {depth} m defense area does not fit a {length} x {width} m field"
+        )
+    return protocol.Field(length, width, depth, area_width, goal, radius_m)
+
+
+def mirrored(frame: CameraFrame) -> CameraFrame:
+    """``frame`` turned by half a turn about the centre: positions negated, headings + pi (wrapped)."""
+
+    def robots(seen: tuple[RobotSeen, ...]) -> tuple[RobotSeen, ...]:
+        return tuple(RobotSeen(r.id, -r.z, _wrapped(r.theta_rad + math.pi), r.confidence) for r in seen)
+
+    balls = tuple(BallSeen(-b.z, b.confidence) for b in frame.balls)
+    return CameraFrame(
+        frame.camera_id, frame.frame_number, frame.t_capture_s, balls, robots(frame.blue), robots(frame.yellow)
+    )
+
+
+def _wrapped(angle_rad: float) -> float:
+    return math.remainder(angle_rad, 2 * math.pi)
+
+
+@dataclass(frozen=True, slots=True)
+class Merged:
+    """Every camera's newest frame joined: one entry per robot id and colour, and every ball
+    detection (joining balls, and telling ghosts from the ball, is the tracker's work)."""
+
+    t_capture_s: float  # the newest frame's
+    balls: tuple[BallSeen, ...]
+    blue: tuple[RobotSeen, ...]
+    yellow: tuple[RobotSeen, ...]
+    cameras: tuple[int, ...]
+
+
+class Cameras:
+    """Each camera's newest frame, kept by the vision source between datagrams."""
+
+    def __init__(self, max_age_s: float = MAX_CAMERA_AGE_S):
+        self.max_age_s = max_age_s
+        self._newest: dict[int, CameraFrame] = {}
+
+    def add(self, frame: CameraFrame) -> bool:
+        """Keep ``frame`` as its camera's newest; False (and ignored) if it is older than the one kept."""
+        kept = self._newest.get(frame.camera_id)
+        if kept is not None and frame.t_capture_s < kept.t_capture_s:
+            return False
+        self._newest[frame.camera_id] = frame
+        return True
+
+    def merged(self) -> Merged | None:
+        """The cameras' newest frames within ``max_age_s`` of the newest one, joined; None before any frame."""
+        if not self._newest:
+            return None
+        newest = max(f.t_capture_s for f in self._newest.values())
+        frames = sorted(
+            (f for f in self._newest.values() if newest - f.t_capture_s <= self.max_age_s), key=lambda f: f.camera_id
+        )
+        balls = tuple(b for f in frames for b in f.balls)
+        blue = _joined([r for f in frames for r in f.blue])
+        yellow = _joined([r for f in frames for r in f.yellow])
+        return Merged(newest, balls, blue, yellow, tuple(f.camera_id for f in frames))
+
+
+def _joined(seen: list[RobotSeen]) -> tuple[RobotSeen, ...]:
+    """One robot per id: the confidence-weighted mean position and heading of its detections (ids ascending)."""
+    by_id: dict[int, list[RobotSeen]] = {}
+    for r in seen:
+        by_id.setdefault(r.id, []).append(r)
+    joined = []
+    for robot_id in sorted(by_id):
+        group = by_id[robot_id]
+        weights = [max(r.confidence, 1e-6) for r in group]  # a zero-confidence pair still averages
+        total = sum(weights)
+        z = sum(w * r.z for w, r in zip(weights, group, strict=True)) / total
+        heading = sum(w * cmath.exp(1j * r.theta_rad) for w, r in zip(weights, group, strict=True))
+        theta = math.atan2(heading.imag, heading.real) if heading != 0 else group[0].theta_rad
+        joined.append(RobotSeen(robot_id, z, theta, max(r.confidence for r in group)))
+    return tuple(joined)
