@@ -7,6 +7,8 @@ should avoid: the disc swept along their velocity over ``horizon_s`` (a circle w
 
 from __future__ import annotations
 
+import numpy as np
+
 from team_planner.offset import swept_ellipse
 from team_planner.protocol import Ball, Event, Field, Opponent, Robot, Shape, WorldState
 from world_model.sim import Sim, SimEvent
@@ -102,3 +104,61 @@ def _opponents(sim: Sim, radius_m: float, horizon_s: float, cache: dict | None) 
 def event_of(event: SimEvent, frame: int) -> Event:
     """A simulator event as the wire's :class:`Event` (opponents keep their ``100 + id``)."""
     return Event(event.kind, frame, float(event.time_s), tuple(int(i) for i in event.robot_ids), event.detail[:256])
+
+
+def tracked_world_state(
+    tracked,
+    frame: int,
+    team: str,
+    our_color: str,
+    field: Field,
+    publish_time_s: float,
+    horizon_s: float = DEFAULT_HORIZON_S,
+    game_state: str = "RUNNING",
+    keeper_id: int | None = None,
+    cache: dict | None = None,
+) -> WorldState:
+    """Frame ``frame`` of the vision tracker's estimate (:class:`world_model.tracker.Tracked`):
+    ``our_color``'s robots are ours, the other team's are opponents (swept shapes as the
+    simulator's, ``field.robot_radius_m`` in size); capture time = the vision's."""
+    ours, theirs = (tracked.blue, tracked.yellow) if our_color == "blue" else (tracked.yellow, tracked.blue)
+    robots = tuple(
+        Robot(r.id, r.z.real, r.z.imag, r.theta_rad, r.velocity_mps.real, r.velocity_mps.imag, r.yaw_rate_radps)
+        for r in ours
+    )
+    opponents = ()
+    if theirs:
+        z = np.array([r.z for r in theirs])
+        v = np.array([r.velocity_mps for r in theirs])
+        shapes = swept_ellipse(z, field.robot_radius_m, v, horizon_s, cache)
+        opponents = tuple(
+            Opponent(r.id, r.z.real, r.z.imag, r.theta_rad, r.velocity_mps.real, r.velocity_mps.imag, Shape(*s))
+            for r, s in zip(theirs, _shape_rows(shapes), strict=True)
+        )
+    b = tracked.ball
+    ball = None if b is None else Ball(b.z.real, b.z.imag, b.velocity_mps.real, b.velocity_mps.imag)
+    return WorldState(
+        frame=frame,
+        capture_time_s=float(tracked.t_s),
+        publish_time_s=publish_time_s,
+        team=team,
+        field=field,
+        ball=ball,
+        robots=robots,
+        opponents=opponents,
+        game_state=game_state,
+        keeper_id=keeper_id if any(r.id == keeper_id for r in ours) else None,
+    )
+
+
+def _shape_rows(shapes) -> list[tuple[float, float, float, float, float]]:
+    return list(
+        zip(
+            shapes.center.real.tolist(),
+            shapes.center.imag.tolist(),
+            shapes.a_m.tolist(),
+            shapes.b_m.tolist(),
+            shapes.angle_rad.tolist(),
+            strict=True,
+        )
+    )

@@ -11,18 +11,22 @@ from __future__ import annotations
 
 import json
 import math
+import socket
 import sys
 import time
 from dataclasses import replace
 
 import transport
-from team_planner.protocol import GAME_STATES, Event, ProtocolError, decode_command, encode
+from team_planner.protocol import GAME_STATES, Event, Field, ProtocolError, decode_command, encode
 from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, world_state
 from world_model.scenarios import SCENARIOS, make_sim
+from world_model.vision_source import parse_address, serve_vision
 
 MAX_RATE_HZ = 128.0
 PHYSICS_STEP_S = 1.0 / 240.0  # the simulator never integrates coarser than this
 START_TIMEOUT_S = 60.0  # --wait-agents: agents on a loaded 2-core machine take a few seconds each
+SOURCES = ("sim", "ssl-vision")
+VISION_ADDRESS = "224.5.23.2:10006"  # a real field's SSL-Vision multicast group (simulators: port 10020)
 
 
 def add_parser(commands) -> None:
@@ -41,11 +45,19 @@ def add_parser(commands) -> None:
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
     p.add_argument("--wait-agents", type=int, default=0, help="start once this many agents are live (default 0)")
     p.add_argument("--wait-recorder", action="store_true", help="and a recorder (so it records the first frame)")
+    p.add_argument("--source", default="sim", choices=SOURCES, help="the built-in simulator (default) or SSL-Vision")
+    p.add_argument("--vision-address", default=VISION_ADDRESS, help=f"SSL-Vision HOST:PORT (default {VISION_ADDRESS})")
+    p.add_argument("--interface", default="0.0.0.0", help="IP of the interface a multicast group is joined on")
+    p.add_argument("--our-color", default="blue", choices=("blue", "yellow"), help="our team's colour in vision")
+    p.add_argument("--our-side", default="negative", choices=("negative", "positive"),
+                   help="the half of the field our goal is on in vision's frame (default negative)")  # fmt: skip
     transport.add_arguments(p)
     p.set_defaults(run=run)
 
 
 def run(args) -> int:
+    if args.source == "ssl-vision":
+        return _run_vision(args)
     if not 0 < args.rate <= MAX_RATE_HZ or not math.isfinite(args.speed) or args.speed <= 0:
         print(f"error: --rate must be in (0, {MAX_RATE_HZ:g}] and --speed > 0", file=sys.stderr)
         return 2
@@ -63,6 +75,29 @@ def run(args) -> int:
     with transport.open_session(transport.config_from_args(args)) as session:
         summary = _serve(session, sim, keys, args)
     print(_summary_line(summary))
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def _run_vision(args) -> int:
+    """``--source ssl-vision``: the tracked world from SSL-Vision datagrams (see :mod:`world_model.vision_source`)."""
+    if not 0 < args.rate <= MAX_RATE_HZ or args.duration < 0:
+        print(f"error: --rate must be in (0, {MAX_RATE_HZ:g}] and --duration >= 0", file=sys.stderr)
+        return 2
+    try:
+        parse_address(args.vision_address)
+        socket.inet_aton(args.interface)
+    except (ValueError, OSError) as exc:
+        print(f"error: --vision-address / --interface: {exc}", file=sys.stderr)
+        return 2
+    keys = transport.keys_from_args(args)
+    with transport.open_session(transport.config_from_args(args)) as session:
+        summary = serve_vision(session, keys, args, Field.division_a())  # until a geometry packet comes
+    print(
+        f"ssl-vision: {summary['packets']} datagrams, {summary['frames']} world frames, {summary['rejected']} "
+        f"rejected, {summary['dropped_detections']} detections dropped, {summary['geometry']} geometry packets"
+    )
     if args.json:
         print(json.dumps(summary))
     return 0

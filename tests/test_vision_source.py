@@ -1,0 +1,89 @@
+"""``world-model --source ssl-vision`` end to end: SSL-Vision datagrams over unicast UDP on
+127.0.0.1 in, tracked ``WorldState`` frames over Zenoh out (a real process, a real router)."""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import time
+
+import pytest
+import zenoh
+
+from team_planner.protocol import Keys, decode_event, decode_world
+from tests.test_vision import detection, geometry
+from tests.zenoh_fixtures import collect, peer
+
+KEYS = Keys()
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def wait_alive(session, timeout_s: float = 60) -> None:
+    alive = session.liveliness().declare_subscriber(KEYS.alive_all, history=True)
+    assert collect(alive, 1, timeout_s), "the vision world model did not start"
+
+
+def feed(port: int, seconds: float, t0: float = 1000.0, rate_hz: float = 60.0, extra=()) -> None:
+    """Two overlapping cameras: ours (blue) 0 at (1, 0.5) m moving +x at 1 m/s, seen by both;
+    yellow 4 standing at (-2, 1) m on camera 1; the ball on camera 0; ``extra`` datagrams first."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+        for payload in extra:
+            tx.sendto(payload, ("127.0.0.1", port))
+        tx.sendto(geometry(10400, 7400, 1000, 2000, 1000, radius=90), ("127.0.0.1", port))
+        for k in range(int(seconds * rate_hz)):
+            t = t0 + k / rate_hz
+            x_mm = 1000 + 1000 * (t - t0)
+            tx.sendto(detection(0, k, t, blue=[(0, x_mm, 500, 0.3, 0.9)], balls=[(0, 0, 0.9)]), ("127.0.0.1", port))
+            tx.sendto(detection(1, k, t, blue=[(0, x_mm, 500, 0.3, 0.9)], yellow=[(4, -2000, 1000, 1.0, 0.8)]),
+                      ("127.0.0.1", port))  # fmt: skip
+            time.sleep(1 / rate_hz)
+
+
+@pytest.mark.parametrize("side", ["negative", "positive"])
+def test_vision_datagrams_become_tracked_world_frames(processes, side):
+    port = free_udp_port()
+    world = processes.start(
+        "world-model", "--source", "ssl-vision", "--vision-address", f"127.0.0.1:{port}", "--our-side", side,
+        "--keeper", "0", "--duration", "30", "--json",
+    )  # fmt: skip
+    with peer(processes.endpoint) as session:
+        frames_sub = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(1024))
+        events_sub = session.declare_subscriber(KEYS.events, zenoh.handlers.FifoChannel(1024))
+        wait_alive(session)
+        time.sleep(0.5)  # the socket is bound once the token is up; a little slack for the subscriber
+        feed(port, 2.0, extra=[b"\xff\xfenot a packet", detection(0, 0, 1.0)[:-2]])
+        frames = [decode_world(s.payload.to_bytes()) for s in collect(frames_sub, 200, 10)]
+        events = [decode_event(s.payload.to_bytes()) for s in collect(events_sub, 10, 1)]
+    assert len(frames) >= 90, "one world frame per camera cycle, at most --rate"
+    last = frames[-1]
+    sign = 1 if side == "negative" else -1  # the positive half is turned by half a turn
+    assert last.field.length_m == pytest.approx(10.4) and last.field.defense_width_m == pytest.approx(2.0)
+    (robot,) = last.robots
+    t = last.capture_time_s - 1000.0
+    assert robot.id == 0 and last.keeper_id == 0
+    assert robot.x_m == pytest.approx(sign * (1.0 + t), abs=0.02) and robot.y_m == pytest.approx(sign * 0.5, abs=0.01)
+    assert robot.vx_mps == pytest.approx(sign * 1.0, abs=0.1) and abs(robot.vy_mps) < 0.1
+    assert math.cos(robot.theta_rad - (0.3 if side == "negative" else 0.3 - math.pi)) > 0.999
+    (opponent,) = last.opponents
+    assert (opponent.id, opponent.x_m, opponent.y_m) == (4, pytest.approx(-2.0 * sign), pytest.approx(sign * 1.0))
+    assert opponent.shape.a_m == pytest.approx(0.09, abs=0.01), "a still opponent is a circle of its radius"
+    assert last.ball is not None and abs(last.ball.x_m) < 0.01
+    rejected = [e for e in events if e.kind == "rejected_message"]
+    assert len(rejected) == 2 and all("ssl-vision" in e.detail for e in rejected)
+    assert world.poll() is None, "bad datagrams are not fatal"
+    world.terminate()
+    out, _ = world.communicate(timeout=30)
+    summary = json.loads(out.splitlines()[-1])
+    assert summary["rejected"] == 2 and summary["geometry"] == 1 and summary["frames"] == len(frames)
+
+
+def test_a_bad_vision_address_is_an_error_not_a_traceback(processes):
+    world = processes.start("world-model", "--source", "ssl-vision", "--vision-address", "localhost:10006")
+    _, err = world.communicate(timeout=60)
+    assert world.returncode == 2 and "--vision-address" in err and "Traceback" not in err
