@@ -76,6 +76,7 @@ def test_a_robot_without_id_or_heading_is_dropped():
     [
         (detection(blue=[(1, 0, 0, 0.0, 1.0)])[:-3], "not an SSL_WrapperPacket"),
         (b"\xff\x00garbage\x13", "not an SSL_WrapperPacket"),
+        (b"\x0a\x02\x08\x01", "missing detection.t_capture"),  # a detection frame with only its number
         (b"", "neither"),
         (b"\x00" * 70_000, "at most"),
     ],

@@ -12,6 +12,7 @@ import pytest
 import zenoh
 
 from team_planner.protocol import Keys, decode_event, decode_world
+from tests.test_referee import referee
 from tests.test_vision import detection, geometry
 from tests.zenoh_fixtures import collect, peer
 
@@ -50,7 +51,7 @@ def test_vision_datagrams_become_tracked_world_frames(processes, side):
     port = free_udp_port()
     world = processes.start(
         "world-model", "--source", "ssl-vision", "--vision-address", f"127.0.0.1:{port}", "--our-side", side,
-        "--keeper", "0", "--duration", "30", "--json",
+        "--referee-address", "none", "--keeper", "0", "--duration", "30", "--json",
     )  # fmt: skip
     with peer(processes.endpoint) as session:
         frames_sub = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(1024))
@@ -84,6 +85,34 @@ def test_vision_datagrams_become_tracked_world_frames(processes, side):
 
 
 def test_a_bad_vision_address_is_an_error_not_a_traceback(processes):
-    world = processes.start("world-model", "--source", "ssl-vision", "--vision-address", "localhost:10006")
+    world = processes.start("world-model", "--source", "ssl-vision", "--vision-address", "localhost:10006",
+                            "--referee-address", "none")  # fmt: skip
     _, err = world.communicate(timeout=60)
     assert world.returncode == 2 and "--vision-address" in err and "Traceback" not in err
+
+
+def test_the_referee_sets_game_state_keeper_and_side(processes):
+    """A referee message (unicast here) turns the field when blue plays on the positive half, names
+    our keeper and stops the team; a broken one is reported, the good ones still apply."""
+    port, ref_port = free_udp_port(), free_udp_port()
+    processes.start(
+        "world-model", "--source", "ssl-vision", "--vision-address", f"127.0.0.1:{port}",
+        "--referee-address", f"127.0.0.1:{ref_port}", "--keeper", "5", "--duration", "30",
+    )  # fmt: skip
+    with peer(processes.endpoint) as session:
+        frames_sub = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(1024))
+        events_sub = session.declare_subscriber(KEYS.events, zenoh.handlers.FifoChannel(1024))
+        wait_alive(session)
+        time.sleep(0.5)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+            tx.sendto(b"\x01not a referee", ("127.0.0.1", ref_port))
+            tx.sendto(referee("STOP", blue_keeper=0, blue_positive=True), ("127.0.0.1", ref_port))
+        time.sleep(0.3)
+        feed(port, 1.0)
+        frames = [decode_world(s.payload.to_bytes()) for s in collect(frames_sub, 200, 10)]
+        events = [decode_event(s.payload.to_bytes()) for s in collect(events_sub, 10, 1)]
+    last = frames[-1]
+    assert last.game_state == "STOP" and last.keeper_id == 0
+    (robot,) = last.robots
+    assert robot.x_m < -0.9, "blue on the positive half: the field is turned, our robot's x negated"
+    assert any(e.kind == "rejected_message" and e.detail.startswith("referee:") for e in events)

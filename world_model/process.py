@@ -27,6 +27,7 @@ PHYSICS_STEP_S = 1.0 / 240.0  # the simulator never integrates coarser than this
 START_TIMEOUT_S = 60.0  # --wait-agents: agents on a loaded 2-core machine take a few seconds each
 SOURCES = ("sim", "ssl-vision")
 VISION_ADDRESS = "224.5.23.2:10006"  # a real field's SSL-Vision multicast group (simulators: port 10020)
+REFEREE_ADDRESS = "224.5.23.1:10003"  # the game controller's multicast group
 
 
 def add_parser(commands) -> None:
@@ -47,6 +48,8 @@ def add_parser(commands) -> None:
     p.add_argument("--wait-recorder", action="store_true", help="and a recorder (so it records the first frame)")
     p.add_argument("--source", default="sim", choices=SOURCES, help="the built-in simulator (default) or SSL-Vision")
     p.add_argument("--vision-address", default=VISION_ADDRESS, help=f"SSL-Vision HOST:PORT (default {VISION_ADDRESS})")
+    p.add_argument("--referee-address", default=REFEREE_ADDRESS,
+                   help=f"game controller HOST:PORT, or none (default {REFEREE_ADDRESS})")  # fmt: skip
     p.add_argument("--interface", default="0.0.0.0", help="IP of the interface a multicast group is joined on")
     p.add_argument("--our-color", default="blue", choices=("blue", "yellow"), help="our team's colour in vision")
     p.add_argument("--our-side", default="negative", choices=("negative", "positive"),
@@ -87,9 +90,11 @@ def _run_vision(args) -> int:
         return 2
     try:
         parse_address(args.vision_address)
+        if args.referee_address != "none":
+            parse_address(args.referee_address)
         socket.inet_aton(args.interface)
     except (ValueError, OSError) as exc:
-        print(f"error: --vision-address / --interface: {exc}", file=sys.stderr)
+        print(f"error: --vision-address / --referee-address / --interface: {exc}", file=sys.stderr)
         return 2
     keys = transport.keys_from_args(args)
     with transport.open_session(transport.config_from_args(args)) as session:

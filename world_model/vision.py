@@ -86,6 +86,9 @@ def decode_packet(payload: bytes) -> Packet:
         wrapper = ssl.WrapperPacket.FromString(bytes(payload))
     except DecodeError as exc:
         raise VisionError(f"not an SSL_WrapperPacket ({len(payload)} bytes): {exc}") from None
+    if not wrapper.IsInitialized():  # protobuf parses a message that lacks required fields
+        missing = ", ".join(wrapper.FindInitializationErrors())
+        raise VisionError(f"not an SSL_WrapperPacket ({len(payload)} bytes): missing {missing}")
     if not wrapper.HasField("detection") and not wrapper.HasField("geometry"):
         raise VisionError("SSL_WrapperPacket with neither a detection frame nor geometry")
     problems: list[str] = []

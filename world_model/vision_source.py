@@ -1,16 +1,19 @@
-"""``world-model --source ssl-vision``: SSL-Vision datagrams in, the same ``WorldState`` frames out.
+"""``world-model --source ssl-vision``: SSL-Vision and referee datagrams in, the same ``WorldState`` frames out.
 
 The process shell around :mod:`world_model.vision` and :mod:`world_model.tracker`: a UDP socket
 (unicast, or a multicast group joined on ``--interface`` as on a real field), each datagram
 decoded, a frame turned by half a turn when our goal is on the positive half (the planner always
 plays towards +x), every camera's newest frame merged, the tracker updated and, at most ``--rate``
-times per second of capture time, a world frame published. A bad datagram is counted, logged
+times per second of capture time, a world frame published. The game controller's referee
+messages (``--referee-address``; :mod:`world_model.referee`) set the game state, our keeper and
+our side (until the first one: ``--game-state``, ``--keeper``, ``--our-side``). A bad datagram is counted, logged
 (rate-limited) and published as a ``rejected_message`` event; it never stops the process.
 """
 
 from __future__ import annotations
 
 import ipaddress
+import select
 import socket
 import struct
 import sys
@@ -20,6 +23,7 @@ from dataclasses import replace
 import transport
 from team_planner.protocol import Event, Field, encode
 from world_model.frames import tracked_world_state
+from world_model.referee import RefereeError, decode_referee
 from world_model.tracker import Tracker
 from world_model.vision import MAX_PACKET_BYTES, Cameras, VisionError, decode_packet, mirrored
 
@@ -57,29 +61,38 @@ def serve_vision(session, keys, args, field: Field) -> dict:
     world_pub = transport.publisher(session, keys.world)
     events_pub = transport.publisher(session, keys.events)
     log = transport.RateLimitedLog(sys.stderr)
-    sock = open_socket(parse_address(args.vision_address), args.interface)
+    vision = open_socket(parse_address(args.vision_address), args.interface)
+    referee = (
+        None if args.referee_address == "none" else open_socket(parse_address(args.referee_address), args.interface)
+    )
+    play = {"game_state": args.game_state, "keeper": args.keeper, "side": args.our_side}  # until the referee speaks
     cameras, tracker, shapes = Cameras(), Tracker(), {}
-    stats = {"packets": 0, "frames": 0, "rejected": 0, "dropped_detections": 0, "geometry": 0}
+    stats = {"packets": 0, "frames": 0, "rejected": 0, "dropped_detections": 0, "geometry": 0, "referee": 0}
     start, last_published, frame = time.monotonic(), -float("inf"), 0
+    sockets = [vision] + ([referee] if referee is not None else [])
     try:
         while not stop.is_set() and (args.duration <= 0 or time.monotonic() - start < args.duration):
-            try:
-                payload = sock.recv(MAX_PACKET_BYTES + 1)
-            except TimeoutError:
+            ready, _, _ = select.select(sockets, [], [], RECEIVE_TIMEOUT_S)
+            if referee in ready:
+                _take_referee(referee.recv(MAX_PACKET_BYTES + 1), args.our_color, play, frame, events_pub, log, stats)
+            if vision not in ready:
                 continue
+            payload = vision.recv(MAX_PACKET_BYTES + 1)
             stats["packets"] += 1
             try:
                 packet = decode_packet(payload)
             except VisionError as exc:
-                _reject(str(exc), frame, events_pub, log, stats)
+                _reject(f"ssl-vision: {exc}", frame, events_pub, log, stats)
                 continue
             stats["dropped_detections"] += len(packet.problems)
             for why in packet.problems:
                 log("dropped", f"ssl-vision: {why}")
             if packet.field is not None:
                 field, stats["geometry"] = packet.field, stats["geometry"] + 1
-            if packet.frame is None or not cameras.add(mirrored(packet.frame) if args.our_side == "positive"
-                                                         else packet.frame):  # fmt: skip
+            if packet.frame is None:
+                continue
+            seen = mirrored(packet.frame) if play["side"] == "positive" else packet.frame
+            if not cameras.add(seen):
                 continue
             tracked = tracker.update(cameras.merged())
             if tracked.t_s - last_published < 1.0 / args.rate - 1e-6:
@@ -87,16 +100,30 @@ def serve_vision(session, keys, args, field: Field) -> dict:
             frame += 1
             last_published = tracked.t_s
             state = tracked_world_state(tracked, frame, keys.team, args.our_color, field, 0.0, args.horizon,
-                                        args.game_state, args.keeper, shapes)  # fmt: skip
+                                        play["game_state"], play["keeper"], shapes)  # fmt: skip
             world_pub.put(encode(replace(state, publish_time_s=time.time())))
             stats["frames"] = frame
     finally:
-        sock.close()
+        for sock in sockets:
+            sock.close()
         token.undeclare()
     return {**stats, "wall_time_s": round(time.monotonic() - start, 3)}
 
 
+def _take_referee(payload: bytes, our_color: str, play: dict, frame: int, events_pub, log, stats: dict) -> None:
+    """Apply a referee datagram to ``play`` (game state, keeper, side), or count and report why not."""
+    try:
+        state = decode_referee(payload, our_color)
+    except RefereeError as exc:
+        _reject(f"referee: {exc}", frame, events_pub, log, stats)
+        return
+    stats["referee"] += 1
+    play["game_state"], play["keeper"] = state.game_state, state.keeper_id
+    if state.our_side is not None:
+        play["side"] = state.our_side
+
+
 def _reject(why: str, frame: int, events_pub, log, stats: dict) -> None:
     stats["rejected"] += 1
-    log("rejected", f"ssl-vision datagram rejected: {why}")
-    events_pub.put(encode(Event("rejected_message", frame, 0.0, (), f"ssl-vision: {why}"[:200])))
+    log("rejected", f"datagram rejected: {why}")
+    events_pub.put(encode(Event("rejected_message", frame, 0.0, (), why[:200])))

@@ -15,7 +15,12 @@ from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
 from grpc_tools import protoc
 
 PROTO_DIR = Path(__file__).parent
-PROTO_FILES = ("ssl_vision_detection.proto", "ssl_vision_geometry.proto", "ssl_vision_wrapper.proto")
+PROTO_FILES = (
+    "ssl_vision_detection.proto",
+    "ssl_vision_geometry.proto",
+    "ssl_vision_wrapper.proto",
+    "ssl_gc_referee.proto",
+)
 
 
 def _descriptor_set(files: tuple[str, ...]) -> descriptor_pb2.FileDescriptorSet:
@@ -43,3 +48,4 @@ DetectionBall = _message("SSL_DetectionBall")
 DetectionRobot = _message("SSL_DetectionRobot")
 GeometryData = _message("SSL_GeometryData")
 GeometryFieldSize = _message("SSL_GeometryFieldSize")
+Referee = _message("Referee")
