@@ -20,12 +20,12 @@ import transport
 from team_planner.protocol import GAME_STATES, Event, Field, ProtocolError, decode_command, encode
 from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, world_state
 from world_model.scenarios import SCENARIOS, make_sim
-from world_model.vision_source import parse_address, serve_vision
+from world_model.vision_source import parse_address, replay_log, serve_vision
 
 MAX_RATE_HZ = 128.0
 PHYSICS_STEP_S = 1.0 / 240.0  # the simulator never integrates coarser than this
 START_TIMEOUT_S = 60.0  # --wait-agents: agents on a loaded 2-core machine take a few seconds each
-SOURCES = ("sim", "ssl-vision")
+SOURCES = ("sim", "ssl-vision", "log")
 VISION_ADDRESS = "224.5.23.2:10006"  # a real field's SSL-Vision multicast group (simulators: port 10020)
 REFEREE_ADDRESS = "224.5.23.1:10003"  # the game controller's multicast group
 
@@ -46,7 +46,10 @@ def add_parser(commands) -> None:
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
     p.add_argument("--wait-agents", type=int, default=0, help="start once this many agents are live (default 0)")
     p.add_argument("--wait-recorder", action="store_true", help="and a recorder (so it records the first frame)")
-    p.add_argument("--source", default="sim", choices=SOURCES, help="the built-in simulator (default) or SSL-Vision")
+    p.add_argument(
+        "--source", default="sim", choices=SOURCES, help="the built-in simulator (default), SSL-Vision or a log"
+    )
+    p.add_argument("--log", help="--source log: an SSL log file (.log or .log.gz) to replay at --speed")
     p.add_argument("--vision-address", default=VISION_ADDRESS, help=f"SSL-Vision HOST:PORT (default {VISION_ADDRESS})")
     p.add_argument("--referee-address", default=REFEREE_ADDRESS,
                    help=f"game controller HOST:PORT, or none (default {REFEREE_ADDRESS})")  # fmt: skip
@@ -59,7 +62,7 @@ def add_parser(commands) -> None:
 
 
 def run(args) -> int:
-    if args.source == "ssl-vision":
+    if args.source in ("ssl-vision", "log"):
         return _run_vision(args)
     if not 0 < args.rate <= MAX_RATE_HZ or not math.isfinite(args.speed) or args.speed <= 0:
         print(f"error: --rate must be in (0, {MAX_RATE_HZ:g}] and --speed > 0", file=sys.stderr)
@@ -84,28 +87,49 @@ def run(args) -> int:
 
 
 def _run_vision(args) -> int:
-    """``--source ssl-vision``: the tracked world from SSL-Vision datagrams (see :mod:`world_model.vision_source`)."""
-    if not 0 < args.rate <= MAX_RATE_HZ or args.duration < 0:
-        print(f"error: --rate must be in (0, {MAX_RATE_HZ:g}] and --duration >= 0", file=sys.stderr)
+    """``--source ssl-vision`` or ``log``: the tracked world from SSL datagrams (:mod:`world_model.vision_source`)."""
+    if not 0 < args.rate <= MAX_RATE_HZ or args.duration < 0 or not (math.isfinite(args.speed) and args.speed > 0):
+        print(f"error: --rate must be in (0, {MAX_RATE_HZ:g}], --duration >= 0 and --speed > 0", file=sys.stderr)
         return 2
-    try:
-        parse_address(args.vision_address)
-        if args.referee_address != "none":
-            parse_address(args.referee_address)
-        socket.inet_aton(args.interface)
-    except (ValueError, OSError) as exc:
-        print(f"error: --vision-address / --referee-address / --interface: {exc}", file=sys.stderr)
+    why = _source_problem(args)
+    if why:
+        print(f"error: {why}", file=sys.stderr)
         return 2
     keys = transport.keys_from_args(args)
+    serve = replay_log if args.source == "log" else serve_vision
     with transport.open_session(transport.config_from_args(args)) as session:
-        summary = serve_vision(session, keys, args, Field.division_a())  # until a geometry packet comes
+        summary = serve(session, keys, args, Field.division_a())  # until a geometry packet comes
     print(
-        f"ssl-vision: {summary['packets']} datagrams, {summary['frames']} world frames, {summary['rejected']} "
-        f"rejected, {summary['dropped_detections']} detections dropped, {summary['geometry']} geometry packets"
+        f"{args.source}: {summary['packets']} vision packets, {summary['frames']} world frames, "
+        f"{summary['rejected']} rejected, {summary['dropped_detections']} detections dropped, "
+        f"{summary['geometry']} geometry and {summary['referee']} referee packets"
     )
     if args.json:
         print(json.dumps(summary))
-    return 0
+    return 1 if summary.get("log_error") else 0
+
+
+def _source_problem(args) -> str:
+    """What is wrong with the options of ``--source ssl-vision`` or ``log``, or ''."""
+    if args.source == "log":
+        if not args.log:
+            return "--source log needs --log FILE"
+        try:
+            with open(args.log, "rb"):
+                return ""
+        except OSError as exc:
+            return f"--log: {exc}"
+    for option, value in (("--vision-address", args.vision_address), ("--referee-address", args.referee_address)):
+        if value != "none" or option == "--vision-address":
+            try:
+                parse_address(value)
+            except ValueError as exc:
+                return f"{option}: {exc}"
+    try:
+        socket.inet_aton(args.interface)
+    except OSError:
+        return f"--interface: expected an IPv4 address, got {args.interface!r}"
+    return ""
 
 
 def _serve(session, sim, keys, args) -> dict:

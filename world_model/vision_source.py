@@ -22,6 +22,7 @@ from dataclasses import replace
 
 import transport
 from team_planner.protocol import Event, Field, encode
+from world_model import ssl_log
 from world_model.frames import tracked_world_state
 from world_model.referee import RefereeError, decode_referee
 from world_model.tracker import Tracker
@@ -54,76 +55,121 @@ def open_socket(address: tuple[str, int], interface: str) -> socket.socket:
     return sock
 
 
+class VisionWorld:
+    """What the vision source keeps between datagrams: each camera's newest frame, the tracker,
+    what the referee last said, the field; :meth:`vision` and :meth:`referee` take one datagram
+    each (from a socket or a log), publishing world frames and events through the session's
+    publishers. Counts in :attr:`stats`."""
+
+    def __init__(self, session, keys, args, field: Field):
+        self.args, self.team, self.field = args, keys.team, field
+        self.world_pub = transport.publisher(session, keys.world)
+        self.events_pub = transport.publisher(session, keys.events)
+        self.log = transport.RateLimitedLog(sys.stderr)
+        self.play = {"game_state": args.game_state, "keeper": args.keeper, "side": args.our_side}  # until a referee
+        self.cameras, self.tracker, self.shapes = Cameras(), Tracker(), {}
+        self.stats = {"packets": 0, "frames": 0, "rejected": 0, "dropped_detections": 0, "geometry": 0, "referee": 0}
+        self.last_published_s, self.frame = -float("inf"), 0
+
+    def vision(self, payload: bytes) -> None:
+        """One SSL-Vision datagram: the field from its geometry, a world frame from its detections
+        (at most ``--rate`` per second of capture time)."""
+        self.stats["packets"] += 1
+        try:
+            packet = decode_packet(payload)
+        except VisionError as exc:
+            self.reject(f"ssl-vision: {exc}")
+            return
+        self.stats["dropped_detections"] += len(packet.problems)
+        for why in packet.problems:
+            self.log("dropped", f"ssl-vision: {why}")
+        if packet.field is not None:
+            self.field, self.stats["geometry"] = packet.field, self.stats["geometry"] + 1
+        if packet.frame is None:
+            return
+        seen = mirrored(packet.frame) if self.play["side"] == "positive" else packet.frame
+        if not self.cameras.add(seen):
+            return
+        tracked = self.tracker.update(self.cameras.merged())
+        if tracked.t_s - self.last_published_s < 1.0 / self.args.rate - 1e-6:
+            return
+        self.frame += 1
+        self.last_published_s = tracked.t_s
+        a = self.args
+        state = tracked_world_state(tracked, self.frame, self.team, a.our_color, self.field, 0.0, a.horizon,
+                                    self.play["game_state"], self.play["keeper"], self.shapes)  # fmt: skip
+        self.world_pub.put(encode(replace(state, publish_time_s=time.time())))
+        self.stats["frames"] = self.frame
+
+    def referee(self, payload: bytes) -> None:
+        """One referee datagram: the game state, our keeper and side from now on."""
+        try:
+            state = decode_referee(payload, self.args.our_color)
+        except RefereeError as exc:
+            self.reject(f"referee: {exc}")
+            return
+        self.stats["referee"] += 1
+        self.play["game_state"], self.play["keeper"] = state.game_state, state.keeper_id
+        if state.our_side is not None:
+            self.play["side"] = state.our_side
+
+    def reject(self, why: str) -> None:
+        """Count, log (rate-limited) and publish a ``rejected_message`` event: never fatal."""
+        self.stats["rejected"] += 1
+        self.log("rejected", f"rejected: {why}")
+        self.events_pub.put(encode(Event("rejected_message", self.frame, 0.0, (), why[:200])))
+
+
 def serve_vision(session, keys, args, field: Field) -> dict:
-    """Publish tracked world frames until stopped or ``--duration`` wall seconds; the summary."""
+    """Publish tracked world frames from the sockets until stopped or ``--duration`` wall seconds; the summary."""
     stop = transport.stop_event()
     token = transport.token(session, keys.alive("world-model", "ssl-vision"))
-    world_pub = transport.publisher(session, keys.world)
-    events_pub = transport.publisher(session, keys.events)
-    log = transport.RateLimitedLog(sys.stderr)
+    world = VisionWorld(session, keys, args, field)
     vision = open_socket(parse_address(args.vision_address), args.interface)
-    referee = (
-        None if args.referee_address == "none" else open_socket(parse_address(args.referee_address), args.interface)
-    )
-    play = {"game_state": args.game_state, "keeper": args.keeper, "side": args.our_side}  # until the referee speaks
-    cameras, tracker, shapes = Cameras(), Tracker(), {}
-    stats = {"packets": 0, "frames": 0, "rejected": 0, "dropped_detections": 0, "geometry": 0, "referee": 0}
-    start, last_published, frame = time.monotonic(), -float("inf"), 0
-    sockets = [vision] + ([referee] if referee is not None else [])
+    sockets = {vision: world.vision}
+    if args.referee_address != "none":
+        sockets[open_socket(parse_address(args.referee_address), args.interface)] = world.referee
+    start = time.monotonic()
     try:
         while not stop.is_set() and (args.duration <= 0 or time.monotonic() - start < args.duration):
-            ready, _, _ = select.select(sockets, [], [], RECEIVE_TIMEOUT_S)
-            if referee in ready:
-                _take_referee(referee.recv(MAX_PACKET_BYTES + 1), args.our_color, play, frame, events_pub, log, stats)
-            if vision not in ready:
-                continue
-            payload = vision.recv(MAX_PACKET_BYTES + 1)
-            stats["packets"] += 1
-            try:
-                packet = decode_packet(payload)
-            except VisionError as exc:
-                _reject(f"ssl-vision: {exc}", frame, events_pub, log, stats)
-                continue
-            stats["dropped_detections"] += len(packet.problems)
-            for why in packet.problems:
-                log("dropped", f"ssl-vision: {why}")
-            if packet.field is not None:
-                field, stats["geometry"] = packet.field, stats["geometry"] + 1
-            if packet.frame is None:
-                continue
-            seen = mirrored(packet.frame) if play["side"] == "positive" else packet.frame
-            if not cameras.add(seen):
-                continue
-            tracked = tracker.update(cameras.merged())
-            if tracked.t_s - last_published < 1.0 / args.rate - 1e-6:
-                continue
-            frame += 1
-            last_published = tracked.t_s
-            state = tracked_world_state(tracked, frame, keys.team, args.our_color, field, 0.0, args.horizon,
-                                        play["game_state"], play["keeper"], shapes)  # fmt: skip
-            world_pub.put(encode(replace(state, publish_time_s=time.time())))
-            stats["frames"] = frame
+            ready, _, _ = select.select(list(sockets), [], [], RECEIVE_TIMEOUT_S)
+            for sock in ready:
+                sockets[sock](sock.recv(MAX_PACKET_BYTES + 1))
     finally:
         for sock in sockets:
             sock.close()
         token.undeclare()
-    return {**stats, "wall_time_s": round(time.monotonic() - start, 3)}
+    return {**world.stats, "wall_time_s": round(time.monotonic() - start, 3)}
 
 
-def _take_referee(payload: bytes, our_color: str, play: dict, frame: int, events_pub, log, stats: dict) -> None:
-    """Apply a referee datagram to ``play`` (game state, keeper, side), or count and report why not."""
+def replay_log(session, keys, args, field: Field) -> dict:
+    """Play the log at ``--log`` through the same decoders and tracker, its receive times honoured
+    at ``--speed``; a corrupt or truncated record ends the replay, reported with its byte offset."""
+    stop = transport.stop_event()
+    token = transport.token(session, keys.alive("world-model", "log"))
+    world = VisionWorld(session, keys, args, field)
+    takes = {ssl_log.VISION: world.vision, ssl_log.REFEREE: world.referee}
+    start, first_ns, skipped, error = time.monotonic(), None, 0, None
     try:
-        state = decode_referee(payload, our_color)
-    except RefereeError as exc:
-        _reject(f"referee: {exc}", frame, events_pub, log, stats)
-        return
-    stats["referee"] += 1
-    play["game_state"], play["keeper"] = state.game_state, state.keeper_id
-    if state.our_side is not None:
-        play["side"] = state.our_side
+        for t_ns, kind, payload in ssl_log.records(args.log):
+            first_ns = t_ns if first_ns is None else first_ns
+            wait = (t_ns - first_ns) * 1e-9 / args.speed - (time.monotonic() - start)
+            if (wait > 0 and stop.wait(wait)) or stop.is_set() or _past(args, start):
+                break
+            take = takes.get(kind)
+            if take is None:
+                skipped += 1  # tracker packets and legacy types: not read (yet)
+            else:
+                take(payload)
+    except (ssl_log.LogError, OSError) as exc:
+        error = f"{args.log}: {exc}"
+        print(f"error: log replay stopped: {error}", file=sys.stderr)
+        world.events_pub.put(encode(Event("rejected_message", world.frame, 0.0, (), f"log: {exc}"[:200])))
+    finally:
+        token.undeclare()
+    return {**world.stats, "skipped_records": skipped, "log_error": error,
+            "wall_time_s": round(time.monotonic() - start, 3)}  # fmt: skip
 
 
-def _reject(why: str, frame: int, events_pub, log, stats: dict) -> None:
-    stats["rejected"] += 1
-    log("rejected", f"datagram rejected: {why}")
-    events_pub.put(encode(Event("rejected_message", frame, 0.0, (), why[:200])))
+def _past(args, start: float) -> bool:
+    return args.duration > 0 and time.monotonic() - start >= args.duration
