@@ -24,10 +24,12 @@ def build_parser() -> argparse.ArgumentParser:
     sim.add_parser(commands)
     record.add_parser(commands)
     from agents import process as agent  # the processes' shells live in their own packages
+    from world_model import bridge
     from world_model import process as world_model
 
     world_model.add_parser(commands)
     agent.add_parser(commands)
+    bridge.add_parser(commands)
     return parser
 
 

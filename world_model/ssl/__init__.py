@@ -20,6 +20,8 @@ PROTO_FILES = (
     "ssl_vision_geometry.proto",
     "ssl_vision_wrapper.proto",
     "ssl_gc_referee.proto",
+    "ssl_simulation_robot_control.proto",
+    "grsim_packet.proto",
 )
 
 
@@ -49,3 +51,5 @@ DetectionRobot = _message("SSL_DetectionRobot")
 GeometryData = _message("SSL_GeometryData")
 GeometryFieldSize = _message("SSL_GeometryFieldSize")
 Referee = _message("Referee")
+RobotControl = _message("RobotControl")
+GrSimPacket = _message("grSim_Packet")

@@ -1,0 +1,143 @@
+"""``team-planner bridge``: the agents' commands out to a simulator or a field's radio, in the SSL protocols.
+
+Agents publish world-frame velocities (``RobotCommand.vx_mps, vy_mps``, the yaw rate) in the
+planner's frame. A robot drives in its own frame, so :func:`local_velocity` turns each command by
+the robot's latest heading from the world frames (a half-turned field turns velocity and heading
+alike, so the robot-frame velocity is the same in both frames). Every ``--period`` the newest
+command of each robot goes out in one datagram: ``--to sim-protocol HOST:PORT`` sends the SSL
+simulation protocol's ``RobotControl`` (local velocities; a simulator's blue port is 10301, yellow
+10302), ``--to grsim HOST:PORT`` grSim's own ``grSim_Packet`` (port 20011). A robot whose last
+command is older than ``--timeout`` gets zero velocities, as the simulator's robots would otherwise
+run on at their last speed. Bad messages are counted and skipped.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import sys
+import time
+
+import transport
+from team_planner.protocol import ProtocolError, RobotCommand, decode_command, decode_world
+from world_model import ssl
+from world_model.vision_source import parse_address
+
+TARGETS = ("sim-protocol", "grsim")
+DEFAULT_PERIOD_S = 1 / 120
+DEFAULT_TIMEOUT_S = 0.2  # as the built-in simulator's robots brake when commands stop
+
+
+def local_velocity(command: RobotCommand, heading_rad: float) -> tuple[float, float, float]:
+    """``(forward, left, angular)``: the command's world-frame velocity in the frame of a robot heading
+    ``heading_rad``, m/s, and its yaw rate, rad/s."""
+    c, s = math.cos(heading_rad), math.sin(heading_rad)
+    vx, vy = command.vx_mps, command.vy_mps
+    return vx * c + vy * s, -vx * s + vy * c, command.yaw_rate_radps
+
+
+def robot_control(velocities: dict[int, tuple[float, float, float]]) -> bytes:
+    """A ``RobotControl`` datagram of local velocities, robots by id."""
+    message = ssl.RobotControl()
+    for robot_id in sorted(velocities):
+        forward, left, angular = velocities[robot_id]
+        move = message.robot_commands.add(id=robot_id).move_command.local_velocity
+        move.forward, move.left, move.angular = forward, left, angular
+    return message.SerializeToString()
+
+
+def grsim_packet(velocities: dict[int, tuple[float, float, float]], yellow: bool, t_s: float) -> bytes:
+    """A ``grSim_Packet`` of robot-frame velocities for one team, robots by id."""
+    message = ssl.GrSimPacket()
+    commands = message.commands
+    commands.timestamp, commands.isteamyellow = t_s, yellow
+    for robot_id in sorted(velocities):
+        forward, left, angular = velocities[robot_id]
+        commands.robot_commands.add(id=robot_id, kickspeedx=0.0, kickspeedz=0.0, veltangent=forward, velnormal=left,
+                                    velangular=angular, spinner=False, wheelsspeed=False)  # fmt: skip
+    return message.SerializeToString()
+
+
+def add_parser(commands) -> None:
+    p = commands.add_parser("bridge", help="send the agents' commands to a simulator or robots (SSL protocols)")
+    p.add_argument("--to", nargs=2, metavar=("PROTOCOL", "HOST:PORT"), required=True,
+                   help="sim-protocol HOST:PORT (RobotControl) or grsim HOST:PORT (grSim_Packet)")  # fmt: skip
+    p.add_argument("--our-color", default="blue", choices=("blue", "yellow"), help="our colour (grSim needs it)")
+    p.add_argument("--period", type=float, default=DEFAULT_PERIOD_S, help="seconds between datagrams")
+    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S, help="a command older than this: stop")
+    p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: never)")
+    p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
+    transport.add_arguments(p)
+    p.set_defaults(run=run)
+
+
+def run(args) -> int:
+    target, address = args.to
+    try:
+        if target not in TARGETS:
+            raise ValueError(f"PROTOCOL must be one of {', '.join(TARGETS)}, got {target!r}")
+        host, port = parse_address(address)
+        if not (0 < args.period <= 1.0 and args.timeout > 0 and args.duration >= 0):
+            raise ValueError("--period must be in (0, 1], --timeout > 0 and --duration >= 0")
+    except ValueError as exc:
+        print(f"error: --to: {exc}", file=sys.stderr)
+        return 2
+    keys = transport.keys_from_args(args)
+    with transport.open_session(transport.config_from_args(args)) as session:
+        summary = _serve(session, keys, args, target, (host, port))
+    print(f"bridge: {summary['datagrams']} datagrams to {target} {address}, {summary['rejected']} rejected")
+    if args.json:
+        print(json.dumps(summary))
+    return 0
+
+
+def _serve(session, keys, args, target: str, address: tuple[str, int]) -> dict:
+    stop = transport.stop_event()
+    token = transport.token(session, keys.alive("bridge", target))
+    world, commands = transport.Latest(session, keys.world), transport.Queued(session, keys.commands)
+    log = transport.RateLimitedLog(sys.stderr)
+    headings: dict[int, float] = {}
+    newest: dict[int, tuple[float, RobotCommand]] = {}  # robot -> (arrival, command)
+    stats = {"datagrams": 0, "commands": 0, "rejected": 0}
+    start = time.monotonic()
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as out:
+        try:
+            while not stop.is_set() and (args.duration <= 0 or time.monotonic() - start < args.duration):
+                _take_world(world.take(), headings, log, stats)
+                now = time.monotonic()
+                for _, payload in commands.drain():
+                    try:
+                        command = decode_command(payload)
+                    except ProtocolError as exc:
+                        stats["rejected"] += 1
+                        log("rejected", f"bridge: command rejected: {exc}")
+                        continue
+                    newest[command.robot_id], stats["commands"] = (now, command), stats["commands"] + 1
+                velocities = {
+                    rid: local_velocity(c, headings[rid]) if now - t <= args.timeout else (0.0, 0.0, 0.0)
+                    for rid, (t, c) in newest.items()
+                    if rid in headings
+                }
+                if velocities:
+                    datagram = (robot_control(velocities) if target == "sim-protocol"
+                                else grsim_packet(velocities, args.our_color == "yellow", time.time()))  # fmt: skip
+                    out.sendto(datagram, address)
+                    stats["datagrams"] += 1
+                stop.wait(args.period)
+        finally:
+            token.undeclare()
+    return stats
+
+
+def _take_world(payload: bytes | None, headings: dict[int, float], log, stats: dict) -> None:
+    if payload is None:
+        return
+    try:
+        frame = decode_world(payload)
+    except ProtocolError as exc:
+        stats["rejected"] += 1
+        log("rejected", f"bridge: world frame rejected: {exc}")
+        return
+    headings.clear()
+    headings.update((r.id, r.theta_rad) for r in frame.robots)
