@@ -15,6 +15,7 @@ from team_planner.protocol import Keys, decode_event, decode_world
 from tests.test_referee import referee
 from tests.test_vision import detection, geometry
 from tests.zenoh_fixtures import collect, peer
+from world_model import ssl
 
 KEYS = Keys()
 
@@ -116,3 +117,37 @@ def test_the_referee_sets_game_state_keeper_and_side(processes):
     (robot,) = last.robots
     assert robot.x_m < -0.9, "blue on the positive half: the field is turned, our robot's x negated"
     assert any(e.kind == "rejected_message" and e.detail.startswith("referee:") for e in events)
+
+
+def test_the_built_in_simulator_speaks_ssl_vision_and_takes_robot_control(processes):
+    """world-model --emit ssl-vision (4 overlapping cameras, noise, dropouts) read by the vision world
+    model: every robot tracked once, the field from the geometry; a RobotControl drives robot 1."""
+    vision_port, control_port = free_udp_port(), free_udp_port()
+    processes.start(
+        "world-model", "--source", "ssl-vision", "--vision-address", f"127.0.0.1:{vision_port}",
+        "--referee-address", "none", "--duration", "60",
+    )  # fmt: skip
+    with peer(processes.endpoint) as session:
+        frames_sub = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(4096))
+        wait_alive(session)
+        time.sleep(0.5)
+        processes.start(
+            "world-model", "--scenario", "kickoff", "--robots", "3", "--opponents", "2", "--duration", "4",
+            "--emit", "ssl-vision", f"127.0.0.1:{vision_port}", "--control-address", f"127.0.0.1:{control_port}",
+        )  # fmt: skip
+        first = [decode_world(s.payload.to_bytes()) for s in collect(frames_sub, 30, 60)]
+        control = ssl.RobotControl()
+        move = control.robot_commands.add(id=1).move_command.local_velocity
+        move.forward, move.left, move.angular = 1.0, 0.0, 0.0
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+            for _ in range(60):  # 1 s of commands, as a bridge sends them
+                tx.sendto(control.SerializeToString(), ("127.0.0.1", control_port))
+                time.sleep(1 / 60)
+        later = [decode_world(s.payload.to_bytes()) for s in collect(frames_sub, 400, 3)]
+    start, end = first[-1], later[-1]
+    assert [r.id for r in end.robots] == [0, 1, 2] and len(end.opponents) == 2
+    assert end.field.length_m == pytest.approx(12.0) and end.field.robot_radius_m == pytest.approx(0.09)
+    moved = {
+        r.id: abs(complex(r.x_m, r.y_m) - complex(s.x_m, s.y_m)) for r, s in zip(end.robots, start.robots, strict=True)
+    }
+    assert moved[1] > 0.4 and moved[0] < 0.05 and moved[2] < 0.05, moved

@@ -20,6 +20,7 @@ import transport
 from team_planner.protocol import GAME_STATES, Event, Field, ProtocolError, decode_command, encode
 from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, world_state
 from world_model.scenarios import SCENARIOS, make_sim
+from world_model.ssl_io import SslIO
 from world_model.vision_source import parse_address, replay_log, serve_vision
 
 MAX_RATE_HZ = 128.0
@@ -50,6 +51,10 @@ def add_parser(commands) -> None:
         "--source", default="sim", choices=SOURCES, help="the built-in simulator (default), SSL-Vision or a log"
     )
     p.add_argument("--log", help="--source log: an SSL log file (.log or .log.gz) to replay at --speed")
+    p.add_argument("--emit", nargs=2, metavar=("ssl-vision", "HOST:PORT"),
+                   help="--source sim: send the frames as SSL-Vision packets (4 cameras, noise, dropouts) there "
+                        "instead of publishing them")  # fmt: skip
+    p.add_argument("--control-address", help="--source sim: take RobotControl commands on this HOST:PORT (UDP)")
     p.add_argument("--vision-address", default=VISION_ADDRESS, help=f"SSL-Vision HOST:PORT (default {VISION_ADDRESS})")
     p.add_argument("--referee-address", default=REFEREE_ADDRESS,
                    help=f"game controller HOST:PORT, or none (default {REFEREE_ADDRESS})")  # fmt: skip
@@ -69,6 +74,16 @@ def run(args) -> int:
         return 2
     if args.wait_agents < 0:
         print(f"error: --wait-agents must be >= 0, got {args.wait_agents}", file=sys.stderr)
+        return 2
+    try:
+        if args.emit is not None:
+            if args.emit[0] != "ssl-vision":
+                raise ValueError(f"--emit: only ssl-vision is known, got {args.emit[0]!r}")
+            parse_address(args.emit[1])
+        if args.control_address is not None:
+            parse_address(args.control_address)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return 2
     try:
         sim = make_sim(
@@ -139,6 +154,7 @@ def _serve(session, sim, keys, args) -> dict:
     events_pub = transport.publisher(session, keys.events)
     inboxes = {int(i): transport.Latest(session, keys.command(int(i))) for i in sim.robot_ids}
     log = transport.RateLimitedLog(sys.stderr)
+    ssl_io = SslIO(args, sim, field_of(sim)) if args.emit or args.control_address else None
     field = field_of(sim)
     shapes: dict = {}  # the opponents' swept shapes, solved once each (offset.swept_ellipse)
     dt = 1.0 / args.rate
@@ -149,18 +165,26 @@ def _serve(session, sim, keys, args) -> dict:
     clock = transport.Ticker(dt / args.speed)
     frame = 0
     while not stop.is_set() and (args.duration <= 0 or sim.time_s < args.duration - 1e-9):
-        for robot_id, inbox in inboxes.items():
-            _receive(sim, robot_id, inbox.take(), frame, events_pub, log, stats)
+        if ssl_io is not None and ssl_io.control is not None:
+            ssl_io.take_commands(sim, log, stats)
+        else:
+            for robot_id, inbox in inboxes.items():
+                _receive(sim, robot_id, inbox.take(), frame, events_pub, log, stats)
         events = [e for _ in range(substeps) for e in sim.step(dt / substeps)]
         frame += 1
-        state = world_state(sim, frame, keys.team, 0.0, args.horizon, args.game_state, field, shapes)
-        world_pub.put(encode(replace(state, publish_time_s=time.time())))  # stamped as late as it can be
+        if ssl_io is not None and ssl_io.vision is not None:
+            ssl_io.send_frame(sim, frame)
+        else:
+            state = world_state(sim, frame, keys.team, 0.0, args.horizon, args.game_state, field, shapes)
+            world_pub.put(encode(replace(state, publish_time_s=time.time())))  # stamped as late as it can be
         for event in events:
             events_pub.put(encode(event_of(event, frame)))
         stats["frames"] = frame
         stats["overruns"] += clock.sleep()
     wall = time.monotonic() - start
     token.undeclare()
+    if ssl_io is not None:
+        ssl_io.close()
     return {
         **stats,
         "world_time_s": round(float(sim.time_s), 6),

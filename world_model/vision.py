@@ -230,3 +230,76 @@ def _joined(seen: list[RobotSeen]) -> tuple[RobotSeen, ...]:
         theta = math.atan2(heading.imag, heading.real) if heading != 0 else group[0].theta_rad
         joined.append(RobotSeen(robot_id, z, theta, max(r.confidence for r in group)))
     return tuple(joined)
+
+
+# ---------------------------------------------------------------------------------------------
+# The other way: a simulated field's state as SSL-Vision packets (the built-in simulator's --emit)
+
+
+@dataclass(frozen=True, slots=True)
+class CameraLayout:
+    """Cameras over the field: camera k sees the box ``boxes[k]`` (x0, x1, y0, y1), m; neighbours overlap."""
+
+    boxes: tuple[tuple[float, float, float, float], ...]
+
+    @classmethod
+    def quadrants(cls, field: protocol.Field, overlap_m: float = 0.5, run_off_m: float = 0.5) -> CameraLayout:
+        """Four cameras, one per quadrant, each reaching ``overlap_m`` past the centre lines."""
+        hx, hy = field.length_m / 2 + run_off_m, field.width_m / 2 + run_off_m
+        xs, ys = ((-hx, overlap_m), (-overlap_m, hx)), ((-hy, overlap_m), (-overlap_m, hy))
+        return cls(tuple((x0, x1, y0, y1) for y0, y1 in ys for x0, x1 in xs))
+
+
+@dataclass(frozen=True, slots=True)
+class Seen:
+    """What a simulated field shows at ``t_s``: robots as (id, position m, heading rad), the ball (m)."""
+
+    t_s: float
+    blue: tuple[tuple[int, complex, float], ...]
+    yellow: tuple[tuple[int, complex, float], ...]
+    ball: complex | None
+
+
+def detection_packets(seen: Seen, frame: int, layout: CameraLayout, rng, noise_m: float = 0.003,
+                      dropout: float = 0.05) -> list[bytes]:  # fmt: skip
+    """One ``SSL_WrapperPacket`` per camera: every object inside its box, with Gaussian position
+    noise of ``noise_m`` (and 0.01 rad on headings), each detection lost with probability ``dropout``."""
+    packets = []
+    for camera, (x0, x1, y0, y1) in enumerate(layout.boxes):
+        wrapper = ssl.WrapperPacket()
+        d = wrapper.detection
+        d.frame_number, d.t_capture, d.t_sent, d.camera_id = frame, seen.t_s, seen.t_s, camera
+
+        def visible(z: complex) -> bool:
+            return x0 <= z.real <= x1 and y0 <= z.imag <= y1 and rng.random() >= dropout  # noqa: B023
+
+        for team, robots in ((d.robots_blue, seen.blue), (d.robots_yellow, seen.yellow)):
+            for robot_id, z, theta in robots:
+                if visible(z):
+                    x, y = _noisy_mm(z, noise_m, rng)
+                    team.add(confidence=0.9, robot_id=robot_id, x=x, y=y, orientation=theta + 0.01 * rng.normal(),
+                             pixel_x=0, pixel_y=0, height=150)  # fmt: skip
+        if seen.ball is not None and visible(seen.ball):
+            x, y = _noisy_mm(seen.ball, noise_m, rng)
+            d.balls.add(confidence=0.9, x=x, y=y, z=0, pixel_x=0, pixel_y=0, area=100)
+        packets.append(wrapper.SerializeToString())
+    return packets
+
+
+def _noisy_mm(z: complex, noise_m: float, rng) -> tuple[float, float]:
+    dx, dy = noise_m * rng.normal(size=2)
+    return (z.real + dx) / MM_M, (z.imag + dy) / MM_M
+
+
+def geometry_packet(field: protocol.Field) -> bytes:
+    """An ``SSL_WrapperPacket`` with the field's geometry (mm), as SSL-Vision sends it now and then."""
+    wrapper = ssl.WrapperPacket()
+    f = wrapper.geometry.field
+    f.field_length, f.field_width = round(field.length_m / MM_M), round(field.width_m / MM_M)
+    f.goal_width, f.goal_depth, f.boundary_width = round(field.goal_width_m / MM_M), 180, 300
+    f.penalty_area_depth, f.penalty_area_width = (
+        round(field.defense_depth_m / MM_M),
+        round(field.defense_width_m / MM_M),
+    )
+    f.max_robot_radius = field.robot_radius_m / MM_M
+    return wrapper.SerializeToString()
