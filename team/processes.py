@@ -70,12 +70,10 @@ def run_team(args, progress=None) -> dict:
                 children[name] = _spawn(argv, endpoint, keys)
             if getattr(args, "record", None):
                 children["recorder"] = _spawn(["record", "--out", args.record], endpoint, keys)
-            # Started beside the agents (its own start-up overlaps theirs), it publishes once they are live.
-            world_args = ["world-model", "--rate", str(args.rate), "--speed", str(args.speed)]
-            world_args += ["--duration", str(args.duration), "--robots", str(args.robots)]
-            world_args += ["--opponents", str(args.opponents), "--seed", str(args.seed), "--scenario", args.scenario]
-            world_args += ["--wait-agents", str(args.robots), *(["--wait-recorder"] if "recorder" in children else [])]
-            world = children["world model"] = _spawn(world_args, endpoint, keys)
+            field_side = field_processes(args, "recorder" in children)
+            for name, argv in field_side.items():
+                children[name] = _spawn(argv, endpoint, keys)
+            world = children[next(iter(field_side))]  # the run ends when it does
             _wait_for_team(alive, args.robots, "recorder" in children, children, stop)
             timing["team_ready_s"] = time.time() - begun
             started = time.monotonic()
@@ -88,6 +86,40 @@ def run_team(args, progress=None) -> dict:
     if watch.first_answer_s is not None:
         timing["first_command_s"] = watch.first_answer_s - begun
     return _summary(watch, args, wall, died, children, {k: round(v, 3) for k, v in timing.items()})
+
+
+def field_processes(args, recording: bool) -> dict[str, list[str]]:
+    """The processes on the field's side of the agents, by name, the one whose end ends the run first.
+
+    ``--via native`` (default): the built-in simulator publishes the world and takes the commands
+    over Zenoh. ``--via ssl``: the simulator sends SSL-Vision packets and takes RobotControl
+    datagrams on loopback, and the vision world model and the bridge stand between it and the
+    agents, as on a real field. ``--source ssl-vision``: no built-in simulator; the vision world
+    model reads ``--vision-address`` (a field or an external simulator) for ``--duration`` s, and
+    ``--bridge PROTOCOL --bridge-address HOST:PORT`` sends the commands out. The simulator starts
+    beside the agents and publishes once they are live (``--wait-agents``).
+    """
+    via, source = getattr(args, "via", "native"), getattr(args, "source", "sim")
+    vision_args = ["world-model", "--source", "ssl-vision", "--rate", str(args.rate), "--our-color", args.team,
+                   "--referee-address", getattr(args, "referee_address", "none")]  # fmt: skip
+    if source == "ssl-vision":
+        processes = {"vision world model": [*vision_args, "--vision-address", args.vision_address,
+                                            "--duration", str(args.duration)]}  # fmt: skip
+        if getattr(args, "bridge", None):
+            processes["bridge"] = ["bridge", "--to", args.bridge, args.bridge_address, "--our-color", args.team]
+        return processes
+    sim_args = ["world-model", "--rate", str(args.rate), "--speed", str(args.speed), "--duration", str(args.duration)]
+    sim_args += ["--robots", str(args.robots), "--opponents", str(args.opponents), "--seed", str(args.seed)]
+    sim_args += ["--scenario", args.scenario, "--wait-agents", str(args.robots), *(["--wait-recorder"] * recording)]
+    if via != "ssl":
+        return {"world model": sim_args}
+    vision_port, control_port = transport.free_udp_port(), transport.free_udp_port()
+    sim_args += ["--emit", "ssl-vision", f"127.0.0.1:{vision_port}", "--control-address", f"127.0.0.1:{control_port}"]
+    return {
+        "world model": sim_args,
+        "vision world model": [*vision_args, "--vision-address", f"127.0.0.1:{vision_port}"],
+        "bridge": ["bridge", "--to", "sim-protocol", f"127.0.0.1:{control_port}", "--our-color", args.team],
+    }
 
 
 def agent_hosts(robots: int, per_process: int) -> dict[str, list[int]]:

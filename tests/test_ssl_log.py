@@ -95,7 +95,8 @@ def test_world_model_replays_a_gzipped_log_at_speed_and_reports_a_corrupt_tail(p
     assert summary["referee"] == 1 and summary["geometry"] == 1 and summary["skipped_records"] == 1
     assert summary["rejected"] == 1 and summary["log_error"] is None
     assert 0.4 <= summary["wall_time_s"] <= 3.0, "1 s of game at --speed 2"
-    assert len(frames) == summary["frames"] >= 55
+    assert summary["frames"] >= 55 and frames[-1].frame == summary["frames"]
+    assert len(frames) >= summary["frames"] - 3, "the first frame or two may beat the subscriber's route"
     assert frames[-1].game_state == "STOP" and frames[-1].field.length_m == pytest.approx(10.4)
     assert frames[-1].robots[0].x_m == pytest.approx(1.0 + 59 / 60, abs=0.02)
     broken = processes.start("world-model", "--source", "log", "--log", str(cut), "--speed", "50", "--json")

@@ -4,14 +4,14 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from team_planner import protocol
 from world_model import ssl
-from world_model.vision import Cameras, VisionError, decode_packet, field_of, mirrored
+from world_model.tracker import Tracker
+from world_model.vision import Cameras, VisionError, decode_packet, detections_of, field_of, mirrored
 
 
 def detection(camera: int = 0, frame: int = 1, t: float = 100.0, blue=(), yellow=(), balls=()) -> bytes:
@@ -126,32 +126,27 @@ def test_mirroring_turns_the_field_by_half_a_turn():
     assert again.blue[0].z == pytest.approx(f.blue[0].z) and again.blue[0].theta_rad == pytest.approx(3.0)
 
 
-def test_two_cameras_seeing_one_robot_give_one_robot_at_the_weighted_mean():
+def test_two_cameras_seeing_one_robot_give_one_track_between_them():
+    tracker = Tracker()
+    for k in range(30):  # camera 0 sees robot 1 at x = 1.000 m, camera 1 at 1.004 m (calibrations differ)
+        t = 10.0 + k / 60
+        first = detection(0, k, t, blue=[(1, 1000, 0, 0.1, 0.9)])
+        second = detection(1, k, t + 0.002, blue=[(1, 1004, 0, 0.1, 0.9)], yellow=[(1, -3000, 0, 0.0, 1.0)])
+        tracker.update(detections_of(decode_packet(first).frame))
+        tracked = tracker.update(detections_of(decode_packet(second).frame))
+    (one,) = tracked.blue
+    assert one.id == 1 and 1.000 < one.z.real < 1.004 and abs(one.velocity_mps) < 0.2
+    assert [r.id for r in tracked.yellow] == [1], "the same id of the other team is another robot"
+
+
+def test_an_overtaken_frame_is_refused_and_a_quiet_camera_named():
     cameras = Cameras()
-    cameras.add(decode_packet(detection(0, 1, 10.000, blue=[(1, 1000, 0, 0.1, 0.75), (2, -3000, 0, 0.0, 1.0)])).frame)
-    cameras.add(decode_packet(detection(1, 1, 10.010, blue=[(1, 1040, 40, -0.1, 0.25)], balls=[(1, 1, 0.9)])).frame)
-    merged = cameras.merged()
-    assert merged.cameras == (0, 1) and merged.t_capture_s == 10.010
-    one, two = merged.blue
-    assert one.id == 1 and one.z == pytest.approx(1.010 + 0.010j) and one.confidence == 0.75
-    assert one.theta_rad == pytest.approx(math.atan2(0.5 * math.sin(0.1), math.cos(0.1)), abs=1e-6)
-    assert two.id == 2 and two.z == pytest.approx(-3.0) and len(merged.balls) == 1
+    assert cameras.add(decode_packet(detection(0, 1, 10.0)).frame)
+    assert cameras.add(decode_packet(detection(1, 9, 10.5)).frame)
+    assert not cameras.add(decode_packet(detection(1, 8, 10.4)).frame)
+    assert cameras.silent(10.5) == [0], "camera 0 is 0.5 s behind"
 
 
-def test_a_camera_gone_quiet_and_an_old_frame_are_left_out():
-    cameras = Cameras(max_age_s=0.1)
-    assert cameras.merged() is None
-    cameras.add(decode_packet(detection(0, 1, 10.0, blue=[(1, 0, 0, 0.0, 1.0)])).frame)
-    cameras.add(decode_packet(detection(1, 9, 10.5, blue=[(2, 0, 0, 0.0, 1.0)])).frame)
-    assert [r.id for r in cameras.merged().blue] == [2], "camera 0 is 0.5 s old"
-    assert not cameras.add(decode_packet(detection(1, 8, 10.4, blue=[(3, 0, 0, 0.0, 1.0)])).frame)
-    assert [r.id for r in cameras.merged().blue] == [2]
-
-
-def test_headings_average_across_the_wrap():
-    cameras = Cameras()
-    cameras.add(decode_packet(detection(0, 1, 1.0, yellow=[(7, 0, 0, math.pi - 0.05, 1.0)])).frame)
-    cameras.add(decode_packet(detection(1, 1, 1.0, yellow=[(7, 0, 0, -math.pi + 0.05, 1.0)])).frame)
-    (robot,) = cameras.merged().yellow
-    assert abs(abs(robot.theta_rad) - math.pi) < 1e-6, "pi, not 0"
-    assert np.isclose(robot.z, 0)
+def test_headings_survive_mirroring_across_the_wrap():
+    f = decode_packet(detection(yellow=[(7, 0, 0, math.pi - 0.05, 1.0)])).frame
+    assert mirrored(f).yellow[0].theta_rad == pytest.approx(-0.05, abs=1e-6)

@@ -122,6 +122,13 @@ def keys_from_args(args) -> Keys:
     return Keys(prefix=args.prefix, team=args.team)
 
 
+def free_udp_port() -> int:
+    """A UDP port of 127.0.0.1 that is free now (for the SSL protocols on one machine)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def free_loopback_endpoint() -> str:
     """A TCP endpoint on a port of 127.0.0.1 that is free now (for an embedded router)."""
     with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:

@@ -19,8 +19,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numpy as np
-
 from world_model.vision import BallSeen, Merged, RobotSeen
 
 GATE = 13.8  # chi-square, 2 degrees of freedom, 99.9%
@@ -61,45 +59,47 @@ class Tracked:
 
 
 class _Filter:
-    """A constant-velocity Kalman filter in the plane."""
+    """A constant-velocity Kalman filter in the plane, in scalars.
+
+    Both axes see the same time steps and the same noise, so they share one 2 x 2 covariance of
+    (position, velocity), ``(pp, pv, vv)``: the 4 x 4 filter's two identical blocks, a tenth of
+    the cost of numpy's small matrices.
+    """
 
     def __init__(self, z: complex, t_s: float, noise_m: float, accel_mps2: float):
-        self.x = np.array([z.real, z.imag, 0.0, 0.0])
-        self.p = np.diag([noise_m**2, noise_m**2, 4.0, 4.0])  # the speed is unknown: a few m/s
+        self.z, self.v = z, 0j
+        self.pp, self.pv, self.vv = noise_m**2, 0.0, 4.0  # the speed is unknown: a few m/s
         self.t_s, self.seen_s = t_s, t_s
-        self.noise_m, self.accel = noise_m, accel_mps2
+        self.r, self.q = noise_m**2, accel_mps2**2
         self.misses, self.hits = 0, 1
 
-    def predicted(self, t_s: float) -> tuple[np.ndarray, np.ndarray]:
-        """State and covariance at ``t_s`` (not stored)."""
+    def _predicted(self, t_s: float) -> tuple[complex, complex, float, float, float]:
+        """Position, velocity and covariance ``(pp, pv, vv)`` at ``t_s`` (not stored)."""
         dt = max(t_s - self.t_s, 0.0)
-        f = np.eye(4)
-        f[0, 2] = f[1, 3] = dt
-        q1 = self.accel**2 * np.array([[dt**4 / 4, dt**3 / 2], [dt**3 / 2, dt**2]])
-        q = np.zeros((4, 4))
-        q[np.ix_([0, 2], [0, 2])] = q1
-        q[np.ix_([1, 3], [1, 3])] = q1
-        return f @ self.x, f @ self.p @ f.T + q
+        q = self.q
+        pp = self.pp + 2.0 * self.pv * dt + self.vv * dt * dt + q * dt**4 / 4.0
+        pv = self.pv + self.vv * dt + q * dt**3 / 2.0
+        return self.z + self.v * dt, self.v, pp, pv, self.vv + q * dt * dt
 
     def distance2(self, z: complex, t_s: float) -> float:
         """Squared Mahalanobis distance of a detection at ``z`` from the prediction."""
-        x, p = self.predicted(t_s)
-        s = p[:2, :2] + self.noise_m**2 * np.eye(2)
-        innovation = np.array([z.real - x[0], z.imag - x[1]])
-        return float(innovation @ np.linalg.solve(s, innovation))
+        predicted, _, pp, _, _ = self._predicted(t_s)
+        d = z - predicted
+        return (d.real * d.real + d.imag * d.imag) / (pp + self.r)
 
     def update(self, z: complex, t_s: float) -> None:
-        x, p = self.predicted(t_s)
-        s = p[:2, :2] + self.noise_m**2 * np.eye(2)
-        gain = p[:, :2] @ np.linalg.inv(s)
-        self.x = x + gain @ np.array([z.real - x[0], z.imag - x[1]])
-        self.p = (np.eye(4) - gain @ np.eye(2, 4)) @ p
+        predicted, v, pp, pv, vv = self._predicted(t_s)
+        s = pp + self.r
+        kp, kv = pp / s, pv / s
+        innovation = z - predicted
+        self.z, self.v = predicted + kp * innovation, v + kv * innovation
+        self.pp, self.pv, self.vv = (1.0 - kp) * pp, (1.0 - kp) * pv, vv - kv * pv
         self.t_s = self.seen_s = t_s
         self.misses, self.hits = 0, self.hits + 1
 
     def position(self, t_s: float) -> tuple[complex, complex]:
-        x, _ = self.predicted(t_s)
-        return complex(x[0], x[1]), complex(x[2], x[3])
+        z, v, *_ = self._predicted(t_s)
+        return z, v
 
 
 class _RobotTrack:

@@ -11,15 +11,15 @@ of one camera and/or the field's geometry. Here:
 - :func:`field_of` reads the field (the venue's, up to 10% off the rule book) from the geometry.
 - :func:`mirrored` turns a frame by half a turn, so our goal is always at ``x < 0``: the planner
   always plays the same way, whichever half the referee gives us.
-- :class:`Cameras` keeps each camera's newest frame and :meth:`Cameras.merged` joins them: a robot
-  seen by two cameras where their views overlap becomes one, at the confidence-weighted mean.
+- :class:`Cameras` keeps each camera's newest capture time (an overtaken datagram is refused, a
+  camera gone quiet is named); each camera's frame then goes to the tracker on its own
+  (:func:`detections_of`): a robot two cameras see is two measurements of one track.
 
 Positions are complex ``x + 1j*y``, m, in the SSL field frame (origin at the centre).
 """
 
 from __future__ import annotations
 
-import cmath
 import math
 from dataclasses import dataclass
 
@@ -176,60 +176,40 @@ def _wrapped(angle_rad: float) -> float:
 
 @dataclass(frozen=True, slots=True)
 class Merged:
-    """Every camera's newest frame joined: one entry per robot id and colour, and every ball
-    detection (joining balls, and telling ghosts from the ball, is the tracker's work)."""
+    """Detections for the tracker: one camera frame's (:func:`detections_of`), at ``t_capture_s``."""
 
-    t_capture_s: float  # the newest frame's
+    t_capture_s: float
     balls: tuple[BallSeen, ...]
     blue: tuple[RobotSeen, ...]
     yellow: tuple[RobotSeen, ...]
     cameras: tuple[int, ...]
 
 
-class Cameras:
-    """Each camera's newest frame, kept by the vision source between datagrams."""
+def detections_of(frame: CameraFrame) -> Merged:
+    """A camera frame as the tracker takes it. Each camera's frame goes to the tracker on its own:
+    a robot two cameras see where their views overlap is two measurements of one track, which the
+    filter weighs (no averaging of frames taken at different times)."""
+    return Merged(frame.t_capture_s, frame.balls, frame.blue, frame.yellow, (frame.camera_id,))
 
-    def __init__(self, max_age_s: float = MAX_CAMERA_AGE_S):
-        self.max_age_s = max_age_s
-        self._newest: dict[int, CameraFrame] = {}
+
+class Cameras:
+    """Each camera's newest frame, kept by the vision source between datagrams: a frame older than
+    its camera's newest (a datagram overtaken on the network) is not used."""
+
+    def __init__(self):
+        self._newest: dict[int, float] = {}
 
     def add(self, frame: CameraFrame) -> bool:
-        """Keep ``frame`` as its camera's newest; False (and ignored) if it is older than the one kept."""
+        """Whether ``frame`` is its camera's newest (then kept as such); an older one is refused."""
         kept = self._newest.get(frame.camera_id)
-        if kept is not None and frame.t_capture_s < kept.t_capture_s:
+        if kept is not None and frame.t_capture_s < kept:
             return False
-        self._newest[frame.camera_id] = frame
+        self._newest[frame.camera_id] = frame.t_capture_s
         return True
 
-    def merged(self) -> Merged | None:
-        """The cameras' newest frames within ``max_age_s`` of the newest one, joined; None before any frame."""
-        if not self._newest:
-            return None
-        newest = max(f.t_capture_s for f in self._newest.values())
-        frames = sorted(
-            (f for f in self._newest.values() if newest - f.t_capture_s <= self.max_age_s), key=lambda f: f.camera_id
-        )
-        balls = tuple(b for f in frames for b in f.balls)
-        blue = _joined([r for f in frames for r in f.blue])
-        yellow = _joined([r for f in frames for r in f.yellow])
-        return Merged(newest, balls, blue, yellow, tuple(f.camera_id for f in frames))
-
-
-def _joined(seen: list[RobotSeen]) -> tuple[RobotSeen, ...]:
-    """One robot per id: the confidence-weighted mean position and heading of its detections (ids ascending)."""
-    by_id: dict[int, list[RobotSeen]] = {}
-    for r in seen:
-        by_id.setdefault(r.id, []).append(r)
-    joined = []
-    for robot_id in sorted(by_id):
-        group = by_id[robot_id]
-        weights = [max(r.confidence, 1e-6) for r in group]  # a zero-confidence pair still averages
-        total = sum(weights)
-        z = sum(w * r.z for w, r in zip(weights, group, strict=True)) / total
-        heading = sum(w * cmath.exp(1j * r.theta_rad) for w, r in zip(weights, group, strict=True))
-        theta = math.atan2(heading.imag, heading.real) if heading != 0 else group[0].theta_rad
-        joined.append(RobotSeen(robot_id, z, theta, max(r.confidence for r in group)))
-    return tuple(joined)
+    def silent(self, now_s: float, after_s: float = MAX_CAMERA_AGE_S) -> list[int]:
+        """Cameras whose newest frame is older than ``after_s`` at capture time ``now_s``."""
+        return sorted(c for c, t in self._newest.items() if now_s - t > after_s)
 
 
 # ---------------------------------------------------------------------------------------------

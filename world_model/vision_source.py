@@ -26,7 +26,7 @@ from world_model import ssl_log
 from world_model.frames import tracked_world_state
 from world_model.referee import RefereeError, decode_referee
 from world_model.tracker import Tracker
-from world_model.vision import MAX_PACKET_BYTES, Cameras, VisionError, decode_packet, mirrored
+from world_model.vision import MAX_PACKET_BYTES, Cameras, VisionError, decode_packet, detections_of, mirrored
 
 RECEIVE_TIMEOUT_S = 0.05  # the loop looks at its stop flag and duration this often when vision is silent
 
@@ -90,7 +90,7 @@ class VisionWorld:
         seen = mirrored(packet.frame) if self.play["side"] == "positive" else packet.frame
         if not self.cameras.add(seen):
             return
-        tracked = self.tracker.update(self.cameras.merged())
+        tracked = self.tracker.update(detections_of(seen))
         if tracked.t_s - self.last_published_s < 1.0 / self.args.rate - 1e-6:
             return
         self.frame += 1

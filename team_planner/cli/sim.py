@@ -16,6 +16,14 @@ def add_parser(commands) -> None:
     p.add_argument("--record", metavar="FILE.rrd", help="also run the recorder into this Rerun file")
     p.add_argument("--json", action="store_true", help="print the summary as one JSON line at the end")
     p.add_argument("--quiet", action="store_true", help="no progress line every second")
+    p.add_argument("--via", default="native", choices=("native", "ssl"), help="native: the simulator over Zenoh "
+                   "(default); ssl: through SSL-Vision, the tracker and the bridge on loopback")  # fmt: skip
+    p.add_argument("--source", default="sim", choices=("sim", "ssl-vision"), help="ssl-vision: no built-in "
+                   "simulator, the world from --vision-address (a field or an external simulator)")  # fmt: skip
+    p.add_argument("--vision-address", default="224.5.23.2:10006", help="--source ssl-vision: SSL-Vision HOST:PORT")
+    p.add_argument("--referee-address", default="none", help="the game controller's HOST:PORT (default none)")
+    p.add_argument("--bridge", choices=("sim-protocol", "grsim"), help="--source ssl-vision: send the commands so")
+    p.add_argument("--bridge-address", help="--bridge: the simulator's or base station's HOST:PORT")
     p.set_defaults(run=run)
 
 
@@ -39,6 +47,12 @@ def add_team_arguments(p) -> None:
 def run(args) -> int:
     if args.agents_per_process < 1:
         print(f"error: --agents-per-process must be at least 1, got {args.agents_per_process}", file=sys.stderr)
+        return 2
+    if args.source == "ssl-vision" and args.via == "ssl":
+        print("error: --via ssl runs the built-in simulator; --source ssl-vision replaces it", file=sys.stderr)
+        return 2
+    if bool(args.bridge) != bool(args.bridge_address) or (args.bridge and args.source != "ssl-vision"):
+        print("error: --bridge and --bridge-address go together, with --source ssl-vision", file=sys.stderr)
         return 2
     summary = run_team(args, progress=None if args.quiet else sys.stdout)
     print(summary_line(summary))
