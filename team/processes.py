@@ -40,6 +40,7 @@ WATCH_PERIOD_S = 0.02  # the watcher's nap: samples carry their arrival time, so
 PR_SET_PDEATHSIG = 1
 QUEUE_DEPTH = 4096  # world frames and events waiting for the watcher's loop (it drains every WATCH_PERIOD_S)
 LEFT_TEAM = "left the team (its liveliness token vanished)"
+WORLD_PROCESSES = ("world model", "vision world model")  # a run needs its world to end well
 
 
 def run_team(args, progress=None) -> dict:
@@ -231,9 +232,9 @@ def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timin
     codes = {name: child.returncode for name, child in children.items()}
     silent = silent_robots(watch, frames[-max(int(args.rate), 1) :], args.robots)  # over the last second
     died = [f"agent {robot}: {why}" for robot, why in sorted(watch.lost.items())] + died
-    ok = not died and bool(frames) and not silent and codes.get("world model") == 0
-    if codes.get("world model") not in (0, None) and "world model" in children:
-        died.append(f"world model: exit {codes['world model']}: {last_words(children['world model'])}")
+    worlds = [name for name in WORLD_PROCESSES if name in children]  # the built-in simulator, the vision source
+    ok = not died and bool(frames) and not silent and bool(worlds) and all(codes[n] == 0 for n in worlds)
+    died += [f"{n}: exit {codes[n]}: {last_words(children[n])}" for n in worlds if codes[n] not in (0, None)]
     return {
         "ok": ok,
         "robots": args.robots,

@@ -305,3 +305,46 @@ def test_files_in_the_working_directory_shadow_none_of_the_packages(tmp_path):
     run = subprocess.run(command, cwd=tmp_path, capture_output=True, text=True, timeout=240, check=False)
     assert run.returncode == 0, run.stderr[-2000:]
     assert json.loads(run.stdout.splitlines()[-1])["died"] == []
+
+
+def test_team_through_the_ssl_protocols_reaches_its_formation_without_contacts():
+    """sim --via ssl: simulator -> SSL-Vision -> vision world model and tracker -> agents -> bridge ->
+    RobotControl -> simulator, all on loopback; the team gets where it gets over the native world."""
+    prefix = f"t{os.getpid()}v"
+    run = sim("--via", "ssl", "--robots", "4", "--opponents", "3", "--duration", "6", "--rate", "30", "--seed", "2",
+              "--agents-per-process", "4", prefix=prefix)  # fmt: skip
+    out, err = run.communicate(timeout=240)
+    assert run.returncode == 0, err[-2000:]
+    s = json.loads(out.splitlines()[-1])
+    assert s["ok"] and set(s["exit_codes"]) >= {"world model", "vision world model", "bridge"}
+    assert s["frames"] >= 0.9 * 6 * 30 and s["frames_answered_by_all"] >= 0.8
+    contacts = s["contacts"]
+    assert contacts["contact_robot_robot"] == 0 and contacts["left_field"] == 0 and contacts["defense_area"] == 0
+    gaps = s["distance_to_target_m"]
+    assert len(gaps) == 4 and sum(end for _, end in gaps.values()) < 0.5 * sum(start for start, _ in gaps.values())
+    time.sleep(0.5)
+    assert team_processes(prefix) == [], "no orphan process"
+
+
+def test_sim_attaches_to_an_external_simulator_over_ssl_vision_and_the_bridge(processes):
+    """sim --source ssl-vision --bridge sim-protocol: no built-in simulator in the team; here the
+    'external' simulator is world-model --emit, on loopback."""
+    import transport
+    from world_model.vision_source import parse_address  # noqa: F401 (the address form the options take)
+
+    prefix = f"t{os.getpid()}x"
+    vision, control = transport.free_udp_port(), transport.free_udp_port()
+    external = processes.start("world-model", "--robots", "3", "--opponents", "0", "--duration", "30", "--prefix",
+                               f"{prefix}ext", "--emit", "ssl-vision", f"127.0.0.1:{vision}",
+                               "--control-address", f"127.0.0.1:{control}")  # fmt: skip
+    run = sim("--source", "ssl-vision", "--vision-address", f"127.0.0.1:{vision}", "--bridge", "sim-protocol",
+              "--bridge-address", f"127.0.0.1:{control}", "--robots", "3", "--agents-per-process", "3",
+              "--duration", "8", prefix=prefix)  # fmt: skip
+    out, err = run.communicate(timeout=240)
+    assert run.returncode == 0, err[-2000:]
+    s = json.loads(out.splitlines()[-1])
+    assert s["ok"] and "world model" not in s["exit_codes"] and {"vision world model", "bridge"} <= set(s["exit_codes"])
+    assert s["frames"] > 100 and s["frames_answered_by_all"] >= 0.8
+    gaps = s["distance_to_target_m"]
+    assert len(gaps) == 3 and sum(end for _, end in gaps.values()) < 0.5 * sum(start for start, _ in gaps.values())
+    assert external.poll() is None
