@@ -151,3 +151,51 @@ def test_the_built_in_simulator_speaks_ssl_vision_and_takes_robot_control(proces
         r.id: abs(complex(r.x_m, r.y_m) - complex(s.x_m, s.y_m)) for r, s in zip(end.robots, start.robots, strict=True)
     }
     assert moved[1] > 0.4 and moved[0] < 0.05 and moved[2] < 0.05, moved
+
+
+def tracked_packet(frame: int, t: float, blue=(), yellow=(), ball=None) -> bytes:
+    """A TrackerWrapperPacket: robots as (id, x, y, orientation, vx, vy), m; the ball as (x, y, vx, vy)."""
+    wrapper = ssl.TrackerWrapperPacket(uuid="test-tracker", source_name="tests")
+    f = wrapper.tracked_frame
+    f.frame_number, f.timestamp = frame, t
+    for team, robots in ((2, blue), (1, yellow)):
+        for robot_id, x, y, theta, vx, vy in robots:
+            r = f.robots.add(orientation=theta)
+            r.robot_id.id, r.robot_id.team = robot_id, team
+            r.pos.x, r.pos.y, r.vel.x, r.vel.y = x, y, vx, vy
+    if ball is not None:
+        b = f.balls.add()
+        b.pos.x, b.pos.y, b.pos.z = ball[0], ball[1], 0.0
+        b.vel.x, b.vel.y, b.vel.z = ball[2], ball[3], 0.0
+    return wrapper.SerializeToString()
+
+
+def test_a_tracker_feed_becomes_world_frames_as_it_is(processes):
+    """--source ssl-tracker: positions and velocities taken as the tracker gives them (metres), the
+    field turned for the positive half, bad packets rejected and counted."""
+    port = free_udp_port()
+    world = processes.start("world-model", "--source", "ssl-tracker", "--tracker-address", f"127.0.0.1:{port}",
+                            "--referee-address", "none", "--our-color", "yellow", "--our-side", "positive",
+                            "--duration", "30", "--json")  # fmt: skip
+    with peer(processes.endpoint) as session:
+        frames_sub = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(1024))
+        wait_alive(session)
+        time.sleep(0.5)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+            tx.sendto(b"\x0a\x01", ("127.0.0.1", port))  # no uuid's bytes: rejected
+            for k in range(30):
+                ours, theirs = [(4, 2.0, -1.0, 0.5, 1.0, 0.5)], [(2, 1.0, 0.0, 0.0, 0.0, 0.0)]
+                payload = tracked_packet(k, 50.0 + k / 60, blue=theirs, yellow=ours, ball=(0.5, 0.5, -1.0, 0.0))
+                tx.sendto(payload, ("127.0.0.1", port))
+                time.sleep(1 / 60)
+        frames = [decode_world(s.payload.to_bytes()) for s in collect(frames_sub, 30, 10)]
+    assert len(frames) >= 25
+    last = frames[-1]
+    (robot,) = last.robots
+    assert robot.id == 4 and (robot.x_m, robot.y_m) == (pytest.approx(-2.0), pytest.approx(1.0))
+    assert (robot.vx_mps, robot.vy_mps) == (pytest.approx(-1.0), pytest.approx(-0.5))
+    assert math.cos(robot.theta_rad - (0.5 - math.pi)) > 0.9999
+    assert [o.id for o in last.opponents] == [2] and last.ball.x_m == pytest.approx(-0.5)
+    world.terminate()
+    out, _ = world.communicate(timeout=30)
+    assert json.loads(out.splitlines()[-1])["rejected"] == 1

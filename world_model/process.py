@@ -26,9 +26,10 @@ from world_model.vision_source import parse_address, replay_log, serve_vision
 MAX_RATE_HZ = 128.0
 PHYSICS_STEP_S = 1.0 / 240.0  # the simulator never integrates coarser than this
 START_TIMEOUT_S = 60.0  # --wait-agents: agents on a loaded 2-core machine take a few seconds each
-SOURCES = ("sim", "ssl-vision", "log")
+SOURCES = ("sim", "ssl-vision", "ssl-tracker", "log")
 VISION_ADDRESS = "224.5.23.2:10006"  # a real field's SSL-Vision multicast group (simulators: port 10020)
 REFEREE_ADDRESS = "224.5.23.1:10003"  # the game controller's multicast group
+TRACKER_ADDRESS = "224.5.23.2:10010"  # trackers' (autorefs') multicast group
 
 
 def add_parser(commands) -> None:
@@ -56,6 +57,8 @@ def add_parser(commands) -> None:
                         "instead of publishing them")  # fmt: skip
     p.add_argument("--control-address", help="--source sim: take RobotControl commands on this HOST:PORT (UDP)")
     p.add_argument("--vision-address", default=VISION_ADDRESS, help=f"SSL-Vision HOST:PORT (default {VISION_ADDRESS})")
+    p.add_argument("--tracker-address", default=TRACKER_ADDRESS, help=f"--source ssl-tracker: HOST:PORT "
+                   f"(default {TRACKER_ADDRESS})")  # fmt: skip
     p.add_argument("--referee-address", default=REFEREE_ADDRESS,
                    help=f"game controller HOST:PORT, or none (default {REFEREE_ADDRESS})")  # fmt: skip
     p.add_argument("--interface", default="0.0.0.0", help="IP of the interface a multicast group is joined on")
@@ -67,7 +70,7 @@ def add_parser(commands) -> None:
 
 
 def run(args) -> int:
-    if args.source in ("ssl-vision", "log"):
+    if args.source != "sim":
         return _run_vision(args)
     if not 0 < args.rate <= MAX_RATE_HZ or not math.isfinite(args.speed) or args.speed <= 0:
         print(f"error: --rate must be in (0, {MAX_RATE_HZ:g}] and --speed > 0", file=sys.stderr)
@@ -134,8 +137,10 @@ def _source_problem(args) -> str:
                 return ""
         except OSError as exc:
             return f"--log: {exc}"
-    for option, value in (("--vision-address", args.vision_address), ("--referee-address", args.referee_address)):
-        if value != "none" or option == "--vision-address":
+    own = ("--tracker-address", args.tracker_address) if args.source == "ssl-tracker" else (
+        "--vision-address", args.vision_address)  # fmt: skip
+    for option, value in (own, ("--referee-address", args.referee_address)):
+        if value != "none" or option != "--referee-address":
             try:
                 parse_address(value)
             except ValueError as exc:

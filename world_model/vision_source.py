@@ -25,6 +25,7 @@ from team_planner.protocol import Event, Field, encode
 from world_model import ssl_log
 from world_model.frames import tracked_world_state
 from world_model.referee import RefereeError, decode_referee
+from world_model.tracked import TrackerError, decode_tracked
 from world_model.tracker import Tracker
 from world_model.vision import MAX_PACKET_BYTES, Cameras, VisionError, decode_packet, detections_of, mirrored
 
@@ -90,7 +91,23 @@ class VisionWorld:
         seen = mirrored(packet.frame) if self.play["side"] == "positive" else packet.frame
         if not self.cameras.add(seen):
             return
-        tracked = self.tracker.update(detections_of(seen))
+        self._publish(self.tracker.update(detections_of(seen)))
+
+    def tracked(self, payload: bytes) -> None:
+        """One tracker datagram (``--source ssl-tracker``): its estimate published as it is."""
+        self.stats["packets"] += 1
+        try:
+            tracked, _, problems = decode_tracked(payload, mirror=self.play["side"] == "positive")
+        except TrackerError as exc:
+            self.reject(f"ssl-tracker: {exc}")
+            return
+        self.stats["dropped_detections"] += len(problems)
+        for why in problems:
+            self.log("dropped", f"ssl-tracker: {why}")
+        self._publish(tracked)
+
+    def _publish(self, tracked) -> None:
+        """A world frame of ``tracked``, at most ``--rate`` per second of capture time."""
         if tracked.t_s - self.last_published_s < 1.0 / self.args.rate - 1e-6:
             return
         self.frame += 1
@@ -125,8 +142,10 @@ def serve_vision(session, keys, args, field: Field) -> dict:
     stop = transport.stop_event()
     token = transport.token(session, keys.alive("world-model", "ssl-vision"))
     world = VisionWorld(session, keys, args, field)
-    vision = open_socket(parse_address(args.vision_address), args.interface)
-    sockets = {vision: world.vision}
+    if args.source == "ssl-tracker":
+        sockets = {open_socket(parse_address(args.tracker_address), args.interface): world.tracked}
+    else:
+        sockets = {open_socket(parse_address(args.vision_address), args.interface): world.vision}
     if args.referee_address != "none":
         sockets[open_socket(parse_address(args.referee_address), args.interface)] = world.referee
     start = time.monotonic()

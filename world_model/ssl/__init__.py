@@ -22,6 +22,7 @@ PROTO_FILES = (
     "ssl_gc_referee.proto",
     "ssl_simulation_robot_control.proto",
     "grsim_packet.proto",
+    "ssl_vision_tracked.proto",
 )
 
 
@@ -53,3 +54,4 @@ GeometryFieldSize = _message("SSL_GeometryFieldSize")
 Referee = _message("Referee")
 RobotControl = _message("RobotControl")
 GrSimPacket = _message("grSim_Packet")
+TrackerWrapperPacket = _message("TrackerWrapperPacket")
