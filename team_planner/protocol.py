@@ -41,6 +41,7 @@ EVENT_KINDS = (
     "agent_left",
     "stale_world",
     "rejected_message",
+    "camera_silent",
 )
 
 

@@ -199,3 +199,26 @@ def test_a_tracker_feed_becomes_world_frames_as_it_is(processes):
     world.terminate()
     out, _ = world.communicate(timeout=30)
     assert json.loads(out.splitlines()[-1])["rejected"] == 1
+
+
+def test_a_camera_gone_quiet_is_reported_once(processes):
+    port = free_udp_port()
+    world = processes.start("world-model", "--source", "ssl-vision", "--vision-address", f"127.0.0.1:{port}",
+                            "--referee-address", "none", "--duration", "30", "--json")  # fmt: skip
+    with peer(processes.endpoint) as session:
+        events_sub = session.declare_subscriber(KEYS.events, zenoh.handlers.FifoChannel(1024))
+        wait_alive(session)
+        time.sleep(0.5)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+            for k in range(90):  # camera 1 stops after 0.25 s of capture time; camera 0 goes on for 1.5 s
+                t = 100.0 + k / 60
+                tx.sendto(detection(0, k, t, blue=[(0, 0, 0, 0.0, 0.9)]), ("127.0.0.1", port))
+                if k < 15:
+                    tx.sendto(detection(1, k, t, blue=[(1, 100, 0, 0.0, 0.9)]), ("127.0.0.1", port))
+                time.sleep(1 / 120)
+        events = [decode_event(s.payload.to_bytes()) for s in collect(events_sub, 10, 2)]
+    silent = [e for e in events if e.kind == "camera_silent"]
+    assert len(silent) == 1 and silent[0].detail.startswith("camera 1:")
+    world.terminate()
+    out, _ = world.communicate(timeout=30)
+    assert json.loads(out.splitlines()[-1])["cameras_silent"] == 1

@@ -29,6 +29,7 @@ from world_model.tracked import TrackerError, decode_tracked
 from world_model.tracker import Tracker
 from world_model.vision import MAX_PACKET_BYTES, Cameras, VisionError, decode_packet, detections_of, mirrored
 
+SILENT_CAMERA_S = 0.5  # of capture time without a frame from a camera that sent before: reported
 RECEIVE_TIMEOUT_S = 0.05  # the loop looks at its stop flag and duration this often when vision is silent
 
 
@@ -69,7 +70,9 @@ class VisionWorld:
         self.log = transport.RateLimitedLog(sys.stderr)
         self.play = {"game_state": args.game_state, "keeper": args.keeper, "side": args.our_side}  # until a referee
         self.cameras, self.tracker, self.shapes = Cameras(), Tracker(), {}
-        self.stats = {"packets": 0, "frames": 0, "rejected": 0, "dropped_detections": 0, "geometry": 0, "referee": 0}
+        self.stats = {"packets": 0, "frames": 0, "rejected": 0, "dropped_detections": 0, "geometry": 0, "referee": 0,
+                      "cameras_silent": 0}  # fmt: skip
+        self._silent: set[int] = set()  # cameras reported silent and not heard from since
         self.last_published_s, self.frame = -float("inf"), 0
 
     def vision(self, payload: bytes) -> None:
@@ -91,7 +94,18 @@ class VisionWorld:
         seen = mirrored(packet.frame) if self.play["side"] == "positive" else packet.frame
         if not self.cameras.add(seen):
             return
+        self._note_silent(seen.t_capture_s)
         self._publish(self.tracker.update(detections_of(seen)))
+
+    def _note_silent(self, now_s: float) -> None:
+        """A ``camera_silent`` event for each camera newly quiet for SILENT_CAMERA_S of capture time."""
+        silent = set(self.cameras.silent(now_s, SILENT_CAMERA_S))
+        for camera in sorted(silent - self._silent):
+            self.stats["cameras_silent"] += 1
+            self.log("silent", f"ssl-vision: camera {camera} sent no frame for {SILENT_CAMERA_S:g} s")
+            detail = f"camera {camera}: no frame for {SILENT_CAMERA_S:g} s"
+            self.events_pub.put(encode(Event("camera_silent", self.frame, 0.0, (), detail)))
+        self._silent = silent
 
     def tracked(self, payload: bytes) -> None:
         """One tracker datagram (``--source ssl-tracker``): its estimate published as it is."""
