@@ -128,3 +128,12 @@ def test_bench_planner_prints_every_row():
     # reference is tests/coordination_reference.py, checked value for value in test_coordination)
     assert all(r["numpy_us_per_call"] > 0 for i, r in enumerate(rows) if i not in (5, 11))
     assert "cores" in result.stdout.splitlines()[0]
+
+
+def test_bench_vision_prints_a_row_per_team_size():
+    result = cli("bench", "vision", "--seconds", "0.5", "--json")
+    assert result.returncode == 0, result.stderr
+    rows = json.loads(result.stdout.splitlines()[-1])["rows"]
+    assert [r["robots"] for r in rows] == [6, 11]
+    assert all(r["packets"] == 4 * 30 and r["decode_us_p50"] > 0 for r in rows)
+    assert all(0 < r["frame_ms_p50"] <= r["frame_ms_p99"] for r in rows)

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 from agents.core import MODES
-from benchmarks import agent, batch, curvature, net, planner, team
+from benchmarks import agent, batch, curvature, net, planner, team, vision
 
 
 def add_parser(commands) -> None:
     p = commands.add_parser("bench", help="benchmarks that print their measured figures")
     which = p.add_subparsers(dest="bench", required=True, metavar="WHAT")
-    for add in (_planner, _batch, _agent, _curvature, _wire, _team):  # the order of `bench --help`
+    for add in (_planner, _batch, _agent, _curvature, _wire, _team, _vision):  # the order of `bench --help`
         add(which)
 
 
@@ -79,3 +79,12 @@ def _team(which) -> None:
                    f"side by side in each case and layout ({', '.join(MODES)}; none: the transport floor)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
     p.set_defaults(run=team.run_bench)
+
+
+def _vision(which) -> None:
+    p = which.add_parser("vision", help="CPU per SSL-Vision packet and frame: decoding and the tracker")
+    p.add_argument("--rate", type=float, default=60.0, help="camera frames per second (default 60)")
+    p.add_argument("--seconds", type=float, default=5.0, help="seconds of kickoff (default 5)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the kickoff and the detection noise")
+    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    p.set_defaults(run=vision.run_bench)
