@@ -36,10 +36,11 @@ import numpy as np
 
 from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, DIVISION_A, Division, as_complex
 from team_planner.planner import wrap_angle
+from team_planner.protocol import CONTACT_KINDS
 
 BALL_RADIUS_M = 0.0215
 OPPONENT_ID_OFFSET = 100
-EVENT_KINDS = ("contact_robot_robot", "contact_robot_ball", "left_field", "defense_area")
+EVENT_KINDS = CONTACT_KINDS  # what the simulator detects: the wire's contact kinds, in their order
 BEHAVIOURS = ("stand", "patrol", "chase_ball", "random_walk")
 STAND, PATROL, CHASE, WALK = range(len(BEHAVIOURS))
 _DUE_EPS_S = 1e-9  # a command due "now" must survive rounding in the accumulated time
