@@ -109,3 +109,29 @@ def test_a_missing_log_is_an_error_not_a_traceback(processes, tmp_path):
     child = processes.start("world-model", "--source", "log", "--log", str(tmp_path / "none.log"))
     _, err = child.communicate(timeout=60)
     assert child.returncode == 2 and "--log" in err and "Traceback" not in err
+
+
+def test_a_log_replays_its_tracker_records_with_the_geometry_of_its_vision(processes, tmp_path):
+    from tests.test_vision_source import tracked_packet
+
+    t0 = 1_700_000_000_000_000_000
+    items = [(t0, ssl_log.VISION, geometry(10400, 7400, 1000, 2000, 1000))]
+    for k in range(30):
+        t_ns = t0 + int(k * 1e9 / 60)
+        items.append((t_ns, ssl_log.TRACKER, tracked_packet(k, t_ns * 1e-9, blue=[(3, 0.5 + k / 60, 0.25, 0.0, 1, 0)])))
+        items.append((t_ns, ssl_log.VISION, detection(0, k, t_ns * 1e-9, blue=[(9, 0, 0, 0.0, 0.9)])))  # not used
+    path = tmp_path / "tracked.log"
+    write(path, items)
+    with peer(processes.endpoint) as session:
+        frames_sub = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(1024))
+        alive = session.liveliness().declare_subscriber(KEYS.alive_all, history=True)
+        world = processes.start("world-model", "--source", "log", "--log", str(path), "--log-objects", "tracker",
+                                "--speed", "2", "--json")  # fmt: skip
+        assert collect(alive, 1, 60)
+        frames = [decode_world(s.payload.to_bytes()) for s in collect(frames_sub, 30, 20)]
+        out, err = world.communicate(timeout=60)
+    assert world.returncode == 0, err
+    last = frames[-1]
+    assert [r.id for r in last.robots] == [3] and last.robots[0].vx_mps == pytest.approx(1.0)
+    assert last.field.length_m == pytest.approx(10.4), "the field from the vision records' geometry"
+    assert json.loads(out.splitlines()[-1])["skipped_records"] == 0

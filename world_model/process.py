@@ -52,6 +52,8 @@ def add_parser(commands) -> None:
         "--source", default="sim", choices=SOURCES, help="the built-in simulator (default), SSL-Vision or a log"
     )
     p.add_argument("--log", help="--source log: an SSL log file (.log or .log.gz) to replay at --speed")
+    p.add_argument("--log-objects", default="vision", choices=("vision", "tracker"),
+                   help="--source log: objects from the raw vision records (tracked here) or tracker ones")  # fmt: skip
     p.add_argument("--emit", nargs=2, metavar=("ssl-vision", "HOST:PORT"),
                    help="--source sim: send the frames as SSL-Vision packets (4 cameras, noise, dropouts) there "
                         "instead of publishing them")  # fmt: skip

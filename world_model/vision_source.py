@@ -107,6 +107,16 @@ class VisionWorld:
             self.events_pub.put(encode(Event("camera_silent", self.frame, 0.0, (), detail)))
         self._silent = silent
 
+    def geometry(self, payload: bytes) -> None:
+        """One SSL-Vision datagram read for its field geometry only (objects come from a tracker)."""
+        try:
+            packet = decode_packet(payload)
+        except VisionError as exc:
+            self.reject(f"ssl-vision: {exc}")
+            return
+        if packet.field is not None:
+            self.field, self.stats["geometry"] = packet.field, self.stats["geometry"] + 1
+
     def tracked(self, payload: bytes) -> None:
         """One tracker datagram (``--source ssl-tracker``): its estimate published as it is."""
         self.stats["packets"] += 1
@@ -177,11 +187,16 @@ def serve_vision(session, keys, args, field: Field) -> dict:
 
 def replay_log(session, keys, args, field: Field) -> dict:
     """Play the log at ``--log`` through the same decoders and tracker, its receive times honoured
-    at ``--speed``; a corrupt or truncated record ends the replay, reported with its byte offset."""
+    at ``--speed``; a corrupt or truncated record ends the replay, reported with its byte offset.
+    ``--log-objects tracker`` takes the objects from the log's tracker records instead of its raw
+    vision (whose geometry still gives the field)."""
     stop = transport.stop_event()
     token = transport.token(session, keys.alive("world-model", "log"))
     world = VisionWorld(session, keys, args, field)
-    takes = {ssl_log.VISION: world.vision, ssl_log.REFEREE: world.referee}
+    if args.log_objects == "tracker":  # a tracker's records for the objects; vision only for the field's geometry
+        takes = {ssl_log.TRACKER: world.tracked, ssl_log.VISION: world.geometry, ssl_log.REFEREE: world.referee}
+    else:
+        takes = {ssl_log.VISION: world.vision, ssl_log.REFEREE: world.referee}
     start, first_ns, skipped, error = time.monotonic(), None, 0, None
     try:
         for t_ns, kind, payload in ssl_log.records(args.log):
@@ -191,7 +206,7 @@ def replay_log(session, keys, args, field: Field) -> dict:
                 break
             take = takes.get(kind)
             if take is None:
-                skipped += 1  # tracker packets and legacy types: not read (yet)
+                skipped += 1  # the other source of objects, and legacy types
             else:
                 take(payload)
     except (ssl_log.LogError, OSError) as exc:
