@@ -15,8 +15,9 @@ from benchmarks.measure import print_rows
 from team_planner.stats import percentiles
 from world_model.frames import field_of
 from world_model.scenarios import make_sim
+from world_model.ssl_io import seen_of
 from world_model.tracker import Tracker
-from world_model.vision import CameraLayout, Cameras, Seen, decode_packet, detection_packets, detections_of
+from world_model.vision import CameraLayout, Cameras, decode_packet, detection_packets, detections_of
 
 
 def run_bench(args) -> int:
@@ -44,10 +45,7 @@ def _row(robots: int, args) -> dict:
     frames = []
     for k in range(int(args.seconds * args.rate)):
         sim.step(dt)
-        seen = Seen(float(sim.time_s), _robots(sim.robot_ids, sim.robot_positions_m, sim.robot_headings_rad),
-                    _robots(sim.opponent_ids, sim.opponent_positions_m, sim.opponent_headings_rad),
-                    complex(sim.ball_position_m))  # fmt: skip
-        frames.append(detection_packets(seen, k, layout, rng))
+        frames.append(detection_packets(seen_of(sim), k, layout, rng))
     tracker, cameras = Tracker(), Cameras()
     decode, track, per_frame = [], [], []
     for packets in frames:
@@ -72,8 +70,3 @@ def _row(robots: int, args) -> dict:
         "packet_us_p99": percentiles(1e6 * both, ("p99",), 1)["p99"],
         **{f"frame_ms_{k}": v for k, v in percentiles(1e3 * np.asarray(per_frame), ("p50", "p99"), 3).items()},
     }
-
-
-def _robots(ids, positions, headings):
-    rows = zip(ids.tolist(), positions.tolist(), headings.tolist(), strict=True)
-    return tuple((int(i), complex(z), float(h)) for i, z, h in rows)

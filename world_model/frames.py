@@ -78,15 +78,24 @@ def _ball(sim: Sim) -> Ball:
 
 
 def _opponents(sim: Sim, radius_m: float, horizon_s: float, cache: dict | None) -> tuple[Opponent, ...]:
-    z, v = sim.opponent_positions_m, sim.opponent_velocities_mps
+    ids, headings = sim.opponent_ids.tolist(), sim.opponent_headings_rad.tolist()
+    return opponents_of(
+        ids, sim.opponent_positions_m, headings, sim.opponent_velocities_mps, radius_m, horizon_s, cache
+    )
+
+
+def opponents_of(ids, z, headings, v, radius_m: float, horizon_s: float, cache: dict | None) -> tuple[Opponent, ...]:
+    """Opponents ``ids`` at ``z`` (M,) moving at ``v`` (M,), m and m/s, each with the disc of
+    ``radius_m`` it sweeps over ``horizon_s`` as the shape the planner avoids."""
+    z, v = np.asarray(z, dtype=complex), np.asarray(v, dtype=complex)
     if not len(z):
         return ()
     shapes = swept_ellipse(z, radius_m, v, horizon_s, cache)
     rows = zip(
-        sim.opponent_ids.tolist(),
+        ids,
         z.real.tolist(),
         z.imag.tolist(),
-        sim.opponent_headings_rad.tolist(),
+        headings,
         v.real.tolist(),
         v.imag.tolist(),
         shapes.center.real.tolist(),
@@ -126,15 +135,8 @@ def tracked_world_state(
         Robot(r.id, r.z.real, r.z.imag, r.theta_rad, r.velocity_mps.real, r.velocity_mps.imag, r.yaw_rate_radps)
         for r in ours
     )
-    opponents = ()
-    if theirs:
-        z = np.array([r.z for r in theirs])
-        v = np.array([r.velocity_mps for r in theirs])
-        shapes = swept_ellipse(z, field.robot_radius_m, v, horizon_s, cache)
-        opponents = tuple(
-            Opponent(r.id, r.z.real, r.z.imag, r.theta_rad, r.velocity_mps.real, r.velocity_mps.imag, Shape(*s))
-            for r, s in zip(theirs, _shape_rows(shapes), strict=True)
-        )
+    opponents = opponents_of([r.id for r in theirs], [r.z for r in theirs], [r.theta_rad for r in theirs],
+                             [r.velocity_mps for r in theirs], field.robot_radius_m, horizon_s, cache)  # fmt: skip
     b = tracked.ball
     ball = None if b is None else Ball(b.z.real, b.z.imag, b.velocity_mps.real, b.velocity_mps.imag)
     return WorldState(
@@ -148,17 +150,4 @@ def tracked_world_state(
         opponents=opponents,
         game_state=game_state,
         keeper_id=keeper_id if any(r.id == keeper_id for r in ours) else None,
-    )
-
-
-def _shape_rows(shapes) -> list[tuple[float, float, float, float, float]]:
-    return list(
-        zip(
-            shapes.center.real.tolist(),
-            shapes.center.imag.tolist(),
-            shapes.a_m.tolist(),
-            shapes.b_m.tolist(),
-            shapes.angle_rad.tolist(),
-            strict=True,
-        )
     )

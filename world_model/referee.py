@@ -18,12 +18,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from google.protobuf.message import DecodeError
-
 from world_model import ssl
 
 MM_M = 1e-3
-MAX_PACKET_BYTES = 65_507
 
 RUNNING_COMMANDS = {"NORMAL_START", "FORCE_START", "DIRECT_FREE_YELLOW", "DIRECT_FREE_BLUE", "INDIRECT_FREE_YELLOW",
                     "INDIRECT_FREE_BLUE"}  # fmt: skip
@@ -55,15 +52,7 @@ def game_state_of(command: str) -> str:
 
 def decode_referee(payload: bytes, our_color: str) -> RefereeState:
     """The referee message in ``payload`` for team ``our_color`` ("blue" or "yellow")."""
-    if len(payload) > MAX_PACKET_BYTES:
-        raise RefereeError(f"datagram of {len(payload)} bytes, at most {MAX_PACKET_BYTES}")
-    try:
-        message = ssl.Referee.FromString(bytes(payload))
-    except DecodeError as exc:
-        raise RefereeError(f"not a Referee message ({len(payload)} bytes): {exc}") from None
-    if not message.IsInitialized():  # protobuf parses a message that lacks required fields
-        missing = ", ".join(message.FindInitializationErrors())
-        raise RefereeError(f"not a Referee message ({len(payload)} bytes): missing {missing}")
+    message = ssl.parse(ssl.Referee, payload, RefereeError, "a Referee message")
     command = ssl.Referee.Command.Name(message.command)
     ours = message.blue if our_color == "blue" else message.yellow
     side = None

@@ -8,14 +8,12 @@ from __future__ import annotations
 import socket
 
 import numpy as np
-from google.protobuf.message import DecodeError
 
 from world_model import ssl
 from world_model.vision import CameraLayout, Seen, detection_packets, geometry_packet
 from world_model.vision_source import parse_address
 
 GEOMETRY_EVERY = 60  # frames between geometry packets, as SSL-Vision sends them now and then
-MAX_DATAGRAM = 65_535
 
 
 class SslIO:
@@ -37,13 +35,7 @@ class SslIO:
         """The simulator's state now as one packet per camera (and the geometry every GEOMETRY_EVERY frames)."""
         if frame % GEOMETRY_EVERY == 1:
             self.vision.sendto(geometry_packet(self.field), self.vision_address)
-        seen = Seen(
-            float(sim.time_s),
-            _robots(sim.robot_ids, sim.robot_positions_m, sim.robot_headings_rad),
-            _robots(sim.opponent_ids, sim.opponent_positions_m, sim.opponent_headings_rad),
-            complex(sim.ball_position_m),
-        )
-        for packet in detection_packets(seen, frame, self.layout, self.rng):
+        for packet in detection_packets(seen_of(sim), frame, self.layout, self.rng):
             self.vision.sendto(packet, self.vision_address)
 
     def take_commands(self, sim, log, stats: dict) -> None:
@@ -52,14 +44,12 @@ class SslIO:
         ids = set(map(int, sim.robot_ids))
         while True:
             try:
-                payload = self.control.recv(MAX_DATAGRAM)
+                payload = self.control.recv(ssl.MAX_DATAGRAM_BYTES + 1)
             except BlockingIOError:
                 return
             try:
-                control = ssl.RobotControl.FromString(payload)
-                if not control.IsInitialized():
-                    raise DecodeError("missing " + ", ".join(control.FindInitializationErrors()))
-            except DecodeError as exc:
+                control = ssl.parse(ssl.RobotControl, payload, ValueError, "a RobotControl")
+            except ValueError as exc:
                 stats["rejected"] += 1
                 log("rejected", f"RobotControl rejected: {exc}")
                 continue
@@ -75,6 +65,13 @@ class SslIO:
         for sock in (self.vision, self.control):
             if sock is not None:
                 sock.close()
+
+
+def seen_of(sim) -> Seen:
+    """What the simulator's field shows now: ours as blue, the opponents as yellow, the ball."""
+    ours = _robots(sim.robot_ids, sim.robot_positions_m, sim.robot_headings_rad)
+    theirs = _robots(sim.opponent_ids, sim.opponent_positions_m, sim.opponent_headings_rad)
+    return Seen(float(sim.time_s), ours, theirs, complex(sim.ball_position_m))
 
 
 def _robots(ids, positions, headings) -> tuple[tuple[int, complex, float], ...]:

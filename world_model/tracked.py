@@ -7,12 +7,9 @@ from __future__ import annotations
 
 import math
 
-from google.protobuf.message import DecodeError
-
 from world_model import ssl
 from world_model.tracker import Tracked, TrackedBall, TrackedRobot
 
-MAX_PACKET_BYTES = 65_507
 MAX_COORDINATE_M = 20.0
 _TEAMS = {ssl.TrackerWrapperPacket.DESCRIPTOR.file.enum_types_by_name["Team"].values_by_name[n].number: n.lower()
           for n in ("BLUE", "YELLOW")}  # fmt: skip
@@ -24,14 +21,7 @@ class TrackerError(ValueError):
 
 def decode_tracked(payload: bytes, mirror: bool = False) -> tuple[Tracked, int, list[str]]:
     """The tracked frame in ``payload``: ``(estimate, frame number, problems)`` (objects dropped and why)."""
-    if len(payload) > MAX_PACKET_BYTES:
-        raise TrackerError(f"datagram of {len(payload)} bytes, at most {MAX_PACKET_BYTES}")
-    try:
-        wrapper = ssl.TrackerWrapperPacket.FromString(bytes(payload))
-    except DecodeError as exc:
-        raise TrackerError(f"not a TrackerWrapperPacket ({len(payload)} bytes): {exc}") from None
-    if not wrapper.IsInitialized():
-        raise TrackerError(f"not a TrackerWrapperPacket: missing {', '.join(wrapper.FindInitializationErrors())}")
+    wrapper = ssl.parse(ssl.TrackerWrapperPacket, payload, TrackerError, "a TrackerWrapperPacket")
     if not wrapper.HasField("tracked_frame"):
         raise TrackerError("TrackerWrapperPacket without a tracked frame")
     frame, turn, problems = wrapper.tracked_frame, -1.0 if mirror else 1.0, []

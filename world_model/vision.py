@@ -23,13 +23,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from google.protobuf.message import DecodeError
-
 from team_planner import protocol
 from world_model import ssl
 
 MM_M = 1e-3  # SSL-Vision's millimetres
-MAX_PACKET_BYTES = 65_507  # a UDP datagram's payload
 MAX_COORDINATE_M = 20.0  # beyond any field and its run-off area: a detection out there is absurd
 MAX_CAMERA_AGE_S = 0.1  # a camera whose newest frame is older than this is left out of a merge
 DEFAULT_ROBOT_RADIUS_M = 0.09  # when the geometry does not say (max_robot_radius is optional)
@@ -80,15 +77,7 @@ class Packet:
 
 def decode_packet(payload: bytes) -> Packet:
     """The detection frame and field geometry in ``payload``, in SI units; :class:`VisionError` if unusable."""
-    if len(payload) > MAX_PACKET_BYTES:
-        raise VisionError(f"datagram of {len(payload)} bytes, at most {MAX_PACKET_BYTES}")
-    try:
-        wrapper = ssl.WrapperPacket.FromString(bytes(payload))
-    except DecodeError as exc:
-        raise VisionError(f"not an SSL_WrapperPacket ({len(payload)} bytes): {exc}") from None
-    if not wrapper.IsInitialized():  # protobuf parses a message that lacks required fields
-        missing = ", ".join(wrapper.FindInitializationErrors())
-        raise VisionError(f"not an SSL_WrapperPacket ({len(payload)} bytes): missing {missing}")
+    wrapper = ssl.parse(ssl.WrapperPacket, payload, VisionError, "an SSL_WrapperPacket")
     if not wrapper.HasField("detection") and not wrapper.HasField("geometry"):
         raise VisionError("SSL_WrapperPacket with neither a detection frame nor geometry")
     problems: list[str] = []

@@ -22,12 +22,12 @@ from dataclasses import replace
 
 import transport
 from team_planner.protocol import Event, Field, encode
-from world_model import ssl_log
+from world_model import ssl, ssl_log
 from world_model.frames import tracked_world_state
 from world_model.referee import RefereeError, decode_referee
 from world_model.tracked import TrackerError, decode_tracked
 from world_model.tracker import Tracker
-from world_model.vision import MAX_PACKET_BYTES, Cameras, VisionError, decode_packet, detections_of, mirrored
+from world_model.vision import Cameras, VisionError, decode_packet, detections_of, mirrored
 
 SILENT_CAMERA_S = 0.5  # of capture time without a frame from a camera that sent before: reported
 RECEIVE_TIMEOUT_S = 0.05  # the loop looks at its stop flag and duration this often when vision is silent
@@ -177,7 +177,7 @@ def serve_vision(session, keys, args, field: Field) -> dict:
         while not stop.is_set() and (args.duration <= 0 or time.monotonic() - start < args.duration):
             ready, _, _ = select.select(list(sockets), [], [], RECEIVE_TIMEOUT_S)
             for sock in ready:
-                sockets[sock](sock.recv(MAX_PACKET_BYTES + 1))
+                sockets[sock](sock.recv(ssl.MAX_DATAGRAM_BYTES + 1))
     finally:
         for sock in sockets:
             sock.close()

@@ -12,9 +12,11 @@ import tempfile
 from pathlib import Path
 
 from google.protobuf import descriptor_pb2, descriptor_pool, message_factory
+from google.protobuf.message import DecodeError
 from grpc_tools import protoc
 
 PROTO_DIR = Path(__file__).parent
+MAX_DATAGRAM_BYTES = 65_507  # a UDP datagram's payload
 PROTO_FILES = (
     "ssl_vision_detection.proto",
     "ssl_vision_geometry.proto",
@@ -55,3 +57,19 @@ Referee = _message("Referee")
 RobotControl = _message("RobotControl")
 GrSimPacket = _message("grSim_Packet")
 TrackerWrapperPacket = _message("TrackerWrapperPacket")
+
+
+def parse(message_class, payload: bytes, error: type[ValueError], what: str):
+    """``payload`` as a ``message_class``, or ``error`` saying why not (``what``, e.g. "a Referee",
+    names it): too large for a datagram, not that message, or parsed without a required field
+    (protobuf parses such a message)."""
+    if len(payload) > MAX_DATAGRAM_BYTES:
+        raise error(f"datagram of {len(payload)} bytes, at most {MAX_DATAGRAM_BYTES}")
+    try:
+        message = message_class.FromString(bytes(payload))
+    except DecodeError as exc:
+        raise error(f"not {what} ({len(payload)} bytes): {exc}") from None
+    if not message.IsInitialized():
+        missing = ", ".join(message.FindInitializationErrors())
+        raise error(f"not {what} ({len(payload)} bytes): missing {missing}")
+    return message
