@@ -208,7 +208,7 @@ class Agent:
 
     def _params(self, game_state: str) -> RobustParams:
         params = self.config.params
-        if game_state == "STOP" and params.flow.V_mps > STOP_SPEED_MPS:
+        if game_state in coordination.SLOW_STATES and params.flow.V_mps > STOP_SPEED_MPS:
             return replace(params, flow=replace(params.flow, V_mps=STOP_SPEED_MPS))
         return params
 

@@ -10,6 +10,7 @@ from collections.abc import Callable
 
 from agents.core import Agent, AgentConfig
 from world_model.frames import DEFAULT_HORIZON_S, field_of, world_state
+from world_model.referee import Game, ball_in_play
 from world_model.scenarios import make_sim
 
 PHYSICS_HZ = 240  # the world model's finest integration step
@@ -23,6 +24,8 @@ def run_team(
     seconds: float = 6.0,
     scenario: str = "kickoff",
     game_state: str = "RUNNING",
+    game_team: str | None = None,
+    designated_m: complex | None = None,
     alive: set[int] | None = None,
     on_frame: Callable | None = None,
     latency_s: float = 0.0,
@@ -39,8 +42,10 @@ def run_team(
     agents = {i: Agent(AgentConfig(i, mode)) for i in range(robots) if alive is None or i in alive}
     field, cache, log = field_of(sim), {}, []
     substeps = max(1, round(PHYSICS_HZ / rate_hz))
+    game = Game(game_state, game_team, designated_m)
     for k in range(int(seconds * rate_hz)):
-        world = world_state(sim, k + 1, "blue", 0.0, DEFAULT_HORIZON_S, game_state, field, cache)
+        game = ball_in_play(game, complex(sim.ball_position_m))
+        world = world_state(sim, k + 1, "blue", 0.0, DEFAULT_HORIZON_S, game, field, cache)
         if on_frame is not None:
             world = on_frame(k, world)
         commands = {i: a.on_world(world, alive, delay_s=delay_s) for i, a in agents.items()}

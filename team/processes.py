@@ -101,8 +101,11 @@ def field_processes(args, recording: bool) -> dict[str, list[str]]:
     beside the agents and publishes once they are live (``--wait-agents``).
     """
     via, source = getattr(args, "via", "native"), getattr(args, "source", "sim")
+    game = ["--game-state", getattr(args, "game_state", "RUNNING")]
+    game += ["--game-team", args.game_team] if getattr(args, "game_team", None) else []
+    game += ["--designated", args.designated] if getattr(args, "designated", None) else []
     vision_args = ["world-model", "--source", "ssl-vision", "--rate", str(args.rate), "--our-color", args.team,
-                   "--referee-address", getattr(args, "referee_address", "none")]  # fmt: skip
+                   "--referee-address", getattr(args, "referee_address", "none"), *game]  # fmt: skip
     if source == "ssl-vision":
         processes = {"vision world model": [*vision_args, "--vision-address", args.vision_address,
                                             "--duration", str(args.duration)]}  # fmt: skip
@@ -112,6 +115,7 @@ def field_processes(args, recording: bool) -> dict[str, list[str]]:
     sim_args = ["world-model", "--rate", str(args.rate), "--speed", str(args.speed), "--duration", str(args.duration)]
     sim_args += ["--robots", str(args.robots), "--opponents", str(args.opponents), "--seed", str(args.seed)]
     sim_args += ["--scenario", args.scenario, "--wait-agents", str(args.robots), *(["--wait-recorder"] * recording)]
+    sim_args += game
     if via != "ssl":
         return {"world model": sim_args}
     vision_port, control_port = transport.free_udp_port(), transport.free_udp_port()

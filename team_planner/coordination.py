@@ -44,6 +44,9 @@ ATTACKER_STANDOFF_M = 0.2  # ball centre to attacker centre while running; other
 KEEPER_ARC_M = 0.5  # keeper distance from our goal centre
 DEFENDER_STEP_M = 0.6  # along the defense-area outline: even around a corner that leaves 0.6/sqrt(2) > 0.4 m
 DEFENDER_GAP_M = 0.6  # supporters stay this far up-field of our defense area's grown front face
+HALFWAY_MARGIN_M = 0.1  # kickoffs: field targets stay radius + this inside our half
+PENALTY_BEHIND_M = 1.0  # penalties: the rule's distance behind the ball (plus radius and STOP_MARGIN_M)
+CORRIDOR_STEP_M = 0.25  # a ball placement's line is kept clear as discs this far apart along it
 HYSTERESIS_M = 0.3  # bonus per robot for keeping its slot: a swap of k robots must save k times this
 COST_RESOLUTION_M = 1e-6  # costs are compared as integer micrometres: exact, and equal costs really tie
 
@@ -182,26 +185,31 @@ class _Geometry:
     bounds: np.ndarray = dataclasses.field(compare=False)
 
 
-_GEOMETRY: dict[protocol.Field, _Geometry] = {}
+_GEOMETRY: dict[tuple, _Geometry] = {}
+_UNLIMITED = (-math.inf, math.inf)
 
 
-def _geometry(field: protocol.Field) -> _Geometry:
-    """The memoised :class:`_Geometry` of ``field`` (a frozen, hashable dataclass)."""
-    g = _GEOMETRY.get(field)
+def _geometry(field: protocol.Field, x_limits: tuple[float, float] = _UNLIMITED) -> _Geometry:
+    """The memoised :class:`_Geometry` of ``field``, its field targets' x kept within ``x_limits``, m."""
+    key = (field, x_limits)
+    g = _GEOMETRY.get(key)
     if g is None:
         if len(_GEOMETRY) >= _MEMO_LIMIT:
             _GEOMETRY.clear()
-        g = _GEOMETRY[field] = _make_geometry(field)
+        g = _GEOMETRY[key] = _make_geometry(field, x_limits)
     return g
 
 
-def _make_geometry(field: protocol.Field) -> _Geometry:
+def _make_geometry(field: protocol.Field, x_limits: tuple[float, float] = _UNLIMITED) -> _Geometry:
     half_l, half_w = field.length_m / 2, field.width_m / 2
     grow = field.robot_radius_m + DEFENSE_MARGIN_M
     front = half_l - field.defense_depth_m - grow  # |x| of a grown defense area's front face
     side = field.defense_width_m / 2 + grow
     beyond = half_l + 1.0  # holes reach past the goal lines, so only their open sides bound the region
     box = (-half_l + FIELD_MARGIN_M, half_l - FIELD_MARGIN_M, -half_w + FIELD_MARGIN_M, half_w - FIELD_MARGIN_M)
+    if x_limits != _UNLIMITED:  # a set piece's: within the field, and never an empty box
+        high = min(max(x_limits[1], box[0]), box[1])
+        box = (min(max(x_limits[0], box[0]), high), high, box[2], box[3])
     x0 = -field.length_m / 2 + FIELD_MARGIN_M
     half = field.defense_width_m / 2 - KEEPER_INSET_M
     keeper_box = (x0, max(x0, -field.length_m / 2 + field.defense_depth_m - KEEPER_INSET_M), -half, half)
@@ -217,7 +225,7 @@ def _make_geometry(field: protocol.Field) -> _Geometry:
         *(half_l, depth, side, start_x, run, 2 * run + 2 * side),
         *(-half_l + depth, run + 2 * side, -half_l + depth - 1e-12, 2 * run + 2 * side - _DEFENDER_SPAN_M),
     )
-    bounds = [_supporter_bounds(field, offsets, n) or (math.nan,) * 4 for n in range(len(FIELD_SLOTS) + 1)]
+    bounds = [_supporter_bounds(field, offsets, n, box) or (math.nan,) * 4 for n in range(len(FIELD_SLOTS) + 1)]
     return _Geometry(
         region=_Region(box, ((-beyond, -front, -side, side), (front, beyond, -side, side))),
         keeper_region=_Region(keeper_box, ()),
@@ -240,8 +248,9 @@ _NO_ROBOTS = _frozen(np.empty(0, complex))
 _NO_HELD = _frozen(np.empty(0, np.int64))
 
 
-def _supporter_bounds(field: protocol.Field, offsets: tuple[complex, ...], n: int) -> tuple | None:
-    """Where the supporters' centre may go so that all supporters among the first ``n`` slots fit."""
+def _supporter_bounds(field: protocol.Field, offsets: tuple[complex, ...], n: int, box: tuple) -> tuple | None:
+    """Where the supporters' centre may go so that all supporters among the first ``n`` slots fit
+    (in x also within ``box``, where they can: otherwise the box clamps them)."""
     used = [o for name, o in zip(FIELD_SLOTS[:n], offsets, strict=False) if name in _SUPPORTER_OFFSET_M]
     if not used:
         return None
@@ -250,6 +259,8 @@ def _supporter_bounds(field: protocol.Field, offsets: tuple[complex, ...], n: in
     side = field.width_m / 2 - FIELD_MARGIN_M
     # Up-field they may reach the opponents' front face; back they stay DEFENDER_GAP_M off ours.
     x = (-front + DEFENDER_GAP_M - min(o.real for o in used), front - max(o.real for o in used))
+    low, high = max(x[0], box[0] - min(o.real for o in used)), min(x[1], box[1] - max(o.real for o in used))
+    x = (low, high) if low <= high else x
     return (*x, -side - min(o.imag for o in used), side - max(o.imag for o in used))
 
 
@@ -257,17 +268,71 @@ def _supporter_bounds(field: protocol.Field, offsets: tuple[complex, ...], n: in
 # Formation
 
 
-def keeper_slot(ball: complex, field: protocol.Field, game_state: str = "RUNNING") -> Slot:
+@dataclass(frozen=True, slots=True)
+class _Rules:
+    """What a game state asks of the targets (see docs/protocol.md): field slots keep the STOP
+    distance from the ball (else ATTACKER_STANDOFF_M), the keeper too; the field slots' x within
+    ``x_limits``; the attacker behind the ball at ATTACKER_STANDOFF_M whatever the others keep
+    (``kicker``); ``corridor``: the ball placement line kept clear, (from, to) m."""
+
+    stop_disc: bool = False
+    keeper_disc: bool = False
+    x_limits: tuple[float, float] = _UNLIMITED
+    kicker: bool = False
+    corridor: tuple[complex, complex] | None = None
+
+
+_RUNNING = _Rules()
+_STOPPED = _Rules(stop_disc=True, keeper_disc=True)
+
+
+def _rules(game_state: str, game_team: str | None, ball: complex, field: protocol.Field, designated) -> _Rules:
+    """The :class:`_Rules` of a game state; ValueError for an unknown or inconsistent one."""
+    if game_state == "RUNNING" and game_team is None:  # the common case first
+        return _RUNNING
+    if game_state not in protocol.GAME_STATES:
+        raise ValueError(f"game_state must be one of {', '.join(protocol.GAME_STATES)}, got {game_state!r}")
+    if (problem := protocol.game_problem(game_state, game_team, designated)) is not None:
+        raise ValueError(problem.partition(": ")[2])
+    ours = game_team == "ours"
+    if game_state in ("STOP", "HALT", "TIMEOUT"):  # HALT too: robots may be released into STOP at any moment
+        return _STOPPED
+    if game_state == "FREE_KICK":
+        return _RUNNING if ours else _STOPPED
+    if game_state == "BALL_PLACEMENT":
+        return _Rules(True, True, kicker=ours, corridor=None if ours else (ball, complex(designated)))
+    step, r = 0.01, field.robot_radius_m  # limits that follow the ball are rounded outwards to 1 cm (memo keys)
+    if game_state in ("PREPARE_KICKOFF", "KICKOFF"):
+        return _Rules(True, True, (-math.inf, -(r + HALFWAY_MARGIN_M)), kicker=ours)
+    behind = PENALTY_BEHIND_M + r + STOP_MARGIN_M
+    if ours:  # penalties: the others behind the ball, as the kick goes
+        return _Rules(True, True, (-math.inf, math.floor((ball.real - behind) / step) * step), kicker=True)
+    return _Rules(True, True, (math.ceil((ball.real + behind) / step) * step, math.inf))
+
+
+SLOW_STATES = ("STOP", "TIMEOUT", "BALL_PLACEMENT")  # our robots drive at most the STOP speed
+
+
+def keeps_off_ball(game_state: str, game_team: str | None) -> bool:
+    """Whether every robot of ours keeps the STOP distance from the ball, on its way too: in STOP
+    and timeouts, and in the other team's set pieces (in ours, our kicker goes to the ball)."""
+    return game_state in ("STOP", "TIMEOUT") or (game_team == "theirs" and game_state in protocol.SET_PIECES)
+
+
+def keeper_slot(
+    ball: complex, field: protocol.Field, game_state: str = "RUNNING", game_team: str | None = None, designated=None
+) -> Slot:
     """The keeper's slot: on an arc of radius KEEPER_ARC_M around our goal centre, facing the ball.
 
-    Stays in front of the goal mouth, KEEPER_INSET_M inside our defense area and, in STOP or HALT,
-    away from the ball. Only a ball straight behind our goal centre is a switch point.
+    Stays in front of the goal mouth, KEEPER_INSET_M inside our defense area and, but while
+    running, away from the ball. Only a ball straight behind our goal centre is a switch point.
     """
     ball = _checked_ball(ball)
-    return _slot(KEEPER, _keeper_target(ball, field, _geometry(field), game_state))
+    rules = _rules(game_state, game_team, ball, field, designated)
+    return _slot(KEEPER, _keeper_target(ball, field, _geometry(field), rules))
 
 
-def _keeper_target(ball: complex, field: protocol.Field, g: _Geometry, game_state: str) -> complex:
+def _keeper_target(ball: complex, field: protocol.Field, g: _Geometry, rules: _Rules) -> complex:
     """:func:`keeper_slot`'s target (clamps as conditionals, not min/max calls: same values, faster)."""
     offset = ball - g.our_goal
     heading = 0.0
@@ -279,7 +344,7 @@ def _keeper_target(ball: complex, field: protocol.Field, g: _Geometry, game_stat
     y = want.imag
     y = -g.half_goal_m if y < -g.half_goal_m else y
     y = g.half_goal_m if y > g.half_goal_m else y
-    discs = _ball_disc(ball, field, game_state, keeper=True)
+    discs = _ball_disc(ball, field, rules, keeper=True)
     if discs:
         return _nearest_legal(complex(want.real, y), g.keeper_region, discs)
     x0, x1, y0, y1 = g.keeper_region.box  # no holes, no discs: _nearest_legal would only clamp
@@ -290,7 +355,14 @@ def _keeper_target(ball: complex, field: protocol.Field, g: _Geometry, game_stat
     return complex(x, y1 if y > y1 else y)
 
 
-def formation(ball: complex, n_field: int, field: protocol.Field, game_state: str = "RUNNING") -> tuple[Slot, ...]:
+def formation(
+    ball: complex,
+    n_field: int,
+    field: protocol.Field,
+    game_state: str = "RUNNING",
+    game_team: str | None = None,
+    designated=None,
+) -> tuple[Slot, ...]:
     """The first ``n_field`` field slots of :data:`FIELD_SLOTS` with their targets for this ball.
 
     Each slot's target is the nearest legal point to its wish, placed in priority order. Wishes: the
@@ -306,19 +378,24 @@ def formation(ball: complex, n_field: int, field: protocol.Field, game_state: st
     a wish beyond it (the attacker or a defender goes round the ball or the area by one side or the
     other), a supporter meeting the ball or the attacker (only once the supporters' centre has stopped
     following the ball), and the ball at the opponents' goal centre.
+
+    Set pieces (``game_team``'s; ``designated``: a ball placement's target, m) add their rules, see
+    :class:`_Rules` and docs/protocol.md.
     """
     ball = _checked_ball(ball)
     if not 0 <= n_field <= len(FIELD_SLOTS):
         raise ValueError(f"n_field must be in 0..{len(FIELD_SLOTS)}, got {n_field}")
-    (disc,) = _ball_disc(ball, field, game_state, keeper=False)  # field slots always keep one
-    targets, _, _ = _field_targets(ball, n_field, _geometry(field), disc)
+    rules = _rules(game_state, game_team, ball, field, designated)
+    (disc,) = _ball_disc(ball, field, rules, keeper=False)  # field slots always keep one
+    targets, _, _ = _field_targets(ball, n_field, field, rules, disc)
     return _slots(FIELD_SLOTS[:n_field], targets)
 
 
 def _field_targets(
     ball: complex,
     n: int,
-    g: _Geometry,
+    field: protocol.Field,
+    rules: _Rules,
     disc: tuple[complex, float],
     robots: np.ndarray = _NO_ROBOTS,
     held: np.ndarray = _NO_HELD,
@@ -336,22 +413,52 @@ def _field_targets(
     """
     if n == 0:
         return [], np.empty((robots.size, 0)), abs(hysteresis_m)
+    g = _geometry(field, rules.x_limits)
     tables = _tie_break(robots.size, n)
     wishes, targets, first, distance, cost, largest_m = jit_formation.field_costs(
         *(ball, disc[1], n, g.packed, g.offsets, g.bounds, _DEFENDER_OFFSETS, disc[1] - _TOL_M, _SPACING_LIMIT_M),
         *(robots, held, hysteresis_m, COST_RESOLUTION_M, *tables),
     )
-    if first == n:
+    if first == n and not (rules.kicker or rules.corridor):
         return targets.tolist(), cost, largest_m
     targets, points = targets.tolist(), np.concatenate(([ball], targets))
-    front, side = float(g.packed[jit_formation.AREA_FRONT]), float(g.packed[jit_formation.AREA_SIDE])
-    in_area = np.array([(z.real > front or z.real < -front) and -side < z.imag < side for z in targets])
-    close = distance[: n + 1] < _thresholds(n, disc[1])  # (n + 1, n + 1): a disc broken
-    _settle(first, wishes.tolist(), targets, points, in_area, close, g.region, disc)
+    if first < n:
+        front, side = float(g.packed[jit_formation.AREA_FRONT]), float(g.packed[jit_formation.AREA_SIDE])
+        in_area = np.array([(z.real > front or z.real < -front) and -side < z.imag < side for z in targets])
+        close = distance[: n + 1] < _thresholds(n, disc[1])  # (n + 1, n + 1): a disc broken
+        _settle(first, wishes.tolist(), targets, points, in_area, close, g.region, disc)
+    _set_piece(rules, ball, field, targets, points, disc)
     cost, largest_m = jit_formation.settled_costs(
         distance, points, robots, held, hysteresis_m, COST_RESOLUTION_M, *tables
     )
     return targets, cost, largest_m
+
+
+def _set_piece(rules: _Rules, ball: complex, field: protocol.Field, targets, points, disc) -> None:
+    """A set piece's rules on placed targets, in place (``targets``, ``points[1:]``): the attacker
+    behind the ball at ATTACKER_STANDOFF_M (it stays MIN_SPACING_M from the others: they keep the
+    STOP distance); then, in priority order, each target on a ball placement's line moved off it."""
+    region = _geometry(field).region  # the kicker goes where the rules send it: the whole field
+    if rules.kicker and targets:
+        goal = complex(field.length_m / 2, 0.0)
+        away = ball - goal
+        wish = ball + ATTACKER_STANDOFF_M * (away / abs(away) if away != 0 else -1.0)
+        targets[0] = points[1] = _nearest_legal(wish, region, [(ball, ATTACKER_STANDOFF_M)])
+    if rules.corridor is None:
+        return
+    lane = _corridor_discs(*rules.corridor, disc[1])
+    for k, target in enumerate(targets):
+        if any(_in_disc(target, d) for d in lane):
+            others = [(t, MIN_SPACING_M) for j, t in enumerate(targets) if j != k]
+            targets[k] = points[1 + k] = _nearest_legal(target, region, [disc, *lane, *others])
+
+
+def _corridor_discs(start: complex, end: complex, clear_m: float) -> list[tuple[complex, float]]:
+    """Discs whose union covers every point within ``clear_m`` of the segment ``start``-``end``, m:
+    centres CORRIDOR_STEP_M apart at most, radius grown so the gaps between them are covered too."""
+    count = max(1, math.ceil(abs(end - start) / CORRIDOR_STEP_M))
+    radius = math.hypot(clear_m, abs(end - start) / count / 2)
+    return [(start + (end - start) * (i / count), radius) for i in range(count + 1)]
 
 
 def _settle(k, wishes, targets, points, in_area, close, region, disc) -> None:
@@ -402,11 +509,9 @@ def _checked_ball(ball: complex) -> complex:
     return ball
 
 
-def _ball_disc(ball: complex, field: protocol.Field, game_state: str, keeper: bool) -> list[tuple[complex, float]]:
+def _ball_disc(ball: complex, field: protocol.Field, rules: _Rules, keeper: bool) -> list[tuple[complex, float]]:
     """The disc around the ball that targets keep out of, as a list of (centre, radius) to grow."""
-    if game_state not in protocol.GAME_STATES:
-        raise ValueError(f"game_state must be one of {', '.join(protocol.GAME_STATES)}, got {game_state!r}")
-    if game_state != "RUNNING":  # HALT too: robots may be released into STOP at any moment
+    if rules.keeper_disc if keeper else rules.stop_disc:
         return [(ball, STOP_DISTANCE_M + field.robot_radius_m + STOP_MARGIN_M)]
     # While running the keeper may go for the ball; field players keep out of the attacker's way.
     return [] if keeper else [(ball, ATTACKER_STANDOFF_M)]
@@ -521,6 +626,8 @@ def assign(
     previous: Assignment | None = None,
     game_state: str = "RUNNING",
     hysteresis_m: float = HYSTERESIS_M,
+    game_team: str | None = None,
+    designated=None,
 ) -> Assignment:
     """Slots for the alive robots: the keeper slot and the first ``n_alive - 1`` field slots.
 
@@ -532,7 +639,8 @@ def assign(
             alive robot nearest to it (its previous holder with the hysteresis bonus), ties to the lower id.
         alive: ids whose agent is alive, or a bool array of shape (N,); None = all. Dead robots get no slot.
         previous: the last assignment: a robot keeping its slot there gets ``hysteresis_m`` off its cost.
-        game_state: one of ``protocol.GAME_STATES``.
+        game_state: one of ``protocol.GAME_STATES``; ``game_team`` whose set piece it is, "ours" or
+            "theirs"; ``designated``: a ball placement's target, m (see :class:`_Rules`).
 
     The field robots take the field slots by a minimum-cost matching of plain distance, not squared:
     the bonus is then in metres of travel, and a least total distance has no crossing paths. A change
@@ -547,21 +655,23 @@ def assign(
     held = {} if previous is None else dict(zip(previous.robot_ids, previous.slots, strict=True))
     ball = _checked_ball(ball)
     g = _geometry(field)
-    keeper = _slot(KEEPER, _keeper_target(ball, field, g, game_state))
+    rules = _rules(game_state, game_team, ball, field, designated)
+    keeper = _slot(KEEPER, _keeper_target(ball, field, g, rules))
     if keeper_id in ids:
         k = ids.index(keeper_id)
     else:  # the keeper's agent is dead (or none was named): the nearest alive robot stands in
         keeps = np.array([r in held and held[r].name == KEEPER for r in ids])
         k = _nearest(np.abs(np.array([listed[i] for i in order]) - keeper.target) - hysteresis_m * keeps)
     n = len(ids) - 1
-    (disc,) = _ball_disc(ball, field, game_state, keeper=False)  # field slots always keep one
+    (disc,) = _ball_disc(ball, field, rules, keeper=False)  # field slots always keep one
     rest = order[:k] + order[k + 1 :]
     robots = np.fromiter(map(listed.__getitem__, rest), complex, n)
     # Each robot's previous field slot (FIELD_SLOTS index; -1: none, the keeper's or a name beyond them).
     columns = [
         -1 if (slot := held.get(r)) is None else _FIELD_COLUMN.get(slot.name, -1) for r in ids[:k] + ids[k + 1 :]
     ]
-    targets, cost, largest_m = _field_targets(ball, n, g, disc, robots, np.array(columns, np.int64), hysteresis_m)
+    targets, cost, largest_m = _field_targets(ball, n, field, rules, disc, robots, np.array(columns, np.int64),
+                                              hysteresis_m)  # fmt: skip
     if not largest_m < 1e9:
         raise ValueError("costs must be finite and below 1e9 in magnitude")
     slots = _slots(FIELD_SLOTS[:n], targets)

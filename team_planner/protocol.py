@@ -22,7 +22,7 @@ from typing import Annotated, Any, Callable, Literal, Union  # noqa: UP035 (the 
 
 import msgspec
 
-VERSION = 1
+VERSION = 2
 MAX_PAYLOAD_BYTES = 65536
 MAX_ROBOTS_PER_TEAM = 16
 MAX_STRING_CHARS = 64
@@ -31,7 +31,12 @@ MAX_EVENT_ROBOTS = 32
 MAX_ID = 255
 MAX_FRAME = 2**63 - 1  # fits a signed 64-bit integer in every client language
 TEAMS = ("blue", "yellow")
-GAME_STATES = ("RUNNING", "STOP", "HALT")
+# The game states of the SSL rules. A set piece belongs to one team (``game_team``); a timeout may;
+# the other states to neither. The motion each allows our robots is documented in docs/protocol.md.
+GAME_STATES = ("RUNNING", "STOP", "HALT", "TIMEOUT", "BALL_PLACEMENT", "PREPARE_KICKOFF", "KICKOFF",
+               "PREPARE_PENALTY", "PENALTY", "FREE_KICK")  # fmt: skip
+SET_PIECES = ("BALL_PLACEMENT", "PREPARE_KICKOFF", "KICKOFF", "PREPARE_PENALTY", "PENALTY", "FREE_KICK")
+GAME_TEAMS = ("ours", "theirs")
 STATUSES = ("OK", "STOPPED", "STALE", "ESCAPING", "DETOUR", "ARRIVED", "HALT")
 # what the world model detects; the other kinds are the processes' own reports
 CONTACT_KINDS = ("contact_robot_robot", "contact_robot_ball", "left_field", "defense_area")
@@ -72,6 +77,12 @@ class Ball:
     y_m: float
     vx_mps: float
     vy_mps: float
+
+
+@dataclass(frozen=True, slots=True)
+class Point:
+    x_m: float
+    y_m: float
 
 
 @dataclass(frozen=True, slots=True)
@@ -120,6 +131,8 @@ class WorldState:
 
     ``capture_time_s`` is on the world's clock (vision or simulator) and orders frames;
     ``publish_time_s`` is the sender's wall clock (Unix epoch, s), only for measuring latency.
+    ``game_team`` says whose set piece (or timeout) ``game_state`` is, "ours" or "theirs";
+    ``designated_position`` is where the ball is to be placed (BALL_PLACEMENT), in the world frame.
     """
 
     frame: int
@@ -132,6 +145,8 @@ class WorldState:
     opponents: tuple[Opponent, ...]
     game_state: str
     keeper_id: int | None
+    game_team: str | None = None
+    designated_position: Point | None = None
 
 
 @dataclass(frozen=True, slots=True)
@@ -377,6 +392,7 @@ _FRAME = _integer(MAX_FRAME, "an integer 0..2**63-1")
 _NAME = _text(MAX_STRING_CHARS)
 
 _FIELD = _record(Field, {f.name: _POSITIVE for f in dataclass_fields(Field)})
+_POINT = _record(Point, {"x_m": _REAL, "y_m": _REAL})
 _BALL = _record(Ball, {"x_m": _REAL, "y_m": _REAL, "vx_mps": _REAL, "vy_mps": _REAL})
 _SHAPE = _record(Shape, {"cx_m": _REAL, "cy_m": _REAL, "a_m": _NONNEGATIVE, "b_m": _NONNEGATIVE, "angle_rad": _REAL})
 _POSE = {"id": _ID, "x_m": _REAL, "y_m": _REAL, "theta_rad": _REAL, "vx_mps": _REAL, "vy_mps": _REAL}
@@ -397,6 +413,8 @@ _MESSAGES: dict[str, _Kind] = {
             "opponents": _array(_OPPONENT, MAX_ROBOTS_PER_TEAM),
             "game_state": _one_of(GAME_STATES),
             "keeper_id": _optional(_ID),
+            "game_team": _optional(_one_of(GAME_TEAMS)),
+            "designated_position": _optional(_POINT),
         },
         tag="world",
     ),
@@ -461,7 +479,20 @@ def _world(wire: Any) -> WorldState:
             )
     if len({opponent.id for opponent in opponents}) < len(opponents):
         _require_unique([opponent.id for opponent in opponents], "world.opponents")
+    if (problem := game_problem(wire.game_state, wire.game_team, wire.designated_position)) is not None:
+        raise ProtocolError(problem)
     return msgspec.convert(wire, WorldState, from_attributes=True)  # in C: a Python loop costs twice as much
+
+
+def game_problem(game_state: str, game_team: str | None, designated: Any) -> str | None:
+    """What is wrong with a world frame's game fields taken together (each is valid alone); None: nothing."""
+    if game_state in SET_PIECES and game_team is None:
+        return f"world.game_team: {game_state} is a set piece, expected 'ours' or 'theirs', got None"
+    if game_state in ("RUNNING", "STOP", "HALT") and game_team is not None:
+        return f"world.game_team: {game_state} belongs to no team, expected None, got {game_team!r}"
+    if game_state == "BALL_PLACEMENT" and designated is None:
+        return "world.designated_position: BALL_PLACEMENT needs the placement position, got None"
+    return None
 
 
 def _command(wire: Any) -> RobotCommand:
@@ -650,6 +681,8 @@ def _world_wire(w: WorldState) -> dict[str, Any]:
         "opponents": w.opponents,
         "game_state": w.game_state,
         "keeper_id": w.keeper_id,
+        "game_team": w.game_team,
+        "designated_position": w.designated_position,
     }
 
 
@@ -658,6 +691,8 @@ def _world_probe(w: WorldState) -> float:
     f, b = w.field, w.ball
     total = w.capture_time_s + w.publish_time_s + f.length_m + f.width_m + f.defense_depth_m + f.defense_width_m
     total += f.goal_width_m + f.robot_radius_m + (0.0 if b is None else b.x_m + b.y_m + b.vx_mps + b.vy_mps)
+    if (p := w.designated_position) is not None:
+        total += p.x_m + p.y_m
     for r in w.robots:
         total += r.x_m + r.y_m + r.theta_rad + r.vx_mps + r.vy_mps + r.yaw_rate_radps
     for o in w.opponents:

@@ -14,6 +14,7 @@ Pure: no I/O, no clock; the frame is the wire's :class:`protocol.WorldState`, al
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -164,14 +165,28 @@ def _without_own(arrays: tuple, own: list[int], extra: int = 0) -> tuple:
 
 def _frame_rows(world: WorldState) -> tuple[np.ndarray, dict[int, int]]:
     """Every obstacle of the frame as rows (M, 5) of ``x, y, a, b, angle`` (m, rad): the opponents'
-    shapes, all our robots as circles, the ball in STOP; and each of our robots' row in it."""
+    shapes, all our robots as circles, the ball when we keep off it (and the other team's ball
+    placement line); and each of our robots' row in it."""
     radius = world.field.robot_radius_m
     rows = [(o.shape.cx_m, o.shape.cy_m, o.shape.a_m, o.shape.b_m, o.shape.angle_rad) for o in world.opponents]
     ids = {r.id: len(rows) + k for k, r in enumerate(world.robots)}
     rows += [(r.x_m, r.y_m, radius, radius, 0.0) for r in world.robots]
-    if world.game_state == "STOP" and world.ball is not None:
-        rows.append((world.ball.x_m, world.ball.y_m, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0))
+    if world.ball is not None and coordination.keeps_off_ball(world.game_state, world.game_team):
+        ball = complex(world.ball.x_m, world.ball.y_m)
+        rows.append((ball.real, ball.imag, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0))
+        if world.game_state == "BALL_PLACEMENT":
+            rows += _corridor_rows(ball, complex(world.designated_position.x_m, world.designated_position.y_m))
     return np.array(rows, dtype=float).reshape(len(rows), 5), ids
+
+
+def _corridor_rows(ball: complex, to: complex) -> list[tuple]:
+    """The other team's ball placement line, kept STOP_BALL_DISTANCE_M clear: a disc at its far end
+    and an ellipse over the band between (semi-axes sqrt(2) times the half-length and the
+    distance hold the band's corners, (1/2 + 1/2 = 1); the ball's own disc is the other end)."""
+    half, d = abs(to - ball) / 2, STOP_BALL_DISTANCE_M
+    middle, angle = (ball + to) / 2, float(np.angle(to - ball))
+    a, b = max(math.sqrt(2) * half, math.sqrt(2) * d), math.sqrt(2) * d
+    return [(to.real, to.imag, d, d, 0.0), (middle.real, middle.imag, a, b, angle)]
 
 
 def _obstacles(c: np.ndarray, f: np.ndarray) -> Obstacles:
@@ -188,7 +203,10 @@ def assign_team(world: WorldState, alive=None, previous=None) -> coordination.As
     ball = 0j if world.ball is None else complex(world.ball.x_m, world.ball.y_m)
     ids = [r.id for r in world.robots]
     positions = [complex(r.x_m, r.y_m) for r in world.robots]  # assign reads a list faster than an array
-    return coordination.assign(ids, positions, ball, world.field, world.keeper_id, alive, previous, world.game_state)
+    at = world.designated_position
+    designated = None if at is None else complex(at.x_m, at.y_m)
+    return coordination.assign(ids, positions, ball, world.field, world.keeper_id, alive, previous, world.game_state,
+                               game_team=world.game_team, designated=designated)  # fmt: skip
 
 
 def warm_up(paper: bool = True) -> None:

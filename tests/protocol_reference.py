@@ -18,6 +18,7 @@ import msgpack
 from team_planner.protocol import (
     EVENT_KINDS,
     GAME_STATES,
+    GAME_TEAMS,
     MAX_DETAIL_CHARS,
     MAX_EVENT_ROBOTS,
     MAX_FRAME,
@@ -34,11 +35,13 @@ from team_planner.protocol import (
     Field,
     Message,
     Opponent,
+    Point,
     ProtocolError,
     Robot,
     RobotCommand,
     Shape,
     WorldState,
+    game_problem,
 )
 
 # ---------------------------------------------------------------------------------------------
@@ -225,20 +228,34 @@ _SHAPE = _then(
 _POSE = (("id", _id), ("x_m", _real), ("y_m", _real), ("theta_rad", _real), ("vx_mps", _real), ("vy_mps", _real))
 _ROBOT = _record((*_POSE, ("yaw_rate_radps", _real)), Robot)
 _OPPONENT = _record((*_POSE, ("shape", _SHAPE)), Opponent)
-_WORLD = _record(
-    (
-        ("frame", _frame),
-        ("capture_time_s", _real),
-        ("publish_time_s", _real),
-        ("team", _one_of(TEAMS)),
-        ("field", _FIELD),
-        ("ball", _optional(_BALL)),
-        ("robots", _array(_ROBOT, MAX_ROBOTS_PER_TEAM, unique=lambda robot: robot.id)),
-        ("opponents", _array(_OPPONENT, MAX_ROBOTS_PER_TEAM, unique=lambda robot: robot.id)),
-        ("game_state", _one_of(GAME_STATES)),
-        ("keeper_id", _optional(_id)),
+_POINT = _record((("x_m", _real), ("y_m", _real)), Point)
+
+
+def _game_rule(world: WorldState) -> None:
+    problem = game_problem(world.game_state, world.game_team, world.designated_position)
+    if problem is not None:
+        raise ProtocolError(problem)  # a whole-frame rule: its own place in the error, not a path
+
+
+_WORLD = _then(
+    _record(
+        (
+            ("frame", _frame),
+            ("capture_time_s", _real),
+            ("publish_time_s", _real),
+            ("team", _one_of(TEAMS)),
+            ("field", _FIELD),
+            ("ball", _optional(_BALL)),
+            ("robots", _array(_ROBOT, MAX_ROBOTS_PER_TEAM, unique=lambda robot: robot.id)),
+            ("opponents", _array(_OPPONENT, MAX_ROBOTS_PER_TEAM, unique=lambda robot: robot.id)),
+            ("game_state", _one_of(GAME_STATES)),
+            ("keeper_id", _optional(_id)),
+            ("game_team", _optional(_one_of(GAME_TEAMS))),
+            ("designated_position", _optional(_POINT)),
+        ),
+        WorldState,
     ),
-    WorldState,
+    _game_rule,
 )
 _COMMAND = _record(
     (
@@ -399,6 +416,8 @@ def _world_wire(w: WorldState) -> dict[str, Any]:
         "opponents": [_opponent_wire(o) for o in w.opponents],
         "game_state": w.game_state,
         "keeper_id": w.keeper_id,
+        "game_team": w.game_team,
+        "designated_position": None if (p := w.designated_position) is None else {"x_m": p.x_m, "y_m": p.y_m},
     }
 
 
@@ -407,6 +426,8 @@ def _world_probe(w: WorldState) -> float:
     f, b = w.field, w.ball
     total = w.capture_time_s + w.publish_time_s + f.length_m + f.width_m + f.defense_depth_m + f.defense_width_m
     total += f.goal_width_m + f.robot_radius_m + (0.0 if b is None else b.x_m + b.y_m + b.vx_mps + b.vy_mps)
+    if (p := w.designated_position) is not None:
+        total += p.x_m + p.y_m
     for r in w.robots:
         total += r.x_m + r.y_m + r.theta_rad + r.vx_mps + r.vy_mps + r.yaw_rate_radps
     for o in w.opponents:

@@ -35,6 +35,8 @@ from team_planner.coordination import (
 )
 from tests import coordination_reference as reference
 
+PLAIN_STATES = ("RUNNING", "STOP", "HALT")  # the game states of no team, that the reference knows
+
 
 def plain(result):
     """A result as plain data, comparable across the two modules' classes: slots as (name, target)."""
@@ -147,7 +149,7 @@ def scaled(ball: complex, field: protocol.Field) -> complex:
     ball=ball_strategy,
     field=st.sampled_from(FIELDS),
     n_field=st.integers(0, len(FIELD_SLOTS)),
-    game_state=st.sampled_from(protocol.GAME_STATES),
+    game_state=st.sampled_from(PLAIN_STATES),
 )
 def test_formation_is_legal_for_any_ball(ball, field, n_field, game_state):
     b = scaled(ball, field)
@@ -176,7 +178,7 @@ def special_balls(field: protocol.Field) -> list[complex]:
 
 
 @pytest.mark.parametrize("field", FIELDS, ids=["A", "B"])
-@pytest.mark.parametrize("game_state", protocol.GAME_STATES)
+@pytest.mark.parametrize("game_state", PLAIN_STATES)
 def test_formation_is_legal_at_corners_and_defense_areas(field, game_state):
     for ball in special_balls(field):
         for n_field in (1, 4, 10, len(FIELD_SLOTS)):
@@ -338,7 +340,7 @@ def test_every_slot_is_filled_exactly_once(n_alive, keeper_alive, rng):
     seed=st.integers(0, 2**32 - 1),
     order=st.permutations(range(11)),
     dead=st.sets(st.integers(0, 10), max_size=4),
-    game_state=st.sampled_from(protocol.GAME_STATES),
+    game_state=st.sampled_from(PLAIN_STATES),
 )
 def test_input_order_never_matters(seed, order, dead, game_state):
     rng = np.random.default_rng(seed)
@@ -677,10 +679,11 @@ def kickoff_frames(game_state: str = "RUNNING", robots: int = 11) -> list[dict]:
     """``assign``'s arguments on the simulator's kickoff frame (ball on the centre spot, our robots in
     their kickoff layout), with last frame's answer as ``previous``, as an agent calls it."""
     from world_model.frames import field_of, world_state
+    from world_model.referee import Game
     from world_model.scenarios import make_sim
 
     sim = make_sim("kickoff", robots, robots, 0)
-    world = world_state(sim, 1, "blue", 0.0, game_state=game_state, field=field_of(sim), cache={})
+    world = world_state(sim, 1, "blue", 0.0, game=Game(game_state), field=field_of(sim), cache={})
     ids, where = [r.id for r in world.robots], np.array([complex(r.x_m, r.y_m) for r in world.robots])
     ball = complex(world.ball.x_m, world.ball.y_m)
     frame = dict(robot_ids=ids, positions=where, ball=ball, field=world.field, keeper_id=world.keeper_id,

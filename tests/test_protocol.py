@@ -21,8 +21,10 @@ from hypothesis import strategies as st
 from team_planner.protocol import (
     EVENT_KINDS,
     GAME_STATES,
+    GAME_TEAMS,
     MAX_PAYLOAD_BYTES,
     MAX_ROBOTS_PER_TEAM,
+    SET_PIECES,
     STATUSES,
     VERSION,
     Assignment,
@@ -31,6 +33,7 @@ from team_planner.protocol import (
     Field,
     Keys,
     Opponent,
+    Point,
     ProtocolError,
     Robot,
     RobotCommand,
@@ -66,8 +69,10 @@ def world(**changes) -> WorldState:
         ball=Ball(0.5, -0.5, 1.0, 0.0),
         robots=(robot(0), robot(3, 2.0)),
         opponents=(opponent(1), opponent(3, -2.0)),
-        game_state="RUNNING",
+        game_state="FREE_KICK",
         keeper_id=0,
+        game_team="ours",
+        designated_position=Point(1.0, -2.0),
     )
     return dataclasses.replace(base, **changes)
 
@@ -138,8 +143,28 @@ def teams_of(items):
     return st.lists(items, max_size=MAX_ROBOTS_PER_TEAM, unique_by=lambda r: r.id).map(tuple)
 
 
+def _game(state: str, team: str | None, point: Point) -> tuple:
+    """A (game_state, game_team, designated_position) that the world's game rule admits."""
+    if state in ("RUNNING", "STOP", "HALT"):
+        team = None
+    elif state in SET_PIECES and team is None:
+        team = "theirs"
+    return state, team, point if state == "BALL_PLACEMENT" else None
+
+
+games = st.builds(
+    _game, st.sampled_from(GAME_STATES), st.none() | st.sampled_from(GAME_TEAMS), st.builds(Point, reals, reals)
+)
+
+
+def _world_of(*values) -> WorldState:
+    """A WorldState of every field but the game's, then ``(game_state, game_team, designated)``."""
+    *head, keeper_id, (state, team, point) = values
+    return WorldState(*head, state, keeper_id, team, point)
+
+
 worlds = st.builds(
-    WorldState,
+    _world_of,
     frames,
     reals,
     reals,
@@ -148,8 +173,8 @@ worlds = st.builds(
     st.none() | balls,
     teams_of(robots),
     teams_of(opponents),
-    st.sampled_from(GAME_STATES),
     st.none() | ids,
+    games,
 )
 commands = st.builds(
     RobotCommand, ids, frames, reals, reals, reals, reals, reals, nonnegatives,
@@ -260,11 +285,11 @@ def test_messages_are_string_keyed_maps_with_version_and_type():
 def test_golden_bytes_pin_the_format():
     """Changing these bytes breaks every client: bump VERSION and update docs/protocol.md."""
     assert encode(EVENT).hex() == (
-        "87a17601a474797065a56576656e74a46b696e64b3636f6e746163745f726f626f745f726f626f74a56672616d6507a674696d655f73"
+        "87a17602a474797065a56576656e74a46b696e64b3636f6e746163745f726f626f745f726f626f74a56672616d6507a674696d655f73"
         "cb3fe0000000000000a9726f626f745f696473920205a664657461696cb7626c7565203220746f75636865642079656c6c6f772035"
     )
     assert encode(COMMAND).hex() == (
-        "de0010a17601a474797065a7636f6d6d616e64a8726f626f745f696403a56672616d652aa676785f6d7073cb3fe0000000000000a676"
+        "de0010a17602a474797065a7636f6d6d616e64a8726f626f745f696403a56672616d652aa676785f6d7073cb3fe0000000000000a676"
         "795f6d7073cbbfd0000000000000ab68656164696e675f726164cb3ff8000000000000b1666f72776172645f73706565645f6d7073cb"
         "3fe8000000000000ae7961775f726174655f7261647073cbc000000000000000ae636f6d707574655f74696d655f73cb3f50624dd2f1"
         "a9fca6737461747573a64445544f5552a6726561736f6eb5626c6f636b6564206279206f70706f6e656e742035a4726f6c65a86174"
@@ -434,7 +459,7 @@ def test_other_versions_are_rejected(version):
 
 
 def test_version_message_is_exact():
-    assert rejected(pack(wire(EVENT) | {"v": 7}), "version") == "unsupported protocol version 7 (this build speaks 1)"
+    assert rejected(pack(wire(EVENT) | {"v": 1}), "version") == "unsupported protocol version 1 (this build speaks 2)"
 
 
 def test_missing_version_and_type_are_rejected():
@@ -470,7 +495,7 @@ BAD_BY_TYPE = {
     dict: [[], "x", 1.0, {}],
     list: [{}, "x", 1.0, [None]],
 }
-NULLABLE = ("world.ball", "world.keeper_id")
+NULLABLE = ("world.ball", "world.keeper_id", "world.designated_position")
 
 
 def field_cases():
@@ -499,7 +524,7 @@ def test_rejection_messages_read_well():
         ("team",): (b"blue", "world.team: expected one of blue, yellow, got b'blue'"),
         ("field",): ([1.0], "world.field: expected a map, got an array"),
         ("field", "width_m"): (0.0, "world.field.width_m: expected a number > 0, got 0.0"),
-        ("game_state",): ("PLAY", "world.game_state: expected one of RUNNING, STOP, HALT, got 'PLAY'"),
+        ("game_state",): ("PLAY", f"world.game_state: expected one of {', '.join(GAME_STATES)}, got 'PLAY'"),
         ("frame",): (-1, "world.frame: expected an integer 0..2**63-1, got -1"),
     }
     for keys, (bad, expected) in cases.items():
@@ -710,7 +735,7 @@ def test_watcher_heads_read_a_few_fields_and_reject_what_is_not_that_message():
     assert (head.frame, head.publish_time_s) == (world.frame, world.publish_time_s)
     c = decode_command_head(encode(command))
     assert (c.robot_id, c.frame, c.status, c.target_x_m) == (0, command.frame, command.status, command.target_x_m)
-    with pytest.raises(ProtocolError, match="expected a version 1 world, got 'command'"):
+    with pytest.raises(ProtocolError, match="expected a version 2 world, got 'command'"):
         decode_world_head(encode(command))
     with pytest.raises(ProtocolError, match="robot_id"):
         decode_command_head(encode(world))
@@ -718,3 +743,20 @@ def test_watcher_heads_read_a_few_fields_and_reject_what_is_not_that_message():
         for decoder in (decode_world_head, decode_command_head):
             with pytest.raises(ProtocolError):
                 decoder(garbage)
+
+
+def test_game_fields_are_checked_together_and_name_what_is_missing():
+    """A set piece says whose it is; HALT, STOP and RUNNING belong to no team; a ball placement says where."""
+    for state in SET_PIECES:
+        assert decode_world(encode(world(game_state=state, game_team="theirs"))).game_team == "theirs"
+    cases = {
+        ("KICKOFF", None, None): "world.game_team: KICKOFF is a set piece, expected 'ours' or 'theirs', got None",
+        ("STOP", "ours", None): "world.game_team: STOP belongs to no team, expected None, got 'ours'",
+        ("BALL_PLACEMENT", "ours", None): "world.designated_position: BALL_PLACEMENT needs the placement position",
+    }
+    for (state, team, point), expected in cases.items():
+        payload = pack(wire(world()) | {"game_state": state, "game_team": team, "designated_position": point})
+        assert rejected(payload).startswith(expected)
+        assert verdict(reference.decode, payload)[1] == rejected(payload)
+    timeout = world(game_state="TIMEOUT", game_team=None, designated_position=None)
+    assert decode_world(encode(timeout)) == timeout  # a timeout may be named for a team or not

@@ -13,6 +13,7 @@ from team_planner import robust
 from team_planner.obstacles import Obstacles
 from team_planner.scene import STOP_BALL_DISTANCE_M, Scene, SceneCache
 from world_model.frames import world_state
+from world_model.referee import Game
 from world_model.scenarios import make_sim
 
 MARGIN_M, TRACKING_M = 0.05, 0.02
@@ -20,7 +21,7 @@ MARGIN_M, TRACKING_M = 0.05, 0.02
 
 def _world(game_state="RUNNING", robots=4, opponents=3, seed=2):
     sim = make_sim("random", robots, opponents, seed)
-    return world_state(sim, 1, "blue", 0.0, 0.3, game_state)
+    return world_state(sim, 1, "blue", 0.0, 0.3, Game(game_state))
 
 
 def test_each_robot_avoids_opponents_and_the_others_not_itself():

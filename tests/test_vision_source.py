@@ -94,7 +94,8 @@ def test_a_bad_vision_address_is_an_error_not_a_traceback(processes):
 
 def test_the_referee_sets_game_state_keeper_and_side(processes):
     """A referee message (unicast here) turns the field when blue plays on the positive half, names
-    our keeper and stops the team; a broken one is reported, the good ones still apply."""
+    our keeper and puts the other team's ball placement on the wire; a broken one is reported, the
+    good ones still apply."""
     port, ref_port = free_udp_port(), free_udp_port()
     processes.start(
         "world-model", "--source", "ssl-vision", "--vision-address", f"127.0.0.1:{port}",
@@ -107,13 +108,15 @@ def test_the_referee_sets_game_state_keeper_and_side(processes):
         time.sleep(0.5)
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
             tx.sendto(b"\x01not a referee", ("127.0.0.1", ref_port))
-            tx.sendto(referee("STOP", blue_keeper=0, blue_positive=True), ("127.0.0.1", ref_port))
+            placement = referee("BALL_PLACEMENT_YELLOW", blue_keeper=0, blue_positive=True, designated=(1000, 500))
+            tx.sendto(placement, ("127.0.0.1", ref_port))
         time.sleep(0.3)
         feed(port, 1.0)
         frames = [decode_world(s.payload.to_bytes()) for s in collect(frames_sub, 200, 10)]
         events = [decode_event(s.payload.to_bytes()) for s in collect(events_sub, 10, 1)]
     last = frames[-1]
-    assert last.game_state == "STOP" and last.keeper_id == 0
+    assert (last.game_state, last.game_team, last.keeper_id) == ("BALL_PLACEMENT", "theirs", 0)
+    assert (last.designated_position.x_m, last.designated_position.y_m) == (-1.0, -0.5), "in m, turned as the field"
     (robot,) = last.robots
     assert robot.x_m < -0.9, "blue on the positive half: the field is turned, our robot's x negated"
     assert any(e.kind == "rejected_message" and e.detail.startswith("referee:") for e in events)
@@ -172,17 +175,19 @@ def tracked_packet(frame: int, t: float, blue=(), yellow=(), ball=None) -> bytes
 
 def test_a_tracker_feed_becomes_world_frames_as_it_is(processes):
     """--source ssl-tracker: positions and velocities taken as the tracker gives them (metres), the
-    field turned for the positive half, bad packets rejected and counted."""
-    port = free_udp_port()
+    field turned for the positive half and taken from vision's geometry packets, bad packets
+    rejected and counted."""
+    port, vision_port = free_udp_port(), free_udp_port()
     world = processes.start("world-model", "--source", "ssl-tracker", "--tracker-address", f"127.0.0.1:{port}",
-                            "--referee-address", "none", "--our-color", "yellow", "--our-side", "positive",
-                            "--duration", "30", "--json")  # fmt: skip
+                            "--vision-address", f"127.0.0.1:{vision_port}", "--referee-address", "none",
+                            "--our-color", "yellow", "--our-side", "positive", "--duration", "30", "--json")  # fmt: skip
     with peer(processes.endpoint) as session:
         frames_sub = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(1024))
         wait_alive(session)
         time.sleep(0.5)
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
             tx.sendto(b"\x0a\x01", ("127.0.0.1", port))  # no uuid's bytes: rejected
+            tx.sendto(geometry(length=9000, width=6000, depth=1000, area=2000, goal=1000), ("127.0.0.1", vision_port))
             for k in range(30):
                 ours, theirs = [(4, 2.0, -1.0, 0.5, 1.0, 0.5)], [(2, 1.0, 0.0, 0.0, 0.0, 0.0)]
                 payload = tracked_packet(k, 50.0 + k / 60, blue=theirs, yellow=ours, ball=(0.5, 0.5, -1.0, 0.0))
@@ -196,6 +201,7 @@ def test_a_tracker_feed_becomes_world_frames_as_it_is(processes):
     assert (robot.vx_mps, robot.vy_mps) == (pytest.approx(-1.0), pytest.approx(-0.5))
     assert math.cos(robot.theta_rad - (0.5 - math.pi)) > 0.9999
     assert [o.id for o in last.opponents] == [2] and last.ball.x_m == pytest.approx(-0.5)
+    assert (last.field.length_m, last.field.width_m, last.field.defense_depth_m) == (9.0, 6.0, 1.0), "Division B's"
     world.terminate()
     out, _ = world.communicate(timeout=30)
     assert json.loads(out.splitlines()[-1])["rejected"] == 1

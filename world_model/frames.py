@@ -10,7 +10,8 @@ from __future__ import annotations
 import numpy as np
 
 from team_planner.offset import swept_ellipse
-from team_planner.protocol import Ball, Event, Field, Opponent, Robot, Shape, WorldState
+from team_planner.protocol import Ball, Event, Field, Opponent, Point, Robot, Shape, WorldState
+from world_model.referee import Game
 from world_model.sim import Sim, SimEvent
 
 DEFAULT_HORIZON_S = 0.3
@@ -34,7 +35,7 @@ def world_state(
     team: str,
     publish_time_s: float,
     horizon_s: float = DEFAULT_HORIZON_S,
-    game_state: str = "RUNNING",
+    game: Game = Game(),  # noqa: B008 (frozen)
     field: Field | None = None,
     cache: dict | None = None,
 ) -> WorldState:
@@ -67,9 +68,16 @@ def world_state(
         ball=_ball(sim),
         robots=robots,
         opponents=_opponents(sim, radius, horizon_s, cache),
-        game_state=game_state,
         keeper_id=int(sim.keeper_id) if sim.keeper_id in set(sim.robot_ids.tolist()) else None,
+        **_game_fields(game),
     )
+
+
+def _game_fields(game: Game) -> dict:
+    """A :class:`Game`'s fields of a world frame."""
+    at = game.designated_m
+    designated = None if at is None else Point(at.real, at.imag)
+    return {"game_state": game.state, "game_team": game.team, "designated_position": designated}
 
 
 def _ball(sim: Sim) -> Ball:
@@ -123,7 +131,7 @@ def tracked_world_state(
     field: Field,
     publish_time_s: float,
     horizon_s: float = DEFAULT_HORIZON_S,
-    game_state: str = "RUNNING",
+    game: Game = Game(),  # noqa: B008 (frozen)
     keeper_id: int | None = None,
     cache: dict | None = None,
 ) -> WorldState:
@@ -148,6 +156,6 @@ def tracked_world_state(
         ball=ball,
         robots=robots,
         opponents=opponents,
-        game_state=game_state,
         keeper_id=keeper_id if any(r.id == keeper_id for r in ours) else None,
+        **_game_fields(game),
     )

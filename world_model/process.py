@@ -17,8 +17,18 @@ import time
 from dataclasses import replace
 
 import transport
-from team_planner.protocol import GAME_STATES, Event, Field, ProtocolError, decode_command, encode
+from team_planner.protocol import (
+    GAME_STATES,
+    GAME_TEAMS,
+    Event,
+    Field,
+    ProtocolError,
+    decode_command,
+    encode,
+    game_problem,
+)
 from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, world_state
+from world_model.referee import Game, ball_in_play
 from world_model.scenarios import SCENARIOS, make_sim
 from world_model.ssl_io import SslIO
 from world_model.vision_source import parse_address, replay_log, serve_vision
@@ -44,7 +54,10 @@ def add_parser(commands) -> None:
     p.add_argument("--horizon", type=float, default=DEFAULT_HORIZON_S, help="opponent sweep horizon, s")
     p.add_argument("--latency", type=float, default=0.0, help="simulated command latency, s")
     p.add_argument("--keeper", type=int, default=0, help="our keeper's id (default 0)")
-    p.add_argument("--game-state", default="RUNNING", choices=GAME_STATES, help="referee state to publish")
+    p.add_argument("--game-state", default="RUNNING", choices=GAME_STATES,
+                   help="the game state to publish (until a referee message says otherwise)")  # fmt: skip
+    p.add_argument("--game-team", choices=GAME_TEAMS, help="--game-state: whose set piece it is")
+    p.add_argument("--designated", metavar="X,Y", help="--game-state BALL_PLACEMENT: where the ball goes, m")
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
     p.add_argument("--wait-agents", type=int, default=0, help="start once this many agents are live (default 0)")
     p.add_argument("--wait-recorder", action="store_true", help="and a recorder (so it records the first frame)")
@@ -71,7 +84,29 @@ def add_parser(commands) -> None:
     p.set_defaults(run=run)
 
 
+def game_of(args) -> Game:
+    """The game state of ``--game-state``, ``--game-team`` and ``--designated``; ValueError if they clash."""
+    designated = None
+    if args.designated is not None:
+        try:
+            x, y = (float(v) for v in args.designated.split(","))
+        except ValueError:
+            raise ValueError(f"--designated: expected X,Y in metres, got {args.designated!r}") from None
+        if not (math.isfinite(x) and math.isfinite(y)):
+            raise ValueError(f"--designated: expected finite X,Y, got {args.designated!r}")
+        designated = complex(x, y)
+    if (problem := game_problem(args.game_state, args.game_team, designated)) is not None:
+        raise ValueError(problem.replace("world.game_team", "--game-team").replace("world.designated_position",
+                                                                                    "--designated"))  # fmt: skip
+    return Game(args.game_state, args.game_team, designated)
+
+
 def run(args) -> int:
+    try:
+        args.game = game_of(args)
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     if args.source != "sim":
         return _run_vision(args)
     if not 0 < args.rate <= MAX_RATE_HZ or not math.isfinite(args.speed) or args.speed <= 0:
@@ -170,7 +205,7 @@ def _serve(session, sim, keys, args) -> dict:
     _wait_for_team(session, keys, args, stop, log)
     start = time.monotonic()
     clock = transport.Ticker(dt / args.speed)
-    frame = 0
+    frame, game = 0, args.game
     while not stop.is_set() and (args.duration <= 0 or sim.time_s < args.duration - 1e-9):
         if ssl_io is not None and ssl_io.control is not None:
             ssl_io.take_commands(sim, log, stats)
@@ -182,7 +217,8 @@ def _serve(session, sim, keys, args) -> dict:
         if ssl_io is not None and ssl_io.vision is not None:
             ssl_io.send_frame(sim, frame)
         else:
-            state = world_state(sim, frame, keys.team, 0.0, args.horizon, args.game_state, field, shapes)
+            game = ball_in_play(game, complex(sim.ball_position_m))
+            state = world_state(sim, frame, keys.team, 0.0, args.horizon, game, field, shapes)
             world_pub.put(encode(replace(state, publish_time_s=time.time())))  # stamped as late as it can be
         for event in events:
             events_pub.put(encode(event_of(event, frame)))

@@ -24,7 +24,7 @@ import transport
 from team_planner.protocol import Event, Field, encode
 from world_model import ssl, ssl_log
 from world_model.frames import tracked_world_state
-from world_model.referee import RefereeError, decode_referee
+from world_model.referee import RefereeError, ball_in_play, decode_referee, next_game
 from world_model.tracked import TrackerError, decode_tracked
 from world_model.tracker import Tracker
 from world_model.vision import Cameras, VisionError, decode_packet, detections_of, mirrored
@@ -68,7 +68,8 @@ class VisionWorld:
         self.world_pub = transport.publisher(session, keys.world)
         self.events_pub = transport.publisher(session, keys.events)
         self.log = transport.RateLimitedLog(sys.stderr)
-        self.play = {"game_state": args.game_state, "keeper": args.keeper, "side": args.our_side}  # until a referee
+        self.game, self.keeper, self.side = args.game, args.keeper, args.our_side  # until a referee says otherwise
+        self.ball_m: complex | None = None  # the last published ball
         self.cameras, self.tracker, self.shapes = Cameras(), Tracker(), {}
         self.stats = {"packets": 0, "frames": 0, "rejected": 0, "dropped_detections": 0, "geometry": 0, "referee": 0,
                       "cameras_silent": 0}  # fmt: skip
@@ -91,7 +92,7 @@ class VisionWorld:
             self.field, self.stats["geometry"] = packet.field, self.stats["geometry"] + 1
         if packet.frame is None:
             return
-        seen = mirrored(packet.frame) if self.play["side"] == "positive" else packet.frame
+        seen = mirrored(packet.frame) if self.side == "positive" else packet.frame
         if not self.cameras.add(seen):
             return
         self._note_silent(seen.t_capture_s)
@@ -121,7 +122,7 @@ class VisionWorld:
         """One tracker datagram (``--source ssl-tracker``): its estimate published as it is."""
         self.stats["packets"] += 1
         try:
-            tracked, _, problems = decode_tracked(payload, mirror=self.play["side"] == "positive")
+            tracked, _, problems = decode_tracked(payload, mirror=self.side == "positive")
         except TrackerError as exc:
             self.reject(f"ssl-tracker: {exc}")
             return
@@ -137,8 +138,10 @@ class VisionWorld:
         self.frame += 1
         self.last_published_s = tracked.t_s
         a = self.args
+        self.ball_m = None if tracked.ball is None else tracked.ball.z
+        self.game = ball_in_play(self.game, self.ball_m)
         state = tracked_world_state(tracked, self.frame, self.team, a.our_color, self.field, 0.0, a.horizon,
-                                    self.play["game_state"], self.play["keeper"], self.shapes)  # fmt: skip
+                                    self.game, self.keeper, self.shapes)  # fmt: skip
         self.world_pub.put(encode(replace(state, publish_time_s=time.time())))
         self.stats["frames"] = self.frame
 
@@ -150,9 +153,9 @@ class VisionWorld:
             self.reject(f"referee: {exc}")
             return
         self.stats["referee"] += 1
-        self.play["game_state"], self.play["keeper"] = state.game_state, state.keeper_id
+        self.game, self.keeper = next_game(self.game, state, self.ball_m), state.keeper_id
         if state.our_side is not None:
-            self.play["side"] = state.our_side
+            self.side = state.our_side
 
     def reject(self, why: str) -> None:
         """Count, log (rate-limited) and publish a ``rejected_message`` event: never fatal."""
@@ -166,8 +169,13 @@ def serve_vision(session, keys, args, field: Field) -> dict:
     stop = transport.stop_event()
     token = transport.token(session, keys.alive("world-model", "ssl-vision"))
     world = VisionWorld(session, keys, args, field)
-    if args.source == "ssl-tracker":
+    if args.source == "ssl-tracker":  # the objects from the tracker, the field from vision's geometry
         sockets = {open_socket(parse_address(args.tracker_address), args.interface): world.tracked}
+        try:
+            sockets[open_socket(parse_address(args.vision_address), args.interface)] = world.geometry
+        except OSError as exc:  # no vision on this network: the field stays what it is
+            print(f"warning: no geometry from {args.vision_address} ({exc}); the field stays Division A",
+                  file=sys.stderr)  # fmt: skip
     else:
         sockets = {open_socket(parse_address(args.vision_address), args.interface): world.vision}
     if args.referee_address != "none":

@@ -8,6 +8,8 @@ import sys
 from agents.core import MODES
 from team.processes import run_team
 from team.watch import short_of_cpu, summary_line
+from team_planner.protocol import GAME_STATES, GAME_TEAMS
+from world_model.process import game_of
 
 
 def add_parser(commands) -> None:
@@ -24,6 +26,10 @@ def add_parser(commands) -> None:
     p.add_argument("--referee-address", default="none", help="the game controller's HOST:PORT (default none)")
     p.add_argument("--bridge", choices=("sim-protocol", "grsim"), help="--source ssl-vision: send the commands so")
     p.add_argument("--bridge-address", help="--bridge: the simulator's or base station's HOST:PORT")
+    p.add_argument("--game-state", default="RUNNING", choices=GAME_STATES,
+                   help="the game state the world model publishes until a referee says otherwise")  # fmt: skip
+    p.add_argument("--game-team", choices=GAME_TEAMS, help="--game-state: whose set piece it is")
+    p.add_argument("--designated", metavar="X,Y", help="--game-state BALL_PLACEMENT: where the ball goes, m")
     p.set_defaults(run=run)
 
 
@@ -50,6 +56,11 @@ def run(args) -> int:
         return 2
     if args.source == "ssl-vision" and args.via == "ssl":
         print("error: --via ssl runs the built-in simulator; --source ssl-vision replaces it", file=sys.stderr)
+        return 2
+    try:
+        game_of(args)  # the world model would refuse them: say so before anything starts
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
         return 2
     if bool(args.bridge) != bool(args.bridge_address) or (args.bridge and args.source != "ssl-vision"):
         print("error: --bridge and --bridge-address go together, with --source ssl-vision", file=sys.stderr)

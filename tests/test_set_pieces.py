@@ -1,0 +1,168 @@
+"""Set pieces (protocol version 2's game states): what the formation, the scene and the agents make of
+them, from the targets' rules (property tests over the ball) to the team playing them in the simulator."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+from hypothesis import given
+from hypothesis import strategies as st
+
+from team.local import run_team
+from team_planner import coordination, protocol
+from team_planner.coordination import (
+    ATTACKER_STANDOFF_M,
+    FIELD_MARGIN_M,
+    MIN_SPACING_M,
+    STOP_DISTANCE_M,
+    assign,
+    formation,
+    keeper_slot,
+)
+from team_planner.scene import _frame_rows
+
+DIV_A = protocol.Field.division_a()
+R = DIV_A.robot_radius_m
+TOL_M = 1e-6
+STOP_CLEAR_M = STOP_DISTANCE_M + R
+balls = st.builds(complex, st.floats(-5.8, 5.8), st.floats(-4.3, 4.3))
+
+
+def targets_of(ball, n, state, team, designated=None):
+    keeper = keeper_slot(ball, DIV_A, state, team, designated)
+    return keeper, formation(ball, n, DIV_A, state, team, designated)
+
+
+def assert_spaced_and_in_field(keeper, slots):
+    points = [keeper.target] + [s.target for s in slots]
+    for a, b in itertools.combinations(points, 2):
+        assert abs(a - b) >= MIN_SPACING_M - TOL_M, (a, b)
+    for z in points:
+        assert abs(z.real) <= DIV_A.length_m / 2 - FIELD_MARGIN_M + TOL_M, z
+        assert abs(z.imag) <= DIV_A.width_m / 2 - FIELD_MARGIN_M + TOL_M, z
+
+
+@given(
+    n=st.integers(1, 10),
+    team=st.sampled_from(protocol.GAME_TEAMS),
+    state=st.sampled_from(["PREPARE_KICKOFF", "KICKOFF"]),
+)
+def test_kickoff_targets_are_in_our_half_and_out_of_the_centre_circle(n, team, state):
+    keeper, slots = targets_of(0j, n, state, team)
+    assert_spaced_and_in_field(keeper, slots)
+    kicker = slots[0] if team == "ours" else None
+    for s in slots:
+        assert s.target.real <= -R + TOL_M, s  # the whole robot in our half
+        if s is not kicker:
+            assert abs(s.target) >= STOP_CLEAR_M - TOL_M, s
+    if kicker is not None:
+        assert abs(kicker.target - (-ATTACKER_STANDOFF_M + 0j)) < 1e-9, "our kicker behind the ball, facing their goal"
+
+
+@given(ball=balls, n=st.integers(1, 10), team=st.sampled_from(protocol.GAME_TEAMS))
+def test_penalty_targets_keep_a_metre_behind_the_ball(ball, n, team):
+    keeper, slots = targets_of(ball, n, "PENALTY", team)
+    assert_spaced_and_in_field(keeper, slots)
+    behind = coordination.PENALTY_BEHIND_M + R
+    room = ball.real + behind <= DIV_A.length_m / 2 - FIELD_MARGIN_M if team == "theirs" else (
+        ball.real - behind >= -DIV_A.length_m / 2 + FIELD_MARGIN_M)  # fmt: skip
+    for k, s in enumerate(slots):
+        if team == "ours" and k == 0:
+            clear = abs(ball.imag) < 4.0 and abs(ball.real) < 5.5 and not in_grown_areas(ball, 0.5)
+            assert abs(abs(s.target - ball) - ATTACKER_STANDOFF_M) < 1e-9 or not clear, s
+        elif room:  # (a ball less than a metre from a goal line leaves no such place on the field)
+            assert (
+                (s.target.real >= ball.real + behind) if team == "theirs" else (s.target.real <= ball.real - behind)
+            ), s
+
+
+def in_grown_areas(z: complex, grow_m: float) -> bool:
+    front = DIV_A.length_m / 2 - DIV_A.defense_depth_m - grow_m
+    return abs(z.real) > front and abs(z.imag) < DIV_A.defense_width_m / 2 + grow_m
+
+
+def distance_to_segment(z: complex, a: complex, b: complex) -> float:
+    t = 0.0 if abs(b - a) < 1e-9 else min(1.0, max(0.0, ((z - a) * (b - a).conjugate()).real / abs(b - a) ** 2))
+    return abs(z - (a + t * (b - a)))
+
+
+@given(ball=balls, to=balls, n=st.integers(1, 10))
+def test_their_ball_placement_keeps_the_line_clear(ball, to, n):
+    keeper, slots = targets_of(ball, n, "BALL_PLACEMENT", "theirs", to)
+    assert_spaced_and_in_field(keeper, slots)
+    for s in slots:
+        assert distance_to_segment(s.target, ball, to) >= STOP_CLEAR_M - TOL_M, (s, ball, to)
+
+
+@given(ball=balls, n=st.integers(1, 10))
+def test_free_kicks_their_ball_is_kept_off_ours_is_played(ball, n):
+    _keeper, slots = targets_of(ball, n, "FREE_KICK", "theirs")
+    assert all(abs(s.target - ball) >= STOP_CLEAR_M - TOL_M for s in slots)
+    assert formation(ball, n, DIV_A, "FREE_KICK", "ours") == formation(ball, n, DIV_A), "ours: as running"
+
+
+def test_an_inconsistent_game_is_a_value_error():
+    for state, team, designated, words in [
+        ("KICKOFF", None, None, "set piece"), ("STOP", "ours", None, "belongs to no team"),
+        ("BALL_PLACEMENT", "theirs", None, "placement position"), ("PLAY", None, None, "game_state must be"),
+    ]:  # fmt: skip
+        try:
+            formation(0j, 3, DIV_A, state, team, designated)
+        except ValueError as exc:
+            assert words in str(exc)
+        else:
+            raise AssertionError(f"{state} {team} accepted")
+
+
+def test_assign_plays_the_set_piece_too():
+    rng = np.random.default_rng(5)
+    where = rng.uniform(-5, 5, 6) + 1j * rng.uniform(-4, 4, 6)
+    a = assign(list(range(6)), where, 0j, DIV_A, 0, game_state="KICKOFF", game_team="theirs")
+    assert all(s.target.real <= -R + TOL_M for s in a.slots)
+    assert sorted(s.name for s in a.slots) == sorted(["keeper", *coordination.FIELD_SLOTS[:5]])
+
+
+def world(state, team=None, designated=None) -> protocol.WorldState:
+    from world_model.frames import world_state
+    from world_model.referee import Game
+    from world_model.scenarios import make_sim
+
+    return world_state(make_sim("kickoff", 3, 2, 0), 1, "blue", 0.0, game=Game(state, team, designated))
+
+
+def test_the_scene_keeps_off_the_ball_when_we_must_and_off_their_placement_line():
+    plain = len(_frame_rows(world("RUNNING"))[0])
+    assert len(_frame_rows(world("STOP"))[0]) == plain + 1
+    assert len(_frame_rows(world("KICKOFF", "theirs"))[0]) == plain + 1, "the centre circle"
+    assert len(_frame_rows(world("KICKOFF", "ours"))[0]) == plain, "our kicker must reach the ball"
+    rows = _frame_rows(world("BALL_PLACEMENT", "theirs", 2 + 1j))[0]
+    assert len(rows) == plain + 3
+    band = rows[-1]  # the ellipse over the line holds every point within 0.5 m of it
+    a, b = band[2], band[3]
+    ball = complex(*rows[-3][:2])
+    for t in np.linspace(0, 1, 11):
+        for side in (-1, 1):
+            z = ball + t * (2 + 1j - ball) + side * 0.5j * (2 + 1j - ball) / abs(2 + 1j - ball)
+            local = (z - complex(band[0], band[1])) * np.exp(-1j * band[4])
+            inside = (local.real / a) ** 2 + (local.imag / b) ** 2 <= 1 + 1e-9
+            near_end = min(abs(z - ball), abs(z - (2 + 1j))) <= 0.5 + 1e-9
+            assert inside or near_end, z
+
+
+def test_the_team_plays_their_kickoff_and_their_ball_placement_by_the_rules():
+    """The simulator's kickoff layout, then 5 s: our robots in our half, out of the circle; and with
+    their ball placement from the centre spot to (2, 1), all off the line."""
+    _, log = run_team(robots=6, opponents=0, seed=1, seconds=5.0, game_state="PREPARE_KICKOFF", game_team="theirs")
+    final = log[-1][0]
+    for r in final.robots:
+        assert r.x_m <= 0.0 and math.hypot(r.x_m, r.y_m) >= 0.5 + R - 0.05, r
+    _sim, log = run_team(robots=6, opponents=0, seed=1, seconds=6.0, game_state="BALL_PLACEMENT", game_team="theirs",
+                        designated_m=2 + 1j)  # fmt: skip
+    final = log[-1][0]
+    ball = complex(final.ball.x_m, final.ball.y_m)
+    for r in final.robots:
+        assert distance_to_segment(complex(r.x_m, r.y_m), ball, 2 + 1j) >= 0.5 + R - 0.05, r
+    speeds = [math.hypot(r.vx_mps, r.vy_mps) for _, (w, _) in zip(range(10**6), log, strict=False) for r in w.robots]
+    assert max(speeds) <= 1.5 + 0.1, "the STOP speed in a ball placement"
