@@ -760,3 +760,16 @@ def test_game_fields_are_checked_together_and_name_what_is_missing():
         assert verdict(reference.decode, payload)[1] == rejected(payload)
     timeout = world(game_state="TIMEOUT", game_team=None, designated_position=None)
     assert decode_world(encode(timeout)) == timeout  # a timeout may be named for a team or not
+
+
+def test_the_documented_world_frame_decodes():
+    """docs/protocol.md's example is a valid message of this version (a client author starts there)."""
+    import ast
+    from pathlib import Path
+
+    text = (Path(__file__).parent.parent / "docs" / "protocol.md").read_text()
+    block = text.split("```python\n", 1)[1].split("```", 1)[0]
+    example = ast.literal_eval(block[block.index("{") :])
+    world_state = decode_world(pack(example))
+    assert f"{len(encode(world_state))} bytes of msgpack" in text
+    assert world_state.game_state == "BALL_PLACEMENT" and world_state.designated_position == Point(1.0, -2.0)

@@ -166,3 +166,17 @@ def test_the_team_plays_their_kickoff_and_their_ball_placement_by_the_rules():
         assert distance_to_segment(complex(r.x_m, r.y_m), ball, 2 + 1j) >= 0.5 + R - 0.05, r
     speeds = [math.hypot(r.vx_mps, r.vy_mps) for _, (w, _) in zip(range(10**6), log, strict=False) for r in w.robots]
     assert max(speeds) <= 1.5 + 0.1, "the STOP speed in a ball placement"
+
+
+def test_the_game_options_are_checked_before_anything_starts():
+    import subprocess
+    import sys
+
+    for argv, words in [
+        (["sim", "--game-state", "STOP", "--game-team", "ours"], "--game-team: STOP belongs to no team"),
+        (["world-model", "--game-state", "KICKOFF"], "--game-team: KICKOFF is a set piece"),
+        (["world-model", "--game-state", "BALL_PLACEMENT", "--game-team", "theirs"], "--designated: BALL_PLACEMENT"),
+        (["world-model", "--designated", "1,nan"], "--designated: expected finite X,Y"),
+    ]:
+        run = subprocess.run([sys.executable, "-m", "team_planner", *argv], capture_output=True, text=True, timeout=60)
+        assert run.returncode == 2 and words in run.stderr, (argv, run.stderr)
