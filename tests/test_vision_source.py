@@ -180,7 +180,8 @@ def test_a_tracker_feed_becomes_world_frames_as_it_is(processes):
     port, vision_port = free_udp_port(), free_udp_port()
     world = processes.start("world-model", "--source", "ssl-tracker", "--tracker-address", f"127.0.0.1:{port}",
                             "--vision-address", f"127.0.0.1:{vision_port}", "--referee-address", "none",
-                            "--our-color", "yellow", "--our-side", "positive", "--duration", "30", "--json")  # fmt: skip
+                            "--our-color", "yellow", "--our-side", "positive", "--duration", "30",
+                            "--json")  # fmt: skip
     with peer(processes.endpoint) as session:
         frames_sub = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(1024))
         wait_alive(session)
