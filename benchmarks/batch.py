@@ -9,21 +9,30 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from benchmarks.measure import machine_line
-from team_planner.generate import random_scenario
+from team_planner.generate import bang_bang_s, random_moving_scenario, random_scenario
 from team_planner.grid import free_cells, grid_path
 from team_planner.robust import reachable_target
 from team_planner.scenario import MODES, parse_scenario, run, summarize
 
 
-def scenario_dict(seed: int, index: int) -> dict:
+def scenario_dict(seed: int, index: int, moving: bool = False) -> dict:
     """Scenario ``index`` of batch ``seed``: reproducible on its own, in any order."""
-    return random_scenario(np.random.default_rng([seed, index]), f"random-{seed}-{index}")
+    rng = np.random.default_rng([seed, index])
+    return (
+        random_moving_scenario(rng, f"moving-{seed}-{index}")
+        if moving
+        else random_scenario(rng, f"random-{seed}-{index}")
+    )
 
 
-def evaluate(seed: int, index: int, modes=MODES) -> dict:
-    """Run one scenario in each mode; the metrics, compute time and whether it is reachable."""
-    scenario = parse_scenario(scenario_dict(seed, index))
-    out = {"index": index, "reachable": reachable(scenario)}
+def evaluate(seed: int, index: int, modes=MODES, moving: bool = False) -> dict:
+    """Run one scenario in each mode; the metrics, compute time, whether it is reachable (among the
+    obstacles at t = 0) and its bang-bang time, the bound no arrival beats."""
+    scenario = parse_scenario(scenario_dict(seed, index, moving))
+    params = scenario.robust_params()
+    bound = bang_bang_s(abs(scenario.targets[-1] - scenario.start_z), params.flow.V_mps, params.max_accel_mps2,
+                        params.max_decel_mps2)  # fmt: skip
+    out = {"index": index, "name": scenario.name, "reachable": reachable(scenario), "bang_bang_s": bound}
     for mode in modes:
         started = time.perf_counter()
         traj = run(scenario, mode=mode)
@@ -49,12 +58,12 @@ def reachable(scenario) -> bool:
     return grid_path(complex(scenario.start_z), goal, is_free, extent, 0.1) is not None
 
 
-def run_batch(seed: int, count: int, jobs: int, modes=MODES) -> list[dict]:
+def run_batch(seed: int, count: int, jobs: int, modes=MODES, moving: bool = False) -> list[dict]:
     """Evaluate scenarios ``0 .. count-1`` of batch ``seed`` on ``jobs`` processes, in order."""
     if jobs <= 1:
-        return [evaluate(seed, i, modes) for i in range(count)]
+        return [evaluate(seed, i, modes, moving) for i in range(count)]
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        return list(pool.map(evaluate, [seed] * count, range(count), [modes] * count, chunksize=8))
+        return list(pool.map(evaluate, [seed] * count, range(count), [modes] * count, [moving] * count, chunksize=8))
 
 
 def summary(results: list[dict], mode: str) -> dict:
@@ -66,6 +75,8 @@ def summary(results: list[dict], mode: str) -> dict:
     # a robot that starts in contact (pushed) is clear by a hair just after it gets out
     clearances = [m["physical_clearance_m"] for m in rows if m["physical_clearance_m"] is not None
                   and not m["started_in_contact"]]  # fmt: skip
+    over_bound = [r[mode]["time_to_goal_s"] / r["bang_bang_s"] for r in results
+                  if r[mode]["reached"] and r["bang_bang_s"] > 0.2]  # fmt: skip
     return {
         "mode": mode,
         "scenarios": len(rows),
@@ -79,6 +90,11 @@ def summary(results: list[dict], mode: str) -> dict:
         "path_ratio_p95": float(np.percentile(ratio, 95)) if ratio else None,
         "min_physical_clearance_m": float(min(clearances)) if clearances else None,
         "time_to_goal_median_s": float(np.median([m["time_to_goal_s"] for m in reached])) if reached else None,
+        "over_bang_bang_median": float(np.median(over_bound)) if over_bound else None,
+        "over_bang_bang_p90": float(np.percentile(over_bound, 90)) if over_bound else None,
+        "with_contact": sum(m["contacts"] > 0 for m in rows),
+        "with_contact_at_fault": sum(m["contacts_at_fault"] > 0 for m in rows),
+        "with_contact_by_faster": sum(m["contacts_with_faster"] > 0 for m in rows),
         "compute_us_per_step_median": float(np.median([m["compute_us_per_step"] for m in rows])),
     }
 
@@ -95,30 +111,48 @@ COLUMNS = [
     ("path_ratio_p95", "path/straight p95", "{:.3f}"),
     ("min_physical_clearance_m", "min clearance m (starts in contact excluded)", "{:.4f}"),
     ("time_to_goal_median_s", "time to goal median s", "{:.2f}"),
+    ("over_bang_bang_median", "time / bang-bang median", "{:.3f}"),
+    ("over_bang_bang_p90", "time / bang-bang p90", "{:.3f}"),
     ("compute_us_per_step_median", "us/step median", "{:.0f}"),
 ]
 
 
-def format_table(summaries: list[dict]) -> str:
+MOVING_COLUMNS = [
+    ("mode", "mode", "{}"),
+    ("reached_pct", "reached % of reachable", "{:.2f}"),
+    ("with_contact", "runs with a contact", "{}"),
+    ("with_contact_at_fault", "of which we drove into it (> 0.2 m/s)", "{}"),
+    ("with_contact_by_faster", "of which by an opponent faster than us", "{}"),
+    ("left_field", "left the field", "{}"),
+    ("in_defense_area", "entered a defense area", "{}"),
+    ("over_bang_bang_median", "time / bang-bang median", "{:.3f}"),
+    ("over_bang_bang_p90", "time / bang-bang p90", "{:.3f}"),
+    ("compute_us_per_step_median", "us/step median", "{:.0f}"),
+]
+
+
+def format_table(summaries: list[dict], columns=COLUMNS) -> str:
     """A Markdown table, one row per mode."""
-    head = "| " + " | ".join(title for _, title, _ in COLUMNS) + " |"
-    rule = "| " + " | ".join("---" for _ in COLUMNS) + " |"
+    head = "| " + " | ".join(title for _, title, _ in columns) + " |"
+    rule = "| " + " | ".join("---" for _ in columns) + " |"
     body = [
-        "| " + " | ".join("-" if s[k] is None else fmt.format(s[k]) for k, _, fmt in COLUMNS) + " |" for s in summaries
+        "| " + " | ".join("-" if s[k] is None else fmt.format(s[k]) for k, _, fmt in columns) + " |" for s in summaries
     ]
     return "\n".join([head, rule, *body])
 
 
 def main(args) -> int:
     started = time.perf_counter()
-    results = run_batch(args.seed, args.count, args.jobs)
+    moving = getattr(args, "moving", False)
+    results = run_batch(args.seed, args.count, args.jobs, moving=moving)
     summaries = [summary(results, mode) for mode in MODES]
     print(machine_line())
-    print(f"{args.count} random Division A scenarios, seed {args.seed}, {time.perf_counter() - started:.0f} s")
-    print(format_table(summaries))
+    what = "moving-opponent" if moving else "random"
+    print(f"{args.count} {what} Division A scenarios, seed {args.seed}, {time.perf_counter() - started:.0f} s")
+    print(format_table(summaries, MOVING_COLUMNS if moving else COLUMNS))
     failed = [r["index"] for r in results if r["reachable"] and not r["robust"]["reached"]]
-    unsafe = [r["index"] for r in results if r["robust"]["collisions"] or r["robust"]["field_violations"]
-              or r["robust"]["defense_violations"]]  # fmt: skip
+    unsafe = [r["index"] for r in results if r["robust"]["collisions"] or r["robust"]["contacts"]
+              or r["robust"]["field_violations"] or r["robust"]["defense_violations"]]  # fmt: skip
     print(f"robust: unreached reachable scenarios {failed[:20]}; unsafe {unsafe[:20]}")
     if args.json:
         print(json.dumps({"machine": machine_line(), "summaries": summaries, "robust_failed": failed,

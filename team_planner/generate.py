@@ -80,3 +80,57 @@ def _free_point(rng, obstacles: Obstacles, division: Division) -> complex:
         if clear and not in_defense:
             return z
     return z
+
+
+MOVING_KINDS = ("crosser", "head-on", "overtaken", "mixed")
+OPPONENT_RADIUS_M = 0.09
+ESCAPE_M, ESCAPE_S = 0.4, 0.6  # an opponent starts at least this plus its speed times this from the robot
+
+
+def random_moving_scenario(rng: np.random.Generator, name: str, division: Division = DIVISION_A) -> dict:
+    """A :func:`random_scenario` with opponents (discs of an SSL robot's radius) that move at a
+    constant velocity and do not avoid us, of one of MOVING_KINDS: a crosser at 0.5-3 m/s across
+    the straight path, timed to meet the robot there (its bang-bang time); one coming head-on
+    along the path; a slow one ahead on the path (overtaken); or two or three of these. None
+    starts so close to the robot that it could not step aside in time (ESCAPE_M, ESCAPE_S).
+    """
+    data = random_scenario(rng, name, division)
+    data["obstacles"] = data["obstacles"][: int(rng.integers(0, 5))]  # some static ones too
+    start = complex(data["start"]["x"], data["start"]["y"])
+    target = complex(data["targets"][0]["x"], data["targets"][0]["y"])
+    kind = MOVING_KINDS[int(rng.integers(len(MOVING_KINDS)))]
+    kinds = [MOVING_KINDS[int(k)] for k in rng.integers(0, 3, int(rng.integers(2, 4)))] if kind == "mixed" else [kind]
+    for each in kinds:
+        for _ in range(20):  # not so close that no robot could step aside in time (a dodge takes ~0.6 s)
+            center, velocity = _mover(rng, each, start, target)
+            if abs(center - start) >= ESCAPE_M + ESCAPE_S * abs(velocity):
+                break
+        data["obstacles"].append({"center": [center.real, center.imag], "semi_axes": [OPPONENT_RADIUS_M] * 2,
+                                  "angle": 0.0, "velocity": [velocity.real, velocity.imag]})  # fmt: skip
+    data["name"] = f"{name}-{kind}"
+    return data
+
+
+def _mover(rng: np.random.Generator, kind: str, start: complex, target: complex) -> tuple[complex, complex]:
+    """Where one opponent starts and its velocity, m and m/s."""
+    path = target - start
+    along = path / max(abs(path), 1e-9)
+    speed = rng.uniform(0.5, 3.0)
+    if kind == "crosser":
+        meet = start + path * rng.uniform(0.25, 0.85)
+        heading = along * np.exp(1j * rng.choice([-1, 1]) * rng.uniform(np.pi / 3, 2 * np.pi / 3))
+        when = bang_bang_s(abs(meet - start)) + rng.uniform(-0.2, 0.2)
+        return meet - heading * speed * when, heading * speed
+    if kind == "head-on":
+        return target + along * rng.uniform(0.0, 1.0) + 1j * along * rng.uniform(-0.1, 0.1), -along * speed
+    return start + along * rng.uniform(0.6, 1.5), along * rng.uniform(0.3, 1.2)  # overtaken
+
+
+def bang_bang_s(distance_m: float, v_mps: float = 3.0, accel_mps2: float = 4.0, decel_mps2: float = 3.0) -> float:
+    """Rest-to-rest time over ``distance_m``, s: accelerate at ``accel``, cruise at ``v``, brake at
+    ``decel`` (the robust mode's defaults), on the straight line: the bound no arrival beats."""
+    ramp = v_mps**2 / 2 * (1 / accel_mps2 + 1 / decel_mps2)
+    if distance_m >= ramp:
+        return v_mps / accel_mps2 + v_mps / decel_mps2 + (distance_m - ramp) / v_mps
+    peak = np.sqrt(2 * distance_m / (1 / accel_mps2 + 1 / decel_mps2))
+    return float(peak / accel_mps2 + peak / decel_mps2)

@@ -8,10 +8,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field, fields, replace
+from typing import NamedTuple
 
 import numpy as np
 
-from team_planner import jit_paper
+from team_planner import jit, jit_paper
+from team_planner.moving import dodge, predicted
 from team_planner.obstacles import (
     DEFAULT_ROBOT_RADIUS_M,
     EMPTY,
@@ -19,10 +21,20 @@ from team_planner.obstacles import (
     defense_area,
     ellipses,
     field_boundary,
+    nearest_boundary_point,
     signed_distance,
 )
 from team_planner.planner import FlowParams, step, wrap_angle
-from team_planner.robust import RobustParams, SafetyModel, evolve, initial_state, plan_interval, safety_model
+from team_planner.robust import (
+    RobustParams,
+    SafetyModel,
+    evolve,
+    initial_state,
+    plan_interval,
+    region_model,
+    safety_model,
+    with_obstacles,
+)
 
 SCENARIO_KEYS = {
     "name",
@@ -77,7 +89,8 @@ class Scenario:
     targets: np.ndarray  # (T,) complex
     target_times_s: np.ndarray  # (T,) non-decreasing, first <= 0
     advance_on_reach: bool = False
-    obstacles: Obstacles = EMPTY  # physical shapes, before inflation
+    obstacles: Obstacles = EMPTY  # physical shapes, before inflation, at t = 0
+    velocities_mps: np.ndarray | None = None  # (M,) complex: obstacle i's centre moves by this; None: all still
     field_size_m: tuple[float, float] | None = None
     defense_areas: tuple[tuple[complex, float, float], ...] = ()  # (centre, depth, width)
     robot_radius_m: float = DEFAULT_ROBOT_RADIUS_M
@@ -95,9 +108,21 @@ class Scenario:
     def safety_model(self, margin_m: float) -> SafetyModel:
         return safety_model(self.obstacles, self.robot_radius_m, margin_m, self.field_size_m, self.defense_areas)
 
-    def planning_obstacles(self) -> Obstacles:
-        """What the planner avoids: obstacles inflated by R, boundary and defense plates."""
-        parts = [self.obstacles.inflated(self.robot_radius_m)]
+    @property
+    def moving(self) -> bool:
+        return self.velocities_mps is not None
+
+    def obstacles_at(self, t_s) -> Obstacles:
+        """The physical obstacles at time ``t_s`` (a scalar: shape (M,); an array (K,): (K, M))."""
+        if not self.moving:
+            return self.obstacles
+        t = np.asarray(t_s, dtype=float)
+        o = self.obstacles
+        return Obstacles(o.center + self.velocities_mps * t[..., None], o.a_m, o.b_m, o.angle_rad)
+
+    def planning_obstacles(self, t_s=0.0) -> Obstacles:
+        """What the paper's planner avoids at ``t_s``: obstacles inflated by R, boundary and defense plates."""
+        parts = [self.obstacles_at(t_s).inflated(self.robot_radius_m)]
         if self.field_size_m is not None:
             parts.append(field_boundary(*self.field_size_m, self.robot_radius_m))
         parts += [defense_area(c, depth, width, self.robot_radius_m) for c, depth, width in self.defense_areas]
@@ -150,6 +175,8 @@ def run(
         return _run_robust(scenario, frame_rate_hz, compiled)
     if mode != "paper":
         raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
+    if scenario.moving and obstacles is not None:
+        raise ValueError("a scenario with moving obstacles plans against them where they are: pass no obstacles")
     obstacles = scenario.planning_obstacles() if obstacles is None else obstacles
     params = scenario.params
     paper_step = jit_paper.step if compiled else step
@@ -168,6 +195,8 @@ def run(
             checkpoint = index = index + 1
             target = scenario.targets[index]
             within = abs(z - target) <= scenario.goal_tolerance_m
+        if scenario.moving:
+            obstacles = scenario.planning_obstacles(t)
         result = paper_step(z, theta, target, obstacles, params)
         rows.append((t, z, theta, result.velocity_mps[0], result.yaw_rate_radps[0], index))
         if within and index == last:
@@ -184,6 +213,11 @@ STOPPED_MPS = 0.01
 def _run_robust(scenario: Scenario, frame_rate_hz, compiled: bool = True) -> Trajectory:
     params = scenario.robust_params()
     model = scenario.safety_model(params.margin_m)
+    region = region_model(scenario.robot_radius_m, params.margin_m, scenario.field_size_m, scenario.defense_areas)
+    clearance_m, velocity, cache = scenario.robot_radius_m + params.margin_m, 0j, jit.growth_table()
+    if scenario.moving:  # where a dodge may go: off the field's limits and the still obstacles
+        o, keep = scenario.obstacles, scenario.velocities_mps == 0
+        still = with_obstacles(region, Obstacles(o.center[keep], o.a_m[keep], o.b_m[keep], o.angle_rad[keep]))
     frame_s = params.flow.step_s if frame_rate_hz is None else 1.0 / frame_rate_hz
     frames = math.ceil(scenario.max_time_s / frame_s - 1e-9)
     last = len(scenario.targets) - 1
@@ -194,9 +228,16 @@ def _run_robust(scenario: Scenario, frame_rate_hz, compiled: bool = True) -> Tra
         t = k * frame_s
         index = active_target(scenario, t, checkpoint)
         state = evolve(state, z=np.array([z]), theta_rad=np.array([theta]))  # the observed pose
-        state, command = plan_interval(state, scenario.targets[index], model, params, t + frame_s, False, compiled)
+        target = aim = complex(scenario.targets[index])
+        if scenario.moving:  # what a world model shows: where each obstacle is and how it moves
+            now, v = scenario.obstacles_at(t), scenario.velocities_mps
+            aim = dodge(z, target, now, v, clearance_m, still)
+            dodging = aim if aim != target else None
+            shapes = predicted(now, v, z, velocity, clearance_m, target, params.max_decel_mps2, dodging)
+            model = with_obstacles(region, shapes, cache)
+        state, command = plan_interval(state, aim, model, params, t + frame_s, False, compiled)
         goal = complex(command.goal[0])
-        within = abs(z - goal) <= scenario.goal_tolerance_m
+        within = abs(z - goal) <= scenario.goal_tolerance_m and aim == target  # a dodge is not the goal
         if within and scenario.advance_on_reach and index < last:
             checkpoint = index + 1
         rows.append((t, z, theta, command.velocity_mps[0], command.yaw_rate_radps[0], index, command.mode[0], goal))
@@ -204,6 +245,7 @@ def _run_robust(scenario: Scenario, frame_rate_hz, compiled: bool = True) -> Tra
             reached = True
             break
         z, theta = unicycle(z, theta, command.forward_speed_mps[0], command.yaw_rate_radps[0], frame_s)
+        velocity = complex(command.velocity_mps[0])
     t_s, zs, th, vel, yaw, idx, modes, goals = (np.array(col) for col in zip(*rows, strict=True))
     return Trajectory(t_s, zs.astype(complex), th, vel.astype(complex), yaw, idx.astype(int), reached, modes, goals)
 
@@ -246,14 +288,22 @@ class Metrics:
     final_distance_m: float
     goal_adjusted: bool
     steps: int
+    contacts: int = 0
+    contacts_at_fault: int = 0
+    contacts_with_faster: int = 0
 
     def to_dict(self) -> dict:
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
 
+AT_FAULT_MPS = 0.2  # a contact in which our robot moved towards the obstacle faster than this is ours
+
+
 def summarize(scenario: Scenario, traj: Trajectory, obstacles: Obstacles | None = None) -> Metrics:
-    """Metrics of a trajectory against the paper's inflated outlines and the physical world."""
-    obstacles = scenario.planning_obstacles() if obstacles is None else obstacles
+    """Metrics of a trajectory against the paper's inflated outlines and the physical world (the
+    obstacles where they were at each row's time, when they move)."""
+    if obstacles is None or scenario.moving:
+        obstacles = scenario.planning_obstacles(traj.t_s if scenario.moving else 0.0)
     driven = slice(0, max(len(traj.z) - 1, 0))  # rows whose command was executed
     clearance = signed_distance(traj.z[:, None], obstacles) if len(obstacles) else None
     violations = 0
@@ -262,13 +312,16 @@ def summarize(scenario: Scenario, traj: Trajectory, obstacles: Obstacles | None 
         crossed = np.zeros_like(inside)
         crossed[1:] = plate_crossings(traj.z, obstacles).any(axis=1)
         violations = int((inside | crossed).sum())
-    gap, collisions, started_in_contact = None, 0, False
+    gap, collisions, started_in_contact, contacts = None, 0, False, _Contacts()
     if len(scenario.obstacles):
-        gaps = signed_distance(traj.z[:, None], scenario.obstacles, iterations=10).min(axis=1) - scenario.robot_radius_m
+        physical = scenario.obstacles_at(traj.t_s)
+        gaps_each = signed_distance(traj.z[:, None], physical, iterations=10) - scenario.robot_radius_m  # (K, M)
+        gaps = gaps_each.min(axis=1)
         contact = gaps < -1e-9
         started_in_contact = bool(contact[0])
         collisions = _new_rows(contact)
         gap = float(gaps[_first_clear(contact) :].min(initial=np.inf)) if not contact.all() else float(gaps.min())
+        contacts = _contact_onsets(scenario, traj, physical, gaps_each < -1e-9)
     first_turn = wrap_angle(traj.theta_rad[1] - traj.theta_rad[0]) if len(traj.z) > 1 else 0.0
     goals = scenario.targets[traj.target_index] if traj.goal is None else traj.goal
     return Metrics(
@@ -289,7 +342,43 @@ def summarize(scenario: Scenario, traj: Trajectory, obstacles: Obstacles | None 
         final_distance_m=float(abs(traj.z[-1] - goals[-1])),
         goal_adjusted=bool(np.any(np.abs(goals - scenario.targets[traj.target_index]) > 1e-9)),
         steps=len(traj.z) - 1,
+        contacts=contacts.count,
+        contacts_at_fault=contacts.at_fault,
+        contacts_with_faster=contacts.with_faster,
     )
+
+
+class _Contacts(NamedTuple):
+    count: int = 0  # contact onsets (a robot touching obstacle j after being clear of it)
+    at_fault: int = 0  # of which our robot moved towards the obstacle faster than AT_FAULT_MPS
+    with_faster: int = 0  # of which with an obstacle moving faster than our cruise speed
+
+
+def _contact_onsets(scenario: Scenario, traj: Trajectory, physical: Obstacles, touching) -> _Contacts:
+    """Count the contact onsets of ``touching`` (K, M) and judge each by our robot's motion into it:
+    its displacement over the row before (or its command, at the first row) towards the obstacle's
+    nearest point."""
+    onset = touching.copy()
+    onset[1:] &= ~touching[:-1]
+    if touching[0].any():  # a pushed start is no contact of ours until the robot got clear of it
+        onset[0] = False
+    rows, columns = np.nonzero(onset)
+    if not rows.size:
+        return _Contacts()
+    dt = np.diff(traj.t_s, prepend=traj.t_s[0])
+    moved = np.where(rows > 0, (traj.z[rows] - traj.z[np.maximum(rows - 1, 0)]) / np.maximum(dt[rows], 1e-9),
+                     traj.velocity_mps[rows])  # fmt: skip
+    if physical.center.ndim == 2:  # moving: each onset against the obstacles of its own row
+        physical = Obstacles(*(getattr(physical, name)[rows] for name in ("center", "a_m", "b_m", "angle_rad")))
+    nearest = nearest_boundary_point(traj.z[rows, None], physical)[np.arange(rows.size), columns]
+    towards = nearest - traj.z[rows]
+    unit = np.where(np.abs(towards) > 1e-12, towards / np.maximum(np.abs(towards), 1e-12), 0)
+    speed_towards = (moved * unit.conjugate()).real
+    cruise = scenario.params.V_mps or 0.0
+    faster = np.zeros(rows.size, dtype=bool)
+    if scenario.moving:
+        faster = np.abs(scenario.velocities_mps[columns]) > cruise
+    return _Contacts(int(rows.size), int((speed_towards > AT_FAULT_MPS).sum()), int(faster.sum()))
 
 
 def _first_clear(bad) -> int:
@@ -328,13 +417,14 @@ def plate_crossings(z, obstacles: Obstacles):
     """Whether each step ``z[k] -> z[k+1]`` crosses each zero-thickness plate, (K-1, M) bool."""
     p = obstacles.to_local(z[:, None])
     p0, p1 = p[:-1], p[1:]
-    is_plate = (obstacles.b_m == 0) & np.ones(p0.shape, dtype=bool)
+    a_m, b_m = np.atleast_2d(obstacles.a_m)[-1], np.atleast_2d(obstacles.b_m)[-1]  # shapes do not change in time
+    is_plate = (b_m == 0) & np.ones(p0.shape, dtype=bool)
     dy = p1.imag - p0.imag
     with np.errstate(divide="ignore", invalid="ignore"):
         s = -p0.imag / dy  # where the step meets the plate's line
         x = p0.real + s * (p1.real - p0.real)
     opposite = (p0.imag * p1.imag < 0) | ((p1.imag == 0) & (p0.imag != 0))
-    return is_plate & opposite & (np.abs(x) <= obstacles.a_m)
+    return is_plate & opposite & (np.abs(x) <= a_m)
 
 
 def parse_scenario(data) -> Scenario:
@@ -369,6 +459,7 @@ def _parse(data: dict, name: str) -> Scenario:
     if (np.diff(times) < 0).any():
         raise ScenarioError("targets must be listed in non-decreasing 'at' order")
     robot_radius = _number(data, "robot_radius", "scenario", default=DEFAULT_ROBOT_RADIUS_M, minimum=0.0)
+    obstacles, velocities = _parse_obstacles(data.get("obstacles", []))
     return Scenario(
         name=name,
         start_z=complex(_number(start, "x", "start"), _number(start, "y", "start")),
@@ -376,7 +467,8 @@ def _parse(data: dict, name: str) -> Scenario:
         targets=np.array(xy),
         target_times_s=times,
         advance_on_reach=_boolean(data, "advance_on_reach"),
-        obstacles=_parse_obstacles(data.get("obstacles", [])),
+        obstacles=obstacles,
+        velocities_mps=velocities,
         field_size_m=_parse_field(data.get("field")),
         defense_areas=tuple(_parse_defense(d, i) for i, d in enumerate(_list(data, "defense_areas"))),
         robot_radius_m=robot_radius,
@@ -387,26 +479,28 @@ def _parse(data: dict, name: str) -> Scenario:
     )
 
 
-def _parse_obstacles(items) -> Obstacles:
+def _parse_obstacles(items) -> tuple[Obstacles, np.ndarray | None]:
+    """The obstacles at t = 0 and their velocities, (M,) complex m/s (None when none moves)."""
     if not isinstance(items, list):
         raise ScenarioError(f"obstacles must be a list, got {type(items).__name__}")
     rows = []
     for i, item in enumerate(items):
         where = f"obstacles[{i}]"
-        if not isinstance(item, dict) or set(item) - {"center", "semi_axes", "angle"}:
-            raise ScenarioError(f"{where} must be an object with center, semi_axes and angle")
+        if not isinstance(item, dict) or set(item) - {"center", "semi_axes", "angle", "velocity"}:
+            raise ScenarioError(f"{where} must be an object with center, semi_axes, angle and velocity")
         cx, cy = _pair(item, "center", where)
         a, b = _pair(item, "semi_axes", where)
         angle = _number(item, "angle", where, default=0.0)
+        vx, vy = _pair(item, "velocity", where) if "velocity" in item else (0.0, 0.0)
         try:
             ellipses(complex(cx, cy), a, b, angle)
         except ValueError as err:
             raise ScenarioError(f"{where}: {err}") from None
-        rows.append((complex(cx, cy), a, b, angle))
+        rows.append((complex(cx, cy), a, b, angle, complex(vx, vy)))
     if not rows:
-        return EMPTY
-    c, a, b, ang = (np.array(col) for col in zip(*rows, strict=True))
-    return ellipses(c, a, b, ang)
+        return EMPTY, None
+    c, a, b, ang, v = (np.array(col) for col in zip(*rows, strict=True))
+    return ellipses(c, a, b, ang), (v.astype(complex) if np.any(v != 0) else None)
 
 
 def _parse_field(item) -> tuple[float, float] | None:

@@ -26,6 +26,8 @@ def _batch(which) -> None:
     p.add_argument("--count", type=int, default=1000, help="scenarios (default 1000)")
     p.add_argument("--seed", type=int, default=1, help="batch seed (scenario i uses [seed, i])")
     p.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    p.add_argument("--moving", action="store_true", help="scenarios with opponents moving at 0.5-3 m/s: crossers "
+                   "timed to meet the robot, head-on, overtaken, mixed, among static obstacles")  # fmt: skip
     p.add_argument("--json", action="store_true", help="also print the summary as one JSON object")
     p.set_defaults(run=batch.main)
 
