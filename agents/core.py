@@ -5,8 +5,9 @@ the same one), and plans in the frame's :class:`scene.Scene` — opponents as th
 shapes, teammates as circles, the field boundary and the defense areas (its own keeper excepted)
 — the robust planner's interval to the next frame at the planner's own step, keeping its state
 (speed, progress, detours) between frames. Agents hosted in one process share one scene per
-frame. Game states: HALT stops at once; STOP caps
-the speed at 1.5 m/s and keeps 0.5 m from the ball. Frames that stop coming make the shell call
+frame. Opponents that move are swept for each robot they concern, until they have passed it,
+and a robot one is coming over steps aside (:meth:`scene.Scene.moving_view`). Game states: HALT
+stops at once; STOP caps the speed at 1.5 m/s and keeps 0.5 m from the ball. Frames that stop coming make the shell call
 :meth:`Agent.stale`, which commands a stop and says why.
 """
 
@@ -72,6 +73,8 @@ class Turn:
     keeper: bool
     params: RobustParams
     interval_s: float  # to the next frame, as the agent tracks the frame rate
+    aim: complex = 0j  # where the planner drives: the target, or a dodge out of a moving opponent's way
+    model: object = None  # the robot's own safety model when moving opponents concern it (Scene.moving_view)
 
 
 class Agent:
@@ -136,13 +139,17 @@ class Agent:
         if self.config.mode == "paper":
             return self._paper(scene, me, role, target)
         keeper = role == coordination.KEEPER
-        return Turn(self, scene, role, target, keeper, self._params(world.game_state), self._frame_s)
+        params = self._params(world.game_state)
+        velocity = complex(me.vx_mps, me.vy_mps)
+        aim, model = scene.moving_view(me.id, keeper, z, velocity, target, params.max_decel_mps2)
+        return Turn(self, scene, role, target, keeper, params, self._frame_s, aim, model)
 
     def plan(self, turn: Turn) -> RobotCommand:
         """This agent's :class:`Turn` planned on its own, and its command."""
         until = float(self._state.t_s[0]) + turn.interval_s
         robot = self.config.robot_id
-        return self.finish(turn, *turn.scene.plan(robot, turn.keeper, self._state, turn.target, turn.params, until))
+        planned = turn.scene.plan(robot, turn.keeper, self._state, turn.aim, turn.params, until, turn.model)
+        return self.finish(turn, *planned)
 
     def finish(self, turn: Turn, state: RobotState, command) -> RobotCommand:
         """The :class:`RobotCommand` of a planned :class:`Turn`; ``state`` is carried on."""
@@ -156,7 +163,7 @@ class Agent:
             float(command.forward_speed_mps[0]),
             float(command.yaw_rate_radps[0]),
             MODE_NAMES[int(command.mode[0])],
-            "target moved out of an obstacle" if command.goal_adjusted[0] else "",
+            _reason(turn, command),
             turn.role,
             complex(command.goal[0]),
         )
@@ -228,18 +235,24 @@ class Agent:
         return _command(self.config.robot_id, frame, 0j, 0.0, 0.0, 0.0, status, reason, role, target)
 
 
+def _reason(turn: Turn, command) -> str:
+    if turn.aim != turn.target:
+        return "stepping out of a moving opponent's way"
+    return "target moved out of an obstacle" if command.goal_adjusted[0] else ""
+
+
 def answer_together(agents: list[Agent], world: WorldState, alive, team_previous, delays_s, scene: Scene):
     """:meth:`Agent.on_world` of every agent a process hosts, in order: the robust field players
     that share the frame's scene, parameters and frame interval are planned in one kernel call
     (:meth:`Scene.plan_together`: each its own obstacles, the same answers), the rest one by one."""
     turns = [a.begin(world, alive, team_previous, d, scene) for a, d in zip(agents, delays_s, strict=True)]
-    group = [t for t in turns if isinstance(t, Turn) and not t.keeper and t.scene is scene]
+    group = [t for t in turns if isinstance(t, Turn) and not t.keeper and t.scene is scene and t.model is None]
     group = [t for t in group if t.params == group[0].params and t.interval_s == group[0].interval_s]
     if len(group) > 1:
         states = [t.agent._state for t in group]
         until = max(float(s.t_s[0]) for s in states) + group[0].interval_s
         ids = [t.agent.config.robot_id for t in group]
-        planned = scene.plan_together(ids, states, [t.target for t in group], group[0].params, until)
+        planned = scene.plan_together(ids, states, [t.aim for t in group], group[0].params, until)
         done = {id(t): t.agent.finish(t, *result) for t, result in zip(group, planned, strict=True)}
     else:
         done = {}

@@ -37,6 +37,43 @@ def horizons(z, velocity_mps, centers, radii_m, velocities_mps, clearance_m: flo
     return np.clip(np.where(threat, passed, MIN_HORIZON_S), MIN_HORIZON_S, MAX_HORIZON_S)
 
 
+def _course_horizons(centers, radii_m, velocities_mps, z, velocity_mps, clearance_m, goal, decel_mps2):
+    """:func:`horizons` on each of the robot's courses (keeping its velocity, braking to a stop at
+    ``decel_mps2``, standing at ``goal`` unless None), the longest for each obstacle, (M,) s."""
+    stop = z + velocity_mps * abs(velocity_mps) / (2 * decel_mps2)
+    points = np.array([z, stop] + ([] if goal is None else [goal]), dtype=complex)[:, None]
+    speeds = np.zeros(points.shape, dtype=complex)
+    speeds[0] = velocity_mps
+    return horizons(points, speeds, centers, radii_m, velocities_mps, clearance_m).max(axis=0)
+
+
+def concerns(centers, radii_m, velocities_mps, z, velocity_mps, clearance_m: float, goal=None,
+             decel_mps2: float = 3.0) -> bool:  # fmt: skip
+    """Whether any of these moving obstacles (centres, bounding radii, velocities: (M,)) sweeps
+    farther than MIN_HORIZON_S for this robot (its shapes then differ from the short sweeps a
+    whole team can share)."""
+    h = _course_horizons(centers, radii_m, velocities_mps, z, velocity_mps, clearance_m, goal, decel_mps2)
+    return bool((h > MIN_HORIZON_S).any())
+
+
+def sweeps(centers, radii_m, velocities_mps, z, velocity_mps, clearance_m: float, goal=None,
+           decel_mps2: float = 3.0, dodge_to=None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:  # fmt: skip
+    """What :func:`predicted` sweeps for moving obstacles (M,): their discs' centres and radii
+    (shifted and grown for a dodge) and the horizons, s."""
+    h = _course_horizons(centers, radii_m, velocities_mps, z, velocity_mps, clearance_m, goal, decel_mps2)
+    speed = np.abs(velocities_mps)
+    rel = (z - centers) * (velocities_mps / speed).conjugate()
+    on_us = _coming_over(rel, speed, radii_m + clearance_m)
+    # centred where the robot is, so that the way out of the sweep is sideways, never along it
+    h = np.where(on_us, np.clip(2 * rel.real / speed, MIN_HORIZON_S, 2 * MAX_HORIZON_S), h)
+    if dodge_to is not None and on_us.any():
+        side = np.sign(((dodge_to - z) * (velocities_mps / speed).conjugate()).imag)  # in each one's frame
+        shift = np.where(on_us, np.maximum(0.0, 0.05 - side * rel.imag), 0.0)  # the robot 5 cm on that side
+        centers = centers - side * shift * 1j * velocities_mps / speed
+        radii_m = radii_m + shift
+    return centers, radii_m, h
+
+
 def predicted(
     obstacles: Obstacles,
     velocities_mps,
@@ -54,26 +91,19 @@ def predicted(
     The sweep reaches until the obstacle has passed our robot on whichever of its courses it
     meets: keeping its velocity, braking to a stop at ``decel_mps2`` (or standing), and standing
     at its ``goal`` (complex, m; None: not asked). So an obstacle that will cross where the robot
-    is bound to be is kept off, and one that will run over the goal moves the goal away."""
+    is bound to be is kept off, and one that will run over the goal moves the goal away. One coming
+    over the robot where it stands (:func:`_coming_over`) sweeps as far beyond the robot as it is
+    from it, so the robot's way out of the sweep is sideways, never back towards it. ``dodge_to``:
+    where :func:`dodge` sends the robot (complex, m; None: nowhere): the disc of each obstacle
+    coming over it grows and moves away from that side, so the robot's way out of every such sweep
+    leads there (the grown disc holds the true one). ``cache``: as :func:`offset.swept_ellipse`'s."""
     v = np.asarray(velocities_mps, dtype=complex)
     moving = np.abs(v) > STILL_MPS
     if not moving.any():
         return obstacles
-    radius = obstacles.a_m[moving]  # the bounding circle of an ellipse or plate
-    centers, v_m = obstacles.center[moving], v[moving]
-    stop = z + velocity_mps * abs(velocity_mps) / (2 * decel_mps2)
-    courses = [(z, velocity_mps), (stop, 0j)] + ([] if goal is None else [(complex(goal), 0j)])
-    h = np.max([horizons(p, u, centers, radius, v_m, clearance_m) for p, u in courses], axis=0)
-    rel, speed = (z - centers) * (v_m / np.abs(v_m)).conjugate(), np.abs(v_m)
-    on_us = _coming_over(rel, speed, radius + clearance_m)
-    # centred where the robot is, so that the way out of the sweep is sideways, never along it
-    h = np.where(on_us, np.clip(2 * rel.real / speed, MIN_HORIZON_S, 2 * MAX_HORIZON_S), h)
-    if dodge_to is not None and on_us.any():
-        side = np.sign(((dodge_to - z) * (v_m / speed).conjugate()).imag)  # the dodge, in each one's frame
-        shift = np.where(on_us, np.maximum(0.0, 0.05 - side * rel.imag), 0.0)  # the robot 5 cm on that side
-        centers = centers - side * shift * 1j * v_m / speed
-        radius = radius + shift
-    swept = swept_ellipse(centers, radius, v_m, h, cache)
+    centers, radius, h = sweeps(obstacles.center[moving], obstacles.a_m[moving], v[moving], z, velocity_mps,
+                                clearance_m, goal, decel_mps2, dodge_to)  # fmt: skip
+    swept = swept_ellipse(centers, radius, v[moving], h, cache)
     center, a, b, angle = (np.array(x, copy=True) for x in (obstacles.center, obstacles.a_m, obstacles.b_m,
                                                             obstacles.angle_rad))  # fmt: skip
     center[moving], a[moving], b[moving], angle[moving] = swept.center, swept.a_m, swept.b_m, swept.angle_rad
@@ -87,18 +117,22 @@ def _coming_over(rel, speed_mps, reach_m) -> np.ndarray:
     return (np.abs(rel.imag) < reach_m) & (rel.real > -reach_m) & (rel.real / speed_mps < MAX_HORIZON_S)
 
 
+CROSSING_MPS, CROSSING_DELAY_S = 1.0, 0.3  # what crossing a path to dodge takes, from rest
 DODGE_EXTRA_M = 0.15  # a dodge goes this much beyond the obstacle's reach, so the robot waits clear of it
 
 
-def dodge(z, goal, obstacles: Obstacles, velocities_mps, clearance_m: float, region) -> complex:
-    """``goal``, or where to step aside when a moving obstacle is coming over our robot at ``z``.
+def dodge(z, goal, centers, radii_m, velocities_mps, clearance_m: float, region) -> complex:
+    """``goal``, or where to step aside when a moving obstacle (``centers``, bounding ``radii_m``,
+    ``velocities_mps``: (M,)) is coming over our robot at ``z``.
 
     Threat: the robot is within ``radius + clearance_m`` of the obstacle's path, ahead of it and
     within MAX_HORIZON_S of its arrival. The way out is perpendicular to that path, to the side
     the robot is on (the goal's side on a tie), DODGE_EXTRA_M beyond its reach, or the nearest point
     there that the field, the defense areas and the still obstacles allow (``region``: a
-    :class:`robust.SafetyModel` of them); only if none is left on that side, the other side. Of
-    several threats the one arriving first decides.
+    :class:`robust.SafetyModel` of them) if it is out of reach too. If not (a defense area or the
+    field edge behind the robot), the other side, when there is time to cross the path first
+    (CROSSING_MPS, CROSSING_DELAY_S); failing that, as far to its own side as allowed. Of several
+    threats the one arriving first decides.
     """
     from team_planner.robust import reachable_target  # robust needs nothing of this module
 
@@ -106,7 +140,7 @@ def dodge(z, goal, obstacles: Obstacles, velocities_mps, clearance_m: float, reg
     moving = np.abs(v) > STILL_MPS
     if not moving.any():
         return goal
-    c, r, w = obstacles.center[moving], obstacles.a_m[moving], v[moving]
+    c, r, w = np.asarray(centers)[moving], np.asarray(radii_m)[moving], v[moving]
     unit = w / np.abs(w)
     rel = (z - c) / unit  # the robot in each obstacle's frame: x along its motion, y to its left
     reach = r + clearance_m
@@ -117,12 +151,19 @@ def dodge(z, goal, obstacles: Obstacles, velocities_mps, clearance_m: float, reg
     k = int(np.argmin(np.where(threat, arrival, np.inf)))
     side = np.sign(rel[k].imag) or np.sign(((goal - c[k]) / unit[k]).imag) or 1.0  # the sweep's way out
     candidates = [c[k] + unit[k] * complex(rel[k].real, s * (reach[k] + DODGE_EXTRA_M)) for s in (side, -side)]
+    fallback = None
     for candidate, s in zip(candidates, (side, -side), strict=True):
         legal = complex(reachable_target(np.array([candidate]), region)[0][0])  # the nearest allowed point
-        # still on that side (better than crossing its path), and no still obstacle on the way there
-        if s * ((legal - c[k]) / unit[k]).imag > 0 and not _blocked(z, legal, region.hard):
+        off = s * ((legal - c[k]) / unit[k]).imag  # how far to that side of its path it is
+        if off <= 0 or _blocked(z, legal, region.hard):
+            continue
+        crossing = s != side
+        in_time = abs(legal - z) / CROSSING_MPS + CROSSING_DELAY_S < arrival[k]
+        if off >= reach[k] and (not crossing or in_time):
             return legal
-    return complex(reachable_target(np.array([candidates[0]]), region)[0][0])
+        if fallback is None and not crossing:
+            fallback = legal  # as far to its own side as allowed: better than crossing its path late
+    return fallback if fallback is not None else complex(reachable_target(np.array([candidates[0]]), region)[0][0])
 
 
 def _blocked(start, end, hard: Obstacles) -> bool:

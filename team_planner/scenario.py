@@ -231,7 +231,7 @@ def _run_robust(scenario: Scenario, frame_rate_hz, compiled: bool = True) -> Tra
         target = aim = complex(scenario.targets[index])
         if scenario.moving:  # what a world model shows: where each obstacle is and how it moves
             now, v = scenario.obstacles_at(t), scenario.velocities_mps
-            aim = dodge(z, target, now, v, clearance_m, still)
+            aim = dodge(z, target, now.center, now.a_m, v, clearance_m, still)
             dodging = aim if aim != target else None
             shapes = predicted(now, v, z, velocity, clearance_m, target, params.max_decel_mps2, dodging)
             model = with_obstacles(region, shapes, cache)

@@ -19,8 +19,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from team_planner import coordination, jit, robust
+from team_planner import coordination, jit, jit_moving, moving, robust
 from team_planner.obstacles import EMPTY, Obstacles
+from team_planner.offset import swept_ellipse
 from team_planner.protocol import WorldState
 from team_planner.robust import (
     NO_MASK,
@@ -43,6 +44,7 @@ class SceneCache:
 
     regions: dict = field(default_factory=dict)
     offsets: jit.GrowthTable = field(default_factory=jit.growth_table)  # robust.with_obstacles' offset growths
+    sweeps: dict = field(default_factory=dict)  # offset.swept_ellipse's growths, for moving opponents
 
 
 class Scene:
@@ -62,6 +64,7 @@ class Scene:
         self._every: Obstacles | None = None  # all of them as obstacles, on first use
         self._models: dict = {}
         self._assignments: dict = {}
+        self._moving: tuple | None = None  # _movers, on first use
 
     def assignment(self, alive: set[int] | None, previous: coordination.Assignment | None) -> coordination.Assignment:
         """The team's assignment (:func:`assign_team`), once per (alive, previous) in this frame."""
@@ -145,11 +148,53 @@ class Scene:
             model = self._models[key] = with_obstacles(self.region(keeper), self._frame()[0], self._cache.offsets)
         return model
 
-    def plan(self, robot_id: int, keeper: bool, state, target: complex, params: RobustParams, until_t_s: float):
+    def plan(self, robot_id: int, keeper: bool, state, target: complex, params: RobustParams, until_t_s: float,
+             model: SafetyModel | None = None):  # fmt: skip
         """Robot ``robot_id``'s robust interval to ``until_t_s`` from ``state`` (one robot):
-        ``(state, robust.Command)``, see :func:`robust.plan_interval`."""
-        model = self.safety_model(robot_id, keeper)
+        ``(state, robust.Command)``, see :func:`robust.plan_interval`; ``model``: the robot's own
+        (:meth:`moving_view`), else its :meth:`safety_model`."""
+        model = self.safety_model(robot_id, keeper) if model is None else model
         return plan_interval(state, np.array([target]), model, params, until_t_s, teammates=False)
+
+    def moving_view(self, robot_id: int, keeper: bool, z: complex, velocity_mps: complex, target: complex,
+                    decel_mps2: float) -> tuple[complex, SafetyModel | None]:  # fmt: skip
+        """Where robot ``robot_id`` at ``z`` should go and what it avoids, given the opponents that
+        move (:mod:`moving`): ``(aim, model)``, the aim a dodge or ``target``, ``model`` the robot's
+        own safety model with each moving opponent swept for it, or None when no moving opponent
+        concerns it and the frame's shared shapes (the world model's sweeps) serve."""
+        movers = self._movers()
+        if movers is None:
+            return target, None
+        centers, velocities, rows_at = movers
+        radius = np.full(centers.shape, self.world.field.robot_radius_m)
+        clearance = self.world.field.robot_radius_m + self.tracking_margin_m + self.margin_m
+        concerned, threat = jit_moving.screen(z, velocity_mps, target, decel_mps2, centers, radius, velocities,
+                                              clearance, moving.STILL_MPS, moving.MIN_HORIZON_S,
+                                              moving.MAX_HORIZON_S)  # fmt: skip
+        if not concerned and threat < 0:  # the common case, compiled: the shared shapes serve
+            return target, None
+        region = self.region(keeper)
+        aim = moving.dodge(z, target, centers, radius, velocities, clearance, region) if threat >= 0 else target
+        swept = moving.sweeps(centers, radius, velocities, z, velocity_mps, clearance, target, decel_mps2,
+                              None if aim == target else aim)  # fmt: skip
+        shapes = swept_ellipse(*swept[:2], velocities, swept[2], self._cache.sweeps)
+        rows, ids = self._table()
+        rows = rows.copy()
+        rows[rows_at] = np.column_stack([shapes.center.real, shapes.center.imag, shapes.a_m, shapes.b_m,
+                                         shapes.angle_rad])  # fmt: skip
+        physical = _obstacles(*jit.shape_rows(rows, ids.get(robot_id, -1)))
+        return aim, with_obstacles(region, physical, self._cache.offsets)
+
+    def _movers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+        """The opponents that move: their centres, velocities and rows in the frame's table, (K,);
+        None when none moves."""
+        if self._moving is None:
+            opponents = self.world.opponents
+            v = np.array([complex(o.vx_mps, o.vy_mps) for o in opponents], dtype=complex)
+            rows_at = np.flatnonzero(np.abs(v) > moving.STILL_MPS)
+            centre = np.array([complex(opponents[i].x_m, opponents[i].y_m) for i in rows_at], dtype=complex)
+            self._moving = (centre, v[rows_at], rows_at) if rows_at.size else ()
+        return self._moving or None
 
 
 def _without_own(arrays: tuple, own: list[int], extra: int = 0) -> tuple:
@@ -215,4 +260,5 @@ def warm_up(paper: bool = True) -> None:
     obstacle rows. A process calls it before it declares itself alive."""
     robust.warm_up(paper)
     coordination.warm_up()
+    jit_moving.screen(0j, 0j, 0j, 3.0, np.array([1j]), np.array([0.09]), np.array([1 + 0j]), 0.2, 1e-3, 0.3, 1.5)
     jit.shape_rows(np.zeros((1, 5)), -1)

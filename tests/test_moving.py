@@ -142,3 +142,58 @@ def moving_kinds():
     from team_planner.generate import MOVING_KINDS
 
     return MOVING_KINDS
+
+
+def numpy_screen(z, v, goal, centers, radii, velocities, clearance):
+    """The reference of jit_moving.screen: moving.concerns and dodge's first threat, in numpy."""
+    concerned = moving.concerns(centers, radii, velocities, z, v, clearance, goal, 3.0)
+    speed = np.abs(velocities)
+    rel = (z - centers) * (velocities / np.where(speed > 0, speed, 1)).conjugate()
+    threat = moving._coming_over(rel, np.where(speed > 0, speed, 1), radii + clearance) & (speed > moving.STILL_MPS)
+    arrival = np.where(threat, rel.real / np.where(speed > 0, speed, 1), np.inf)
+    return concerned, int(np.argmin(arrival)) if threat.any() else -1
+
+
+@given(
+    seed=st.integers(0, 2**32 - 1),
+    count=st.integers(1, 11),
+)
+def test_the_compiled_screen_agrees_with_the_numpy_reference(seed, count):
+    from team_planner import jit_moving
+
+    rng = np.random.default_rng(seed)
+    z, v, goal = (complex(*rng.uniform(-3, 3, 2)) for _ in range(3))
+    centers = rng.uniform(-4, 4, count) + 1j * rng.uniform(-4, 4, count)
+    velocities = (rng.uniform(-3, 3, count) + 1j * rng.uniform(-3, 3, count)) * (rng.uniform(size=count) > 0.2)
+    radii = np.full(count, 0.09)
+    got = jit_moving.screen(z, v, goal, 3.0, centers, radii, velocities, 0.16, moving.STILL_MPS,
+                            moving.MIN_HORIZON_S, moving.MAX_HORIZON_S)  # fmt: skip
+    assert got == numpy_screen(z, v, goal, centers, radii, velocities, 0.16)
+
+
+def test_a_standing_robot_steps_aside_to_its_side_or_across_when_a_defense_area_is_behind_it():
+    from team_planner.robust import region_model
+
+    region = region_model(0.09, 0.05, (12.0, 9.0), [(complex(-6, 0), 1.8, 3.6), (complex(6, 0), 1.8, 3.6)])
+    clearance = 0.14
+    # an opponent 2 m below, coming up at 2 m/s, our robot 3 cm to its left (x < 0): step left
+    aim = moving.dodge(0.0 - 0.03 + 0j, 1 + 0j, np.array([-2j]), np.array([0.09]), np.array([2j]), clearance, region)
+    assert aim.real < -0.09 - clearance and abs(aim.imag) < 1e-9
+    # a defender on the defense area's front face, the opponent patrolling along it: across, in time
+    face = -6 + 1.8 + 0.09 + 0.05 + 0.001
+    aim = moving.dodge(complex(face, 0), complex(face, 0), np.array([complex(face + 0.03, -2.5)]), np.array([0.09]),
+                       np.array([2j]), clearance, region)  # fmt: skip
+    assert aim.real > face + 0.03 + 0.09 + clearance, "the defense area is no way out: the far side"
+    # no threat: the goal itself
+    assert (
+        moving.dodge(0j, 1 + 1j, np.array([5 + 5j]), np.array([0.09]), np.array([1 + 0j]), clearance, region) == 1 + 1j
+    )
+
+
+def test_the_team_is_not_rammed_in_the_crossing_scenario():
+    """The simulator's `crossing`: an opponent patrols at 2 m/s along our defense area, where the
+    defenders stand. Before time-aware avoidance: 6 robot-robot contacts in 10 s."""
+    from team.local import run_team
+
+    sim, _ = run_team(robots=6, opponents=6, seed=0, seconds=10.0, scenario="crossing")
+    assert sim.totals["contact_robot_robot"] == 0, sim.totals
