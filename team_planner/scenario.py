@@ -355,13 +355,13 @@ class _Contacts(NamedTuple):
 
 
 def _contact_onsets(scenario: Scenario, traj: Trajectory, physical: Obstacles, touching) -> _Contacts:
-    """Count the contact onsets of ``touching`` (K, M) and judge each by our robot's motion into it:
+    """Count the contact onsets of ``touching`` (K, M) after the robot was first clear of every
+    obstacle (as :func:`_new_rows`), and judge each by our robot's motion into it:
     its displacement over the row before (or its command, at the first row) towards the obstacle's
     nearest point."""
     onset = touching.copy()
     onset[1:] &= ~touching[:-1]
-    if touching[0].any():  # a pushed start is no contact of ours until the robot got clear of it
-        onset[0] = False
+    onset[: max(1, _first_clear(touching.any(axis=1)))] = False  # a pushed robot's way out is no contact of ours
     rows, columns = np.nonzero(onset)
     if not rows.size:
         return _Contacts()
