@@ -18,6 +18,7 @@ ALSO_ALLOWED = {
     "jit.py": {"numba", "heapq"},  # heapq: the grid detour's Dijkstra
     "jit_paper.py": {"numba"},
     "jit_formation.py": {"numba"},
+    "jit_moving.py": {"numba"},
     "coordination.py": {"scipy"},
 }
 
