@@ -137,3 +137,28 @@ def test_bench_vision_prints_a_row_per_team_size():
     assert [r["robots"] for r in rows] == [6, 11]
     assert all(r["packets"] == 4 * 30 and r["decode_us_p50"] > 0 for r in rows)
     assert all(0 < r["frame_ms_p50"] <= r["frame_ms_p99"] for r in rows)
+
+
+def test_plan_moves_the_obstacles_that_have_a_velocity(tmp_path):
+    """A crosser timed to meet the robot, planned by both modes from the file; a NaN velocity is refused."""
+    from tests.test_moving import crossing
+
+    path = tmp_path / "crossing.json"
+    path.write_text(json.dumps({**crossing(2.0), "name": "crossing"}))
+    for mode in ("robust", "paper"):
+        result = cli("plan", str(path), "--json", "--mode", mode)
+        assert result.returncode == 0, result.stderr
+        report = json.loads(result.stdout.strip().splitlines()[-1])
+        assert {"contacts", "contacts_at_fault", "contacts_with_faster"} <= set(report)
+        if mode == "robust":
+            assert report["reached"] and report["contacts"] == 0
+    human = cli("plan", str(path))
+    assert "contacts" in human.stdout and "driving into the obstacle" in human.stdout
+    bad = json.loads(path.read_text())
+    bad["obstacles"][0]["velocity"] = [1.0]
+    path.write_text(json.dumps(bad))
+    refused = cli("plan", str(path))
+    assert refused.returncode == 2 and "obstacles[0].velocity must be a pair" in refused.stderr
+    path.write_text(json.dumps(bad).replace("[1.0]", "[NaN, 0.0]"))  # strict JSON has no NaN: refused too
+    refused = cli("plan", str(path))
+    assert refused.returncode == 2 and "NaN" in refused.stderr

@@ -78,7 +78,7 @@ def _plan_many(text: str, args) -> int:
 
 
 def _plan_one(scenario: Scenario, args, out: Path | None) -> None:
-    obstacles = scenario.planning_obstacles()
+    obstacles = None if scenario.moving else scenario.planning_obstacles()  # moving: where they are, per step
     started = time.perf_counter()
     traj = run(scenario, obstacles, mode=args.mode, frame_rate_hz=args.frame_rate)
     elapsed = time.perf_counter() - started
@@ -107,7 +107,8 @@ def format_report(report: dict) -> str:
         "  min clearance        "
         + ("no obstacles" if clearance is None else f"{clearance:.4f} m to the inflated obstacles"),
         f"  inside/through       {report['inflated_violations']} steps in or across an inflated obstacle",
-        f"  physical contact     {report['collisions']} steps; field {report['field_violations']}, "
+        f"  physical contact     {report['collisions']} steps ({report['contacts']} contacts, "
+        f"{report['contacts_at_fault']} driving into the obstacle); field {report['field_violations']}, "
         f"defense area {report['defense_violations']}",
         f"  max yaw rate         {report['max_yaw_rate_radps']:.2f} rad/s",
         f"  heading jump, start  {report['heading_jump_start_deg']:.2f} deg",
