@@ -135,11 +135,8 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
                 stale_sent = now
             continue
         start, cpu_start = time.perf_counter(), time.thread_time()
-        try:
-            frame = decode_world(payload)
-        except ProtocolError as exc:
-            stats["rejected"] += 1
-            log("rejected", f"agents {sorted(ids)}: world frame rejected: {exc}")
+        frame = transport.decoded(decode_world, payload, stats, log, "rejected", f"agents {sorted(ids)}: world frame")
+        if frame is None:
             continue
         decode_s.append(time.perf_counter() - start)
         alive.poll()
@@ -201,12 +198,8 @@ def _newest_assignment(latest, previous, log, stats):
     payload = latest.take()
     if payload is None:
         return previous
-    try:
-        return coordination.from_wire(decode_assignment(payload))
-    except ProtocolError as exc:
-        stats["rejected"] += 1
-        log("assignment", f"assignment rejected: {exc}")
-        return previous
+    assignment = transport.decoded(decode_assignment, payload, stats, log, "assignment", "assignment")
+    return previous if assignment is None else coordination.from_wire(assignment)
 
 
 def _stamped(command, compute_s: float):

@@ -8,7 +8,7 @@ expressions; what the payloads mean is the processes' business.
 """
 
 from transport.inbox import AliveTracker, CallbackLatest, Latest, Queued, Stamped, Tokens
-from transport.loop import RateLimitedLog, Ticker, stop_event
+from transport.loop import RateLimitedLog, Ticker, decoded, stop_event
 from transport.session import (
     DEFAULT_ENDPOINT,
     RUNTIME_ENV,
@@ -39,6 +39,7 @@ __all__ = [
     "Tokens",
     "add_arguments",
     "config_from_args",
+    "decoded",
     "free_loopback_endpoint",
     "free_udp_port",
     "keys_from_args",

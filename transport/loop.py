@@ -31,6 +31,18 @@ class RateLimitedLog:
         print(message + tail, file=self._stream, flush=True)
 
 
+def decoded(decode, payload, stats: dict, log, reason: str, what: str, errors=(ValueError,)):
+    """``decode(payload)``, or None after counting it in ``stats["rejected"]`` and logging
+    ``"{what} rejected: {why}"`` under ``reason`` (a bad message is never fatal). ``errors``: what
+    ``decode`` raises for a bad payload (protocol.ProtocolError is a ValueError)."""
+    try:
+        return decode(payload)
+    except errors as exc:
+        stats["rejected"] += 1
+        log(reason, f"{what} rejected: {exc}")
+        return None
+
+
 class Ticker:
     """A real-time clock of period ``period_s``: :meth:`sleep` waits for the next tick.
 

@@ -20,7 +20,7 @@ import sys
 import time
 
 import transport
-from team_planner.protocol import ProtocolError, RobotCommand, decode_command, decode_world
+from team_planner.protocol import RobotCommand, decode_command, decode_world
 from world_model import ssl
 from world_model.vision_source import parse_address
 
@@ -107,13 +107,9 @@ def _serve(session, keys, args, target: str, address: tuple[str, int]) -> dict:
                 _take_world(world.take(), headings, log, stats)
                 now = time.monotonic()
                 for _, payload in commands.drain():
-                    try:
-                        command = decode_command(payload)
-                    except ProtocolError as exc:
-                        stats["rejected"] += 1
-                        log("rejected", f"bridge: command rejected: {exc}")
-                        continue
-                    newest[command.robot_id], stats["commands"] = (now, command), stats["commands"] + 1
+                    command = transport.decoded(decode_command, payload, stats, log, "rejected", "bridge: command")
+                    if command is not None:
+                        newest[command.robot_id], stats["commands"] = (now, command), stats["commands"] + 1
                 velocities = {
                     rid: local_velocity(c, headings[rid]) if now - t <= args.timeout else (0.0, 0.0, 0.0)
                     for rid, (t, c) in newest.items()
@@ -131,13 +127,9 @@ def _serve(session, keys, args, target: str, address: tuple[str, int]) -> dict:
 
 
 def _take_world(payload: bytes | None, headings: dict[int, float], log, stats: dict) -> None:
-    if payload is None:
-        return
-    try:
-        frame = decode_world(payload)
-    except ProtocolError as exc:
-        stats["rejected"] += 1
-        log("rejected", f"bridge: world frame rejected: {exc}")
+    frame = None if payload is None else transport.decoded(decode_world, payload, stats, log, "rejected",
+                                                            "bridge: world frame")  # fmt: skip
+    if frame is None:
         return
     headings.clear()
     headings.update((r.id, r.theta_rad) for r in frame.robots)

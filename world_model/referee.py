@@ -22,13 +22,12 @@ MM_M = 1e-3
 BALL_IN_PLAY_M = 0.05  # SSL rules: a kicked-off or free-kicked ball is in play once it moved this far
 
 # command -> (game state, whose: "blue"/"yellow"/None); NORMAL_START depends on what it starts
+_SET_PIECES = {"PREPARE_KICKOFF": "PREPARE_KICKOFF", "PREPARE_PENALTY": "PREPARE_PENALTY", "DIRECT_FREE": "FREE_KICK",
+               "INDIRECT_FREE": "FREE_KICK", "TIMEOUT": "TIMEOUT", "BALL_PLACEMENT": "BALL_PLACEMENT"}  # fmt: skip
 _STATES = {"HALT": ("HALT", None), "STOP": ("STOP", None), "FORCE_START": ("RUNNING", None),
-           "GOAL_YELLOW": ("STOP", None), "GOAL_BLUE": ("STOP", None)}  # fmt: skip
-for _color in ("YELLOW", "BLUE"):
-    for _prefix, _state in (("PREPARE_KICKOFF", "PREPARE_KICKOFF"), ("PREPARE_PENALTY", "PREPARE_PENALTY"),
-                            ("DIRECT_FREE", "FREE_KICK"), ("INDIRECT_FREE", "FREE_KICK"), ("TIMEOUT", "TIMEOUT"),
-                            ("BALL_PLACEMENT", "BALL_PLACEMENT")):  # fmt: skip
-        _STATES[f"{_prefix}_{_color}"] = (_state, _color.lower())
+           "GOAL_YELLOW": ("STOP", None), "GOAL_BLUE": ("STOP", None)} | {
+    f"{prefix}_{color}": (state, color.lower()) for prefix, state in _SET_PIECES.items() for color in ("YELLOW", "BLUE")
+}  # fmt: skip
 _STARTED = {"PREPARE_KICKOFF": "KICKOFF", "PREPARE_PENALTY": "PENALTY"}  # what NORMAL_START turns them into
 ENDS_WHEN_BALL_MOVES = ("KICKOFF", "FREE_KICK", "PENALTY")
 

@@ -9,11 +9,16 @@ import socket
 
 import numpy as np
 
+import transport
 from world_model import ssl
 from world_model.vision import CameraLayout, Seen, detection_packets, geometry_packet
 from world_model.vision_source import parse_address
 
 GEOMETRY_EVERY = 60  # frames between geometry packets, as SSL-Vision sends them now and then
+
+
+def _robot_control(payload: bytes):
+    return ssl.parse(ssl.RobotControl, payload, ValueError, "a RobotControl")
 
 
 class SslIO:
@@ -47,11 +52,8 @@ class SslIO:
                 payload = self.control.recv(ssl.MAX_DATAGRAM_BYTES + 1)
             except BlockingIOError:
                 return
-            try:
-                control = ssl.parse(ssl.RobotControl, payload, ValueError, "a RobotControl")
-            except ValueError as exc:
-                stats["rejected"] += 1
-                log("rejected", f"RobotControl rejected: {exc}")
+            control = transport.decoded(_robot_control, payload, stats, log, "rejected", "RobotControl")
+            if control is None:
                 continue
             for command in control.robot_commands:
                 move = command.move_command
