@@ -38,6 +38,8 @@ JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # robust's step modes (robust.MODE_NAMES) and constants, defined here because robust imports this module
 NORMAL, ESCAPING, DETOUR, ARRIVED = 0, 1, 2, 3
 HEADING_AWAY_RAD = math.radians(172.0)  # the source keeps a robot this far off its goal going away
+REVERSE_RAD = math.radians(110.0)  # a goal this far behind a robot at rest: drive there backwards
+REST_MPS = 0.05  # at rest, for choosing the way to drive
 SIDES = np.array([-1.0 + 0j, 1.0 + 0j, -1j, 1j])  # the outward directions of a rectangle's four sides
 EXIT_SAMPLES = np.linspace(0.1, 1.0, 8)  # robust._exit_blocked's points along a way out
 
@@ -57,7 +59,8 @@ EXIT_SAMPLES = np.linspace(0.1, 1.0, 8)  # robust._exit_blocked's points along a
     STALL_TIME,
     FINAL_HEADING,
     DETOUR_DISTANCE,
-) = range(14)
+    REVERSE,
+) = range(15)
 
 
 def pack_params(params) -> np.ndarray:
@@ -80,6 +83,7 @@ def pack_params(params) -> np.ndarray:
             params.stall_time_s,
             final,
             params.detour_distance_m,
+            float(params.reverse),
         ]
     )
 
@@ -443,6 +447,14 @@ def _steer(theta, heading_error, goal_error, in_band, special, arrived, prm):
 
 
 @numba.njit(**JIT)
+def _reverses(z, travel, speed, goal, detouring, clearance, distance, prm):
+    """robust._reverses for one robot."""
+    if abs(speed) > REST_MPS or detouring or not clearance >= 0 or not distance > prm[STOP_RADIUS]:
+        return False
+    return abs(_angle((goal - z) * complex(math.cos(travel), -math.sin(travel)))) > REVERSE_RAD
+
+
+@numba.njit(**JIT)
 def _wanted_speed(distance, heading_error, turn_error, in_band, arrived, prm):
     """robust._wanted_speed for one robot."""
     if arrived:
@@ -782,8 +794,9 @@ def plan_steps(
     Arguments are few flat arrays, because numba types each argument on every call and a tuple
     costs far more there than an array:
 
-    * ``sc`` (3, N) complex: z, goal, detour target; ``sf`` (8, N): theta, speed, t, best
-      distance, time since progress, detour time left, clearance, detours. Updated in place.
+    * ``sc`` (3, N) complex: z, goal, detour target; ``sf`` (9, N): theta, speed, t, best
+      distance, time since progress, detour time left, clearance, detours, reversed (robust.RobotState's
+      rows). Updated in place.
     * ``goal`` (N,): the reachable goals of this interval.
     * ``fc`` (5, L, M) complex: kernel.Prepared's rot, crot, turn (parked), the flow set's centre and
       turn; ``ff`` (6, L, M): four_lam2, lam2, r, r2, and the flow set's a and b. Soft shapes first
@@ -797,6 +810,7 @@ def plan_steps(
     """
     z, state_goal, detour_target = sc[0], sc[1], sc[2]
     theta, speed, t, best, since, detour_left, clearance = sf[0], sf[1], sf[2], sf[3], sf[4], sf[5], sf[6]
+    reversed_ = sf[8]
     prep = (fc[0], fc[1], ff[0], ff[1], ff[2], ff[3], fc[2])
     shapes = (fc[3], ff[4], ff[5], fc[4])
     hard = (hc[0], hf[0], hf[1], hc[1])
@@ -815,6 +829,7 @@ def plan_steps(
     new_best = np.empty(n)
     new_since = np.empty(n)
     new_left = np.empty(n)
+    travel = np.empty(n)  # the heading of travel: theta, or theta + pi when reversed
     for _ in range(count):
         # progress and detours (robust._track_progress)
         for i in range(n):
@@ -841,10 +856,17 @@ def plan_steps(
                 new_left[i] = 2.0 * abs(target - z[i]) / prm[ESCAPE_SPEED] + 1.0
                 detour_target[i] = target
                 sf[7, i] += 1.0
+        for i in range(n):  # which way each robot drives (robust._reverses)
+            travel[i] = theta[i] + (math.pi if reversed_[i] > 0 else 0.0)
+            if prm[REVERSE] > 0 and _reverses(z[i], travel[i], speed[i], goal[i], new_left[i] > 0, clearance[i],
+                                              distance[i], prm):  # fmt: skip
+                reversed_[i] = 0.0 if reversed_[i] > 0 else 1.0
+                travel[i] += math.pi
+                speed[i] = -speed[i]  # the same motion, seen the other way
         any_detour = False
         any_band = False
         for i in range(n):  # the flow (robust._flow) and who is in a band
-            heading = complex(math.cos(theta[i]), math.sin(theta[i]))
+            heading = complex(math.cos(travel[i]), math.sin(travel[i]))
             detouring = new_left[i] > 0
             any_detour = any_detour or detouring
             target = detour_target[i] if detouring else goal[i]
@@ -866,7 +888,7 @@ def plan_steps(
             any_band = any_band or in_band[i]
         for i in range(n):
             zi, th = z[i], theta[i]
-            heading = complex(math.cos(th), math.sin(th))
+            heading = complex(math.cos(travel[i]), math.sin(travel[i]))
             detouring = new_left[i] > 0
             w = wanted[i]
             if any_band:
@@ -882,7 +904,7 @@ def plan_steps(
             turn, heading_error, turn_error, reverse = _steer(
                 th, heading_error, goal_error, in_band[i], special, arrived, prm
             )
-            theta_next = th + turn
+            theta_next = travel[i] + turn
             wanted_speed = _wanted_speed(distance[i], heading_error, turn_error, in_band[i], arrived, prm)
             if reverse:
                 wanted_speed = -wanted_speed
@@ -901,8 +923,8 @@ def plan_steps(
                 mode = ESCAPING
             elif detouring:
                 mode = DETOUR
-            theta_wrapped = _wrap(theta_next)
-            travelled[i] += v * h
+            theta_wrapped = _wrap(th + turn)
+            travelled[i] += -v * h if reversed_[i] > 0 else v * h  # along the orientation
             turned[i] += _wrap(theta_wrapped - th)
             mode_out[i], velocity_out[i], blocked_out[i] = mode, velocity, blocked
             z[i], theta[i], speed[i], t[i] = z_next, theta_wrapped, v, t[i] + h

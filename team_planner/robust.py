@@ -36,7 +36,7 @@ import numpy as np
 
 from team_planner import jit
 from team_planner.grid import farthest_visible, free_cells, grid_path
-from team_planner.jit import ARRIVED, DETOUR, ESCAPING, HEADING_AWAY_RAD, NORMAL, SIDES
+from team_planner.jit import ARRIVED, DETOUR, ESCAPING, HEADING_AWAY_RAD, NORMAL, REST_MPS, REVERSE_RAD, SIDES
 from team_planner.kernel import Prepared, prepare
 from team_planner.kernel import flow as fused_flow
 from team_planner.obstacles import (
@@ -77,6 +77,9 @@ class RobustParams:
         final_heading_rad: heading to turn to on arrival, or None.
         nearest_k: eq. 15 weights only for the k nearest obstacles (:func:`kernel.weights`), so a
             step costs O(M k) instead of O(M^2); None weighs all.
+        reverse: a robot at rest whose goal lies more than ``REVERSE_RAD`` off its heading of
+            travel drives there backwards instead of turning in place first (SSL robots drive
+            either way; the half turn alone costs ``pi / max_yaw_rate``). False: always forwards.
     """
 
     flow: FlowParams = field(default_factory=lambda: FlowParams(weighting="confocal"))
@@ -91,6 +94,7 @@ class RobustParams:
     detour_distance_m: float = 1.0
     final_heading_rad: float | None = None
     nearest_k: int | None = 8
+    reverse: bool = True
 
     def __post_init__(self):
         positive = (
@@ -123,6 +127,8 @@ class RobustParams:
             )
         if self.nearest_k is not None and not (isinstance(self.nearest_k, int) and self.nearest_k >= 1):
             raise ValueError(f"nearest_k must be an integer >= 1 or None, got {self.nearest_k!r}")
+        if not isinstance(self.reverse, (bool, np.bool_)):
+            raise ValueError(f"reverse must be True or False, got {self.reverse!r}")
         if self.final_heading_rad is not None and not np.isfinite(self.final_heading_rad):
             raise ValueError(f"final_heading_rad must be finite or None, got {self.final_heading_rad!r}")
 
@@ -262,38 +268,39 @@ def _defense_rect(center, depth_m, width_m, grow_m):
 
 STATE_COMPLEX_ROWS = ("z", "goal", "detour_target")  # RobotState.packed's rows
 STATE_FLOAT_ROWS = ("theta_rad", "speed_mps", "t_s", "best_distance_m", "since_progress_s", "detour_left_s",
-                    "clearance_m", "detours")  # fmt: skip
+                    "clearance_m", "detours", "reversed")  # fmt: skip
 
 
 class RobotState:
     """Planner state of N robots, carried from step to step (every field an ``(N,)`` array).
 
-    Fields: ``z``, ``theta_rad``, ``speed_mps`` (signed: negative while backing out of a band),
-    ``t_s``, ``goal`` (the reachable goal the progress refers to), ``best_distance_m``,
-    ``since_progress_s``, ``detour_left_s``, ``detour_target``, ``detours`` (a count; its parity
-    picks the detour side) and ``clearance_m`` (the last step's clearance to the soft shapes, for
-    the closing speed).
+    Fields: ``z``, ``theta_rad`` (the robot's orientation), ``speed_mps`` (signed, along the
+    heading of travel: negative while backing out of a band), ``t_s``, ``goal`` (the reachable
+    goal the progress refers to), ``best_distance_m``, ``since_progress_s``, ``detour_left_s``,
+    ``detour_target``, ``detours`` (a count; its parity picks the detour side), ``clearance_m``
+    (the last step's clearance to the soft shapes, for the closing speed) and ``reversed`` (the
+    robot drives backwards: its heading of travel is ``theta_rad + pi``).
 
     Stored packed, the way :func:`jit.plan_steps` reads it: ``packed`` is ``(c, f)``, (3, N)
-    complex (z, goal, detour target) and (8, N) float (the others, in order), so a frame's call
+    complex (z, goal, detour target) and (9, N) float (the others, in order), so a frame's call
     neither packs nor unpacks. The fields are read-only views of those rows; a new state is a
     new object (:func:`evolve`).
     """
 
     __slots__ = ("_c", "_f")
     FIELDS = ("z", "theta_rad", "speed_mps", "t_s", "goal", "best_distance_m", "since_progress_s",
-              "detour_left_s", "detour_target", "detours", "clearance_m")  # fmt: skip
+              "detour_left_s", "detour_target", "detours", "clearance_m", "reversed")  # fmt: skip
 
     def __init__(self, z, theta_rad, speed_mps, t_s, goal, best_distance_m, since_progress_s, detour_left_s,
-                 detour_target, detours, clearance_m):  # fmt: skip
+                 detour_target, detours, clearance_m, reversed):  # fmt: skip
         c = np.array([z, goal, detour_target], dtype=complex)
         f = np.array([theta_rad, speed_mps, t_s, best_distance_m, since_progress_s, detour_left_s, clearance_m,
-                      detours], dtype=float)  # fmt: skip
+                      detours, reversed], dtype=float)  # fmt: skip
         self._set(c, f)
 
     @classmethod
     def from_packed(cls, c: np.ndarray, f: np.ndarray) -> RobotState:
-        """The state whose rows ``c`` (3, N) complex and ``f`` (8, N) are (kept, made read-only)."""
+        """The state whose rows ``c`` (3, N) complex and ``f`` (9, N) are (kept, made read-only)."""
         self = object.__new__(cls)
         self._set(c, f)
         return self
@@ -322,6 +329,7 @@ class RobotState:
     detour_left_s = property(lambda self: self._f[5])
     clearance_m = property(lambda self: self._f[6])
     detours = property(lambda self: self._f[7].astype(np.int64))
+    reversed = property(lambda self: self._f[8] > 0)
 
     def __repr__(self):
         return f"RobotState({', '.join(f'{n}={getattr(self, n)!r}' for n in self.FIELDS)})"
@@ -344,6 +352,7 @@ def initial_state(z, theta_rad, speed_mps=0.0, t_s=0.0) -> RobotState:
         detour_target=z.copy(),
         detours=np.zeros(n, dtype=int),
         clearance_m=np.full(n, np.inf),
+        reversed=np.zeros(n, dtype=bool),
     )
 
 
@@ -381,12 +390,18 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
     defense area (:func:`plan_interval` works it out once per interval); None: assume so.
     """
     h = params.flow.step_s
-    z, theta = state.z, state.theta_rad
+    z, orientation = state.z, state.theta_rad
     goal = _per_robot(goal, z.shape)
     progress = _track_progress(state, goal, sets, model, params)
     detouring = progress.detour_left_s > 0
     any_detour = bool(detouring.any())
     target = np.where(detouring, progress.detour_target, goal) if any_detour else goal
+    reversed_, speed_before = state.reversed, state.speed_mps
+    theta = orientation + np.pi * reversed_  # the heading of travel
+    if params.reverse:
+        flip = _reverses(z, theta, speed_before, goal, detouring, state.clearance_m, progress.distance_m, params)
+        reversed_, theta = reversed_ ^ flip, theta + np.pi * flip
+        speed_before = np.where(flip, -speed_before, speed_before)  # the same motion, seen the other way
     with np.errstate(all="ignore"):  # singular flows are replaced below; inf - inf on a first step
         heading = np.exp(1j * theta)
         wanted, sink, clearance = _flow(z, heading, target, sets, params)
@@ -405,17 +420,15 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
         arrived &= ~detouring
     special = in_band | detouring if (any_band or any_detour) else None
     turn, heading_error, turn_error, reverse = _steer(
-        theta, heading_error, goal_error, in_band if any_band else None, special, arrived, params
+        orientation, heading_error, goal_error, in_band if any_band else None, special, arrived, params
     )
     theta_next = theta + turn
     wanted_speed = _wanted_speed(progress.distance_m, heading_error, turn_error, in_band, arrived, params)
     if any_band:
         wanted_speed = np.where(reverse, -wanted_speed, wanted_speed)
-    speed = _brake_ahead(
-        _accelerate(state.speed_mps, wanted_speed, params), state.speed_mps, clearance, closing_mps, params
-    )
+    speed = _brake_ahead(_accelerate(speed_before, wanted_speed, params), speed_before, clearance, closing_mps, params)
     if near_limits is None or near_limits:
-        speed = _brake_for_region(z, theta_next, speed, state.speed_mps, model, params)
+        speed = _brake_for_region(z, theta_next, speed, speed_before, model, params)
     velocity = speed * np.exp(1j * theta_next)
     z_next = z + h * velocity
     blocked = np.zeros(z.shape, dtype=bool)
@@ -429,9 +442,19 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
         mode = np.where(in_band, ESCAPING, np.where(detouring, DETOUR, mode))
     detour_left = np.maximum(progress.detour_left_s - h, 0.0) if any_detour else progress.detour_left_s
     new_state = RobotState(
-        z_next, wrap_angle(theta_next), speed, state.t_s + h, *progress[:3], detour_left, *progress[4:6], clearance
-    )
+        z_next, wrap_angle(orientation + turn), speed, state.t_s + h, *progress[:3], detour_left, *progress[4:6],
+        clearance, reversed_,
+    )  # fmt: skip
     return new_state, Diagnostics(mode, velocity, turn / h, clearance, blocked)
+
+
+def _reverses(z, theta, speed, goal, detouring, clearance, distance, params: RobustParams):
+    """Which robots turn their heading of travel round, (N,) bool: those at rest (within
+    ``REST_MPS``), not detouring nor in a band, short of the goal, whose goal lies more than
+    ``REVERSE_RAD`` off the way they travel. The flip changes no motion, only which way is ahead."""
+    off = np.abs(np.angle((goal - z) * np.exp(-1j * theta)))
+    resting = (np.abs(speed) <= REST_MPS) & ~detouring & (clearance >= 0) & (distance > params.stop_radius_m)
+    return resting & (off > REVERSE_RAD)
 
 
 def _per_robot(value, shape):
@@ -896,7 +919,7 @@ def plan_interval(
     for _ in range(count):
         before = state.theta_rad
         state, diag = step(state, goal, sets, model, params, near)
-        travelled += state.speed_mps * h
+        travelled += np.where(state.reversed, -state.speed_mps, state.speed_mps) * h  # along the orientation
         turned += wrap_angle(state.theta_rad - before)
     duration = count * h
     command = Command(

@@ -61,6 +61,7 @@ ROBUST_KEYS = {
     "stall_time": "stall_time_s",
     "detour_distance": "detour_distance_m",
     "final_heading": "final_heading_rad",
+    "reverse": "reverse",
     "weighting": None,  # the flow's weighting in robust mode (default "confocal")
 }
 MODES = ("paper", "robust")
@@ -548,6 +549,10 @@ def _parse_params(item) -> FlowParams:
 def _parse_robust(item) -> dict:
     for key, value in _section(item, "robust", ROBUST_KEYS).items():
         if key == "weighting" or (key == "final_heading" and value is None):
+            continue
+        if key == "reverse":
+            if not isinstance(value, bool):
+                raise ScenarioError(f"robust.reverse must be true or false, got {value!r}")
             continue
         _number(item, key, "robust")
     return dict(item)

@@ -40,6 +40,7 @@ def _same_state(a: robust.RobotState, b: robust.RobotState):
     np.testing.assert_allclose(a.t_s, b.t_s, atol=1e-12)
     np.testing.assert_allclose(a.detour_left_s, b.detour_left_s, atol=1e-9)
     np.testing.assert_array_equal(a.detours, b.detours)
+    np.testing.assert_array_equal(a.reversed, b.reversed)
 
 
 def _same_command(a: robust.Command, b: robust.Command):
@@ -99,11 +100,12 @@ def test_single_robot_options_match_numpy():
         (RobustParams(flow=flow), True),
         (RobustParams(nearest_k=None, final_heading_rad=1.0), True),
         (RobustParams(nearest_k=2), False),
+        (RobustParams(reverse=False), True),
     ]
     for params, field in cases:
         model = _model(rng, 10, field)
         target = complex(model.soft.center[0])  # inside a soft shape: moved out
-        state = initial_state(np.array([target + 1.5]), np.array([2.0]))
+        state = initial_state(np.array([target + 1.5]), np.array([0.0]))  # facing away: it reverses
         _drive_both(state, np.array([target]), model, params, 90, 60.0, teammates=False)
         on_target = initial_state(np.array([1.0 + 1.0j]), np.array([0.3]))
         _drive_both(on_target, np.array([1.0 + 1.0j]), model, params, 5, 60.0, teammates=False)

@@ -5,6 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from team_planner import robust
+from team_planner.generate import bang_bang_s
 from team_planner.obstacles import circles, ellipses, signed_distance
 from team_planner.offset import swept_ellipse
 from team_planner.planner import FlowParams, wrap_angle
@@ -146,11 +148,56 @@ def _outside(scenario, z):
 
 
 def test_heading_exactly_away_from_the_goal_turns_and_arrives():
-    data = field_scenario(obstacles=[], start={"x": -1.0, "y": 0.0, "theta": np.pi}, targets=[{"x": 3.0, "y": 0.0}])
-    _, _traj, metrics = robust_run(data)
+    data = field_scenario(
+        obstacles=[], start={"x": -1.0, "y": 0.0, "theta": np.pi}, targets=[{"x": 3.0, "y": 0.0}],
+        robust={"reverse": False},
+    )  # fmt: skip
+    _, traj, metrics = robust_run(data)
     assert metrics.reached and metrics.path_length_m < 1.3 * metrics.straight_line_m
+    assert abs(wrap_angle(traj.theta_rad[-1])) < 0.2  # it turned round
     paper = summarize(parse_scenario(data), run(parse_scenario(data), mode="paper"))
     assert not paper.reached or paper.path_length_m > 2 * metrics.path_length_m  # ERRATA 8: it runs away
+
+
+@pytest.mark.parametrize("behind_rad", [np.pi, 2.2, -2.2])
+def test_a_goal_behind_a_robot_at_rest_is_driven_to_backwards(behind_rad):
+    """No half turn first: the robot backs straight to a goal 3 m away ``behind_rad`` off its
+    heading, its orientation unchanged, as fast as the straight-line bang-bang bound allows."""
+    goal = 1.0 + 0.5j + 3.0 * np.exp(1j * behind_rad)
+    data = field_scenario(
+        obstacles=[], start={"x": 1.0, "y": 0.5, "theta": 0.0}, targets=[{"x": goal.real, "y": goal.imag}]
+    )
+    _, traj, metrics = robust_run(data)
+    assert metrics.reached and metrics.path_length_m < 1.01 * metrics.straight_line_m
+    turn = abs(wrap_angle(behind_rad - np.pi))  # what the tail must turn to point at the goal
+    assert np.abs(wrap_angle(traj.theta_rad)).max() < turn + 0.1  # no half turn (the plates bend the flow a bit)
+    forward = (traj.velocity_mps * np.exp(-1j * traj.theta_rad)).real
+    assert forward.min() < -2.5 and forward.max() <= 1e-9  # backwards all the way, at speed
+    assert metrics.time_to_goal_s < bang_bang_s(3.0) + 0.1
+
+
+def test_a_goal_less_than_110_degrees_off_is_driven_to_forwards():
+    goal = 2.5 * np.exp(1j * np.radians(100.0))
+    data = field_scenario(
+        obstacles=[], start={"x": 0.0, "y": 0.0, "theta": 0.0}, targets=[{"x": goal.real, "y": goal.imag}]
+    )
+    _, traj, metrics = robust_run(data)
+    forward = (traj.velocity_mps * np.exp(-1j * traj.theta_rad)).real
+    assert metrics.reached and forward.min() >= -1e-9 and forward.max() > 2.0
+
+
+def test_arriving_backwards_then_turns_to_the_final_heading():
+    """Reversed on the way, the robot still ends up facing the final heading (an orientation)."""
+    model = safety_model(circles(np.array([4.0 + 3.0j]), 0.2), R, 0.05, (12.0, 9.0))
+    params = RobustParams(final_heading_rad=0.5)
+    state = initial_state(np.array([0j]), np.array([0.0]))
+    goal = np.array([-2.0 + 0j])
+    backwards = []
+    for k in range(400):
+        state, command = plan_interval(state, goal, model, params, (k + 1) / 128)
+        backwards.append(command.forward_speed_mps[0] < -0.1)
+    assert any(backwards) and abs(state.z[0] - goal[0]) < 0.03
+    assert abs(wrap_angle(state.theta_rad[0] - 0.5)) < 1e-3 and abs(state.speed_mps[0]) < 1e-9
 
 
 def test_head_on_symmetric_approach_breaks_symmetry_and_arrives():
@@ -295,7 +342,6 @@ def test_escaping_towards_a_defense_area_can_always_stop_before_it():
 def test_skipping_the_region_brake_far_from_limits_changes_nothing(monkeypatch):
     """plan_interval skips the field/defense-area brake for robots out of braking reach: the
     plans are the same as with the brake evaluated every step."""
-    import team_planner.robust as robust
 
     rng = np.random.default_rng(7)
     params = RobustParams()
