@@ -88,6 +88,7 @@ class Agent:
         self._last_capture_s: float | None = None
         self._frame_s = DEFAULT_FRAME_S
         self._stopped = False
+        self._unguided_for: tuple[RobustParams, RobustParams] | None = None
 
     def on_world(
         self,
@@ -141,7 +142,9 @@ class Agent:
         keeper = role == coordination.KEEPER
         params = self._params(world.game_state)
         velocity = complex(me.vx_mps, me.vy_mps)
-        aim, model = scene.moving_view(me.id, keeper, z, velocity, target, params.max_decel_mps2)
+        aim, model, guided = scene.moving_view(me.id, keeper, z, velocity, target, params.max_decel_mps2)
+        if not guided:
+            params = self._unguided(params)
         return Turn(self, scene, role, target, keeper, params, self._frame_s, aim, model)
 
     def plan(self, turn: Turn) -> RobotCommand:
@@ -212,6 +215,12 @@ class Agent:
         """What this robot's robust planner avoids in ``world`` when it plays ``role`` (the recorder
         draws the same): see :meth:`Scene.safety_model`."""
         return self.scene(world).safety_model(self.config.robot_id, role == coordination.KEEPER)
+
+    def _unguided(self, params: RobustParams) -> RobustParams:
+        """``params`` without the grid guide (a mover is near), made once per ``params``."""
+        if self._unguided_for is None or self._unguided_for[0] is not params:
+            self._unguided_for = (params, replace(params, guide=False))
+        return self._unguided_for[1]
 
     def _params(self, game_state: str) -> RobustParams:
         params = self.config.params

@@ -40,6 +40,9 @@ NORMAL, ESCAPING, DETOUR, ARRIVED = 0, 1, 2, 3
 HEADING_AWAY_RAD = math.radians(172.0)  # the source keeps a robot this far off its goal going away
 REVERSE_RAD = math.radians(110.0)  # a goal this far behind a robot at rest: drive there backwards
 REST_MPS = 0.05  # at rest, for choosing the way to drive
+GUIDE_PERIOD_S = 0.125  # a hidden goal's grid path is searched again this often (robust._guides)
+GUIDE_NEAR_M = 0.3  # or when the robot is this close to the guide (the next corner comes into view)
+GUIDE_MIN_S = 0.03  # but never more often than this
 SIDES = np.array([-1.0 + 0j, 1.0 + 0j, -1j, 1j])  # the outward directions of a rectangle's four sides
 EXIT_SAMPLES = np.linspace(0.1, 1.0, 8)  # robust._exit_blocked's points along a way out
 
@@ -60,7 +63,9 @@ EXIT_SAMPLES = np.linspace(0.1, 1.0, 8)  # robust._exit_blocked's points along a
     FINAL_HEADING,
     DETOUR_DISTANCE,
     REVERSE,
-) = range(15)
+    GUIDE,
+    LIMIT_ESCAPE_SPEED,
+) = range(17)
 
 
 def pack_params(params) -> np.ndarray:
@@ -84,6 +89,8 @@ def pack_params(params) -> np.ndarray:
             final,
             params.detour_distance_m,
             float(params.reverse),
+            float(params.guide),
+            min(params.escape_speed_mps, params.limit_escape_speed_mps),
         ]
     )
 
@@ -447,15 +454,15 @@ def _steer(theta, heading_error, goal_error, in_band, special, arrived, prm):
 
 
 @numba.njit(**JIT)
-def _reverses(z, travel, speed, goal, detouring, clearance, distance, prm):
+def _reverses(z, travel, speed, goal, busy, distance, prm):
     """robust._reverses for one robot."""
-    if abs(speed) > REST_MPS or detouring or not clearance >= 0 or not distance > prm[STOP_RADIUS]:
+    if abs(speed) > REST_MPS or busy or not distance > prm[STOP_RADIUS]:
         return False
     return abs(_angle((goal - z) * complex(math.cos(travel), -math.sin(travel)))) > REVERSE_RAD
 
 
 @numba.njit(**JIT)
-def _wanted_speed(distance, heading_error, turn_error, in_band, arrived, prm):
+def _wanted_speed(distance, heading_error, turn_error, in_band, arrived, escape, prm):
     """robust._wanted_speed for one robot."""
     if arrived:
         return 0.0
@@ -463,7 +470,7 @@ def _wanted_speed(distance, heading_error, turn_error, in_band, arrived, prm):
     turning = prm[V] * max(math.cos(turn_error), 0.0)
     wanted = min(min(prm[V], arrival), turning)
     if in_band:
-        wanted = min(wanted, prm[ESCAPE_SPEED] * max(math.cos(heading_error), 0.0))
+        wanted = min(wanted, escape * max(math.cos(heading_error), 0.0))
     return wanted
 
 
@@ -738,7 +745,18 @@ def _farthest_visible(path, soft, region):
 def _detour_target(z, goal, i, detours, shapes, n_soft, active, has_active, region, prm):
     """robust._detour_target for robot ``i``: the farthest visible point of a grid path to the
     goal, the goal itself when the way is clear, a side step when there is no path."""
-    soft = _live_soft(i, shapes, n_soft, active, has_active)
+    aim, found = _grid_aim(z, goal, _live_soft(i, shapes, n_soft, active, has_active), region)
+    if found:
+        return aim
+    side = 1j if detours % 2 == 0 else -1j
+    angle = _angle(goal - z)
+    return z + prm[DETOUR_DISTANCE] * side * complex(math.cos(angle), math.sin(angle))
+
+
+@numba.njit(**JIT)
+def _grid_aim(z, goal, soft, region):
+    """robust._grid_aim: ``(point, found)``, the goal when the way is clear, else the farthest
+    visible point of a grid path to it; found False when there is no path."""
     has_field, hx, hy = region[0], region[1], region[2]
     clear = True
     for t in LINE_SAMPLES:
@@ -746,17 +764,40 @@ def _detour_target(z, goal, i, detours, shapes, n_soft, active, has_active, regi
             clear = False
             break
     if clear:
-        return goal
+        return goal, True
     if has_field:
         ex, ey = hx, hy
     else:
         ex, ey = max(abs(z.real), abs(goal.real)) + 2.0, max(abs(z.imag), abs(goal.imag)) + 2.0
     path = _grid_path(z, goal, ex, ey, soft, region)
     if path.shape[0] < 2:
-        side = 1j if detours % 2 == 0 else -1j
-        angle = _angle(goal - z)
-        return z + prm[DETOUR_DISTANCE] * side * complex(math.cos(angle), math.sin(angle))
-    return _farthest_visible(path, soft, region)
+        return goal, False
+    return _farthest_visible(path, soft, region), True
+
+
+@numba.njit(**JIT)
+def _visible(z, point, soft, region):
+    """robust._visible: the segment from ``z`` to ``point`` is free (past the robot's own cell)."""
+    for t in LINE_SAMPLES[1:]:  # noqa: SIM110 (a generator in all() does not compile in numba)
+        if not _free(z + (point - z) * t, soft, region):
+            return False
+    return True
+
+
+@numba.njit(**JIT)
+def _guide(z, goal, guide, age, previous_goal, soft, region):
+    """robust._guides for one robot that is not detouring: ``(guide, age)`` after this step (the
+    age already advanced by h)."""
+    if _visible(z, goal, soft, region):
+        return goal, age
+    stale = age >= GUIDE_PERIOD_S or not (abs(guide) < np.inf) or guide == previous_goal
+    stale = stale or abs(guide - z) < GUIDE_NEAR_M or not _visible(z, guide, soft, region)
+    if stale and age >= GUIDE_MIN_S:
+        aim, found = _grid_aim(z, goal, soft, region)
+        return (aim if found else goal), 0.0
+    if not (abs(guide) < np.inf):
+        return goal, age
+    return guide, age
 
 
 # -- the interval (robust.step, robust.plan_interval) ----------------------------------------------
@@ -794,9 +835,9 @@ def plan_steps(
     Arguments are few flat arrays, because numba types each argument on every call and a tuple
     costs far more there than an array:
 
-    * ``sc`` (3, N) complex: z, goal, detour target; ``sf`` (9, N): theta, speed, t, best
-      distance, time since progress, detour time left, clearance, detours, reversed (robust.RobotState's
-      rows). Updated in place.
+    * ``sc`` (4, N) complex: z, goal, detour target, guide; ``sf`` (10, N): theta, speed, t, best
+      distance, time since progress, detour time left, clearance, detours, reversed, guide age
+      (robust.RobotState's rows). Updated in place.
     * ``goal`` (N,): the reachable goals of this interval.
     * ``fc`` (5, L, M) complex: kernel.Prepared's rot, crot, turn (parked), the flow set's centre and
       turn; ``ff`` (6, L, M): four_lam2, lam2, r, r2, and the flow set's a and b. Soft shapes first
@@ -808,9 +849,10 @@ def plan_steps(
       angle (accumulated); ``mode_out`` (N,) int and ``blocked_out`` (N,) bool: the last step's
       mode and whether it was refused.
     """
-    z, state_goal, detour_target = sc[0], sc[1], sc[2]
+    z, state_goal, detour_target, guide = sc[0], sc[1], sc[2], sc[3]
     theta, speed, t, best, since, detour_left, clearance = sf[0], sf[1], sf[2], sf[3], sf[4], sf[5], sf[6]
-    reversed_ = sf[8]
+    reversed_, guide_age = sf[8], sf[9]
+    region = (has_field, hx, hy, defense, margin)
     prep = (fc[0], fc[1], ff[0], ff[1], ff[2], ff[3], fc[2])
     shapes = (fc[3], ff[4], ff[5], fc[4])
     hard = (hc[0], hf[0], hf[1], hc[1])
@@ -826,6 +868,7 @@ def plan_steps(
     clear = np.empty(n)
     distance = np.empty(n)
     in_band = np.empty(n, dtype=np.bool_)
+    at_limit = np.empty(n, dtype=np.bool_)
     new_best = np.empty(n)
     new_since = np.empty(n)
     new_left = np.empty(n)
@@ -850,15 +893,22 @@ def plan_steps(
             new_left[i] = left
             stalled = new_since[i] > prm[STALL_TIME] and distance[i] > 2 * prm[STOP_RADIUS] + 0.05 and left <= 0
             if stalled or reached:  # stuck, or at a detour's waypoint: the grid's next one, if still needed
-                region = (has_field, hx, hy, defense, margin)
                 target = _detour_target(z[i], goal[i], i, sf[7, i], shapes, n_soft, active, has_active, region, prm)
                 new_best[i], new_since[i] = distance[i], 0.0
                 new_left[i] = 2.0 * abs(target - z[i]) / prm[ESCAPE_SPEED] + 1.0
                 detour_target[i] = target
                 sf[7, i] += 1.0
+            if prm[GUIDE] <= 0:  # where the flow's sink goes (robust._guides)
+                guide[i], guide_age[i] = goal[i], 0.0
+            elif new_left[i] > 0:
+                guide_age[i] += h
+            else:
+                soft = _live_soft(i, shapes, n_soft, active, has_active)
+                guide[i], guide_age[i] = _guide(z[i], goal[i], guide[i], guide_age[i] + h, state_goal[i], soft, region)
         for i in range(n):  # which way each robot drives (robust._reverses)
             travel[i] = theta[i] + (math.pi if reversed_[i] > 0 else 0.0)
-            if prm[REVERSE] > 0 and _reverses(z[i], travel[i], speed[i], goal[i], new_left[i] > 0, clearance[i],
+            banded = clearance[i] < 0 or _in_region_band(z[i], *region)
+            if prm[REVERSE] > 0 and _reverses(z[i], travel[i], speed[i], goal[i], new_left[i] > 0 or banded,
                                               distance[i], prm):  # fmt: skip
                 reversed_[i] = 0.0 if reversed_[i] > 0 else 1.0
                 travel[i] += math.pi
@@ -869,7 +919,7 @@ def plan_steps(
             heading = complex(math.cos(travel[i]), math.sin(travel[i]))
             detouring = new_left[i] > 0
             any_detour = any_detour or detouring
-            target = detour_target[i] if detouring else goal[i]
+            target = detour_target[i] if detouring else guide[i]
             if m_count:
                 row = i if fc.shape[1] > 1 else 0
                 wanted[i], sink[i] = _flow_row(
@@ -884,7 +934,8 @@ def plan_steps(
                 clear[i] = np.inf
             if detouring:  # a detour waypoint is in plain sight: head straight at it
                 wanted[i] = detour_target[i] - z[i]
-            in_band[i] = clear[i] < 0 or _in_region_band(z[i], has_field, hx, hy, defense, margin)
+            at_limit[i] = _in_region_band(z[i], has_field, hx, hy, defense, margin)
+            in_band[i] = clear[i] < 0 or at_limit[i]
             any_band = any_band or in_band[i]
         for i in range(n):
             zi, th = z[i], theta[i]
@@ -895,7 +946,8 @@ def plan_steps(
                 escape, depth = _escape(
                     zi, i, shapes, n_soft, active, has_active, hard, has_field, hx, hy, defense, margin
                 )
-                w = _blend_escape(_unit(w, heading), escape, depth, margin)
+                along = w if detouring else sink[i]  # robust.step: no source in a band
+                w = _blend_escape(_unit(along, heading), escape, depth, margin)
             heading_error = _angle(w * heading.conjugate())
             goal_error = abs(_angle(sink[i] * heading.conjugate()))  # the source only delays this turn
             closing = (clearance[i] - clear[i]) / h
@@ -905,7 +957,8 @@ def plan_steps(
                 th, heading_error, goal_error, in_band[i], special, arrived, prm
             )
             theta_next = travel[i] + turn
-            wanted_speed = _wanted_speed(distance[i], heading_error, turn_error, in_band[i], arrived, prm)
+            escape = prm[LIMIT_ESCAPE_SPEED] if at_limit[i] else prm[ESCAPE_SPEED]
+            wanted_speed = _wanted_speed(distance[i], heading_error, turn_error, in_band[i], arrived, escape, prm)
             if reverse:
                 wanted_speed = -wanted_speed
             v = _brake_ahead(_accelerate(speed[i], wanted_speed, prm), speed[i], clear[i], closing, prm)

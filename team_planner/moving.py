@@ -19,6 +19,7 @@ from team_planner.offset import swept_ellipse
 MIN_HORIZON_S = 0.3  # every moving obstacle sweeps at least this far ahead (the world model's default)
 MAX_HORIZON_S = 1.5  # and at most this: farther ahead a constant velocity is a guess
 STILL_MPS = 1e-3  # slower than this an obstacle keeps its own shape
+GUIDE_REACH_M = 1.0  # a mover this close: the robust mode's grid guide yields (see yields_guide)
 
 
 def horizons(z, velocity_mps, centers, radii_m, velocities_mps, clearance_m: float) -> np.ndarray:
@@ -119,6 +120,16 @@ def _coming_over(rel, speed_mps, reach_m) -> np.ndarray:
 
 CROSSING_MPS, CROSSING_DELAY_S = 1.0, 0.3  # what crossing a path to dodge takes, from rest
 DODGE_EXTRA_M = 0.15  # a dodge goes this much beyond the obstacle's reach, so the robot waits clear of it
+
+
+def yields_guide(z: complex, centers, velocities_mps) -> bool:
+    """Whether the robot at ``z`` plans without the grid guide (``RobustParams.guide``): some
+    moving obstacle or robot (``centers``, ``velocities_mps``, (M,)) is within GUIDE_REACH_M.
+    The guide's short way round is laid among the shapes of this instant, sweeps included, which
+    move every frame; near a mover it led robots into it (the moving batch: 5 contacts in 500
+    runs with it, none without), so there the sweeps and dodges lead."""
+    moving = np.abs(velocities_mps) > STILL_MPS
+    return bool((moving & (np.abs(np.asarray(centers) - z) < GUIDE_REACH_M)).any())
 
 
 def dodge(z, goal, centers, radii_m, velocities_mps, clearance_m: float, region) -> complex:

@@ -36,7 +36,20 @@ import numpy as np
 
 from team_planner import jit
 from team_planner.grid import farthest_visible, free_cells, grid_path
-from team_planner.jit import ARRIVED, DETOUR, ESCAPING, HEADING_AWAY_RAD, NORMAL, REST_MPS, REVERSE_RAD, SIDES
+from team_planner.jit import (
+    ARRIVED,
+    DETOUR,
+    ESCAPING,
+    GUIDE_MIN_S,
+    GUIDE_NEAR_M,
+    GUIDE_PERIOD_S,
+    HEADING_AWAY_RAD,
+    LINE_SAMPLES,
+    NORMAL,
+    REST_MPS,
+    REVERSE_RAD,
+    SIDES,
+)
 from team_planner.kernel import Prepared, prepare
 from team_planner.kernel import flow as fused_flow
 from team_planner.obstacles import (
@@ -70,6 +83,9 @@ class RobustParams:
         max_yaw_rate_radps: the curvature handle: the heading never turns faster.
         stop_radius_m: the robot stops this close to its goal.
         escape_speed_mps: speed while leaving a margin band or an obstacle.
+        limit_escape_speed_mps: the same in the band of a field line or defense area, at most:
+            a robot sliding along a limit overshoots it by more (measured: at 1.5 m/s there, teams
+            planning at 30 Hz touched a defense area in 3 of 4 kickoffs).
         approach_speed_mps: closing speed allowed at a soft outline; it must stop within the
             margin (``approach**2 / (2 a_dec) < margin``), checked.
         stall_time_s: no progress towards the goal for this long starts a detour.
@@ -80,6 +96,11 @@ class RobustParams:
         reverse: a robot at rest whose goal lies more than ``REVERSE_RAD`` off its heading of
             travel drives there backwards instead of turning in place first (SSL robots drive
             either way; the half turn alone costs ``pi / max_yaw_rate``). False: always forwards.
+        guide: while the straight way to the goal is blocked, the flow's sink is the farthest
+            visible point of a grid path to the goal (searched again every ``GUIDE_PERIOD_S``,
+            when it is out of sight or within ``GUIDE_NEAR_M``), so the flow takes the short way
+            round instead of driving into a stagnation pocket; arrival and progress still refer
+            to the goal. False: the sink is always at the goal (the paper's flow).
     """
 
     flow: FlowParams = field(default_factory=lambda: FlowParams(weighting="confocal"))
@@ -88,13 +109,15 @@ class RobustParams:
     max_decel_mps2: float = 3.0
     max_yaw_rate_radps: float = 12.0
     stop_radius_m: float = 0.02
-    escape_speed_mps: float = 0.8
+    escape_speed_mps: float = 1.5
+    limit_escape_speed_mps: float = 0.8
     approach_speed_mps: float = 0.4
     stall_time_s: float = 1.0
     detour_distance_m: float = 1.0
     final_heading_rad: float | None = None
     nearest_k: int | None = 8
     reverse: bool = True
+    guide: bool = True
 
     def __post_init__(self):
         positive = (
@@ -103,6 +126,7 @@ class RobustParams:
             "max_decel_mps2",
             "max_yaw_rate_radps",
             "escape_speed_mps",
+            "limit_escape_speed_mps",
             "approach_speed_mps",
             "stall_time_s",
             "detour_distance_m",
@@ -127,8 +151,9 @@ class RobustParams:
             )
         if self.nearest_k is not None and not (isinstance(self.nearest_k, int) and self.nearest_k >= 1):
             raise ValueError(f"nearest_k must be an integer >= 1 or None, got {self.nearest_k!r}")
-        if not isinstance(self.reverse, (bool, np.bool_)):
-            raise ValueError(f"reverse must be True or False, got {self.reverse!r}")
+        for name in ("reverse", "guide"):
+            if not isinstance(getattr(self, name), (bool, np.bool_)):
+                raise ValueError(f"{name} must be True or False, got {getattr(self, name)!r}")
         if self.final_heading_rad is not None and not np.isfinite(self.final_heading_rad):
             raise ValueError(f"final_heading_rad must be finite or None, got {self.final_heading_rad!r}")
 
@@ -266,9 +291,9 @@ def _defense_rect(center, depth_m, width_m, grow_m):
     return [xs[0], xs[1], c.imag - width_m / 2 - grow_m, c.imag + width_m / 2 + grow_m]
 
 
-STATE_COMPLEX_ROWS = ("z", "goal", "detour_target")  # RobotState.packed's rows
+STATE_COMPLEX_ROWS = ("z", "goal", "detour_target", "guide")  # RobotState.packed's rows
 STATE_FLOAT_ROWS = ("theta_rad", "speed_mps", "t_s", "best_distance_m", "since_progress_s", "detour_left_s",
-                    "clearance_m", "detours", "reversed")  # fmt: skip
+                    "clearance_m", "detours", "reversed", "guide_age_s")  # fmt: skip
 
 
 class RobotState:
@@ -278,29 +303,32 @@ class RobotState:
     heading of travel: negative while backing out of a band), ``t_s``, ``goal`` (the reachable
     goal the progress refers to), ``best_distance_m``, ``since_progress_s``, ``detour_left_s``,
     ``detour_target``, ``detours`` (a count; its parity picks the detour side), ``clearance_m``
-    (the last step's clearance to the soft shapes, for the closing speed) and ``reversed`` (the
-    robot drives backwards: its heading of travel is ``theta_rad + pi``).
+    (the last step's clearance to the soft shapes, for the closing speed), ``reversed`` (the
+    robot drives backwards: its heading of travel is ``theta_rad + pi``), ``guide`` (where the
+    flow's sink is: the goal, or the farthest visible point of a grid path to it) and
+    ``guide_age_s`` (how long ago that path was searched).
 
-    Stored packed, the way :func:`jit.plan_steps` reads it: ``packed`` is ``(c, f)``, (3, N)
-    complex (z, goal, detour target) and (9, N) float (the others, in order), so a frame's call
+    Stored packed, the way :func:`jit.plan_steps` reads it: ``packed`` is ``(c, f)``, (4, N)
+    complex (z, goal, detour target, guide) and (10, N) float (the others, in order), so a frame's call
     neither packs nor unpacks. The fields are read-only views of those rows; a new state is a
     new object (:func:`evolve`).
     """
 
     __slots__ = ("_c", "_f")
     FIELDS = ("z", "theta_rad", "speed_mps", "t_s", "goal", "best_distance_m", "since_progress_s",
-              "detour_left_s", "detour_target", "detours", "clearance_m", "reversed")  # fmt: skip
+              "detour_left_s", "detour_target", "detours", "clearance_m", "reversed", "guide",
+              "guide_age_s")  # fmt: skip
 
     def __init__(self, z, theta_rad, speed_mps, t_s, goal, best_distance_m, since_progress_s, detour_left_s,
-                 detour_target, detours, clearance_m, reversed):  # fmt: skip
-        c = np.array([z, goal, detour_target], dtype=complex)
+                 detour_target, detours, clearance_m, reversed, guide, guide_age_s):  # fmt: skip
+        c = np.array([z, goal, detour_target, guide], dtype=complex)
         f = np.array([theta_rad, speed_mps, t_s, best_distance_m, since_progress_s, detour_left_s, clearance_m,
-                      detours, reversed], dtype=float)  # fmt: skip
+                      detours, reversed, guide_age_s], dtype=float)  # fmt: skip
         self._set(c, f)
 
     @classmethod
     def from_packed(cls, c: np.ndarray, f: np.ndarray) -> RobotState:
-        """The state whose rows ``c`` (3, N) complex and ``f`` (9, N) are (kept, made read-only)."""
+        """The state whose rows ``c`` (4, N) complex and ``f`` (10, N) are (kept, made read-only)."""
         self = object.__new__(cls)
         self._set(c, f)
         return self
@@ -321,6 +349,7 @@ class RobotState:
     z = property(lambda self: self._c[0])
     goal = property(lambda self: self._c[1])
     detour_target = property(lambda self: self._c[2])
+    guide = property(lambda self: self._c[3])
     theta_rad = property(lambda self: self._f[0])
     speed_mps = property(lambda self: self._f[1])
     t_s = property(lambda self: self._f[2])
@@ -330,6 +359,7 @@ class RobotState:
     clearance_m = property(lambda self: self._f[6])
     detours = property(lambda self: self._f[7].astype(np.int64))
     reversed = property(lambda self: self._f[8] > 0)
+    guide_age_s = property(lambda self: self._f[9])
 
     def __repr__(self):
         return f"RobotState({', '.join(f'{n}={getattr(self, n)!r}' for n in self.FIELDS)})"
@@ -353,6 +383,8 @@ def initial_state(z, theta_rad, speed_mps=0.0, t_s=0.0) -> RobotState:
         detours=np.zeros(n, dtype=int),
         clearance_m=np.full(n, np.inf),
         reversed=np.zeros(n, dtype=bool),
+        guide=np.full(n, np.nan + 0j),
+        guide_age_s=np.full(n, np.inf),
     )
 
 
@@ -395,11 +427,13 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
     progress = _track_progress(state, goal, sets, model, params)
     detouring = progress.detour_left_s > 0
     any_detour = bool(detouring.any())
-    target = np.where(detouring, progress.detour_target, goal) if any_detour else goal
+    guide, guide_age = _guides(state, goal, detouring, sets, model, params)
+    target = np.where(detouring, progress.detour_target, guide) if any_detour else guide
     reversed_, speed_before = state.reversed, state.speed_mps
     theta = orientation + np.pi * reversed_  # the heading of travel
     if params.reverse:
-        flip = _reverses(z, theta, speed_before, goal, detouring, state.clearance_m, progress.distance_m, params)
+        banded = (state.clearance_m < 0) | _in_region_band(z, model)
+        flip = _reverses(z, theta, speed_before, goal, detouring | banded, progress.distance_m, params)
         reversed_, theta = reversed_ ^ flip, theta + np.pi * flip
         speed_before = np.where(flip, -speed_before, speed_before)  # the same motion, seen the other way
     with np.errstate(all="ignore"):  # singular flows are replaced below; inf - inf on a first step
@@ -407,11 +441,14 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
         wanted, sink, clearance = _flow(z, heading, target, sets, params)
         if any_detour:  # a detour waypoint is in plain sight: head straight at it
             wanted = np.where(detouring, progress.detour_target - z, wanted)
-        in_band = (clearance < 0) | _in_region_band(z, model)
+        at_limit = _in_region_band(z, model)
+        in_band = (clearance < 0) | at_limit
         any_band = bool(in_band.any())
         if any_band:
             escape, depth = _escape(z, sets, model)
-            wanted = _blend_escape(_unit(wanted, heading), escape, depth, model.margin_m)
+            # in a band the source is left out: next to a goal or a limit it carries the robot along
+            along = np.where(detouring, wanted, sink) if any_detour else sink
+            wanted = _blend_escape(_unit(along, heading), escape, depth, model.margin_m)
         heading_error = np.angle(wanted * np.conj(heading))
         goal_error = np.abs(np.angle(sink * np.conj(heading)))  # the source only delays this turn
         closing_mps = (state.clearance_m - clearance) / h
@@ -423,7 +460,9 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
         orientation, heading_error, goal_error, in_band if any_band else None, special, arrived, params
     )
     theta_next = theta + turn
-    wanted_speed = _wanted_speed(progress.distance_m, heading_error, turn_error, in_band, arrived, params)
+    limit_escape = min(params.escape_speed_mps, params.limit_escape_speed_mps)
+    escape_mps = np.where(at_limit, limit_escape, params.escape_speed_mps)
+    wanted_speed = _wanted_speed(progress.distance_m, heading_error, turn_error, in_band, arrived, escape_mps, params)
     if any_band:
         wanted_speed = np.where(reverse, -wanted_speed, wanted_speed)
     speed = _brake_ahead(_accelerate(speed_before, wanted_speed, params), speed_before, clearance, closing_mps, params)
@@ -443,17 +482,18 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
     detour_left = np.maximum(progress.detour_left_s - h, 0.0) if any_detour else progress.detour_left_s
     new_state = RobotState(
         z_next, wrap_angle(orientation + turn), speed, state.t_s + h, *progress[:3], detour_left, *progress[4:6],
-        clearance, reversed_,
+        clearance, reversed_, guide, guide_age,
     )  # fmt: skip
     return new_state, Diagnostics(mode, velocity, turn / h, clearance, blocked)
 
 
-def _reverses(z, theta, speed, goal, detouring, clearance, distance, params: RobustParams):
+def _reverses(z, theta, speed, goal, busy, distance, params: RobustParams):
     """Which robots turn their heading of travel round, (N,) bool: those at rest (within
-    ``REST_MPS``), not detouring nor in a band, short of the goal, whose goal lies more than
-    ``REVERSE_RAD`` off the way they travel. The flip changes no motion, only which way is ahead."""
+    ``REST_MPS``), not ``busy`` (detouring, or in a band: the escape there picks its own way),
+    short of the goal, whose goal lies more than ``REVERSE_RAD`` off the way they travel. The flip
+    changes no motion, only which way is ahead."""
     off = np.abs(np.angle((goal - z) * np.exp(-1j * theta)))
-    resting = (np.abs(speed) <= REST_MPS) & ~detouring & (clearance >= 0) & (distance > params.stop_radius_m)
+    resting = (np.abs(speed) <= REST_MPS) & ~busy & (distance > params.stop_radius_m)
     return resting & (off > REVERSE_RAD)
 
 
@@ -690,17 +730,17 @@ def _blend_escape(direction, escape, depth, margin_m):
     return np.where(depth > 0, np.where(norm > 1e-12, blended / np.where(norm > 0, norm, 1), escape), direction)
 
 
-def _wanted_speed(distance, heading_error, turn_error, in_band, arrived, params: RobustParams):
+def _wanted_speed(distance, heading_error, turn_error, in_band, arrived, escape_mps, params: RobustParams):
     """Arrival profile, turning and band limits on the speed, (N,) m/s >= 0.
 
     ``turn_error``: how far the heading is off where the robot should go; the robot slows down
-    to turn tighter, and turns in place beyond 90 degrees.
+    to turn tighter, and turns in place beyond 90 degrees. ``escape_mps``: the cap in a band.
     """
     arrival = np.sqrt(2.0 * params.max_decel_mps2 * np.maximum(distance - params.stop_radius_m, 0.0))
     turning = params.flow.V_mps * np.maximum(np.cos(turn_error), 0.0)
     wanted = np.minimum(np.minimum(params.flow.V_mps, arrival), turning)
     # in a band only the part of the motion along the way out is allowed: turn first
-    along = params.escape_speed_mps * np.maximum(np.cos(heading_error), 0.0)
+    along = escape_mps * np.maximum(np.cos(heading_error), 0.0)
     wanted = np.where(in_band, np.minimum(wanted, along), wanted)
     return np.where(arrived, 0.0, wanted)
 
@@ -806,29 +846,79 @@ def _detour_target(
     state: RobotState, i: int, goal: complex, sets: ObstacleSets, model: SafetyModel, params: RobustParams
 ) -> complex:
     """The farthest visible point of a grid path to the goal; a side step if there is none."""
+    aim = _grid_aim(complex(state.z[i]), goal, _soft_of(sets, i), model)
+    if aim is not None:
+        return aim
+    side = 1j if state.detours[i] % 2 == 0 else -1j
+    return state.z[i] + params.detour_distance_m * side * np.exp(1j * np.angle(goal - state.z[i]))
+
+
+def _soft_of(sets: ObstacleSets, i: int) -> tuple:
+    """Robot ``i``'s soft ellipses (centre, a, b, turn), the ones a grid path must go around."""
     k = sets.n_soft
     centre = sets.flow.center[..., :k]
     a, b, turn = sets.flow.a_m[..., :k], sets.flow.b_m[..., :k], sets.flow.turn[..., :k]
     if centre.ndim == 2:
         live = sets.active[i, :k] if sets.active is not None else slice(None)
         centre, a, b, turn = centre[i][live], a[i][live], b[i][live], turn[i][live]
+    return centre, a, b, turn
 
-    def is_free(points):
-        return free_cells(points, centre, a, b, turn, model.field_half, model.defense, model.margin_m)
 
-    z = complex(state.z[i])
+def _free_of(soft: tuple, model: SafetyModel):
+    """``is_free(points)`` for :mod:`grid`: outside ``soft`` and the region's bands."""
+    return lambda points: free_cells(points, *soft, model.field_half, model.defense, model.margin_m)
+
+
+def _visible(z: complex, point: complex, is_free) -> bool:
+    """Whether the segment from ``z`` to ``point`` is free (the robot's own cell may be in a band)."""
+    return bool(is_free(z + (point - z) * LINE_SAMPLES[1:]).all())
+
+
+def _grid_aim(z: complex, goal: complex, soft: tuple, model: SafetyModel):
+    """The goal when the straight way is free, else the farthest visible point of a grid path
+    to it; None when there is no path."""
+    is_free = _free_of(soft, model)
+    if is_free(z + (goal - z) * LINE_SAMPLES).all():
+        return goal  # nothing in the way any more
     extent = (
         model.field_half
         if model.field_half is not None
         else complex(max(abs(z.real), abs(goal.real)) + 2.0, max(abs(z.imag), abs(goal.imag)) + 2.0)
     )
-    if is_free(z + (goal - z) * np.linspace(0.0, 1.0, 32)).all():
-        return goal  # nothing in the way any more
     path = grid_path(z, goal, is_free, extent)
     if path is None or len(path) < 2:
-        side = 1j if state.detours[i] % 2 == 0 else -1j
-        return z + params.detour_distance_m * side * np.exp(1j * np.angle(goal - z))
+        return None
     return complex(farthest_visible(path[0], path, is_free))
+
+
+def _guides(state: RobotState, goal, detouring, sets: ObstacleSets, model: SafetyModel, params: RobustParams):
+    """Where each robot's flow sink goes (``RobustParams.guide``) and the guide's age, (N,) each.
+
+    A goal in plain sight is its own guide (a cheap check each step). Otherwise the guide is
+    kept while it stays in sight, farther than ``GUIDE_NEAR_M`` and younger than
+    ``GUIDE_PERIOD_S``; else the grid is searched again, at most every ``GUIDE_MIN_S`` (the age
+    counts from the last search). No path: the goal. A detouring robot keeps its guide (the
+    detour steers it).
+    """
+    h = params.flow.step_s
+    if not params.guide:
+        return goal, np.zeros(goal.shape)
+    guide, age = state.guide.copy(), state.guide_age_s + h
+    for i in np.flatnonzero(~detouring):
+        z = complex(state.z[i])
+        soft = _soft_of(sets, i)
+        is_free = _free_of(soft, model)
+        if _visible(z, goal[i], is_free):
+            guide[i] = goal[i]
+            continue
+        stale = age[i] >= GUIDE_PERIOD_S or not np.isfinite(guide[i]) or guide[i] == state.goal[i]
+        stale = stale or abs(guide[i] - z) < GUIDE_NEAR_M or not _visible(z, guide[i], is_free)
+        if stale and age[i] >= GUIDE_MIN_S:
+            aim = _grid_aim(z, complex(goal[i]), soft, model)
+            guide[i], age[i] = goal[i] if aim is None else aim, 0.0
+        elif not np.isfinite(guide[i]):
+            guide[i] = goal[i]
+    return guide, age
 
 
 def reachable_target(target, model: SafetyModel, passes: int = 3):

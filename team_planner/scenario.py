@@ -13,7 +13,7 @@ from typing import NamedTuple
 import numpy as np
 
 from team_planner import jit, jit_paper
-from team_planner.moving import dodge, predicted
+from team_planner.moving import concerns, dodge, predicted, yields_guide
 from team_planner.obstacles import (
     DEFAULT_ROBOT_RADIUS_M,
     EMPTY,
@@ -57,11 +57,13 @@ ROBUST_KEYS = {
     "max_yaw_rate": "max_yaw_rate_radps",
     "stop_radius": "stop_radius_m",
     "escape_speed": "escape_speed_mps",
+    "limit_escape_speed": "limit_escape_speed_mps",
     "approach_speed": "approach_speed_mps",
     "stall_time": "stall_time_s",
     "detour_distance": "detour_distance_m",
     "final_heading": "final_heading_rad",
     "reverse": "reverse",
+    "guide": "guide",
     "weighting": None,  # the flow's weighting in robust mode (default "confocal")
 }
 MODES = ("paper", "robust")
@@ -219,6 +221,7 @@ def _run_robust(scenario: Scenario, frame_rate_hz, compiled: bool = True) -> Tra
     if scenario.moving:  # where a dodge may go: off the field's limits and the still obstacles
         o, keep = scenario.obstacles, scenario.velocities_mps == 0
         still = with_obstacles(region, Obstacles(o.center[keep], o.a_m[keep], o.b_m[keep], o.angle_rad[keep]))
+        unguided = replace(params, guide=False)  # near a mover its sweeps lead (moving.yields_guide)
     frame_s = params.flow.step_s if frame_rate_hz is None else 1.0 / frame_rate_hz
     frames = math.ceil(scenario.max_time_s / frame_s - 1e-9)
     last = len(scenario.targets) - 1
@@ -230,13 +233,17 @@ def _run_robust(scenario: Scenario, frame_rate_hz, compiled: bool = True) -> Tra
         index = active_target(scenario, t, checkpoint)
         state = evolve(state, z=np.array([z]), theta_rad=np.array([theta]))  # the observed pose
         target = aim = complex(scenario.targets[index])
+        planning = params
         if scenario.moving:  # what a world model shows: where each obstacle is and how it moves
             now, v = scenario.obstacles_at(t), scenario.velocities_mps
             aim = dodge(z, target, now.center, now.a_m, v, clearance_m, still)
             dodging = aim if aim != target else None
             shapes = predicted(now, v, z, velocity, clearance_m, target, params.max_decel_mps2, dodging)
             model = with_obstacles(region, shapes, cache)
-        state, command = plan_interval(state, aim, model, params, t + frame_s, False, compiled)
+            concerned = concerns(now.center, now.a_m, v, z, velocity, clearance_m, target, params.max_decel_mps2)
+            if dodging is not None or concerned or yields_guide(z, now.center, v):
+                planning = unguided
+        state, command = plan_interval(state, aim, model, planning, t + frame_s, False, compiled)
         goal = complex(command.goal[0])
         within = abs(z - goal) <= scenario.goal_tolerance_m and aim == target  # a dodge is not the goal
         if within and scenario.advance_on_reach and index < last:
@@ -550,9 +557,9 @@ def _parse_robust(item) -> dict:
     for key, value in _section(item, "robust", ROBUST_KEYS).items():
         if key == "weighting" or (key == "final_heading" and value is None):
             continue
-        if key == "reverse":
+        if key in ("reverse", "guide"):
             if not isinstance(value, bool):
-                raise ScenarioError(f"robust.reverse must be true or false, got {value!r}")
+                raise ScenarioError(f"robust.{key} must be true or false, got {value!r}")
             continue
         _number(item, key, "robust")
     return dict(item)

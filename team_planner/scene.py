@@ -157,14 +157,17 @@ class Scene:
         return plan_interval(state, np.array([target]), model, params, until_t_s, teammates=False)
 
     def moving_view(self, robot_id: int, keeper: bool, z: complex, velocity_mps: complex, target: complex,
-                    decel_mps2: float) -> tuple[complex, SafetyModel | None]:  # fmt: skip
+                    decel_mps2: float) -> tuple[complex, SafetyModel | None, bool]:  # fmt: skip
         """Where robot ``robot_id`` at ``z`` should go and what it avoids, given the opponents that
-        move (:mod:`moving`): ``(aim, model)``, the aim a dodge or ``target``, ``model`` the robot's
-        own safety model with each moving opponent swept for it, or None when no moving opponent
-        concerns it and the frame's shared shapes (the world model's sweeps) serve."""
+        move (:mod:`moving`): ``(aim, model, guided)``, the aim a dodge or ``target``, ``model`` the
+        robot's own safety model with each moving opponent swept for it, or None when no moving
+        opponent concerns it and the frame's shared shapes (the world model's sweeps) serve;
+        ``guided``: whether the grid guide may lead it (``RobustParams.guide``; not near a mover,
+        :func:`moving.yields_guide`)."""
+        guided = not self._near_teammate(robot_id, z)
         movers = self._movers()
         if movers is None:
-            return target, None
+            return target, None, guided
         centers, velocities, rows_at = movers
         radius = np.full(centers.shape, self.world.field.robot_radius_m)
         clearance = self.world.field.robot_radius_m + self.tracking_margin_m + self.margin_m
@@ -172,7 +175,7 @@ class Scene:
                                               clearance, moving.STILL_MPS, moving.MIN_HORIZON_S,
                                               moving.MAX_HORIZON_S)  # fmt: skip
         if not concerned and threat < 0:  # the common case, compiled: the shared shapes serve
-            return target, None
+            return target, None, guided and not moving.yields_guide(z, centers, velocities)
         region = self.region(keeper)
         aim = moving.dodge(z, target, centers, radius, velocities, clearance, region) if threat >= 0 else target
         swept = moving.sweeps(centers, radius, velocities, z, velocity_mps, clearance, target, decel_mps2,
@@ -183,7 +186,16 @@ class Scene:
         rows[rows_at] = np.column_stack([shapes.center.real, shapes.center.imag, shapes.a_m, shapes.b_m,
                                          shapes.angle_rad])  # fmt: skip
         physical = _obstacles(*jit.shape_rows(rows, ids.get(robot_id, -1)))
-        return aim, with_obstacles(region, physical, self._cache.offsets)
+        return aim, with_obstacles(region, physical, self._cache.offsets), False
+
+    def _near_teammate(self, robot_id: int, z: complex) -> bool:
+        """Whether a teammate that moves is within moving.GUIDE_REACH_M of ``z`` (the grid guide
+        then yields too: laid round its circle of this instant, it led two defenders into each
+        other in the crossing scenario)."""
+        others = [r for r in self.world.robots if r.id != robot_id]
+        centers = np.array([complex(r.x_m, r.y_m) for r in others], dtype=complex)
+        velocities = np.array([complex(r.vx_mps, r.vy_mps) for r in others], dtype=complex)
+        return moving.yields_guide(z, centers, velocities)
 
     def _movers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """The opponents that move: their centres, velocities and rows in the frame's table, (K,);

@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from team_planner import robust
 from team_planner.generate import bang_bang_s
+from team_planner.moving import yields_guide
 from team_planner.obstacles import circles, ellipses, signed_distance
 from team_planner.offset import swept_ellipse
 from team_planner.planner import FlowParams, wrap_angle
@@ -138,7 +141,8 @@ def test_robot_off_the_field_or_in_a_defense_area_returns_to_the_legal_side(star
     assert metrics.reached and metrics.field_violations == 0 and metrics.defense_violations == 0
     legal = int(np.argmax(~_outside(scenario, traj.z)))
     way_out = 0.14 if start["y"] > 4 else 5.0 - (6 - 1.8 - R)  # to the field line / the area's front
-    assert traj.t_s[legal] < way_out / scenario.robust_params().escape_speed_mps + 0.5
+    params = scenario.robust_params()  # out of a limit at the slower of the two escape speeds
+    assert traj.t_s[legal] < way_out / min(params.escape_speed_mps, params.limit_escape_speed_mps) + 0.5
 
 
 def _outside(scenario, z):
@@ -294,6 +298,7 @@ def crossing_contacts(swept: bool, seed: int) -> int:
     """Rows in contact with opponents crossing the robot's path, planning with circles or swept ellipses."""
     rng = np.random.default_rng(seed)
     params = RobustParams(flow=FlowParams(V_mps=2.5, weighting="confocal"))
+    unguided = replace(params, guide=False)
     frame = 1 / 60
     count = 6
     xs = np.linspace(-2.0, 2.0, count) + rng.uniform(-0.2, 0.2, count)
@@ -307,7 +312,8 @@ def crossing_contacts(swept: bool, seed: int) -> int:
         physical = swept_ellipse(pos, R, vel, 0.6) if swept else circles(pos, R)
         model = safety_model(physical, R, params.margin_m, (12.0, 9.0))
         state = evolve(state, z=np.array([z]), theta_rad=np.array([theta]))
-        state, command = plan_interval(state, 3.5 + 0j, model, params, (k + 1) * frame, teammates=False)
+        planning = unguided if yields_guide(z, pos, vel) else params  # as scenario.run and the agents do
+        state, command = plan_interval(state, 3.5 + 0j, model, planning, (k + 1) * frame, teammates=False)
         z, theta = unicycle(z, theta, command.forward_speed_mps[0], command.yaw_rate_radps[0], frame)
         pos = pos + vel * frame
         contacts += int(np.any(np.abs(pos - z) < 2 * R))
