@@ -10,7 +10,7 @@ from team_planner.generate import random_obstacles, random_points
 from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, Obstacles, circles
 from team_planner.planner import FlowParams, step, team_step
 from team_planner.protocol import Field
-from team_planner.robust import RobustParams, compiled_step, initial_state, obstacle_sets, safety_model
+from team_planner.robust import RobustParams, _grid_aim, compiled_step, initial_state, obstacle_sets, safety_model
 from team_planner.robust import step as robust_step
 
 OBSTACLE_COUNTS = (1, 8, 32, 128)
@@ -27,6 +27,7 @@ def bench_planner(args) -> int:
     rows += [_robust_row(rng, m, args.calls) for m in OBSTACLE_COUNTS]
     rows.append(_robust_team_row(rng, max(args.calls // 4, 50)))
     rows.append(_assignment_row(rng, args.calls))
+    rows.append(_robust_row(rng, 32, max(args.calls // 10, 20), search=True))
     print_rows(
         f"{'case':<22} {'call':<30} {'us/call':>9} {'us/robot':>9} {'numpy us/call':>14}",
         rows,
@@ -82,17 +83,29 @@ def _team_rows(rng, params, calls):
     ]
 
 
-def _robust_row(rng, m: int, calls: int) -> dict:
-    """One robust step of one robot among ``m`` random obstacles (shapes built beforehand)."""
+def _robust_row(rng, m: int, calls: int, search: bool = False) -> dict:
+    """One robust step of one robot among ``m`` random obstacles (shapes built beforehand), from
+    a state one step on (its grid guide fresh, as in a running planner); ``search``: from a new
+    state instead, so each step whose goal is hidden searches the grid for its guide."""
     params = RobustParams()
     model = safety_model(random_obstacles(rng, m), DEFAULT_ROBOT_RADIUS_M, params.margin_m)
     z, goal = random_points(rng, calls), random_points(rng, calls)
     theta = rng.uniform(-np.pi, np.pi, calls)
-    states = [initial_state(z[i], theta[i], 2.0) for i in range(calls)]
     sets = model.static_sets
+    states = [initial_state(z[i], theta[i], 2.0) for i in range(calls)]
+    if not search:
+        states = [compiled_step(states[i], goal[i : i + 1], sets, model, params)[0] for i in range(calls)]
     fast = _median_us(lambda i: compiled_step(states[i], goal[i : i + 1], sets, model, params), calls)
     reference = _median_us(lambda i: robust_step(states[i], goal[i : i + 1], sets, model, params), calls)
-    return _row(f"1 robot, M = {m}", "robust step", fast, 1, reference)
+    hidden = sum(not _clear(z[i], goal[i], model) for i in range(calls))
+    call = f"step + grid search ({hidden}/{calls} hid)" if search else "robust step"
+    return _row(f"1 robot, M = {m}", call, fast, 1, reference)
+
+
+def _clear(z: complex, goal: complex, model) -> bool:
+    """Whether the straight way is free of the soft shapes (no grid search for a guide)."""
+    return _grid_aim(complex(z), complex(goal), (model.soft.center, model.soft.a_m, model.soft.b_m, model.soft.turn),
+                     model) == complex(goal)  # fmt: skip
 
 
 def _robust_team_row(rng, calls: int) -> dict:
@@ -102,8 +115,9 @@ def _robust_team_row(rng, calls: int) -> dict:
     z = random_points(rng, (calls, TEAM_SIZE))
     goal = random_points(rng, (calls, TEAM_SIZE))
     theta = rng.uniform(-np.pi, np.pi, (calls, TEAM_SIZE))
-    states = [initial_state(z[i], theta[i], 2.0) for i in range(calls)]
     sets = [obstacle_sets(model, z[i]) for i in range(calls)]
+    states = [initial_state(z[i], theta[i], 2.0) for i in range(calls)]
+    states = [compiled_step(states[i], goal[i], sets[i], model, params)[0] for i in range(calls)]  # guides fresh
     fast = _median_us(lambda i: compiled_step(states[i], goal[i], sets[i], model, params), calls)
     reference = _median_us(lambda i: robust_step(states[i], goal[i], sets[i], model, params), calls)
     return _row(f"{TEAM_SIZE} robots, M = {TEAM_OBSTACLES}", "robust step (one call)", fast, TEAM_SIZE, reference)

@@ -777,23 +777,91 @@ def _grid_aim(z, goal, soft, region):
 
 @numba.njit(**JIT)
 def _visible(z, point, soft, region):
-    """robust._visible: the segment from ``z`` to ``point`` is free (past the robot's own cell)."""
-    for t in LINE_SAMPLES[1:]:  # noqa: SIM110 (a generator in all() does not compile in numba)
-        if not _free(z + (point - z) * t, soft, region):
+    """robust._visible: the segment from ``z`` to ``point`` meets no soft ellipse (``soft`` as
+    :func:`_live_soft` gives them) and no band (those ``z`` is in left out), exactly."""
+    for m in range(soft.shape[1]):
+        if _blocks(z, point, soft[0, m], soft[1, m].real, soft[2, m].real, soft[3, m]):
+            return False
+    return _region_visible(z, point, region)
+
+
+@numba.njit(**JIT)
+def _visible_row(z, point, i, shapes, n_soft, active, has_active, region):
+    """:func:`_visible` on robot ``i``'s soft shapes read in place (no :func:`_live_soft` copy)."""
+    center, a, b, turn = shapes
+    row = i if center.shape[0] > 1 else 0
+    arow = i if active.shape[0] > 1 else 0
+    for m in range(n_soft):
+        if has_active and not active[arow, m]:
+            continue
+        if _blocks(z, point, center[row, m], a[row, m], b[row, m], turn[row, m]):
+            return False
+    return _region_visible(z, point, region)
+
+
+@numba.njit(**JIT)
+def _blocks(z, point, c, a, b, turn):
+    """Whether the segment from ``z`` (outside the ellipse) to ``point`` enters the ellipse."""
+    local0, local1 = _div(z - c, turn), _div(point - c, turn)
+    q0 = complex(local0.real / a, local0.imag / b)  # the ellipse's frame scaled to a unit circle
+    q1 = complex(local1.real / a, local1.imag / b)
+    d = q1 - q0
+    length2 = d.real * d.real + d.imag * d.imag
+    t = -(q0.real * d.real + q0.imag * d.imag) / (length2 if length2 > 0 else 1.0)
+    t = min(max(t, 0.0), 1.0)
+    return abs(q0 + t * d) < 1.0 and abs(q0) >= 1.0
+
+
+@numba.njit(**JIT)
+def _region_visible(z, point, region):
+    """The field-band and defense-area part of :func:`_visible`."""
+    has_field, hx, hy, defense, margin = region
+    if has_field:
+        lx, ly = hx - margin, hy - margin
+        inside = abs(z.real) <= lx and abs(z.imag) <= ly
+        if inside and not (abs(point.real) <= lx and abs(point.imag) <= ly):
+            return False
+    for k in range(defense.shape[0]):
+        r = defense[k]
+        if _crosses_rect(z, point, r[0] - margin, r[1] + margin, r[2] - margin, r[3] + margin):
             return False
     return True
 
 
 @numba.njit(**JIT)
-def _guide(z, goal, guide, age, previous_goal, soft, region):
-    """robust._guides for one robot that is not detouring: ``(guide, age)`` after this step (the
-    age already advanced by h)."""
-    if _visible(z, goal, soft, region):
+def _crosses_rect(z, point, x0, x1, y0, y1):
+    """robust._crosses_rect."""
+    if x0 < z.real < x1 and y0 < z.imag < y1:
+        return False
+    low, high = 0.0, 1.0
+    for axis in range(2):
+        start = z.real if axis == 0 else z.imag
+        step = (point.real if axis == 0 else point.imag) - start
+        lo, hi = (x0, x1) if axis == 0 else (y0, y1)
+        if step == 0.0:
+            if not lo < start < hi:
+                return False
+            continue
+        t0, t1 = (lo - start) / step, (hi - start) / step
+        if t0 > t1:
+            t0, t1 = t1, t0
+        low, high = max(low, t0), min(high, t1)
+    return low < high
+
+
+@numba.njit(**JIT)
+def _guide(z, goal, guide, age, previous_goal, due, i, shapes, n_soft, active, has_active, region):
+    """robust._guides for robot ``i``, not detouring: ``(guide, age)`` after this step (the age
+    already advanced by h; ``due``: a check is due on this step)."""
+    if abs(guide) < np.inf and not due:
+        return guide, age
+    if _visible_row(z, goal, i, shapes, n_soft, active, has_active, region):
         return goal, age
     stale = age >= GUIDE_PERIOD_S or not (abs(guide) < np.inf) or guide == previous_goal
-    stale = stale or abs(guide - z) < GUIDE_NEAR_M or not _visible(z, guide, soft, region)
+    stale = stale or abs(guide - z) < GUIDE_NEAR_M
+    stale = stale or not _visible_row(z, guide, i, shapes, n_soft, active, has_active, region)
     if stale and age >= GUIDE_MIN_S:
-        aim, found = _grid_aim(z, goal, soft, region)
+        aim, found = _grid_aim(z, goal, _live_soft(i, shapes, n_soft, active, has_active), region)
         return (aim if found else goal), 0.0
     if not (abs(guide) < np.inf):
         return goal, age
@@ -903,8 +971,9 @@ def plan_steps(
             elif new_left[i] > 0:
                 guide_age[i] += h
             else:
-                soft = _live_soft(i, shapes, n_soft, active, has_active)
-                guide[i], guide_age[i] = _guide(z[i], goal[i], guide[i], guide_age[i] + h, state_goal[i], soft, region)
+                due = math.floor((t[i] + h) / GUIDE_MIN_S) != math.floor(t[i] / GUIDE_MIN_S)
+                guide[i], guide_age[i] = _guide(z[i], goal[i], guide[i], guide_age[i] + h, state_goal[i], due, i,
+                                                shapes, n_soft, active, has_active, region)  # fmt: skip
         for i in range(n):  # which way each robot drives (robust._reverses)
             travel[i] = theta[i] + (math.pi if reversed_[i] > 0 else 0.0)
             banded = clearance[i] < 0 or _in_region_band(z[i], *region)

@@ -869,9 +869,44 @@ def _free_of(soft: tuple, model: SafetyModel):
     return lambda points: free_cells(points, *soft, model.field_half, model.defense, model.margin_m)
 
 
-def _visible(z: complex, point: complex, is_free) -> bool:
-    """Whether the segment from ``z`` to ``point`` is free (the robot's own cell may be in a band)."""
-    return bool(is_free(z + (point - z) * LINE_SAMPLES[1:]).all())
+def _visible(z: complex, point: complex, soft: tuple, model: SafetyModel) -> bool:
+    """Whether the segment from ``z`` to ``point`` meets no soft ellipse and no field or
+    defense-area band, exactly (not sampled), leaving out those ``z`` is in already: a robot in a
+    band sees out of it."""
+    centre, a, b, turn = soft
+    if len(centre):
+        local0, local1 = (z - centre) / turn, (point - centre) / turn
+        q0 = local0.real / a + 1j * local0.imag / b  # the ellipses' frames scaled to unit circles
+        q1 = local1.real / a + 1j * local1.imag / b
+        d = q1 - q0
+        length2 = np.abs(d) ** 2
+        t = np.clip(-(q0 * np.conj(d)).real / np.where(length2 > 0, length2, 1.0), 0.0, 1.0)
+        if ((np.abs(q0 + t * d) < 1.0) & (np.abs(q0) >= 1.0)).any():
+            return False
+    if model.field_half is not None:
+        lx, ly = model.field_half.real - model.margin_m, model.field_half.imag - model.margin_m
+        inside = abs(z.real) <= lx and abs(z.imag) <= ly
+        if inside and not (abs(point.real) <= lx and abs(point.imag) <= ly):  # a rectangle is convex
+            return False
+    m = model.margin_m
+    return not any(_crosses_rect(z, point, (x0 - m, x1 + m, y0 - m, y1 + m)) for x0, x1, y0, y1 in model.defense)
+
+
+def _crosses_rect(z: complex, point: complex, rect) -> bool:
+    """Whether the segment from ``z`` (outside the open rectangle ``rect``: x0, x1, y0, y1) to
+    ``point`` enters it (slab method)."""
+    x0, x1, y0, y1 = rect
+    if x0 < z.real < x1 and y0 < z.imag < y1:
+        return False  # in it already: the robot leaves it
+    low, high = 0.0, 1.0
+    for start, step, lo, hi in ((z.real, point.real - z.real, x0, x1), (z.imag, point.imag - z.imag, y0, y1)):
+        if step == 0.0:
+            if not lo < start < hi:
+                return False
+            continue
+        t0, t1 = sorted(((lo - start) / step, (hi - start) / step))
+        low, high = max(low, t0), min(high, t1)
+    return low < high
 
 
 def _grid_aim(z: complex, goal: complex, soft: tuple, model: SafetyModel):
@@ -894,25 +929,28 @@ def _grid_aim(z: complex, goal: complex, soft: tuple, model: SafetyModel):
 def _guides(state: RobotState, goal, detouring, sets: ObstacleSets, model: SafetyModel, params: RobustParams):
     """Where each robot's flow sink goes (``RobustParams.guide``) and the guide's age, (N,) each.
 
-    A goal in plain sight is its own guide (a cheap check each step). Otherwise the guide is
-    kept while it stays in sight, farther than ``GUIDE_NEAR_M`` and younger than
-    ``GUIDE_PERIOD_S``; else the grid is searched again, at most every ``GUIDE_MIN_S`` (the age
-    counts from the last search). No path: the goal. A detouring robot keeps its guide (the
+    Checked once every ``GUIDE_MIN_S`` of the planner's clock (an exact segment test, a few us
+    for 32 shapes; in between the guide is kept). A goal in plain sight is its own guide.
+    Otherwise the guide is kept while it stays in sight, farther than ``GUIDE_NEAR_M`` and younger
+    than ``GUIDE_PERIOD_S``; else the grid is searched again, at most every ``GUIDE_MIN_S`` (the
+    age counts from the last search). No path: the goal. A detouring robot keeps its guide (the
     detour steers it).
     """
     h = params.flow.step_s
     if not params.guide:
         return goal, np.zeros(goal.shape)
     guide, age = state.guide.copy(), state.guide_age_s + h
+    due = np.floor((state.t_s + h) / GUIDE_MIN_S) != np.floor(state.t_s / GUIDE_MIN_S)
     for i in np.flatnonzero(~detouring):
+        if np.isfinite(guide[i]) and not due[i]:
+            continue
         z = complex(state.z[i])
         soft = _soft_of(sets, i)
-        is_free = _free_of(soft, model)
-        if _visible(z, goal[i], is_free):
+        if _visible(z, goal[i], soft, model):
             guide[i] = goal[i]
             continue
         stale = age[i] >= GUIDE_PERIOD_S or not np.isfinite(guide[i]) or guide[i] == state.goal[i]
-        stale = stale or abs(guide[i] - z) < GUIDE_NEAR_M or not _visible(z, guide[i], is_free)
+        stale = stale or abs(guide[i] - z) < GUIDE_NEAR_M or not _visible(z, guide[i], soft, model)
         if stale and age[i] >= GUIDE_MIN_S:
             aim = _grid_aim(z, complex(goal[i]), soft, model)
             guide[i], age[i] = goal[i] if aim is None else aim, 0.0

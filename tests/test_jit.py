@@ -374,3 +374,36 @@ def test_reachable_targets_match_numpy(field):
         np.testing.assert_array_equal(adjusted, ref_adjusted)
         moved += int(adjusted.sum())
     assert moved > 100
+
+
+@settings(max_examples=200)
+@given(seed=st.integers(0, 2**31 - 1), count=st.integers(0, 12))
+def test_guide_visibility_is_exact_and_matches_numpy(seed, count):
+    """robust._visible (and the compiled one): a segment is blocked iff a dense sampling of it
+    finds a point inside a soft shape or a band that its start is not in already."""
+    from team_planner.robust import _soft_of, _visible
+
+    rng = np.random.default_rng(seed)
+    model = _model(rng, count) if count else _model(rng, 1)
+    sets = model.static_sets
+    fc, ff, _, _, active, has_active = sets.compiled
+    soft_rows = jit._live_soft(0, (fc[3], ff[4], ff[5], fc[4]), sets.n_soft, active, has_active)
+    region = (True, model.field_half.real, model.field_half.imag, np.ascontiguousarray(model.defense), model.margin_m)
+    z, point = random_points(rng, 2, margin_m=-0.1)
+    soft = _soft_of(sets, 0)
+    exact = _visible(complex(z), complex(point), soft, model)
+    assert jit._visible(complex(z), complex(point), soft_rows, region) == exact
+    samples = z + (point - z) * np.linspace(0.0, 1.0, 20001)
+    centre, a, b, turn = soft
+    local = (samples[:, None] - centre) / turn
+    inside = ((local.real / a) ** 2 + (local.imag / b) ** 2) < 1.0
+    start_in = inside[0]
+    hx, hy, m = model.field_half.real - model.margin_m, model.field_half.imag - model.margin_m, model.margin_m
+    off = (np.abs(samples.real) > hx) | (np.abs(samples.imag) > hy)
+    rects = [(samples.real > x0 - m) & (samples.real < x1 + m) & (samples.imag > y0 - m) & (samples.imag < y1 + m)
+             for x0, x1, y0, y1 in model.defense]  # fmt: skip
+    blocked = (inside[:, ~start_in].any() or (off.any() and not off[0])
+               or any(r.any() and not r[0] for r in rects))  # fmt: skip
+    if blocked != (not exact):  # only a graze thinner than the sampling may differ
+        scaled = local[:, ~start_in].real / a[~start_in] + 1j * local[:, ~start_in].imag / b[~start_in]
+        assert scaled.size and abs(np.abs(scaled).min() - 1.0) < 1e-3, (exact, blocked)
