@@ -122,7 +122,8 @@ def test_bench_planner_prints_every_row():
     assert cases[:4] == [f"1 robot, M = {m}" for m in (1, 8, 32, 128)]
     assert cases[4:6] == ["11 robots, M = 32"] * 2
     assert cases[6:10] == [f"1 robot, M = {m}" for m in (1, 8, 32, 128)] and cases[10] == "11 robots, M = 32"
-    assert [r["call"] for r in rows[6:]] == ["robust step"] * 4 + ["robust step (one call)", "team assignment"]
+    assert [r["call"] for r in rows[6:12]] == ["robust step"] * 4 + ["robust step (one call)", "team assignment"]
+    assert rows[12]["case"] == "1 robot, M = 32" and rows[12]["call"].startswith("step + grid search")
     assert all(r["median_us_per_call"] > 0 for r in rows)
     # every compiled planner row carries its numpy reference's time beside it (the assignment's
     # reference is tests/coordination_reference.py, checked value for value in test_coordination)
