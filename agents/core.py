@@ -32,6 +32,13 @@ MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapola
 MODES = ("robust", "paper", "none")  # none: answer every frame with a stop (measures the transport floor)
 
 
+# The team plans as before issue 14's arrival work: no grid guide, no reversing, the 0.8 m/s band
+# escape. With them, `sim --scenario crossing` over Zenoh (real latency) had 7 robot-robot
+# contacts in 5 runs of 10 s, 5 with the reverse alone (0 without any); in one process, without
+# latency, they made none. Single-robot runs (scenario.run, the batches) keep RobustParams' defaults.
+TEAM_PARAMS = RobustParams(guide=False, escape_speed_mps=0.8, reverse=False)
+
+
 @dataclass(frozen=True, slots=True)
 class AgentConfig:
     """What an agent is and how it plans.
@@ -40,7 +47,8 @@ class AgentConfig:
         robot_id: the robot this agent drives.
         mode: ``"robust"`` (default), the paper's ``"paper"`` flow, or ``"none"``: no planning, a
             stop for every frame (what the transport and decoding alone cost, for benchmarks).
-        params: robust-mode settings (the paper mode uses ``params.flow``).
+        params: robust-mode settings (the paper mode uses ``params.flow``); default
+            :data:`TEAM_PARAMS`.
         stale_timeout_s: no world frame for this long commands a stop.
         tracking_margin_m: added to the robot radius for planning: a robot executing a frame's
             command (with latency and its own acceleration limits) ends up a little off the planned
@@ -49,7 +57,7 @@ class AgentConfig:
 
     robot_id: int
     mode: str = "robust"
-    params: RobustParams = field(default_factory=RobustParams)
+    params: RobustParams = field(default_factory=lambda: TEAM_PARAMS)
     stale_timeout_s: float = 0.1
     tracking_margin_m: float = DEFAULT_TRACKING_MARGIN_M
 
