@@ -226,6 +226,8 @@ class Agent:
 
     def _unguided(self, params: RobustParams) -> RobustParams:
         """``params`` without the grid guide (a mover is near), made once per ``params``."""
+        if not params.guide:
+            return params
         if self._unguided_for is None or self._unguided_for[0] is not params:
             self._unguided_for = (params, replace(params, guide=False))
         return self._unguided_for[1]
