@@ -32,11 +32,10 @@ MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapola
 MODES = ("robust", "paper", "none")  # none: answer every frame with a stop (measures the transport floor)
 
 
-# The team plans as before issue 14's arrival work: no grid guide, no reversing, the 0.8 m/s band
-# escape. With them, `sim --scenario crossing` over Zenoh (real latency) had 7 robot-robot
-# contacts in 5 runs of 10 s, 5 with the reverse alone (0 without any); in one process, without
-# latency, they made none. Single-robot runs (scenario.run, the batches) keep RobustParams' defaults.
-TEAM_PARAMS = RobustParams(guide=False, escape_speed_mps=0.8, reverse=False)
+# The team's settings: RobustParams' defaults. Known (issue 14's note): over Zenoh, with real
+# latency, `sim --scenario crossing` has robot-robot contacts with them (7 in 5 runs of 10 s) that
+# it had not at the previous stop; with the reverse, guide and fast escape off it had none.
+TEAM_PARAMS = RobustParams()
 
 
 @dataclass(frozen=True, slots=True)
