@@ -776,18 +776,9 @@ def _grid_aim(z, goal, soft, region):
 
 
 @numba.njit(**JIT)
-def _visible(z, point, soft, region):
-    """robust._visible: the segment from ``z`` to ``point`` meets no soft ellipse (``soft`` as
-    :func:`_live_soft` gives them) and no band (those ``z`` is in left out), exactly."""
-    for m in range(soft.shape[1]):
-        if _blocks(z, point, soft[0, m], soft[1, m].real, soft[2, m].real, soft[3, m]):
-            return False
-    return _region_visible(z, point, region)
-
-
-@numba.njit(**JIT)
 def _visible_row(z, point, i, shapes, n_soft, active, has_active, region):
-    """:func:`_visible` on robot ``i``'s soft shapes read in place (no :func:`_live_soft` copy)."""
+    """robust._visible for robot ``i``: the segment from ``z`` to ``point`` meets none of its soft
+    ellipses (read in place, no :func:`_live_soft` copy) and no band (those ``z`` is in left out)."""
     center, a, b, turn = shapes
     row = i if center.shape[0] > 1 else 0
     arow = i if active.shape[0] > 1 else 0
@@ -814,7 +805,7 @@ def _blocks(z, point, c, a, b, turn):
 
 @numba.njit(**JIT)
 def _region_visible(z, point, region):
-    """The field-band and defense-area part of :func:`_visible`."""
+    """The field-band and defense-area part of :func:`_visible_row`."""
     has_field, hx, hy, defense, margin = region
     if has_field:
         lx, ly = hx - margin, hy - margin

@@ -387,12 +387,12 @@ def test_guide_visibility_is_exact_and_matches_numpy(seed, count):
     model = _model(rng, count) if count else _model(rng, 1)
     sets = model.static_sets
     fc, ff, _, _, active, has_active = sets.compiled
-    soft_rows = jit._live_soft(0, (fc[3], ff[4], ff[5], fc[4]), sets.n_soft, active, has_active)
     region = (True, model.field_half.real, model.field_half.imag, np.ascontiguousarray(model.defense), model.margin_m)
     z, point = random_points(rng, 2, margin_m=-0.1)
     soft = _soft_of(sets, 0)
     exact = _visible(complex(z), complex(point), soft, model)
-    assert jit._visible(complex(z), complex(point), soft_rows, region) == exact
+    shapes = (fc[3], ff[4], ff[5], fc[4])
+    assert jit._visible_row(complex(z), complex(point), 0, shapes, sets.n_soft, active, has_active, region) == exact
     samples = z + (point - z) * np.linspace(0.0, 1.0, 20001)
     centre, a, b, turn = soft
     local = (samples[:, None] - centre) / turn
