@@ -250,6 +250,7 @@ def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timin
         "commands_per_frame": round(per_frame, 3),
         "latency_ms": percentiles(lat, ("p50", "p99", "max"), 3),
         "contacts": {k: watch.contacts.get(k, 0) for k in CONTACT_KINDS},
+        "contact_events": watch.contact_log,
         "stale_stops": watch.stale_stops,
         "rejected": watch.rejected,
         "died": died,

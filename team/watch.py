@@ -25,6 +25,7 @@ from team_planner.protocol import (
 )
 
 MIN_ANSWERED = 0.1  # of the last second's frames, per robot: fewer and the team has stopped hearing it
+CONTACT_LOG_MAX = 20  # contacts named in the summary; the counts go on
 
 
 @dataclass
@@ -37,6 +38,7 @@ class Watch:
     last_world_payload: bytes | None = None  # decoded only when asked for (last_world)
     _last_world: tuple = (None, None)  # (payload, its WorldState): the last one decoded
     contacts: dict[str, int] = field(default_factory=dict)
+    contact_log: list[str] = field(default_factory=list)  # "t=2.66 s: robots 4 and 104 touched", the first few
     rejected: int = 0
     stale_stops: int = 0
     first_gap_m: dict[int, float] = field(default_factory=dict)  # robot -> distance to its first target
@@ -90,6 +92,8 @@ def drain(watch: Watch, subs) -> None:
                 watch.first_gap_m[c.robot_id] = gap
     for _, _, e in _decoded(subs["events"], decode_event, watch):
         watch.contacts[e.kind] = watch.contacts.get(e.kind, 0) + 1
+        if e.kind in CONTACT_KINDS and len(watch.contact_log) < CONTACT_LOG_MAX:
+            watch.contact_log.append(f"t={e.time_s:.2f} s: {e.detail}")
 
 
 def _decoded(inbox, decode, watch: Watch):

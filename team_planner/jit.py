@@ -40,6 +40,7 @@ NORMAL, ESCAPING, DETOUR, ARRIVED = 0, 1, 2, 3
 HEADING_AWAY_RAD = math.radians(172.0)  # the source keeps a robot this far off its goal going away
 REVERSE_RAD = math.radians(110.0)  # a goal this far behind a robot at rest: drive there backwards
 REST_MPS = 0.05  # at rest, for choosing the way to drive
+BACK_OUT_RAD = 0.3  # in a band, at rest: back out once the way out is this far behind the side (robust._back_out_rad)
 GUIDE_PERIOD_S = 0.125  # a hidden goal's grid path is searched again this often (robust._guides)
 GUIDE_NEAR_M = 0.3  # or when the robot is this close to the guide (the next corner comes into view)
 GUIDE_MIN_S = 0.03  # but never more often than this
@@ -430,7 +431,7 @@ def _blend_escape(direction, escape, depth, margin):
 
 
 @numba.njit(**JIT)
-def _steer(theta, heading_error, goal_error, in_band, special, arrived, prm):
+def _steer(theta, heading_error, goal_error, in_band, special, arrived, speed, prm):
     """robust._steer for one robot: (turn, heading_error, turn_error, reverse)."""
     if not math.isfinite(heading_error):
         heading_error = 0.0
@@ -441,7 +442,7 @@ def _steer(theta, heading_error, goal_error, in_band, special, arrived, prm):
     if arrived:
         final = prm[FINAL_HEADING]
         heading_error = 0.0 if final != final else _wrap(final - theta)
-    reverse = in_band and abs(heading_error) > math.pi / 2 + 0.2
+    reverse = in_band and abs(heading_error) > math.pi / 2 + _back_out_rad(speed)
     if reverse:
         heading_error = _wrap(heading_error + math.pi)
     size = abs(heading_error)
@@ -451,6 +452,14 @@ def _steer(theta, heading_error, goal_error, in_band, special, arrived, prm):
     turn = min(max(heading_error, -limit), limit)
     turn_error = size if special else max(goal_error, size)
     return turn, heading_error, turn_error, reverse
+
+
+@numba.njit(**JIT)
+def _back_out_rad(speed):
+    """robust._back_out_rad for one robot."""
+    if speed < -REST_MPS:
+        return -BACK_OUT_RAD
+    return BACK_OUT_RAD if speed <= REST_MPS else BACK_OUT_RAD + 2.0 * BACK_OUT_RAD
 
 
 @numba.njit(**JIT)
@@ -1014,7 +1023,7 @@ def plan_steps(
             arrived = distance[i] <= prm[STOP_RADIUS] and not detouring
             special = in_band[i] or detouring
             turn, heading_error, turn_error, reverse = _steer(
-                th, heading_error, goal_error, in_band[i], special, arrived, prm
+                th, heading_error, goal_error, in_band[i], special, arrived, speed[i], prm
             )
             theta_next = travel[i] + turn
             escape = prm[LIMIT_ESCAPE_SPEED] if at_limit[i] else prm[ESCAPE_SPEED]

@@ -38,6 +38,7 @@ from team_planner import jit
 from team_planner.grid import farthest_visible, free_cells, grid_path
 from team_planner.jit import (
     ARRIVED,
+    BACK_OUT_RAD,
     DETOUR,
     ESCAPING,
     GUIDE_MIN_S,
@@ -457,7 +458,7 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
         arrived &= ~detouring
     special = in_band | detouring if (any_band or any_detour) else None
     turn, heading_error, turn_error, reverse = _steer(
-        orientation, heading_error, goal_error, in_band if any_band else None, special, arrived, params
+        orientation, heading_error, goal_error, in_band if any_band else None, special, arrived, params, speed_before
     )
     theta_next = theta + turn
     limit_escape = min(params.escape_speed_mps, params.limit_escape_speed_mps)
@@ -503,11 +504,12 @@ def _per_robot(value, shape):
     return value if value.shape == shape else np.broadcast_to(value, shape)
 
 
-def _steer(theta, heading_error, goal_error, in_band, special, arrived, params: RobustParams):
+def _steer(theta, heading_error, goal_error, in_band, special, arrived, params: RobustParams, speed):
     """The heading change of one step and the errors the speed depends on, (N,) each.
 
     ``in_band``/``special``: who is in a margin band / in a band or detouring, or None when
-    nobody is. Returns ``(turn, heading_error, turn_error, reverse)``.
+    nobody is; ``speed``: the signed speed before the step (:func:`_back_out_rad`). Returns
+    ``(turn, heading_error, turn_error, reverse)``.
     """
     heading_error = np.where(np.isfinite(heading_error), heading_error, 0.0)
     goal_error = np.where(np.isfinite(goal_error), goal_error, 0.0)
@@ -519,7 +521,7 @@ def _steer(theta, heading_error, goal_error, in_band, special, arrived, params: 
     heading_error = np.where(arrived, final, heading_error)
     reverse = None
     if in_band is not None:  # back out rather than turn first
-        reverse = in_band & (np.abs(heading_error) > np.pi / 2 + 0.2)
+        reverse = in_band & (np.abs(heading_error) > np.pi / 2 + _back_out_rad(speed))
         heading_error = np.where(reverse, wrap_angle(heading_error + np.pi), heading_error)
     size = np.abs(heading_error)
     heading_error = np.where(size > np.pi - 0.15, size, heading_error)  # no flip-flop
@@ -529,6 +531,17 @@ def _steer(theta, heading_error, goal_error, in_band, special, arrived, params: 
     if special is not None:
         turn_error = np.where(special, size, turn_error)
     return turn, heading_error, turn_error, reverse
+
+
+def _back_out_rad(speed):
+    """How far past a right angle the way out of a band must lie for a robot moving at signed
+    ``speed`` (m/s, (N,)) to back out instead of turning, rad: BACK_OUT_RAD at rest, three times
+    that while it drives forward, and minus that while it backs out already. Without the margin
+    either side the choice flip-flopped from frame to frame (the latency compensation moves the
+    predicted heading by 0.1-0.2 rad), and the robot turned left and right in turn, in place,
+    while an opponent came at it in the crossing scenario."""
+    speed = np.asarray(speed)
+    return np.where(speed < -REST_MPS, -BACK_OUT_RAD, np.where(speed <= REST_MPS, BACK_OUT_RAD, 3.0 * BACK_OUT_RAD))
 
 
 def _brake_ahead(speed, previous_mps, clearance, closing_mps, params: RobustParams):

@@ -130,7 +130,7 @@ class Scene:
     def _table(self) -> tuple[np.ndarray, dict[int, int]]:
         """The frame's obstacle rows and our robots' rows in it (:func:`_frame_rows`), on first use."""
         if self._rows is None:
-            self._rows = _frame_rows(self.world)
+            self._rows = _frame_rows(self.world, self._cache.sweeps)
         return self._rows
 
     def _frame(self) -> tuple[Obstacles, dict[int, int]]:
@@ -209,6 +209,9 @@ class Scene:
         return self._moving or None
 
 
+TEAMMATE_SWEEP_S = 0.1  # how far ahead a teammate's disc is swept: the command's delay, with room
+
+
 def _without_own(arrays: tuple, own: list[int], extra: int = 0) -> tuple:
     """Row i of each (R, 1, M + extra) array without column ``own[i]``: (R, N, M - 1 + extra).
 
@@ -220,20 +223,32 @@ def _without_own(arrays: tuple, own: list[int], extra: int = 0) -> tuple:
     return tuple(np.ascontiguousarray(a[:, 0, columns]) for a in arrays)
 
 
-def _frame_rows(world: WorldState) -> tuple[np.ndarray, dict[int, int]]:
+def _frame_rows(world: WorldState, sweeps: dict | None = None) -> tuple[np.ndarray, dict[int, int]]:
     """Every obstacle of the frame as rows (M, 5) of ``x, y, a, b, angle`` (m, rad): the opponents'
-    shapes, all our robots as circles, the ball when we keep off it (and the other team's ball
-    placement line); and each of our robots' row in it."""
-    radius = world.field.robot_radius_m
+    shapes, all our robots as their discs swept over TEAMMATE_SWEEP_S, the ball when we keep off
+    it (and the other team's ball placement line); and each of our robots' row in it.
+    ``sweeps``: :func:`offset.swept_ellipse`'s cache."""
     rows = [(o.shape.cx_m, o.shape.cy_m, o.shape.a_m, o.shape.b_m, o.shape.angle_rad) for o in world.opponents]
     ids = {r.id: len(rows) + k for k, r in enumerate(world.robots)}
-    rows += [(r.x_m, r.y_m, radius, radius, 0.0) for r in world.robots]
+    rows += _teammate_rows(world, sweeps)
     if world.ball is not None and coordination.keeps_off_ball(world.game_state, world.game_team):
         ball = complex(world.ball.x_m, world.ball.y_m)
         rows.append((ball.real, ball.imag, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0))
         if world.game_state == "BALL_PLACEMENT":
             rows += _corridor_rows(ball, complex(world.designated_position.x_m, world.designated_position.y_m))
     return np.array(rows, dtype=float).reshape(len(rows), 5), ids
+
+
+def _teammate_rows(world: WorldState, sweeps: dict | None) -> list[tuple]:
+    """Our robots' discs, each swept along its velocity over TEAMMATE_SWEEP_S: a teammate moves on
+    while a command takes effect, and two robots that close on each other need that much room
+    each (in the crossing scenario two defenders stepping round a mover touched otherwise)."""
+    if not world.robots:
+        return []
+    z = np.array([complex(r.x_m, r.y_m) for r in world.robots])
+    v = np.array([complex(r.vx_mps, r.vy_mps) for r in world.robots])
+    swept = swept_ellipse(z, world.field.robot_radius_m, v, TEAMMATE_SWEEP_S, sweeps)
+    return list(zip(swept.center.real, swept.center.imag, swept.a_m, swept.b_m, swept.angle_rad, strict=True))
 
 
 def _corridor_rows(ball: complex, to: complex) -> list[tuple]:

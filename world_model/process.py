@@ -206,12 +206,13 @@ def _serve(session, sim, keys, args) -> dict:
     start = time.monotonic()
     clock = transport.Ticker(dt / args.speed)
     frame, game = 0, args.game
+    published_s = None  # wall time the last frame went out
     while not stop.is_set() and (args.duration <= 0 or sim.time_s < args.duration - 1e-9):
         if ssl_io is not None and ssl_io.control is not None:
             ssl_io.take_commands(sim, log, stats)
         else:
             for robot_id, inbox in inboxes.items():
-                _receive(sim, robot_id, inbox.take(), frame, events_pub, log, stats)
+                _receive(sim, robot_id, inbox.take(), frame, events_pub, log, stats, published_s, args.speed, dt)
         events = [e for _ in range(substeps) for e in sim.step(dt / substeps)]
         frame += 1
         if ssl_io is not None and ssl_io.vision is not None:
@@ -219,7 +220,8 @@ def _serve(session, sim, keys, args) -> dict:
         else:
             game = ball_in_play(game, complex(sim.ball_position_m))
             state = world_state(sim, frame, keys.team, 0.0, args.horizon, game, field, shapes)
-            world_pub.put(encode(replace(state, publish_time_s=time.time())))  # stamped as late as it can be
+            published_s = time.time()  # stamped as late as it can be
+            world_pub.put(encode(replace(state, publish_time_s=published_s)))
         for event in events:
             events_pub.put(encode(event_of(event, frame)))
         stats["frames"] = frame
@@ -256,7 +258,7 @@ def _wait_for_team(session, keys, args, stop, log) -> None:
         time.sleep(0.005)
 
 
-def _receive(sim, robot_id: int, payload, frame: int, events_pub, log, stats) -> None:
+def _receive(sim, robot_id: int, payload, frame: int, events_pub, log, stats, published_s, speed, dt_s) -> None:
     """Apply one robot's newest command, or count, log and publish why it was rejected."""
     if payload is None:
         return
@@ -264,13 +266,29 @@ def _receive(sim, robot_id: int, payload, frame: int, events_pub, log, stats) ->
         command = decode_command(payload)
         if command.robot_id != robot_id:
             raise ProtocolError(f"command for robot {command.robot_id} published on robot {robot_id}'s key")
-        sim.command(robot_id, command.forward_speed_mps, command.yaw_rate_radps)
+        late_s = command_delay_s(published_s, command.publish_time_s, speed, dt_s)
+        sim.command(robot_id, command.forward_speed_mps, command.yaw_rate_radps, sim.time_s + late_s)
         stats["commands"] += 1
     except (ProtocolError, ValueError) as exc:
         stats["rejected"] += 1
         reason = f"robot {robot_id} command rejected: {exc}"
         log("rejected", f"world-model: {reason}")
         events_pub.put(encode(Event("rejected_message", frame, float(sim.time_s), (robot_id,), reason[:256])))
+
+
+def command_delay_s(frame_sent_s: float | None, command_sent_s: float, speed: float, dt_s: float) -> float:
+    """World seconds after the last frame at which a command sent at wall time ``command_sent_s``
+    takes effect; the frame went out at wall time ``frame_sent_s`` (None: no frame yet).
+
+    The simulator steps a whole frame at once, at the tick, so a command that came 8 ms after the
+    frame would otherwise act from the frame's own instant: a world with no latency, while the
+    agents plan from where the robot will be once the command lands (as on a real field). The
+    send time stands for the arrival (on one host the trip back is well under a substep); a clock
+    skew between hosts is bounded to the frame.
+    """
+    if frame_sent_s is None:
+        return 0.0
+    return min(max((command_sent_s - frame_sent_s) * speed, 0.0), dt_s)
 
 
 def _summary_line(s: dict) -> str:
