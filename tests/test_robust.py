@@ -390,3 +390,16 @@ def test_a_step_into_a_hard_shape_is_refused_in_a_team_step_too():
     assert _refused(z, z_next, sets.hard, model, sets.active).tolist() == [True, False]
     alone = obstacle_sets(model, z[:1])
     assert _refused(z[:1], z_next[:1], alone.hard, model, alone.active).tolist() == [True]
+
+
+def test_the_band_back_out_choice_holds_between_frames():
+    """In a band the way out 1.95 rad off the heading: a robot at rest backs out, one driving
+    forward turns, one backing out keeps backing until the way lies well ahead of the side (the
+    choice flip-flopped each frame in the crossing scenario, a jitter of 0.17 rad in the
+    predicted heading round a single threshold)."""
+    error = np.array([1.95, 1.95, 1.95, 1.45, 1.20])
+    speed = np.array([0.0, 0.5, -0.5, -0.5, -0.5])
+    band = np.ones(5, dtype=bool)
+    _, _, _, reverse = robust._steer(np.zeros(5), error, error, band, band, np.zeros(5, dtype=bool),
+                                     RobustParams(), speed)  # fmt: skip
+    assert reverse.tolist() == [True, False, True, True, False]

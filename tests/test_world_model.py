@@ -9,6 +9,7 @@ import time
 
 import msgpack
 import numpy as np
+import pytest
 import zenoh
 
 from team_planner.protocol import Keys, RobotCommand, decode_event, decode_world, encode
@@ -149,3 +150,15 @@ def test_wait_agents_holds_the_first_frame_until_the_agents_are_live(processes):
         one.undeclare()
         two.undeclare()
     assert frames == [1, 2, 3, 4, 5]
+
+
+def test_a_command_acts_from_when_it_landed():
+    """The world model steps a frame at once: a command sent 8 ms after the frame acts 8 ms into
+    the next step (16 at --speed 2), never before the frame nor past the step."""
+    from world_model.process import command_delay_s
+
+    assert command_delay_s(100.0, 100.008, 1.0, 1 / 60) == pytest.approx(0.008)
+    assert command_delay_s(100.0, 100.008, 2.0, 1 / 60) == pytest.approx(0.016)
+    assert command_delay_s(100.0, 99.9, 1.0, 1 / 60) == 0.0  # an answer to an older frame
+    assert command_delay_s(100.0, 100.5, 1.0, 1 / 60) == pytest.approx(1 / 60)  # clocks apart: bounded
+    assert command_delay_s(None, 100.0, 1.0, 1 / 60) == 0.0
