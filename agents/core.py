@@ -32,9 +32,8 @@ MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapola
 MODES = ("robust", "paper", "none")  # none: answer every frame with a stop (measures the transport floor)
 
 
-# The team's settings: RobustParams' defaults. Known (issue 14's note): over Zenoh, with real
-# latency, `sim --scenario crossing` has robot-robot contacts with them (7 in 5 runs of 10 s) that
-# it had not at the previous stop; with the reverse, guide and fast escape off it had none.
+# The team's settings: RobustParams' defaults (`sim --scenario crossing` over Zenoh, 5 runs of
+# 10 s: no robot-robot contact; README, "Opponents that move").
 TEAM_PARAMS = RobustParams()
 
 
