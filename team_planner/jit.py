@@ -1022,8 +1022,9 @@ def plan_steps(
             closing = (clearance[i] - clear[i]) / h
             arrived = distance[i] <= prm[STOP_RADIUS] and not detouring
             special = in_band[i] or detouring
+            steering = min(speed[i], 0.0) if detouring else speed[i]  # robust.step's steering_mps
             turn, heading_error, turn_error, reverse = _steer(
-                th, heading_error, goal_error, in_band[i], special, arrived, speed[i], prm
+                th, heading_error, goal_error, in_band[i], special, arrived, steering, prm
             )
             theta_next = travel[i] + turn
             escape = prm[LIMIT_ESCAPE_SPEED] if at_limit[i] else prm[ESCAPE_SPEED]

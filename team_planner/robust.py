@@ -457,8 +457,9 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
     if any_detour:
         arrived &= ~detouring
     special = in_band | detouring if (any_band or any_detour) else None
+    steering_mps = np.where(detouring, np.minimum(speed_before, 0.0), speed_before) if any_detour else speed_before
     turn, heading_error, turn_error, reverse = _steer(
-        orientation, heading_error, goal_error, in_band if any_band else None, special, arrived, params, speed_before
+        orientation, heading_error, goal_error, in_band if any_band else None, special, arrived, params, steering_mps
     )
     theta_next = theta + turn
     limit_escape = min(params.escape_speed_mps, params.limit_escape_speed_mps)
@@ -539,7 +540,8 @@ def _back_out_rad(speed):
     that while it drives forward, and minus that while it backs out already. Without the margin
     either side the choice flip-flopped from frame to frame (the latency compensation moves the
     predicted heading by 0.1-0.2 rad), and the robot turned left and right in turn, in place,
-    while an opponent came at it in the crossing scenario."""
+    while an opponent came at it in the crossing scenario. A robot on a detour passes a forward
+    speed as 0 (the caller): with the wider margin it circled a waypoint beside a shape for 5 s."""
     speed = np.asarray(speed)
     return np.where(speed < -REST_MPS, -BACK_OUT_RAD, np.where(speed <= REST_MPS, BACK_OUT_RAD, 3.0 * BACK_OUT_RAD))
 
