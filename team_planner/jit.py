@@ -41,6 +41,7 @@ HEADING_AWAY_RAD = math.radians(172.0)  # the source keeps a robot this far off 
 REVERSE_RAD = math.radians(110.0)  # a goal this far behind a robot at rest: drive there backwards
 REST_MPS = 0.05  # at rest, for choosing the way to drive
 BACK_OUT_RAD = 0.3  # in a band, at rest: back out once the way out is this far behind the side (robust._back_out_rad)
+ARRIVAL_DECEL_SHARE = 0.85  # of max_decel the arrival profile plans with: the rest absorbs late commands
 GUIDE_PERIOD_S = 0.125  # a hidden goal's grid path is searched again this often (robust._guides)
 GUIDE_NEAR_M = 0.3  # or when the robot is this close to the guide (the next corner comes into view)
 GUIDE_MIN_S = 0.03  # but never more often than this
@@ -475,7 +476,7 @@ def _wanted_speed(distance, heading_error, turn_error, in_band, arrived, escape,
     """robust._wanted_speed for one robot."""
     if arrived:
         return 0.0
-    arrival = math.sqrt(2.0 * prm[MAX_DECEL] * max(distance - prm[STOP_RADIUS], 0.0))
+    arrival = math.sqrt(2.0 * ARRIVAL_DECEL_SHARE * prm[MAX_DECEL] * max(distance - prm[STOP_RADIUS], 0.0))
     turning = prm[V] * max(math.cos(turn_error), 0.0)
     wanted = min(min(prm[V], arrival), turning)
     if in_band:

@@ -37,6 +37,7 @@ import numpy as np
 from team_planner import jit
 from team_planner.grid import farthest_visible, free_cells, grid_path
 from team_planner.jit import (
+    ARRIVAL_DECEL_SHARE,
     ARRIVED,
     BACK_OUT_RAD,
     DETOUR,
@@ -751,7 +752,8 @@ def _wanted_speed(distance, heading_error, turn_error, in_band, arrived, escape_
     ``turn_error``: how far the heading is off where the robot should go; the robot slows down
     to turn tighter, and turns in place beyond 90 degrees. ``escape_mps``: the cap in a band.
     """
-    arrival = np.sqrt(2.0 * params.max_decel_mps2 * np.maximum(distance - params.stop_radius_m, 0.0))
+    braking = ARRIVAL_DECEL_SHARE * params.max_decel_mps2  # the rest of max_decel absorbs late commands
+    arrival = np.sqrt(2.0 * braking * np.maximum(distance - params.stop_radius_m, 0.0))
     turning = params.flow.V_mps * np.maximum(np.cos(turn_error), 0.0)
     wanted = np.minimum(np.minimum(params.flow.V_mps, arrival), turning)
     # in a band only the part of the motion along the way out is allowed: turn first

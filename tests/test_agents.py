@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 import numpy as np
@@ -116,15 +117,36 @@ def test_the_team_assignment_seeds_the_hysteresis_so_agents_agree():
     assert a.publishes({1, 2, 3}) and not b.publishes({1, 2, 3}) and b.publishes({2, 4})
 
 
+def _closest_to_defense_area_m(log) -> float:
+    """The smallest gap between a field player's disc and a defense area over a run, m."""
+    worst = math.inf
+    for world, _ in log:
+        f = world.field
+        half, radius = f.length_m / 2, f.robot_radius_m
+        for r in world.robots:
+            if r.id == world.keeper_id:
+                continue
+            for side in (-1, 1):
+                x0, x1 = sorted((side * half, side * (half - f.defense_depth_m)))
+                dx = max(x0 - r.x_m, 0.0, r.x_m - x1)
+                dy = max(-f.defense_width_m / 2 - r.y_m, 0.0, r.y_m - f.defense_width_m / 2)
+                worst = min(worst, math.hypot(dx, dy) - radius)
+    return worst
+
+
 def test_planning_from_the_predicted_pose_absorbs_command_latency():
-    """30 ms between capture and effect: told of it, agents keep out of the defense areas; not told, they don't."""
+    """50 ms between capture and effect: told of it, the defenders keep their margin from the
+    defense areas (0.11 m here); not told, they brake late and come 4 cm closer. (Before the
+    arrival profile kept a share of the braking in reserve, 30 ms untold took them inside.)"""
 
-    def limits(delay_s):
-        runs = [run_team(seed=seed, seconds=6.0, latency_s=0.03, delay_s=delay_s)[0] for seed in (0, 2)]
-        return sum(sim.totals["defense_area"] + sim.totals["left_field"] for sim in runs)
+    def closest(delay_s):
+        runs = [run_team(seed=seed, seconds=6.0, latency_s=0.05, delay_s=delay_s) for seed in (0, 2)]
+        assert all(sim.totals["defense_area"] + sim.totals["left_field"] == 0 for sim, _ in runs)
+        return min(_closest_to_defense_area_m(log) for _, log in runs)
 
-    assert limits(0.03) == 0
-    assert limits(0.0) > 0
+    told, untold = closest(0.05), closest(0.0)
+    assert told > 0.1
+    assert told > untold + 0.03, (told, untold)
 
 
 def test_predicted_pose_follows_the_arc_the_robot_drives():
