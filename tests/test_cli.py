@@ -163,3 +163,30 @@ def test_plan_moves_the_obstacles_that_have_a_velocity(tmp_path):
     path.write_text(json.dumps(bad).replace("[1.0]", "[NaN, 0.0]"))  # strict JSON has no NaN: refused too
     refused = cli("plan", str(path))
     assert refused.returncode == 2 and "NaN" in refused.stderr
+
+
+@pytest.mark.parametrize(
+    ("flag", "value", "words"),
+    [
+        ("--rate", "nan", "finite number at least 1 and at most 240"),
+        ("--rate", "0.5", "at least 1"),
+        ("--rate", "1000", "at most 240"),
+        ("--robots", "100", "integer at least 1 and at most 11"),
+        ("--robots", "0", "at least 1"),
+        ("--robots", "2.5", "must be an integer"),
+        ("--opponents", "-1", "at least 0"),
+        ("--duration", "-1", "above 0"),
+        ("--duration", "inf", "finite number above 0"),
+        ("--speed", "0", "above 0"),
+        ("--agents-per-process", "0", "at least 1"),
+    ],
+)
+def test_sim_refuses_a_bad_number_in_one_line_before_starting_anything(flag, value, words):
+    """Each bad number: exit code 2, one line naming the option, the allowed range and the value
+    (no traceback, no usage screen), and nothing on stdout: no team was started (issue 15: `sim
+    --robots 100` started 100 agents before failing, `sim --duration -1` never ended)."""
+    result = cli("sim", flag, value, timeout=30)
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2, result.stderr
+    assert len(lines) == 1 and flag in lines[0] and words in lines[0] and repr(value) in lines[0], lines
+    assert result.stdout == ""

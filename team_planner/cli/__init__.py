@@ -13,10 +13,11 @@ import argparse
 import sys
 
 from team_planner.cli import bench, echo, plan, record, sim
+from team_planner.cli.checks import Parser
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="team-planner", description=__doc__.splitlines()[0])
+    parser = Parser(prog="team-planner", description=__doc__.splitlines()[0])
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     plan.add_parser(commands)
     bench.add_parser(commands)

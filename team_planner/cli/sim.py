@@ -8,8 +8,11 @@ import sys
 from agents.core import MODES
 from team.processes import run_team
 from team.watch import short_of_cpu, summary_line
+from team_planner.cli.checks import number
 from team_planner.protocol import GAME_STATES, GAME_TEAMS
 from world_model.process import game_of
+
+MAX_ROBOTS = 11  # a Division A team; the simulator's fields hold no more
 
 
 def add_parser(commands) -> None:
@@ -34,26 +37,26 @@ def add_parser(commands) -> None:
 
 
 def add_team_arguments(p) -> None:
-    p.add_argument("--duration", type=float, default=10.0, help="world time to run, s (default 10)")
-    p.add_argument("--robots", type=int, default=6, help="our robots, one agent each, 1..11 (default 6)")
-    p.add_argument("--opponents", type=int, default=6, help="opponents, 0..11 (default 6)")
+    p.add_argument("--duration", type=number(0.0, above=True), default=10.0, help="world time to run, s (default 10)")
+    p.add_argument("--robots", type=number(1, MAX_ROBOTS, integer=True), default=6,
+                   help=f"our robots, one agent each, 1..{MAX_ROBOTS} (default 6)")  # fmt: skip
+    p.add_argument("--opponents", type=number(0, MAX_ROBOTS, integer=True), default=6,
+                   help=f"opponents, 0..{MAX_ROBOTS} (default 6)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the scenario (default 0)")
     p.add_argument("--scenario", default="kickoff", help="simulator scenario (default kickoff)")
-    p.add_argument("--rate", type=float, default=60.0, help="world frames per second (default 60)")
-    p.add_argument("--speed", type=float, default=1.0, help="world time per wall second (default 1)")
+    p.add_argument("--rate", type=number(1.0, 240.0), default=60.0, help="world frames per second, 1..240 (default 60)")
+    p.add_argument("--speed", type=number(0.0, 100.0, above=True), default=1.0,
+                   help="world time per wall second, > 0 (default 1)")  # fmt: skip
     p.add_argument("--planner", default="robust", choices=MODES, help="planner mode (default robust; none: agents "
                    "answer every frame with a stop, the transport floor)")  # fmt: skip
-    p.add_argument("--agents-per-process", type=int, default=1, metavar="K", help="robots whose agents share one "
-                   "process (default 1: a process per robot)")  # fmt: skip
+    p.add_argument("--agents-per-process", type=number(1, MAX_ROBOTS, integer=True), default=1, metavar="K",
+                   help="robots whose agents share one process (default 1: a process per robot)")  # fmt: skip
     p.add_argument("--connect", metavar="ENDPOINT", help="join this router instead of embedding one")
     p.add_argument("--prefix", default="rc", help="key expression prefix (default rc)")
     p.add_argument("--team", default="blue", choices=("blue", "yellow"), help="team colour (default blue)")
 
 
 def run(args) -> int:
-    if args.agents_per_process < 1:
-        print(f"error: --agents-per-process must be at least 1, got {args.agents_per_process}", file=sys.stderr)
-        return 2
     if args.source == "ssl-vision" and args.via == "ssl":
         print("error: --via ssl runs the built-in simulator; --source ssl-vision replaces it", file=sys.stderr)
         return 2
