@@ -190,3 +190,38 @@ def test_sim_refuses_a_bad_number_in_one_line_before_starting_anything(flag, val
     assert result.returncode == 2, result.stderr
     assert len(lines) == 1 and flag in lines[0] and words in lines[0] and repr(value) in lines[0], lines
     assert result.stdout == ""
+
+
+DEEP = b"[" * 100_000 + b"]" * 100_000
+
+
+@pytest.mark.parametrize(
+    ("content", "words"),
+    [
+        (b'{"name": "\xff"}', "not UTF-8 text: byte 10 is 0xff"),
+        (DEEP, "nests its JSON too deeply"),
+        (b" " * (2**20 + 1) + b"{}", "over the 1048576 a scenario may have"),
+        (b'{"name": "x", "start": {"x": NaN}}', "NaN is not a number JSON allows"),
+    ],
+    ids=["not-utf8", "deep", "oversized", "nan"],
+)
+def test_plan_refuses_a_bad_scenario_file_in_one_line(tmp_path, content, words):
+    source = tmp_path / "bad.json"
+    source.write_bytes(content)
+    result = cli("plan", str(source))
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1 and words in lines[0], result.stderr
+
+
+def test_jsonl_reports_each_unreadable_line_by_number_and_runs_the_rest(tmp_path):
+    good = [json.dumps(base(name=n)).encode() for n in ("one", "two", "three")]
+    source = tmp_path / "batch.jsonl"
+    source.write_bytes(
+        b"\n".join([good[0], b'{"name": "\xfe"}', DEEP, good[1], b'{"name": "' + b"x" * 2**20 + b'"}', good[2]]) + b"\n"
+    )
+    result = cli("plan", str(source), "--json")
+    rows = [json.loads(line) for line in result.stdout.splitlines()]
+    assert result.returncode == 1
+    assert [r.get("name", r.get("line")) for r in rows] == ["one", 2, 3, "two", 5, "three"]
+    assert "not UTF-8" in rows[1]["error"] and "too deeply" in rows[2]["error"] and "bytes" in rows[4]["error"]
+    assert "Traceback" not in result.stderr and "batch.jsonl:3:" in result.stderr

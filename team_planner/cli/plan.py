@@ -35,9 +35,18 @@ def add_parser(commands) -> None:
     p.set_defaults(run=main)
 
 
+MAX_FILE_BYTES = 256 * 2**20  # a .jsonl of 100,000 scenarios is ~100 MB; more is a mistake
+MAX_SCENARIO_BYTES = 2**20  # one scenario (a .json, or a line of a .jsonl): far above any real one
+
+
 def main(args) -> int:
     try:
-        text = args.scenario.read_text(encoding="utf-8")
+        size = args.scenario.stat().st_size
+        if size > MAX_FILE_BYTES:
+            print(f"team-planner plan: {args.scenario} is {size} bytes, over the {MAX_FILE_BYTES} a scenario "
+                  "file may have", file=sys.stderr)  # fmt: skip
+            return 2
+        data = args.scenario.read_bytes()
     except OSError as err:
         print(f"team-planner plan: cannot read {args.scenario}: {err.strerror}", file=sys.stderr)
         return 2
@@ -45,9 +54,9 @@ def main(args) -> int:
         print("team-planner plan: --frame-rate must be > 0 and needs --mode robust", file=sys.stderr)
         return 2
     if args.scenario.suffix == ".jsonl":
-        return _plan_many(text, args)
+        return _plan_many(data, args)
     try:
-        scenario = parse_scenario(_decode(text, str(args.scenario)))
+        scenario = parse_scenario(_decode(data, "the file"))
         _plan_one(scenario, args, args.out)
     except (ScenarioError, ValueError) as err:  # robust settings are checked when the mode starts
         print(f"team-planner plan: {args.scenario}: {err}", file=sys.stderr)
@@ -55,12 +64,13 @@ def main(args) -> int:
     return 0
 
 
-def _plan_many(text: str, args) -> int:
-    """Run every line; a bad line is reported (with its number) and the others still run."""
+def _plan_many(data: bytes, args) -> int:
+    """Run every line; a bad line (not UTF-8, not JSON, too deep or too long, not a scenario) is
+    reported with its number and the others still run."""
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
     failures, seen = 0, set()
-    for number, line in enumerate(text.splitlines(), start=1):
+    for number, line in enumerate(data.splitlines(), start=1):
         if not line.strip():
             continue
         try:
@@ -125,9 +135,18 @@ def write_csv(path: Path, traj: Trajectory) -> None:
     np.savetxt(path, table, delimiter=",", header=CSV_HEADER, comments="", fmt="%.12g")
 
 
-def _decode(text: str, where: str):
+def _decode(data: bytes, where: str):
+    """The JSON value of one scenario's bytes; ScenarioError says what is wrong with them."""
+    if len(data) > MAX_SCENARIO_BYTES:
+        raise ScenarioError(f"{where} is {len(data)} bytes, over the {MAX_SCENARIO_BYTES} a scenario may have")
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError as err:
+        raise ScenarioError(f"{where} is not UTF-8 text: byte {err.start} is {data[err.start]:#04x}") from None
     try:
         return json.loads(text, parse_constant=_reject_constant)
+    except RecursionError:
+        raise ScenarioError(f"{where} nests its JSON too deeply to be a scenario") from None
     except (json.JSONDecodeError, ValueError) as err:
         raise ScenarioError(f"{where} is not valid JSON: {err}") from None
 
