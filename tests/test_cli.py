@@ -225,3 +225,24 @@ def test_jsonl_reports_each_unreadable_line_by_number_and_runs_the_rest(tmp_path
     assert [r.get("name", r.get("line")) for r in rows] == ["one", 2, 3, "two", 5, "three"]
     assert "not UTF-8" in rows[1]["error"] and "too deeply" in rows[2]["error"] and "bytes" in rows[4]["error"]
     assert "Traceback" not in result.stderr and "batch.jsonl:3:" in result.stderr
+
+
+@pytest.mark.parametrize(
+    ("options", "words"),
+    [
+        (["--connect", "bogus"], "--connect bogus: Endpoints must be of the form"),
+        (["--listen", "tcp/127.0.0.1:99999"], "invalid port value"),
+        (["--zenoh-config", "/nonexistent/team.json5"], "--zenoh-config /nonexistent/team.json5: No such file"),
+        (["--zenoh-config", "BROKEN"], "expected array, boolean"),
+        (["--mode", "client", "--connect", "tcp/127.0.0.1:1"], "no Zenoh session (client, connecting to tcp/127"),
+    ],
+    ids=["endpoint", "port", "missing-config", "broken-config", "dead-router"],
+)
+def test_a_bad_endpoint_or_zenoh_config_is_one_line_and_exit_2(tmp_path, options, words):
+    broken = tmp_path / "broken.json5"
+    broken.write_text("{ bad json5")
+    options = [str(broken) if o == "BROKEN" else o for o in options]
+    result = cli("echo", "world", "--timeout", "1", *options, timeout=60)
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1 and words in lines[0], result.stderr
+    assert "Traceback" not in result.stderr and ".rs:" not in lines[0]

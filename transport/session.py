@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import socket
 
 import zenoh
@@ -36,6 +37,18 @@ SMALL_PROCESS_RUNTIME = (
     "(app: (worker_threads: 1), rx: (handover: app), tx: (handover: app), acc: (handover: app), net: (handover: app))"
 )
 RUNTIME_ENV = "ZENOH_RUNTIME"  # Zenoh reads it once, when the process opens its first session
+
+
+class NetworkError(Exception):
+    """A Zenoh option, configuration file or endpoint that does not work, in one line."""
+
+
+def _said(err: Exception) -> str:
+    """Zenoh's message of ``err`` without its source locations (``at /root/.cargo/...rs:86.``)."""
+    text = str(err)
+    inner = re.search(r'msg: "(.*?)"', text)
+    text = inner.group(1) if inner else text
+    return " ".join(re.sub(r"\s+at /\S+\.rs:\d+\.?", "", text).split())  # one line
 
 
 def add_arguments(parser, team: bool = True) -> None:
@@ -69,7 +82,10 @@ def make_config(
     """
     if mode not in MODES:
         raise ValueError(f"Zenoh mode must be one of {MODES}, got {mode!r}")
-    config = zenoh.Config.from_file(file) if file else zenoh.Config()
+    try:
+        config = zenoh.Config.from_file(file) if file else zenoh.Config()
+    except zenoh.ZError as err:
+        raise NetworkError(f"--zenoh-config {file}: {_said(err)}") from None
     if not file or json.loads(config.get_json("scouting/multicast/enabled")) is None:
         config.insert_json5("scouting/multicast/enabled", "false")
     if not file:  # a file that asks for shared memory gets it
@@ -79,8 +95,11 @@ def make_config(
     if listen is None:
         listen = {"peer": [LOOPBACK_ANY_PORT], "router": [DEFAULT_ENDPOINT], "client": []}[mode]
     config.insert_json5("mode", json.dumps(mode))
-    config.insert_json5("connect/endpoints", json.dumps(list(connect)))
-    config.insert_json5("listen/endpoints", json.dumps(list(listen)))
+    for option, key, endpoints in (("--connect", "connect", connect), ("--listen", "listen", listen)):
+        try:
+            config.insert_json5(f"{key}/endpoints", json.dumps(list(endpoints)))
+        except zenoh.ZError as err:
+            raise NetworkError(f"{option} {' '.join(endpoints)}: {_said(err)}") from None
     config.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
     return config
 
@@ -95,12 +114,23 @@ def open_session(config: zenoh.Config, small: bool = True) -> zenoh.Session:
     process inherits it.
     """
     if not small or json.loads(config.get_json("mode")) == "router" or RUNTIME_ENV in os.environ:
-        return zenoh.open(config)
+        return _opened(config)
     os.environ[RUNTIME_ENV] = SMALL_PROCESS_RUNTIME
     try:
-        return zenoh.open(config)
+        return _opened(config)
     finally:
         del os.environ[RUNTIME_ENV]
+
+
+def _opened(config: zenoh.Config) -> zenoh.Session:
+    """``zenoh.open``; a session that cannot open (a client with no router, a port in use) is a
+    :class:`NetworkError` naming the mode and the endpoints."""
+    try:
+        return zenoh.open(config)
+    except zenoh.ZError as err:
+        mode, connect = json.loads(config.get_json("mode")), json.loads(config.get_json("connect/endpoints"))
+        raise NetworkError(f"no Zenoh session ({mode}, connecting to {', '.join(connect) or 'nothing'}): "
+                           f"{_said(err)}") from None  # fmt: skip
 
 
 def open_router(endpoint: str) -> zenoh.Session:

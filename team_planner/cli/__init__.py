@@ -36,8 +36,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    from transport import NetworkError  # the shells' transport; the core never imports it
+
     try:
         return args.run(args)
+    except NetworkError as err:  # a bad endpoint or config file: one line, like a bad option
+        print(f"team-planner {args.command}: error: {err}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         return 130
     except BrokenPipeError:  # `team-planner plan ... | head` is fine
