@@ -64,6 +64,8 @@ def run_team(args, progress=None) -> dict:
     try:
         # Zenoh's own thread pools, not a small process's (the embedded router's process has them anyway)
         with transport.open_session(transport.make_config("peer", connect=[endpoint]), small=False) as session:
+            if args.connect is not None:  # our own router answers at once; another may not be there
+                transport.require_connection(session, [endpoint])
             subs = _subscribe(session, keys)
             alive = transport.AliveTracker(session, keys)
             for name, robots in hosts.items():

@@ -246,3 +246,12 @@ def test_a_bad_endpoint_or_zenoh_config_is_one_line_and_exit_2(tmp_path, options
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 2 and len(lines) == 1 and words in lines[0], result.stderr
     assert "Traceback" not in result.stderr and ".rs:" not in lines[0]
+
+
+def test_sim_against_a_router_that_is_not_there_says_so_in_one_line():
+    """Issue 15: it waited a minute for its agents, then failed with a traceback."""
+    from transport import free_loopback_endpoint
+
+    result = cli("sim", "--connect", free_loopback_endpoint(), "--robots", "2", "--opponents", "0", timeout=60)
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1 and "nothing answers at tcp/127.0.0.1:" in lines[0], lines

@@ -23,6 +23,7 @@ from transport.session import (
     open_router,
     open_session,
     publisher,
+    require_connection,
     token,
 )
 
@@ -49,6 +50,7 @@ __all__ = [
     "open_router",
     "open_session",
     "publisher",
+    "require_connection",
     "stop_event",
     "token",
 ]

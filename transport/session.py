@@ -22,6 +22,7 @@ import json
 import os
 import re
 import socket
+import time
 
 import zenoh
 
@@ -30,6 +31,7 @@ from team_planner.protocol import Keys
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"  # where the team's router (or `sim`'s embedded one) listens
 LOOPBACK_ANY_PORT = "tcp/127.0.0.1:0"
 LEASE_MS = 1000
+CONNECT_WAIT_S = 3.0  # how long a process given --connect waits for anything to answer there
 MODES = ("peer", "client", "router")
 # every Zenoh pool handed over to one worker thread: a small process has no use for parallel I/O,
 # and each extra thread is a wake-up (and a context switch) per message
@@ -131,6 +133,19 @@ def _opened(config: zenoh.Config) -> zenoh.Session:
         mode, connect = json.loads(config.get_json("mode")), json.loads(config.get_json("connect/endpoints"))
         raise NetworkError(f"no Zenoh session ({mode}, connecting to {', '.join(connect) or 'nothing'}): "
                            f"{_said(err)}") from None  # fmt: skip
+
+
+def require_connection(session: zenoh.Session, endpoints, within_s: float = CONNECT_WAIT_S) -> None:
+    """Wait until ``session`` has a router or a peer, at most ``within_s``; else a
+    :class:`NetworkError` naming ``endpoints``. A peer whose ``--connect`` reaches nothing keeps
+    trying without a word: a team started against a router that is not there waited for its
+    agents a whole minute, then failed with a traceback."""
+    deadline = time.monotonic() + within_s
+    while not (list(session.info.routers_zid()) or list(session.info.peers_zid())):
+        if time.monotonic() > deadline:
+            raise NetworkError(f"nothing answers at {', '.join(endpoints)} within {within_s:g} s "
+                               "(is the router running there?)")  # fmt: skip
+        time.sleep(0.02)
 
 
 def open_router(endpoint: str) -> zenoh.Session:

@@ -68,7 +68,11 @@ def run(args) -> int:
     if bool(args.bridge) != bool(args.bridge_address) or (args.bridge and args.source != "ssl-vision"):
         print("error: --bridge and --bridge-address go together, with --source ssl-vision", file=sys.stderr)
         return 2
-    summary = run_team(args, progress=None if args.quiet else sys.stdout)
+    try:
+        summary = run_team(args, progress=None if args.quiet else sys.stdout)
+    except RuntimeError as exc:  # the team did not start (named in the message)
+        print(f"team-planner sim: error: {exc}", file=sys.stderr)
+        return 1
     print(summary_line(summary))
     if (hint := short_of_cpu(summary)) is not None:
         print(hint)
