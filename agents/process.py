@@ -28,17 +28,22 @@ from agents.core import MODES, Agent, AgentConfig, answer_together
 from team_planner import coordination, scene
 from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
 from team_planner.stats import percentiles
+from transport.options import number
 
 MAX_WAIT_S = 0.1  # the longest nap between two looks at the clock (duration, stale stops)
 
 
 def add_parser(commands) -> None:
     p = commands.add_parser("agent", help="run the planner of one robot (or of several, in one process)")
-    p.add_argument("--robot", type=int, action="append", required=True, metavar="ID",
+    p.add_argument("--robot", type=number(0, 15, integer=True), action="append", required=True, metavar="ID",
                    help="a robot this process drives; repeat it to host several robots in one process")  # fmt: skip
     p.add_argument("--planner", choices=MODES, default="robust", help="planner mode (default robust)")
-    p.add_argument("--stale-timeout", type=float, default=0.1, help="stop when no frame came for this long, s")
-    p.add_argument("--duration", type=float, default=0.0, help="exit after this many wall-clock seconds (0: never)")
+    p.add_argument(
+        "--stale-timeout", type=number(0.001, 10.0), default=0.1, help="stop when no frame came for this long, s"
+    )
+    p.add_argument(
+        "--duration", type=number(0.0), default=0.0, help="exit after this many wall-clock seconds (0: never)"
+    )
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
     transport.add_arguments(p)
     p.set_defaults(run=run)

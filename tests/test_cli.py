@@ -255,3 +255,25 @@ def test_sim_against_a_router_that_is_not_there_says_so_in_one_line():
     result = cli("sim", "--connect", free_loopback_endpoint(), "--robots", "2", "--opponents", "0", timeout=60)
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 2 and len(lines) == 1 and "nothing answers at tcp/127.0.0.1:" in lines[0], lines
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["world-model", "--rate", "nan"],
+        ["world-model", "--robots", "12"],
+        ["world-model", "--duration", "-1"],
+        ["world-model", "--speed", "0"],
+        ["world-model", "--latency", "inf"],
+        ["agent", "--robot", "1", "--stale-timeout", "-1"],
+        ["agent", "--robot", "99"],
+        ["bridge", "--to", "grsim", "127.0.0.1:1", "--period", "0"],
+        ["echo", "world", "--timeout", "-5"],
+        ["record", "--duration", "nan"],
+    ],
+    ids=lambda argv: " ".join(argv),
+)
+def test_every_process_refuses_a_bad_number_in_one_line(argv):
+    result = cli(*argv, timeout=30)
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1 and f"error: argument {argv[-2]}" in lines[0], result.stderr

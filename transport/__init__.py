@@ -2,8 +2,9 @@
 
 Every process reaches Zenoh through this package only (no other module imports ``zenoh``): the
 sessions and their configuration (:mod:`transport.session`), the ways to receive
-(:mod:`transport.inbox`), and the clock, log and stop signal of a process's loop
-(:mod:`transport.loop`). It knows the wire only through :mod:`team_planner.protocol`'s key
+(:mod:`transport.inbox`), the clock, log and stop signal of a process's loop
+(:mod:`transport.loop`), and the checked number types of every process's options
+(:mod:`transport.options`). It knows the wire only through :mod:`team_planner.protocol`'s key
 expressions; what the payloads mean is the processes' business.
 """
 

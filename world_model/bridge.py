@@ -21,6 +21,7 @@ import time
 
 import transport
 from team_planner.protocol import RobotCommand, decode_command, decode_world
+from transport.options import number
 from world_model import ssl
 from world_model.vision_source import parse_address
 
@@ -64,9 +65,16 @@ def add_parser(commands) -> None:
     p.add_argument("--to", nargs=2, metavar=("PROTOCOL", "HOST:PORT"), required=True,
                    help="sim-protocol HOST:PORT (RobotControl) or grsim HOST:PORT (grSim_Packet)")  # fmt: skip
     p.add_argument("--our-color", default="blue", choices=("blue", "yellow"), help="our colour (grSim needs it)")
-    p.add_argument("--period", type=float, default=DEFAULT_PERIOD_S, help="seconds between datagrams")
-    p.add_argument("--timeout", type=float, default=DEFAULT_TIMEOUT_S, help="a command older than this: stop")
-    p.add_argument("--duration", type=float, default=0.0, help="stop after this many seconds (0: never)")
+    p.add_argument(
+        "--period", type=number(0.0, 1.0, above=True), default=DEFAULT_PERIOD_S, help="seconds between datagrams"
+    )
+    p.add_argument(
+        "--timeout",
+        type=number(0.0, 10.0, above=True),
+        default=DEFAULT_TIMEOUT_S,
+        help="a command older than this: stop",
+    )
+    p.add_argument("--duration", type=number(0.0), default=0.0, help="stop after this many seconds (0: never)")
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
     transport.add_arguments(p)
     p.set_defaults(run=run)

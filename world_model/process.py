@@ -27,6 +27,7 @@ from team_planner.protocol import (
     encode,
     game_problem,
 )
+from transport.options import number
 from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, world_state
 from world_model.referee import Game, ball_in_play
 from world_model.scenarios import SCENARIOS, make_sim
@@ -44,22 +45,31 @@ TRACKER_ADDRESS = "224.5.23.2:10010"  # trackers' (autorefs') multicast group
 
 def add_parser(commands) -> None:
     p = commands.add_parser("world-model", help="run the built-in simulator and publish the world state")
-    p.add_argument("--rate", type=float, default=60.0, help="frames per second of world time (default 60, max 128)")
+    p.add_argument(
+        "--rate", type=number(1.0, 240.0), default=60.0, help="frames per second of world time (default 60, max 128)"
+    )
     p.add_argument("--scenario", default="kickoff", choices=sorted(SCENARIOS), help="start positions (default kickoff)")
-    p.add_argument("--robots", type=int, default=6, help="our robots, 1..11 (default 6)")
-    p.add_argument("--opponents", type=int, default=6, help="opponents, 0..11 (default 6)")
+    p.add_argument("--robots", type=number(1, 11, integer=True), default=6, help="our robots, 1..11 (default 6)")
+    p.add_argument("--opponents", type=number(0, 11, integer=True), default=6, help="opponents, 0..11 (default 6)")
     p.add_argument("--seed", type=int, default=0, help="seed of the scenario and the random walks")
-    p.add_argument("--speed", type=float, default=1.0, help="world time per wall-clock second (default 1)")
-    p.add_argument("--duration", type=float, default=0.0, help="stop after this much world time, s (0: never)")
-    p.add_argument("--horizon", type=float, default=DEFAULT_HORIZON_S, help="opponent sweep horizon, s")
-    p.add_argument("--latency", type=float, default=0.0, help="simulated command latency, s")
-    p.add_argument("--keeper", type=int, default=0, help="our keeper's id (default 0)")
+    p.add_argument(
+        "--speed", type=number(0.0, 100.0, above=True), default=1.0, help="world time per wall-clock second (default 1)"
+    )
+    p.add_argument("--duration", type=number(0.0), default=0.0, help="stop after this much world time, s (0: never)")
+    p.add_argument("--horizon", type=number(0.0, 10.0), default=DEFAULT_HORIZON_S, help="opponent sweep horizon, s")
+    p.add_argument("--latency", type=number(0.0, 1.0), default=0.0, help="simulated command latency, s")
+    p.add_argument("--keeper", type=number(0, 15, integer=True), default=0, help="our keeper's id (default 0)")
     p.add_argument("--game-state", default="RUNNING", choices=GAME_STATES,
                    help="the game state to publish (until a referee message says otherwise)")  # fmt: skip
     p.add_argument("--game-team", choices=GAME_TEAMS, help="--game-state: whose set piece it is")
     p.add_argument("--designated", metavar="X,Y", help="--game-state BALL_PLACEMENT: where the ball goes, m")
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
-    p.add_argument("--wait-agents", type=int, default=0, help="start once this many agents are live (default 0)")
+    p.add_argument(
+        "--wait-agents",
+        type=number(0, 11, integer=True),
+        default=0,
+        help="start once this many agents are live (default 0)",
+    )
     p.add_argument("--wait-recorder", action="store_true", help="and a recorder (so it records the first frame)")
     p.add_argument(
         "--source", default="sim", choices=SOURCES, help="the built-in simulator (default), SSL-Vision or a log"

@@ -13,6 +13,7 @@ import time
 
 import transport
 from team_planner.protocol import ProtocolError, decode
+from transport.options import number
 
 SHORTCUTS = {"world": "world", "commands": "commands", "events": "events", "assignment": "assignment"}
 ECHO_BACKLOG = 256  # samples kept when printing falls behind (bounded: older ones are dropped)
@@ -21,8 +22,10 @@ ECHO_BACKLOG = 256  # samples kept when printing falls behind (bounded: older on
 def add_parser(commands) -> None:
     p = commands.add_parser("echo", help="print decoded messages on a key expression")
     p.add_argument("key", help="a key expression (e.g. rc/blue/robot/*/cmd) or a shortcut: " + ", ".join(SHORTCUTS))
-    p.add_argument("--count", type=int, default=0, help="stop after this many messages (default: never)")
-    p.add_argument("--timeout", type=float, default=0.0, help="stop after this many seconds (default: never)")
+    p.add_argument(
+        "--count", type=number(0, integer=True), default=0, help="stop after this many messages (default: never)"
+    )
+    p.add_argument("--timeout", type=number(0.0), default=0.0, help="stop after this many seconds (default: never)")
     transport.add_arguments(p)
     p.set_defaults(run=run_echo)
     r = commands.add_parser("router", help="run a Zenoh router (loopback by default) until Ctrl-C")

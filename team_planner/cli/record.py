@@ -9,6 +9,7 @@ from pathlib import Path
 import transport
 from recorder.process import record, summary_line
 from recorder.review import review, review_lines
+from transport.options import number
 
 
 def add_parser(commands) -> None:
@@ -18,8 +19,15 @@ def add_parser(commands) -> None:
     p.add_argument(
         "--viewer", metavar="URL", help="also stream to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy"
     )
-    p.add_argument("--duration", type=float, default=0.0, help="stop after this many wall-clock seconds (0: never)")
-    p.add_argument("--flow-field", type=int, metavar="ROBOT_ID", help="also log the flow field around this robot")
+    p.add_argument(
+        "--duration", type=number(0.0), default=0.0, help="stop after this many wall-clock seconds (0: never)"
+    )
+    p.add_argument(
+        "--flow-field",
+        type=number(0, 15, integer=True),
+        metavar="ROBOT_ID",
+        help="also log the flow field around this robot",
+    )
     p.add_argument("--json", action="store_true", help="print the summary as one JSON line at the end")
     transport.add_arguments(p)
     p.set_defaults(run=run)

@@ -8,8 +8,8 @@ import sys
 from agents.core import MODES
 from team.processes import run_team
 from team.watch import short_of_cpu, summary_line
-from team_planner.cli.checks import number
 from team_planner.protocol import GAME_STATES, GAME_TEAMS
+from transport.options import number
 from world_model.process import game_of
 
 MAX_ROBOTS = 11  # a Division A team; the simulator's fields hold no more

@@ -1,0 +1,30 @@
+"""Checked option types for the process shells and commands: a bad number is one line and exit 2.
+
+argparse calls each type on the option's text; an ``ArgumentTypeError`` becomes ``team-planner
+COMMAND: error: argument --rate: ...`` before any process starts (the one-line error is
+``team_planner.cli.checks.Parser``'s).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def number(low: float, high: float = math.inf, *, integer: bool = False, above: bool = False):
+    """An option type: a finite number in ``[low, high]`` (``(low, high]`` with ``above``), an int
+    with ``integer``."""
+    kind = "an integer" if integer else "a finite number"
+    span = f"{'above' if above else 'at least'} {low:g}" + ("" if high == math.inf else f" and at most {high:g}")
+
+    def parse(text: str):
+        try:
+            value = int(text) if integer else float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"must be {kind}, got {text!r}") from None
+        if not math.isfinite(value) or value < low or (above and value == low) or value > high:
+            raise argparse.ArgumentTypeError(f"must be {kind} {span}, got {text!r}")
+        return value
+
+    parse.__name__ = "integer" if integer else "number"
+    return parse
