@@ -629,14 +629,14 @@ def assign(
     game_team: str | None = None,
     designated=None,
 ) -> Assignment:
-    """Slots for the alive robots: the keeper slot and the first ``n_alive - 1`` field slots.
+    """Slots for the alive robots: the keeper slot (the keeper alive) and the first field slots.
 
     Args:
         robot_ids: our robots' ids, shape (N,), any order, no duplicates.
         positions: their positions, complex, shape (N,), m.
         ball: the ball, m (the last known position when vision has lost it).
-        keeper_id: the keeper's id (the referee's); when it is dead or None the keeper slot goes to the
-            alive robot nearest to it (its previous holder with the hysteresis bonus), ties to the lower id.
+        keeper_id: the keeper's id (the referee's); when it is dead or None nobody gets the keeper slot
+            (only the referee's keeper may enter our defense area) and every alive robot a field slot.
         alive: ids whose agent is alive, or a bool array of shape (N,); None = all. Dead robots get no slot.
         previous: the last assignment: a robot keeping its slot there gets ``hysteresis_m`` off its cost.
         game_state: one of ``protocol.GAME_STATES``; ``game_team`` whose set piece it is, "ours" or
@@ -656,34 +656,27 @@ def assign(
     ball = _checked_ball(ball)
     g = _geometry(field)
     rules = _rules(game_state, game_team, ball, field, designated)
-    keeper = _slot(KEEPER, _keeper_target(ball, field, g, rules))
-    if keeper_id in ids:
-        k = ids.index(keeper_id)
-    else:  # the keeper's agent is dead (or none was named): the nearest alive robot stands in
-        keeps = np.array([r in held and held[r].name == KEEPER for r in ids])
-        k = _nearest(np.abs(np.array([listed[i] for i in order]) - keeper.target) - hysteresis_m * keeps)
-    n = len(ids) - 1
+    # Only the referee's keeper may enter our defense area (SSL rules): with its agent dead (or
+    # none named) nobody takes the keeper slot, and the defenders guard the area from outside.
+    k = ids.index(keeper_id) if keeper_id in ids else None
+    if k is None and len(ids) > len(FIELD_SLOTS):  # 16 robots and no keeper: the highest ids get no slot
+        ids, order = ids[: len(FIELD_SLOTS)], order[: len(FIELD_SLOTS)]
+    n = len(ids) - (k is not None)
     (disc,) = _ball_disc(ball, field, rules, keeper=False)  # field slots always keep one
-    rest = order[:k] + order[k + 1 :]
+    rest = order if k is None else order[:k] + order[k + 1 :]
     robots = np.fromiter(map(listed.__getitem__, rest), complex, n)
     # Each robot's previous field slot (FIELD_SLOTS index; -1: none, the keeper's or a name beyond them).
-    columns = [
-        -1 if (slot := held.get(r)) is None else _FIELD_COLUMN.get(slot.name, -1) for r in ids[:k] + ids[k + 1 :]
-    ]
+    field_ids = ids if k is None else ids[:k] + ids[k + 1 :]
+    columns = [-1 if (slot := held.get(r)) is None else _FIELD_COLUMN.get(slot.name, -1) for r in field_ids]
     targets, cost, largest_m = _field_targets(ball, n, field, rules, disc, robots, np.array(columns, np.int64),
                                               hysteresis_m)  # fmt: skip
     if not largest_m < 1e9:
         raise ValueError("costs must be finite and below 1e9 in magnitude")
     slots = _slots(FIELD_SLOTS[:n], targets)
     chosen = list(map(slots.__getitem__, linear_sum_assignment(cost)[1].tolist())) if n else []
-    chosen.insert(k, keeper)
+    if k is not None:
+        chosen.insert(k, _slot(KEEPER, _keeper_target(ball, field, g, rules)))
     return Assignment(tuple(ids), tuple(chosen))
-
-
-def _nearest(cost: np.ndarray) -> int:
-    """The index of the least cost, compared as integer micrometres, ties to the lowest index (id)."""
-    quantized = np.rint(cost / COST_RESOLUTION_M)
-    return int(np.argmin(quantized))
 
 
 def _alive_sorted(robot_ids, positions, alive) -> tuple[list[int], list[int], list[complex]]:

@@ -399,8 +399,8 @@ def assign(
         robot_ids: our robots' ids, shape (N,), any order, no duplicates.
         positions: their positions, complex, shape (N,), m.
         ball: the ball, m (the last known position when vision has lost it).
-        keeper_id: the keeper's id (the referee's); when it is dead or None the keeper slot goes to the
-            alive robot nearest to it (its previous holder with the hysteresis bonus), ties to the lower id.
+        keeper_id: the keeper's id (the referee's); when it is dead or None nobody takes the keeper
+            slot (only the referee's keeper may enter our defense area).
         alive: ids whose agent is alive, or a bool array of shape (N,); None = all. Dead robots get no slot.
         previous: the last assignment: a robot keeping its slot there gets ``hysteresis_m`` off its cost.
         game_state: one of ``protocol.GAME_STATES``.
@@ -417,11 +417,9 @@ def assign(
         {} if previous is None else {rid: s.name for rid, s in zip(previous.robot_ids, previous.slots, strict=True)}
     )
     keeper = keeper_slot(ball, field, game_state)
-    if keeper_id in ids:
-        k = ids.index(keeper_id)
-    else:  # the keeper's agent is dead (or none was named): the nearest alive robot stands in
-        cost = np.abs(where - keeper.target) - hysteresis_m * np.array([before.get(r) == KEEPER for r in ids])
-        k = _nearest(cost)
+    k = ids.index(keeper_id) if keeper_id in ids else None  # dead or unnamed: nobody keeps goal
+    if k is None and len(ids) > len(FIELD_SLOTS):  # 16 robots and no keeper: the highest ids get no slot
+        ids, where = ids[: len(FIELD_SLOTS)], where[: len(FIELD_SLOTS)]
     rest = [i for i in range(len(ids)) if i != k]
     slots = formation(ball, len(rest), field, game_state)
     cost = np.abs(where[rest][:, None] - np.array([s.target for s in slots], dtype=complex)[None, :])
@@ -431,16 +429,10 @@ def assign(
         if j is not None:
             cost[row, j] -= hysteresis_m
     columns = min_cost_matching(cost)
-    chosen = [keeper] * len(ids)
+    chosen = [keeper] * len(ids)  # the keeper's entry stays only when k is one
     for i, column in zip(rest, columns, strict=True):
         chosen[i] = slots[column]
     return Assignment(tuple(ids), tuple(chosen))
-
-
-def _nearest(cost: np.ndarray) -> int:
-    """The index of the least cost, compared as integer micrometres, ties to the lowest index (id)."""
-    quantized = np.rint(cost / COST_RESOLUTION_M)
-    return int(np.argmin(quantized))
 
 
 def _alive_sorted(robot_ids, positions, alive) -> tuple[list[int], np.ndarray]:

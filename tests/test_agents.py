@@ -166,3 +166,12 @@ def test_predicted_pose_follows_the_arc_the_robot_drives():
     straight = complex(me.x_m + 0.1 * me.vx_mps, me.y_m + 0.1 * me.vy_mps)
     assert abs(straight - truth) > 0.01
     assert predicted_pose(replace(me, yaw_rate_radps=0.0), 0.1)[0] == pytest.approx(straight)
+
+
+def test_with_the_keepers_agent_down_nobody_takes_our_defense_area():
+    """SSL rules: only the referee's keeper may enter our defense area. With its agent dead the
+    others take field slots (issue 15: a stand-in keeper drove into the area)."""
+    sim, log = run_team(seed=0, seconds=4.0, alive={1, 2, 3, 4, 5})
+    roles = {c.role for _, commands in log for c in commands.values()}
+    assert "keeper" not in roles and "defender" in roles
+    assert sim.totals["defense_area"] == 0, sim.totals

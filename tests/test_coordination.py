@@ -330,7 +330,8 @@ def test_every_slot_is_filled_exactly_once(n_alive, keeper_alive, rng):
     alive = set(ids[:n_alive]) if keeper_alive else set(ids[1 : n_alive + 1])
     a = assign(ids, where, ball, DIV_A, keeper_id, alive)
     assert a.robot_ids == tuple(sorted(alive))
-    assert sorted(s.name for s in a.slots) == sorted([KEEPER, *FIELD_SLOTS[: n_alive - 1]])
+    expected = [KEEPER, *FIELD_SLOTS[: n_alive - 1]] if keeper_alive else list(FIELD_SLOTS[:n_alive])
+    assert sorted(s.name for s in a.slots) == sorted(expected)
     if keeper_alive:
         assert a.slot_of(keeper_id).name == KEEPER
     assert a.slot_of(keeper_id if not keeper_alive else -1) is None
@@ -443,25 +444,20 @@ def test_a_dead_attackers_role_moves_to_another_robot(rng):
     assert sorted(s.name for s in b.slots) == sorted([KEEPER, *FIELD_SLOTS[:4]])  # the last supporter goes
 
 
-def test_a_dead_keepers_role_moves_to_the_nearest_robot(rng):
+def test_nobody_takes_a_dead_keepers_role(rng):
+    """Only the referee's keeper may enter our defense area (SSL rules): with its agent dead the
+    others all take field slots (the defenders guard the area from outside), and the keeper gets
+    its slot back when its agent returns. (Issue 15: a stand-in keeper entered the area.)"""
     ids, where, ball = scene(rng, 6)
     keeper_id = ids[0]
     a = assign(ids, where, ball, DIV_A, keeper_id)
     alive = set(ids) - {keeper_id}
     b = assign(ids, where, ball, DIV_A, keeper_id, alive, previous=a)
-    goal_keeper = keeper_slot(ball, DIV_A).target
-    nearest = min(alive, key=lambda r: (abs(where[ids.index(r)] - goal_keeper), r))
-    assert b.robot_of(KEEPER) == nearest
-    assert b.robot_of("attacker") is not None and b.slot_of(keeper_id) is None
-    # the stand-in keeps the role against a slightly nearer robot, and hands it back when the keeper returns
-    other = next(r for r in sorted(alive) if r != nearest)
-    moved = where.copy()
-    moved[ids.index(nearest)] = goal_keeper + 0.1
-    moved[ids.index(other)] = goal_keeper - 0.05
-    c = assign(ids, moved, ball, DIV_A, keeper_id, alive, previous=b)
-    assert c.robot_of(KEEPER) == nearest
-    assert assign(ids, moved, ball, DIV_A, keeper_id, alive, hysteresis_m=0.0).robot_of(KEEPER) == other
-    assert assign(ids, moved, ball, DIV_A, keeper_id, previous=c).robot_of(KEEPER) == keeper_id
+    assert b.robot_of(KEEPER) is None and b.slot_of(keeper_id) is None
+    assert sorted(s.name for s in b.slots) == sorted(FIELD_SLOTS[:5])
+    assert b.robot_of("attacker") is not None and b.robot_of("defender_centre") is not None
+    assert assign(ids, where, ball, DIV_A, None).robot_of(KEEPER) is None
+    assert assign(ids, where, ball, DIV_A, keeper_id, previous=b).robot_of(KEEPER) == keeper_id
 
 
 def test_nobody_alive_and_bad_input():
