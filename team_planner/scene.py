@@ -130,7 +130,7 @@ class Scene:
     def _table(self) -> tuple[np.ndarray, dict[int, int]]:
         """The frame's obstacle rows and our robots' rows in it (:func:`_frame_rows`), on first use."""
         if self._rows is None:
-            self._rows = _frame_rows(self.world, self._cache.sweeps)
+            self._rows = _frame_rows(self.world)
         return self._rows
 
     def _frame(self) -> tuple[Obstacles, dict[int, int]]:
@@ -223,14 +223,13 @@ def _without_own(arrays: tuple, own: list[int], extra: int = 0) -> tuple:
     return tuple(np.ascontiguousarray(a[:, 0, columns]) for a in arrays)
 
 
-def _frame_rows(world: WorldState, sweeps: dict | None = None) -> tuple[np.ndarray, dict[int, int]]:
+def _frame_rows(world: WorldState) -> tuple[np.ndarray, dict[int, int]]:
     """Every obstacle of the frame as rows (M, 5) of ``x, y, a, b, angle`` (m, rad): the opponents'
-    shapes, all our robots as their discs swept over TEAMMATE_SWEEP_S, the ball when we keep off
-    it (and the other team's ball placement line); and each of our robots' row in it.
-    ``sweeps``: :func:`offset.swept_ellipse`'s cache."""
+    shapes, all our robots as discs holding their sweeps over TEAMMATE_SWEEP_S, the ball when we
+    keep off it (and the other team's ball placement line); and each of our robots' row in it."""
     rows = [(o.shape.cx_m, o.shape.cy_m, o.shape.a_m, o.shape.b_m, o.shape.angle_rad) for o in world.opponents]
     ids = {r.id: len(rows) + k for k, r in enumerate(world.robots)}
-    rows += _teammate_rows(world, sweeps)
+    rows += _teammate_rows(world)
     if world.ball is not None and coordination.keeps_off_ball(world.game_state, world.game_team):
         ball = complex(world.ball.x_m, world.ball.y_m)
         rows.append((ball.real, ball.imag, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0))
@@ -239,16 +238,18 @@ def _frame_rows(world: WorldState, sweeps: dict | None = None) -> tuple[np.ndarr
     return np.array(rows, dtype=float).reshape(len(rows), 5), ids
 
 
-def _teammate_rows(world: WorldState, sweeps: dict | None) -> list[tuple]:
-    """Our robots' discs, each swept along its velocity over TEAMMATE_SWEEP_S: a teammate moves on
-    while a command takes effect, and two robots that close on each other need that much room
-    each (in the crossing scenario two defenders stepping round a mover touched otherwise)."""
-    if not world.robots:
-        return []
-    z = np.array([complex(r.x_m, r.y_m) for r in world.robots])
-    v = np.array([complex(r.vx_mps, r.vy_mps) for r in world.robots])
-    swept = swept_ellipse(z, world.field.robot_radius_m, v, TEAMMATE_SWEEP_S, sweeps)
-    return list(zip(swept.center.real, swept.center.imag, swept.a_m, swept.b_m, swept.angle_rad, strict=True))
+def _teammate_rows(world: WorldState) -> list[tuple]:
+    """Our robots' discs, each grown to hold its sweep along its velocity over TEAMMATE_SWEEP_S: a
+    teammate moves on while a command takes effect, and two robots that close on each other need
+    that much room each. A circle round the sweep's middle, not the sweep's ellipse: circles keep
+    the scene's exact offsets (an ellipse per moving teammate had the scene's safety model take
+    0.43 instead of 0.06 ms a frame)."""
+    radius, half_s = world.field.robot_radius_m, TEAMMATE_SWEEP_S / 2
+    rows = []
+    for r in world.robots:
+        grown = radius + math.hypot(r.vx_mps, r.vy_mps) * half_s
+        rows.append((r.x_m + r.vx_mps * half_s, r.y_m + r.vy_mps * half_s, grown, grown, 0.0))
+    return rows
 
 
 def _corridor_rows(ball: complex, to: complex) -> list[tuple]:
