@@ -460,7 +460,7 @@ def _back_out_rad(speed):
     """robust._back_out_rad for one robot."""
     if speed < -REST_MPS:
         return -BACK_OUT_RAD
-    return BACK_OUT_RAD if speed <= REST_MPS else BACK_OUT_RAD + 2.0 * BACK_OUT_RAD
+    return BACK_OUT_RAD if speed <= REST_MPS else 3.0 * BACK_OUT_RAD
 
 
 @numba.njit(**JIT)

@@ -30,7 +30,7 @@ from team_planner.protocol import (
 from transport.options import number
 from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, world_state
 from world_model.referee import Game, ball_in_play
-from world_model.scenarios import SCENARIOS, make_sim
+from world_model.scenarios import MAX_ROBOTS, SCENARIOS, make_sim
 from world_model.ssl_io import SslIO
 from world_model.vision_source import parse_address, replay_log, serve_vision
 
@@ -49,8 +49,10 @@ def add_parser(commands) -> None:
         "--rate", type=number(1.0, 240.0), default=60.0, help="frames per second of world time (default 60, max 128)"
     )
     p.add_argument("--scenario", default="kickoff", choices=sorted(SCENARIOS), help="start positions (default kickoff)")
-    p.add_argument("--robots", type=number(1, 11, integer=True), default=6, help="our robots, 1..11 (default 6)")
-    p.add_argument("--opponents", type=number(0, 11, integer=True), default=6, help="opponents, 0..11 (default 6)")
+    p.add_argument("--robots", type=number(1, MAX_ROBOTS, integer=True), default=6,
+                   help=f"our robots, 1..{MAX_ROBOTS} (default 6)")  # fmt: skip
+    p.add_argument("--opponents", type=number(0, MAX_ROBOTS, integer=True), default=6,
+                   help=f"opponents, 0..{MAX_ROBOTS} (default 6)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the scenario and the random walks")
     p.add_argument(
         "--speed", type=number(0.0, 100.0, above=True), default=1.0, help="world time per wall-clock second (default 1)"
@@ -66,7 +68,7 @@ def add_parser(commands) -> None:
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
     p.add_argument(
         "--wait-agents",
-        type=number(0, 11, integer=True),
+        type=number(0, MAX_ROBOTS, integer=True),
         default=0,
         help="start once this many agents are live (default 0)",
     )

@@ -14,6 +14,7 @@ import sys
 
 from team_planner.cli import bench, echo, plan, record, sim
 from team_planner.cli.checks import Parser
+from transport import NetworkError
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -36,8 +37,6 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
-    from transport import NetworkError  # the shells' transport; the core never imports it
-
     try:
         return args.run(args)
     except NetworkError as err:  # a bad endpoint or config file: one line, like a bad option

@@ -11,8 +11,7 @@ from team.watch import short_of_cpu, summary_line
 from team_planner.protocol import GAME_STATES, GAME_TEAMS
 from transport.options import number
 from world_model.process import game_of
-
-MAX_ROBOTS = 11  # a Division A team; the simulator's fields hold no more
+from world_model.scenarios import MAX_ROBOTS
 
 
 def add_parser(commands) -> None:
