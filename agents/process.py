@@ -27,7 +27,7 @@ import transport
 from agents.core import MODES, Agent, AgentConfig, answer_together
 from team_planner import coordination, scene
 from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
-from team_planner.stats import percentiles
+from team_planner.stats import Samples, percentiles
 from transport.options import number
 
 MAX_WAIT_S = 0.1  # the longest nap between two looks at the clock (duration, stale stops)
@@ -58,8 +58,9 @@ class Hosted:
     compute_ema_s: float = 0.0  # frame receipt to this robot's command, smoothed: the delay it plans for
     commands: int = 0
     stale_stops: int = 0
-    compute_s: list = field(default_factory=list)  # frame receipt to this robot's command published
-    cpu_s: list = field(default_factory=list)  # CPU of this robot's own planning and publishing
+    # bounded (team_planner.stats.Samples): a list per frame grew an agent ~30 MB an hour
+    compute_s: Samples = field(default_factory=Samples)  # frame receipt to this robot's command published
+    cpu_s: Samples = field(default_factory=Samples)  # CPU of this robot's own planning and publishing
 
     @property
     def robot_id(self) -> int:
@@ -123,8 +124,8 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
     tokens = [transport.token(session, keys.alive("agent", str(i))) for i in ids]
     log = transport.RateLimitedLog(sys.stderr)
     stats = {"frames": 0, "rejected": 0}
-    decode_s: list[float] = []
-    frame_cpu_s: list[float] = []  # CPU of a whole frame: the decode and every robot's answer
+    decode_s = Samples()
+    frame_cpu_s = Samples()  # CPU of a whole frame: the decode and every robot's answer
     team_previous = None
     last_frame, last_seen, stale_sent = 0, time.monotonic(), 0.0
     end = time.monotonic() + args.duration if args.duration > 0 else float("inf")
@@ -211,5 +212,5 @@ def _stamped(command, compute_s: float):
     return dataclasses.replace(command, compute_time_s=compute_s, publish_time_s=time.time())
 
 
-def _percentiles_ms(samples: list[float], name: str) -> dict:
+def _percentiles_ms(samples: Samples, name: str) -> dict:
     return {f"{name}_ms_{q}": v or 0.0 for q, v in percentiles(1e3 * np.asarray(samples)).items()}

@@ -231,10 +231,8 @@ def _stop_children(children: dict[str, subprocess.Popen]) -> None:
 
 
 def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timing: dict) -> dict:
-    frames = sorted(watch.published)
-    lat = watch.latencies_ms(frames)
-    answered_all = len(lat) / max(len(frames), 1)
-    per_frame = sum(len(watch.answers.get(f, ())) for f in frames) / max(len(frames), 1)
+    frames = sorted(watch.published)  # the newest ones (team.watch.OPEN_FRAMES)
+    whole = watch.totals()
     codes = {name: child.returncode for name, child in children.items()}
     silent = silent_robots(watch, frames[-max(int(args.rate), 1) :], args.robots)  # over the last second
     died = [f"agent {robot}: {why}" for robot, why in sorted(watch.lost.items())] + died
@@ -246,11 +244,11 @@ def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timin
         "robots": args.robots,
         "agents_per_process": getattr(args, "agents_per_process", 1),
         "rate_hz": args.rate,
-        "frames": len(frames),
+        "frames": whole.frames,
         "wall_time_s": round(wall_s, 3),
-        "frames_answered_by_all": round(answered_all, 4),
-        "commands_per_frame": round(per_frame, 3),
-        "latency_ms": percentiles(lat, ("p50", "p99", "max"), 3),
+        "frames_answered_by_all": round(whole.answered_by_all / max(whole.frames, 1), 4),
+        "commands_per_frame": round(whole.commands / max(whole.frames, 1), 3),
+        "latency_ms": percentiles(whole.latency_ms, ("p50", "p99", "max"), 3),
         "contacts": {k: watch.contacts.get(k, 0) for k in CONTACT_KINDS},
         "contact_events": watch.contact_log,
         "stale_stops": watch.stale_stops,

@@ -7,10 +7,17 @@ publication time, of a command the fields its summary shows (:func:`protocol.dec
 :func:`protocol.decode_command_head`); the newest world frame is decoded in full only when a robot's distance to
 its target is asked for. So it counts as rejected only samples whose type, version or those
 fields are wrong.
+
+Its memory stays bounded however long the team runs: it holds the newest :data:`OPEN_FRAMES`
+frames one by one (their answers may still come; the progress line and the silent-robot check
+read them), and folds each older frame into :class:`Settled`'s counts and a bounded
+:class:`team_planner.stats.Samples` of latencies. Keeping every frame's answers for the summary
+grew it by ~12 MB every 300 s at 60 Hz.
 """
 
 from __future__ import annotations
 
+import copy
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -23,9 +30,31 @@ from team_planner.protocol import (
     decode_world,
     decode_world_head,
 )
+from team_planner.stats import Samples
 
 MIN_ANSWERED = 0.1  # of the last second's frames, per robot: fewer and the team has stopped hearing it
 CONTACT_LOG_MAX = 20  # contacts named in the summary; the counts go on
+# frames held one by one: 34 s at 60 Hz, 8.5 s at 240 frames/s (--speed 4); an answer later than
+# that answers nothing anyway, and the progress line and the last second's check read fewer
+OPEN_FRAMES = 2048
+
+
+@dataclass
+class Settled:
+    """Frames that left the watcher's window, summed up: all the summary needs of them."""
+
+    frames: int = 0
+    answered_by_all: int = 0  # frames every agent answered
+    commands: int = 0  # first answers, all frames and robots together
+    latency_ms: Samples = field(default_factory=Samples)  # publish to last command, of frames answered by all
+
+    def add(self, published_s: float, answers: dict[int, float], robots: int) -> None:
+        """One frame published at ``published_s`` and its first answer per robot (receive times)."""
+        self.frames += 1
+        self.commands += len(answers)
+        if len(answers) >= robots:
+            self.answered_by_all += 1
+            self.latency_ms.append(1e3 * (max(answers.values()) - published_s))
 
 
 @dataclass
@@ -33,8 +62,9 @@ class Watch:
     """What this process sees of the team, frame by frame."""
 
     robots: int
-    published: dict[int, float] = field(default_factory=dict)  # frame -> publish wall time
+    published: dict[int, float] = field(default_factory=dict)  # open frame -> publish wall time, oldest first
     answers: dict[int, dict[int, float]] = field(default_factory=dict)  # frame -> robot -> receive time
+    settled: Settled = field(default_factory=Settled)  # the frames before the open ones
     last_world_payload: bytes | None = None  # decoded only when asked for (last_world)
     _last_world: tuple = (None, None)  # (payload, its WorldState): the last one decoded
     contacts: dict[str, int] = field(default_factory=dict)
@@ -66,9 +96,28 @@ class Watch:
         return self._last_world[1]
 
     def latencies_ms(self, frames) -> np.ndarray:
-        """Publish-to-last-command latency of the frames every agent answered, ms."""
+        """Publish-to-last-command latency of the open ``frames`` every agent answered, ms."""
         done = [f for f in frames if len(self.answers.get(f, ())) >= self.robots]
         return np.array([1e3 * (max(self.answers[f].values()) - self.published[f]) for f in done])
+
+    def settle(self, keep: int = OPEN_FRAMES) -> None:
+        """Fold all but the newest ``keep`` open frames into :attr:`settled`, with the answers
+        to them and to any older frame this watcher never saw published."""
+        while len(self.published) > keep:
+            frame, published_s = next(iter(self.published.items()))  # frames come in order: the oldest
+            del self.published[frame]
+            self.settled.add(published_s, self.answers.pop(frame, {}), self.robots)
+            while self.answers and next(iter(self.answers)) < frame:
+                del self.answers[next(iter(self.answers))]
+        while len(self.answers) > 2 * max(keep, OPEN_FRAMES):  # answers to frames that never came
+            del self.answers[next(iter(self.answers))]
+
+    def totals(self) -> Settled:
+        """:attr:`settled` and the open frames together: the whole run so far."""
+        whole = copy.deepcopy(self.settled)
+        for frame, published_s in self.published.items():
+            whole.add(published_s, self.answers.get(frame, {}), self.robots)
+        return whole
 
 
 def drain(watch: Watch, subs) -> None:
@@ -94,6 +143,7 @@ def drain(watch: Watch, subs) -> None:
         watch.contacts[e.kind] = watch.contacts.get(e.kind, 0) + 1
         if e.kind in CONTACT_KINDS and len(watch.contact_log) < CONTACT_LOG_MAX:
             watch.contact_log.append(f"t={e.time_s:.2f} s: {e.detail}")
+    watch.settle()
 
 
 def _decoded(inbox, decode, watch: Watch):
