@@ -3,13 +3,15 @@
 from __future__ import annotations
 
 from agents.core import MODES
-from benchmarks import agent, batch, curvature, net, planner, team, vision
+from benchmarks import agent, batch, curvature, net, planner, soak, team, vision
+from transport.options import number
+from world_model.scenarios import MAX_ROBOTS
 
 
 def add_parser(commands) -> None:
     p = commands.add_parser("bench", help="benchmarks that print their measured figures")
     which = p.add_subparsers(dest="bench", required=True, metavar="WHAT")
-    for add in (_planner, _batch, _agent, _curvature, _wire, _team, _vision):  # the order of `bench --help`
+    for add in (_planner, _batch, _agent, _curvature, _wire, _team, _soak, _vision):  # the order of `bench --help`
         add(which)
 
 
@@ -81,6 +83,29 @@ def _team(which) -> None:
                    f"side by side in each case and layout ({', '.join(MODES)}; none: the transport floor)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
     p.set_defaults(run=team.run_bench)
+
+
+def _soak(which) -> None:
+    p = which.add_parser("soak", help="the whole team for many minutes: RSS per process over time, bounded growth")
+    p.add_argument("--minutes", type=number(0.0, 24 * 60.0, above=True), default=30.0,
+                   help="wall-clock minutes once the team is up (default 30)")  # fmt: skip
+    p.add_argument("--speed", type=number(0.0, 100.0, above=True), default=soak.DEFAULT_SPEED,
+                   help=f"world time per wall second: the world covers minutes*60*speed s "
+                   f"(default {soak.DEFAULT_SPEED:g})")  # fmt: skip
+    p.add_argument("--robots", type=number(1, MAX_ROBOTS, integer=True), default=6, help="our robots (default 6)")
+    p.add_argument("--opponents", type=number(0, MAX_ROBOTS, integer=True), default=6, help="opponents (default 6)")
+    p.add_argument("--rate", type=number(1.0, 240.0), default=60.0, help="world frames per world second (default 60)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the scenario (default 0)")
+    p.add_argument("--scenario", default="kickoff", help="simulator scenario (default kickoff)")
+    p.add_argument("--planner", default="robust", choices=MODES, help="the agents' planner (default robust)")
+    p.add_argument("--sample-s", type=number(0.1, 600.0), default=10.0, help="RSS sampling period, s (default 10)")
+    p.add_argument("--warm-up-s", type=number(0.0), default=60.0,
+                   help="growth is counted from this long after the team is up, s (default 60)")  # fmt: skip
+    p.add_argument("--max-growth-mb", type=number(0.0), default=soak.MAX_GROWTH_MB,
+                   help=f"MB: a process growing more after the warm-up fails the run "
+                   f"(default {soak.MAX_GROWTH_MB:g})")  # fmt: skip
+    p.add_argument("--json", action="store_true", help="also print the report as one JSON object (last line)")
+    p.set_defaults(run=soak.run_soak)
 
 
 def _vision(which) -> None:
