@@ -113,18 +113,21 @@ def warmed_up_s() -> float:
 def _serve(session, agents: list[Agent], keys, args) -> dict:
     """Answer world frames until stopped; the process's figures, with one entry per robot under ``robots``."""
     stop = transport.stop_event()
-    world = transport.Latest(session, keys.world)
-    alive = transport.AliveTracker(session, keys)
-    team_assignment = transport.Latest(session, keys.assignment)
-    assignment_pub = transport.publisher(session, keys.assignment)
-    events = transport.publisher(session, keys.events)
-    hosted = [Hosted(a, transport.publisher(session, keys.command(a.config.robot_id))) for a in agents]
-    ids = {h.robot_id for h in hosted}
-    # the tokens last: whoever waits for them (sim starts the world model then) finds us subscribed
-    tokens = [transport.token(session, keys.alive("agent", str(i))) for i in ids]
     log = transport.RateLimitedLog(sys.stderr)
     stats = {"frames": 0, "rejected": 0}
     decode_s = Samples()
+    received = _Received(decode_s)
+    ids = sorted(a.config.robot_id for a in agents)
+    world = transport.Latest(session, keys.world, received.decode,
+                             transport.rejecter(stats, log, "world", f"agents {ids}: world frame"))  # fmt: skip
+    alive = transport.AliveTracker(session, keys)
+    team_assignment = transport.Latest(session, keys.assignment, decode_assignment,
+                                       transport.rejecter(stats, log, "assignment", "assignment"))  # fmt: skip
+    assignment_pub = transport.publisher(session, keys.assignment)
+    events = transport.publisher(session, keys.events)
+    hosted = [Hosted(a, transport.publisher(session, keys.command(a.config.robot_id))) for a in agents]
+    # the tokens last: whoever waits for them (sim starts the world model then) finds us subscribed
+    tokens = [transport.token(session, keys.alive("agent", str(i))) for i in ids]
     frame_cpu_s = Samples()  # CPU of a whole frame: the decode and every robot's answer
     team_previous = None
     last_frame, last_seen, stale_sent = 0, time.monotonic(), 0.0
@@ -132,22 +135,18 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
     timeout = args.stale_timeout
     while not stop.is_set() and time.monotonic() < end:
         until_stale = last_seen + timeout - time.monotonic()
-        payload = world.wait(min(until_stale if until_stale > 0 else timeout, MAX_WAIT_S))
+        frame = world.wait(min(until_stale if until_stale > 0 else timeout, MAX_WAIT_S))
         now = time.monotonic()
-        if payload is None:
+        if frame is None:
             silence = now - last_seen
             if silence >= timeout and now - stale_sent >= timeout:
                 _stale_stops(hosted, events, last_frame, silence, first=not stale_sent)
                 stale_sent = now
             continue
-        start, cpu_start = time.perf_counter(), time.thread_time()
-        frame = transport.decoded(decode_world, payload, stats, log, "rejected", f"agents {sorted(ids)}: world frame")
-        if frame is None:
-            continue
-        decode_s.append(time.perf_counter() - start)
+        start, cpu_start = received.at_s, received.cpu_s  # the frame's own work from its decode on
         alive.poll()
-        team_previous = _newest_assignment(team_assignment, team_previous, log, stats)
-        live = alive.agents() | ids
+        team_previous = _team_assignment(team_assignment.take(), team_previous)
+        live = alive.agents() | set(ids)
         # a command takes effect after the frame's trip here, our work and the trip back
         trip = min(max(time.time() - frame.publish_time_s, 0.0), 0.05)
         _answer(hosted, frame, live, team_previous, 2 * trip, start, assignment_pub)
@@ -199,12 +198,24 @@ def _stale_stops(hosted: list[Hosted], events, last_frame: int, silence_s: float
         events.put(encode(Event("stale_world", last_frame, 0.0, robots, f"{silence_s:.3f} s silent")))
 
 
-def _newest_assignment(latest, previous, log, stats):
-    """The team's newest published assignment, or ``previous`` if none (or a bad one) came."""
-    payload = latest.take()
-    if payload is None:
-        return previous
-    assignment = transport.decoded(decode_assignment, payload, stats, log, "assignment", "assignment")
+class _Received:
+    """Decodes world frames for :class:`transport.Latest`, timing each and noting when the last
+    good one began (its receipt: where a command's compute time starts)."""
+
+    def __init__(self, decode_s: Samples):
+        self._decode_s = decode_s
+        self.at_s, self.cpu_s = 0.0, 0.0  # perf_counter and thread_time of the last good frame's decode
+
+    def decode(self, payload: bytes):
+        at_s, cpu_s = time.perf_counter(), time.thread_time()
+        frame = decode_world(payload)
+        self.at_s, self.cpu_s = at_s, cpu_s
+        self._decode_s.append(time.perf_counter() - at_s)
+        return frame
+
+
+def _team_assignment(assignment, previous):
+    """The team's newest published assignment, or ``previous`` if none (or only bad ones) came."""
     return previous if assignment is None else coordination.from_wire(assignment)
 
 

@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 import zenoh
 
-from team_planner.protocol import Keys, RobotCommand, decode_event, decode_world, encode
+from team_planner.protocol import Keys, ProtocolError, RobotCommand, decode_event, decode_world, encode
 from tests.zenoh_fixtures import collect, peer
+from world_model import process as world_process
 from world_model.frames import world_state
 from world_model.scenarios import make_sim
 
@@ -83,12 +84,27 @@ def test_commands_drive_robots_and_garbage_is_rejected_not_fatal(processes):
     assert world.returncode == 0, err
     summary = json.loads(out.splitlines()[-1])
     reasons = [e.detail for e in rejected if e.kind == "rejected_message"]
-    assert summary["rejected"] >= 30 and len(reasons) >= 30
-    assert any("nan" in r for r in reasons) and any("robot 2" in r for r in reasons)
+    assert summary["rejected"] == len(garbage), "each bad command counted, exactly"
+    assert 1 <= len(reasons) <= 2 and "robot 1 command rejected" in reasons[0], "one event a second, not 42"
     assert summary["commands"] >= 20
     x1 = next(r.x_m for r in last.robots if r.id == 1)
     assert x1 - x0 > 0.3, "robot 1 drove forward on the good commands"
-    assert "rejected" in err  # logged, rate-limited
+    logged = [line for line in err.splitlines() if "rejected" in line]
+    assert 1 <= len(logged) <= 2, err  # rate-limited: one line a second
+
+
+@pytest.mark.parametrize(
+    "payload, why",
+    [
+        (msgpack.packb({**msgpack.unpackb(command(1, 0, 1.0)), "vx_mps": float("nan")}), "nan"),
+        (command(2, 0, 1.0), "command for robot 2 published on robot 1's key"),
+        (b"\xc1", "msgpack"),
+    ],
+)
+def test_a_command_that_is_not_robot_1s_is_rejected_saying_why(payload, why):
+    with pytest.raises(ProtocolError, match=why):
+        world_process._checked_command(1, payload)
+    assert world_process._checked_command(1, command(1, 0, 1.0)).robot_id == 1
 
 
 def test_echo_prints_decoded_messages(processes):

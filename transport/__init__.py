@@ -9,7 +9,7 @@ expressions; what the payloads mean is the processes' business.
 """
 
 from transport.inbox import AliveTracker, CallbackLatest, Latest, Queued, Stamped, Tokens
-from transport.loop import RateLimitedLog, Ticker, decoded, stop_event
+from transport.loop import RateLimitedLog, Ticker, decoded, rejecter, stop_event
 from transport.session import (
     DEFAULT_ENDPOINT,
     RUNTIME_ENV,
@@ -51,6 +51,7 @@ __all__ = [
     "open_router",
     "open_session",
     "publisher",
+    "rejecter",
     "require_connection",
     "stop_event",
     "token",

@@ -18,54 +18,81 @@ import zenoh
 
 from team_planner.protocol import Keys
 
-LATEST_RING = 2  # the newest sample and a wake-up (see Latest.wake) both fit: a wake-up never displaces a frame
+LATEST_RING = 64  # samples of one key held between two reads: a flood displaces no good sample (see Latest)
 WAKE = b"team-planner/wake"  # the attachment that marks Latest's own wake-up samples
 QUEUE_DEPTH = 4096  # samples a Queued keeps for a loop that falls behind (bounded: the oldest or newest go)
 TOKEN_QUEUE = 1024  # liveliness changes waiting for the loop
 
 
 class Latest:
-    """The newest sample on a key, kept by Zenoh's own ring channel; the caller's loop reads it.
+    """The newest *valid* sample on a key, validated in the caller's loop as it takes the samples.
+
+    ``check(payload) -> message`` raises ValueError (``protocol.ProtocolError``) for a bad one;
+    every bad sample goes to ``reject(error)`` (also in the caller's loop), none displaces a good
+    one. Without ``check`` every sample is valid and the payload is the message. Zenoh's ring
+    channel holds up to :data:`LATEST_RING` samples between two reads: a loop at 60 Hz keeps every
+    sample of a flood of up to about 3,800 a second on one key (so each reject is counted), and
+    never a backlog older than one read. Zenoh itself drops a message larger than the session's
+    ``max_message_size`` (:func:`transport.session.make_config`) before it reaches us.
 
     No Python runs on Zenoh's threads: a Python callback there costs a hand-over of the GIL and a
-    second wake-up per message (about 0.15 ms of CPU here), and makes Zenoh wait for the GIL. A
-    slow loop never builds a backlog (the ring keeps the newest), and :meth:`wait` sleeps inside
-    Zenoh instead of polling. Zenoh's blocking receive has no timeout, so for :meth:`wait` an
-    alarm thread sends this session an empty, session-local sample (:meth:`wake`) once nothing
-    has arrived for the timeout: it wakes up about once per timeout, not once per sample.
+    second wake-up per message (about 0.15 ms of CPU here), and makes Zenoh wait for the GIL.
+    :meth:`wait` sleeps inside Zenoh instead of polling. Zenoh's blocking receive has no timeout,
+    so for :meth:`wait` an alarm thread sends this session an empty, session-local sample
+    (:meth:`wake`) once nothing has arrived for the timeout: it wakes up about once per timeout,
+    not once per sample.
     """
 
-    def __init__(self, session: zenoh.Session, key: str):
+    def __init__(self, session: zenoh.Session, key: str, check=None, reject=None):
         self._session, self._key = session, key
+        self._check = check or (lambda payload: payload)
+        self._reject = reject or (lambda error: None)
         self._subscriber = session.declare_subscriber(key, zenoh.handlers.RingChannel(LATEST_RING))
         self._alarm: _Alarm | None = None
 
-    def take(self) -> bytes | None:
-        """The newest payload, or None if none arrived since the last take."""
-        return self._newest(self._subscriber.try_recv())
+    def take(self):
+        """The newest valid message among the samples since the last take, or None."""
+        return self._newest(self._subscriber.try_recv())[0]
 
-    def wait(self, timeout_s: float) -> bytes | None:
-        """The newest payload; sleeps until one arrives, or returns None after about ``timeout_s`` without one.
+    def wait(self, timeout_s: float):
+        """The newest valid message; sleeps until one arrives, or returns None after about
+        ``timeout_s`` without one (bad samples meanwhile are rejected and the wait goes on).
 
         The main thread runs Python's signal handlers only between two waits, so a SIGTERM takes
         effect within one frame or one timeout.
         """
+        deadline = time.monotonic() + timeout_s
         if self._alarm is None:
             self._alarm = _Alarm(self.wake, timeout_s)
-        self._alarm.arm(timeout_s)
-        return self._newest(self._subscriber.recv())
+        while True:
+            self._alarm.arm(deadline - time.monotonic())
+            message, woken = self._newest(self._subscriber.recv())
+            if message is not None or woken:
+                return message
 
     def wake(self) -> None:
         """Make a :meth:`wait` under way return None now (only this session sees the sample)."""
         self._session.put(self._key, b"", attachment=WAKE, allowed_destination=zenoh.Locality.SESSION_LOCAL)
 
-    def _newest(self, sample) -> bytes | None:
-        newest = None
+    def _newest(self, sample) -> tuple:
+        """Every sample from ``sample`` on, checked in arrival order: ``(the last good message or
+        None, whether a wake-up came)``."""
+        newest, woken = None, False
         while sample is not None:
-            if not _is_wake(sample):
-                newest = sample
+            if _is_wake(sample):
+                woken = True
+            else:
+                newest = self._checked(sample.payload, newest)
             sample = self._subscriber.try_recv()
-        return None if newest is None else newest.payload.to_bytes()
+        return newest, woken
+
+    def _checked(self, payload, previous):
+        """``payload``'s message if it is good, else ``previous`` (``payload`` rejected)."""
+        try:
+            return self._check(payload.to_bytes())
+        except ValueError as error:
+            self._reject(error)
+            return previous
 
     def close(self) -> None:
         if self._alarm is not None:

@@ -20,27 +20,39 @@ class RateLimitedLog:
         self._last: dict[str, float] = {}
         self._suppressed: dict[str, int] = {}
 
-    def __call__(self, reason: str, message: str) -> None:
+    def __call__(self, reason: str, message: str) -> str | None:
+        """Print ``message`` unless ``reason`` printed within the period; the line printed, or None."""
         now = time.monotonic()
         if now - self._last.get(reason, -1e9) < self._period_s:
             self._suppressed[reason] = self._suppressed.get(reason, 0) + 1
-            return
+            return None
         more = self._suppressed.pop(reason, 0)
         self._last[reason] = now
-        tail = f" (+{more} more since the last report)" if more else ""
-        print(message + tail, file=self._stream, flush=True)
+        line = message + (f" (+{more} more since the last report)" if more else "")
+        print(line, file=self._stream, flush=True)
+        return line
 
 
 def decoded(decode, payload, stats: dict, log, reason: str, what: str, errors=(ValueError,)):
-    """``decode(payload)``, or None after counting it in ``stats["rejected"]`` and logging
-    ``"{what} rejected: {why}"`` under ``reason`` (a bad message is never fatal). ``errors``: what
-    ``decode`` raises for a bad payload (protocol.ProtocolError is a ValueError)."""
+    """``decode(payload)``, or None after :func:`rejecter`'s count and log line (a bad message is
+    never fatal). ``errors``: what ``decode`` raises for a bad payload (protocol.ProtocolError is a
+    ValueError)."""
     try:
         return decode(payload)
     except errors as exc:
-        stats["rejected"] += 1
-        log(reason, f"{what} rejected: {exc}")
+        rejecter(stats, log, reason, what)(exc)
         return None
+
+
+def rejecter(stats: dict, log, reason: str, what: str):
+    """A ``reject(error)`` (for :class:`transport.Latest`) that counts the message in
+    ``stats["rejected"]`` and logs ``"{what} rejected: {error}"`` under ``reason``."""
+
+    def reject(error: Exception) -> None:
+        stats["rejected"] += 1
+        log(reason, f"{what} rejected: {error}")
+
+    return reject
 
 
 class Ticker:

@@ -26,13 +26,15 @@ import time
 
 import zenoh
 
-from team_planner.protocol import Keys
+from team_planner.protocol import MAX_PAYLOAD_BYTES, Keys
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"  # where the team's router (or `sim`'s embedded one) listens
 LOOPBACK_ANY_PORT = "tcp/127.0.0.1:0"
 LEASE_MS = 1000
 CONNECT_WAIT_S = 3.0  # how long a process given --connect waits for anything to answer there
 MODES = ("peer", "client", "router")
+MAX_MESSAGE_BYTES = 4 * MAX_PAYLOAD_BYTES  # larger messages are dropped by Zenoh on arrival (make_config)
+ZENOH_MAX_MESSAGE_BYTES = 1 << 30  # Zenoh's own default: a gibibyte
 # every Zenoh pool handed over to one worker thread: a small process has no use for parallel I/O,
 # and each extra thread is a wake-up (and a context switch) per message
 SMALL_PROCESS_RUNTIME = (
@@ -60,9 +62,10 @@ def add_arguments(parser, team: bool = True) -> None:
                    f"(default {DEFAULT_ENDPOINT}, the router of `team-planner router` or `sim`)")  # fmt: skip
     g.add_argument("--listen", action="append", metavar="ENDPOINT", help=f"endpoint to listen on, repeatable "
                    f"(default {LOOPBACK_ANY_PORT} for a peer)")  # fmt: skip
-    g.add_argument("--mode", choices=MODES, default="peer", help="Zenoh mode (default peer)")
-    g.add_argument("--zenoh-config", metavar="FILE.json5", help="a Zenoh configuration file; the options above "
-                   "override its endpoints, and multicast scouting stays off unless the file turns it on")  # fmt: skip
+    g.add_argument("--mode", choices=MODES, help="Zenoh mode (default peer, or the --zenoh-config file's)")
+    g.add_argument("--zenoh-config", metavar="FILE.json5", help="a Zenoh configuration file (`team-planner keys` "
+                   "writes a team's); the options above override its mode and endpoints, and multicast scouting "
+                   "stays off unless the file turns it on")  # fmt: skip
     if team:
         g.add_argument("--prefix", default="rc", help="key expression prefix (default rc)")
         g.add_argument("--team", default="blue", choices=("blue", "yellow"), help="team colour (default blue)")
@@ -73,37 +76,49 @@ def config_from_args(args) -> zenoh.Config:
 
 
 def make_config(
-    mode="peer", connect=None, listen=None, file=None, lease_ms: int = LEASE_MS, shared_memory: bool = False
+    mode=None, connect=None, listen=None, file=None, lease_ms: int = LEASE_MS, shared_memory: bool = False
 ) -> zenoh.Config:
     """A Zenoh configuration that stays on loopback unless told otherwise.
 
-    ``connect``/``listen``: endpoint lists, or None for the defaults (connect to
-    :data:`DEFAULT_ENDPOINT`; a peer listens on a free loopback port, a router on the default
-    endpoint, a client nowhere). ``shared_memory``: Zenoh's shared-memory transport, off unless
-    asked for (``bench reply`` asks, to measure Zenoh's defaults) or a ``file`` turns it on.
+    ``mode``, ``connect``/``listen`` (endpoint lists): None keeps what ``file`` says, else the
+    defaults (a peer; connect to :data:`DEFAULT_ENDPOINT`; a peer listens on a free loopback
+    port, a router on the default endpoint, a client nowhere). ``shared_memory``: Zenoh's
+    shared-memory transport, off unless asked for (``bench reply`` asks, to measure Zenoh's
+    defaults) or a ``file`` turns it on. A message over :data:`MAX_MESSAGE_BYTES` is dropped by
+    Zenoh as it arrives (unless ``file`` sets another limit): a flood of megabyte payloads
+    never reaches, nor fills, a process's memory.
     """
-    if mode not in MODES:
+    if mode is not None and mode not in MODES:
         raise ValueError(f"Zenoh mode must be one of {MODES}, got {mode!r}")
     try:
         config = zenoh.Config.from_file(file) if file else zenoh.Config()
     except zenoh.ZError as err:
         raise NetworkError(f"--zenoh-config {file}: {_said(err)}") from None
-    if not file or json.loads(config.get_json("scouting/multicast/enabled")) is None:
+    if not file or _get(config, "scouting/multicast/enabled") is None:
         config.insert_json5("scouting/multicast/enabled", "false")
     if not file:  # a file that asks for shared memory gets it
         config.insert_json5("transport/shared_memory/enabled", json.dumps(shared_memory))
-    if connect is None:
-        connect = [] if mode == "router" else [DEFAULT_ENDPOINT]
-    if listen is None:
-        listen = {"peer": [LOOPBACK_ANY_PORT], "router": [DEFAULT_ENDPOINT], "client": []}[mode]
+    if _get(config, "transport/link/rx/max_message_size") == ZENOH_MAX_MESSAGE_BYTES:
+        config.insert_json5("transport/link/rx/max_message_size", str(MAX_MESSAGE_BYTES))
+    if mode is None:
+        mode = (_get(config, "mode") or "peer") if file else "peer"
+    defaults = {"connect": [] if mode == "router" else [DEFAULT_ENDPOINT],
+                "listen": {"peer": [LOOPBACK_ANY_PORT], "router": [DEFAULT_ENDPOINT], "client": []}[mode]}  # fmt: skip
     config.insert_json5("mode", json.dumps(mode))
     for option, key, endpoints in (("--connect", "connect", connect), ("--listen", "listen", listen)):
+        if endpoints is None and file and _get(config, f"{key}/endpoints"):
+            continue  # the file's own
+        endpoints = defaults[key] if endpoints is None else endpoints
         try:
             config.insert_json5(f"{key}/endpoints", json.dumps(list(endpoints)))
         except zenoh.ZError as err:
             raise NetworkError(f"{option} {' '.join(endpoints)}: {_said(err)}") from None
     config.insert_json5("transport/link/tx/lease", str(int(lease_ms)))
     return config
+
+
+def _get(config: zenoh.Config, key: str):
+    return json.loads(config.get_json(key))
 
 
 def open_session(config: zenoh.Config, small: bool = True) -> zenoh.Session:

@@ -103,16 +103,20 @@ def run(args) -> int:
 def _serve(session, keys, args, target: str, address: tuple[str, int]) -> dict:
     stop = transport.stop_event()
     token = transport.token(session, keys.alive("bridge", target))
-    world, commands = transport.Latest(session, keys.world), transport.Queued(session, keys.commands)
     log = transport.RateLimitedLog(sys.stderr)
+    stats = {"datagrams": 0, "commands": 0, "rejected": 0}
+    reject = transport.rejecter(stats, log, "world", "bridge: world frame")
+    world = transport.Latest(session, keys.world, decode_world, reject)
+    commands = transport.Queued(session, keys.commands)
     headings: dict[int, float] = {}
     newest: dict[int, tuple[float, RobotCommand]] = {}  # robot -> (arrival, command)
-    stats = {"datagrams": 0, "commands": 0, "rejected": 0}
     start = time.monotonic()
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as out:
         try:
             while not stop.is_set() and (args.duration <= 0 or time.monotonic() - start < args.duration):
-                _take_world(world.take(), headings, log, stats)
+                if (frame := world.take()) is not None:
+                    headings.clear()
+                    headings.update((r.id, r.theta_rad) for r in frame.robots)
                 now = time.monotonic()
                 for _, payload in commands.drain():
                     command = transport.decoded(decode_command, payload, stats, log, "rejected", "bridge: command")
@@ -132,12 +136,3 @@ def _serve(session, keys, args, target: str, address: tuple[str, int]) -> dict:
         finally:
             token.undeclare()
     return stats
-
-
-def _take_world(payload: bytes | None, headings: dict[int, float], log, stats: dict) -> None:
-    frame = None if payload is None else transport.decoded(decode_world, payload, stats, log, "rejected",
-                                                            "bridge: world frame")  # fmt: skip
-    if frame is None:
-        return
-    headings.clear()
-    headings.update((r.id, r.theta_rad) for r in frame.robots)

@@ -1,10 +1,11 @@
 """``team-planner world-model``: step the built-in simulator and publish the world over Zenoh.
 
-The process owns the team's picture of the field. Each frame it applies the newest command of
-each robot (one ring channel of size 1 per robot, read in this loop), steps the simulator,
+The process owns the team's picture of the field. Each frame it applies the newest valid command
+of each robot (:class:`transport.Latest` per robot, checked in this loop), steps the simulator,
 publishes a :class:`WorldState` and the contact events, and sleeps to the next tick of a real-time
-clock scaled by ``--speed``. A bad message is counted, logged (rate-limited) and published as a
-``rejected_message`` event; it never stops the process.
+clock scaled by ``--speed``. Every bad message is counted; at most one a second per robot is
+logged and published as a ``rejected_message`` event. None stops the process or displaces a good
+command.
 """
 
 from __future__ import annotations
@@ -15,6 +16,7 @@ import socket
 import sys
 import time
 from dataclasses import replace
+from functools import partial
 
 import transport
 from team_planner.protocol import (
@@ -206,8 +208,13 @@ def _serve(session, sim, keys, args) -> dict:
     token = transport.token(session, keys.alive("world-model", "sim"))
     world_pub = transport.publisher(session, keys.world)
     events_pub = transport.publisher(session, keys.events)
-    inboxes = {int(i): transport.Latest(session, keys.command(int(i))) for i in sim.robot_ids}
     log = transport.RateLimitedLog(sys.stderr)
+    rejects: list[tuple[int, Exception]] = []  # (robot, why) of each bad command since the last frame
+    inboxes = {
+        int(i): transport.Latest(session, keys.command(int(i)), partial(_checked_command, int(i)),
+                                 partial(lambda robot_id, why: rejects.append((robot_id, why)), int(i)))
+        for i in sim.robot_ids
+    }  # fmt: skip
     ssl_io = SslIO(args, sim, field_of(sim)) if args.emit or args.control_address else None
     field = field_of(sim)
     shapes: dict = {}  # the opponents' swept shapes, solved once each (offset.swept_ellipse)
@@ -224,7 +231,8 @@ def _serve(session, sim, keys, args) -> dict:
             ssl_io.take_commands(sim, log, stats)
         else:
             for robot_id, inbox in inboxes.items():
-                _receive(sim, robot_id, inbox.take(), frame, events_pub, log, stats, published_s, args.speed, dt)
+                _apply(sim, robot_id, inbox.take(), stats, published_s, args.speed, dt)
+            _report_rejects(rejects, frame, float(sim.time_s), events_pub, log, stats)
         events = [e for _ in range(substeps) for e in sim.step(dt / substeps)]
         frame += 1
         if ssl_io is not None and ssl_io.vision is not None:
@@ -270,22 +278,32 @@ def _wait_for_team(session, keys, args, stop, log) -> None:
         time.sleep(0.005)
 
 
-def _receive(sim, robot_id: int, payload, frame: int, events_pub, log, stats, published_s, speed, dt_s) -> None:
-    """Apply one robot's newest command, or count, log and publish why it was rejected."""
-    if payload is None:
+def _checked_command(robot_id: int, payload: bytes):
+    """``payload`` decoded as a command for ``robot_id``; ProtocolError if it is not one."""
+    command = decode_command(payload)
+    if command.robot_id != robot_id:
+        raise ProtocolError(f"command for robot {command.robot_id} published on robot {robot_id}'s key")
+    return command
+
+
+def _apply(sim, robot_id: int, command, stats, published_s, speed, dt_s) -> None:
+    """Apply one robot's newest valid command (None: none came since the last frame)."""
+    if command is None:
         return
-    try:
-        command = decode_command(payload)
-        if command.robot_id != robot_id:
-            raise ProtocolError(f"command for robot {command.robot_id} published on robot {robot_id}'s key")
-        late_s = command_delay_s(published_s, command.publish_time_s, speed, dt_s)
-        sim.command(robot_id, command.forward_speed_mps, command.yaw_rate_radps, sim.time_s + late_s)
-        stats["commands"] += 1
-    except (ProtocolError, ValueError) as exc:
+    late_s = command_delay_s(published_s, command.publish_time_s, speed, dt_s)
+    sim.command(robot_id, command.forward_speed_mps, command.yaw_rate_radps, sim.time_s + late_s)
+    stats["commands"] += 1
+
+
+def _report_rejects(rejects: list, frame: int, time_s: float, events_pub, log, stats) -> None:
+    """Count every rejected command; log and publish them as events at most once a second per robot
+    (a flood of bad commands must not become a flood of log lines and events), then forget them."""
+    for robot_id, why in rejects:
         stats["rejected"] += 1
-        reason = f"robot {robot_id} command rejected: {exc}"
-        log("rejected", f"world-model: {reason}")
-        events_pub.put(encode(Event("rejected_message", frame, float(sim.time_s), (robot_id,), reason[:256])))
+        line = log(f"rejected {robot_id}", f"world-model: robot {robot_id} command rejected: {why}")
+        if line is not None:
+            events_pub.put(encode(Event("rejected_message", frame, time_s, (robot_id,), line[:256])))
+    rejects.clear()
 
 
 def command_delay_s(frame_sent_s: float | None, command_sent_s: float, speed: float, dt_s: float) -> float:
