@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import contextlib
 import ctypes
+import os
 import signal
 import subprocess
 import sys
@@ -33,6 +34,7 @@ from agents.process import warmed_up_s
 from team.watch import Watch, drain, progress_line, silent_robots
 from team_planner.protocol import CONTACT_KINDS, Keys
 from team_planner.stats import percentiles
+from transport import security
 
 START_TIMEOUT_S = 60.0  # agents on a loaded 2-core machine take a few seconds to import and connect
 STOP_GRACE_S = 5.0
@@ -51,31 +53,38 @@ def run_team(args, progress=None) -> dict:
     if per_process < 1:
         raise ValueError(f"--agents-per-process must be at least 1, got {per_process}")
     timing = {"warm_up_s": warmed_up_s()}  # once here: the agents then load the kernels from the on-disk cache
-    router = None
-    endpoint = args.connect
-    if endpoint is None:
+    hosts = agent_hosts(args.robots, per_process)
+    credentials = contextlib.ExitStack()
+    router, endpoint, configs = None, args.connect, {}
+    if getattr(args, "secure", False):
+        endpoint, configs = _secure_team(keys, hosts, credentials.enter_context(tempfile.TemporaryDirectory()))
+        router = transport.open_session(transport.make_config(file=configs["router"]))
+        print(f"router: {endpoint}", flush=True)  # the first line: where (and only where) the team is reachable
+    elif endpoint is None:
         endpoint = transport.free_loopback_endpoint()
         router = transport.open_router(endpoint)
     children: dict[str, subprocess.Popen] = {}
-    hosts = agent_hosts(args.robots, per_process)
     watch = Watch(args.robots)
     died: list[str] = []
     stop = transport.stop_event()
+    # Zenoh's own thread pools, not a small process's (the embedded router's process has them anyway)
+    watcher = transport.make_config(file=configs[security.WATCHER]) if configs else transport.make_config(
+        "peer", connect=[endpoint])  # fmt: skip
     try:
-        # Zenoh's own thread pools, not a small process's (the embedded router's process has them anyway)
-        with transport.open_session(transport.make_config("peer", connect=[endpoint]), small=False) as session:
-            if args.connect is not None:  # our own router answers at once; another may not be there
+        with transport.open_session(watcher, small=False) as session:
+            if args.connect is not None or configs:  # a plain embedded router answers at once
                 transport.require_connection(session, [endpoint])
             subs = _subscribe(session, keys)
             alive = transport.AliveTracker(session, keys)
             for name, robots in hosts.items():
                 argv = ["agent", *(a for i in robots for a in ("--robot", str(i))), "--planner", args.planner]
-                children[name] = _spawn(argv, endpoint, keys)
+                children[name] = _spawn(argv, endpoint, keys, configs.get(security.agent_name(robots)))
             if getattr(args, "record", None):
-                children["recorder"] = _spawn(["record", "--out", args.record], endpoint, keys)
+                children["recorder"] = _spawn(["record", "--out", args.record], endpoint, keys, configs.get("recorder"))
             field_side = field_processes(args, "recorder" in children)
             for name, argv in field_side.items():
-                children[name] = _spawn(argv, endpoint, keys)
+                credential = "bridge" if name == "bridge" else "world-model"
+                children[name] = _spawn(argv, endpoint, keys, configs.get(credential))
             world = children[next(iter(field_side))]  # the run ends when it does
             _wait_for_team(alive, args.robots, "recorder" in children, children, stop)
             timing["team_ready_s"] = time.time() - begun
@@ -86,6 +95,7 @@ def run_team(args, progress=None) -> dict:
         _stop_children(children)
         if router is not None:
             router.close()
+        credentials.close()  # a throwaway team: its CA and keys go with the run
     if watch.first_answer_s is not None:
         timing["first_command_s"] = watch.first_answer_s - begun
     return _summary(watch, args, wall, died, children, {k: round(v, 3) for k, v in timing.items()})
@@ -143,10 +153,19 @@ def _subscribe(session, keys: Keys) -> dict:
     }
 
 
-def _spawn(argv: list[str], endpoint: str, keys: Keys) -> subprocess.Popen:
+def _secure_team(keys: Keys, hosts: dict[str, list[int]], out_dir: str) -> tuple[str, dict[str, str]]:
+    """A throwaway team CA, credentials and configs in ``out_dir`` (:mod:`transport.security`),
+    for a router on a free loopback port: its TLS endpoint, and each config's path by name."""
+    endpoint = "tls/" + transport.free_loopback_endpoint().partition("/")[2]
+    team = security.new_team(keys, list(hosts.values()), days=2)
+    paths = security.write_team(out_dir, team, keys, [endpoint], [endpoint])
+    return endpoint, {os.path.basename(p).removesuffix(".json5"): p for p in paths if p.endswith(".json5")}
+
+
+def _spawn(argv: list[str], endpoint: str, keys: Keys, config: str | None = None) -> subprocess.Popen:
     # -P: the working directory stays off sys.path, so a stray team.py or agents/ there shadows nothing
     command = [sys.executable, "-P", "-m", "team_planner", *argv, "--connect", endpoint]
-    command += ["--prefix", keys.prefix, "--team", keys.team]
+    command += ["--prefix", keys.prefix, "--team", keys.team, *(["--zenoh-config", config] if config else [])]
     log = tempfile.TemporaryFile(mode="w+")  # noqa: SIM115 (a file, not a pipe: a chatty child never blocks on it)
     child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=log, preexec_fn=_die_with_parent)
     child.log = log

@@ -12,7 +12,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from team_planner.cli import bench, echo, plan, record, sim
+from team_planner.cli import bench, deploy, echo, plan, record, sim
 from team_planner.cli.checks import Parser
 from transport import NetworkError
 
@@ -25,6 +25,7 @@ def build_parser() -> argparse.ArgumentParser:
     echo.add_parser(commands)
     sim.add_parser(commands)
     record.add_parser(commands)
+    deploy.add_parser(commands)
     from agents import process as agent  # the processes' shells live in their own packages
     from world_model import bridge
     from world_model import process as world_model

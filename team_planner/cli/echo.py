@@ -70,7 +70,8 @@ def run_echo(args) -> int:
 
 def run_router(args) -> int:
     stop = transport.stop_event()
-    with transport.open_session(transport.config_from_args(args)):
-        print(f"# router listening on {', '.join(args.listen or [transport.DEFAULT_ENDPOINT])}", flush=True)
+    config = transport.config_from_args(args)
+    with transport.open_session(config):
+        print(f"# router listening on {', '.join(json.loads(config.get_json('listen/endpoints')))}", flush=True)
         stop.wait()
     return 0

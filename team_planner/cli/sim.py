@@ -51,6 +51,8 @@ def add_team_arguments(p) -> None:
     p.add_argument("--agents-per-process", type=number(1, MAX_ROBOTS, integer=True), default=1, metavar="K",
                    help="robots whose agents share one process (default 1: a process per robot)")  # fmt: skip
     p.add_argument("--connect", metavar="ENDPOINT", help="join this router instead of embedding one")
+    p.add_argument("--secure", action="store_true", help="mutual TLS and access control (a throwaway team CA); "
+                   "prints `router: ENDPOINT` first; none but the team's own processes read or publish")  # fmt: skip
     p.add_argument("--prefix", default="rc", help="key expression prefix (default rc)")
     p.add_argument("--team", default="blue", choices=("blue", "yellow"), help="team colour (default blue)")
 
@@ -63,6 +65,9 @@ def run(args) -> int:
         game_of(args)  # the world model would refuse them: say so before anything starts
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if getattr(args, "secure", False) and args.connect:
+        print("error: --secure runs the team's own router; --connect joins another", file=sys.stderr)
         return 2
     if bool(args.bridge) != bool(args.bridge_address) or (args.bridge and args.source != "ssl-vision"):
         print("error: --bridge and --bridge-address go together, with --source ssl-vision", file=sys.stderr)
