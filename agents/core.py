@@ -305,11 +305,12 @@ def _role_and_target(assignment, robot_id: int, fallback: complex) -> tuple[str,
 
 
 def _command(robot_id, frame, velocity, heading, forward, yaw, status, reason, role, target) -> RobotCommand:
-    """A :class:`RobotCommand` (compute and publish times 0: the shell stamps them), built through
-    its slots' own setters: the frozen ``__init__`` costs three times as much, every frame."""
+    """A :class:`RobotCommand` (compute and publish times, source and seq 0: the shell stamps
+    them), built through its slots' own setters: the frozen ``__init__`` costs three times as
+    much, every frame."""
     command = object.__new__(RobotCommand)
     values = (robot_id, frame, velocity.real, velocity.imag, heading, forward, yaw, 0.0, status, reason[:64], role,
-              target.real, target.imag, 0.0)  # fmt: skip
+              target.real, target.imag, 0.0, 0, 0)  # fmt: skip
     for set_field, value in zip(_COMMAND_SETTERS, values, strict=True):
         set_field(command, value)
     return command

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import secrets
 import sys
 import time
 from dataclasses import dataclass, field
@@ -56,6 +57,9 @@ class Hosted:
     agent: Agent
     publisher: object
     compute_ema_s: float = 0.0  # frame receipt to this robot's command, smoothed: the delay it plans for
+    # who sends this robot's commands (a receiver refuses a second agent) and their count (and replays)
+    source_id: int = field(default_factory=lambda: secrets.randbits(63))
+    seq: int = 0
     commands: int = 0
     stale_stops: int = 0
     # bounded (team_planner.stats.Samples): a list per frame grew an agent ~30 MB an hour
@@ -179,7 +183,7 @@ def _answer(hosted: list[Hosted], frame, live: set[int], team_previous, trips_s:
     cpu_each = (time.thread_time() - cpu_start) / len(hosted)  # planned together: a share each
     for h, command in zip(hosted, commands, strict=True):
         elapsed = time.perf_counter() - received  # includes the decode and the robots published before
-        h.publisher.put(encode(_stamped(command, elapsed)))
+        h.publisher.put(encode(_stamped(h, command, elapsed)))
         if h.agent.assignment is not None and h.agent.publishes(live):
             pub.put(encode(coordination.to_wire(h.agent.assignment, frame.frame)))
         h.compute_s.append(elapsed)
@@ -191,7 +195,7 @@ def _answer(hosted: list[Hosted], frame, live: set[int], team_previous, trips_s:
 def _stale_stops(hosted: list[Hosted], events, last_frame: int, silence_s: float, first: bool) -> None:
     """A stop for every hosted robot; the first time, one event naming them all."""
     for h in hosted:
-        h.publisher.put(encode(_stamped(h.agent.stale(last_frame, silence_s), 0.0)))
+        h.publisher.put(encode(_stamped(h, h.agent.stale(last_frame, silence_s), 0.0)))
         h.stale_stops += 1
     if first:
         robots = tuple(h.robot_id for h in hosted)
@@ -219,8 +223,11 @@ def _team_assignment(assignment, previous):
     return previous if assignment is None else coordination.from_wire(assignment)
 
 
-def _stamped(command, compute_s: float):
-    return dataclasses.replace(command, compute_time_s=compute_s, publish_time_s=time.time())
+def _stamped(hosted: Hosted, command, compute_s: float):
+    """``command`` as it goes out: the compute time, the send time, this agent's id and next seq."""
+    hosted.seq += 1
+    return dataclasses.replace(command, compute_time_s=compute_s, publish_time_s=time.time(),
+                               source_id=hosted.source_id, seq=hosted.seq)  # fmt: skip
 
 
 def _percentiles_ms(samples: Samples, name: str) -> dict:

@@ -22,7 +22,7 @@ from typing import Annotated, Any, Callable, Literal, Union  # noqa: UP035 (the 
 
 import msgspec
 
-VERSION = 2
+VERSION = 3
 MAX_PAYLOAD_BYTES = 65536
 MAX_ROBOTS_PER_TEAM = 16
 MAX_STRING_CHARS = 64
@@ -155,6 +155,9 @@ class RobotCommand:
 
     ``vx_mps, vy_mps`` is the world-frame velocity (for holonomic drives); ``heading_rad``,
     ``forward_speed_mps`` and ``yaw_rate_radps`` the same motion for a unicycle controller.
+    ``source_id`` names the agent that sent it (drawn at random when it starts) and ``seq``
+    counts its commands for this robot: a receiver rejects a replayed or reordered command and
+    a second agent publishing for the same robot.
     """
 
     robot_id: int
@@ -171,6 +174,8 @@ class RobotCommand:
     target_x_m: float
     target_y_m: float
     publish_time_s: float
+    source_id: int = 0
+    seq: int = 0
 
 
 @dataclass(frozen=True, slots=True)
@@ -435,6 +440,8 @@ _MESSAGES: dict[str, _Kind] = {
             "target_x_m": _REAL,
             "target_y_m": _REAL,
             "publish_time_s": _REAL,
+            "source_id": _FRAME,
+            "seq": _FRAME,
         },
         tag="command",
     ),
@@ -719,6 +726,8 @@ def _command_wire(c: RobotCommand) -> dict[str, Any]:
         "target_x_m": c.target_x_m,
         "target_y_m": c.target_y_m,
         "publish_time_s": c.publish_time_s,
+        "source_id": c.source_id,
+        "seq": c.seq,
     }
 
 

@@ -273,6 +273,8 @@ _COMMAND = _record(
         ("target_x_m", _real),
         ("target_y_m", _real),
         ("publish_time_s", _real),
+        ("source_id", _frame),
+        ("seq", _frame),
     ),
     RobotCommand,
 )
@@ -454,6 +456,8 @@ def _command_wire(c: RobotCommand) -> dict[str, Any]:
         "target_x_m": c.target_x_m,
         "target_y_m": c.target_y_m,
         "publish_time_s": c.publish_time_s,
+        "source_id": c.source_id,
+        "seq": c.seq,
     }
 
 

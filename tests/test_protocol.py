@@ -78,8 +78,9 @@ def world(**changes) -> WorldState:
 
 
 COMMAND = RobotCommand(
-    3, 42, 0.5, -0.25, 1.5, 0.75, -2.0, 0.001, "DETOUR", "blocked by opponent 5", "attacker", 1.0, -2.0, 1765530000.25
-)
+    3, 42, 0.5, -0.25, 1.5, 0.75, -2.0, 0.001, "DETOUR", "blocked by opponent 5", "attacker", 1.0, -2.0, 1765530000.25,
+    0x5EED, 7,
+)  # fmt: skip
 EVENT = Event("contact_robot_robot", 7, 0.5, (2, 5), "blue 2 touched yellow 5")
 ASSIGNMENT = Assignment(9, ((0, "keeper", -5.5, 0.0), (3, "attacker", 2.0, 1.0)))
 SAMPLES = {"world": world(), "command": COMMAND, "event": EVENT, "assignment": ASSIGNMENT}
@@ -178,7 +179,7 @@ worlds = st.builds(
 )
 commands = st.builds(
     RobotCommand, ids, frames, reals, reals, reals, reals, reals, nonnegatives,
-    st.sampled_from(STATUSES), names, names, reals, reals, reals,
+    st.sampled_from(STATUSES), names, names, reals, reals, reals, frames, frames,
 )  # fmt: skip
 events = st.builds(
     Event,
@@ -285,16 +286,16 @@ def test_messages_are_string_keyed_maps_with_version_and_type():
 def test_golden_bytes_pin_the_format():
     """Changing these bytes breaks every client: bump VERSION and update docs/protocol.md."""
     assert encode(EVENT).hex() == (
-        "87a17602a474797065a56576656e74a46b696e64b3636f6e746163745f726f626f745f726f626f74a56672616d6507a674696d655f73"
+        "87a17603a474797065a56576656e74a46b696e64b3636f6e746163745f726f626f745f726f626f74a56672616d6507a674696d655f73"
         "cb3fe0000000000000a9726f626f745f696473920205a664657461696cb7626c7565203220746f75636865642079656c6c6f772035"
     )
     assert encode(COMMAND).hex() == (
-        "de0010a17602a474797065a7636f6d6d616e64a8726f626f745f696403a56672616d652aa676785f6d7073cb3fe0000000000000a676"
+        "de0012a17603a474797065a7636f6d6d616e64a8726f626f745f696403a56672616d652aa676785f6d7073cb3fe0000000000000a676"
         "795f6d7073cbbfd0000000000000ab68656164696e675f726164cb3ff8000000000000b1666f72776172645f73706565645f6d7073cb"
         "3fe8000000000000ae7961775f726174655f7261647073cbc000000000000000ae636f6d707574655f74696d655f73cb3f50624dd2f1"
-        "a9fca6737461747573a64445544f5552a6726561736f6eb5626c6f636b6564206279206f70706f6e656e742035a4726f6c65a86174"
-        "7461636b6572aa7461726765745f785f6dcb3ff0000000000000aa7461726765745f795f6dcbc000000000000000ae7075626c697368"
-        "5f74696d655f73cb41da4ef664100000"
+        "a9fca6737461747573a64445544f5552a6726561736f6eb5626c6f636b6564206279206f70706f6e656e742035a4726f6c65a8617474"
+        "61636b6572aa7461726765745f785f6dcb3ff0000000000000aa7461726765745f795f6dcbc000000000000000ae7075626c6973685f"
+        "74696d655f73cb41da4ef664100000a9736f757263655f6964cd5eeda373657107"
     )
 
 
@@ -459,7 +460,7 @@ def test_other_versions_are_rejected(version):
 
 
 def test_version_message_is_exact():
-    assert rejected(pack(wire(EVENT) | {"v": 1}), "version") == "unsupported protocol version 1 (this build speaks 2)"
+    assert rejected(pack(wire(EVENT) | {"v": 2}), "version") == "unsupported protocol version 2 (this build speaks 3)"
 
 
 def test_missing_version_and_type_are_rejected():
@@ -735,7 +736,7 @@ def test_watcher_heads_read_a_few_fields_and_reject_what_is_not_that_message():
     assert (head.frame, head.publish_time_s) == (world.frame, world.publish_time_s)
     c = decode_command_head(encode(command))
     assert (c.robot_id, c.frame, c.status, c.target_x_m) == (0, command.frame, command.status, command.target_x_m)
-    with pytest.raises(ProtocolError, match="expected a version 2 world, got 'command'"):
+    with pytest.raises(ProtocolError, match="expected a version 3 world, got 'command'"):
         decode_world_head(encode(command))
     with pytest.raises(ProtocolError, match="robot_id"):
         decode_command_head(encode(world))

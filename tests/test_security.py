@@ -6,6 +6,7 @@ team still plays with security on (``sim --secure``).
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import subprocess
@@ -23,9 +24,12 @@ from transport import security
 KEYS = Keys()
 
 
+SEQ = itertools.count(1)
+
+
 def command(robot_id: int, forward_mps: float) -> bytes:
     return encode(RobotCommand(robot_id, 0, forward_mps, 0.0, 0.0, forward_mps, 0.0, 0.001, "OK", "", "", 0, 0,
-                               time.time()))  # fmt: skip
+                               time.time(), 1, next(SEQ)))  # fmt: skip
 
 
 @pytest.fixture(scope="module")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import signal
@@ -21,10 +22,12 @@ from world_model.scenarios import make_sim
 KEYS = Keys()
 
 
-def command(robot_id: int, frame: int, forward_mps: float, yaw_radps: float = 0.0) -> bytes:
-    return encode(
-        RobotCommand(robot_id, frame, forward_mps, 0.0, 0.0, forward_mps, yaw_radps, 0.001, "OK", "", "", 0, 0, 0)
-    )
+SEQ = itertools.count(1)  # one sender's commands, in order
+
+
+def command(robot_id: int, frame: int, forward_mps: float, yaw_radps: float = 0.0, source_id: int = 1) -> bytes:
+    return encode(RobotCommand(robot_id, frame, forward_mps, 0.0, 0.0, forward_mps, yaw_radps, 0.001, "OK", "", "",
+                               0, 0, 0, source_id, next(SEQ)))  # fmt: skip
 
 
 def test_world_state_of_the_simulator_round_trips():
@@ -178,3 +181,21 @@ def test_a_command_acts_from_when_it_landed():
     assert command_delay_s(100.0, 99.9, 1.0, 1 / 60) == 0.0  # an answer to an older frame
     assert command_delay_s(100.0, 100.5, 1.0, 1 / 60) == pytest.approx(1 / 60)  # clocks apart: bounded
     assert command_delay_s(None, 100.0, 1.0, 1 / 60) == 0.0
+
+
+def test_senders_refuse_a_replay_and_a_second_agent_and_let_a_restarted_one_take_over():
+    senders = world_process.Senders()
+
+    def sent(source_id: int, seq: int, at_s: float) -> None:
+        senders.admit(RobotCommand(1, 0, 0, 0, 0, 0, 0, 0, "OK", "", "", 0, 0, 0, source_id, seq), at_s)
+
+    sent(0xA, 1, 0.0)
+    sent(0xA, 2, 0.01)
+    with pytest.raises(ProtocolError, match=r"replayed or reordered command \(seq 2 after 2\)"):
+        sent(0xA, 2, 0.02)
+    with pytest.raises(ProtocolError, match="a second agent"):
+        sent(0xB, 1, 0.02 + world_process.SENDER_HOLD_S / 2)
+    sent(0xA, 3, 0.3)  # the robot's own agent goes on
+    sent(0xB, 1, 0.3 + world_process.SENDER_HOLD_S)  # silent that long: a restarted agent takes over
+    with pytest.raises(ProtocolError, match="a second agent"):
+        sent(0xA, 4, 0.9)

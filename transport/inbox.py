@@ -18,7 +18,7 @@ import zenoh
 
 from team_planner.protocol import Keys
 
-LATEST_RING = 64  # samples of one key held between two reads: a flood displaces no good sample (see Latest)
+LATEST_RING = 256  # samples of one key held between two reads: a flood displaces no good sample (see Latest)
 WAKE = b"team-planner/wake"  # the attachment that marks Latest's own wake-up samples
 QUEUE_DEPTH = 4096  # samples a Queued keeps for a loop that falls behind (bounded: the oldest or newest go)
 TOKEN_QUEUE = 1024  # liveliness changes waiting for the loop
@@ -31,8 +31,9 @@ class Latest:
     every bad sample goes to ``reject(error)`` (also in the caller's loop), none displaces a good
     one. Without ``check`` every sample is valid and the payload is the message. Zenoh's ring
     channel holds up to :data:`LATEST_RING` samples between two reads: a loop at 60 Hz keeps every
-    sample of a flood of up to about 3,800 a second on one key (so each reject is counted), and
-    never a backlog older than one read. Zenoh itself drops a message larger than the session's
+    sample of a flood of up to 15,000 a second on one key (so each reject is counted), or of 1,000
+    a second through a quarter-second stall of a loaded machine; it never keeps a backlog older
+    than one read. Zenoh itself drops a message larger than the session's
     ``max_message_size`` (:func:`transport.session.make_config`) before it reaches us.
 
     No Python runs on Zenoh's threads: a Python callback there costs a hand-over of the GIL and a

@@ -38,6 +38,7 @@ from world_model.vision_source import parse_address, replay_log, serve_vision
 
 MAX_RATE_HZ = 128.0
 PHYSICS_STEP_S = 1.0 / 240.0  # the simulator never integrates coarser than this
+SENDER_HOLD_S = 0.5  # a robot's agent silent this long may be replaced by another (a restart)
 START_TIMEOUT_S = 60.0  # --wait-agents: agents on a loaded 2-core machine take a few seconds each
 SOURCES = ("sim", "ssl-vision", "ssl-tracker", "log")
 VISION_ADDRESS = "224.5.23.2:10006"  # a real field's SSL-Vision multicast group (simulators: port 10020)
@@ -210,8 +211,9 @@ def _serve(session, sim, keys, args) -> dict:
     events_pub = transport.publisher(session, keys.events)
     log = transport.RateLimitedLog(sys.stderr)
     rejects: list[tuple[int, Exception]] = []  # (robot, why) of each bad command since the last frame
+    senders = Senders()
     inboxes = {
-        int(i): transport.Latest(session, keys.command(int(i)), partial(_checked_command, int(i)),
+        int(i): transport.Latest(session, keys.command(int(i)), partial(_checked_command, int(i), senders=senders),
                                  partial(lambda robot_id, why: rejects.append((robot_id, why)), int(i)))
         for i in sim.robot_ids
     }  # fmt: skip
@@ -278,12 +280,38 @@ def _wait_for_team(session, keys, args, stop, log) -> None:
         time.sleep(0.005)
 
 
-def _checked_command(robot_id: int, payload: bytes):
-    """``payload`` decoded as a command for ``robot_id``; ProtocolError if it is not one."""
+def _checked_command(robot_id: int, payload: bytes, senders: Senders | None = None):
+    """``payload`` decoded as a command for ``robot_id`` and in order from the robot's agent
+    (``senders``); ProtocolError if it is not one."""
     command = decode_command(payload)
     if command.robot_id != robot_id:
         raise ProtocolError(f"command for robot {command.robot_id} published on robot {robot_id}'s key")
+    if senders is not None:
+        senders.admit(command, time.monotonic())
     return command
+
+
+class Senders:
+    """Which agent drives each robot (its ``source_id``) and the last ``seq`` it sent.
+
+    A command whose ``seq`` is not above its agent's last is a replay (or came out of order); one
+    from another agent while the robot's agent was heard within :data:`SENDER_HOLD_S` is a second
+    publisher. Either is rejected; an agent that restarts (a new ``source_id``) takes its robot
+    over once the old one has been silent that long.
+    """
+
+    def __init__(self):
+        self._last: dict[int, tuple[int, int, float]] = {}  # robot -> (source_id, seq, monotonic s)
+
+    def admit(self, command, now_s: float) -> None:
+        """Note ``command`` as its robot's newest, or raise ProtocolError saying why it is refused."""
+        robot, source, seq = command.robot_id, command.source_id, command.seq
+        last = self._last.get(robot)
+        if last is not None and source == last[0] and seq <= last[1]:
+            raise ProtocolError(f"robot {robot}: replayed or reordered command (seq {seq} after {last[1]})")
+        if last is not None and source != last[0] and now_s - last[2] < SENDER_HOLD_S:
+            raise ProtocolError(f"robot {robot}: a second agent (source {source:x}) while {last[0]:x} drives it")
+        self._last[robot] = (source, seq, now_s)
 
 
 def _apply(sim, robot_id: int, command, stats, published_s, speed, dt_s) -> None:
