@@ -33,6 +33,7 @@ def add_parser(commands) -> None:
     k.add_argument("--host", action="append", metavar="NAME_OR_IP", help="an address the router is reached at, "
                    "repeatable (default 127.0.0.1 and localhost, plus --endpoint's host)")  # fmt: skip
     k.add_argument("--days", type=number(1, 3650, integer=True), default=365, help="validity, days (default 365)")
+    k.add_argument("--keep", action="store_true", help="leave DIR as it is if it already holds a team (ca.pem)")
     k.add_argument("--prefix", default="rc", help="key expression prefix (default rc)")
     k.add_argument("--team", default="blue", choices=("blue", "yellow"), help="team colour (default blue)")
     k.set_defaults(run=run_keys)
@@ -43,6 +44,9 @@ def run_keys(args) -> int:
     if not args.endpoint.startswith("tls/"):
         print(f"error: --endpoint must be a tls/HOST:PORT endpoint, got {args.endpoint!r}", file=sys.stderr)
         return 2
+    if args.keep and os.path.exists(os.path.join(args.out, "ca.pem")):
+        print(f"kept the team in {os.path.abspath(args.out)}")
+        return 0
     host = args.endpoint[len("tls/") :].rpartition(":")[0].strip("[]")
     hosts = list(dict.fromkeys([*(args.host or ["127.0.0.1", "localhost"]), host]))
     groups = [list(range(i, min(i + args.agents_per_process, args.robots)))
