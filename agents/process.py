@@ -92,7 +92,7 @@ def run(args) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     warm_up_s = warmed_up_s()  # before the session, so no token is live while kernels compile
-    with transport.open_session(transport.config_from_args(args)) as session:
+    with transport.session_from_args(args) as session:
         summary = _serve(session, agents, keys, args)
     summary["warm_up_s"] = round(warm_up_s, 3)
     for robot, s in summary["robots"].items():

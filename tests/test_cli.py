@@ -260,6 +260,26 @@ def test_sim_against_a_router_that_is_not_there_says_so_in_one_line():
 @pytest.mark.parametrize(
     "argv",
     [
+        ["agent", "--robot", "0", "--duration", "4"],
+        ["world-model", "--duration", "4"],
+        ["echo", "world", "--timeout", "4"],
+    ],
+    ids=lambda argv: argv[0],
+)
+def test_a_peer_whose_router_is_not_there_says_so_and_keeps_trying(argv):
+    """Issue 15: a peer whose --connect reached nothing ran silently to its end."""
+    from transport import free_loopback_endpoint
+
+    endpoint = free_loopback_endpoint()
+    result = cli(*argv, "--connect", endpoint, timeout=60)
+    warned = [line for line in result.stderr.splitlines() if line.startswith("warning: nothing answers at")]
+    assert warned == [f"warning: nothing answers at {endpoint} within 3 s (is the router running there?); "
+                      "still trying"], result.stderr  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
         ["world-model", "--rate", "nan"],
         ["world-model", "--robots", "12"],
         ["world-model", "--duration", "-1"],

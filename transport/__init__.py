@@ -25,6 +25,7 @@ from transport.session import (
     open_session,
     publisher,
     require_connection,
+    session_from_args,
     token,
 )
 
@@ -53,6 +54,7 @@ __all__ = [
     "publisher",
     "rejecter",
     "require_connection",
+    "session_from_args",
     "stop_event",
     "token",
 ]

@@ -18,10 +18,13 @@ Python on Zenoh's threads. Together they cut the CPU of a receive-and-reply proc
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import re
 import socket
+import sys
+import threading
 import time
 
 import zenoh
@@ -161,6 +164,31 @@ def require_connection(session: zenoh.Session, endpoints, within_s: float = CONN
             raise NetworkError(f"nothing answers at {', '.join(endpoints)} within {within_s:g} s "
                                "(is the router running there?)")  # fmt: skip
         time.sleep(0.02)
+
+
+@contextlib.contextmanager
+def session_from_args(args, stream=None):
+    """The session of a long-running process's options (:func:`config_from_args`), open for the
+    ``with`` block. A peer or client that reaches nobody within :data:`CONNECT_WAIT_S` says so
+    once on ``stream`` (default stderr) and keeps trying: Zenoh retries without a word, and a
+    process started before its router (a compose file's start order) may still be joined."""
+    config = config_from_args(args)
+    with open_session(config) as session:
+        endpoints = _get(config, "connect/endpoints")
+        watch = None
+        if _get(config, "mode") != "router" and endpoints:
+            watch = threading.Thread(target=_warn_unreached, args=(session, endpoints, stream), daemon=True)
+            watch.start()
+        yield session
+
+
+def _warn_unreached(session, endpoints, stream) -> None:
+    try:
+        require_connection(session, endpoints)
+    except NetworkError as err:
+        print(f"warning: {err}; still trying", file=stream or sys.stderr, flush=True)
+    except zenoh.ZError:  # the session closed first: the process is done
+        pass
 
 
 def open_router(endpoint: str) -> zenoh.Session:

@@ -92,7 +92,7 @@ def run(args) -> int:
         print(f"error: --to: {exc}", file=sys.stderr)
         return 2
     keys = transport.keys_from_args(args)
-    with transport.open_session(transport.config_from_args(args)) as session:
+    with transport.session_from_args(args) as session:
         summary = _serve(session, keys, args, target, (host, port))
     print(f"bridge: {summary['datagrams']} datagrams to {target} {address}, {summary['rejected']} rejected")
     if args.json:

@@ -148,7 +148,7 @@ def run(args) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     keys = transport.keys_from_args(args)
-    with transport.open_session(transport.config_from_args(args)) as session:
+    with transport.session_from_args(args) as session:
         summary = _serve(session, sim, keys, args)
     print(_summary_line(summary))
     if args.json:
@@ -167,7 +167,7 @@ def _run_vision(args) -> int:
         return 2
     keys = transport.keys_from_args(args)
     serve = replay_log if args.source == "log" else serve_vision
-    with transport.open_session(transport.config_from_args(args)) as session:
+    with transport.session_from_args(args) as session:
         summary = serve(session, keys, args, Field.division_a())  # until a geometry packet comes
     print(
         f"{args.source}: {summary['packets']} vision packets, {summary['frames']} world frames, "

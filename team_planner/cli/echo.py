@@ -55,7 +55,7 @@ def run_echo(args) -> int:
     stop = transport.stop_event()
     deadline = time.monotonic() + args.timeout if args.timeout > 0 else float("inf")
     printed = 0
-    with transport.open_session(transport.config_from_args(args)) as session:
+    with transport.session_from_args(args) as session:
         inbox = transport.Queued(session, key, ECHO_BACKLOG, ring=True)
         print(f"# listening on {key}", file=sys.stderr, flush=True)
         while not stop.is_set() and time.monotonic() < deadline and (args.count <= 0 or printed < args.count):
