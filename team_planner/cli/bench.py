@@ -81,6 +81,8 @@ def _team(which) -> None:
                    "per agent process, comma-separated (default 1: a process per robot)")  # fmt: skip
     p.add_argument("--planner", default="robust", metavar="MODE,...", help="the agents' planners, comma-separated, "
                    f"side by side in each case and layout ({', '.join(MODES)}; none: the transport floor)")  # fmt: skip
+    p.add_argument("--security", default="off", metavar="off,on", help="the team plain, with mutual TLS and "
+                   "access control (sim --secure), or both side by side (default off)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
     p.set_defaults(run=team.run_bench)
 
