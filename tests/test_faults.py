@@ -729,7 +729,7 @@ def test_loss_and_delay_between_world_model_and_agent(children, watches, router)
     force until then); with 30% of the frames lost (the way back clean) it is never driven on a
     picture older than the stale timeout (plus slack); with every frame lost it gets STALE stops,
     and plans again at once when frames come back. The relay's loss is switched on once the link is
-    up: Zenoh does not resend over UDP, so a lost declaration would leave the link deaf for good."""
+    up: Zenoh does not resend over UDP, and the link's start-up under loss is not what this measures."""
     watch, relay = relayed_team(children, watches, router, prefix_for("ll"))
     try:
         figures = _degrade(watch, relay)
