@@ -41,7 +41,9 @@ MB = 1e6  # bytes: the table's unit
 # 120 frames a wall second at 60 Hz, twice a real run's: on 2 cores the world keeps ~90% of that pace with
 # 6 agents, which answer ~90% of the frames (--speed 1 for a real run's load and latency)
 DEFAULT_SPEED = 2.0
-MAX_GROWTH_MB = 5.0  # after the warm-up, per process: the fixed watcher grows < 1 MB in 30 min, the old one ~75
+# after the warm-up, per process: the old watcher grew 17 MB in 4 min at --speed 2, the fixed one 3.6 MB in
+# 29 min on a host loaded by other work (flat after the first 10), an agent 0.3-0.7 MB
+MAX_GROWTH_MB = 5.0
 COLUMNS = 7  # RSS columns of the table: the start, evenly spaced times, the end
 POLL_S = 0.1  # how often the shell looks at sim between two samples
 START_WAIT_S = 180.0  # sim's own limit is 60 s for its agents, after its kernels' warm-up
