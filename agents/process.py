@@ -32,6 +32,9 @@ from team_planner.stats import Samples, percentiles
 from transport.options import number
 
 MAX_WAIT_S = 0.1  # the longest nap between two looks at the clock (duration, stale stops)
+# A frame that comes steadily but late (a slow link, a router that held it) is no fresher for it:
+# past this age the robot stops instead of planning on where things were (tests/test_faults.py)
+MAX_AGE_S = 0.25
 
 
 def add_parser(commands) -> None:
@@ -42,6 +45,9 @@ def add_parser(commands) -> None:
     p.add_argument(
         "--stale-timeout", type=number(0.001, 10.0), default=0.1, help="stop when no frame came for this long, s"
     )
+    p.add_argument("--max-age", type=number(0.0, 10.0), default=MAX_AGE_S, metavar="S",
+                   help=f"a frame published longer ago than this is stale, not planned on (default {MAX_AGE_S:g} s; "
+                        "needs the hosts' clocks in sync to well within it; 0: off)")  # fmt: skip
     p.add_argument(
         "--duration", type=number(0.0), default=0.0, help="exit after this many wall-clock seconds (0: never)"
     )
@@ -98,7 +104,7 @@ def run(args) -> int:
     for robot, s in summary["robots"].items():
         print(
             f"agent {robot}: {s['commands']} commands for {summary['frames']} frames, "
-            f"{s['stale_stops']} stale stops, {summary['rejected']} rejected frames, "
+            f"{s['stale_stops']} stale stops, {summary['rejected']} rejected and {summary['too_old']} too old frames, "
             f"compute p50 {s['compute_ms_p50']:.2f} ms p99 {s['compute_ms_p99']:.2f} ms "
             f"(CPU p50 {s['cpu_ms_p50']:.2f} ms)"
         )
@@ -118,7 +124,7 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
     """Answer world frames until stopped; the process's figures, with one entry per robot under ``robots``."""
     stop = transport.stop_event()
     log = transport.RateLimitedLog(sys.stderr)
-    stats = {"frames": 0, "rejected": 0}
+    stats = {"frames": 0, "rejected": 0, "too_old": 0}
     decode_s = Samples()
     received = _Received(decode_s)
     ids = sorted(a.config.robot_id for a in agents)
@@ -141,6 +147,8 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
         until_stale = last_seen + timeout - time.monotonic()
         frame = world.wait(min(until_stale if until_stale > 0 else timeout, MAX_WAIT_S))
         now = time.monotonic()
+        if frame is not None and _too_old(frame, args.max_age, stats, log, ids):
+            frame = None
         if frame is None:
             silence = now - last_seen
             if silence >= timeout and now - stale_sent >= timeout:
@@ -200,6 +208,17 @@ def _stale_stops(hosted: list[Hosted], events, last_frame: int, silence_s: float
     if first:
         robots = tuple(h.robot_id for h in hosted)
         events.put(encode(Event("stale_world", last_frame, 0.0, robots, f"{silence_s:.3f} s silent")))
+
+
+def _too_old(frame, max_age_s: float, stats: dict, log, ids) -> bool:
+    """Whether ``frame`` was published more than ``max_age_s`` ago (0: never too old); counted and logged."""
+    age_s = time.time() - frame.publish_time_s
+    if max_age_s <= 0 or age_s <= max_age_s:
+        return False
+    stats["too_old"] += 1
+    log("too old", f"agents {ids}: world frame {frame.frame} is {age_s:.3f} s old, over --max-age {max_age_s:g} "
+                   "s: stopping, not planning (clocks out of sync? --max-age 0 turns this off)")  # fmt: skip
+    return True
 
 
 class _Received:

@@ -10,7 +10,6 @@ model) and recover within a stated time. Every test prints the figures it measur
 Faults: SIGKILL and SIGSTOP of the world model, of one agent and of the recorder; SIGSTOP and
 SIGKILL of the router (client mode: opened again on the same port; peer mode: not); message loss
 and delay on the world-model-to-agent link through a seeded UDP relay (``tests/lossy_relay.py``).
-One test is a strict xfail: a product gap (frames that arrive late are planned on as fresh).
 
 Bounded: every wait has a deadline, every child process has a ``--duration`` and is killed at the
 end; nothing leaves 127.0.0.1 and multicast scouting is off (``transport.make_config``). Rerun's
@@ -792,16 +791,10 @@ def _degrade(watch: Watch, relay: LossyRelay) -> dict:
     return figures
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="product gap: an agent judges staleness by the gaps between arrivals, not by a frame's age, so "
-    "frames that arrive steadily but late (a 0.5 s link, a router that held them) are planned on as fresh",
-)
 def test_frames_arriving_later_than_the_stale_timeout_are_not_planned_on(children, watches, router):
     """Every frame 0.5 s late (the relay delays the world model's datagrams; the way back clean):
     each is five stale timeouts old when it comes, so the robot should get STALE stops, not plans
-    made on a picture 0.5 s old. The agent only counts the frame's trip into the delay it plans for
-    (capped at 50 ms) and plans on it."""
+    made on a picture 0.5 s old (the agent's --max-age, 0.25 s by default)."""
     watch, relay = relayed_team(children, watches, router, prefix_for("ld"))
     try:
         relay.downstream.delay_s = 0.5
