@@ -6,9 +6,11 @@ every robot it hosts, in the order given. One process for several robots saves t
 cost of the transport (a Zenoh session's threads and a wake-up per frame), which on a small
 machine is more than a cheap planner's own.
 
-The loop takes the newest world frame from a ring channel (never a backlog), answers it with one
-:class:`RobotCommand` per robot, and commands a stop (status STALE) while frames stay away longer
-than the timeout. A malformed frame is counted and logged; the last good one is kept. The numba
+The loop takes the newest valid world frame (:class:`transport.Latest`: never a backlog, and a
+malformed frame, counted and logged, never displaces a good one), answers it with one
+:class:`RobotCommand` per robot (stamped with the robot's ``source_id`` and next ``seq``), and
+commands a stop (status STALE) while frames stay away longer than the timeout or come older than
+``--max-age``. The numba
 kernels are compiled (or loaded from the on-disk cache) before any token is declared, so a live
 agent never stalls on a compilation.
 """
