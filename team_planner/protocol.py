@@ -30,6 +30,7 @@ MAX_DETAIL_CHARS = 256
 MAX_EVENT_ROBOTS = 32
 MAX_ID = 255
 MAX_FRAME = 2**63 - 1  # fits a signed 64-bit integer in every client language
+SENDER_HOLD_S = 0.5  # a robot's agent silent this long may be replaced by another (a restarted agent)
 TEAMS = ("blue", "yellow")
 # The game states of the SSL rules. A set piece belongs to one team (``game_team``); a timeout may;
 # the other states to neither. The motion each allows our robots is documented in docs/protocol.md.
@@ -558,6 +559,29 @@ def decode_event(payload: bytes) -> Event:
 
 def decode_assignment(payload: bytes) -> Assignment:
     return _decode(payload, "assignment")  # type: ignore[return-value]
+
+
+class Senders:
+    """Which agent drives each robot (its ``source_id``) and the last ``seq`` it sent.
+
+    A command whose ``seq`` is not above its agent's last is a replay (or came out of order); one
+    from another agent while the robot's agent was heard within :data:`SENDER_HOLD_S` is a second
+    publisher. Either is rejected; an agent that restarts (a new ``source_id``) takes its robot
+    over once the old one has been silent that long.
+    """
+
+    def __init__(self):
+        self._last: dict[int, tuple[int, int, float]] = {}  # robot -> (source_id, seq, monotonic s)
+
+    def admit(self, command, now_s: float) -> None:
+        """Note ``command`` as its robot's newest, or raise ProtocolError saying why it is refused."""
+        robot, source, seq = command.robot_id, command.source_id, command.seq
+        last = self._last.get(robot)
+        if last is not None and source == last[0] and seq <= last[1]:
+            raise ProtocolError(f"robot {robot}: replayed or reordered command (seq {seq} after {last[1]})")
+        if last is not None and source != last[0] and now_s - last[2] < SENDER_HOLD_S:
+            raise ProtocolError(f"robot {robot}: a second agent (source {source:x}) while {last[0]:x} drives it")
+        self._last[robot] = (source, seq, now_s)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -3,6 +3,7 @@ simulation protocol and grSim's packet, over unicast UDP on 127.0.0.1 (a real pr
 
 from __future__ import annotations
 
+import itertools
 import math
 import socket
 
@@ -16,8 +17,12 @@ from world_model.bridge import grsim_packet, local_velocity, robot_control
 KEYS = Keys()
 
 
+SEQ = itertools.count(1)  # one agent's commands, in order (the bridge refuses replays)
+
+
 def command(robot_id: int, vx: float, vy: float, yaw: float) -> RobotCommand:
-    return RobotCommand(robot_id, 1, vx, vy, 0.0, math.hypot(vx, vy), yaw, 0.001, "OK", "", "attacker", 0.0, 0.0, 0.0)
+    return RobotCommand(robot_id, 1, vx, vy, 0.0, math.hypot(vx, vy), yaw, 0.001, "OK", "", "attacker", 0.0, 0.0, 0.0,
+                        7, next(SEQ))  # fmt: skip
 
 
 def world(headings: dict[int, float]) -> WorldState:
@@ -67,7 +72,8 @@ def test_bridge_sends_each_robots_newest_command_in_its_own_frame(processes, tar
         velocities = None
         while velocities is None and deadline_frames < 200:
             session.put(KEYS.world, encode(world({1: math.pi / 2})))
-            session.put(KEYS.command(1), encode(command(1, 1.0, 0.0, 0.5)))
+            sent = encode(command(1, 1.0, 0.0, 0.5))
+            session.put(KEYS.command(1), sent)
             deadline_frames += 1
             try:
                 payload = receive(rx, 0.05)
@@ -89,18 +95,25 @@ def test_bridge_sends_each_robots_newest_command_in_its_own_frame(processes, tar
         stopped = None
         for _ in range(100):
             session.put(KEYS.world, encode(world({1: math.pi / 2})))
-            payload = receive(rx)
-            if target == "sim-protocol":
-                v = ssl.RobotControl.FromString(payload).robot_commands[0].move_command.local_velocity
-                stopped = (v.forward, v.left, v.angular)
-            else:
-                c = ssl.GrSimPacket.FromString(payload).commands.robot_commands[0]
-                stopped = (c.veltangent, c.velnormal, c.velangular)
+            stopped = sent_velocity(target, receive(rx))
             if stopped == (0.0, 0.0, 0.0):
                 break
         assert stopped == (0.0, 0.0, 0.0)
+        for _ in range(20):  # the last command again (its agent's seq, replayed): it restarts nothing
+            session.put(KEYS.command(1), sent)
+            session.put(KEYS.world, encode(world({1: math.pi / 2})))
+            assert sent_velocity(target, receive(rx)) == (0.0, 0.0, 0.0), "a replay drove the robot"
     assert bridge.poll() is None
     rx.close()
+
+
+def sent_velocity(target: str, payload: bytes) -> tuple[float, float, float]:
+    """Robot 1's (forward, left, angular) in a datagram the bridge sent."""
+    if target == "sim-protocol":
+        v = ssl.RobotControl.FromString(payload).robot_commands[0].move_command.local_velocity
+        return v.forward, v.left, v.angular
+    c = ssl.GrSimPacket.FromString(payload).commands.robot_commands[0]
+    return c.veltangent, c.velnormal, c.velangular
 
 
 def test_a_bad_target_is_an_error(processes):

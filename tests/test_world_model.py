@@ -13,7 +13,16 @@ import numpy as np
 import pytest
 import zenoh
 
-from team_planner.protocol import Keys, ProtocolError, RobotCommand, decode_event, decode_world, encode
+from team_planner.protocol import (
+    SENDER_HOLD_S,
+    Keys,
+    ProtocolError,
+    RobotCommand,
+    Senders,
+    decode_event,
+    decode_world,
+    encode,
+)
 from tests.zenoh_fixtures import collect, peer
 from world_model import process as world_process
 from world_model.frames import world_state
@@ -184,7 +193,7 @@ def test_a_command_acts_from_when_it_landed():
 
 
 def test_senders_refuse_a_replay_and_a_second_agent_and_let_a_restarted_one_take_over():
-    senders = world_process.Senders()
+    senders = Senders()
 
     def sent(source_id: int, seq: int, at_s: float) -> None:
         senders.admit(RobotCommand(1, 0, 0, 0, 0, 0, 0, 0, "OK", "", "", 0, 0, 0, source_id, seq), at_s)
@@ -194,8 +203,8 @@ def test_senders_refuse_a_replay_and_a_second_agent_and_let_a_restarted_one_take
     with pytest.raises(ProtocolError, match=r"replayed or reordered command \(seq 2 after 2\)"):
         sent(0xA, 2, 0.02)
     with pytest.raises(ProtocolError, match="a second agent"):
-        sent(0xB, 1, 0.02 + world_process.SENDER_HOLD_S / 2)
+        sent(0xB, 1, 0.02 + SENDER_HOLD_S / 2)
     sent(0xA, 3, 0.3)  # the robot's own agent goes on
-    sent(0xB, 1, 0.3 + world_process.SENDER_HOLD_S)  # silent that long: a restarted agent takes over
+    sent(0xB, 1, 0.3 + SENDER_HOLD_S)  # silent that long: a restarted agent takes over
     with pytest.raises(ProtocolError, match="a second agent"):
         sent(0xA, 4, 0.9)

@@ -18,9 +18,10 @@ import math
 import socket
 import sys
 import time
+from functools import partial
 
 import transport
-from team_planner.protocol import RobotCommand, decode_command, decode_world
+from team_planner.protocol import RobotCommand, Senders, decode_command, decode_world
 from transport.options import number
 from world_model import ssl
 from world_model.vision_source import parse_address
@@ -110,6 +111,7 @@ def _serve(session, keys, args, target: str, address: tuple[str, int]) -> dict:
     commands = transport.Queued(session, keys.commands)
     headings: dict[int, float] = {}
     newest: dict[int, tuple[float, RobotCommand]] = {}  # robot -> (arrival, command)
+    senders = Senders()  # a replayed command or a second agent for a robot goes no further than here
     start = time.monotonic()
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as out:
         try:
@@ -119,7 +121,8 @@ def _serve(session, keys, args, target: str, address: tuple[str, int]) -> dict:
                     headings.update((r.id, r.theta_rad) for r in frame.robots)
                 now = time.monotonic()
                 for _, payload in commands.drain():
-                    command = transport.decoded(decode_command, payload, stats, log, "rejected", "bridge: command")
+                    command = transport.decoded(partial(_admitted, senders, now), payload, stats, log, "rejected",
+                                                "bridge: command")  # fmt: skip
                     if command is not None:
                         newest[command.robot_id], stats["commands"] = (now, command), stats["commands"] + 1
                 velocities = {
@@ -136,3 +139,10 @@ def _serve(session, keys, args, target: str, address: tuple[str, int]) -> dict:
         finally:
             token.undeclare()
     return stats
+
+
+def _admitted(senders: Senders, now_s: float, payload: bytes) -> RobotCommand:
+    """``payload`` decoded and admitted in order from its robot's agent; ProtocolError if not."""
+    command = decode_command(payload)
+    senders.admit(command, now_s)
+    return command

@@ -25,6 +25,7 @@ from team_planner.protocol import (
     Event,
     Field,
     ProtocolError,
+    Senders,
     decode_command,
     encode,
     game_problem,
@@ -38,7 +39,6 @@ from world_model.vision_source import parse_address, replay_log, serve_vision
 
 MAX_RATE_HZ = 128.0
 PHYSICS_STEP_S = 1.0 / 240.0  # the simulator never integrates coarser than this
-SENDER_HOLD_S = 0.5  # a robot's agent silent this long may be replaced by another (a restart)
 START_TIMEOUT_S = 60.0  # --wait-agents: agents on a loaded 2-core machine take a few seconds each
 SOURCES = ("sim", "ssl-vision", "ssl-tracker", "log")
 VISION_ADDRESS = "224.5.23.2:10006"  # a real field's SSL-Vision multicast group (simulators: port 10020)
@@ -289,29 +289,6 @@ def _checked_command(robot_id: int, payload: bytes, senders: Senders | None = No
     if senders is not None:
         senders.admit(command, time.monotonic())
     return command
-
-
-class Senders:
-    """Which agent drives each robot (its ``source_id``) and the last ``seq`` it sent.
-
-    A command whose ``seq`` is not above its agent's last is a replay (or came out of order); one
-    from another agent while the robot's agent was heard within :data:`SENDER_HOLD_S` is a second
-    publisher. Either is rejected; an agent that restarts (a new ``source_id``) takes its robot
-    over once the old one has been silent that long.
-    """
-
-    def __init__(self):
-        self._last: dict[int, tuple[int, int, float]] = {}  # robot -> (source_id, seq, monotonic s)
-
-    def admit(self, command, now_s: float) -> None:
-        """Note ``command`` as its robot's newest, or raise ProtocolError saying why it is refused."""
-        robot, source, seq = command.robot_id, command.source_id, command.seq
-        last = self._last.get(robot)
-        if last is not None and source == last[0] and seq <= last[1]:
-            raise ProtocolError(f"robot {robot}: replayed or reordered command (seq {seq} after {last[1]})")
-        if last is not None and source != last[0] and now_s - last[2] < SENDER_HOLD_S:
-            raise ProtocolError(f"robot {robot}: a second agent (source {source:x}) while {last[0]:x} drives it")
-        self._last[robot] = (source, seq, now_s)
 
 
 def _apply(sim, robot_id: int, command, stats, published_s, speed, dt_s) -> None:
