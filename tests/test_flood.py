@@ -78,7 +78,7 @@ def rss_mb(pid: int) -> float:
 def test_a_minute_of_megabyte_payloads_leaves_memory_bounded_and_the_team_driving(processes, rng):
     agent = processes.start("agent", "--robot", "0", "--json")
     world = processes.start("world-model", "--robots", "1", "--opponents", "1", "--rate", "60", "--duration",
-                            "75", "--wait-agents", "1", "--json")  # fmt: skip
+                            "120", "--wait-agents", "1", "--json")  # fmt: skip
     seconds, rate_hz = 60, 20  # 2 x 20 MB/s of garbage for a minute, on the command and the world keys
     big = np.random.default_rng(3).bytes(1 << 20)
     with peer(processes.endpoint) as session:
@@ -95,6 +95,7 @@ def test_a_minute_of_megabyte_payloads_leaves_memory_bounded_and_the_team_drivin
             if (late := start + (i + 1) / rate_hz - time.monotonic()) > 0:
                 time.sleep(late)
         after = {"world model": rss_mb(world.pid), "agent": rss_mb(agent.pid)}
+    os.kill(world.pid, signal.SIGTERM)  # the flood is over: so is the run
     world_summary, _ = summary_of(world, 120)
     os.kill(agent.pid, signal.SIGTERM)
     summary_of(agent)
