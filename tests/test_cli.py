@@ -297,3 +297,30 @@ def test_every_process_refuses_a_bad_number_in_one_line(argv):
     result = cli(*argv, timeout=30)
     lines = result.stderr.strip().splitlines()
     assert result.returncode == 2 and len(lines) == 1 and f"error: argument {argv[-2]}" in lines[0], result.stderr
+
+
+@pytest.mark.parametrize(
+    ("argv", "words"),
+    [
+        (["sim", "--robot", "3"], "unrecognized arguments: --robot 3; did you mean --robots?"),
+        (["plan", "--fram-rate", "3", "x.json"], "did you mean --frame-rate?"),
+        (["simm"], "invalid choice: 'simm' (choose from 'plan', "),
+        (["simm"], "; did you mean sim?"),
+        (["bench", "tem"], "did you mean team?"),
+        (["world-model", "--dur", "3"], "unrecognized arguments: --dur 3; did you mean --duration?"),
+    ],
+    ids=lambda v: " ".join(v) if isinstance(v, list) else None,
+)
+def test_a_mistyped_flag_or_command_is_refused_with_a_suggestion_never_taken_as_an_abbreviation(argv, words):
+    """Issue 16: `sim --robot 3` was silently taken as `--robots 3`, and a typo got no suggestion."""
+    result = cli(*argv, timeout=60)
+    lines = result.stderr.strip().splitlines()
+    assert result.returncode == 2 and len(lines) == 1 and words in lines[0], result.stderr
+
+
+def test_version_prints_the_installed_version():
+    import importlib.metadata
+
+    result = cli("--version", timeout=60)
+    version = importlib.metadata.version("team-planner")
+    assert result.returncode == 0 and result.stdout.strip() == f"team-planner {version}"

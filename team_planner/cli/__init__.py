@@ -10,6 +10,7 @@ a clock; the core does none of it.
 from __future__ import annotations
 
 import argparse
+import importlib.metadata
 import sys
 
 from team_planner.cli import bench, deploy, echo, plan, record, sim
@@ -19,6 +20,8 @@ from transport import NetworkError
 
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="team-planner", description=__doc__.splitlines()[0])
+    version = f"team-planner {importlib.metadata.version('team-planner')}"
+    parser.add_argument("--version", action="version", version=version)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     plan.add_parser(commands)
     bench.add_parser(commands)

@@ -1,13 +1,42 @@
-"""The command's argument parser: an option error is one line on stderr and exit code 2
-(the checked number types are :func:`transport.options.number`)."""
+"""The command's argument parser: an option error is one line on stderr and exit code 2, with a
+suggestion for a mistyped option or command (the checked number types are
+:func:`transport.options.number`)."""
 
 from __future__ import annotations
 
 import argparse
+import difflib
+import re
 
 
 class Parser(argparse.ArgumentParser):
-    """An ``ArgumentParser`` whose errors are one line (the usage of ``sim`` alone is 20 lines)."""
+    """An ``ArgumentParser`` whose errors are one line (the usage of ``sim`` alone is 20 lines),
+    that takes no abbreviations (``sim --robot 3`` was taken as ``--robots 3``) and suggests the
+    nearest option or command for a mistyped one."""
+
+    _deepest: Parser | None = None  # the (sub)command parser that parsed last: whose options a typo missed
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("allow_abbrev", False)
+        super().__init__(*args, **kwargs)
+
+    def parse_known_args(self, args=None, namespace=None):
+        Parser._deepest = self
+        return super().parse_known_args(args, namespace)
 
     def error(self, message: str):
-        self.exit(2, f"{self.prog}: error: {message} (see {self.prog} --help)\n")
+        hint = suggestion(message, Parser._deepest or self)
+        self.exit(2, f"{self.prog}: error: {message}{hint} (see {self.prog} --help)\n")
+
+
+def suggestion(message: str, parser: argparse.ArgumentParser) -> str:
+    """``"; did you mean X?"`` for an unknown option or an invalid choice in ``message``, or ''."""
+    if message.startswith("unrecognized arguments:"):
+        typed = next((w for w in message.split(":", 1)[1].split() if w.startswith("-")), None)
+        known = [o for action in parser._actions for o in action.option_strings]
+    elif match := re.search(r"invalid choice: '([^']*)' \(choose from (.*)\)", message):
+        typed, known = match.group(1), re.findall(r"'([^']*)'", match.group(2))
+    else:
+        return ""
+    close = difflib.get_close_matches(typed.split("=")[0], known, n=1, cutoff=0.6) if typed else []
+    return f"; did you mean {close[0]}?" if close else ""
