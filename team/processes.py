@@ -38,6 +38,7 @@ from transport import security
 
 START_TIMEOUT_S = 60.0  # agents on a loaded 2-core machine take a few seconds to import and connect
 STOP_GRACE_S = 5.0
+INTERRUPT_GRACE_S = 3.0
 WATCH_PERIOD_S = 0.02  # the watcher's nap: samples carry their arrival time, so it need not poll fast
 PR_SET_PDEATHSIG = 1
 QUEUE_DEPTH = 4096  # world frames and events waiting for the watcher's loop (it drains every WATCH_PERIOD_S)
@@ -92,13 +93,14 @@ def run_team(args, progress=None) -> dict:
             _watch(watch, subs, alive, (children, hosts), world, stop, progress, died)
             wall = time.monotonic() - started
     finally:
-        _stop_children(children)
+        _stop_children(children, interrupted=stop.is_set())
         if router is not None:
             router.close()
         credentials.close()  # a throwaway team: its CA and keys go with the run
     if watch.first_answer_s is not None:
         timing["first_command_s"] = watch.first_answer_s - begun
-    return _summary(watch, args, wall, died, children, {k: round(v, 3) for k, v in timing.items()})
+    summary = _summary(watch, args, wall, died, children, {k: round(v, 3) for k, v in timing.items()})
+    return {**summary, "interrupted": stop.is_set()}  # Ctrl-C (or SIGTERM): the run until then
 
 
 def field_processes(args, recording: bool) -> dict[str, list[str]]:
@@ -202,7 +204,8 @@ def _watch(watch: Watch, subs, alive, team, world, stop, progress, died) -> None
     exited: set[str] = set()
     while world.poll() is None and not stop.is_set():
         drain(watch, subs)
-        _casualties(watch, alive, team, world, exited, died)
+        if not stop.is_set():  # after a Ctrl-C every process leaves: that is no casualty
+            _casualties(watch, alive, team, world, exited, died)
         if progress is not None and time.monotonic() - last_print >= 1.0:
             frames = sorted(f for f in watch.published if f > window_start)
             print(progress_line(watch, frames, time.monotonic() - last_print), file=progress, flush=True)
@@ -236,7 +239,14 @@ def _casualties(watch: Watch, alive, team, world, exited: set[str], died: list[s
             watch.rejoined += 1
 
 
-def _stop_children(children: dict[str, subprocess.Popen]) -> None:
+def _stop_children(children: dict[str, subprocess.Popen], interrupted: bool = False) -> None:
+    """SIGTERM every child still running, then wait for it (SIGKILL after STOP_GRACE_S). After a
+    Ctrl-C the children got the terminal's SIGINT too: they get INTERRUPT_GRACE_S to end on their
+    own first, since a SIGTERM while Python shuts down (its handlers gone) kills with -15."""
+    deadline = time.monotonic() + (INTERRUPT_GRACE_S if interrupted else 0.0)
+    for child in children.values():
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            child.wait(timeout=max(deadline - time.monotonic(), 0.0))
     for child in children.values():
         if child.poll() is None:
             child.send_signal(signal.SIGTERM)

@@ -52,6 +52,7 @@ def test_a_recorded_sim_run_has_every_entity_verifies_and_reviews(quiet):
     run = subprocess.run(command, capture_output=True, text=True, timeout=300)
     sim = json.loads(run.stdout.splitlines()[-1])  # on a loaded machine the sim may fail its own bar: no matter
     assert sim["exit_codes"]["recorder"] == 0 and sim["exit_codes"]["world model"] == 0, run.stderr[-2000:]
+    assert f"recording: {path} (open it with: rerun {path})" in run.stdout.splitlines(), "where the file is"
 
     check = verify(path)
     assert check.returncode == 0, check.stdout + check.stderr

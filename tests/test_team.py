@@ -350,3 +350,24 @@ def test_sim_attaches_to_an_external_simulator_over_ssl_vision_and_the_bridge(pr
     gaps = s["distance_to_target_m"]
     assert len(gaps) == 3 and sum(end for _, end in gaps.values()) < 0.5 * sum(start for start, _ in gaps.values())
     assert external.poll() is None
+
+
+def test_ctrl_c_ends_sim_with_its_summary_and_exit_0():
+    """Issue 16: Ctrl-C reported FAILED and exit 1 (every child, given the terminal's SIGINT too,
+    was counted as dead, and a SIGTERM during its shutdown killed the world model with -15)."""
+    command = [sys.executable, "-m", "team_planner", "sim", "--robots", "2", "--opponents", "1", "--duration", "60",
+               "--json"]  # fmt: skip
+    sim = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        progress = 0
+        while progress < 2 and (line := sim.stdout.readline()):
+            progress += "frames/s" in line
+        assert progress == 2, "the team runs"
+        os.killpg(sim.pid, signal.SIGINT)  # what a terminal's Ctrl-C does: the whole foreground group
+        out, err = sim.communicate(timeout=60)
+    finally:
+        sim.kill()
+    summary = json.loads(out.splitlines()[-1])
+    assert sim.returncode == 0, err[-2000:]
+    assert "sim: stopped (Ctrl-C)" in out and summary["interrupted"] and summary["ok"] and summary["frames"] > 30
+    assert set(summary["exit_codes"].values()) == {0}, summary["exit_codes"]

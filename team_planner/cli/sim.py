@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+import shlex
 import sys
 
 from agents.core import MODES
@@ -77,7 +79,11 @@ def run(args) -> int:
     except RuntimeError as exc:  # the team did not start (named in the message)
         print(f"team-planner sim: error: {exc}", file=sys.stderr)
         return 1
+    if summary["interrupted"]:
+        print("sim: stopped (Ctrl-C); the summary covers the run until then")
     print(summary_line(summary))
+    if args.record:
+        print(f"recording: {os.path.abspath(args.record)} (open it with: rerun {shlex.quote(args.record)})")
     if (hint := short_of_cpu(summary)) is not None:
         print(hint)
     if args.json:
