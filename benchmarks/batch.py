@@ -8,7 +8,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from benchmarks.measure import machine_line
+from benchmarks.measure import machine_line, progress
 from team_planner.generate import bang_bang_s, random_moving_scenario, random_scenario
 from team_planner.grid import free_cells, grid_path
 from team_planner.robust import reachable_target
@@ -58,12 +58,15 @@ def reachable(scenario) -> bool:
     return grid_path(complex(scenario.start_z), goal, is_free, extent, 0.1) is not None
 
 
-def run_batch(seed: int, count: int, jobs: int, modes=MODES, moving: bool = False) -> list[dict]:
-    """Evaluate scenarios ``0 .. count-1`` of batch ``seed`` on ``jobs`` processes, in order."""
+def run_batch(seed: int, count: int, jobs: int, modes=MODES, moving: bool = False, quiet: bool = True) -> list[dict]:
+    """Evaluate scenarios ``0 .. count-1`` of batch ``seed`` on ``jobs`` processes, in order
+    (with a progress bar on a terminal unless ``quiet``)."""
+    what = "moving scenarios" if moving else "scenarios"
     if jobs <= 1:
-        return [evaluate(seed, i, modes, moving) for i in range(count)]
+        return [evaluate(seed, i, modes, moving) for i in progress(range(count), count, what, quiet)]
     with ProcessPoolExecutor(max_workers=jobs) as pool:
-        return list(pool.map(evaluate, [seed] * count, range(count), [modes] * count, [moving] * count, chunksize=8))
+        done = pool.map(evaluate, [seed] * count, range(count), [modes] * count, [moving] * count, chunksize=8)
+        return list(progress(done, count, what, quiet))
 
 
 def summary(results: list[dict], mode: str) -> dict:
@@ -144,7 +147,7 @@ def format_table(summaries: list[dict], columns=COLUMNS) -> str:
 def main(args) -> int:
     started = time.perf_counter()
     moving = getattr(args, "moving", False)
-    results = run_batch(args.seed, args.count, args.jobs, moving=moving)
+    results = run_batch(args.seed, args.count, args.jobs, moving=moving, quiet=args.quiet)
     summaries = [summary(results, mode) for mode in MODES]
     print(machine_line())
     what = "moving-opponent" if moving else "random"

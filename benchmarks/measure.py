@@ -5,9 +5,17 @@ from __future__ import annotations
 import json
 import os
 import platform
+import sys
 import time
 
 import numpy as np
+from tqdm import tqdm
+
+
+def progress(iterable, total: int, what: str, quiet: bool = False):
+    """``iterable``, with a progress bar and the time left on stderr while stderr is a terminal
+    (tqdm; none in a pipe, a log or with ``quiet``), gone once done."""
+    return tqdm(iterable, total=total, desc=what, disable=True if quiet else None, leave=False, file=sys.stderr)
 
 
 def timings_us(call, count: int) -> np.ndarray:

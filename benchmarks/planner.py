@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+from functools import partial
+
 import numpy as np
 
-from benchmarks.measure import print_rows, timings_us
+from benchmarks.measure import print_rows, progress, timings_us
 from team_planner import coordination, jit_paper, robust
 from team_planner.generate import random_obstacles, random_points
 from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, Obstacles, circles
@@ -22,12 +24,19 @@ def bench_planner(args) -> int:
     robust.warm_up()  # no compilation inside a row
     rng = np.random.default_rng(args.seed)
     params = FlowParams()
-    rows = [_single_row(rng, params, m, args.calls) for m in OBSTACLE_COUNTS]
-    rows += _team_rows(rng, params, max(args.calls // 4, 50))
-    rows += [_robust_row(rng, m, args.calls) for m in OBSTACLE_COUNTS]
-    rows.append(_robust_team_row(rng, max(args.calls // 4, 50)))
-    rows.append(_assignment_row(rng, args.calls))
-    rows.append(_robust_row(rng, 32, max(args.calls // 10, 20), search=True))
+    team_calls = max(args.calls // 4, 50)
+    steps = [  # in this order: each draws from the one seeded rng
+        *(partial(_single_row, rng, params, m, args.calls) for m in OBSTACLE_COUNTS),
+        partial(_team_rows, rng, params, team_calls),
+        *(partial(_robust_row, rng, m, args.calls) for m in OBSTACLE_COUNTS),
+        partial(_robust_team_row, rng, team_calls),
+        partial(_assignment_row, rng, args.calls),
+        partial(_robust_row, rng, 32, max(args.calls // 10, 20), search=True),
+    ]
+    rows = []
+    for case in progress(steps, len(steps), "planner cases", args.quiet):
+        row = case()
+        rows += row if isinstance(row, list) else [row]
     print_rows(
         f"{'case':<22} {'call':<30} {'us/call':>9} {'us/robot':>9} {'numpy us/call':>14}",
         rows,

@@ -10,7 +10,7 @@ import argparse
 import sys
 
 from agents.core import MODES
-from benchmarks.measure import cpu_ticks, print_rows, steal_percent
+from benchmarks.measure import cpu_ticks, print_rows, progress, steal_percent
 from team.processes import run_team
 
 BENCH_CASES = ((6, 60.0), (6, 128.0), (11, 60.0), (11, 128.0))
@@ -29,8 +29,9 @@ def run_bench(args) -> int:
         print(f"error: --cases AGENTS@HZ,..., --agents-per-process K,... (K >= 1), --planner among {MODES}, "
               "--security among off,on", file=sys.stderr)  # fmt: skip
         return 2
-    rows = [_bench_row(n, r, k, m, args.seconds, secure) for n, r in cases for k in layouts for m in planners
-            for secure in security]  # fmt: skip
+    runs = [(n, r, k, m, secure) for n, r in cases for k in layouts for m in planners for secure in security]
+    rows = [_bench_row(n, r, k, m, args.seconds, secure)
+            for n, r, k, m, secure in progress(runs, len(runs), "team runs", args.quiet)]  # fmt: skip
     header = (
         f"{'agents':>6} {'rate Hz':>7} {'K':>2} {'planner':>7} {'TLS+ACL':>7} {'frames':>6} {'p50 ms':>7} "
         f"{'p99 ms':>7} {'max ms':>7} {'answered by all':>15} {'commands/frame':>14} {'CPU steal':>9} {'start s':>7}"

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -324,3 +325,44 @@ def test_version_prints_the_installed_version():
     result = cli("--version", timeout=60)
     version = importlib.metadata.version("team-planner")
     assert result.returncode == 0 and result.stdout.strip() == f"team-planner {version}"
+
+
+def on_a_terminal(*args: str, timeout_s: float = 120) -> str:
+    """What ``team-planner ARGS`` writes to stderr when stderr is a terminal (a pseudo-terminal here)."""
+    import fcntl
+    import os
+    import pty
+    import struct
+    import termios
+
+    leader, follower = pty.openpty()
+    fcntl.ioctl(follower, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))  # a terminal has a width
+    child = subprocess.Popen([sys.executable, "-m", "team_planner", *args], stdout=subprocess.DEVNULL,
+                             stderr=follower, stdin=subprocess.DEVNULL)  # fmt: skip
+    os.close(follower)
+    seen = b""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline:
+        try:
+            chunk = os.read(leader, 4096)
+        except OSError:  # the child closed the terminal: it is done
+            break
+        if not chunk:
+            break
+        seen += chunk
+    child.wait(timeout=timeout_s)
+    os.close(leader)
+    return seen.decode(errors="replace")
+
+
+def test_long_work_shows_progress_with_the_time_left_on_a_terminal_and_none_off_it(tmp_path):
+    """Issue 16: `bench batch` and a large `.jsonl` printed nothing until they ended."""
+    batch = ["bench", "batch", "--count", "6", "--jobs", "1"]
+    assert "scenarios:" in on_a_terminal(*batch) and "<" in on_a_terminal(*batch)  # tqdm: "3/6 [00:01<00:01, ...]"
+    off = cli(*batch, timeout=120)
+    assert off.returncode == 0 and "scenarios:" not in off.stderr and off.stderr.strip() == "", off.stderr
+    assert "scenarios:" not in on_a_terminal(*batch, "--quiet")
+    source = tmp_path / "many.jsonl"
+    source.write_text("\n".join(json.dumps(base(name=f"s{i}")) for i in range(5)) + "\n")
+    assert "scenarios:" in on_a_terminal("plan", str(source))
+    assert "scenarios:" not in cli("plan", str(source), timeout=120).stderr

@@ -20,6 +20,7 @@ def _planner(which) -> None:
     p.add_argument("--calls", type=int, default=2000, help="timed calls per row (default 2000)")
     p.add_argument("--seed", type=int, default=1, help="seed of the random obstacles and poses")
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (there is none off a terminal either)")
     p.set_defaults(run=planner.bench_planner)
 
 
@@ -31,6 +32,7 @@ def _batch(which) -> None:
     p.add_argument("--moving", action="store_true", help="scenarios with opponents moving at 0.5-3 m/s: crossers "
                    "timed to meet the robot, head-on, overtaken, mixed, among static obstacles")  # fmt: skip
     p.add_argument("--json", action="store_true", help="also print the summary as one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (there is none off a terminal either)")
     p.set_defaults(run=batch.main)
 
 
@@ -84,6 +86,7 @@ def _team(which) -> None:
     p.add_argument("--security", default="off", metavar="off,on", help="the team plain, with mutual TLS and "
                    "access control (sim --secure), or both side by side (default off)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
+    p.add_argument("--quiet", action="store_true", help="no progress bar (there is none off a terminal either)")
     p.set_defaults(run=team.run_bench)
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 
+from benchmarks.measure import progress
 from team_planner.scenario import MODES, Scenario, ScenarioError, Trajectory, parse_scenario, run, summarize
 
 CSV_HEADER = "t,x,y,theta,u,v"
@@ -18,6 +19,7 @@ def add_parser(commands) -> None:
     p = commands.add_parser("plan", help="integrate one robot through a scenario file and print its metrics")
     p.add_argument("scenario", type=Path, help="scenario .json, or .jsonl with one scenario per line")
     p.add_argument("--json", action="store_true", help="print one JSON object per scenario (last line(s) of stdout)")
+    p.add_argument("--quiet", action="store_true", help=".jsonl: no progress bar (there is none off a terminal either)")
     p.add_argument("--out", type=Path, help="CSV path t,x,y,theta,u,v (a directory of <name>.csv for .jsonl)")
     p.add_argument(
         "--mode",
@@ -70,7 +72,8 @@ def _plan_many(data: bytes, args) -> int:
     if args.out is not None:
         args.out.mkdir(parents=True, exist_ok=True)
     failures, seen = 0, set()
-    for number, line in enumerate(data.splitlines(), start=1):
+    lines = data.splitlines()
+    for number, line in progress(enumerate(lines, start=1), len(lines), "scenarios", args.quiet):
         if not line.strip():
             continue
         try:
