@@ -93,7 +93,7 @@ def run_team(args, progress=None) -> dict:
             _watch(watch, subs, alive, (children, hosts), world, stop, progress, died)
             wall = time.monotonic() - started
     finally:
-        _stop_children(children, interrupted=stop.is_set())
+        _stop_children(children, interrupted=stop.signum == signal.SIGINT)
         if router is not None:
             router.close()
         credentials.close()  # a throwaway team: its CA and keys go with the run

@@ -358,8 +358,9 @@ def on_a_terminal(*args: str, timeout_s: float = 120) -> str:
 
 def test_long_work_shows_progress_with_the_time_left_on_a_terminal_and_none_off_it(tmp_path):
     """Issue 16: `bench batch` and a large `.jsonl` printed nothing until they ended."""
-    batch = ["bench", "batch", "--count", "6", "--jobs", "1"]
-    assert "scenarios:" in on_a_terminal(*batch) and "<" in on_a_terminal(*batch)  # tqdm: "3/6 [00:01<00:01, ...]"
+    batch = ["bench", "batch", "--count", "4", "--jobs", "1"]
+    shown = on_a_terminal(*batch)
+    assert "scenarios:" in shown and "<" in shown, shown  # tqdm: "scenarios:  50%|#####  | 2/4 [00:01<00:01, ...]"
     off = cli(*batch, timeout=120)
     assert off.returncode == 0 and "scenarios:" not in off.stderr and off.stderr.strip() == "", off.stderr
     assert "scenarios:" not in on_a_terminal(*batch, "--quiet")

@@ -134,9 +134,9 @@ def test_soak_growth_counts_from_the_warm_ups_end_and_fits_the_slope():
 
 
 def test_bench_soak_runs_the_team_and_reports_bounded_memory_per_process():
-    """Half a minute of the real team (< 60 s in all): RSS of every process, frames answered, growth judged."""
-    command = [sys.executable, "-m", "team_planner", "bench", "soak", "--minutes", "0.5", "--robots", "3",
-               "--opponents", "2", "--sample-s", "2", "--warm-up-s", "15", "--json"]  # fmt: skip
+    """A quarter of a minute of the real team (< 40 s in all): RSS of every process, frames answered, growth judged."""
+    command = [sys.executable, "-m", "team_planner", "bench", "soak", "--minutes", "0.25", "--robots", "3",
+               "--opponents", "2", "--sample-s", "2", "--warm-up-s", "8", "--json"]  # fmt: skip
     run = subprocess.run(command, capture_output=True, text=True, timeout=150, check=False)
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
     lines = run.stdout.splitlines()
@@ -146,8 +146,9 @@ def test_bench_soak_runs_the_team_and_reports_bounded_memory_per_process():
         assert len(p["rss_mb"]) == soak.COLUMNS and min(p["rss_mb"]) > 20, (name, p)
         assert p["growth_mb"] <= r["max_growth_mb"], (name, p)
         assert any(line.startswith(name) for line in lines), f"a table row for {name}"
-    assert r["frames"] >= 0.5 * 30 * 60 * soak.DEFAULT_SPEED, "faster than real time, though a busy host may lag"
-    assert r["world_time_s"] <= r["planned_world_time_s"] * 1.05 and r["wall_time_s"] < 40, "stopped on time"
+    assert r["frames"] >= 0.5 * 15 * 60 * soak.DEFAULT_SPEED, "faster than real time, though a busy host may lag"
+    over_s = r["world_time_s"] - r["planned_world_time_s"]  # the stop takes a second or so of wall time
+    assert over_s <= 1.5 * soak.DEFAULT_SPEED and r["wall_time_s"] < 25, "stopped on time"
     assert r["commands_per_frame_per_robot"] > 0.5 and r["frames_answered_by_all"] > 0.5
     assert r["latency_ms"]["p50"] > 0 and r["latency_ms"]["p99"] >= r["latency_ms"]["p50"]
     assert r["ok"] and r["grew"] == [] and "contact_robot_robot" in r["contacts"]

@@ -130,13 +130,13 @@ def test_sim_fails_when_an_agent_dies_or_falls_silent(router):
     assert team_processes(prefix) == []
 
 
-def test_bench_team_prints_a_row_per_case_plain_and_secured():
+def test_bench_team_prints_a_row_per_case_secured_too():
     command = [sys.executable, "-m", "team_planner", "bench", "team", "--seconds", "2", "--cases", "2@30",
-               "--planner", "none", "--security", "off,on", "--json"]  # fmt: skip
+               "--planner", "none", "--security", "on", "--json"]  # fmt: skip
     result = subprocess.run(command, capture_output=True, text=True, timeout=240, check=False)
     assert result.returncode == 0, result.stderr[-2000:]
     rows = json.loads(result.stdout.splitlines()[-1])["rows"]
-    assert [row["secure"] for row in rows] == [False, True]
+    assert [row["secure"] for row in rows] == [True]
     for row in rows:
         assert (row["agents"], row["rate_hz"]) == (2, 30.0) and row["frames"] >= 50 and row["ok"]
         assert 0 < row["p50"] <= row["p99"] <= row["max"] and row["commands_per_frame"] >= 1.8

@@ -80,8 +80,15 @@ class Ticker:
 
 
 def stop_event() -> threading.Event:
-    """Set on SIGINT or SIGTERM, so a loop ends and its session closes cleanly."""
+    """Set on SIGINT or SIGTERM, so a loop ends and its session closes cleanly; ``.signum`` says
+    which came (a terminal's Ctrl-C reaches a whole process group, a SIGTERM only its target)."""
     stop = threading.Event()
+    stop.signum = None
+
+    def stopped(signum, _frame) -> None:
+        stop.signum = signum
+        stop.set()
+
     for sig in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(sig, lambda *_: stop.set())
+        signal.signal(sig, stopped)
     return stop
