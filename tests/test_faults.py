@@ -439,17 +439,23 @@ def brake_promise_s(top_mps: float) -> float:
     return SIM_COMMAND_TIMEOUT_S + top_mps / SIM_MAX_DECEL_MPS2 + 1 / RATE_HZ
 
 
+def moving_victim(children, watches, router, prefix: str, robots):
+    """A team of ``robots`` running under ``prefix``, watched: ``(watch, a robot driving faster than
+    1 m/s, its speed, its role now)``."""
+    watch = watches(router, prefix)
+    start_team(children, router, prefix, robots=len(robots))
+    team_running(watch, robots, "team", children)
+    victim, v0 = wait_for(lambda: moving_robot(watch, robots), 5, "a robot driving faster than 1 m/s")
+    return watch, victim, v0, roles_now(watch, robots, time.time() - 0.1)[victim]
+
+
 def test_killed_agent_gives_up_its_role_and_its_robot_brakes(children, watches, router):
     """SIGKILL of a moving robot's agent: its token vanishes (the socket closes at once; at most the
     1 s lease), the team's assignment drops it (an attacker's role goes to another robot) by 0.5 s
     after the lease at the latest, the world model goes on at its rate and brakes the robot once
     its commands stop (``command_timeout_s`` 0.2 s, then ``max_decel``), on its own clock."""
     prefix, robots = prefix_for("ak"), range(3)
-    watch = watches(router, prefix)
-    start_team(children, router, prefix, robots=3)
-    team_running(watch, robots, "team", children)
-    victim, v0 = wait_for(lambda: moving_robot(watch, robots), 5, "a robot driving faster than 1 m/s")
-    role = roles_now(watch, robots, time.time() - 0.1)[victim]
+    watch, victim, v0, role = moving_victim(children, watches, router, prefix, robots)
     killed = children.kill(f"agent{victim}")
     gone = wait_for(lambda: watch.token_change("agent", str(victim), False, killed), LEASE_S + 2,
                     f"agent {victim}'s token vanishing")  # fmt: skip
@@ -476,11 +482,7 @@ def test_frozen_agent_robot_is_braked_by_the_world_model(children, watches, rout
     ``command_timeout_s`` (0.2 s) and then brakes it to a halt at ``max_decel``, and holds it; the
     token vanishes after the lease and the assignment drops it; after SIGCONT the agent plans again."""
     prefix, robots = prefix_for("as"), range(3)
-    watch = watches(router, prefix)
-    start_team(children, router, prefix, robots=3)
-    team_running(watch, robots, "team", children)
-    victim, v0 = wait_for(lambda: moving_robot(watch, robots), 5, "a robot driving faster than 1 m/s")
-    role = roles_now(watch, robots, time.time() - 0.1)[victim]
+    watch, victim, v0, role = moving_victim(children, watches, router, prefix, robots)
     frozen = children.signal(f"agent{victim}", signal.SIGSTOP)
     world_s, wall_s, top = braking(watch, victim, frozen)
     gone = wait_for(lambda: watch.token_change("agent", str(victim), False, frozen), LEASE_S + 2,
