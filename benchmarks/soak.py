@@ -51,7 +51,7 @@ STOP_GRACE_S = 60.0  # for sim to stop its team and print its summary
 WORLD_MARGIN_S = 60.0  # sim's world runs this much longer than the soak (wall s at --speed): the soak stops it
 PROGRESS = re.compile(
     r"(?P<fps>[\d.]+) frames/s\s+(?P<cpf>[\d.]+) commands/frame\s+latency p50\s+(?P<p50>[\d.]+|nan) ms "
-    r"p99\s+(?P<p99>[\d.]+|nan) ms\s+contacts (?P<contacts>\d+)"
+    r"p99\s+(?P<p99>[\d.]+|nan) ms[\s|]+contacts (?P<contacts>\d+)"
 )
 
 

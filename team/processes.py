@@ -65,7 +65,7 @@ def run_team(args, progress=None) -> dict:
         endpoint = transport.free_loopback_endpoint()
         router = transport.open_router(endpoint)
     children: dict[str, subprocess.Popen] = {}
-    watch = Watch(args.robots)
+    watch = Watch(args.robots, team=args.team)
     died: list[str] = []
     stop = transport.stop_event()
     # Zenoh's own thread pools, not a small process's (the embedded router's process has them anyway)
@@ -267,6 +267,8 @@ def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timin
     died = [f"agent {robot}: {why}" for robot, why in sorted(watch.lost.items())] + died
     worlds = [name for name in WORLD_PROCESSES if name in children]  # the built-in simulator, the vision source
     ok = not died and bool(frames) and not silent and bool(worlds) and all(codes[n] == 0 for n in worlds)
+    ok = ok and not watch.fouls
+    recent = frames[-int(10 * args.rate) :]  # the last 10 s, or the whole run
     died += [f"{n}: exit {codes[n]}: {last_words(children[n])}" for n in worlds if codes[n] not in (0, None)]
     return {
         "ok": ok,
@@ -277,9 +279,12 @@ def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timin
         "wall_time_s": round(wall_s, 3),
         "frames_answered_by_all": round(whole.answered_by_all / max(whole.frames, 1), 4),
         "commands_per_frame": round(whole.commands / max(whole.frames, 1), 3),
+        "recent_commands_per_frame": round(sum(len(watch.answers.get(f, ())) for f in recent) / max(len(recent), 1), 3),
         "latency_ms": percentiles(whole.latency_ms, ("p50", "p99", "max"), 3),
         "contacts": {k: watch.contacts.get(k, 0) for k in CONTACT_KINDS},
         "contact_events": watch.contact_log,
+        "fouls": watch.fouls,
+        "foul_events": watch.foul_log,
         "stale_stops": watch.stale_stops,
         "rejected": watch.rejected,
         "died": died,

@@ -25,10 +25,12 @@ import numpy as np
 from team_planner.protocol import (
     CONTACT_KINDS,
     ProtocolError,
+    caused_by_us,
     decode_command_head,
     decode_event,
     decode_world,
     decode_world_head,
+    robot_label,
 )
 from team_planner.stats import Samples
 
@@ -62,13 +64,18 @@ class Watch:
     """What this process sees of the team, frame by frame."""
 
     robots: int
+    team: str = "blue"  # ours: names robots B3 / Y4 in the lines it prints
     published: dict[int, float] = field(default_factory=dict)  # open frame -> publish wall time, oldest first
     answers: dict[int, dict[int, float]] = field(default_factory=dict)  # frame -> robot -> receive time
     settled: Settled = field(default_factory=Settled)  # the frames before the open ones
     last_world_payload: bytes | None = None  # decoded only when asked for (last_world)
     _last_world: tuple = (None, None)  # (payload, its WorldState): the last one decoded
     contacts: dict[str, int] = field(default_factory=dict)
-    contact_log: list[str] = field(default_factory=list)  # "t=2.66 s: robots 4 and 104 touched", the first few
+    contact_log: list[str] = field(default_factory=list)  # "t=2.66 s: B4 ran into Y4 at ...", the first few
+    fouls: int = 0  # events the verdict holds against the team (protocol.caused_by_us)
+    foul_log: list[str] = field(default_factory=list)  # the first few, as contact_log
+    role: dict[int, str] = field(default_factory=dict)  # robot -> its latest role
+    role_changes: list[str] = field(default_factory=list)  # "B2 attacker" since the last progress line
     rejected: int = 0
     stale_stops: int = 0
     first_gap_m: dict[int, float] = field(default_factory=dict)  # robot -> distance to its first target
@@ -137,12 +144,19 @@ def drain(watch: Watch, subs) -> None:
             watch.first_answer_s = arrival
         if c.frame > 0:
             watch.target[c.robot_id] = complex(c.target_x_m, c.target_y_m)
+            if watch.role.setdefault(c.robot_id, c.role) != c.role:
+                watch.role[c.robot_id] = c.role
+                watch.role_changes.append(f"{robot_label(c.robot_id, watch.team)} {c.role}")
             if c.robot_id not in watch.first_gap_m and (gap := watch.gap_m(c.robot_id)) is not None:
                 watch.first_gap_m[c.robot_id] = gap
     for _, _, e in _decoded(subs["events"], decode_event, watch):
         watch.contacts[e.kind] = watch.contacts.get(e.kind, 0) + 1
         if e.kind in CONTACT_KINDS and len(watch.contact_log) < CONTACT_LOG_MAX:
             watch.contact_log.append(f"t={e.time_s:.2f} s: {e.detail}")
+        if caused_by_us(e):
+            watch.fouls += 1
+            if len(watch.foul_log) < CONTACT_LOG_MAX:
+                watch.foul_log.append(f"t={e.time_s:.2f} s: {e.detail}")
     watch.settle()
 
 
@@ -156,14 +170,28 @@ def _decoded(inbox, decode, watch: Watch):
 
 
 def progress_line(watch: Watch, frames: list[int], seconds: float) -> str:
+    """One line a second: world time and the ball, the roles that changed since the last line,
+    then how the team keeps up and the contacts so far (``fouls``: those held against us).
+    Takes :attr:`Watch.role_changes`."""
     answered = sum(len(watch.answers.get(f, ())) for f in frames)
     lat = watch.latencies_ms(frames)
     p50, p99 = (np.percentile(lat, 50), np.percentile(lat, 99)) if len(lat) else (float("nan"),) * 2
     contacts = sum(v for k, v in watch.contacts.items() if k in CONTACT_KINDS)
+    changes, watch.role_changes = watch.role_changes, []
     return (
-        f"{len(frames) / seconds:6.1f} frames/s  {answered / max(len(frames), 1):4.1f} commands/frame  "
-        f"latency p50 {p50:5.2f} ms p99 {p99:5.2f} ms  contacts {contacts}"
+        f"{_scene(watch.last_world())}  roles: {', '.join(dict.fromkeys(changes)) or 'as before'}  |  "
+        f"{len(frames) / seconds:5.1f} frames/s  {answered / max(len(frames), 1):4.1f} commands/frame  "
+        f"latency p50 {p50:5.2f} ms p99 {p99:5.2f} ms  |  contacts {contacts}, fouls {watch.fouls}"
     )
+
+
+def _scene(world) -> str:
+    """World time and the ball of the newest frame: ``t=  4.0 s  ball (-1.23, +0.40) m 2.1 m/s``."""
+    if world is None:
+        return "t=    - s  no world yet"
+    b = world.ball
+    ball = "no ball" if b is None else f"ball ({b.x_m:+5.2f}, {b.y_m:+5.2f}) m {np.hypot(b.vx_mps, b.vy_mps):3.1f} m/s"
+    return f"t={world.capture_time_s:5.1f} s  {ball}"
 
 
 def silent_robots(watch: Watch, frames: list[int], robots: int) -> list[int]:
@@ -179,12 +207,7 @@ def silent_robots(watch: Watch, frames: list[int], robots: int) -> list[int]:
 def summary_line(s: dict) -> str:
     lat = s["latency_ms"]
     contacts = ", ".join(f"{k} {v}" for k, v in s["contacts"].items())
-    silent = ", ".join(map(str, s["silent"])) or "none"
-    verdict = (
-        "ok"
-        if s["ok"]
-        else f"FAILED (died: {', '.join(s['died']) or 'none'}; silent robots: {silent}; exit codes {s['exit_codes']})"
-    )
+    verdict = "ok" if s["ok"] else f"FAILED: {'; '.join(why_failed(s))}"
     layout = f" in {-(-s['robots'] // s['agents_per_process'])} processes" if s["agents_per_process"] > 1 else ""
     start = s["startup_s"]
     first = f", first command {start['first_command_s']:.1f} s after start" if "first_command_s" in start else ""
@@ -196,13 +219,25 @@ def summary_line(s: dict) -> str:
     )
 
 
+def why_failed(s: dict) -> list[str]:
+    """What made a run fail, most serious first, each with its evidence."""
+    why = [f"died: {', '.join(s['died'])}"] if s["died"] else []
+    why += [f"silent robots: {', '.join(map(str, s['silent']))}"] if s["silent"] else []
+    if s["fouls"]:
+        shown = "; ".join(s["foul_events"][:3]) + ("; ..." if s["fouls"] > 3 else "")
+        why.append(f"{s['fouls']} fouls by our robots (a contact one ran into, a field line or defense area): {shown}")
+    bad_exits = {name: code for name, code in s["exit_codes"].items() if code not in (0, None)}
+    why += [f"exit codes {bad_exits}"] if bad_exits else []
+    return why or ["no world frames"]
+
+
 def short_of_cpu(s: dict) -> str | None:
     """A hint when the agents skipped many frames though none died: the machine is short of CPU."""
-    if s["died"] or s["silent"] or s["commands_per_frame"] >= 0.9 * s["robots"]:
+    share = s["recent_commands_per_frame"] / s["robots"]  # a slow start alone (a cold cache) is no shortage
+    if s["died"] or s["silent"] or share >= 0.9:
         return None
-    share = s["commands_per_frame"] / s["robots"]
     return (
-        f"note: each agent answered {100 * share:.0f}% of the frames on average (it takes the newest and "
+        f"note: each agent answered {100 * share:.0f}% of the last 10 s of frames (it takes the newest and "
         f"skips the rest when it falls behind): this machine is short of CPU for {s['robots']} agents at "
         f"{s['rate_hz']:g} Hz; fewer robots or a lower --rate keep up (README, Benchmarks: The team)"
     )

@@ -49,6 +49,9 @@ EVENT_KINDS = (
     "rejected_message",
     "camera_silent",
 )
+OPPONENT_ID_OFFSET = 100  # events name opponent k as 100 + k, so it never collides with one of ours
+# what the verdict counts against the team: these, and a robot-robot contact one of ours ran into
+FOUL_KINDS = ("left_field", "defense_area")
 
 
 class ProtocolError(ValueError):
@@ -196,6 +199,21 @@ class Assignment:
 
     frame: int
     roles: tuple[tuple[int, str, float, float], ...]
+
+
+def robot_label(event_id: int, team: str = "blue") -> str:
+    """An event's robot id as the field shows it: ``B3`` or ``Y4`` (opponents are 100 + id) when
+    ``team`` (ours) is blue; the letters swap for yellow."""
+    ours, theirs = ("B", "Y") if team == "blue" else ("Y", "B")
+    return f"{theirs}{event_id - OPPONENT_ID_OFFSET}" if event_id >= OPPONENT_ID_OFFSET else f"{ours}{event_id}"
+
+
+def caused_by_us(event: Event) -> bool:
+    """Whether the verdict holds ``event`` against our team: a robot of ours left the field or
+    entered a defense area, or ran into another robot (it comes first in ``robot_ids``)."""
+    if event.kind == "contact_robot_robot":
+        return bool(event.robot_ids) and event.robot_ids[0] < OPPONENT_ID_OFFSET
+    return event.kind in FOUL_KINDS
 
 
 Message = WorldState | RobotCommand | Event | Assignment
@@ -599,7 +617,7 @@ class WorldHead(msgspec.Struct, gc=False):
 
 
 class CommandHead(msgspec.Struct, gc=False):
-    """What a watcher reads of a command: who, which frame, its status and target."""
+    """What a watcher reads of a command: who, which frame, its status, target and role."""
 
     v: int
     type: str
@@ -608,6 +626,7 @@ class CommandHead(msgspec.Struct, gc=False):
     status: str
     target_x_m: float
     target_y_m: float
+    role: str
 
 
 def _head_decoder(head: type, tag: str) -> Callable[[bytes], Any]:

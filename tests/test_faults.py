@@ -248,7 +248,7 @@ def start_world(children: Children, name: str, endpoint: str, prefix: str, robot
                 extra: tuple[str, ...] = ()) -> subprocess.Popen:  # fmt: skip
     args = ["world-model", "--rate", str(RATE_HZ), "--robots", str(robots), "--opponents", str(opponents),
             "--duration", LIFETIME_S, "--wait-agents", str(wait_agents), "--connect", endpoint, "--prefix", prefix,
-            "--mode", mode, *extra]  # fmt: skip
+            "--mode", mode, "--scenario", "kickoff", *extra]  # fmt: skip
     if wait_recorder:
         args.append("--wait-recorder")
     return children.start(name, *args)

@@ -49,7 +49,7 @@ def summary_of(child, timeout_s: float = 60.0) -> tuple[dict, str]:
 def test_every_bad_message_of_a_flood_is_counted_and_none_displaces_a_good_command(processes, rng):
     agents = processes.start("agent", "--robot", "0", "--robot", "1", "--json")
     world = processes.start("world-model", "--robots", "2", "--opponents", "2", "--rate", "60", "--duration",
-                            "12", "--wait-agents", "2", "--json")  # fmt: skip
+                            "12", "--wait-agents", "2", "--json", "--scenario", "kickoff")  # fmt: skip
     count = 3000  # 3 s at 1000 a second on each of three keys
     with peer(processes.endpoint) as session:
         first_frame(session)
@@ -78,7 +78,7 @@ def rss_mb(pid: int) -> float:
 def test_a_minute_of_megabyte_payloads_leaves_memory_bounded_and_the_team_driving(processes, rng):
     agent = processes.start("agent", "--robot", "0", "--json")
     world = processes.start("world-model", "--robots", "1", "--opponents", "1", "--rate", "60", "--duration",
-                            "120", "--wait-agents", "1", "--json")  # fmt: skip
+                            "120", "--wait-agents", "1", "--json", "--scenario", "kickoff")  # fmt: skip
     seconds, rate_hz = 60, 20  # 2 x 20 MB/s of garbage for a minute, on the command and the world keys
     big = np.random.default_rng(3).bytes(1 << 20)
     with peer(processes.endpoint) as session:

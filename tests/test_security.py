@@ -134,7 +134,7 @@ def robot_x(frames) -> float:
 
 def test_sim_secure_prints_its_router_first_and_refuses_strangers():
     sim = subprocess.Popen([sys.executable, "-P", "-m", "team_planner", "sim", "--secure", "--robots", "3",
-                            "--opponents", "3", "--duration", "4", "--json", "--quiet"],
+                            "--opponents", "3", "--duration", "4", "--json", "--quiet", "--scenario", "kickoff"],
                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)  # fmt: skip
     try:
         first = sim.stdout.readline().strip()

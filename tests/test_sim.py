@@ -8,6 +8,8 @@ import numpy as np
 import pytest
 
 from team_planner.obstacles import DIVISION_A, DIVISION_B
+from team_planner.protocol import caused_by_us
+from world_model.frames import event_of
 from world_model.scenarios import MAX_ROBOTS, SCENARIOS, make_sim
 from world_model.sim import (
     BALL_RADIUS_M,
@@ -26,7 +28,9 @@ FAR_BALL = 5.0 - 4.0j  # out of every test robot's way
 HALF_L, HALF_W = DIVISION_A.field_length_m / 2, DIVISION_A.field_width_m / 2
 
 
-def sim_with(robots, headings=None, ball=FAR_BALL, ball_velocity=0j, opponents=(), behaviours=(), **params) -> Sim:
+def sim_with(
+    robots, headings=None, ball=FAR_BALL, ball_velocity=0j, opponents=(), behaviours=(), seed=0, **params
+) -> Sim:
     """Our robots (ids 0..N-1) at ``robots``; opponents (ids 0..M-1) standing unless told otherwise."""
     robots = np.asarray(robots, complex)
     headings = np.zeros(len(robots)) if headings is None else headings
@@ -40,7 +44,7 @@ def sim_with(robots, headings=None, ball=FAR_BALL, ball_velocity=0j, opponents=(
         ball_position_m=ball,
         ball_velocity_mps=ball_velocity,
     )
-    return Sim.from_layout(layout, SimParams(**params))
+    return Sim.from_layout(layout, SimParams(**params), seed)
 
 
 def drive(sim: Sim, seconds: float, commands: dict[int, tuple[float, float]], dt: float = DT) -> list:
@@ -250,7 +254,19 @@ def test_contacts_with_opponents_count_but_opponents_bumping_each_other_do_not()
     assert events == []  # the two opponents crossed through each other
     events = drive(sim, 2.2, {0: (1.0, 0.0)}) + drive(sim, 5.0, {0: (0.0, 0.0)})  # ours waits in their lane
     robot_contacts = [e for e in events if e.kind == "contact_robot_robot"]
-    assert {e.robot_ids for e in robot_contacts} == {(0, OPPONENT_ID_OFFSET), (0, OPPONENT_ID_OFFSET + 1)}
+    # they ran into ours, standing: they come first, and the verdict does not hold it against us
+    assert {e.robot_ids for e in robot_contacts} == {(OPPONENT_ID_OFFSET, 0), (OPPONENT_ID_OFFSET + 1, 0)}
+    assert sorted(e.text() for e in robot_contacts)[0].startswith("Y0 ran into B0 at ")
+    assert not any(caused_by_us(event_of(e, 1)) for e in robot_contacts)
+
+
+def test_a_robot_of_ours_that_runs_into_a_standing_opponent_comes_first_and_is_at_fault():
+    sim = sim_with([-3.0 + 0j], opponents=[-2.0 + 0j])
+    events = [e for e in drive(sim, 2.0, {0: (1.0, 0.0)}) if e.kind == "contact_robot_robot"]
+    assert len(events) == 1 and events[0].robot_ids == (0, OPPONENT_ID_OFFSET)
+    assert events[0].text("blue").startswith("B0 ran into Y0 at 1.00 m/s (Y0: 0.00 m/s)")
+    assert events[0].text("yellow").startswith("Y0 ran into B0")  # ours are yellow: the letters swap
+    assert caused_by_us(event_of(events[0], 1))
 
 
 def test_leaving_the_field_is_one_event_per_exit():
@@ -382,6 +398,28 @@ def test_crossing_opponents_pass_through_our_robots_region():
     assert inside.all(axis=0).sum() >= 2  # lanes run between our robots
 
 
+def test_a_kicker_kicks_a_slow_ball_on_away_from_itself_and_the_same_seed_kicks_the_same():
+    def kicks(seed):
+        sim = sim_with([-5.5 + 0j], ball=0j, opponents=[3.0 + 0j], behaviours=("kick",), seed=seed)
+        return record(sim, 12.0, {}, lambda s: s.ball_velocity_mps), sim
+
+    velocity, sim = kicks(0)
+    first = velocity[np.flatnonzero(velocity)[0]]  # the ball lay still until the first kick
+    assert sim.state.script.kick_count[0] >= 2
+    assert first.real < 0 and abs(np.angle(-first)) <= 0.8  # away from the kicker, which came from +x
+    assert 0.6 * 2.5 <= abs(first) <= 1.4 * 2.5  # kick_speed_mps
+    assert np.array_equal(kicks(0)[0], velocity) and not np.array_equal(kicks(1)[0], velocity)
+
+
+def test_the_play_scenario_keeps_the_ball_and_the_opponents_moving():
+    sim = make_sim("play", robots=6, opponents=6, seed=0)
+    ball = record(sim, 30.0, {}, lambda s: s.ball_position_m, dt=1 / 60)
+    assert sim.state.script.kick_count.sum() >= 5
+    assert np.ptp(ball.real) > 6.0  # over both halves
+    moving = [np.abs(ball[k + 60] - ball[k]) > 0.05 for k in range(0, len(ball) - 60, 60)]
+    assert np.mean(moving) > 0.7  # the ball is still most seconds of a kickoff; here it rarely is
+
+
 def test_chase_scenario_opponents_converge_on_the_ball():
     sim = make_sim("chase", robots=6, opponents=6)
     before = np.abs(sim.opponent_positions_m - sim.ball_position_m)
@@ -442,7 +480,7 @@ def test_a_step_of_eleven_against_eleven_is_fast():
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"scenario": "nope"}, "unknown scenario 'nope'; known: kickoff, crossing, chase, empty, random"),
+        ({"scenario": "nope"}, "unknown scenario 'nope'; known: play, kickoff, crossing, chase, empty, random"),
         ({"robots": 0}, "robots must be an int in 1..11"),
         ({"robots": 12}, "robots must be an int in 1..11"),
         ({"robots": 2.0}, "robots must be an int in 1..11"),

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 
@@ -27,7 +28,9 @@ def team_processes(prefix: str) -> list[int]:
 
 
 def sim(*args: str, prefix: str, timeout: float = 240) -> subprocess.Popen:
-    command = [sys.executable, "-m", "team_planner", "sim", "--quiet", "--json", "--prefix", prefix, *args]
+    """``sim`` in the kickoff scenario (still, once the team stands): these tests watch the processes."""
+    command = [sys.executable, "-m", "team_planner", "sim", "--quiet", "--json", "--prefix", prefix]
+    command += ["--scenario", "kickoff", *args]
     return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -146,10 +149,64 @@ def test_bench_team_prints_a_row_per_case_secured_too():
 def test_a_busy_machine_gets_a_hint_not_a_failure():
     from team.watch import short_of_cpu
 
-    busy = {"died": [], "silent": [], "robots": 6, "rate_hz": 60.0, "commands_per_frame": 2.7}
-    assert "45% of the frames" in short_of_cpu(busy) and "6 agents at 60 Hz" in short_of_cpu(busy)
-    assert short_of_cpu({**busy, "commands_per_frame": 5.9}) is None
+    busy = {"died": [], "silent": [], "robots": 6, "rate_hz": 60.0, "recent_commands_per_frame": 2.7}
+    assert "45% of the last 10 s" in short_of_cpu(busy) and "6 agents at 60 Hz" in short_of_cpu(busy)
+    assert short_of_cpu({**busy, "recent_commands_per_frame": 5.9}) is None  # a slow start (a cold cache) is none
     assert short_of_cpu({**busy, "silent": [2]}) is None  # a failure says so itself
+
+
+def test_the_verdict_fails_on_our_fouls_and_says_which():
+    from team.watch import Watch, drain, summary_line
+    from team_planner.protocol import Event, encode
+
+    events = [
+        Event("contact_robot_robot", 9, 0.15, (101, 2), "Y1 ran into B2 at 1.10 m/s (B2: 0.00 m/s)"),  # theirs
+        Event("contact_robot_ball", 10, 0.16, (2,), "B2 touched the ball"),  # no foul
+        Event("contact_robot_robot", 80, 1.33, (3, 104), "B3 ran into Y4 at 0.90 m/s (Y4: 0.10 m/s)"),
+        Event("defense_area", 90, 1.50, (1,), "B1 entered our defense area at (-4.110, 1.200) m"),
+    ]
+    watch = Watch(6)
+    drain(watch, {"world": Inbox([]), "commands": Inbox([]), "events": Inbox([encode(e) for e in events])})
+    assert watch.fouls == 2 and watch.contacts["contact_robot_robot"] == 2
+    s = {"robots": 6, "agents_per_process": 1, "frames": 600, "wall_time_s": 10.0, "startup_s": {}, "ok": False,
+         "frames_answered_by_all": 1.0, "commands_per_frame": 6.0, "latency_ms": {"p50": 4, "p99": 6, "max": 9},
+         "contacts": watch.contacts, "died": [], "silent": [], "exit_codes": {"world model": 0},
+         "fouls": watch.fouls, "foul_events": watch.foul_log}  # fmt: skip
+    line = summary_line(s)
+    assert line.endswith(
+        "FAILED: 2 fouls by our robots (a contact one ran into, a field line or defense area): t=1.33 s: B3 ran into "
+        "Y4 at 0.90 m/s (Y4: 0.10 m/s); t=1.50 s: B1 entered our defense area at (-4.110, 1.200) m"
+    ), line
+    assert summary_line({**s, "ok": True, "fouls": 0, "foul_events": []}).endswith("; ok")
+
+
+def test_the_progress_line_says_world_time_the_ball_and_which_roles_changed():
+    from team.watch import Watch, drain, progress_line
+    from team_planner.protocol import encode
+    from tests.test_protocol import COMMAND
+    from tests.test_protocol import world as world_state
+
+    world = world_state(frame=5, capture_time_s=12.25)
+    commands = [replace(COMMAND, robot_id=2, frame=f, role=role) for f, role in ((4, "supporter"), (5, "attacker"))]
+    watch = Watch(2, team="yellow")
+    inboxes = {"world": Inbox([encode(world)]), "commands": Inbox([encode(c) for c in commands]), "events": Inbox([])}
+    drain(watch, inboxes)
+    line = progress_line(watch, [5], 1.0)
+    b = world.ball
+    assert line.startswith(f"t= 12.2 s  ball ({b.x_m:+5.2f}, {b.y_m:+5.2f}) m "), line
+    assert "roles: Y2 attacker  |" in line and line.endswith("contacts 0, fouls 0")
+    assert "roles: as before" in progress_line(watch, [5], 1.0)  # each change is told once
+
+
+class Inbox:
+    """What :func:`team.watch.drain` reads: ``drain()`` -> ``(arrival_s, payload)`` pairs, once."""
+
+    def __init__(self, payloads):
+        self.payloads = list(payloads)
+
+    def drain(self):
+        taken, self.payloads = self.payloads, []
+        return [(1.0, p) for p in taken]
 
 
 def _agent_processes(prefix: str, count: int, timeout_s: float = 120) -> dict[int, tuple[int, ...]]:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 
 from team_planner.offset import swept_ellipse
-from team_planner.protocol import Ball, Event, Field, Opponent, Point, Robot, Shape, WorldState
+from team_planner.protocol import MAX_DETAIL_CHARS, Ball, Event, Field, Opponent, Point, Robot, Shape, WorldState
 from world_model.referee import Game
 from world_model.sim import Sim, SimEvent
 
@@ -118,9 +118,11 @@ def opponents_of(ids, z, headings, v, radius_m: float, horizon_s: float, cache: 
     )
 
 
-def event_of(event: SimEvent, frame: int) -> Event:
-    """A simulator event as the wire's :class:`Event` (opponents keep their ``100 + id``)."""
-    return Event(event.kind, frame, float(event.time_s), tuple(int(i) for i in event.robot_ids), event.detail[:256])
+def event_of(event: SimEvent, frame: int, team: str = "blue") -> Event:
+    """A simulator event as the wire's :class:`Event` (opponents keep their ``100 + id``; the
+    text names robots as the field shows them for our ``team`` colour, ``B3``, ``Y4``)."""
+    ids = tuple(int(i) for i in event.robot_ids)
+    return Event(event.kind, frame, float(event.time_s), ids, event.text(team)[:MAX_DETAIL_CHARS])
 
 
 def tracked_world_state(

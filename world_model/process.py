@@ -33,7 +33,7 @@ from team_planner.protocol import (
 from transport.options import number
 from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, world_state
 from world_model.referee import Game, ball_in_play
-from world_model.scenarios import MAX_ROBOTS, SCENARIOS, make_sim
+from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS, make_sim
 from world_model.ssl_io import SslIO
 from world_model.vision_source import parse_address, replay_log, serve_vision
 
@@ -51,7 +51,8 @@ def add_parser(commands) -> None:
     p.add_argument(
         "--rate", type=number(1.0, 240.0), default=60.0, help="frames per second of world time (default 60, max 128)"
     )
-    p.add_argument("--scenario", default="kickoff", choices=sorted(SCENARIOS), help="start positions (default kickoff)")
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO, choices=list(SCENARIOS),
+                   help=f"start positions and opponents' behaviour (default {DEFAULT_SCENARIO})")  # fmt: skip
     p.add_argument("--robots", type=number(1, MAX_ROBOTS, integer=True), default=6,
                    help=f"our robots, 1..{MAX_ROBOTS} (default 6)")  # fmt: skip
     p.add_argument("--opponents", type=number(0, MAX_ROBOTS, integer=True), default=6,
@@ -245,7 +246,7 @@ def _serve(session, sim, keys, args) -> dict:
             published_s = time.time()  # stamped as late as it can be
             world_pub.put(encode(replace(state, publish_time_s=published_s)))
         for event in events:
-            events_pub.put(encode(event_of(event, frame)))
+            events_pub.put(encode(event_of(event, frame, keys.team)))
         stats["frames"] = frame
         stats["overruns"] += clock.sleep()
     wall = time.monotonic() - start

@@ -25,6 +25,7 @@ from world_model.sim import (
 )
 
 MAX_ROBOTS = 11  # per team, as in SSL Division A
+DEFAULT_SCENARIO = "play"  # what `sim` and `world-model` run unless told otherwise
 _REFERENCE_HALF = 6.0 + 4.5j  # Division A half length + 1j * half width: the slots below are in its metres
 _KEEPER_SLOT = (-5.5, 0.0)
 _OUR_SLOTS = (  # field players in fill order: our half, outside the centre circle and the defense area
@@ -94,6 +95,23 @@ def kickoff(robots: int, opponents: int, rng: np.random.Generator, params: SimPa
         np.full(opponents, np.pi),
         behaviour,
         opponent_walk_region_m=(_their_half_region(params),) * opponents,
+    )
+
+
+def play(robots: int, opponents: int, rng: np.random.Generator, params: SimParams) -> Layout:
+    """A game that goes on by itself: their keeper guards its goal mouth, two strikers kick the
+    ball on whenever they reach it (seeded kicks), the others roam the whole field, ours included."""
+    d = params.division
+    goal_x = d.field_length_m / 2 - 0.5 * d.defense_depth_m
+    guard = ((goal_x + 0.4j * d.defense_width_m), (goal_x - 0.4j * d.defense_width_m))
+    behaviour = tuple("patrol" if k == 0 else "kick" if k <= 2 else "random_walk" for k in range(opponents))
+    return Layout(
+        _ours(robots, _OUR_SLOTS, params),
+        np.zeros(robots),
+        _theirs(opponents, params),
+        np.full(opponents, np.pi),
+        behaviour,
+        opponent_waypoints_m=(guard,) + ((),) * max(opponents - 1, 0) if opponents else (),
     )
 
 
@@ -191,6 +209,7 @@ def _draw_ball(rng: np.random.Generator, params: SimParams, placed: list[complex
 SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
+        Scenario("play", "a game goes on: their strikers kick the ball on, the rest roam, their keeper guards", play),
         Scenario("kickoff", "our formation in our half; their keeper stands, the rest random-walk in theirs", kickoff),
         Scenario("crossing", "opponents patrol lanes across the field through our robots' grid", crossing),
         Scenario("chase", "opponents chase a ball rolling in our half", chase),

@@ -9,7 +9,8 @@ state it gets back. One call advances everything by ``dt_s``:
 2. our robots follow it as unicycles (forward speed and yaw rate, clipped to the limits,
    forward speed changed at most ``max_accel`` / ``max_decel``); a robot that has received
    nothing for ``command_timeout_s`` brakes to a halt at ``max_decel`` with zero yaw rate;
-3. opponents follow their scripted behaviour (:data:`BEHAVIOURS`) as accel-limited points;
+3. opponents follow their scripted behaviour (:data:`BEHAVIOURS`) as accel-limited points; a
+   kicker that reaches a slow ball kicks it on (:func:`_kick`), so a game goes on by itself;
 4. the ball rolls with constant deceleration, is pushed out of any robot disc it overlaps and
    bounces off the walls (field plus ``runoff_m``);
 5. contacts are detected at the new positions and the start of each one becomes a
@@ -19,7 +20,8 @@ Conventions. World frame = SSL field frame: origin at the field centre, x toward
 opponents' goal, our goal at ``x = -length/2``. Positions and velocities are complex
 ``z = x + 1j*y`` (m, m/s); N of our robots, M opponents, arrays ``(N,)`` and ``(M,)``.
 Opponents appear in :attr:`SimEvent.robot_ids` as ``OPPONENT_ID_OFFSET + id`` (100 + id) so they
-never collide with our ids.
+never collide with our ids. Of two robots that touch, the one that ran into the other (the higher
+speed towards it) comes first: :func:`team_planner.protocol.caused_by_us` reads that.
 
 Not modelled: robots are not blocked by each other (contacts are counted, not resolved; the
 walls do stop them), the ball does not spin, chip or stop at the goals. A contact ends only
@@ -36,13 +38,15 @@ import numpy as np
 
 from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, DIVISION_A, Division, as_complex
 from team_planner.planner import wrap_angle
-from team_planner.protocol import CONTACT_KINDS
+from team_planner.protocol import CONTACT_KINDS, OPPONENT_ID_OFFSET, robot_label
 
 BALL_RADIUS_M = 0.0215
-OPPONENT_ID_OFFSET = 100
 EVENT_KINDS = CONTACT_KINDS  # what the simulator detects: the wire's contact kinds, in their order
-BEHAVIOURS = ("stand", "patrol", "chase_ball", "random_walk")
-STAND, PATROL, CHASE, WALK = range(len(BEHAVIOURS))
+BEHAVIOURS = ("stand", "patrol", "chase_ball", "random_walk", "kick")
+STAND, PATROL, CHASE, WALK, KICK = range(len(BEHAVIOURS))
+_KICK_READY_MPS = 0.3  # a kicker kicks a ball slower than this (a faster one it chases)
+_KICK_SPREAD_RAD = 0.8  # ... within this of its run-up's direction
+_KICK_STREAM = 1  # kicks draw from their own stream: default_rng((seed, id, _KICK_STREAM, count))
 _DUE_EPS_S = 1e-9  # a command due "now" must survive rounding in the accumulated time
 _TOUCH_EPS_M = 1e-9  # a pushed ball sits exactly at the touching distance; that still touches
 _STILL_MPS = 0.05  # an opponent slower than this keeps its heading (the velocity's angle is noise)
@@ -70,6 +74,7 @@ class SimParams:
     walk_speed_mps: float = 1.0  # random walkers cruise slower than the opponents' top speed
     walk_margin_m: float = 0.5  # default random-walk region: the field shrunk by this
     chase_gap_m: float = 0.05  # chasers stop this far short of touching the ball
+    kick_speed_mps: float = 2.5  # kickers kick the ball at 0.6..1.4 times this
     waypoint_tolerance_m: float = 0.1  # a patrol/walk goal this close counts as reached
     ball_decel_mps2: float = 0.5  # rolling friction
     ball_wall_restitution: float = 0.6
@@ -95,6 +100,7 @@ _POSITIVE = (
     "walk_speed_mps",
     "waypoint_tolerance_m",
     "ball_decel_mps2",
+    "kick_speed_mps",
 )
 _NON_NEGATIVE = ("command_latency_s", "walk_margin_m", "chase_gap_m", "runoff_m", "contact_hysteresis_m")
 _FRACTIONS = ("ball_wall_restitution", "ball_robot_restitution")
@@ -158,13 +164,19 @@ class SimEvent:
     """The start of a contact or rule breach.
 
     ``kind`` is one of :data:`EVENT_KINDS`; ``robot_ids`` are our ids, opponents as
-    ``OPPONENT_ID_OFFSET + id``; ``time_s`` is the end of the step that detected it.
+    ``OPPONENT_ID_OFFSET + id`` (for two robots, the one that ran into the other first);
+    ``time_s`` is the end of the step that detected it. ``detail`` says what happened with
+    ``{0}``, ``{1}`` for the robots (:meth:`text` fills in their names).
     """
 
     kind: str
     time_s: float
     robot_ids: tuple[int, ...]
     detail: str
+
+    def text(self, team: str = "blue") -> str:
+        """``detail`` with the robots' names (``B3``, ``Y4``) for our ``team`` colour."""
+        return self.detail.format(*(robot_label(i, team) for i in self.robot_ids))
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -213,7 +225,8 @@ class Script:
     patrol loop and the waypoint being approached. walk_lo_m, walk_hi_m: opposite corners of the
     random-walk region; walk_goal_m: the current random goal, the ``walk_count``-th one drawn.
     seed: random-walk goals come from ``default_rng((seed, opponent id, count))``, so a run is
-    reproducible without carrying a generator's hidden state.
+    reproducible without carrying a generator's hidden state. kick_count: kicks so far, each
+    drawn the same way from its own stream.
     """
 
     behaviour: np.ndarray
@@ -225,6 +238,7 @@ class Script:
     walk_goal_m: np.ndarray
     walk_count: np.ndarray
     seed: int
+    kick_count: np.ndarray
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -302,9 +316,8 @@ def initial_state(layout: Layout, params: SimParams, seed: int = 0) -> SimState:
     script = _initial_script(layout, opponents, params, seed)
     ball = _finite_complex("ball position", layout.ball_position_m)
     ball_v = _finite_complex("ball velocity", layout.ball_velocity_mps)
-    contacts, _ = _detect(
-        _no_contacts(n, len(opponents.ids)), ours, opponents.ids, _all(ours, opponents), ball, 0.0, params
-    )
+    z_all, v_all = _all(ours, opponents), np.zeros(n + len(opponents.ids), complex)
+    contacts, _ = _detect(_no_contacts(n, len(opponents.ids)), ours, opponents.ids, z_all, v_all, ball, 0.0, params)
     return SimState(0.0, ours, drive, opponents, script, ball, ball_v, replace(contacts, totals=(0, 0, 0, 0)))
 
 
@@ -368,7 +381,7 @@ def _initial_script(layout: Layout, opponents: Robots, p: SimParams, seed: int) 
     lo, hi = _walk_regions(layout.opponent_walk_region_m, m, p)
     goal = np.array([_walk_goal(seed, int(i), 0, lo[k], hi[k]) for k, i in enumerate(opponents.ids)], complex)
     zeros = np.zeros(m, dtype=int)
-    return Script(behaviour, waypoints, count, zeros, lo, hi, goal.reshape(-1), zeros, seed)
+    return Script(behaviour, waypoints, count, zeros, lo, hi, goal.reshape(-1), zeros, seed, zeros)
 
 
 def _waypoints(loops, behaviour: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -425,10 +438,11 @@ def step(
     drive = _apply_due(_receive(state.drive, state.ours.ids, commands), t, params.command_latency_s)
     ours, drive = _drive_ours(state.ours, drive, t, dt, params)
     opponents, script = _move_opponents(state.opponents, state.script, state.ball_position_m, dt, params)
+    ball_v, script = _kick(opponents, script, state.ball_position_m, state.ball_velocity_mps, params)
     z_all = np.concatenate((ours.position_m, opponents.position_m))
     v_all = np.concatenate((ours.velocity_mps, opponents.velocity_mps))
-    ball, ball_v = _move_ball(state.ball_position_m, state.ball_velocity_mps, z_all, v_all, dt, params)
-    contacts, events = _detect(state.contacts, ours, opponents.ids, z_all, ball, t + dt, params)
+    ball, ball_v = _move_ball(state.ball_position_m, ball_v, z_all, v_all, dt, params)
+    contacts, events = _detect(state.contacts, ours, opponents.ids, z_all, v_all, ball, t + dt, params)
     return SimState(t + dt, ours, drive, opponents, script, ball, ball_v, contacts), events
 
 
@@ -542,10 +556,28 @@ def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: 
 
 
 def _goals(z: np.ndarray, script: Script, ball_m: complex, p: SimParams) -> np.ndarray:
-    """Where each opponent heads: itself (stand), its waypoint, short of the ball, or its random goal."""
+    """Where each opponent heads: itself (stand), its waypoint, short of the ball (chase, kick), or its random goal."""
     patrol = script.waypoints_m[np.arange(len(z)), script.waypoint_index]
     chase = ball_m + _unit(z - ball_m) * (p.robot_radius_m + p.ball_radius_m + p.chase_gap_m)
-    return np.choose(script.behaviour, (z, patrol, chase, script.walk_goal_m))
+    return np.choose(script.behaviour, (z, patrol, chase, script.walk_goal_m, chase))
+
+
+def _kick(opp: Robots, script: Script, ball_m: complex, ball_v: complex, p: SimParams) -> tuple[complex, Script]:
+    """The first kicker within reach of a slow ball kicks it away from itself: a seeded draw of
+    0.6..1.4 x ``kick_speed_mps`` within :data:`_KICK_SPREAD_RAD` of the line from it through the ball."""
+    if abs(ball_v) >= _KICK_READY_MPS or not (script.behaviour == KICK).any():
+        return ball_v, script
+    reach = p.robot_radius_m + p.ball_radius_m + p.chase_gap_m + p.waypoint_tolerance_m
+    ready = np.flatnonzero((script.behaviour == KICK) & (np.abs(opp.position_m - ball_m) < reach))
+    if not len(ready):
+        return ball_v, script
+    k = int(ready[0])
+    stream = (script.seed, int(opp.ids[k]), _KICK_STREAM, int(script.kick_count[k]))
+    spread, scale = np.random.default_rng(stream).uniform((-_KICK_SPREAD_RAD, 0.6), (_KICK_SPREAD_RAD, 1.4))
+    direction = complex(_unit(np.array([ball_m - opp.position_m[k]]))[0]) or 1 + 0j
+    count = script.kick_count.copy()
+    count[k] += 1
+    return direction * np.exp(1j * spread) * scale * p.kick_speed_mps, replace(script, kick_count=count)
 
 
 def _limit_norm(v: np.ndarray, limit: float) -> np.ndarray:
@@ -630,8 +662,9 @@ def _reflect(x: float, vx: float, half: float, restitution: float) -> tuple[floa
 # contacts
 
 
-def _detect(prev: Contacts, ours: Robots, opponent_ids, z_all: np.ndarray, ball_m: complex, t_s: float, p: SimParams):
-    """Latch every contact test at once; the ones that just started become events.
+def _detect(prev: Contacts, ours: Robots, opponent_ids, z_all, v_all, ball_m: complex, t_s: float, p: SimParams):
+    """Latch every contact test at once; the ones that just started become events (``z_all``,
+    ``v_all``: ``(P,)`` complex positions and velocities, ours then opponents).
 
     Each test is a penetration (> 0: in contact). A contact starts when its penetration turns
     positive and lasts while it stays above ``-contact_hysteresis_m``.
@@ -653,29 +686,42 @@ def _detect(prev: Contacts, ours: Robots, opponent_ids, z_all: np.ndarray, ball_
     if not started.any():
         return Contacts(prev.pair_i, prev.pair_j, ongoing, prev.totals), ()
     labels = np.concatenate((ours.ids, OPPONENT_ID_OFFSET + np.asarray(opponent_ids, dtype=int)))
-    events = tuple(_event(k, prev, labels, z_all, t_s) for k in np.flatnonzero(started).tolist())
+    events = tuple(_event(k, prev, labels, z_all, v_all, t_s) for k in np.flatnonzero(started).tolist())
     totals = tuple(
         total + sum(e.kind == kind for e in events) for total, kind in zip(prev.totals, EVENT_KINDS, strict=True)
     )
     return Contacts(prev.pair_i, prev.pair_j, ongoing, totals), events
 
 
-def _event(k: int, contacts: Contacts, labels: np.ndarray, z_all: np.ndarray, t_s: float) -> SimEvent:
+def _event(k: int, contacts: Contacts, labels: np.ndarray, z_all, v_all, t_s: float) -> SimEvent:
     """The event for entry ``k`` of the concatenated tests (pairs, ball, left field, defense area)."""
     q, everyone = len(contacts.pair_i), len(labels)
     n = (len(contacts.ongoing) - q - everyone) // 2
     if k < q:
-        a, b = int(labels[contacts.pair_i[k]]), int(labels[contacts.pair_j[k]])
-        return SimEvent("contact_robot_robot", t_s, (a, b), f"robots {a} and {b} touched")
+        return _collision(contacts.pair_i[k], contacts.pair_j[k], labels, z_all, v_all, t_s)
     if k < q + everyone:
         who, where = int(labels[k - q]), z_all[k - q]
-        return SimEvent("contact_robot_ball", t_s, (who,), f"robot {who} touched the ball {_at(where)}")
+        return SimEvent("contact_robot_ball", t_s, (who,), f"{{0}} touched the ball {_at(where)}")
     i = (k - q - everyone) % n
     who, where = int(labels[i]), z_all[i]
     if k < q + everyone + n:
-        return SimEvent("left_field", t_s, (who,), f"robot {who} crossed the field line {_at(where)}")
+        return SimEvent("left_field", t_s, (who,), f"{{0}} crossed the field line {_at(where)}")
     area = "our" if where.real < 0 else "their"
-    return SimEvent("defense_area", t_s, (who,), f"robot {who} entered {area} defense area {_at(where)}")
+    return SimEvent("defense_area", t_s, (who,), f"{{0}} entered {area} defense area {_at(where)}")
+
+
+def _collision(i: int, j: int, labels: np.ndarray, z_all, v_all, t_s: float) -> SimEvent:
+    """Robots ``i`` and ``j`` touched: the one with the higher speed towards the other ran into it
+    and comes first (on a tie, ours: ``i``)."""
+    towards_j = complex(_unit(np.array([z_all[j] - z_all[i]]))[0])
+    speed_i = (v_all[i] * towards_j.conjugate()).real
+    speed_j = -(v_all[j] * towards_j.conjugate()).real
+    if speed_j > speed_i:
+        i, j, speed_i, speed_j = j, i, speed_j, speed_i
+    where = 0.5 * (z_all[i] + z_all[j])
+    speeds = [max(v, 0.0) + 0.0 for v in (speed_i, speed_j)]  # + 0.0: no "-0.00" when moving away
+    detail = f"{{0}} ran into {{1}} at {speeds[0]:.2f} m/s ({{1}}: {speeds[1]:.2f} m/s) {_at(where)}"
+    return SimEvent("contact_robot_robot", t_s, (int(labels[i]), int(labels[j])), detail)
 
 
 def _at(z: complex) -> str:

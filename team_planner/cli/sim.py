@@ -13,7 +13,7 @@ from team.watch import short_of_cpu, summary_line
 from team_planner.protocol import GAME_STATES, GAME_TEAMS
 from transport.options import number
 from world_model.process import game_of
-from world_model.scenarios import MAX_ROBOTS, SCENARIOS
+from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
 
 
 def add_parser(commands) -> None:
@@ -44,8 +44,9 @@ def add_team_arguments(p) -> None:
     p.add_argument("--opponents", type=number(0, MAX_ROBOTS, integer=True), default=6,
                    help=f"opponents, 0..{MAX_ROBOTS} (default 6)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0, help="seed of the scenario (default 0)")
-    p.add_argument("--scenario", default="kickoff", choices=sorted(SCENARIOS),
-                   help="simulator scenario (default kickoff)")  # fmt: skip
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO, choices=list(SCENARIOS),
+                   help=f"simulator scenario (default {DEFAULT_SCENARIO}): " + "; ".join(
+                       f"{s.name}: {s.description}" for s in SCENARIOS.values()))  # fmt: skip
     p.add_argument("--rate", type=number(1.0, 240.0), default=60.0, help="world frames per second, 1..240 (default 60)")
     p.add_argument("--speed", type=number(0.0, 100.0, above=True), default=1.0,
                    help="world time per wall second, > 0 (default 1)")  # fmt: skip
