@@ -13,7 +13,7 @@ import argparse
 import importlib.metadata
 import sys
 
-from team_planner.cli import bench, deploy, echo, plan, record, sim
+from team_planner.cli import bench, deploy, echo, plan, plot, record, sim
 from team_planner.cli.checks import Parser
 from transport import NetworkError
 
@@ -24,6 +24,7 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=version)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     plan.add_parser(commands)
+    plot.add_parser(commands)
     bench.add_parser(commands)
     echo.add_parser(commands)
     sim.add_parser(commands)
