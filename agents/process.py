@@ -31,7 +31,7 @@ from agents.core import MODES, Agent, AgentConfig, answer_together
 from team_planner import coordination, scene
 from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
 from team_planner.stats import Samples, percentiles
-from transport.options import number
+from transport.options import DURATION_HELP, number
 
 MAX_WAIT_S = 0.1  # the longest nap between two looks at the clock (duration, stale stops)
 # A frame that comes steadily but late (a slow link, a router that held it) is no fresher for it:
@@ -50,9 +50,7 @@ def add_parser(commands) -> None:
     p.add_argument("--max-age", type=number(0.0, 10.0), default=MAX_AGE_S, metavar="S",
                    help=f"a frame published longer ago than this is stale, not planned on (default {MAX_AGE_S:g} s; "
                         "needs the hosts' clocks in sync to well within it; 0: off)")  # fmt: skip
-    p.add_argument(
-        "--duration", type=number(0.0), default=0.0, help="exit after this many wall-clock seconds (0: never)"
-    )
+    p.add_argument("--duration", type=number(0.0), default=0.0, help=DURATION_HELP)
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
     transport.add_arguments(p)
     p.set_defaults(run=run)

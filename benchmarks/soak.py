@@ -48,7 +48,7 @@ COLUMNS = 7  # RSS columns of the table: the start, evenly spaced times, the end
 POLL_S = 0.1  # how often the shell looks at sim between two samples
 START_WAIT_S = 180.0  # sim's own limit is 60 s for its agents, after its kernels' warm-up
 STOP_GRACE_S = 60.0  # for sim to stop its team and print its summary
-WORLD_MARGIN_S = 60.0  # sim's world runs this much longer than the soak (wall s at --speed): the soak stops it
+WORLD_MARGIN_S = 60.0  # sim's --duration is this much longer than the soak (wall s): the soak stops it
 PROGRESS = re.compile(
     r"(?P<fps>[\d.]+) frames/s\s+(?P<cpf>[\d.]+) commands/frame\s+latency p50\s+(?P<p50>[\d.]+|nan) ms "
     r"p99\s+(?P<p99>[\d.]+|nan) ms[\s|]+contacts (?P<contacts>\d+)"
@@ -58,9 +58,9 @@ PROGRESS = re.compile(
 def run_soak(args) -> int:
     """The shell: start sim, sample it until it ends, print the report; 0, or 1 if it grew or failed."""
     run_s = args.minutes * 60.0
-    world_s = (run_s + WORLD_MARGIN_S) * args.speed  # never reached: the run ends at its wall-clock time
+    sim_s = run_s + WORLD_MARGIN_S  # never reached: the soak ends it at its own wall-clock time
     prefix = f"soak{os.getpid()}"  # its own key space: another team on this host is not ours
-    command = [sys.executable, "-P", "-m", "team_planner", "sim", "--duration", f"{world_s:g}",
+    command = [sys.executable, "-P", "-m", "team_planner", "sim", "--duration", f"{sim_s:g}",
                "--robots", str(args.robots), "--opponents", str(args.opponents), "--rate", f"{args.rate:g}",
                "--speed", f"{args.speed:g}", "--seed", str(args.seed), "--scenario", args.scenario,
                "--planner", args.planner, "--prefix", prefix, "--json"]  # fmt: skip

@@ -47,7 +47,7 @@ WORLD_PROCESSES = ("world model", "vision world model")  # a run needs its world
 
 
 def run_team(args, progress=None) -> dict:
-    """Start the team, watch it for ``args.duration`` of world time, stop it; the summary dict."""
+    """Start the team, watch it for ``args.duration`` wall seconds (the world model's), stop it; the summary dict."""
     begun = time.time()
     keys = Keys(args.prefix, args.team)
     per_process = getattr(args, "agents_per_process", 1)

@@ -10,6 +10,10 @@ from __future__ import annotations
 import argparse
 import math
 
+# one meaning in every command: wall-clock seconds, which every process can count (a bridge sees no
+# world frame to take world time from); a simulator at --speed k covers k times as much world time
+DURATION_HELP = "stop after this many wall-clock seconds (0: never); at --speed k the world covers k times that"
+
 
 def number(low: float, high: float = math.inf, *, integer: bool = False, above: bool = False):
     """An option type: a finite number in ``[low, high]`` (``(low, high]`` with ``above``), an int

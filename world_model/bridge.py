@@ -22,7 +22,7 @@ from functools import partial
 
 import transport
 from team_planner.protocol import RobotCommand, Senders, decode_command, decode_world
-from transport.options import number
+from transport.options import DURATION_HELP, number
 from world_model import ssl
 from world_model.vision_source import parse_address
 
@@ -75,7 +75,7 @@ def add_parser(commands) -> None:
         default=DEFAULT_TIMEOUT_S,
         help="a command older than this: stop",
     )
-    p.add_argument("--duration", type=number(0.0), default=0.0, help="stop after this many seconds (0: never)")
+    p.add_argument("--duration", type=number(0.0), default=0.0, help=DURATION_HELP)
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
     transport.add_arguments(p)
     p.set_defaults(run=run)

@@ -30,7 +30,7 @@ from team_planner.protocol import (
     encode,
     game_problem,
 )
-from transport.options import number
+from transport.options import DURATION_HELP, number
 from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, world_state
 from world_model.referee import Game, ball_in_play
 from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS, make_sim
@@ -61,7 +61,7 @@ def add_parser(commands) -> None:
     p.add_argument(
         "--speed", type=number(0.0, 100.0, above=True), default=1.0, help="world time per wall-clock second (default 1)"
     )
-    p.add_argument("--duration", type=number(0.0), default=0.0, help="stop after this much world time, s (0: never)")
+    p.add_argument("--duration", type=number(0.0), default=0.0, help=DURATION_HELP)
     p.add_argument("--horizon", type=number(0.0, 10.0), default=DEFAULT_HORIZON_S, help="opponent sweep horizon, s")
     p.add_argument("--latency", type=number(0.0, 1.0), default=0.0, help="simulated command latency, s")
     p.add_argument("--keeper", type=number(0, 15, integer=True), default=0, help="our keeper's id (default 0)")
@@ -229,7 +229,7 @@ def _serve(session, sim, keys, args) -> dict:
     clock = transport.Ticker(dt / args.speed)
     frame, game = 0, args.game
     published_s = None  # wall time the last frame went out
-    while not stop.is_set() and (args.duration <= 0 or sim.time_s < args.duration - 1e-9):
+    while not stop.is_set() and (args.duration <= 0 or time.monotonic() - start < args.duration):
         if ssl_io is not None and ssl_io.control is not None:
             ssl_io.take_commands(sim, log, stats)
         else:

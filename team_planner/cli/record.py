@@ -9,7 +9,7 @@ from pathlib import Path
 import transport
 from recorder.process import record, summary_line
 from recorder.review import review, review_lines
-from transport.options import number
+from transport.options import DURATION_HELP, number
 
 
 def add_parser(commands) -> None:
@@ -19,9 +19,7 @@ def add_parser(commands) -> None:
     p.add_argument(
         "--viewer", metavar="URL", help="also stream to a running viewer, e.g. rerun+http://127.0.0.1:9876/proxy"
     )
-    p.add_argument(
-        "--duration", type=number(0.0), default=0.0, help="stop after this many wall-clock seconds (0: never)"
-    )
+    p.add_argument("--duration", type=number(0.0), default=0.0, help=DURATION_HELP)
     p.add_argument(
         "--flow-field",
         type=number(0, 15, integer=True),

@@ -38,7 +38,9 @@ def add_parser(commands) -> None:
 
 
 def add_team_arguments(p) -> None:
-    p.add_argument("--duration", type=number(0.0, above=True), default=10.0, help="world time to run, s (default 10)")
+    p.add_argument("--duration", type=number(0.0, above=True), default=10.0,
+                   help="run this many wall-clock seconds once the team is up, > 0 (default 10); the world "
+                   "covers --duration x --speed of its own time")  # fmt: skip
     p.add_argument("--robots", type=number(1, MAX_ROBOTS, integer=True), default=6,
                    help=f"our robots, one agent each, 1..{MAX_ROBOTS} (default 6)")  # fmt: skip
     p.add_argument("--opponents", type=number(0, MAX_ROBOTS, integer=True), default=6,
