@@ -82,12 +82,13 @@ def add_shapes(ax, shapes: Obstacles, label: str | None = None, zorder: float = 
     ):
         if b == 0:  # a plate: the segment centre -+ a along the major axis
             ends = np.array([c - a * turn, c + a * turn])
+            solid = style.get("facecolor", "none") != "none"  # a physical plate, drawn thick to be seen
             ax.plot(
                 ends.real,
                 ends.imag,
                 color=style.get("edgecolor", "k"),
                 linestyle=style.get("linestyle", "-"),
-                linewidth=max(style.get("linewidth", 1.0), PLATE_WIDTH if style.get("facecolor") != "none" else 1.0),
+                linewidth=PLATE_WIDTH if solid else style.get("linewidth", 1.0),
                 solid_capstyle="butt",
                 label=label,
                 zorder=zorder,
@@ -118,13 +119,6 @@ def metre_axes(ax, title: str | None = None) -> None:
     ax.set_ylabel("y (m)")
     if title:
         ax.set_title(title, fontsize=10)
-
-
-def dedup_legend(ax, **kwargs):
-    """A legend with one entry per label (repeated calls of :func:`add_shapes` label once each)."""
-    handles, labels = ax.get_legend_handles_labels()
-    seen = dict(zip(labels, handles, strict=True))
-    return ax.legend(seen.values(), seen.keys(), **kwargs)
 
 
 def save(fig: Figure, path: Path, dpi: int = DPI, colors: int = PALETTE_COLORS) -> Path:
@@ -278,13 +272,23 @@ def scenario_figure(scenarios: list[Scenario], modes=PATH_MODES, columns: int = 
     return fig
 
 
+LEGEND_ORDER = ("field", "defense area", "obstacle", "paper mode's shapes", "paper mode (", "robust mode (", "start",
+                "target")  # fmt: skip
+
+
 def _legend_entries(axes):
+    """One (handle, label) per label over ``axes``, scenes' items in :data:`LEGEND_ORDER` first."""
     entries = {}
     for ax in axes:
         handles, labels = ax.get_legend_handles_labels()
         for h, label in zip(handles, labels, strict=True):
             entries.setdefault(label, h)
-    return list(entries.values()), list(entries.keys())
+
+    def rank(label: str) -> int:
+        return next((i for i, prefix in enumerate(LEGEND_ORDER) if label.startswith(prefix)), len(LEGEND_ORDER))
+
+    labels = sorted(entries, key=rank)  # stable: the others keep the order they were drawn in
+    return [entries[label] for label in labels], labels
 
 
 # ------------------------------------------------------------------------------------------ streamlines
