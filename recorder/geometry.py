@@ -1,9 +1,9 @@
 """The shapes the recorder draws, in the SSL field's frame (m): numpy, no Rerun.
 
-The field's markings, the opponents' ellipses, a command's unicycle arc, each robot's clearance,
-and the planner's flow among the obstacles an agent sees (:func:`flow_path`, :func:`flow_field`):
-drawn from the agent's own safety model (:meth:`team_planner.scene.Scene.safety_model`), so the picture
-is what the planner avoids.
+The field's markings, the opponents' ellipses, a command's unicycle arc, target crosses, where
+robots' labels go, each robot's clearance, and the planner's flow among the obstacles an agent
+sees (:func:`flow_path`, :func:`flow_field`): drawn from the agent's own safety model
+(:meth:`team_planner.scene.Scene.safety_model`), so the picture is what the planner avoids.
 """
 
 from __future__ import annotations
@@ -12,7 +12,19 @@ import math
 
 import numpy as np
 
-from recorder.layout import ELLIPSE_POINTS, FLOW_GRID, FLOW_SPAN_M, GOAL_DEPTH_M, PATH_LENGTH_M, PATH_STEP_M
+from recorder.layout import (
+    ELLIPSE_POINTS,
+    FLOW_GRID,
+    FLOW_SPAN_M,
+    GOAL_DEPTH_M,
+    LABEL_BOX_M,
+    LABEL_GAP_M,
+    PATH_LENGTH_M,
+    PATH_STEP_M,
+    STREAM_STEP_M,
+    STREAM_STEPS,
+    TARGET_CROSS_M,
+)
 from team_planner.coordination import KEEPER
 from team_planner.protocol import WorldState
 from team_planner.robust import RobustParams
@@ -43,6 +55,35 @@ def clearance(ours: np.ndarray, theirs: np.ndarray, radius_m: float) -> np.ndarr
     d = np.hypot(ours[:, None, 0] - others[None, :, 0], ours[:, None, 1] - others[None, :, 1])
     d[np.arange(len(ours)), np.arange(len(ours))] = np.inf
     return d.min(axis=1) - 2.0 * radius_m
+
+
+def label_anchors(xy: np.ndarray, radius_m: float) -> np.ndarray:
+    """Where each robot's one label goes, (N, 2) from centres ``xy`` (N, 2): the first of under,
+    over, right of and left of its disc where the label covers neither a disc nor the label of a
+    robot earlier in ``xy`` (touching robots' names would merge, ``B44``); under where none is free.
+    Boxes of :data:`LABEL_BOX_M` (a label on a whole-field view); the field's y is up.
+    """
+    w, h = LABEL_BOX_M
+    gap = radius_m + LABEL_GAP_M
+    offsets = np.array([[0.0, -gap], [0.0, gap], [gap + w / 2, 0.0], [-gap - w / 2, 0.0]])
+    n = len(xy)
+    placed, done = xy + offsets[0], np.zeros(n, dtype=bool)
+    earlier = np.tril(np.ones((n, n), dtype=bool), -1)
+    for offset in offsets:
+        cand = np.where(done[:, None], placed, xy + offset)
+        d = np.abs(cand[:, None, :] - placed[None, :, :])
+        on_label = ((d[..., 0] < w) & (d[..., 1] < h) & earlier).any(axis=1)
+        d = np.abs(cand[:, None, :] - xy[None, :, :])
+        on_disc = ((d[..., 0] < w / 2 + radius_m) & (d[..., 1] < h / 2 + radius_m) & ~np.eye(n, dtype=bool)).any(axis=1)
+        free = ~done & ~on_label & ~on_disc
+        placed, done = np.where(free[:, None], cand, placed), done | free
+    return np.where(done[:, None], placed, xy + offsets[0])
+
+
+def crosses(xy: np.ndarray, half_m: float = TARGET_CROSS_M) -> np.ndarray:
+    """Two strokes (an X) at each point of ``xy`` (R, 2): (2R, 2, 2), row ``i``'s strokes at ``2i, 2i + 1``."""
+    d = half_m * np.sqrt(0.5) * np.array([[[-1.0, -1.0], [1.0, 1.0]], [[-1.0, 1.0], [1.0, -1.0]]])
+    return (xy[:, None, None, :] + d[None]).reshape(-1, 2, 2)
 
 
 def ellipse(s, n: int = ELLIPSE_POINTS) -> np.ndarray:
@@ -107,10 +148,14 @@ def flow_path(w: WorldState, robot_id: int, pose, target: complex, role, cache: 
     return np.array([(p.real, p.imag) for p in points])
 
 
-def flow_field(w: WorldState, robot_id: int, pose, target: complex, role, cache: SceneCache):
-    """Origins and vectors of the flow direction on a grid around ``pose``, (K, 2) each.
+def flow_field(w: WorldState, robot_id: int, pose, target: complex, role, cache: SceneCache) -> np.ndarray:
+    """Streamlines of the flow on a grid of seeds around ``pose``: (K, STREAM_STEPS + 1, 2).
 
-    Obstacles as :func:`flow_sets`; grid points inside a soft shape are dropped.
+    Each starts at a seed of a :data:`FLOW_GRID` x :data:`FLOW_GRID` grid over :data:`FLOW_SPAN_M`
+    and takes :data:`STREAM_STEPS` steps of :data:`STREAM_STEP_M` along the flow, its heading the
+    flow's direction so far (from the robot's at the seed), as :func:`flow_path` does; a line that
+    meets a singular point stays there. Obstacles as :func:`flow_sets`; seeds inside a soft shape
+    are dropped.
     """
     from team_planner.kernel import flow
 
@@ -119,13 +164,17 @@ def flow_field(w: WorldState, robot_id: int, pose, target: complex, role, cache:
     g = np.linspace(-half, half, FLOW_GRID)
     z = (pose[0] + g[None, :] + 1j * (pose[1] + g[:, None])).ravel()
     heading = np.full(z.shape, complex(math.cos(pose[2]), math.sin(pose[2])))
-    with np.errstate(all="ignore"):  # singular points (a grid point on the target) come out inf/nan
-        velocity, _, distance = flow(z, heading, np.full(z.shape, target), sets.prepared, params.flow, params.nearest_k)
-        speed = np.abs(velocity)
-        keep = np.isfinite(speed) & (speed > 1e-12)
-        if sets.n_soft:
-            keep &= distance[:, : sets.n_soft].min(axis=1) > 0
-    step = 0.8 * FLOW_SPAN_M / (FLOW_GRID - 1)
-    unit = velocity[keep] / speed[keep]
-    origins = np.stack([z[keep].real, z[keep].imag], axis=1)
-    return origins, step * np.stack([unit.real, unit.imag], axis=1)
+    goal = np.full(z.shape, target)
+    lines, keep = [z], np.ones(z.shape, dtype=bool)
+    with np.errstate(all="ignore"):  # singular points (a seed on the target) come out inf/nan
+        for step in range(STREAM_STEPS):
+            velocity, _, distance = flow(z, heading, goal, sets.prepared, params.flow, params.nearest_k)
+            if step == 0 and sets.n_soft:
+                keep = distance[:, : sets.n_soft].min(axis=1) > 0
+            speed = np.abs(velocity)
+            moving = np.isfinite(speed) & (speed > 1e-12)
+            heading = np.where(moving, velocity / np.where(moving, speed, 1.0), heading)
+            z = np.where(moving, z + STREAM_STEP_M * heading, z)
+            lines.append(z)
+    lines = np.stack(lines, axis=1)[keep]
+    return np.stack([lines.real, lines.imag], axis=-1)

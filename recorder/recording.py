@@ -20,26 +20,46 @@ import numpy as np
 
 from recorder import geometry
 from recorder.layout import (
+    BALL_COLOR,
+    BALL_HALO_M,
     BALL_RADIUS_M,
-    BLUE,
     CENTER_CIRCLE_RADIUS_M,
     COMMAND_VISUAL_HZ,
+    CONTACT_COLOR,
+    CONTACT_LABELS,
+    CONTACT_RING_M,
+    CONTACT_SHOW_S,
+    DRAW_ORDER,
+    FIELD_ROOTS,
     FLOW_HZ,
-    HEADING_ARROW_M,
+    HEADING_COLOR,
+    KEY,
+    LABEL_STRIDE,
     LATENCY_BOUND_S,
+    LAYER_ALPHA,
+    LAYER_RADIUS_M,
     LEVELS,
     MIRROR_Y,
+    OPPONENT_ID_OFFSET,
     PATH_HZ,
     PREVIEW_POINTS,
     PREVIEW_S,
+    RIM_M,
     SHAPE_HZ,
+    TEAM_COLORS,
+    TOUCH_COLOR,
     TRAIL_HZ,
     TRAIL_S,
     TRAIL_SAMPLE_HZ,
-    YELLOW,
+    default_blueprint,
+    event_name,
     event_text,
+    other_team,
+    robot_color,
+    robot_name,
 )
 from team_planner.protocol import (
+    CONTACT_KINDS,
     Event,
     Keys,
     ProtocolError,
@@ -61,6 +81,7 @@ class _Frame:
     capture_s: float
     publish_s: float
     poses: dict  # robot id -> (x, y, theta)
+    opponents: dict  # OPPONENT_ID_OFFSET + id -> (x, y), for the events that name them
 
 
 class _Rows:
@@ -83,10 +104,12 @@ class _Rows:
 class _RobotLog:
     """What the recorder keeps per robot of ours between messages."""
 
+    name: str = ""  # as the field shows it, B3
+    label_class: int = 0  # the class of its label in its current role (Recorder._label_class)
     role: str | None = None
     stale: bool = False
     target: complex | None = None
-    visual_t: float = -math.inf  # world time of the last target/velocity/preview row
+    visual_t: float = -math.inf  # world time of the last target/velocity/command arc row
     path_t: float = -math.inf  # world time of the last flow path
     trail: deque = field(default_factory=lambda: deque(maxlen=int(TRAIL_S * TRAIL_SAMPLE_HZ) + 1))
     rows: dict = field(default_factory=dict)  # entity path -> _Rows
@@ -110,15 +133,16 @@ class Recorder:
         self._last_frame = 0
         self._last_capture = 0.0
         self._field = None
-        self._classes: dict[str, set[int]] = {"world/ours": set(), "world/opponents": set()}
+        self._theirs: set[int] = set()  # opponents' ids in their AnnotationContext
+        self._roles: dict[str, int] = {"(none)": 0}  # role -> its index in our label classes
+        self._labels: dict[int, str] = {}  # our label classes (role index * LABEL_STRIDE + id) -> label
         self._robots: dict[int, _RobotLog] = {}
         self._world: dict[str, _Rows] = {}
-        self._series: set[str] = set()  # metric entities whose static series name is logged
+        self._contacts: deque = deque()  # (world time, xy, kind, names) of the contacts shown
         self._shape_t = self._trail_t = self._trail_sample_t = self._flow_t = -math.inf
         self._rejects: dict[str, list] = {}  # source -> [last logged wall time, suppressed count]
         self._planners = SceneCache()  # region models and offsets of the scenes the flow drawings use
-        ours, theirs = (BLUE, YELLOW) if keys.team == "blue" else (YELLOW, BLUE)
-        self._colors = {"world/ours": ours, "world/opponents": theirs}
+        self._teams = {"world/ours": keys.team, "world/opponents": other_team(keys.team)}
         self._static_world()
         self._warm_up()
 
@@ -168,8 +192,10 @@ class Recorder:
         ids = np.array([r.id for r in w.robots], dtype=np.uint16)
         theirs = np.array([(o.x_m, o.y_m, o.theta_rad) for o in w.opponents]).reshape(-1, 3)
         their_ids = np.array([o.id for o in w.opponents], dtype=np.uint16)
-        self._add_team("world/ours", f, t, ids, ours[:, :3])
-        self._add_team("world/opponents", f, t, their_ids, theirs)
+        anchors = geometry.label_anchors(np.concatenate([ours[:, :2], theirs[:, :2]]), radius)
+        classes = np.array([self._robot(i).label_class for i in ids.tolist()], dtype=np.uint16)
+        self._add_team("world/ours", f, t, ids, ours[:, :3], anchors[: len(ids)], classes)
+        self._add_team("world/opponents", f, t, their_ids, theirs, anchors[len(ids) :], their_ids)
         if t - self._shape_t >= 1.0 / SHAPE_HZ - 1e-6 and w.opponents:
             self._shape_t = t
             self._rows("world/opponents/shapes").add(f, t, [geometry.ellipse(o.shape) for o in w.opponents])
@@ -181,18 +207,21 @@ class Recorder:
         self._trail_t = t if emit else self._trail_t
         poses = {}
         for i, robot_id in enumerate(ids.tolist()):
-            log = self._robot(robot_id)
+            log = self._robots[robot_id]
             x, y = ours[i, 0], ours[i, 1]
             poses[robot_id] = (x, y, ours[i, 2])
-            self._metric("speed_mps", robot_id).add(f, t, speed[i])
-            self._metric("yaw_rate_radps", robot_id).add(f, t, ours[i, 5])
-            self._metric("clearance_m", robot_id).add(f, t, clearance[i])
+            self._metric("speed_mps", log).add(f, t, speed[i])
+            self._metric("yaw_rate_radps", log).add(f, t, ours[i, 5])
+            self._metric("clearance_m", log).add(f, t, clearance[i])
             if sample:
                 log.trail.append((x, y))
             if emit and log.trail:
                 strip = np.array(log.trail if sample else [*log.trail, (x, y)])  # ending where the robot is
-                log.rows.setdefault(f"robots/{robot_id}/trail", _Rows()).add(f, t, strip)
-        self._remember(f, _Frame(t, w.publish_time_s, poses))
+                log.rows.setdefault(f"trails/{log.name}", _Rows()).add(f, t, strip)
+        opponents = {OPPONENT_ID_OFFSET + o.id: (o.x_m, o.y_m) for o in w.opponents}
+        self._remember(f, _Frame(t, w.publish_time_s, poses, opponents))
+        if self._contacts and t - self._contacts[0][0] > CONTACT_SHOW_S:
+            self._log_contacts(f, t)
         for robot_id, pose in poses.items():
             log = self._robots[robot_id]
             if log.target is not None and t - log.path_t >= 1.0 / PATH_HZ - 1e-6:
@@ -207,7 +236,7 @@ class Recorder:
         info = self._frames.get(c.frame)
         t = info.capture_s if info is not None else self._unknown_frame_time(c.frame)
         log = self._robot(c.robot_id)
-        self._metric("compute_ms", c.robot_id).add(c.frame, t, 1e3 * c.compute_time_s)
+        self._metric("compute_ms", log).add(c.frame, t, 1e3 * c.compute_time_s)
         if c.status == "STALE":
             if not log.stale:
                 self.stats["stale_stops"] += 1
@@ -216,24 +245,25 @@ class Recorder:
         else:
             log.stale = False
             if info is not None and recv_bound_s <= LATENCY_BOUND_S:
-                self._metric("latency_ms", c.robot_id).add(c.frame, t, 1e3 * (recv_s - info.publish_s))
+                self._metric("latency_ms", log).add(c.frame, t, 1e3 * (recv_s - info.publish_s))
             elif info is not None:
                 self.stats["latency_unknown"] += 1
         log.target = complex(c.target_x_m, c.target_y_m)
         role = c.role or "(none)"
-        prefix, rows = f"robots/{c.robot_id}", log.rows
+        name, rows = log.name, log.rows
         if role != log.role:
             log.role = role
-            rows.setdefault(f"{prefix}/target:labels", _Rows()).add(c.frame, t, role)
+            rows.setdefault(f"targets/{name}:labels", _Rows()).add(c.frame, t, role)
+            log.label_class = self._label_class(c.robot_id, role)
         elif t - log.visual_t < 1.0 / COMMAND_VISUAL_HZ - 1e-6:
-            return  # target, velocity and preview at most COMMAND_VISUAL_HZ (the metrics above: every command)
+            return  # target, velocity and command arc at most COMMAND_VISUAL_HZ (the metrics above: every command)
         log.visual_t = t
-        rows.setdefault(f"{prefix}/target", _Rows()).add(c.frame, t, (c.target_x_m, c.target_y_m))
+        rows.setdefault(f"targets/{name}", _Rows()).add(c.frame, t, (c.target_x_m, c.target_y_m))
         pose = None if info is None else info.poses.get(c.robot_id)
         if pose is not None:
-            rows.setdefault(f"{prefix}/velocity", _Rows()).add(c.frame, t, (pose[0], pose[1], c.vx_mps, c.vy_mps))
-            preview = (*pose, c.forward_speed_mps, c.yaw_rate_radps)
-            rows.setdefault(f"{prefix}/preview", _Rows()).add(c.frame, t, preview)
+            rows.setdefault(f"velocities/{name}", _Rows()).add(c.frame, t, (pose[0], pose[1], c.vx_mps, c.vy_mps))
+            arc = (*pose, c.forward_speed_mps, c.yaw_rate_radps)
+            rows.setdefault(f"command_arcs/{name}", _Rows()).add(c.frame, t, arc)
 
     def on_event(self, e: Event) -> None:
         self.stats["events"] += 1
@@ -241,11 +271,14 @@ class Recorder:
         info = self._frames.get(e.frame)
         t = e.time_s if e.time_s > 0 else info.capture_s if info is not None else self._unknown_frame_time(e.frame)
         self._text(e.kind, e.robot_ids, e.frame, t, e.detail)
+        if e.kind in CONTACT_KINDS:
+            self._contact(e, t, info)
 
     def on_alive(self, kind: str, name: str, joined: bool) -> None:
         verb = "joined" if joined else "left"
         if kind == "agent" and name.isdigit():
-            self._text(f"agent_{verb}", (int(name),), self._last_frame, self._last_capture, f"agent {name} {verb}")
+            who = robot_name(int(name), self.keys.team)
+            self._text(f"agent_{verb}", (int(name),), self._last_frame, self._last_capture, f"agent {who} {verb}")
         else:
             self._text(f"process_{verb}", (), self._last_frame, self._last_capture, f"{kind}/{name} {verb}")
 
@@ -308,27 +341,22 @@ class Recorder:
     def _robot(self, robot_id: int) -> _RobotLog:
         log = self._robots.get(robot_id)
         if log is None:
-            log = self._robots[robot_id] = _RobotLog()
+            log = self._robots[robot_id] = _RobotLog(name=robot_name(robot_id, self.keys.team))
+            log.label_class = self._label_class(robot_id, "(none)")
+            self._static_robot(robot_id, log.name)
         return log
 
-    def _metric(self, metric: str, robot_id: int) -> _Rows:
-        path = f"metrics/{metric}/{robot_id}"
-        rows = self._world.get(path)
-        if rows is None:
-            rows = self._world[path] = _Rows()
-            if path not in self._series:
-                self._series.add(path)
-                self.rr.log(path, self.rr.SeriesLines(names=[f"robot {robot_id}"]), static=True, recording=self.rec)
-        return rows
+    def _metric(self, metric: str, log: _RobotLog) -> _Rows:
+        return self._rows(f"metrics/{metric}/{log.name}")
 
-    def _add_team(self, path: str, f: int, t: float, ids: np.ndarray, poses: np.ndarray) -> None:
+    def _add_team(self, path: str, f: int, t: float, ids, poses, anchors, classes) -> None:
+        """A team's row: ids (N,), poses (N, 3), label anchors (N, 2), label classes (N,)."""
         if not len(ids):
             return
-        self._rows(path).add(f, t, (ids, poses))
-        known = self._classes[path]
-        if not known.issuperset(ids.tolist()):
-            known.update(ids.tolist())
-            self._static_classes(path)
+        self._rows(path).add(f, t, (ids, poses, anchors, classes))
+        if path == "world/opponents" and not self._theirs.issuperset(ids.tolist()):
+            self._theirs.update(ids.tolist())
+            self._log_labels(path, {i: robot_name(i, self._teams[path]) for i in sorted(self._theirs)}, static=True)
 
     def _remember(self, frame: int, info: _Frame) -> None:
         if frame not in self._frames:
@@ -352,7 +380,13 @@ class Recorder:
         if path.startswith("metrics/"):
             return lambda: self._send(path, rows, rr.Scalars.columns(scalars=np.asarray(rows.values, dtype=np.float64)))
         if path == "world/ball":
-            return lambda: self._send(path, rows, rr.Points2D.columns(positions=np.asarray(rows.values)))
+
+            def ball():  # the ball at its true size, and its halo
+                points = rr.Points2D.columns(positions=np.asarray(rows.values))
+                self._send(path, rows, points)
+                self._send(f"{path}/halo", rows, points)
+
+            return ball
         if path == "world/opponents/shapes":
 
             def shapes():
@@ -361,50 +395,88 @@ class Recorder:
 
             return shapes
 
-        def team():  # world/ours, world/opponents: points and heading arrows, one row per frame
+        def team():  # world/ours, world/opponents: discs, headings and labels (ours: rims), one row per frame
             ids = np.concatenate([r[0] for r in rows.values])
             poses = np.concatenate([r[1] for r in rows.values])
+            anchors = np.concatenate([r[2] for r in rows.values])
+            classes = np.concatenate([r[3] for r in rows.values])
             lengths = [len(r[0]) for r in rows.values]
-            heading = HEADING_ARROW_M * np.stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])], axis=1)
-            points = rr.Points2D.columns(positions=poses[:, :2], class_ids=ids).partition(lengths)
-            arrows = rr.Arrows2D.columns(origins=poses[:, :2], vectors=heading, class_ids=ids).partition(lengths)
-            self._send(path, rows, points)
-            self._send(f"{path}/heading", rows, arrows)
+            heading = self._field.robot_radius_m * np.stack([np.cos(poses[:, 2]), np.sin(poses[:, 2])], axis=1)
+            self._send(path, rows, rr.Points2D.columns(positions=poses[:, :2], class_ids=ids).partition(lengths))
+            self._send(
+                f"{path}/heading", rows, rr.Arrows2D.columns(origins=poses[:, :2], vectors=heading).partition(lengths)
+            )
+            self._send(
+                f"{path}/labels", rows, rr.Points2D.columns(positions=anchors, class_ids=classes).partition(lengths)
+            )
+            if path == "world/ours":
+                self._send(f"{path}/rim", rows, rr.Points2D.columns(positions=poses[:, :2]).partition(lengths))
 
         return team
 
     def _robot_job(self, path: str, rows: _Rows):
         rr = self.rr
-        kind = path.rsplit("/", 1)[1]
-        if kind == "target:labels":
-            return lambda: self._send(path[: -len(":labels")], rows, rr.Points2D.columns(labels=rows.values))
-        if kind == "target":
-            return lambda: self._send(path, rows, rr.Points2D.columns(positions=np.asarray(rows.values)))
-        if kind == "velocity":
+        layer = path.split("/", 1)[0]
+        if path.endswith(":labels"):  # the roles, on the target
+            return lambda: self._send(path[: -len(":labels")], rows, rr.LineStrips2D.columns(labels=rows.values))
+        if layer == "targets":
+            crosses = geometry.crosses(np.asarray(rows.values))
+            return lambda: self._send(
+                path, rows, rr.LineStrips2D.columns(strips=crosses).partition([2] * len(rows.values))
+            )
+        if layer == "velocities":
 
             def velocity():
                 v = np.asarray(rows.values)
                 self._send(path, rows, rr.Arrows2D.columns(origins=v[:, :2], vectors=v[:, 2:]))
 
             return velocity
-        if kind == "preview":
+        if layer == "command_arcs":
 
-            def preview():
-                arcs = geometry.unicycle_arcs(np.asarray(rows.values), PREVIEW_S, PREVIEW_POINTS)
-                self._send(path, rows, rr.LineStrips2D.columns(strips=list(arcs)).partition([1] * len(arcs)))
+            def arcs():
+                arc = geometry.unicycle_arcs(np.asarray(rows.values), PREVIEW_S, PREVIEW_POINTS)
+                self._send(path, rows, rr.LineStrips2D.columns(strips=list(arc)).partition([1] * len(arc)))
 
-            return preview
-        # trail
+            return arcs
+        # trails
         return lambda: self._send(
             path, rows, rr.LineStrips2D.columns(strips=rows.values).partition([1] * len(rows.values))
         )
 
-    def _text(self, kind: str, robot_ids, frame: int, t: float, detail: str) -> None:
-        rr = self.rr
+    def _at(self, frame: int, t: float) -> None:
+        """The time of the next ``rr.log`` on this recording."""
         self.rec.set_time("frame", sequence=int(frame))
         self.rec.set_time("world_time", duration=float(t))
-        text = event_text(kind, robot_ids, frame, detail)
+
+    def _text(self, kind: str, robot_ids, frame: int, t: float, detail: str) -> None:
+        rr = self.rr
+        self._at(frame, t)
+        text = event_text(kind, [event_name(i, self.keys.team) for i in robot_ids], frame, detail)
         rr.log("events", rr.TextLog(text, level=LEVELS.get(kind, "INFO")), recording=self.rec)
+
+    def _contact(self, e: Event, t: float, info: _Frame | None) -> None:
+        """A ring where contact ``e`` happened: the named robots' mean position in its frame (or the
+        latest one), shown for CONTACT_SHOW_S; none when no frame names them."""
+        info = info or (self._frames.get(self._frame_order[-1]) if self._frame_order else None)
+        where = [] if info is None else [info.poses.get(i, info.opponents.get(i)) for i in e.robot_ids]
+        where = [p[:2] for p in where if p is not None]
+        if not where:
+            return
+        names = " ".join(event_name(i, self.keys.team) for i in e.robot_ids)
+        self._contacts.append((t, np.mean(where, axis=0), e.kind, names))
+        self._log_contacts(e.frame, t)
+
+    def _log_contacts(self, frame: int, t: float) -> None:
+        """The contacts of the last CONTACT_SHOW_S before ``t`` as rings (none left: an empty row)."""
+        while self._contacts and t - self._contacts[0][0] > CONTACT_SHOW_S:
+            self._contacts.popleft()
+        rr = self.rr
+        shown = list(self._contacts)
+        rings = [geometry.circle(*xy, CONTACT_RING_M, n=24) for _, xy, _, _ in shown]
+        colors = [TOUCH_COLOR if kind == "contact_robot_ball" else CONTACT_COLOR for _, _, kind, _ in shown]
+        labels = [f"{CONTACT_LABELS[kind]} {names}" for _, _, kind, names in shown]
+        self._at(frame, t)
+        rr.log("contacts", rr.LineStrips2D(rings, colors=colors, labels=labels), recording=self.rec)
 
     def _static(self, path: str, *parts) -> None:
         self.rr.log(path, *parts, static=True, recording=self.rec)
@@ -423,36 +495,85 @@ class Recorder:
         rr.Scalars.columns(scalars=[0.0])
         rr.Points2D.columns(positions=z, class_ids=[0], labels=["x"]).partition([1])
         rr.Arrows2D.columns(origins=z, vectors=z, class_ids=[0]).partition([1])
-        rr.LineStrips2D.columns(strips=[np.zeros((2, 2))]).partition([1])
+        rr.LineStrips2D.columns(strips=[np.zeros((2, 2))], labels=["x"]).partition([1])
         rr.TextLog("x", level="INFO")
 
     def _static_world(self) -> None:
-        rr = self.rr
+        rr, order = self.rr, DRAW_ORDER
         if MIRROR_Y:
-            for root in ("field", "world", "robots"):
+            for root in FIELD_ROOTS:
                 self._static(root, rr.Transform3D(scale=[1.0, -1.0, 1.0]))
-        self._static("world/ball", rr.Points2D.from_fields(radii=[BALL_RADIUS_M], colors=[(255, 140, 0)]))
-        for path in ("world/ours/heading", "world/opponents/heading"):
-            self._static(path, rr.Arrows2D.from_fields(show_labels=False))  # the points carry the labels
+        self._static("key", rr.TextDocument(KEY, media_type=rr.MediaType.MARKDOWN))
+        self._static("world/ball", rr.Points2D.from_fields(radii=[BALL_RADIUS_M], colors=[BALL_COLOR],
+                                                            draw_order=order["ball"]))  # fmt: skip
+        halo = rr.Points2D.from_fields(radii=[BALL_HALO_M], colors=[(*BALL_COLOR, 170)], draw_order=order["ball/halo"])
+        self._static("world/ball/halo", halo)
+        for team in ("world/ours", "world/opponents"):
+            arrows = rr.Arrows2D.from_fields(colors=[HEADING_COLOR], radii=[0.012], draw_order=order["heading"])
+            self._static(f"{team}/heading", arrows)
+            self._static(f"{team}/labels", rr.Points2D.from_fields(radii=[0.0], show_labels=True,
+                                                                 draw_order=order["labels"]))  # fmt: skip
+        shapes = rr.LineStrips2D.from_fields(colors=[(*TEAM_COLORS[self._teams["world/opponents"]], 160)],
+                                             draw_order=order["world/opponents/shapes"])  # fmt: skip
+        self._static("world/opponents/shapes", shapes)
         self._static(
-            "world/opponents/shapes", rr.LineStrips2D.from_fields(colors=[(*self._colors["world/opponents"], 160)])
+            "contacts", rr.LineStrips2D.from_fields(radii=[0.015], show_labels=True, draw_order=order["contacts"])
         )
 
-    def _static_classes(self, path: str) -> None:
-        rr = self.rr
-        letter = "B" if self._colors[path] == BLUE else "Y"
-        infos = [rr.ClassDescription(info=(i, f"{letter}{i}", self._colors[path])) for i in sorted(self._classes[path])]
-        self._static(path, rr.AnnotationContext(infos))
+    def _static_robot(self, robot_id: int, name: str) -> None:
+        """A robot's colour on each of its layers and plots, and its series' names: once."""
+        rr, color, order = self.rr, robot_color(robot_id), DRAW_ORDER
+        for metric in ("speed_mps", "yaw_rate_radps", "clearance_m", "compute_ms", "latency_ms"):
+            self._static(f"metrics/{metric}/{name}", rr.SeriesLines(colors=[color], names=[name]))
+        lines = {layer: dict(colors=[(*color, LAYER_ALPHA[layer])], radii=[LAYER_RADIUS_M[layer]],
+                             draw_order=order[layer]) for layer in LAYER_ALPHA}  # fmt: skip
+        self._static(f"targets/{name}", rr.LineStrips2D.from_fields(colors=[color], radii=[0.012], show_labels=False,
+                                                                    draw_order=order["targets"]))  # fmt: skip
+        self._static(f"velocities/{name}", rr.Arrows2D.from_fields(**lines["velocities"]))
+        self._static(f"command_arcs/{name}", rr.LineStrips2D.from_fields(**lines["command_arcs"]))
+        self._static(f"flow_paths/{name}", rr.Points2D.from_fields(**lines["flow_paths"]))
+        self._static(f"trails/{name}", rr.LineStrips2D.from_fields(**lines["trails"]))
+        if robot_id == self.flow_robot:
+            self._static(f"flow_field/{name}", rr.LineStrips2D.from_fields(**lines["flow_field"]))
+            self._static(f"flow_field/{name}", rr.Arrows2D.from_fields(**lines["flow_field"]))
+
+    def _log_labels(self, path: str, labels: dict, static: bool = False) -> None:
+        """A team's AnnotationContext: each class's label and colour (ours: the robot's own; theirs: the team's)."""
+        rr, team = self.rr, self._teams[path]
+        color = (lambda k: robot_color(k % LABEL_STRIDE)) if path == "world/ours" else (lambda k: TEAM_COLORS[team])
+        infos = [rr.ClassDescription(info=(k, label, color(k))) for k, label in sorted(labels.items())]
+        self.rr.log(path, rr.AnnotationContext(infos), static=static, recording=self.rec)
+
+    def _label_class(self, robot_id: int, role: str) -> int:
+        """The class of our robot's label in ``role`` (``B3 keeper``; the discs' class is the id: ``B3``).
+
+        Each (robot, role) has a class of its own in one static AnnotationContext, logged again
+        when a new one appears: the viewer shows a temporal context's colours but not its labels.
+        """
+        index = self._roles.setdefault(role, len(self._roles))
+        label_class = index * LABEL_STRIDE + robot_id
+        if label_class not in self._labels:
+            name = robot_name(robot_id, self.keys.team)
+            self._labels[label_class] = name if index == 0 else f"{name} {role}"
+            self._log_labels("world/ours", self._labels, static=True)
+        return label_class
 
     def _static_field(self, f) -> None:
-        """Field markings and the planner's inflated limits, once per field geometry."""
-        rr = self.rr
+        """Field markings and the planner's inflated limits, once per field geometry; the blueprint
+        with the first (it bounds the field view)."""
+        rr, order = self.rr, DRAW_ORDER
         from team_planner.obstacles import defense_area, field_boundary
         from team_planner.robust import RobustParams
 
+        if self._field is None:
+            self.rec.send_blueprint(default_blueprint(f.length_m, f.width_m), make_active=True, make_default=True)
         self._field = f
         for path in ("world/ours", "world/opponents"):
-            self._static(path, rr.Points2D.from_fields(radii=[f.robot_radius_m], show_labels=True))
+            self._static(path, rr.Points2D.from_fields(radii=[f.robot_radius_m], show_labels=False,
+                                                       draw_order=order["disc"]))  # fmt: skip
+        rim = rr.Points2D.from_fields(radii=[f.robot_radius_m + RIM_M], colors=[TEAM_COLORS[self.keys.team]],
+                                      show_labels=False, draw_order=order["rim"])  # fmt: skip
+        self._static("world/ours/rim", rim)
         hx, hy = f.length_m / 2, f.width_m / 2
         white, orange = (230, 230, 230), (255, 150, 60)
         lines = {
@@ -468,7 +589,7 @@ class Recorder:
             ],
         }
         for path, strips in lines.items():
-            self._static(path, rr.LineStrips2D(strips, colors=[white], radii=[0.01]))
+            self._static(path, rr.LineStrips2D(strips, colors=[white], radii=[0.01], draw_order=order["field"]))
         clearance = f.robot_radius_m + RobustParams().margin_m
         plates = {
             "field/inflated/boundary": field_boundary(f.length_m, f.width_m, clearance),
@@ -480,25 +601,22 @@ class Recorder:
             segments = [
                 seg for p in (parts if isinstance(parts, list) else [parts]) for seg in geometry.plate_segments(p)
             ]
-            self._static(path, rr.LineStrips2D(segments, colors=[orange], radii=[0.005]))
+            self._static(path, rr.LineStrips2D(segments, colors=[orange], radii=[0.005], draw_order=order["field"]))
 
     def _log_path(self, w: WorldState, robot_id: int, pose, log) -> None:
-        """The path the flow field would lead the robot along from here (rr.log: PATH_HZ per robot)."""
+        """Dots along the path the flow field would lead the robot along from here (rr.log: PATH_HZ per robot)."""
         points = geometry.flow_path(w, robot_id, pose, log.target, log.role, self._planners)
-        self.rec.set_time("frame", sequence=w.frame)
-        self.rec.set_time("world_time", duration=w.capture_time_s)
-        strip = self.rr.LineStrips2D([points], colors=[(120, 200, 255)], radii=[0.008])
-        self.rr.log(f"robots/{robot_id}/flow_path", strip, recording=self.rec)
+        self._at(w.frame, w.capture_time_s)
+        self.rr.log(f"flow_paths/{log.name}", self.rr.Points2D(points[1:]), recording=self.rec)
 
     def _log_flow(self, w: WorldState, pose) -> None:
-        """The robust planner's flow direction on a grid around the flow robot (rr.log: a few per second)."""
+        """Streamlines of the robust planner's flow around the flow robot (rr.log: a few per second)."""
         log = self._robots.get(self.flow_robot)
         if log is None or log.target is None:
             return  # no command yet: no target to flow to
         self._flow_t = w.capture_time_s
-        origins, vectors = geometry.flow_field(w, self.flow_robot, pose, log.target, log.role, self._planners)
+        lines = geometry.flow_field(w, self.flow_robot, pose, log.target, log.role, self._planners)
         rr = self.rr
-        self.rec.set_time("frame", sequence=w.frame)
-        self.rec.set_time("world_time", duration=w.capture_time_s)
-        arrows = rr.Arrows2D(origins=origins, vectors=vectors, colors=[(150, 220, 150)], radii=[0.006])
-        rr.log(f"robots/{self.flow_robot}/flow", arrows, recording=self.rec)
+        self._at(w.frame, w.capture_time_s)
+        heads = rr.Arrows2D(origins=lines[:, -2], vectors=lines[:, -1] - lines[:, -2])
+        rr.log(f"flow_field/{log.name}", rr.LineStrips2D(list(lines[:, :-1])), heads, recording=self.rec)

@@ -121,33 +121,35 @@ def review(path: str | Path) -> dict:
     rows = positions.row_of_instance()
     events = data.get("/events", {}).get("TextLog:text")
     parsed = [EVENT_LINE.match(text) for text in ([] if events is None else events.values)]
-    contacts: dict[int, int] = {}
+    contacts: dict[str, int] = {}  # robot name -> contact events naming it
     kinds: dict[str, int] = {}
     for m in parsed:
         if m is None:
             continue
         kinds[m["kind"]] = kinds.get(m["kind"], 0) + 1
         if m["kind"] in CONTACT_KINDS:
-            for robot_id in {int(i) for i in m["ids"].split(",") if i}:
-                contacts[robot_id] = contacts.get(robot_id, 0) + 1
-    commands = 0
+            for name in {i for i in m["ids"].split(",") if i}:
+                contacts[name] = contacts.get(name, 0) + 1
+    commands, letter = 0, _our_letter(data)
     for robot_id in sorted(set(class_ids.values.tolist())):
+        name = f"{letter}{robot_id}"
         mine = class_ids.values == robot_id
         xy = positions.values[mine]
         world_frames = set(positions.frame[rows[mine]].tolist())
-        compute = data.get(f"/metrics/compute_ms/{robot_id}", {}).get("Scalars:scalars")
-        latency = data.get(f"/metrics/latency_ms/{robot_id}", {}).get("Scalars:scalars")
-        clearance = data.get(f"/metrics/clearance_m/{robot_id}", {}).get("Scalars:scalars")
-        labels = data.get(f"/robots/{robot_id}/target", {}).get("Points2D:labels")
+        compute = data.get(f"/metrics/compute_ms/{name}", {}).get("Scalars:scalars")
+        latency = data.get(f"/metrics/latency_ms/{name}", {}).get("Scalars:scalars")
+        clearance = data.get(f"/metrics/clearance_m/{name}", {}).get("Scalars:scalars")
+        labels = data.get(f"/targets/{name}", {}).get("LineStrips2D:labels")
         answered = set() if compute is None else set(compute.frame.tolist())
         commands += 0 if compute is None else len(compute.frame)
         end_s = float(positions.time_s[-1]) if compute is None else float(np.nanmax(compute.time_s))
         lat = np.array([]) if latency is None else latency.scalars()
         summary["robots"][str(robot_id)] = {
+            "name": name,
             "distance_m": round(float(np.hypot(*np.diff(xy, axis=0).T).sum()) if len(xy) > 1 else 0.0, 3),
             "roles_s": _time_in_roles(labels, end_s),
             "min_clearance_m": None if clearance is None else round(float(np.min(clearance.scalars())), 3),
-            "contacts": contacts.get(robot_id, 0),
+            "contacts": contacts.get(name, 0),
             "latency_ms": percentiles(lat, digits=3),
             "latency_samples": len(lat),
             "commands": 0 if compute is None else len(compute.frame),
@@ -156,6 +158,12 @@ def review(path: str | Path) -> dict:
         }
     summary.update(commands=commands, events=sum(kinds.values()), event_kinds=dict(sorted(kinds.items())))
     return summary
+
+
+def _our_letter(data: dict) -> str:
+    """Our team's letter, ``B`` or ``Y``: the first of the names our speed plots go by."""
+    prefix = "/metrics/speed_mps/"
+    return next((entity[len(prefix)] for entity in data if entity.startswith(prefix)), "B")
 
 
 def _time_in_roles(labels: Column | None, end_s: float) -> dict[str, float]:
@@ -192,10 +200,10 @@ def review_lines(s: dict) -> list[str]:
     def num(value, digits):
         return "-" if value is None else f"{value:.{digits}f}"
 
-    for robot_id, r in s["robots"].items():
+    for r in s["robots"].values():
         roles = ", ".join(f"{role} {t:.1f}" for role, t in r["roles_s"].items() if t >= 0.05) or "-"
         lines.append(
-            f"{robot_id:>5} {r['distance_m']:>10.2f} {num(r['min_clearance_m'], 3):>9} {r['contacts']:>8} "
+            f"{r['name']:>5} {r['distance_m']:>10.2f} {num(r['min_clearance_m'], 3):>9} {r['contacts']:>8} "
             f"{num(r['latency_ms']['p50'], 2):>10} {num(r['latency_ms']['p99'], 2):>10} "
             f"{r['frames_missing_command']:>6} / {r['frames']:<6}  {roles}"
         )

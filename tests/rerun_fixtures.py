@@ -1,4 +1,5 @@
-"""Rerun files for the recorder tests: analytics off, ``rerun rrd verify``, rows counted, ``review`` as a user runs it.
+"""Rerun files for the recorder tests: analytics off, ``rerun rrd verify``, rows counted, static
+components read, ``review`` as a user runs it.
 
 No viewer is spawned and nothing leaves loopback; Rerun's analytics and telemetry are off in every
 process (the environment switches rerun 0.41 honours, set by ``recorder.quiet_environment``).
@@ -48,3 +49,25 @@ def review_json(path) -> dict:
 def rows(data: dict, entity: str, component: str) -> int:
     column = data.get(entity, {}).get(component)
     return 0 if column is None else len(column.frame)
+
+
+def chunks(path) -> dict:
+    """Every component of the recording in ``path`` as Python values: ``{entity: {component: [rows]}}``,
+    static rows first (``static`` is its own key: ``{entity: {"static": {component: value}}}``)."""
+    from recorder import import_rerun
+
+    rr = import_rerun()
+    reader = rr.chunk.RrdReader(str(path))
+    out: dict = {}
+    for chunk in reader.stream(store=reader.recordings()[0]):
+        batch = chunk.to_record_batch()
+        entity = out.setdefault(chunk.entity_path, {"static": {}})
+        for name in batch.schema.names:
+            if ":" not in name:
+                continue
+            values = batch.column(name).to_pylist()
+            if chunk.is_static:
+                entity["static"][name] = values[-1]
+            else:
+                entity.setdefault(name, []).extend(values)
+    return out

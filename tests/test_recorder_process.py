@@ -60,16 +60,17 @@ def test_a_recorded_sim_run_has_every_entity_verifies_and_reviews(quiet):
     assert complete
     frames = rows(data, "/world/ours", "Points2D:positions")
     assert 0.95 * sim["frames"] <= frames <= 3 * 60, (frames, sim["frames"])  # the world model publishes 180
-    for entity in ("/world/ours/heading", "/world/opponents", "/world/opponents/heading", "/world/ball"):
+    for entity in ("/world/ours/heading", "/world/ours/labels", "/world/opponents", "/world/opponents/labels",
+                   "/world/ball"):  # fmt: skip
         assert rows(data, entity, next(iter(data[entity]))) == frames, entity
     logged = 0
     for i in range(3):
-        assert rows(data, f"/metrics/speed_mps/{i}", "Scalars:scalars") == frames
-        assert rows(data, f"/metrics/clearance_m/{i}", "Scalars:scalars") == frames
-        commands = rows(data, f"/metrics/compute_ms/{i}", "Scalars:scalars")
+        assert rows(data, f"/metrics/speed_mps/B{i}", "Scalars:scalars") == frames
+        assert rows(data, f"/metrics/clearance_m/B{i}", "Scalars:scalars") == frames
+        commands = rows(data, f"/metrics/compute_ms/B{i}", "Scalars:scalars")
         logged += commands
-        assert rows(data, f"/metrics/latency_ms/{i}", "Scalars:scalars") >= 0.25 * commands > 0
-        assert rows(data, f"/robots/{i}/target", "Points2D:labels") >= 1
+        assert rows(data, f"/metrics/latency_ms/B{i}", "Scalars:scalars") >= 0.25 * commands > 0
+        assert rows(data, f"/targets/B{i}", "LineStrips2D:labels") >= 1
     answered = sim["commands_per_frame"] * sim["frames"]  # frames answered per robot, as the sim itself saw them
     assert logged >= 0.95 * answered, (logged, answered)  # (plus the STALE stops before and after the frames)
     texts = list(data["/events"]["TextLog:text"].values)
@@ -127,7 +128,7 @@ def test_a_killed_recorder_leaves_the_team_running_and_a_readable_file(processes
     assert not complete
     logged = rows(data, "/world/ours", "Points2D:positions")
     assert logged >= 60, f"{logged} frames readable from the cut-short file"
-    assert rows(data, "/metrics/compute_ms/0", "Scalars:scalars") >= 30
+    assert rows(data, "/metrics/compute_ms/B0", "Scalars:scalars") >= 30
     s = review_json(path)
     assert not s["complete"] and s["frames"] == logged and sorted(s["robots"]) == ["0", "1"]
 
