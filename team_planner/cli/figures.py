@@ -251,25 +251,29 @@ def _xy(z: complex) -> tuple[float, float]:
 
 def scenario_figure(scenarios: list[Scenario], modes=PATH_MODES, columns: int = 4) -> Figure:
     """One panel per scenario (a grid when several) with each mode's path; a shared legend."""
+    runs = [[drive(scenario, mode) for mode in modes] for scenario in scenarios]
     n = len(scenarios)
     cols = min(columns, n)
     rows = math.ceil(n / cols)
     spare = rows * cols > n  # the legend takes the first free cell, else goes below the panels
-    fig = Figure(
-        figsize=(4.6 * cols if n > 1 else 7.5, (3.9 * rows if n > 1 else 6.0) + (0 if spare else 0.6)),
-        layout="constrained",
-    )
+    fig = Figure(figsize=(4.6 * cols, 3.9 * rows + (0 if spare else 0.6)), layout="constrained")
+    if n == 1:  # one panel: the figure takes the view's shape (a fixed-aspect axes cannot grow into it)
+        x0, x1, y0, y1 = view(scenarios[0], [d.trajectory.z for d in runs[0] if d.trajectory is not None])
+        fig.set_size_inches(SINGLE_WIDTH_IN, float(np.clip(6.3 * (y1 - y0) / (x1 - x0) + 2.0, 3.5, 11.0)))
     axes = fig.subplots(rows, cols, squeeze=False).ravel()
-    for ax, scenario in zip(axes, scenarios, strict=False):
-        draw_scenario(ax, scenario, [drive(scenario, mode) for mode in modes])
+    for ax, scenario, drives in zip(axes, scenarios, runs, strict=False):
+        draw_scenario(ax, scenario, drives)
     handles, labels = _legend_entries(axes[:n])
     if spare:
         for ax in axes[n:]:
             ax.set_axis_off()
         axes[n].legend(handles, labels, loc="center", fontsize=10, frameon=False)
     else:
-        fig.legend(handles, labels, loc="outside lower center", ncol=3, fontsize=9, frameon=False)
+        fig.legend(handles, labels, loc="outside lower center", ncol=2 if n == 1 else 3, fontsize=9, frameon=False)
     return fig
+
+
+SINGLE_WIDTH_IN = 7.5
 
 
 LEGEND_ORDER = ("field", "defense area", "obstacle", "paper mode's shapes", "paper mode (", "robust mode (", "start",
