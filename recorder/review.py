@@ -2,7 +2,11 @@
 
 Read with Rerun's chunk reader (``rerun.chunk.RrdReader(...).stream()``, which also reads a file
 cut short by a kill); per robot: the distance driven, time in each role, closest approach,
-contacts, latency p50/p99 and the world frames it left unanswered.
+contacts, latency p50/p99 and the world frames it left unanswered; and a verdict
+(:func:`verdict`): our fouls, the faults of the run (stale worlds and stops, rejected messages,
+agents that left) and robots that left many frames unanswered, each with its evidence. Start-up
+(before a robot's first command) and shut-down (the last :data:`SHUTDOWN_S` of the world) are
+no faults: every agent reports a stale world before the first frame and after the last.
 """
 
 from __future__ import annotations
@@ -15,8 +19,12 @@ import numpy as np
 
 from recorder import import_rerun
 from recorder.layout import EVENT_LINE
-from team_planner.protocol import CONTACT_KINDS
+from team_planner.protocol import CONTACT_KINDS, FOUL_KINDS
 from team_planner.stats import percentiles
+
+FAULT_KINDS = ("stale_world", "stale_stop", "rejected_message", "agent_left", "camera_silent")
+SHUTDOWN_S = 0.25  # world time before the last frame in which agents and processes may already be stopping
+MAX_MISSING = 0.1  # a robot that left more of the frames in play unanswered fails the review (sim's bar too)
 
 
 @dataclass
@@ -113,7 +121,8 @@ def review(path: str | Path) -> dict:
     ours = data.get("/world/ours", {})
     summary: dict = {"file": str(path), "complete": complete, "frames": 0, "world_time_s": None, "robots": {}}
     if "Points2D:positions" not in ours:
-        summary.update(commands=0, events=0, event_kinds={})
+        summary.update(commands=0, events=0, event_kinds={}, fouls=[], faults={})
+        summary["verdict"] = verdict(summary)
         return summary
     positions, class_ids = ours["Points2D:positions"], ours["Points2D:class_ids"]
     summary["frames"] = len(positions.frame)
@@ -141,6 +150,7 @@ def review(path: str | Path) -> dict:
         clearance = data.get(f"/metrics/clearance_m/{name}", {}).get("Scalars:scalars")
         labels = data.get(f"/targets/{name}", {}).get("LineStrips2D:labels")
         answered = set() if compute is None else set(compute.frame.tolist())
+        in_play = _frames_in_play(world_frames, answered, positions)
         commands += 0 if compute is None else len(compute.frame)
         end_s = float(positions.time_s[-1]) if compute is None else float(np.nanmax(compute.time_s))
         lat = np.array([]) if latency is None else latency.scalars()
@@ -155,9 +165,60 @@ def review(path: str | Path) -> dict:
             "commands": 0 if compute is None else len(compute.frame),
             "frames": len(world_frames),
             "frames_missing_command": len(world_frames - answered),
+            "first_command_frame": min(answered, default=None),
+            "frames_in_play": len(in_play),
+            "missing_in_play": len(in_play - answered),
         }
     summary.update(commands=commands, events=sum(kinds.values()), event_kinds=dict(sorted(kinds.items())))
+    summary.update(_in_play(parsed, events, summary, letter, positions))
+    summary["verdict"] = verdict(summary)
     return summary
+
+
+def _in_play(parsed, events: Column | None, s: dict, letter: str, positions: Column) -> dict:
+    """Fouls and faults between start-up and shut-down (frames ``[first command, end - SHUTDOWN_S)``)."""
+    first = min((r["first_command_frame"] for r in s["robots"].values() if r["first_command_frame"]), default=None)
+    late = positions.frame[positions.time_s >= positions.time_s[-1] - SHUTDOWN_S]
+    end = int(late[0]) if len(late) else int(positions.frame[-1])
+    fouls, faults, edges = [], {}, 0
+    for m, t in zip(parsed, [] if events is None else events.time_s, strict=True):
+        if m is None:
+            continue
+        names, frame = [i for i in m["ids"].split(",") if i], int(m["frame"])
+        ours_first = bool(names) and names[0].startswith(letter)
+        if m["kind"] in FOUL_KINDS or (m["kind"] == "contact_robot_robot" and ours_first):
+            fouls.append(f"t={t:.2f} s: {m.string[m.end() :]}")
+        elif m["kind"] in FAULT_KINDS and (first is None or frame < first or frame >= end):
+            edges += 1
+        elif m["kind"] in FAULT_KINDS:
+            faults[m["kind"]] = faults.get(m["kind"], 0) + 1
+    return {"fouls": fouls, "faults": dict(sorted(faults.items())), "start_up_shut_down_reports": edges}
+
+
+def verdict(s: dict) -> str:
+    """``ok``, or ``FAILED: ...`` with each reason and its evidence."""
+    why = []
+    if s.get("fouls"):
+        shown = "; ".join(s["fouls"][:3]) + ("; ..." if len(s["fouls"]) > 3 else "")
+        why.append(f"{len(s['fouls'])} foul{'s' * (len(s['fouls']) != 1)} by our robots: {shown}")
+    if s.get("faults"):
+        why.append("faults in play: " + ", ".join(f"{k} {v}" for k, v in s["faults"].items()))
+    for r in s["robots"].values():
+        if r["frames_in_play"] and r["missing_in_play"] > MAX_MISSING * r["frames_in_play"]:
+            why.append(f"{r['name']} left {r['missing_in_play']} of {r['frames_in_play']} frames in play unanswered")
+    if not s["frames"]:
+        why.append("no world frames in the recording")
+    return "FAILED: " + "; ".join(why) if why else "ok"
+
+
+def _frames_in_play(world_frames: set[int], answered: set[int], positions: Column) -> set[int]:
+    """The robot's world frames from its first command to :data:`SHUTDOWN_S` before the last frame."""
+    if not answered:
+        return set(world_frames)
+    end_s = positions.time_s[-1] - SHUTDOWN_S
+    last = positions.frame[positions.time_s < end_s]
+    end = int(last[-1]) if len(last) else -1
+    return {f for f in world_frames if min(answered) <= f <= end}
 
 
 def _our_letter(data: dict) -> str:
@@ -209,4 +270,7 @@ def review_lines(s: dict) -> list[str]:
         )
     if s["event_kinds"]:
         lines.append("events: " + ", ".join(f"{k} {v}" for k, v in s["event_kinds"].items()))
+    if s.get("start_up_shut_down_reports"):
+        lines.append(f"start-up and shut-down: {s['start_up_shut_down_reports']} stale or leaving reports (no faults)")
+    lines.append(f"verdict: {s['verdict']}")
     return lines

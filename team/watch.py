@@ -225,7 +225,8 @@ def why_failed(s: dict) -> list[str]:
     why += [f"silent robots: {', '.join(map(str, s['silent']))}"] if s["silent"] else []
     if s["fouls"]:
         shown = "; ".join(s["foul_events"][:3]) + ("; ..." if s["fouls"] > 3 else "")
-        why.append(f"{s['fouls']} fouls by our robots (a contact one ran into, a field line or defense area): {shown}")
+        what = "a contact one ran into, a field line or defense area"
+        why.append(f"{s['fouls']} foul{'s' * (s['fouls'] != 1)} by our robots ({what}): {shown}")
     bad_exits = {name: code for name, code in s["exit_codes"].items() if code not in (0, None)}
     why += [f"exit codes {bad_exits}"] if bad_exits else []
     return why or ["no world frames"]

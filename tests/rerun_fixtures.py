@@ -42,8 +42,10 @@ def review_json(path) -> dict:
         text=True,
         timeout=120,
     )
-    assert run.returncode == 0, run.stderr[-2000:]
-    return json.loads(run.stdout.splitlines()[-1])
+    assert run.returncode in (0, 1), run.stderr[-2000:]
+    summary = json.loads(run.stdout.splitlines()[-1])
+    assert run.returncode == (summary["verdict"] != "ok"), "exit code 1 exactly when the verdict fails"
+    return summary
 
 
 def rows(data: dict, entity: str, component: str) -> int:

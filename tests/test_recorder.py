@@ -115,7 +115,8 @@ def test_recorder_logs_every_row_and_review_reads_the_known_figures(quiet):
     assert r5["min_clearance_m"] == pytest.approx(1.0 - 2 * FIELD.robot_radius_m, abs=1e-3)
     assert r0["min_clearance_m"] == pytest.approx(1.0 - 2 * FIELD.robot_radius_m, abs=1e-3)
     lines = review_lines(s)
-    assert len(lines) == 5 and lines[2].endswith("attacker 0.5, supporter 0.5") and lines[2].split()[0] == "B0"
+    assert len(lines) == 7 and lines[2].endswith("attacker 0.5, supporter 0.5") and lines[2].split()[0] == "B0"
+    assert lines[-1].startswith("verdict: FAILED: 1 foul by our robots: t=0.40 s: touch; faults in play: rejected")
     assert not (quiet / "config" / "rerun").exists(), "rerun's analytics never started"
 
 

@@ -60,4 +60,4 @@ def run_review(args) -> int:
         print(json.dumps(summary))
     else:
         print("\n".join(review_lines(summary)))
-    return 0
+    return 0 if summary["verdict"] == "ok" else 1
