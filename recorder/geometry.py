@@ -61,13 +61,16 @@ def label_anchors(xy: np.ndarray, radius_m: float) -> np.ndarray:
     """Where each robot's one label goes, (N, 2) from centres ``xy`` (N, 2): the first of under,
     over, right of and left of its disc where the label covers neither a disc nor the label of a
     robot earlier in ``xy`` (touching robots' names would merge, ``B44``); under where none is free.
-    Boxes of :data:`LABEL_BOX_M` (a label on a whole-field view); the field's y is up.
+
+    Boxes of :data:`LABEL_BOX_M` (a label on a whole-field view), :data:`LABEL_GAP_M` off the disc;
+    the field's y is up, and the viewer draws a label's text under its point, so a box's point is
+    its top edge's middle.
     """
     w, h = LABEL_BOX_M
     gap = radius_m + LABEL_GAP_M
-    offsets = np.array([[0.0, -gap], [0.0, gap], [gap + w / 2, 0.0], [-gap - w / 2, 0.0]])
+    offsets = np.array([[0.0, -gap - h / 2], [0.0, gap + h / 2], [gap + w / 2, 0.0], [-gap - w / 2, 0.0]])
     n = len(xy)
-    placed, done = xy + offsets[0], np.zeros(n, dtype=bool)
+    placed, done = xy + offsets[0], np.zeros(n, dtype=bool)  # the boxes' centres
     earlier = np.tril(np.ones((n, n), dtype=bool), -1)
     for offset in offsets:
         cand = np.where(done[:, None], placed, xy + offset)
@@ -77,7 +80,7 @@ def label_anchors(xy: np.ndarray, radius_m: float) -> np.ndarray:
         on_disc = ((d[..., 0] < w / 2 + radius_m) & (d[..., 1] < h / 2 + radius_m) & ~np.eye(n, dtype=bool)).any(axis=1)
         free = ~done & ~on_label & ~on_disc
         placed, done = np.where(free[:, None], cand, placed), done | free
-    return np.where(done[:, None], placed, xy + offsets[0])
+    return np.where(done[:, None], placed, xy + offsets[0]) + np.array([0.0, h / 2])
 
 
 def crosses(xy: np.ndarray, half_m: float = TARGET_CROSS_M) -> np.ndarray:

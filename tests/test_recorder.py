@@ -174,12 +174,12 @@ def test_contacts_are_rings_where_they_happened_for_a_while_and_a_yellow_team_na
 def test_touching_robots_labels_do_not_merge():
     radius = FIELD.robot_radius_m
     xy = np.array([[0.0, 0.0], [2 * radius, 0.0], [3.0, 3.0]])  # two touching, one apart
-    anchors = label_anchors(xy, radius)
-    assert anchors[0, 1] < 0 and anchors[2, 1] < 3.0, "under the disc by default"
-    apart = np.abs(anchors[0] - anchors[1])
-    assert apart[0] >= LABEL_BOX_M[0] or apart[1] >= LABEL_BOX_M[1], anchors
+    boxes = label_anchors(xy, radius) - np.array([0.0, LABEL_BOX_M[1] / 2])  # a label's text hangs under its point
+    assert boxes[0, 1] < -radius and boxes[2, 1] < 3.0 - radius, "under the disc by default"
+    apart = np.abs(boxes[0] - boxes[1])
+    assert apart[0] >= LABEL_BOX_M[0] or apart[1] >= LABEL_BOX_M[1], boxes
     for i in range(3):  # on no disc
-        d = np.abs(anchors[i] - xy)
+        d = np.abs(boxes[i] - xy)
         assert not ((d[:, 0] < LABEL_BOX_M[0] / 2 + radius) & (d[:, 1] < LABEL_BOX_M[1] / 2 + radius)).any()
 
 
