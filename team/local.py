@@ -31,12 +31,13 @@ def run_team(
     latency_s: float = 0.0,
     delay_s: float = 0.0,
     mode: str = "robust",
+    events: list | None = None,
 ):
     """Drive the simulator with one agent per robot; returns ``(sim, [(world, commands)] per frame)``.
 
     ``alive``: the ids whose agent runs (None: all); ``on_frame(k, world) -> world`` may alter a
     frame before the agents see it; ``latency_s``: the simulator's command latency; ``delay_s``:
-    what the agents are told of it.
+    what the agents are told of it; ``events``: a list that gets the simulator's events.
     """
     sim = make_sim(scenario, robots, opponents, seed, command_latency_s=latency_s)
     agents = {i: Agent(AgentConfig(i, mode)) for i in range(robots) if alive is None or i in alive}
@@ -52,6 +53,8 @@ def run_team(
         for c in commands.values():
             sim.command(c.robot_id, c.forward_speed_mps, c.yaw_rate_radps)
         for _ in range(substeps):
-            sim.step(1.0 / rate_hz / substeps)
+            happened = sim.step(1.0 / rate_hz / substeps)
+            if events is not None:
+                events.extend(happened)
         log.append((world, commands))
     return sim, log

@@ -428,3 +428,15 @@ def test_ctrl_c_ends_sim_with_its_summary_and_exit_0():
     assert sim.returncode == 0, err[-2000:]
     assert "sim: stopped (Ctrl-C)" in out and summary["interrupted"] and summary["ok"] and summary["frames"] > 30
     assert set(summary["exit_codes"].values()) == {0}, summary["exit_codes"]
+
+
+def test_bench_fouls_counts_what_the_verdict_holds_against_the_team_and_is_the_same_every_run():
+    command = [sys.executable, "-m", "team_planner", "bench", "fouls", "--seeds", "1", "--seed", "1",
+               "--seconds", "4.5", "--jobs", "1", "--json"]  # fmt: skip
+    runs = [subprocess.run(command, capture_output=True, text=True, timeout=240, check=False) for _ in range(2)]
+    assert runs[0].returncode == 0, runs[0].stderr[-2000:]
+    report = json.loads(runs[0].stdout.splitlines()[-1])
+    (row,) = report["rows"]
+    assert report["total"] == row["fouls"] == sum(row["by_kind"].values()) >= 1  # seed 1 fouls by 4.5 s
+    assert all(text.startswith("t=") and " B" in text for text in row["first"])
+    assert f"total: {row['fouls']} foul" in runs[0].stdout and runs[1].stdout == runs[0].stdout  # lockstep

@@ -3,15 +3,15 @@
 from __future__ import annotations
 
 from agents.core import MODES
-from benchmarks import agent, batch, curvature, net, planner, soak, team, vision
+from benchmarks import agent, batch, curvature, fouls, net, planner, soak, team, vision
 from transport.options import number
-from world_model.scenarios import MAX_ROBOTS
+from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
 
 
 def add_parser(commands) -> None:
     p = commands.add_parser("bench", help="benchmarks that print their measured figures")
     which = p.add_subparsers(dest="bench", required=True, metavar="WHAT")
-    for add in (_planner, _batch, _agent, _curvature, _wire, _team, _soak, _vision):  # the order of `bench --help`
+    for add in (_planner, _batch, _agent, _curvature, _wire, _team, _soak, _vision, _fouls):  # `bench --help`'s order
         add(which)
 
 
@@ -120,3 +120,18 @@ def _vision(which) -> None:
     p.add_argument("--seed", type=int, default=0, help="seed of the kickoff and the detection noise")
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")
     p.set_defaults(run=vision.run_bench)
+
+
+def _fouls(which) -> None:
+    p = which.add_parser("fouls", help="the team's fouls in a scenario, seed by seed (lockstep, in one process)")
+    p.add_argument("--scenario", default=DEFAULT_SCENARIO, choices=list(SCENARIOS),
+                   help=f"simulator scenario (default {DEFAULT_SCENARIO})")  # fmt: skip
+    p.add_argument("--seeds", type=number(1, 1000, integer=True), default=16, help="seeds to run (default 16)")
+    p.add_argument("--seed", type=number(0, integer=True), default=0, help="the first seed (default 0)")
+    p.add_argument("--seconds", type=number(0.0, 3600.0, above=True), default=30.0,
+                   help="world time per seed, s (default 30)")  # fmt: skip
+    p.add_argument("--robots", type=number(1, MAX_ROBOTS, integer=True), default=6, help="our robots (default 6)")
+    p.add_argument("--opponents", type=number(0, MAX_ROBOTS, integer=True), default=6, help="opponents (default 6)")
+    p.add_argument("--jobs", type=number(1, 64, integer=True), default=2, help="worker processes (default 2)")
+    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object (last line)")
+    p.set_defaults(run=fouls.main)
