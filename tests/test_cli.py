@@ -368,3 +368,27 @@ def test_long_work_shows_progress_with_the_time_left_on_a_terminal_and_none_off_
     source.write_text("\n".join(json.dumps(base(name=f"s{i}")) for i in range(5)) + "\n")
     assert "scenarios:" in on_a_terminal("plan", str(source))
     assert "scenarios:" not in cli("plan", str(source), timeout=120).stderr
+
+
+def test_every_option_with_a_default_shows_it_in_its_help():
+    """Issue 16: defaults shown; 16 options' help said nothing of theirs."""
+    import argparse
+
+    from team_planner.cli import build_parser
+
+    def parsers(parser, path):
+        yield " ".join(path), parser
+        for action in parser._actions:
+            if isinstance(action, argparse._SubParsersAction):
+                for name, sub in action.choices.items():
+                    yield from parsers(sub, [*path, name])
+
+    silent = []
+    for command, parser in parsers(build_parser(), ["team-planner"]):
+        formatter = parser._get_formatter()
+        for action in parser._actions:
+            if action.option_strings and action.default not in (None, False, argparse.SUPPRESS) and action.help:
+                silent += [] if "default" in formatter._expand_help(action) else [(command, action.option_strings)]
+    assert silent == []
+    bridge = " ".join(build_parser()._subparsers._group_actions[0].choices["bridge"].format_help().split())
+    assert "a command older than this: stop (default: 0.2)" in bridge

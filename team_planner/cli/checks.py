@@ -9,15 +9,26 @@ import difflib
 import re
 
 
+class DefaultsShown(argparse.HelpFormatter):
+    """Help that shows every option's default: the help text's own ``(default 6)`` where it has
+    one, else ``(default: X)`` appended (options that default to nothing or off need none)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        quiet = action.default in (None, False, argparse.SUPPRESS) or not action.option_strings
+        return text if quiet or "default" in text else f"{text} (default: %(default)s)"
+
+
 class Parser(argparse.ArgumentParser):
     """An ``ArgumentParser`` whose errors are one line (the usage of ``sim`` alone is 20 lines),
-    that takes no abbreviations (``sim --robot 3`` was taken as ``--robots 3``) and suggests the
-    nearest option or command for a mistyped one."""
+    that takes no abbreviations (``sim --robot 3`` was taken as ``--robots 3``), suggests the
+    nearest option or command for a mistyped one and shows every default (:class:`DefaultsShown`)."""
 
     _deepest: Parser | None = None  # the (sub)command parser that parsed last: whose options a typo missed
 
     def __init__(self, *args, **kwargs):
         kwargs.setdefault("allow_abbrev", False)
+        kwargs.setdefault("formatter_class", DefaultsShown)
         super().__init__(*args, **kwargs)
 
     def parse_known_args(self, args=None, namespace=None):
