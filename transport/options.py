@@ -11,7 +11,8 @@ import argparse
 import math
 
 # one meaning in every command: wall-clock seconds, which every process can count (a bridge sees no
-# world frame to take world time from); a simulator at --speed k covers k times as much world time
+# world frame to take world time from); a simulator at --speed k covers k times as much world time,
+# every frame of it (it runs longer where the machine cannot keep pace, rather than skip frames)
 DURATION_HELP = "stop after this many wall-clock seconds (0: never); at --speed k the world covers k times that"
 
 

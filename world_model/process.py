@@ -229,7 +229,9 @@ def _serve(session, sim, keys, args) -> dict:
     clock = transport.Ticker(dt / args.speed)
     frame, game = 0, args.game
     published_s = None  # wall time the last frame went out
-    while not stop.is_set() and (args.duration <= 0 or time.monotonic() - start < args.duration):
+    # duration x speed of world time: duration wall seconds where the machine keeps pace, and every
+    # frame of it (the clock waits for an overrun, never skips a frame: a run's frames are exact)
+    while not stop.is_set() and (args.duration <= 0 or sim.time_s < args.duration * args.speed - 1e-9):
         if ssl_io is not None and ssl_io.control is not None:
             ssl_io.take_commands(sim, log, stats)
         else:
