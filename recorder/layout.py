@@ -5,8 +5,8 @@ a row belongs to (for a command, the frame it answers) and ``world_time`` (durat
 ``capture_time_s``.
 
 Robots are named as the field shows them, everywhere (labels, entity paths, plot legends, the
-event log): ``B3`` for blue robot 3, ``Y4`` for yellow robot 4 (:func:`robot_name`; an event's
-``100 + id`` is an opponent, :func:`event_name`). ``<r>`` below is such a name of one of ours.
+event log): ``B3`` for blue robot 3, ``Y4`` for yellow robot 4 (:func:`team_planner.protocol.robot_label`;
+an event's ``100 + id`` is an opponent). ``<r>`` below is such a name of one of ours.
 
 Colours: each robot of ours has its own colour (:func:`robot_color`), the same in every field layer
 and every plot; its team shows as a rim in the team's colour around its disc. Opponents are discs
@@ -109,7 +109,6 @@ FIELD_MARGIN_M = 0.35  # the field view's bounds: the field and its run-off
 FIELD_SHARE = 0.75  # of the viewer's width: the field view; the plots and the event log share the rest
 LATENCY_BOUND_S = 0.02  # a command whose receive time may be later than this is left out of latency_ms
 LABEL_STRIDE = 256  # our label classes: role index * LABEL_STRIDE + robot id (ids are 0..255)
-OPPONENT_ID_OFFSET = 100  # events name opponent k as 100 + k (world_model.sim)
 TEAM_COLORS = {"blue": (40, 110, 255), "yellow": (250, 210, 30)}
 # our robots' own colours: apart from either team's, the ball's orange and the contacts' red
 ROBOT_COLORS = (
@@ -154,24 +153,8 @@ layer's eye in the blueprint panel hides it for every robot):
 """
 
 
-def team_letter(team: str) -> str:
-    return "B" if team == "blue" else "Y"
-
-
 def other_team(team: str) -> str:
     return "yellow" if team == "blue" else "blue"
-
-
-def robot_name(robot_id: int, team: str) -> str:
-    """``B3``: a robot of ``team`` ("blue" or "yellow") as the field shows it."""
-    return f"{team_letter(team)}{int(robot_id)}"
-
-
-def event_name(event_id: int, team: str) -> str:
-    """A robot named by an event of ``team``: ids from :data:`OPPONENT_ID_OFFSET` up are opponents."""
-    if event_id >= OPPONENT_ID_OFFSET:
-        return robot_name(event_id - OPPONENT_ID_OFFSET, other_team(team))
-    return robot_name(event_id, team)
 
 
 def robot_color(robot_id: int) -> tuple[int, int, int]:
@@ -180,7 +163,7 @@ def robot_color(robot_id: int) -> tuple[int, int, int]:
 
 def event_text(kind: str, names, frame: int, detail: str) -> str:
     """One line of the ``events`` log, as :data:`EVENT_LINE` (the review) reads it back; ``names``
-    as :func:`event_name` gives them."""
+    as :func:`team_planner.protocol.robot_label` gives them."""
     return f"{kind} robots={','.join(names)} frame={int(frame)}: {detail}"
 
 

@@ -40,7 +40,6 @@ from recorder.layout import (
     LAYER_RADIUS_M,
     LEVELS,
     MIRROR_Y,
-    OPPONENT_ID_OFFSET,
     PATH_HZ,
     PREVIEW_POINTS,
     PREVIEW_S,
@@ -52,14 +51,13 @@ from recorder.layout import (
     TRAIL_S,
     TRAIL_SAMPLE_HZ,
     default_blueprint,
-    event_name,
     event_text,
     other_team,
     robot_color,
-    robot_name,
 )
 from team_planner.protocol import (
     CONTACT_KINDS,
+    OPPONENT_ID_OFFSET,
     Event,
     Keys,
     ProtocolError,
@@ -68,6 +66,7 @@ from team_planner.protocol import (
     decode_command,
     decode_event,
     decode_world,
+    robot_label,
 )
 from team_planner.scene import SceneCache
 
@@ -277,7 +276,7 @@ class Recorder:
     def on_alive(self, kind: str, name: str, joined: bool) -> None:
         verb = "joined" if joined else "left"
         if kind == "agent" and name.isdigit():
-            who = robot_name(int(name), self.keys.team)
+            who = robot_label(int(name), self.keys.team)
             self._text(f"agent_{verb}", (int(name),), self._last_frame, self._last_capture, f"agent {who} {verb}")
         else:
             self._text(f"process_{verb}", (), self._last_frame, self._last_capture, f"{kind}/{name} {verb}")
@@ -341,7 +340,7 @@ class Recorder:
     def _robot(self, robot_id: int) -> _RobotLog:
         log = self._robots.get(robot_id)
         if log is None:
-            log = self._robots[robot_id] = _RobotLog(name=robot_name(robot_id, self.keys.team))
+            log = self._robots[robot_id] = _RobotLog(name=robot_label(robot_id, self.keys.team))
             log.label_class = self._label_class(robot_id, "(none)")
             self._static_robot(robot_id, log.name)
         return log
@@ -356,7 +355,7 @@ class Recorder:
         self._rows(path).add(f, t, (ids, poses, anchors, classes))
         if path == "world/opponents" and not self._theirs.issuperset(ids.tolist()):
             self._theirs.update(ids.tolist())
-            self._log_labels(path, {i: robot_name(i, self._teams[path]) for i in sorted(self._theirs)}, static=True)
+            self._log_labels(path, {i: robot_label(i, self._teams[path]) for i in sorted(self._theirs)}, static=True)
 
     def _remember(self, frame: int, info: _Frame) -> None:
         if frame not in self._frames:
@@ -451,7 +450,7 @@ class Recorder:
     def _text(self, kind: str, robot_ids, frame: int, t: float, detail: str) -> None:
         rr = self.rr
         self._at(frame, t)
-        text = event_text(kind, [event_name(i, self.keys.team) for i in robot_ids], frame, detail)
+        text = event_text(kind, [robot_label(i, self.keys.team) for i in robot_ids], frame, detail)
         rr.log("events", rr.TextLog(text, level=LEVELS.get(kind, "INFO")), recording=self.rec)
 
     def _contact(self, e: Event, t: float, info: _Frame | None) -> None:
@@ -462,7 +461,7 @@ class Recorder:
         where = [p[:2] for p in where if p is not None]
         if not where:
             return
-        names = " ".join(event_name(i, self.keys.team) for i in e.robot_ids)
+        names = " ".join(robot_label(i, self.keys.team) for i in e.robot_ids)
         self._contacts.append((t, np.mean(where, axis=0), e.kind, names))
         self._log_contacts(e.frame, t)
 
@@ -553,7 +552,7 @@ class Recorder:
         index = self._roles.setdefault(role, len(self._roles))
         label_class = index * LABEL_STRIDE + robot_id
         if label_class not in self._labels:
-            name = robot_name(robot_id, self.keys.team)
+            name = robot_label(robot_id, self.keys.team)
             self._labels[label_class] = name if index == 0 else f"{name} {role}"
             self._log_labels("world/ours", self._labels, static=True)
         return label_class
