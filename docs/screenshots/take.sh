@@ -5,7 +5,7 @@
 #   apt-get install -y xvfb imagemagick xdotool libgl1-mesa-dri mesa-vulkan-drivers   # once
 #   docs/screenshots/take.sh        # from anywhere, in the project's venv; ~3 minutes
 #
-# field.png: `team-planner sim --record` (kickoff, 6 against 6), at the first contact or rule
+# field.png: `team-planner sim --record` (the default play scenario, 6 against 6), at the first contact or rule
 # violation (its red ring) or, without one, at the end; flow.png: the `crossing` scenario recorded by
 # `team-planner record --flow-field 0` next to the sim (both on a `team-planner router`). The
 # viewer draws with mesa's llvmpipe under Xvfb (with Composite: a plain Xvfb shows a black window).
