@@ -58,7 +58,7 @@ def main(args) -> int:
     if args.scenario.suffix == ".jsonl":
         return _plan_many(data, args)
     try:
-        scenario = parse_scenario(_decode(data, "the file"))
+        scenario = parse_scenario(decode_json(data, "the file"))
         _plan_one(scenario, args, args.out)
     except (ScenarioError, ValueError) as err:  # robust settings are checked when the mode starts
         print(f"team-planner plan: {args.scenario}: {err}", file=sys.stderr)
@@ -77,7 +77,7 @@ def _plan_many(data: bytes, args) -> int:
         if not line.strip():
             continue
         try:
-            scenario = parse_scenario(_decode(line, f"line {number}"))
+            scenario = parse_scenario(decode_json(line, f"line {number}"))
             if scenario.name in seen:
                 raise ScenarioError(f"duplicate scenario name {scenario.name!r}: its CSV would overwrite another")
             seen.add(scenario.name)
@@ -138,7 +138,7 @@ def write_csv(path: Path, traj: Trajectory) -> None:
     np.savetxt(path, table, delimiter=",", header=CSV_HEADER, comments="", fmt="%.12g")
 
 
-def _decode(data: bytes, where: str):
+def decode_json(data: bytes, where: str):
     """The JSON value of one scenario's bytes; ScenarioError says what is wrong with them."""
     if len(data) > MAX_SCENARIO_BYTES:
         raise ScenarioError(f"{where} is {len(data)} bytes, over the {MAX_SCENARIO_BYTES} a scenario may have")

@@ -14,7 +14,7 @@ import sys
 import time
 from pathlib import Path
 
-from team_planner.cli.plan import MAX_FILE_BYTES, _decode
+from team_planner.cli.plan import MAX_FILE_BYTES, decode_json
 from team_planner.scenario import MODES, ScenarioError, parse_scenario
 from transport.options import number
 
@@ -107,7 +107,7 @@ def load(path: Path) -> list:
 
 def _parse(data: bytes, where: str, what: str):
     try:
-        return parse_scenario(_decode(data, what))
+        return parse_scenario(decode_json(data, what))
     except ScenarioError as err:
         raise ScenarioError(f"{where}: {err}") from None
 
