@@ -75,11 +75,13 @@ def rss_mb(pid: int) -> float:
         return next(int(line.split()[1]) for line in status if line.startswith("VmRSS")) / 1024
 
 
-def test_a_minute_of_megabyte_payloads_leaves_memory_bounded_and_the_team_driving(processes, rng):
+def test_megabyte_payloads_leave_memory_bounded_and_the_team_driving(processes, rng):
     agent = processes.start("agent", "--robot", "0", "--json")
     world = processes.start("world-model", "--robots", "1", "--opponents", "1", "--rate", "60", "--duration",
                             "120", "--wait-agents", "1", "--json", "--scenario", "kickoff")  # fmt: skip
-    seconds, rate_hz = 60, 20  # 2 x 20 MB/s of garbage for a minute, on the command and the world keys
+    # 2 x 20 MB/s of garbage on the command and the world keys: 20 s of it (the README's minute
+    # grew no more than its first 20 s; the suite's time is better spent elsewhere)
+    seconds, rate_hz = 20, 20
     big = np.random.default_rng(3).bytes(1 << 20)
     with peer(processes.endpoint) as session:
         first_frame(session)

@@ -60,7 +60,7 @@ def test_vision_datagrams_become_tracked_world_frames(processes, side):
         wait_alive(session)
         time.sleep(0.5)  # the socket is bound once the token is up; a little slack for the subscriber
         feed(port, 2.0, extra=[b"\xff\xfenot a packet", detection(0, 0, 1.0)[:-2]])
-        frames = [decode_world(s.payload.to_bytes()) for s in collect(frames_sub, 200, 10)]
+        frames = [decode_world(s.payload.to_bytes()) for s in collect(frames_sub, 200, 1.5)]  # all came during the feed
         events = [decode_event(s.payload.to_bytes()) for s in collect(events_sub, 10, 1)]
     assert len(frames) >= 90, "one world frame per camera cycle, at most --rate"
     last = frames[-1]
@@ -112,7 +112,7 @@ def test_the_referee_sets_game_state_keeper_and_side(processes):
             tx.sendto(placement, ("127.0.0.1", ref_port))
         time.sleep(0.3)
         feed(port, 1.0)
-        frames = [decode_world(s.payload.to_bytes()) for s in collect(frames_sub, 200, 10)]
+        frames = [decode_world(s.payload.to_bytes()) for s in collect(frames_sub, 200, 1.5)]  # all came during the feed
         events = [decode_event(s.payload.to_bytes()) for s in collect(events_sub, 10, 1)]
     last = frames[-1]
     assert (last.game_state, last.game_team, last.keeper_id) == ("BALL_PLACEMENT", "theirs", 0)
