@@ -20,6 +20,17 @@ def cli(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
     )
 
 
+def refused(capsys, *args: str) -> tuple[int, str, str]:
+    """``team-planner ARGS`` refused by its parser, in this process (a subprocess costs ~1.7 s of
+    imports each): ``(exit code, stdout, stderr)``; the one subprocess case below shows it is the same."""
+    from team_planner.cli import main
+
+    with pytest.raises(SystemExit) as exit_:
+        main(list(args))
+    out, err = capsys.readouterr()
+    return exit_.value.code, out, err
+
+
 @pytest.fixture
 def scenario_file(tmp_path: Path) -> Path:
     path = tmp_path / "one.json"
@@ -182,15 +193,24 @@ def test_plan_moves_the_obstacles_that_have_a_velocity(tmp_path):
         ("--agents-per-process", "0", "at least 1"),
     ],
 )
-def test_sim_refuses_a_bad_number_in_one_line_before_starting_anything(flag, value, words):
+def test_sim_refuses_a_bad_number_in_one_line_before_starting_anything(flag, value, words, capsys):
     """Each bad number: exit code 2, one line naming the option, the allowed range and the value
     (no traceback, no usage screen), and nothing on stdout: no team was started (issue 15: `sim
     --robots 100` started 100 agents before failing, `sim --duration -1` never ended)."""
-    result = cli("sim", flag, value, timeout=30)
-    lines = result.stderr.strip().splitlines()
-    assert result.returncode == 2, result.stderr
+    code, out, err = refused(capsys, "sim", flag, value)
+    lines = err.strip().splitlines()
+    assert code == 2, err
     assert len(lines) == 1 and flag in lines[0] and words in lines[0] and repr(value) in lines[0], lines
-    assert result.stdout == ""
+    assert out == ""
+
+
+def test_the_real_command_refuses_as_its_parser_does():
+    result = cli("sim", "--robots", "100", timeout=30)
+    assert result.returncode == 2 and result.stdout == ""
+    assert result.stderr.strip().splitlines() == [
+        "team-planner sim: error: argument --robots: must be an integer at least 1 and at most 11, got '100' "
+        "(see team-planner sim --help)"
+    ]
 
 
 DEEP = b"[" * 100_000 + b"]" * 100_000
@@ -206,12 +226,14 @@ DEEP = b"[" * 100_000 + b"]" * 100_000
     ],
     ids=["not-utf8", "deep", "oversized", "nan"],
 )
-def test_plan_refuses_a_bad_scenario_file_in_one_line(tmp_path, content, words):
+def test_plan_refuses_a_bad_scenario_file_in_one_line(tmp_path, content, words, capsys):
+    from team_planner.cli import main
+
     source = tmp_path / "bad.json"
     source.write_bytes(content)
-    result = cli("plan", str(source))
-    lines = result.stderr.strip().splitlines()
-    assert result.returncode == 2 and len(lines) == 1 and words in lines[0], result.stderr
+    code = main(["plan", str(source)])  # in this process: ~1.5 s of imports saved per case
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and words in lines[0], lines
 
 
 def test_jsonl_reports_each_unreadable_line_by_number_and_runs_the_rest(tmp_path):
@@ -294,10 +316,10 @@ def test_a_peer_whose_router_is_not_there_says_so_and_keeps_trying(argv):
     ],
     ids=lambda argv: " ".join(argv),
 )
-def test_every_process_refuses_a_bad_number_in_one_line(argv):
-    result = cli(*argv, timeout=30)
-    lines = result.stderr.strip().splitlines()
-    assert result.returncode == 2 and len(lines) == 1 and f"error: argument {argv[-2]}" in lines[0], result.stderr
+def test_every_process_refuses_a_bad_number_in_one_line(argv, capsys):
+    code, _, err = refused(capsys, *argv)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and f"error: argument {argv[-2]}" in lines[0], err
 
 
 @pytest.mark.parametrize(
@@ -313,11 +335,11 @@ def test_every_process_refuses_a_bad_number_in_one_line(argv):
     ],
     ids=lambda v: " ".join(v) if isinstance(v, list) else None,
 )
-def test_a_mistyped_flag_or_command_is_refused_with_a_suggestion_never_taken_as_an_abbreviation(argv, words):
+def test_a_mistyped_flag_or_command_is_refused_with_a_suggestion_never_taken_as_an_abbreviation(argv, words, capsys):
     """Issue 16: `sim --robot 3` was silently taken as `--robots 3`, and a typo got no suggestion."""
-    result = cli(*argv, timeout=60)
-    lines = result.stderr.strip().splitlines()
-    assert result.returncode == 2 and len(lines) == 1 and words in lines[0], result.stderr
+    code, _, err = refused(capsys, *argv)
+    lines = err.strip().splitlines()
+    assert code == 2 and len(lines) == 1 and words in lines[0], err
 
 
 def test_version_prints_the_installed_version():
