@@ -13,7 +13,7 @@ import json
 from concurrent.futures import ProcessPoolExecutor
 
 from team.local import run_team
-from team_planner.protocol import caused_by_us
+from team_planner.protocol import OPPONENT_ID_OFFSET, caused_by_us
 from world_model.frames import event_of
 
 SHOWN = 3  # fouls named per seed
@@ -26,7 +26,8 @@ def fouls_of(scenario: str, seed: int, robots: int, opponents: int, seconds: flo
     fouls = [e for e in events if caused_by_us(event_of(e, 0))]
     kinds: dict[str, int] = {}
     for e in fouls:
-        kind = "team-mate contact" if e.kind == "contact_robot_robot" and max(e.robot_ids) < 100 else e.kind
+        ours_only = max(e.robot_ids) < OPPONENT_ID_OFFSET
+        kind = "team-mate contact" if e.kind == "contact_robot_robot" and ours_only else e.kind
         kinds[kind] = kinds.get(kind, 0) + 1
     shown = [f"t={e.time_s:.2f} s: {e.text()}" for e in fouls[:SHOWN]]
     return {"seed": seed, "fouls": len(fouls), "by_kind": kinds, "first": shown, "events": len(events)}

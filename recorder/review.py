@@ -19,7 +19,7 @@ import numpy as np
 
 from recorder import import_rerun
 from recorder.layout import EVENT_LINE
-from team_planner.protocol import CONTACT_KINDS, FOUL_KINDS
+from team_planner.protocol import CONTACT_KINDS, is_foul
 from team_planner.stats import percentiles
 
 FAULT_KINDS = ("stale_world", "stale_stop", "rejected_message", "agent_left", "camera_silent")
@@ -139,7 +139,7 @@ def review(path: str | Path) -> dict:
         if m["kind"] in CONTACT_KINDS:
             for name in {i for i in m["ids"].split(",") if i}:
                 contacts[name] = contacts.get(name, 0) + 1
-    commands, letter = 0, _our_letter(data)
+    commands, letter, shut_down = 0, _our_letter(data), _shut_down_frame(positions)
     for robot_id in sorted(set(class_ids.values.tolist())):
         name = f"{letter}{robot_id}"
         mine = class_ids.values == robot_id
@@ -150,7 +150,7 @@ def review(path: str | Path) -> dict:
         clearance = data.get(f"/metrics/clearance_m/{name}", {}).get("Scalars:scalars")
         labels = data.get(f"/targets/{name}", {}).get("LineStrips2D:labels")
         answered = set() if compute is None else set(compute.frame.tolist())
-        in_play = _frames_in_play(world_frames, answered, positions)
+        in_play = {f for f in world_frames if min(answered, default=0) <= f < shut_down}
         commands += 0 if compute is None else len(compute.frame)
         end_s = float(positions.time_s[-1]) if compute is None else float(np.nanmax(compute.time_s))
         lat = np.array([]) if latency is None else latency.scalars()
@@ -170,23 +170,25 @@ def review(path: str | Path) -> dict:
             "missing_in_play": len(in_play - answered),
         }
     summary.update(commands=commands, events=sum(kinds.values()), event_kinds=dict(sorted(kinds.items())))
-    summary.update(_in_play(parsed, events, summary, letter, positions))
+    summary.update(_in_play(parsed, events, summary, letter, shut_down))
     summary["verdict"] = verdict(summary)
     return summary
 
 
-def _in_play(parsed, events: Column | None, s: dict, letter: str, positions: Column) -> dict:
-    """Fouls and faults between start-up and shut-down (frames ``[first command, end - SHUTDOWN_S)``)."""
+def _shut_down_frame(positions: Column) -> int:
+    """The first world frame of shut-down: :data:`SHUTDOWN_S` of world time before the last."""
+    return int(positions.frame[positions.time_s >= positions.time_s[-1] - SHUTDOWN_S][0])
+
+
+def _in_play(parsed, events: Column | None, s: dict, letter: str, end: int) -> dict:
+    """Fouls, and faults between start-up and shut-down (frames ``[first command, end)``)."""
     first = min((r["first_command_frame"] for r in s["robots"].values() if r["first_command_frame"]), default=None)
-    late = positions.frame[positions.time_s >= positions.time_s[-1] - SHUTDOWN_S]
-    end = int(late[0]) if len(late) else int(positions.frame[-1])
     fouls, faults, edges = [], {}, 0
     for m, t in zip(parsed, [] if events is None else events.time_s, strict=True):
         if m is None:
             continue
         names, frame = [i for i in m["ids"].split(",") if i], int(m["frame"])
-        ours_first = bool(names) and names[0].startswith(letter)
-        if m["kind"] in FOUL_KINDS or (m["kind"] == "contact_robot_robot" and ours_first):
+        if is_foul(m["kind"], bool(names) and names[0].startswith(letter)):
             fouls.append(f"t={t:.2f} s: {m.string[m.end() :]}")
         elif m["kind"] in FAULT_KINDS and (first is None or frame < first or frame >= end):
             edges += 1
@@ -209,16 +211,6 @@ def verdict(s: dict) -> str:
     if not s["frames"]:
         why.append("no world frames in the recording")
     return "FAILED: " + "; ".join(why) if why else "ok"
-
-
-def _frames_in_play(world_frames: set[int], answered: set[int], positions: Column) -> set[int]:
-    """The robot's world frames from its first command to :data:`SHUTDOWN_S` before the last frame."""
-    if not answered:
-        return set(world_frames)
-    end_s = positions.time_s[-1] - SHUTDOWN_S
-    last = positions.frame[positions.time_s < end_s]
-    end = int(last[-1]) if len(last) else -1
-    return {f for f in world_frames if min(answered) <= f <= end}
 
 
 def _our_letter(data: dict) -> str:

@@ -209,11 +209,14 @@ def robot_label(event_id: int, team: str = "blue") -> str:
 
 
 def caused_by_us(event: Event) -> bool:
-    """Whether the verdict holds ``event`` against our team: a robot of ours left the field or
-    entered a defense area, or ran into another robot (it comes first in ``robot_ids``)."""
-    if event.kind == "contact_robot_robot":
-        return bool(event.robot_ids) and event.robot_ids[0] < OPPONENT_ID_OFFSET
-    return event.kind in FOUL_KINDS
+    """Whether the verdict holds ``event`` against our team (:func:`is_foul`)."""
+    return is_foul(event.kind, bool(event.robot_ids) and event.robot_ids[0] < OPPONENT_ID_OFFSET)
+
+
+def is_foul(kind: str, ours_first: bool) -> bool:
+    """An event of ``kind`` whose first robot is ours (``ours_first``) is a foul: a robot of ours
+    left the field or entered a defense area, or ran into another robot (it comes first)."""
+    return kind in FOUL_KINDS or (kind == "contact_robot_robot" and ours_first)
 
 
 Message = WorldState | RobotCommand | Event | Assignment
