@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from team_planner import coordination
+from team_planner import coordination, jit_safety
 from team_planner.obstacles import Obstacles
 from team_planner.planner import step as paper_step
 from team_planner.planner import wrap_angle
@@ -29,6 +29,7 @@ from team_planner.scene import DEFAULT_TRACKING_MARGIN_M, Scene, SceneCache
 STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s (and keep 0.5 m from the ball: scene)
 DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been seen
 MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapolate over
+OWN_VIEW_HOLD_S = 0.3  # a robot that moving opponents concerned keeps its own view of them this long
 MODES = ("robust", "paper", "none")  # none: answer every frame with a stop (measures the transport floor)
 
 
@@ -81,6 +82,7 @@ class Turn:
     interval_s: float  # to the next frame, as the agent tracks the frame rate
     aim: complex = 0j  # where the planner drives: the target, or a dodge out of a moving opponent's way
     model: object = None  # the robot's own safety model when moving opponents concern it (Scene.moving_view)
+    yields_to: tuple = ()  # ((z, velocity) of each moving team-mate of higher priority), complex m, m/s
 
 
 class Agent:
@@ -95,6 +97,7 @@ class Agent:
         self._frame_s = DEFAULT_FRAME_S
         self._stopped = False
         self._unguided_for: tuple[RobustParams, RobustParams] | None = None
+        self._own_view_until_s = -math.inf  # keeps its own view of moving opponents until then (Scene.moving_view)
 
     def on_world(
         self,
@@ -148,10 +151,14 @@ class Agent:
         keeper = role == coordination.KEEPER
         params = self._params(world.game_state)
         velocity = complex(me.vx_mps, me.vy_mps)
-        aim, model, guided = scene.moving_view(me.id, keeper, z, velocity, target, params.max_decel_mps2)
+        hold = world.capture_time_s < self._own_view_until_s
+        aim, model, guided = scene.moving_view(me.id, keeper, z, velocity, target, params.max_decel_mps2, hold)
+        if model is not None and not hold:
+            self._own_view_until_s = world.capture_time_s + OWN_VIEW_HOLD_S
         if not guided:
             params = self._unguided(params)
-        return Turn(self, scene, role, target, keeper, params, self._frame_s, aim, model)
+        yields = _yields_to(self._assignment, me.id, world.robots)
+        return Turn(self, scene, role, target, keeper, params, self._frame_s, aim, model, yields)
 
     def plan(self, turn: Turn) -> RobotCommand:
         """This agent's :class:`Turn` planned on its own, and its command."""
@@ -161,21 +168,45 @@ class Agent:
         return self.finish(turn, *planned)
 
     def finish(self, turn: Turn, state: RobotState, command) -> RobotCommand:
-        """The :class:`RobotCommand` of a planned :class:`Turn`; ``state`` is carried on."""
+        """The :class:`RobotCommand` of a planned :class:`Turn`, once :func:`jit_safety.safe_command`
+        has passed it (or slowed or turned it so the robot can still stop); ``state`` is carried on."""
+        start, forward, yaw = self._state, float(command.forward_speed_mps[0]), float(command.yaw_rate_radps[0])
+        velocity, heading, reason = complex(command.velocity_mps[0]), float(command.heading_rad[0]), ""
+        safe_forward, safe_yaw, done = self._safe(turn, forward, yaw)
+        if done != jit_safety.SAFE:
+            heading = float(start.theta_rad[0]) + safe_yaw * turn.interval_s
+            velocity = safe_forward * complex(math.cos(heading), math.sin(heading))
+            state = evolve(state, speed_mps=np.array([-safe_forward if state.reversed[0] else safe_forward]))
+            forward, yaw, reason = safe_forward, safe_yaw, _SAFETY_REASONS[done]
         self._state = state
-        velocity = complex(command.velocity_mps[0])
         return _command(
             self.config.robot_id,
             turn.scene.world.frame,
             velocity,
-            float(command.heading_rad[0]),
-            float(command.forward_speed_mps[0]),
-            float(command.yaw_rate_radps[0]),
+            heading,
+            forward,
+            yaw,
             MODE_NAMES[int(command.mode[0])],
-            _reason(turn, command),
+            reason or _reason(turn, command),
             turn.role,
             complex(command.goal[0]),
         )
+
+    def _safe(self, turn: Turn, forward: float, yaw: float) -> tuple[float, float, int]:
+        """:func:`jit_safety.safe_command` of the planner's ``(forward, yaw)`` for ``turn``."""
+        hc, hf, skip, (has_field, hx, hy, defense, _) = turn.scene.hard_of(self.config.robot_id, turn.keeper,
+                                                                          turn.model)  # fmt: skip
+        p, start = turn.params, self._state
+        mates = turn.yields_to
+        mates_z = np.array([m[0] for m in mates], dtype=complex)
+        mates_v = np.array([m[1] for m in mates], dtype=complex)
+        field = turn.scene.world.field
+        clear = 2 * field.robot_radius_m + turn.scene.tracking_margin_m
+        return jit_safety.safe_command(
+            complex(start.z[0]), float(start.theta_rad[0]), _forward_mps(start), forward, yaw, turn.interval_s,
+            p.max_decel_mps2, p.max_accel_mps2, p.max_yaw_rate_radps, hc, hf, 0, skip, has_field, hx, hy, defense,
+            mates_z, mates_v, clear,
+        )  # fmt: skip
 
     @property
     def assignment(self) -> coordination.Assignment | None:
@@ -250,6 +281,43 @@ class Agent:
 
     def _halt(self, frame: int, status: str, reason: str, role: str = "", target: complex = 0j) -> RobotCommand:
         return _command(self.config.robot_id, frame, 0j, 0.0, 0.0, 0.0, status, reason, role, target)
+
+
+_SAFETY_REASONS = {
+    jit_safety.SLOWED: "slowed to be able to stop in time",
+    jit_safety.TURNED: "turned to be able to stop in time",
+    jit_safety.TRAPPED: "braking hard: no command could stop in time",
+}
+MOVING_MPS = 0.05  # a team-mate slower than this stands: its disc is all there is to yield to
+
+
+def _forward_mps(state: RobotState) -> float:
+    """The forward speed ``state`` (one robot) carries, signed along the orientation: what the
+    last command left the robot at when it takes the next one (the observed speed lags it by the
+    command's latency)."""
+    return -float(state.speed_mps[0]) if state.reversed[0] else float(state.speed_mps[0])
+
+
+def priority(assignment: coordination.Assignment | None, robot_id: int) -> int:
+    """The rank every agent gives ``robot_id`` (lower goes first): a robot with no slot (its agent
+    is gone: it cannot yield) -1, the keeper 0, then the field slots in their order of priority
+    (attacker, central defender, ...: :data:`coordination.FIELD_SLOTS`)."""
+    slot = None if assignment is None else assignment.slot_of(robot_id)
+    if slot is None:
+        return -1
+    if slot.name == coordination.KEEPER:
+        return 0
+    return 1 + coordination.FIELD_SLOTS.index(slot.name)
+
+
+def _yields_to(assignment, robot_id: int, robots) -> tuple:
+    """The moving team-mates ``robot_id`` yields to (higher :func:`priority`): ((z, velocity), ...)."""
+    mine = priority(assignment, robot_id)
+    return tuple(
+        (complex(r.x_m, r.y_m), complex(r.vx_mps, r.vy_mps))
+        for r in robots
+        if r.id != robot_id and math.hypot(r.vx_mps, r.vy_mps) > MOVING_MPS and priority(assignment, r.id) < mine
+    )
 
 
 def _reason(turn: Turn, command) -> str:

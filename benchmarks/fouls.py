@@ -1,41 +1,102 @@
-"""``team-planner bench fouls``: how often the team fouls in a scenario, seed by seed.
+"""``team-planner bench fouls``: how often the team fouls in a scenario, seed by seed, and what it
+still achieves meanwhile.
 
 The team in lockstep (:mod:`team.local`: the simulator and every agent in one process, each agent
 answering every frame at once), so a seed's run is the same on any machine and the figure is the
 planner's and the coordination's, not the CPU's: ``sim`` over Zenoh adds latency and skipped
 frames on top. A foul is what ``sim``'s verdict holds against the team
-(:func:`team_planner.protocol.caused_by_us`). Seeds run in ``--jobs`` worker processes.
+(:func:`team_planner.protocol.caused_by_us`), or a game state's rule broken
+(:mod:`world_model.autoref`, each of its own kind). So that nobody gets to zero fouls by standing
+still, each seed also reports the field players' mean speed, the mean distance from each robot to
+its assigned target and the mean distance from our closest robot to the ball. Seeds run in
+``--jobs`` worker processes.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
+import sys
 from concurrent.futures import ProcessPoolExecutor
+
+import numpy as np
 
 from team.local import run_team
 from team_planner.protocol import OPPONENT_ID_OFFSET, caused_by_us
+from world_model.autoref import Autoref
 from world_model.frames import event_of
+from world_model.process import game_of
 
 SHOWN = 3  # fouls named per seed
+METRICS = ("speed_mps", "target_m", "ball_m")  # what the team achieves, means over the run
 
 
-def fouls_of(scenario: str, seed: int, robots: int, opponents: int, seconds: float) -> dict:
-    """One seed's run: its fouls (text, first :data:`SHOWN`), by kind, and every contact."""
+def placement_target(seed: int) -> complex:
+    """The other team's ball placement target for ``seed`` when none is given, m: a seeded point
+    of the middle of a Division A field."""
+    x, y = np.random.default_rng((seed, 0xB1ACE)).uniform((-4.0, -3.0), (4.0, 3.0))
+    return complex(x, y)
+
+
+def fouls_of(scenario: str, seed: int, robots: int, opponents: int, seconds: float, game_state: str = "RUNNING",
+             game_team: str | None = None, designated: complex | None = None) -> dict:  # fmt: skip
+    """One seed's run: its fouls (text, first :data:`SHOWN`), by kind, every event, and the means
+    of :data:`METRICS`."""
+    if game_state == "BALL_PLACEMENT" and designated is None:
+        designated = placement_target(seed)
     events: list = []
-    run_team(robots, opponents, seed, 60.0, seconds, scenario, events=events)
-    fouls = [e for e in events if caused_by_us(event_of(e, 0))]
+    autoref, broken = Autoref(), []
+
+    def watch(_k, world):
+        broken.extend(autoref.observe(world))
+        return world
+
+    _, log = run_team(robots, opponents, seed, 60.0, seconds, scenario, game_state, game_team, designated,
+                      on_frame=watch, events=events)  # fmt: skip
+    fouls = [(e.time_s, e.text(), _kind(e)) for e in events if caused_by_us(event_of(e, 0))]
+    fouls += [(v.time_s, v.text(), v.kind) for v in broken]
+    fouls.sort(key=lambda f: f[0])
     kinds: dict[str, int] = {}
-    for e in fouls:
-        ours_only = max(e.robot_ids) < OPPONENT_ID_OFFSET
-        kind = "team-mate contact" if e.kind == "contact_robot_robot" and ours_only else e.kind
+    for _, _, kind in fouls:
         kinds[kind] = kinds.get(kind, 0) + 1
-    shown = [f"t={e.time_s:.2f} s: {e.text()}" for e in fouls[:SHOWN]]
-    return {"seed": seed, "fouls": len(fouls), "by_kind": kinds, "first": shown, "events": len(events)}
+    shown = [f"t={t:.2f} s: {text}" for t, text, _ in fouls[:SHOWN]]
+    return {"seed": seed, "fouls": len(fouls), "by_kind": kinds, "first": shown, "events": len(events),
+            **achieved(log)}  # fmt: skip
+
+
+def _kind(event) -> str:
+    ours_only = max(event.robot_ids) < OPPONENT_ID_OFFSET
+    return "team-mate contact" if event.kind == "contact_robot_robot" and ours_only else event.kind
+
+
+def achieved(log) -> dict[str, float]:
+    """What the team achieved over ``log`` (:func:`run_team`'s): the field players' mean speed,
+    m/s; the mean distance from each robot to its assigned target, m; the mean over frames of
+    our closest robot's distance to the ball, m."""
+    speeds, targets, ball = [], [], []
+    for world, commands in log:
+        for r in world.robots:
+            if r.id != world.keeper_id:
+                speeds.append(float(np.hypot(r.vx_mps, r.vy_mps)))
+            c = commands.get(r.id)
+            if c is not None and c.role:
+                targets.append(float(np.hypot(r.x_m - c.target_x_m, r.y_m - c.target_y_m)))
+        if world.ball is not None and world.robots:
+            ball.append(min(float(np.hypot(r.x_m - world.ball.x_m, r.y_m - world.ball.y_m)) for r in world.robots))
+    mean = lambda values: float(np.mean(values)) if values else float("nan")  # noqa: E731
+    return dict(zip(METRICS, (mean(speeds), mean(targets), mean(ball)), strict=True))
 
 
 def main(args) -> int:
     seeds = range(args.seed, args.seed + args.seeds)
-    jobs = [(args.scenario, s, args.robots, args.opponents, args.seconds) for s in seeds]
+    placement = args.game_state == "BALL_PLACEMENT" and args.designated is None
+    try:  # a seeded target stands in for a missing --designated: check the rest as `sim` does
+        game = game_of(args) if not placement else game_of(argparse.Namespace(**{**vars(args), "designated": "0,0"}))
+    except ValueError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    game = (game.state, game.team, None if placement else game.designated_m)
+    jobs = [(args.scenario, s, args.robots, args.opponents, args.seconds, *game) for s in seeds]
     with ProcessPoolExecutor(max(args.jobs, 1)) as pool:
         rows = list(pool.map(fouls_of, *zip(*jobs, strict=True)))
     total = sum(r["fouls"] for r in rows)
@@ -43,14 +104,24 @@ def main(args) -> int:
     for r in rows:
         for kind, n in r["by_kind"].items():
             kinds[kind] = kinds.get(kind, 0) + n
-    print(f"{args.robots} v {args.opponents}, {args.scenario}, {args.seconds:g} s of world time per seed, lockstep:")
+    state = args.game_state + (f" ({args.game_team})" if args.game_team else "")
+    print(f"{args.robots} v {args.opponents}, {args.scenario}, {state}, {args.seconds:g} s of world time per seed, "
+          "lockstep:")  # fmt: skip
     for r in rows:
-        print(f"  seed {r['seed']:>3}: {r['fouls']:>2} foul{'s' * (r['fouls'] != 1)}  {'; '.join(r['first'])}")
+        means = f"{r['speed_mps']:.2f} m/s {r['target_m']:.2f} m {r['ball_m']:.2f} m"
+        fouled = f"{r['fouls']:>2} foul{'s' * (r['fouls'] != 1)}"
+        print(f"  seed {r['seed']:>3}: {fouled}  [{means}]  {'; '.join(r['first'])}")
     played = args.seconds * len(rows)
     per = f"one per {played / total:.0f} s of play" if total else "none"
     by = ", ".join(f"{k} {v}" for k, v in sorted(kinds.items(), key=lambda kv: -kv[1])) or "-"
     clean = sum(r["fouls"] == 0 for r in rows)
     print(f"total: {total} fouls in {played:g} s ({per}; {by}); {clean} of {len(rows)} seeds clean")
+    means = {m: float(np.mean([r[m] for r in rows])) for m in METRICS}
+    print(
+        f"achieved: field players' mean speed {means['speed_mps']:.3f} m/s, mean distance to target "
+        f"{means['target_m']:.3f} m, closest robot to the ball {means['ball_m']:.3f} m (means over seeds)"
+    )
     if args.json:
-        print(json.dumps({"rows": rows, "total": total, "by_kind": kinds, "seconds": played, "clean_seeds": clean}))
+        print(json.dumps({"rows": rows, "total": total, "by_kind": kinds, "seconds": played, "clean_seeds": clean,
+                          "achieved": means}))  # fmt: skip
     return 0

@@ -19,7 +19,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from team_planner import coordination, jit, jit_moving, moving, robust
+from team_planner import coordination, jit, jit_moving, jit_safety, moving, robust
 from team_planner.obstacles import EMPTY, Obstacles
 from team_planner.offset import swept_ellipse
 from team_planner.protocol import WorldState
@@ -148,6 +148,20 @@ class Scene:
             model = self._models[key] = with_obstacles(self.region(keeper), self._frame()[0], self._cache.offsets)
         return model
 
+    def hard_of(self, robot_id: int, keeper: bool, model: SafetyModel | None = None) -> tuple:
+        """What robot ``robot_id`` must never touch, as :func:`jit_safety.safe_command` reads it:
+        ``(hard_c, hard_f, skip, region)``, the hard shapes (2, 1, M) of ``model`` (its own, from
+        :meth:`moving_view`) or else of the frame's every obstacle with column ``skip`` (its own
+        circle) left out, and the region ``(has_field, hx, hy, defense, margin)``."""
+        skip = -1
+        if model is None:
+            model = self._models.get((robot_id, keeper))
+        if model is None:
+            model = self._everything(keeper)
+            skip = self._frame()[1].get(robot_id, -1)
+        _, _, hard_c, hard_f, _, _ = model.static_sets.compiled
+        return hard_c, hard_f, skip, model.compiled[1]
+
     def plan(self, robot_id: int, keeper: bool, state, target: complex, params: RobustParams, until_t_s: float,
              model: SafetyModel | None = None):  # fmt: skip
         """Robot ``robot_id``'s robust interval to ``until_t_s`` from ``state`` (one robot):
@@ -157,13 +171,15 @@ class Scene:
         return plan_interval(state, np.array([target]), model, params, until_t_s, teammates=False)
 
     def moving_view(self, robot_id: int, keeper: bool, z: complex, velocity_mps: complex, target: complex,
-                    decel_mps2: float) -> tuple[complex, SafetyModel | None, bool]:  # fmt: skip
+                    decel_mps2: float, hold: bool = False) -> tuple[complex, SafetyModel | None, bool]:  # fmt: skip
         """Where robot ``robot_id`` at ``z`` should go and what it avoids, given the opponents that
         move (:mod:`moving`): ``(aim, model, guided)``, the aim a dodge or ``target``, ``model`` the
         robot's own safety model with each moving opponent swept for it, or None when no moving
         opponent concerns it and the frame's shared shapes (the world model's sweeps) serve;
         ``guided``: whether the grid guide may lead it (``RobustParams.guide``; not near a mover,
-        :func:`moving.yields_guide`)."""
+        :func:`moving.yields_guide`); ``hold``: the robot had its own view a moment ago, so it keeps
+        one while any opponent moves (a concern that came and went every other frame swung the
+        flow's sink by 0.5 rad from frame to frame, and the robot's yaw at +-12 rad/s)."""
         guided = not self._near_teammate(robot_id, z)
         movers = self._movers()
         if movers is None:
@@ -174,7 +190,7 @@ class Scene:
         concerned, threat = jit_moving.screen(z, velocity_mps, target, decel_mps2, centers, radius, velocities,
                                               clearance, moving.STILL_MPS, moving.MIN_HORIZON_S,
                                               moving.MAX_HORIZON_S)  # fmt: skip
-        if not concerned and threat < 0:  # the common case, compiled: the shared shapes serve
+        if not concerned and threat < 0 and not hold:  # the common case, compiled: the shared shapes serve
             return target, None, guided and not moving.yields_guide(z, centers, velocities)
         region = self.region(keeper)
         aim = moving.dodge(z, target, centers, radius, velocities, clearance, region) if threat >= 0 else target
@@ -290,3 +306,4 @@ def warm_up(paper: bool = True) -> None:
     coordination.warm_up()
     jit_moving.screen(0j, 0j, 0j, 3.0, np.array([1j]), np.array([0.09]), np.array([1 + 0j]), 0.2, 1e-3, 0.3, 1.5)
     jit.shape_rows(np.zeros((1, 5)), -1)
+    jit_safety.warm_up()

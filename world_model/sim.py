@@ -424,10 +424,15 @@ def _walk_goal(seed: int, opponent_id: int, count: int, lo: complex, hi: complex
 
 
 def step(
-    state: SimState, commands: tuple[RobotCommand, ...] | list[RobotCommand], dt_s: float, params: SimParams
+    state: SimState,
+    commands: tuple[RobotCommand, ...] | list[RobotCommand],
+    dt_s: float,
+    params: SimParams,
+    game_state: str = "RUNNING",
 ) -> tuple[SimState, tuple[SimEvent, ...]]:
     """Advance the world by ``dt_s`` after receiving ``commands`` (those since the last step).
 
+    ``game_state`` (``protocol.GAME_STATES``): the opponents obey it (:func:`_move_opponents`).
     Returns the new state and the events that started during the step, ordered by kind
     (:data:`EVENT_KINDS` order), then by robot index.
     """
@@ -437,8 +442,10 @@ def step(
     t = state.time_s
     drive = _apply_due(_receive(state.drive, state.ours.ids, commands), t, params.command_latency_s)
     ours, drive = _drive_ours(state.ours, drive, t, dt, params)
-    opponents, script = _move_opponents(state.opponents, state.script, state.ball_position_m, dt, params)
-    ball_v, script = _kick(opponents, script, state.ball_position_m, state.ball_velocity_mps, params)
+    opponents, script = _move_opponents(state.opponents, state.script, state.ball_position_m, dt, params, game_state)
+    ball_v = state.ball_velocity_mps
+    if game_state == "RUNNING":  # nobody kicks while the game is stopped or a set piece waits
+        ball_v, script = _kick(opponents, script, state.ball_position_m, ball_v, params)
     z_all = np.concatenate((ours.position_m, opponents.position_m))
     v_all = np.concatenate((ours.velocity_mps, opponents.velocity_mps))
     ball, ball_v = _move_ball(state.ball_position_m, ball_v, z_all, v_all, dt, params)
@@ -537,22 +544,52 @@ def _unit(z: np.ndarray) -> np.ndarray:
 # opponents
 
 
-def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: SimParams):
+OPPONENT_BALL_CLEAR_M = 0.7  # centre to ball, opponents off the ball while the game is not running (0.5 m + body)
+
+
+def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: SimParams, game_state="RUNNING"):
+    """The opponents' step: each drives towards its behaviour's goal. They obey the game state:
+    in HALT they brake to a halt; in every other state but RUNNING they keep
+    OPPONENT_BALL_CLEAR_M off the ball (their goals pushed out of that disc, no velocity into it),
+    as the rules ask of the team that does not kick, so the ball lies still until play resumes."""
     if not len(opp.ids):
         return opp, script
     z, v0 = opp.position_m, opp.velocity_mps
-    gap = _goals(z, script, ball_m, p) - z
+    goals = _goals(z, script, ball_m, p)
+    if game_state == "HALT":
+        goals = z + v0 * np.abs(v0) / (2 * p.opponent_max_accel_mps2)  # where braking stops them
+    elif game_state != "RUNNING":
+        goals = _off_ball(goals, z, ball_m)
+    gap = goals - z
     distance = np.abs(gap)
     walking = script.behaviour == WALK
     cap = np.where(walking, p.walk_speed_mps, p.opponent_max_speed_mps)
     # braking at half the acceleration limit leaves room to track the profile without overshoot
     speed = np.minimum(cap, np.sqrt(p.opponent_max_accel_mps2 * np.maximum(distance - _ARRIVE_M, 0.0)))
     want = gap * (speed / np.maximum(distance, _TINY_M))
+    if game_state not in ("RUNNING", "HALT"):
+        want = _no_closer(want, z, ball_m)
     v1 = v0 + _limit_norm(want - v0, p.opponent_max_accel_mps2 * dt)
     z, v1 = _inside_walls(z + 0.5 * (v0 + v1) * dt, v1, _wall_half_extents(p, p.robot_radius_m))
     heading, turn = _face(opp.heading_rad, v1, p.opponent_max_yaw_rate_radps * dt)
     script = _advance(script, opp.ids, distance < p.waypoint_tolerance_m, walking)
     return Robots(opp.ids, z, heading, v1, turn / dt), script
+
+
+def _off_ball(goals: np.ndarray, z: np.ndarray, ball_m: complex) -> np.ndarray:
+    """``goals`` (M,) pushed out to OPPONENT_BALL_CLEAR_M from the ball, along the robot's side."""
+    away = np.where(np.abs(goals - ball_m) > _TINY_M, goals - ball_m, z - ball_m)
+    inside = np.abs(away) < OPPONENT_BALL_CLEAR_M
+    return np.where(inside, ball_m + _unit(away) * OPPONENT_BALL_CLEAR_M, goals)
+
+
+def _no_closer(want: np.ndarray, z: np.ndarray, ball_m: complex) -> np.ndarray:
+    """Wanted velocities (M,) without the part towards the ball for opponents within
+    OPPONENT_BALL_CLEAR_M of it (they slide round its disc, and drift out)."""
+    out = _unit(z - ball_m)
+    inward = np.minimum((want * out.conjugate()).real, 0.0)
+    near = np.abs(z - ball_m) < OPPONENT_BALL_CLEAR_M
+    return np.where(near, want - inward * out + 0.2 * out, want)
 
 
 def _goals(z: np.ndarray, script: Script, ball_m: complex, p: SimParams) -> np.ndarray:
@@ -779,9 +816,10 @@ class Sim:
             raise ValueError(f"no robot of ours has id {cmd.robot_id}; ids are {sorted(self._index)}")
         self._inbox.append(cmd)
 
-    def step(self, dt_s: float) -> tuple[SimEvent, ...]:
-        """Advance by ``dt_s``; returns the events that started in this step."""
-        self._state, events = step(self._state, self._inbox, dt_s, self._params)
+    def step(self, dt_s: float, game_state: str = "RUNNING") -> tuple[SimEvent, ...]:
+        """Advance by ``dt_s`` in ``game_state`` (the opponents obey it); returns the events that
+        started in this step."""
+        self._state, events = step(self._state, self._inbox, dt_s, self._params, game_state)
         self._inbox = []
         return events
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from agents.core import MODES
 from benchmarks import agent, batch, curvature, fouls, net, planner, soak, team, vision
+from team_planner.protocol import GAME_STATES, GAME_TEAMS
 from transport.options import number
 from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
 
@@ -132,6 +133,11 @@ def _fouls(which) -> None:
                    help="world time per seed, s (default 30)")  # fmt: skip
     p.add_argument("--robots", type=number(1, MAX_ROBOTS, integer=True), default=6, help="our robots (default 6)")
     p.add_argument("--opponents", type=number(0, MAX_ROBOTS, integer=True), default=6, help="opponents (default 6)")
+    p.add_argument("--game-state", default="RUNNING", choices=GAME_STATES,
+                   help="the game state the whole run is played in (default RUNNING)")  # fmt: skip
+    p.add_argument("--game-team", choices=GAME_TEAMS, help="--game-state: whose set piece it is")
+    p.add_argument("--designated", metavar="X,Y", help="--game-state BALL_PLACEMENT: where the ball goes, m "
+                   "(default: a seeded point per seed)")  # fmt: skip
     p.add_argument("--jobs", type=number(1, 64, integer=True), default=2, help="worker processes (default 2)")
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object (last line)")
     p.set_defaults(run=fouls.main)

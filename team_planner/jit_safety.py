@@ -1,0 +1,161 @@
+"""The last check on a frame's command: can the robot still stop if it obeys it? (compiled)
+
+The flow plans one frame at a time and refuses a step into a hard shape as if the robot could halt
+on the spot; a real robot cannot, and one that turns towards a shape at speed (the reversing yaw
+swings near a defense area's corner) finds the braking distance gone. :func:`safe_command` takes
+the planner's forward speed and yaw rate for the next frame and keeps them only if the robot,
+driving them for the frame and then braking in a straight line at ``decel``, touches no hard shape
+it is not in already, leaves no field line and enters no defense area; and, for every team-mate of
+higher priority (one the robot yields to), stays clear of where that team-mate goes if it brakes
+too, moment by moment (its velocity held, braking at ``decel``). Otherwise it tries the same turn
+slower, no turn, and full turns either way, each from the planner's speed down to the hardest
+braking the frame allows, and takes the first that is safe; none is: a stop, straight on (the
+robot's own controller brakes as hard as it can, harder than the planner ever plans).
+
+Written for numba; :func:`safe_command.py_func` is the same code run by Python, the reference
+the tests compare the compiled kernel with. Units SI; positions complex (m), headings rad.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+
+JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
+FRAME_SUBSTEPS = 4  # the frame's motion is followed in this many steps
+BRAKE_SAMPLE_S = 0.02  # the braking path is checked this often
+SPEED_LADDER = 4  # speeds tried between the planner's and the hardest braking
+SAFE, SLOWED, TURNED, TRAPPED = 0, 1, 2, 3  # what safe_command did
+
+
+@numba.njit(**JIT)
+def _level(z, hc, hf, row, m):
+    """Hard ellipse ``m`` of ``row``'s implicit value at ``z`` (< 1 inside; ``hc`` (2, L, M)
+    centre and turn, ``hf`` (2, L, M) semi-axes), as robust._implicit."""
+    local = (z - hc[0, row, m]) * hc[1, row, m].conjugate()
+    return (local.real / hf[0, row, m]) ** 2 + (local.imag / hf[1, row, m]) ** 2
+
+
+@numba.njit(**JIT)
+def _depth(z, rect):
+    """How deep ``z`` is inside ``rect`` (x0, x1, y0, y1), m (< 0 outside)."""
+    return min(z.real - rect[0], rect[1] - z.real, z.imag - rect[2], rect[3] - z.imag)
+
+
+@numba.njit(**JIT)
+def _blocked(z, start, hc, hf, row, skip, has_field, hx, hy, defense):
+    """Whether point ``z`` breaks a hard limit, or goes deeper into one the start breaks already
+    (``start``: :func:`_levels` of the start)."""
+    m_count = hc.shape[2]
+    for m in range(m_count):
+        if m != skip and _level(z, hc, hf, row, m) < min(start[m], 1.0):
+            return True
+    if has_field and max(abs(z.real) - hx, abs(z.imag) - hy) > max(start[m_count], 0.0):
+        return True
+    for k in range(defense.shape[0]):  # noqa: SIM110 (no generators in nopython mode)
+        if _depth(z, defense[k]) > max(start[m_count + 1 + k], 0.0):
+            return True
+    return False
+
+
+@numba.njit(**JIT)
+def _levels(z, hc, hf, row, has_field, hx, hy, defense):
+    """Where ``z`` stands against every hard limit: each ellipse's implicit value, how far off the
+    field, how deep in each defense area ((M + 1 + K,), the order :func:`_blocked` reads)."""
+    m_count = hc.shape[2]
+    out = np.empty(m_count + 1 + defense.shape[0])
+    for m in range(m_count):
+        out[m] = _level(z, hc, hf, row, m)
+    out[m_count] = max(abs(z.real) - hx, abs(z.imag) - hy) if has_field else -np.inf
+    for k in range(defense.shape[0]):
+        out[m_count + 1 + k] = _depth(z, defense[k])
+    return out
+
+
+@numba.njit(**JIT)
+def _safe(z0, theta0, v0, v, w, frame_s, decel, accel, hc, hf, row, skip, has_field, hx, hy, defense, start,
+          mates_z, mates_v, mates_gap, clear_m):  # fmt: skip
+    """Whether driving ``(v, w)`` for ``frame_s``, then braking straight, is safe (see the module)."""
+    z, theta, speed, t = z0, theta0, v0, 0.0
+    dt = frame_s / FRAME_SUBSTEPS
+    for _ in range(FRAME_SUBSTEPS):
+        change = v - speed
+        limit = (decel if speed * change < 0 else accel) * dt
+        after = speed + min(max(change, -limit), limit)
+        theta += w * dt
+        z += 0.5 * (speed + after) * dt * complex(math.cos(theta), math.sin(theta))
+        speed, t = after, t + dt
+        if _blocked(z, start, hc, hf, row, skip, has_field, hx, hy, defense):
+            return False
+        if _meets(z, t, mates_z, mates_v, mates_gap, decel, clear_m):
+            return False
+    ahead = complex(math.cos(theta), math.sin(theta)) * (1.0 if speed >= 0 else -1.0)
+    stop_s = abs(speed) / decel
+    samples = math.ceil(stop_s / BRAKE_SAMPLE_S)
+    for k in range(1, samples + 1):
+        s = min(k * BRAKE_SAMPLE_S, stop_s)
+        p = z + ahead * (abs(speed) * s - 0.5 * decel * s * s)
+        if _blocked(p, start, hc, hf, row, skip, has_field, hx, hy, defense):
+            return False
+        if _meets(p, t + s, mates_z, mates_v, mates_gap, decel, clear_m):
+            return False
+    return True
+
+
+@numba.njit(**JIT)
+def _meets(p, t, mates_z, mates_v, mates_gap, decel, clear_m):
+    """Whether ``p`` at time ``t`` is within ``clear_m`` of a team-mate braking along its velocity
+    (nearer than ``mates_gap`` (J,), the distances at the start, where they are nearer already)."""
+    for j in range(mates_z.shape[0]):
+        speed = abs(mates_v[j])
+        if speed > 0.0:
+            s = min(t, speed / decel)
+            q = mates_z[j] + mates_v[j] / speed * (speed * s - 0.5 * decel * s * s)
+        else:
+            q = mates_z[j]
+        if abs(p - q) < min(clear_m, mates_gap[j]):
+            return True
+    return False
+
+
+@numba.njit(**JIT)
+def safe_command(z0, theta0, v0, v, w, frame_s, decel, accel, max_yaw, hc, hf, row, skip, has_field, hx, hy,
+                 defense, mates_z, mates_v, clear_m):  # fmt: skip
+    """The command ``(forward speed m/s, yaw rate rad/s, what was done)`` the robot at ``z0``,
+    heading ``theta0`` and forward speed ``v0`` (signed) is sent for the next ``frame_s``, from the
+    planner's ``(v, w)``.
+
+    ``hc``/``hf`` (2, L, M): the robot's hard shapes (centres and turns; semi-axes), row ``row``,
+    column ``skip`` left out (its own; -1: none); the region: field half extents ``hx, hy`` (when
+    ``has_field``) and ``defense`` (K, 4) rectangles ``x0, x1, y0, y1`` for the centre; ``mates_z``,
+    ``mates_v`` (J,): the team-mates it yields to, kept ``clear_m`` apart centre to centre.
+    What was done: SAFE (the planner's), SLOWED, TURNED (another yaw rate) or TRAPPED (nothing was
+    safe: a stop, no turn).
+    """
+    start = _levels(z0, hc, hf, row, has_field, hx, hy, defense)
+    mates_gap = np.empty(mates_z.shape[0])
+    for j in range(mates_z.shape[0]):
+        mates_gap[j] = abs(z0 - mates_z[j])
+    args = (frame_s, decel, accel, hc, hf, row, skip, has_field, hx, hy, defense, start, mates_z, mates_v,
+            mates_gap, clear_m)  # fmt: skip
+    if _safe(z0, theta0, v0, v, w, *args):
+        return v, w, SAFE
+    floor = math.copysign(max(abs(v0) - decel * frame_s, 0.0), v0)  # the hardest braking of one frame
+    turns = (w, 0.0, max_yaw, -max_yaw)
+    for k in range(len(turns)):
+        for step in range(1 if k == 0 else 0, SPEED_LADDER + 1):
+            speed = v + (floor - v) * step / SPEED_LADDER
+            if _safe(z0, theta0, v0, speed, turns[k], *args):
+                return speed, turns[k], SLOWED if k == 0 else TURNED
+    return 0.0, 0.0, TRAPPED
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) :func:`safe_command` for the types the agents pass."""
+    hc = np.zeros((2, 1, 1), dtype=complex)
+    hc[1] = 1.0
+    hf = np.full((2, 1, 1), 0.1)
+    safe_command(0j, 0.0, 1.0, 1.0, 0.0, 1 / 60, 3.0, 4.0, 12.0, hc, hf, 0, -1, True, 5.9, 4.4,
+                 np.zeros((1, 4)), np.array([1j]), np.array([0j]), 0.2)  # fmt: skip
