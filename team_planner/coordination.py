@@ -46,6 +46,7 @@ DEFENDER_STEP_M = 0.6  # along the defense-area outline: even around a corner th
 DEFENDER_GAP_M = 0.6  # supporters stay this far up-field of our defense area's grown front face
 HALFWAY_MARGIN_M = 0.1  # kickoffs: field targets stay radius + this inside our half
 PENALTY_BEHIND_M = 1.0  # penalties: the rule's distance behind the ball (plus radius and STOP_MARGIN_M)
+THEIR_AREA_DISTANCE_M = 0.2  # STOP and free kicks (SSL rules): body to the other team's defense area
 CORRIDOR_STEP_M = 0.25  # a ball placement's line is kept clear as discs this far apart along it
 HYSTERESIS_M = 0.3  # bonus per robot for keeping its slot: a swap of k robots must save k times this
 COST_RESOLUTION_M = 1e-6  # costs are compared as integer micrometres: exact, and equal costs really tie
@@ -280,10 +281,13 @@ class _Rules:
     x_limits: tuple[float, float] = _UNLIMITED
     kicker: bool = False
     corridor: tuple[complex, complex] | None = None
+    their_area: bool = False  # field slots keep THEIR_AREA_DISTANCE_M more from the other team's area
 
 
 _RUNNING = _Rules()
 _STOPPED = _Rules(stop_disc=True, keeper_disc=True)
+_STOP = _Rules(stop_disc=True, keeper_disc=True, their_area=True)
+_OUR_FREE_KICK = _Rules(their_area=True)
 
 
 def _rules(game_state: str, game_team: str | None, ball: complex, field: protocol.Field, designated) -> _Rules:
@@ -295,10 +299,12 @@ def _rules(game_state: str, game_team: str | None, ball: complex, field: protoco
     if (problem := protocol.game_problem(game_state, game_team, designated)) is not None:
         raise ValueError(problem.partition(": ")[2])
     ours = game_team == "ours"
-    if game_state in ("STOP", "HALT", "TIMEOUT"):  # HALT too: robots may be released into STOP at any moment
+    if game_state in ("STOP", "HALT"):  # HALT too: robots may be released into STOP at any moment
+        return _STOP
+    if game_state == "TIMEOUT":
         return _STOPPED
     if game_state == "FREE_KICK":
-        return _RUNNING if ours else _STOPPED
+        return _OUR_FREE_KICK if ours else _STOP
     if game_state == "BALL_PLACEMENT":
         return _Rules(True, True, kicker=ours, corridor=None if ours else (ball, complex(designated)))
     step, r = 0.01, field.robot_radius_m  # limits that follow the ball are rounded outwards to 1 cm (memo keys)
@@ -311,6 +317,7 @@ def _rules(game_state: str, game_team: str | None, ball: complex, field: protoco
 
 
 SLOW_STATES = ("STOP", "TIMEOUT", "BALL_PLACEMENT")  # our robots drive at most the STOP speed
+NEAR_THEIR_AREA_STATES = ("STOP", "FREE_KICK")  # robots keep THEIR_AREA_DISTANCE_M from the other team's area
 
 
 def keeps_off_ball(game_state: str, game_team: str | None) -> bool:
@@ -419,7 +426,7 @@ def _field_targets(
         *(ball, disc[1], n, g.packed, g.offsets, g.bounds, _DEFENDER_OFFSETS, disc[1] - _TOL_M, _SPACING_LIMIT_M),
         *(robots, held, hysteresis_m, COST_RESOLUTION_M, *tables),
     )
-    if first == n and not (rules.kicker or rules.corridor):
+    if first == n and not (rules.kicker or rules.corridor or rules.their_area):
         return targets.tolist(), cost, largest_m
     targets, points = targets.tolist(), np.concatenate(([ball], targets))
     if first < n:
@@ -437,13 +444,16 @@ def _field_targets(
 def _set_piece(rules: _Rules, ball: complex, field: protocol.Field, targets, points, disc) -> None:
     """A set piece's rules on placed targets, in place (``targets``, ``points[1:]``): the attacker
     behind the ball at ATTACKER_STANDOFF_M (it stays MIN_SPACING_M from the others: they keep the
-    STOP distance); then, in priority order, each target on a ball placement's line moved off it."""
+    STOP distance); then, in priority order, each target on a ball placement's line moved off it,
+    and each target too near the other team's defense area (STOP and free kicks) moved out."""
     region = _geometry(field).region  # the kicker goes where the rules send it: the whole field
     if rules.kicker and targets:
         goal = complex(field.length_m / 2, 0.0)
         away = ball - goal
         wish = ball + ATTACKER_STANDOFF_M * (away / abs(away) if away != 0 else -1.0)
         targets[0] = points[1] = _nearest_legal(wish, region, [(ball, ATTACKER_STANDOFF_M)])
+    if rules.their_area:
+        _off_their_area(field, targets, points, disc)
     if rules.corridor is None:
         return
     lane = _corridor_discs(*rules.corridor, disc[1])
@@ -451,6 +461,19 @@ def _set_piece(rules: _Rules, ball: complex, field: protocol.Field, targets, poi
         if any(_in_disc(target, d) for d in lane):
             others = [(t, MIN_SPACING_M) for j, t in enumerate(targets) if j != k]
             targets[k] = points[1 + k] = _nearest_legal(target, region, [disc, *lane, *others])
+
+
+def _off_their_area(field: protocol.Field, targets, points, disc) -> None:
+    """Targets within THEIR_AREA_DISTANCE_M (plus radius and DEFENSE_MARGIN_M) of the other team's
+    defense area moved to the nearest legal point outside, in priority order, in place."""
+    g = _geometry(field)
+    (x0, x1, y0, y1) = g.region.holes[1]
+    grown = (x0 - THEIR_AREA_DISTANCE_M, x1, y0 - THEIR_AREA_DISTANCE_M, y1 + THEIR_AREA_DISTANCE_M)
+    region = _Region(g.region.box, (g.region.holes[0], grown))
+    for k, target in enumerate(targets):
+        if _in_hole(target, grown):
+            others = [(t, MIN_SPACING_M) for j, t in enumerate(targets) if j != k]
+            targets[k] = points[1 + k] = _nearest_legal(target, region, [disc, *others])
 
 
 def _corridor_discs(start: complex, end: complex, clear_m: float) -> list[tuple[complex, float]]:

@@ -25,7 +25,7 @@ import numpy as np
 
 JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 FRAME_SUBSTEPS = 4  # the frame's motion is followed in this many steps
-BRAKE_SAMPLE_S = 0.02  # the braking path is checked this often
+BRAKE_SAMPLE_M = 0.01  # the braking path is checked this often: a 0.2 m circle hides at most 0.06 mm between
 SPEED_LADDER = 4  # speeds tried between the planner's and the hardest braking
 SAFE, SLOWED, TURNED, TRAPPED = 0, 1, 2, 3  # what safe_command did
 
@@ -82,24 +82,28 @@ def _safe(z0, theta0, v0, v, w, frame_s, decel, accel, hc, hf, row, skip, has_fi
     dt = frame_s / FRAME_SUBSTEPS
     for _ in range(FRAME_SUBSTEPS):
         change = v - speed
-        limit = (decel if speed * change < 0 else accel) * dt
-        after = speed + min(max(change, -limit), limit)
+        rate = decel if speed * change < 0 else accel
+        reach_s = min(abs(change) / rate, dt)  # the speed changes at the limit until it is v
+        after = speed + math.copysign(rate * reach_s, change)
         theta += w * dt
-        z += 0.5 * (speed + after) * dt * complex(math.cos(theta), math.sin(theta))
+        travel = 0.5 * (speed + after) * reach_s + after * (dt - reach_s)
+        z += travel * complex(math.cos(theta), math.sin(theta))
         speed, t = after, t + dt
         if _blocked(z, start, hc, hf, row, skip, has_field, hx, hy, defense):
             return False
         if _meets(z, t, mates_z, mates_v, mates_gap, decel, clear_m):
             return False
     ahead = complex(math.cos(theta), math.sin(theta)) * (1.0 if speed >= 0 else -1.0)
-    stop_s = abs(speed) / decel
-    samples = math.ceil(stop_s / BRAKE_SAMPLE_S)
+    speed = abs(speed)
+    stop_m = speed * speed / (2.0 * decel)
+    samples = math.ceil(stop_m / BRAKE_SAMPLE_M)
     for k in range(1, samples + 1):
-        s = min(k * BRAKE_SAMPLE_S, stop_s)
-        p = z + ahead * (abs(speed) * s - 0.5 * decel * s * s)
+        s = min(k * BRAKE_SAMPLE_M, stop_m)
+        p = z + ahead * s
         if _blocked(p, start, hc, hf, row, skip, has_field, hx, hy, defense):
             return False
-        if _meets(p, t + s, mates_z, mates_v, mates_gap, decel, clear_m):
+        after_s = (speed - math.sqrt(max(speed * speed - 2.0 * decel * s, 0.0))) / decel  # s = v t - a t^2 / 2
+        if _meets(p, t + after_s, mates_z, mates_v, mates_gap, decel, clear_m):
             return False
     return True
 

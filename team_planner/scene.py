@@ -83,13 +83,17 @@ class Scene:
         return _obstacles(*jit.shape_rows(rows, ids[robot_id]))  # less its own circle
 
     def region(self, keeper: bool) -> SafetyModel:
-        """Field and defense areas; the keeper may enter its own area (at x < 0)."""
+        """Field and defense areas; the keeper may enter its own area (at x < 0). In STOP and free
+        kicks the other team's area is grown by ``coordination.THEIR_AREA_DISTANCE_M`` (SSL rules)."""
         f = self.world.field
-        key = (f, keeper, self.margin_m, self.tracking_margin_m)
+        near_their_area = self.world.game_state in coordination.NEAR_THEIR_AREA_STATES
+        extra = coordination.THEIR_AREA_DISTANCE_M if near_their_area else 0.0
+        key = (f, keeper, self.margin_m, self.tracking_margin_m, extra)
         model = self._cache.regions.get(key)
         if model is None:
             half = f.length_m / 2
-            areas = [(complex(x, 0.0), f.defense_depth_m, f.defense_width_m) for x in (-half, half)]
+            areas = [(complex(-half, 0.0), f.defense_depth_m, f.defense_width_m),
+                     (complex(half, 0.0), f.defense_depth_m + extra, f.defense_width_m + 2 * extra)]  # fmt: skip
             size = (f.length_m, f.width_m)
             radius = f.robot_radius_m + self.tracking_margin_m
             model = self._cache.regions[key] = region_model(radius, self.margin_m, size, areas[1:] if keeper else areas)

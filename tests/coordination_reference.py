@@ -41,6 +41,7 @@ DEFENSE_MARGIN_M = 0.1  # field targets stay robot radius + this outside both de
 KEEPER_INSET_M = 0.25  # keeper this deep inside our defense area: 0.25 + 0.19 m from any field target
 MIN_SPACING_M = 0.4  # between any two targets
 STOP_DISTANCE_M = 0.5  # the rule in STOP (and HALT): robots keep this plus their radius from the ball
+THEIR_AREA_DISTANCE_M = 0.2  # STOP (and HALT): field targets keep this more from the other team's area
 STOP_MARGIN_M = 0.1  # beyond the rule, so a robot that overshoots its target a little is still legal
 ATTACKER_STANDOFF_M = 0.2  # ball centre to attacker centre while running; other field targets keep it too
 KEEPER_ARC_M = 0.5  # keeper distance from our goal centre
@@ -185,6 +186,16 @@ def formation(ball: complex, n_field: int, field: protocol.Field, game_state: st
         target = _nearest_legal(wishes[name], region, discs)
         slots.append(Slot(name, target))
         discs.append((target, MIN_SPACING_M))
+    if game_state in ("STOP", "HALT"):  # and then off the other team's area, in priority order
+        targets = [s.target for s in slots]
+        x0, x1, y0, y1 = region.holes[1]
+        grown = (x0 - THEIR_AREA_DISTANCE_M, x1, y0 - THEIR_AREA_DISTANCE_M, y1 + THEIR_AREA_DISTANCE_M)
+        kept = _Region(region.box, (region.holes[0], grown))
+        for k, target in enumerate(targets):
+            if _in_hole(target, grown):
+                others = [(t, MIN_SPACING_M) for j, t in enumerate(targets) if j != k]
+                targets[k] = _nearest_legal(target, kept, [discs[0], *others])
+        slots = [Slot(s.name, t) for s, t in zip(slots, targets, strict=True)]
     return tuple(slots)
 
 

@@ -90,6 +90,14 @@ def grown_area_distance(ball: complex, field: protocol.Field) -> float:
     return math.hypot(dx, dy)
 
 
+def their_grown_area_distance(z: complex, field: protocol.Field) -> float:
+    """Distance from ``z`` to the other team's area grown by radius + 0.1 m + the 0.2 m of STOP."""
+    grow = field.robot_radius_m + 0.1 + 0.2
+    dy = max(abs(z.imag) - field.defense_width_m / 2 - grow, 0.0)
+    dx = max(field.length_m / 2 - field.defense_depth_m - grow - z.real, 0.0)
+    return math.hypot(dx, dy)
+
+
 def in_grown_area(z: complex, field: protocol.Field) -> bool:
     grow = field.robot_radius_m + 0.1
     beyond_front = abs(z.real) > field.length_m / 2 - field.defense_depth_m - grow + TOL_M
@@ -204,9 +212,15 @@ def test_targets_move_with_the_ball_in_open_play():
         assert abs(keeper_slot(ball + step, DIV_A).target - keeper_slot(ball, DIV_A).target) <= abs(step)
 
 
-def check_jump(field, ball, slot_name, old, new):
+def check_jump(field, ball, slot_name, old, new, game_state="RUNNING"):
     """A jump is only allowed at a documented switch point: the ball near a defense area or a field line
-    (a slot goes round the ball or the area one way or the other), or a supporter meeting the ball."""
+    (a slot goes round the ball or the area one way or the other), a supporter meeting the ball, or in
+    STOP a slot pushed round the corner of the other team's area grown by the 0.2 m the rules keep."""
+    if (
+        game_state == "STOP"
+        and min(their_grown_area_distance(old, field), their_grown_area_distance(new, field)) < 1e-6
+    ):
+        return
     if slot_name.startswith("supporter"):
         assert min(abs(old - ball), abs(new - ball)) < JUMP_ZONE_M, (ball, slot_name, old, new)
         return
@@ -233,7 +247,7 @@ def test_targets_are_continuous_except_at_switch_points(field, game_state):
             _, after = targets_of(ball, field, 10, game_state)
             jumped = np.nonzero(np.abs(after - before) > 10 * step)[0]
             for k in jumped:
-                check_jump(field, ball, slot_names[k], before[k], after[k])
+                check_jump(field, ball, slot_names[k], before[k], after[k], game_state)
             jumps, steps = jumps + bool(len(jumped)), steps + 1
             before = after
     assert jumps < 0.01 * steps  # switch points are isolated, not a way of life
@@ -246,7 +260,7 @@ def test_a_tiny_ball_move_moves_targets_a_little_away_from_switch_points(ball, a
     slot_names, before = targets_of(b, DIV_A, 10, game_state)
     _, after = targets_of(b + step, DIV_A, 10, game_state)
     for k in np.nonzero(np.abs(after - before) > 100 * abs(step))[0]:
-        check_jump(DIV_A, b, slot_names[k], before[k], after[k])
+        check_jump(DIV_A, b, slot_names[k], before[k], after[k], game_state)
 
 
 def test_formation_priorities_and_roles():

@@ -100,7 +100,17 @@ def test_their_ball_placement_keeps_the_line_clear(ball, to, n):
 def test_free_kicks_their_ball_is_kept_off_ours_is_played(ball, n):
     _keeper, slots = targets_of(ball, n, "FREE_KICK", "theirs")
     assert all(abs(s.target - ball) >= STOP_CLEAR_M - TOL_M for s in slots)
-    assert formation(ball, n, DIV_A, "FREE_KICK", "ours") == formation(ball, n, DIV_A), "ours: as running"
+    ours, running = formation(ball, n, DIV_A, "FREE_KICK", "ours"), formation(ball, n, DIV_A)
+    for mine, played in zip(ours, running, strict=True):  # ours: as running, but off their area by 0.2 m more
+        assert mine == played or their_area_gap_m(played.target) < 0.2 + R + 0.1 - TOL_M, (mine, played)
+    for slot in (*slots, *ours):  # in either free kick every field target keeps the rule's 0.2 m (and then some)
+        assert their_area_gap_m(slot.target) >= 0.2 + R + 0.1 - TOL_M, slot
+
+
+def their_area_gap_m(z: complex) -> float:
+    """Distance from ``z`` to the other team's defense area, m (0 inside)."""
+    dx = max(DIV_A.length_m / 2 - DIV_A.defense_depth_m - z.real, 0.0)
+    return math.hypot(dx, max(abs(z.imag) - DIV_A.defense_width_m / 2, 0.0))
 
 
 def test_an_inconsistent_game_is_a_value_error():

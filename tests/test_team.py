@@ -431,12 +431,15 @@ def test_ctrl_c_ends_sim_with_its_summary_and_exit_0():
 
 
 def test_bench_fouls_counts_what_the_verdict_holds_against_the_team_and_is_the_same_every_run():
+    """Seed 1 of play fouled 3 times in its first 4.5 s (defense-area touches, a team-mate contact)
+    before every command had to be one the robot can stop from; the team plays on meanwhile."""
     command = [sys.executable, "-m", "team_planner", "bench", "fouls", "--seeds", "1", "--seed", "1",
                "--seconds", "4.5", "--jobs", "1", "--json"]  # fmt: skip
     runs = [subprocess.run(command, capture_output=True, text=True, timeout=240, check=False) for _ in range(2)]
     assert runs[0].returncode == 0, runs[0].stderr[-2000:]
     report = json.loads(runs[0].stdout.splitlines()[-1])
     (row,) = report["rows"]
-    assert report["total"] == row["fouls"] == sum(row["by_kind"].values()) >= 1  # seed 1 fouls by 4.5 s
-    assert all(text.startswith("t=") and " B" in text for text in row["first"])
-    assert f"total: {row['fouls']} foul" in runs[0].stdout and runs[1].stdout == runs[0].stdout  # lockstep
+    assert report["total"] == row["fouls"] == sum(row["by_kind"].values()) == 0, row["first"]
+    assert row["speed_mps"] > 0.5 and 0 < row["target_m"] < 2.0 and 0 < row["ball_m"] < 3.0, row
+    assert report["achieved"] == {k: row[k] for k in ("speed_mps", "target_m", "ball_m")}
+    assert "total: 0 fouls" in runs[0].stdout and runs[1].stdout == runs[0].stdout  # lockstep

@@ -23,12 +23,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from team_planner.coordination import NEAR_THEIR_AREA_STATES, THEIR_AREA_DISTANCE_M
 from team_planner.protocol import WorldState, robot_label
 
 GRACE_S = 2.0  # SSL rules: a robot gets this long to obey a new game state
 STOP_SPEED_MPS = 1.5
 BALL_DISTANCE_M = 0.5  # body to ball, and body to their ball placement line
-THEIR_AREA_DISTANCE_M = 0.2  # body to their defense area, STOP and free kicks
 CENTRE_CIRCLE_RADIUS_M = 0.5
 SPEED_TOLERANCE_MPS = 0.05  # measured speed noise the rule forgives (the game controller allows more)
 RULE_KINDS = (
@@ -39,7 +39,6 @@ RULE_KINDS = (
     "placement_interference",
 )
 _OFF_BALL = ("STOP", "TIMEOUT")  # and the other team's set pieces
-_NEAR_THEIR_AREA = ("STOP", "FREE_KICK")
 _KICKOFF = ("PREPARE_KICKOFF", "KICKOFF")
 
 
@@ -71,7 +70,7 @@ def breaches(world: WorldState) -> list[tuple[str, int, str]]:
         if off_ball and ball is not None and abs(z - ball) - radius < BALL_DISTANCE_M:
             gap = abs(z - ball) - radius
             out.append(("too_close_to_ball", r.id, f"came {gap:.3f} m from the ball in {state} {where}"))
-        if state in _NEAR_THEIR_AREA and (gap := _their_area_gap_m(z, world) - radius) < THEIR_AREA_DISTANCE_M:
+        if state in NEAR_THEIR_AREA_STATES and (gap := _their_area_gap_m(z, world) - radius) < THEIR_AREA_DISTANCE_M:
             out.append(("too_close_to_their_defense_area", r.id, f"came {gap:.3f} m from their defense area {where}"))
         if state in _KICKOFF and (why := _kickoff_breach(z, r.id, world)):
             out.append(("kickoff_position", r.id, f"{why} in {state} {where}"))

@@ -1,0 +1,128 @@
+"""The last check on a frame's command (team_planner.jit_safety): a robot can always still stop."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from team_planner.jit_safety import SAFE, SLOWED, TRAPPED, TURNED, safe_command
+
+FRAME_S = 1 / 60
+DECEL, ACCEL, MAX_YAW = 3.0, 4.0, 12.0
+HALF = complex(6.0 - 0.11, 4.5 - 0.11)  # Division A, the centre kept R + 2 cm inside
+OUR_AREA = np.array([[-7.0, -4.2 + 0.11, -1.8 - 0.11, 1.8 + 0.11]])  # x0, x1, y0, y1 for the centre
+NO_MATES = (np.zeros(0, complex), np.zeros(0, complex))
+
+
+def _shapes(centres=(), radius_m=0.2):
+    """Hard circles (2, 1, M) as the scene lays them out: centres and turns; semi-axes."""
+    m = len(centres)
+    hc = np.zeros((2, 1, max(m, 0)), dtype=complex)
+    hc[0, 0, :] = centres
+    hc[1, 0, :] = 1.0
+    return hc, np.full((2, 1, m), radius_m)
+
+
+def check(z, theta, v0, v, w, shapes=None, defense=OUR_AREA, mates=NO_MATES, skip=-1, compiled=True):
+    hc, hf = _shapes() if shapes is None else shapes
+    kernel = safe_command if compiled else safe_command.py_func
+    return kernel(complex(z), float(theta), float(v0), float(v), float(w), FRAME_S, DECEL, ACCEL, MAX_YAW, hc, hf,
+                  0, skip, True, HALF.real, HALF.imag, defense, *mates, 0.2)  # fmt: skip
+
+
+def test_a_command_that_can_stop_is_kept():
+    assert check(0j, 0.0, 1.5, 1.5, 2.0) == (1.5, 2.0, SAFE)
+
+
+def test_driving_at_a_defense_area_too_fast_to_stop_is_slowed():
+    # 0.69 m in front of our area's grown front face at 2 m/s: 0.7 m to stop at 3 m/s^2
+    v, _, done = check(complex(-4.09 + 0.69, 0.0), math.pi, 2.0, 2.0, 0.0)
+    assert done == SLOWED and v < 2.0
+    assert 0.5 * (2.0 + v) * FRAME_S + v * v / (2 * DECEL) <= 0.69
+    assert check(complex(-4.09 + 0.4, 0.0), math.pi, 2.0, 2.0, 0.0)[2] == TRAPPED  # too late: a stop
+
+
+def test_turning_towards_an_obstacle_one_cannot_stop_before_is_refused():
+    # driving along a wall 6 cm away at 1.5 m/s: a full turn into it cannot be braked off
+    z = complex(0.0, HALF.imag - 0.06)
+    v, w, done = check(z, 0.0, 1.5, 1.5, MAX_YAW)
+    assert done in (SLOWED, TURNED) and (w < MAX_YAW or v < 1.5)
+    assert check(z, 0.0, 1.5, 1.5, 0.0)[2] == SAFE  # straight on is fine
+
+
+def test_nothing_safe_left_is_a_stop():
+    # 5 cm short of a circle's hard outline at 2 m/s, facing it: no command stops in time
+    assert check(0j, 0.0, 2.0, 2.0, 0.0, _shapes([0.25 + 0j]))[1:] == (0.0, TRAPPED)
+    assert check(0j, 0.0, 2.0, 2.0, 0.0, _shapes([0.25 + 0j]))[0] == 0.0
+
+
+def test_inside_a_shape_already_it_may_leave_but_not_go_deeper():
+    shapes = _shapes([0.1 + 0j])  # the robot 0.1 m inside a circle of 0.2 m
+    assert check(0j, math.pi, 0.5, 0.5, 0.0, shapes)[2] == SAFE  # away from its centre
+    assert check(0j, 0.0, 0.5, 0.5, 0.0, shapes)[2] != SAFE  # towards it
+    assert check(0j, 0.0, 0.5, 0.5, 0.0, shapes, skip=0)[2] == SAFE  # its own circle is left out
+
+
+def test_it_yields_to_a_team_mate_of_higher_priority_crossing_its_way():
+    # a team-mate 0.35 m ahead and 0.35 m to the side, coming across at 1.5 m/s: braking, both meet
+    mates = (np.array([0.35 - 0.35j]), np.array([1.5j]))
+    done = check(0j, 0.0, 1.5, 1.5, 0.0, mates=mates)[2]
+    assert done != SAFE
+    still = (np.array([0.35 - 0.35j]), np.array([0j]))
+    assert check(0j, 0.0, 1.5, 1.5, 0.0, mates=still)[2] == SAFE  # standing aside: nothing to yield to
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    x=st.floats(-5.5, 5.5),
+    y=st.floats(-4.0, 4.0),
+    theta=st.floats(-math.pi, math.pi),
+    v0=st.floats(-2.5, 2.5),
+    v=st.floats(-2.5, 2.5),
+    w=st.floats(-12.0, 12.0),
+    cx=st.floats(-1.0, 1.0),
+    cy=st.floats(-1.0, 1.0),
+)
+def test_the_compiled_kernel_is_its_python_reference(x, y, theta, v0, v, w, cx, cy):
+    z = complex(x, y)
+    shapes = _shapes([z + complex(cx, cy), z - complex(cy, cx)], 0.25)
+    mates = (np.array([z + complex(cy, cx)]), np.array([complex(cx, -cy)]))
+    compiled = check(z, theta, v0, v, w, shapes, mates=mates)
+    reference = check(z, theta, v0, v, w, shapes, mates=mates, compiled=False)
+    assert compiled[2] == reference[2] and np.allclose(compiled[:2], reference[:2], atol=1e-12)
+
+
+def _drive(z, theta, speed, v, w, substeps=4):
+    """The robot obeys (v, w) for one frame, its speed changing at the limits the check assumes."""
+    h = FRAME_S / substeps
+    for _ in range(substeps):
+        rate = DECEL if speed * (v - speed) < 0 else ACCEL
+        reach = min(abs(v - speed) / rate, h)  # at the limit until the speed is v
+        after = speed + math.copysign(rate * reach, v - speed)
+        theta += w * h
+        z += (0.5 * (speed + after) * reach + after * (h - reach)) * complex(math.cos(theta), math.sin(theta))
+        speed = after
+    return z, theta, speed
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**31 - 1))
+def test_a_robot_obeying_the_check_never_enters_what_it_avoids_and_is_never_trapped(seed):
+    """Random planner commands for 3 s near our defense area's corner and two posts: each frame's
+    command through the check, the robot's speed changing at the limits the check assumes. It
+    starts at rest, so it can always stop, and must never be left without a safe command."""
+    rng = np.random.default_rng(seed)
+    shapes = _shapes([complex(-3.3, 2.4), complex(-3.0, 1.2)], 0.2)
+    z, theta, speed = complex(rng.uniform(-3.8, -2.6), rng.uniform(1.9, 3.5)), rng.uniform(-math.pi, math.pi), 0.0
+    if any(abs(z - c) < 0.2 for c in shapes[0][0, 0]):
+        return
+    for _ in range(180):
+        wanted, yaw = rng.uniform(-2.5, 2.5), rng.uniform(-12.0, 12.0)
+        v, w, done = check(z, theta, speed, wanted, yaw, shapes)
+        assert done != TRAPPED
+        z, theta, speed = _drive(z, theta, speed, v, w)
+        assert min(abs(z - c) for c in shapes[0][0, 0]) >= 0.2
+        assert not (OUR_AREA[0, 0] < z.real < OUR_AREA[0, 1] and OUR_AREA[0, 2] < z.imag < OUR_AREA[0, 3])
