@@ -29,6 +29,8 @@ from team_planner.scene import DEFAULT_TRACKING_MARGIN_M, Scene, SceneCache
 STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s (and keep 0.5 m from the ball: scene)
 DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been seen
 MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapolate over
+SLOT_SPEED_MPS = 8.0  # a slot's target moves at most this fast for its robot: a jump of 0.5 m takes 4 frames
+HOLD_M = 0.15  # a goal moved out of a shape is held while the slot's target stays this close to where it was
 OWN_VIEW_HOLD_S = 0.3  # a robot that moving opponents concerned keeps its own view of them this long
 MODES = ("robust", "paper", "none")  # none: answer every frame with a stop (measures the transport floor)
 
@@ -98,6 +100,8 @@ class Agent:
         self._stopped = False
         self._unguided_for: tuple[RobustParams, RobustParams] | None = None
         self._own_view_until_s = -math.inf  # keeps its own view of moving opponents until then (Scene.moving_view)
+        self._slot: tuple[str, complex] | None = None  # (role, target) of the last frame, as steadied
+        self._held: tuple[complex, complex] | None = None  # (slot target, goal out of a shape) held
 
     def on_world(
         self,
@@ -139,7 +143,8 @@ class Agent:
         previous = team_previous if team_previous is not None else self._assignment
         scene = self.scene(world, scene)
         self._assignment = scene.assignment(alive, previous)
-        role, target = _role_and_target(self._assignment, me.id, complex(me.x_m, me.y_m))
+        role, slot_target = _role_and_target(self._assignment, me.id, complex(me.x_m, me.y_m))
+        target = self._steady_slot(role, slot_target)
         if world.game_state == "HALT":
             self._state = None  # restart from rest, at the observed pose
             return self._halt(world.frame, "HALT", "game state HALT", role, target)
@@ -157,6 +162,8 @@ class Agent:
             self._own_view_until_s = world.capture_time_s + OWN_VIEW_HOLD_S
         if not guided:
             params = self._unguided(params)
+        if aim == target:
+            aim = self._held_aim(scene, me.id, keeper, model, target)
         yields = _yields_to(self._assignment, me.id, world.robots)
         return Turn(self, scene, role, target, keeper, params, self._frame_s, aim, model, yields)
 
@@ -177,8 +184,9 @@ class Agent:
             heading = float(start.theta_rad[0]) + safe_yaw * turn.interval_s
             velocity = safe_forward * complex(math.cos(heading), math.sin(heading))
             state = evolve(state, speed_mps=np.array([-safe_forward if state.reversed[0] else safe_forward]))
-            forward, yaw, reason = safe_forward, safe_yaw, _SAFETY_REASONS[done]
+            forward, yaw, reason = safe_forward, safe_yaw, _SAFETY_REASONS[done]  # a dodge says so first
         self._state = state
+        self._hold(turn, complex(command.goal[0]), bool(command.goal_adjusted[0]))
         return _command(
             self.config.robot_id,
             turn.scene.world.frame,
@@ -187,15 +195,53 @@ class Agent:
             forward,
             yaw,
             MODE_NAMES[int(command.mode[0])],
-            reason or _reason(turn, command),
+            reason if reason and turn.aim == turn.target else _reason(turn, command),
             turn.role,
             complex(command.goal[0]),
         )
 
+    def _steady_slot(self, role: str, target: complex) -> complex:
+        """The slot's target, moving at most SLOT_SPEED_MPS while the robot keeps its role: at the
+        formation's switch points (the ball by a defense area or a field line) a slot jumps to the
+        other side of the ball or the area, and the robot would turn on the spot."""
+        last = self._slot
+        self._slot = (role, target)
+        if last is None or last[0] != role or not role:
+            return target
+        step = SLOT_SPEED_MPS * self._frame_s
+        gap = target - last[1]
+        if abs(gap) > step:
+            target = last[1] + gap * (step / abs(gap))
+            self._slot = (role, target)
+        return target
+
+    def _held_aim(self, scene: Scene, robot_id: int, keeper: bool, model, target: complex) -> complex:
+        """``target``, or the goal the planner last moved it to out of a shape while ``target`` is
+        still inside one and has moved less than HOLD_M since: the nearest point out of a shape
+        jumps from side to side as shapes come and go round it (a team-mate's disc, a corridor)."""
+        held = self._held
+        if held is None or abs(target - held[0]) > HOLD_M:
+            self._held = None
+            return target
+        own, skip = scene.own_model(robot_id, keeper, model)
+        (soft_c, soft_f), (has_field, hx, hy, defense, margin), _ = own.compiled
+        if jit_safety.free_point(target, soft_c, soft_f, skip, has_field, hx, hy, defense, margin):
+            self._held = None
+            return target
+        return held[1]
+
+    def _hold(self, turn: Turn, goal: complex, adjusted: bool) -> None:
+        """Remember where the planner moved this frame's aim out of a shape (see :meth:`_held_aim`)."""
+        if turn.aim != turn.target and (self._held is None or turn.aim != self._held[1]):
+            self._held = None  # a dodge
+        elif adjusted or self._held is not None:
+            self._held = (turn.target if self._held is None else self._held[0], goal)
+
     def _safe(self, turn: Turn, forward: float, yaw: float) -> tuple[float, float, int]:
         """:func:`jit_safety.safe_command` of the planner's ``(forward, yaw)`` for ``turn``."""
-        hc, hf, skip, (has_field, hx, hy, defense, _) = turn.scene.hard_of(self.config.robot_id, turn.keeper,
-                                                                          turn.model)  # fmt: skip
+        model, skip = turn.scene.own_model(self.config.robot_id, turn.keeper, turn.model)
+        _, _, hc, hf, _, _ = model.static_sets.compiled
+        has_field, hx, hy, defense, _ = model.compiled[1]
         p, start = turn.params, self._state
         mates = turn.yields_to
         mates_z = np.array([m[0] for m in mates], dtype=complex)

@@ -28,7 +28,10 @@ from world_model.frames import event_of
 from world_model.process import game_of
 
 SHOWN = 3  # fouls named per seed
-METRICS = ("speed_mps", "target_m", "ball_m")  # what the team achieves, means over the run
+METRICS = ("speed_mps", "target_m", "ball_m", "jumps_per_min")  # what the team achieves, means over the run
+JUMP_M = 0.2  # a robot's target moving this much from one frame to the next jumped
+DODGE = "stepping out of"  # the reason of a command whose target is a dodge (agents.core)
+PLAY_FIRST_S = 5.0  # a game state other than RUNNING begins after this much play
 
 
 def placement_target(seed: int) -> complex:
@@ -39,9 +42,11 @@ def placement_target(seed: int) -> complex:
 
 
 def fouls_of(scenario: str, seed: int, robots: int, opponents: int, seconds: float, game_state: str = "RUNNING",
-             game_team: str | None = None, designated: complex | None = None) -> dict:  # fmt: skip
+             game_team: str | None = None, designated: complex | None = None,
+             play_first_s: float = PLAY_FIRST_S) -> dict:  # fmt: skip
     """One seed's run: its fouls (text, first :data:`SHOWN`), by kind, every event, and the means
-    of :data:`METRICS`."""
+    of :data:`METRICS`. A ``game_state`` other than RUNNING begins after ``play_first_s`` of play,
+    the ball stopped where play left it and the robots wherever they were going."""
     if game_state == "BALL_PLACEMENT" and designated is None:
         designated = placement_target(seed)
     events: list = []
@@ -52,7 +57,7 @@ def fouls_of(scenario: str, seed: int, robots: int, opponents: int, seconds: flo
         return world
 
     _, log = run_team(robots, opponents, seed, 60.0, seconds, scenario, game_state, game_team, designated,
-                      on_frame=watch, events=events)  # fmt: skip
+                      on_frame=watch, events=events, state_from_s=play_first_s)  # fmt: skip
     fouls = [(e.time_s, e.text(), _kind(e)) for e in events if caused_by_us(event_of(e, 0))]
     fouls += [(v.time_s, v.text(), v.kind) for v in broken]
     fouls.sort(key=lambda f: f[0])
@@ -72,9 +77,16 @@ def _kind(event) -> str:
 def achieved(log) -> dict[str, float]:
     """What the team achieved over ``log`` (:func:`run_team`'s): the field players' mean speed,
     m/s; the mean distance from each robot to its assigned target, m; the mean over frames of
-    our closest robot's distance to the ball, m."""
+    our closest robot's distance to the ball, m; and how often a robot's target (where its
+    planner drives, a dodge aside) jumped by JUMP_M or more from one frame to the next, per robot
+    and minute."""
     speeds, targets, ball = [], [], []
+    jumps, last = 0, {}
     for world, commands in log:
+        for rid, c in commands.items():  # a dodge's aim comes and goes by design: not a jump
+            goal = complex(c.target_x_m, c.target_y_m) if c.role and not c.reason.startswith(DODGE) else None
+            jumps += goal is not None and last.get(rid) is not None and abs(goal - last[rid]) >= JUMP_M
+            last[rid] = goal
         for r in world.robots:
             if r.id != world.keeper_id:
                 speeds.append(float(np.hypot(r.vx_mps, r.vy_mps)))
@@ -84,7 +96,9 @@ def achieved(log) -> dict[str, float]:
         if world.ball is not None and world.robots:
             ball.append(min(float(np.hypot(r.x_m - world.ball.x_m, r.y_m - world.ball.y_m)) for r in world.robots))
     mean = lambda values: float(np.mean(values)) if values else float("nan")  # noqa: E731
-    return dict(zip(METRICS, (mean(speeds), mean(targets), mean(ball)), strict=True))
+    minutes = sum(len(commands) for _, commands in log) / 60.0 / 60.0  # robot-frames at 60 Hz
+    per_minute = jumps / minutes if minutes else float("nan")
+    return dict(zip(METRICS, (mean(speeds), mean(targets), mean(ball), per_minute), strict=True))
 
 
 def main(args) -> int:
@@ -96,7 +110,7 @@ def main(args) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     game = (game.state, game.team, None if placement else game.designated_m)
-    jobs = [(args.scenario, s, args.robots, args.opponents, args.seconds, *game) for s in seeds]
+    jobs = [(args.scenario, s, args.robots, args.opponents, args.seconds, *game, args.play_first) for s in seeds]
     with ProcessPoolExecutor(max(args.jobs, 1)) as pool:
         rows = list(pool.map(fouls_of, *zip(*jobs, strict=True)))
     total = sum(r["fouls"] for r in rows)
@@ -105,10 +119,12 @@ def main(args) -> int:
         for kind, n in r["by_kind"].items():
             kinds[kind] = kinds.get(kind, 0) + n
     state = args.game_state + (f" ({args.game_team})" if args.game_team else "")
+    if args.game_state != "RUNNING":
+        state += f" after {args.play_first:g} s of play"
     print(f"{args.robots} v {args.opponents}, {args.scenario}, {state}, {args.seconds:g} s of world time per seed, "
           "lockstep:")  # fmt: skip
     for r in rows:
-        means = f"{r['speed_mps']:.2f} m/s {r['target_m']:.2f} m {r['ball_m']:.2f} m"
+        means = f"{r['speed_mps']:.2f} m/s {r['target_m']:.2f} m {r['ball_m']:.2f} m {r['jumps_per_min']:.1f}/min"
         fouled = f"{r['fouls']:>2} foul{'s' * (r['fouls'] != 1)}"
         print(f"  seed {r['seed']:>3}: {fouled}  [{means}]  {'; '.join(r['first'])}")
     played = args.seconds * len(rows)
@@ -119,7 +135,8 @@ def main(args) -> int:
     means = {m: float(np.mean([r[m] for r in rows])) for m in METRICS}
     print(
         f"achieved: field players' mean speed {means['speed_mps']:.3f} m/s, mean distance to target "
-        f"{means['target_m']:.3f} m, closest robot to the ball {means['ball_m']:.3f} m (means over seeds)"
+        f"{means['target_m']:.3f} m, closest robot to the ball {means['ball_m']:.3f} m, target jumps "
+        f"{means['jumps_per_min']:.1f} per robot and minute (means over seeds)"
     )
     if args.json:
         print(json.dumps({"rows": rows, "total": total, "by_kind": kinds, "seconds": played, "clean_seeds": clean,

@@ -32,8 +32,12 @@ def run_team(
     delay_s: float = 0.0,
     mode: str = "robust",
     events: list | None = None,
+    state_from_s: float = 0.0,
 ):
     """Drive the simulator with one agent per robot; returns ``(sim, [(world, commands)] per frame)``.
+
+    ``game_state`` (``game_team``, ``designated_m``) holds from ``state_from_s`` on, RUNNING before
+    it; when it begins the ball stops where play left it (the referee's call, the ball placed).
 
     ``alive``: the ids whose agent runs (None: all); ``on_frame(k, world) -> world`` may alter a
     frame before the agents see it; ``latency_s``: the simulator's command latency; ``delay_s``:
@@ -43,8 +47,12 @@ def run_team(
     agents = {i: Agent(AgentConfig(i, mode)) for i in range(robots) if alive is None or i in alive}
     field, cache, log = field_of(sim), {}, []
     substeps = max(1, round(PHYSICS_HZ / rate_hz))
-    game = Game(game_state, game_team, designated_m)
+    start = round(state_from_s * rate_hz) if game_state != "RUNNING" else 0
+    game = Game(game_state, game_team, designated_m) if start == 0 else Game()
     for k in range(int(seconds * rate_hz)):
+        if k == start and start:
+            sim.hold_ball()
+            game = Game(game_state, game_team, designated_m)
         game = ball_in_play(game, complex(sim.ball_position_m))
         world = world_state(sim, k + 1, "blue", 0.0, DEFAULT_HORIZON_S, game, field, cache)
         if on_frame is not None:

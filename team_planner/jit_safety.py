@@ -7,10 +7,11 @@ the planner's forward speed and yaw rate for the next frame and keeps them only 
 driving them for the frame and then braking in a straight line at ``decel``, touches no hard shape
 it is not in already, leaves no field line and enters no defense area; and, for every team-mate of
 higher priority (one the robot yields to), stays clear of where that team-mate goes if it brakes
-too, moment by moment (its velocity held, braking at ``decel``). Otherwise it tries the same turn
-slower, no turn, and full turns either way, each from the planner's speed down to the hardest
-braking the frame allows, and takes the first that is safe; none is: a stop, straight on (the
-robot's own controller brakes as hard as it can, harder than the planner ever plans).
+too, moment by moment (its velocity held, braking at ``decel``), grazing none by more than
+:data:`TOL_M`. Otherwise it tries the same turn down to half the planner's speed, then no turn and
+full turns either way at those speeds, then all of them slower, down to the hardest braking the
+frame allows, and takes the first that is safe; none is: a stop, straight on (the robot's own
+controller brakes as hard as it can, harder than the planner ever plans).
 
 Written for numba; :func:`safe_command.py_func` is the same code run by Python, the reference
 the tests compare the compiled kernel with. Units SI; positions complex (m), headings rad.
@@ -27,6 +28,8 @@ JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 FRAME_SUBSTEPS = 4  # the frame's motion is followed in this many steps
 BRAKE_SAMPLE_M = 0.01  # the braking path is checked this often: a 0.2 m circle hides at most 0.06 mm between
 SPEED_LADDER = 4  # speeds tried between the planner's and the hardest braking
+TOL_M = 0.002  # how far into a hard limit (2 cm beyond contact) a path may graze: a robot standing on one, its
+# heading a hair inwards, could otherwise only stop, and stood there, stuck, while its planner led it along
 SAFE, SLOWED, TURNED, TRAPPED = 0, 1, 2, 3  # what safe_command did
 
 
@@ -46,16 +49,18 @@ def _depth(z, rect):
 
 @numba.njit(**JIT)
 def _blocked(z, start, hc, hf, row, skip, has_field, hx, hy, defense):
-    """Whether point ``z`` breaks a hard limit, or goes deeper into one the start breaks already
-    (``start``: :func:`_levels` of the start)."""
+    """Whether point ``z`` breaks a hard limit by more than TOL_M, or goes deeper into one the
+    start breaks by more already (``start``: :func:`_levels` of the start)."""
     m_count = hc.shape[2]
     for m in range(m_count):
-        if m != skip and _level(z, hc, hf, row, m) < min(start[m], 1.0):
+        if m != skip and _level(z, hc, hf, row, m) < min(
+            start[m], 1.0 - 2.0 * TOL_M / min(hf[0, row, m], hf[1, row, m])
+        ):
             return True
-    if has_field and max(abs(z.real) - hx, abs(z.imag) - hy) > max(start[m_count], 0.0):
+    if has_field and max(abs(z.real) - hx, abs(z.imag) - hy) > max(start[m_count], TOL_M):
         return True
     for k in range(defense.shape[0]):  # noqa: SIM110 (no generators in nopython mode)
-        if _depth(z, defense[k]) > max(start[m_count + 1 + k], 0.0):
+        if _depth(z, defense[k]) > max(start[m_count + 1 + k], TOL_M):
             return True
     return False
 
@@ -119,7 +124,7 @@ def _meets(p, t, mates_z, mates_v, mates_gap, decel, clear_m):
             q = mates_z[j] + mates_v[j] / speed * (speed * s - 0.5 * decel * s * s)
         else:
             q = mates_z[j]
-        if abs(p - q) < min(clear_m, mates_gap[j]):
+        if abs(p - q) < min(clear_m - TOL_M, mates_gap[j]):
             return True
     return False
 
@@ -148,12 +153,30 @@ def safe_command(z0, theta0, v0, v, w, frame_s, decel, accel, max_yaw, hc, hf, r
         return v, w, SAFE
     floor = math.copysign(max(abs(v0) - decel * frame_s, 0.0), v0)  # the hardest braking of one frame
     turns = (w, 0.0, max_yaw, -max_yaw)
-    for k in range(len(turns)):
-        for step in range(1 if k == 0 else 0, SPEED_LADDER + 1):
-            speed = v + (floor - v) * step / SPEED_LADDER
-            if _safe(z0, theta0, v0, speed, turns[k], *args):
-                return speed, turns[k], SLOWED if k == 0 else TURNED
+    half = SPEED_LADDER // 2  # the planner's turn down to half its speed, then any turn, then slower still
+    for low, high in ((0, half), (half + 1, SPEED_LADDER)):
+        for k in range(len(turns)):
+            for step in range(max(low, 1 if k == 0 else 0), high + 1):
+                speed = v + (floor - v) * step / SPEED_LADDER
+                if _safe(z0, theta0, v0, speed, turns[k], *args):
+                    return speed, turns[k], SLOWED if k == 0 else TURNED
     return 0.0, 0.0, TRAPPED
+
+
+@numba.njit(**JIT)
+def free_point(z, soft_c, soft_f, skip, has_field, hx, hy, defense, margin):
+    """Whether the planner would leave target ``z`` where it is (robust.reachable_target): inside
+    no soft shape (``soft_c`` (2, 1, M) centres and turns, ``soft_f`` semi-axes; column ``skip``
+    left out), within the field's soft outline and out of every defense area's."""
+    for m in range(soft_c.shape[2]):
+        if m != skip and _level(z, soft_c, soft_f, 0, m) < 1.0:
+            return False
+    if has_field and (abs(z.real) > hx - margin or abs(z.imag) > hy - margin):
+        return False
+    for k in range(defense.shape[0]):  # noqa: SIM110 (no generators in nopython mode)
+        if _depth(z, defense[k]) > -margin:
+            return False
+    return True
 
 
 def warm_up() -> None:
@@ -163,3 +186,4 @@ def warm_up() -> None:
     hf = np.full((2, 1, 1), 0.1)
     safe_command(0j, 0.0, 1.0, 1.0, 0.0, 1 / 60, 3.0, 4.0, 12.0, hc, hf, 0, -1, True, 5.9, 4.4,
                  np.zeros((1, 4)), np.array([1j]), np.array([0j]), 0.2)  # fmt: skip
+    free_point(0j, hc, hf, -1, True, 5.9, 4.4, np.zeros((1, 4)), 0.05)

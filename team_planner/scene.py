@@ -152,19 +152,16 @@ class Scene:
             model = self._models[key] = with_obstacles(self.region(keeper), self._frame()[0], self._cache.offsets)
         return model
 
-    def hard_of(self, robot_id: int, keeper: bool, model: SafetyModel | None = None) -> tuple:
-        """What robot ``robot_id`` must never touch, as :func:`jit_safety.safe_command` reads it:
-        ``(hard_c, hard_f, skip, region)``, the hard shapes (2, 1, M) of ``model`` (its own, from
-        :meth:`moving_view`) or else of the frame's every obstacle with column ``skip`` (its own
-        circle) left out, and the region ``(has_field, hx, hy, defense, margin)``."""
-        skip = -1
+    def own_model(self, robot_id: int, keeper: bool, model: SafetyModel | None = None) -> tuple[SafetyModel, int]:
+        """What robot ``robot_id`` avoids, for the checks around its plan (:mod:`jit_safety`):
+        ``(model, skip)``, ``model`` itself (its own, from :meth:`moving_view`), its
+        :meth:`safety_model` if built already, or else the frame's every obstacle with column
+        ``skip`` (its own circle) to leave out (-1: none)."""
         if model is None:
             model = self._models.get((robot_id, keeper))
         if model is None:
-            model = self._everything(keeper)
-            skip = self._frame()[1].get(robot_id, -1)
-        _, _, hard_c, hard_f, _, _ = model.static_sets.compiled
-        return hard_c, hard_f, skip, model.compiled[1]
+            return self._everything(keeper), self._frame()[1].get(robot_id, -1)
+        return model, -1
 
     def plan(self, robot_id: int, keeper: bool, state, target: complex, params: RobustParams, until_t_s: float,
              model: SafetyModel | None = None):  # fmt: skip

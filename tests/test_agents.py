@@ -9,7 +9,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from agents.core import STOP_SPEED_MPS, Agent, AgentConfig, predicted_pose
+from agents.core import SLOT_SPEED_MPS, STOP_SPEED_MPS, Agent, AgentConfig, predicted_pose
 from team.local import run_team
 from team_planner.planner import wrap_angle
 from team_planner.scene import STOP_BALL_DISTANCE_M
@@ -39,7 +39,7 @@ def test_frame_rates_30_60_128_give_the_same_team_outcome():
     assert np.max(np.abs(finals[0] - finals[2])) < 0.05 and np.max(np.abs(finals[1] - finals[2])) < 0.05
 
 
-def test_heading_stays_continuous_when_the_target_jumps():
+def test_heading_and_target_stay_continuous_when_the_slots_jump():
     def jump(k, world):  # the ball teleports to the other half after 2 s: every target jumps
         if k < 120:
             return world
@@ -48,7 +48,9 @@ def test_heading_stays_continuous_when_the_target_jumps():
     agent_limit = AgentConfig(0).params.max_yaw_rate_radps
     _, log = run_team(robots=4, opponents=2, seed=3, seconds=4.0, on_frame=jump)
     targets = np.array([[complex(c.target_x_m, c.target_y_m) for c in cmds.values()] for _, cmds in log])
-    assert np.abs(targets[120] - targets[119]).max() > 1.0, "the targets did jump"
+    assert np.abs(targets[180] - targets[119]).max() > 1.0, "the targets did move"
+    step = np.abs(targets[120] - targets[119])  # the slots jumped by metres; each robot's target slides
+    assert step.max() <= SLOT_SPEED_MPS / 60.0 * 1.25 + 1e-9, step
     headings = np.array([[c.heading_rad for c in cmds.values()] for _, cmds in log])
     per_frame = np.abs(wrap_angle(np.diff(headings, axis=0)))
     assert per_frame.max() <= agent_limit / 60.0 * 1.01 + 1e-9

@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from team_planner.jit_safety import SAFE, SLOWED, TRAPPED, TURNED, safe_command
+from team_planner.jit_safety import SAFE, SLOWED, TOL_M, TRAPPED, TURNED, safe_command
 
 FRAME_S = 1 / 60
 DECEL, ACCEL, MAX_YAW = 3.0, 4.0, 12.0
@@ -41,7 +41,7 @@ def test_driving_at_a_defense_area_too_fast_to_stop_is_slowed():
     # 0.69 m in front of our area's grown front face at 2 m/s: 0.7 m to stop at 3 m/s^2
     v, _, done = check(complex(-4.09 + 0.69, 0.0), math.pi, 2.0, 2.0, 0.0)
     assert done == SLOWED and v < 2.0
-    assert 0.5 * (2.0 + v) * FRAME_S + v * v / (2 * DECEL) <= 0.69
+    assert 0.5 * (2.0 + v) * FRAME_S + v * v / (2 * DECEL) <= 0.69 + TOL_M
     assert check(complex(-4.09 + 0.4, 0.0), math.pi, 2.0, 2.0, 0.0)[2] == TRAPPED  # too late: a stop
 
 
@@ -113,7 +113,8 @@ def _drive(z, theta, speed, v, w, substeps=4):
 def test_a_robot_obeying_the_check_never_enters_what_it_avoids_and_is_never_trapped(seed):
     """Random planner commands for 3 s near our defense area's corner and two posts: each frame's
     command through the check, the robot's speed changing at the limits the check assumes. It
-    starts at rest, so it can always stop, and must never be left without a safe command."""
+    starts at rest, so it can always stop, and must never be left without a safe command; it
+    grazes a hard outline (2 cm beyond contact) by TOL_M at most."""
     rng = np.random.default_rng(seed)
     shapes = _shapes([complex(-3.3, 2.4), complex(-3.0, 1.2)], 0.2)
     z, theta, speed = complex(rng.uniform(-3.8, -2.6), rng.uniform(1.9, 3.5)), rng.uniform(-math.pi, math.pi), 0.0
@@ -124,5 +125,6 @@ def test_a_robot_obeying_the_check_never_enters_what_it_avoids_and_is_never_trap
         v, w, done = check(z, theta, speed, wanted, yaw, shapes)
         assert done != TRAPPED
         z, theta, speed = _drive(z, theta, speed, v, w)
-        assert min(abs(z - c) for c in shapes[0][0, 0]) >= 0.2
-        assert not (OUR_AREA[0, 0] < z.real < OUR_AREA[0, 1] and OUR_AREA[0, 2] < z.imag < OUR_AREA[0, 3])
+        assert min(abs(z - c) for c in shapes[0][0, 0]) >= 0.2 - TOL_M  # a graze of 2 mm, 18 mm from contact
+        x0, x1, y0, y1 = OUR_AREA[0]
+        assert min(z.real - x0, x1 - z.real, z.imag - y0, y1 - z.imag) <= TOL_M

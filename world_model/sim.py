@@ -816,6 +816,10 @@ class Sim:
             raise ValueError(f"no robot of ours has id {cmd.robot_id}; ids are {sorted(self._index)}")
         self._inbox.append(cmd)
 
+    def hold_ball(self) -> None:
+        """Stop the ball where it is (a referee's stoppage: the ball is placed)."""
+        self._state = replace(self._state, ball_velocity_mps=0j)
+
     def step(self, dt_s: float, game_state: str = "RUNNING") -> tuple[SimEvent, ...]:
         """Advance by ``dt_s`` in ``game_state`` (the opponents obey it); returns the events that
         started in this step."""

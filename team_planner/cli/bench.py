@@ -138,6 +138,9 @@ def _fouls(which) -> None:
     p.add_argument("--game-team", choices=GAME_TEAMS, help="--game-state: whose set piece it is")
     p.add_argument("--designated", metavar="X,Y", help="--game-state BALL_PLACEMENT: where the ball goes, m "
                    "(default: a seeded point per seed)")  # fmt: skip
+    p.add_argument("--play-first", type=number(0.0, 3600.0), default=fouls.PLAY_FIRST_S,
+                   help="--game-state: seconds of RUNNING play before it begins, the ball stopped where play left "
+                   f"it (default {fouls.PLAY_FIRST_S:g})")  # fmt: skip
     p.add_argument("--jobs", type=number(1, 64, integer=True), default=2, help="worker processes (default 2)")
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object (last line)")
     p.set_defaults(run=fouls.main)
