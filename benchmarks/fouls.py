@@ -28,9 +28,10 @@ from world_model.frames import event_of
 from world_model.process import game_of
 
 SHOWN = 3  # fouls named per seed
-METRICS = ("speed_mps", "target_m", "ball_m", "jumps_per_min")  # what the team achieves, means over the run
+METRICS = ("speed_mps", "target_m", "ball_m", "jumps_per_min", "swings_per_min")  # means over the run
 JUMP_M = 0.2  # a robot's target moving this much from one frame to the next jumped
 DODGE = "stepping out of"  # the reason of a command whose target is a dodge (agents.core)
+SWING_RADPS = 6.0  # a yaw rate this fast one frame and as fast the other way the next: the robot swings
 PLAY_FIRST_S = 5.0  # a game state other than RUNNING begins after this much play
 
 
@@ -78,11 +79,15 @@ def achieved(log) -> dict[str, float]:
     """What the team achieved over ``log`` (:func:`run_team`'s): the field players' mean speed,
     m/s; the mean distance from each robot to its assigned target, m; the mean over frames of
     our closest robot's distance to the ball, m; and how often a robot's target (where its
-    planner drives, a dodge aside) jumped by JUMP_M or more from one frame to the next, per robot
-    and minute."""
+    planner drives, a dodge aside) jumped by JUMP_M or more from one frame to the next, and how often
+    its yaw rate swung from SWING_RADPS one way to as much the other, per robot and minute."""
     speeds, targets, ball = [], [], []
-    jumps, last = 0, {}
+    jumps, last, swings, yaw = 0, {}, 0, {}
     for world, commands in log:
+        for rid, c in commands.items():
+            w = c.yaw_rate_radps
+            swings += abs(w) >= SWING_RADPS and abs(yaw.get(rid, 0.0)) >= SWING_RADPS and w * yaw[rid] < 0
+            yaw[rid] = w
         for rid, c in commands.items():  # a dodge's aim comes and goes by design: not a jump
             goal = complex(c.target_x_m, c.target_y_m) if c.role and not c.reason.startswith(DODGE) else None
             jumps += goal is not None and last.get(rid) is not None and abs(goal - last[rid]) >= JUMP_M
@@ -97,8 +102,8 @@ def achieved(log) -> dict[str, float]:
             ball.append(min(float(np.hypot(r.x_m - world.ball.x_m, r.y_m - world.ball.y_m)) for r in world.robots))
     mean = lambda values: float(np.mean(values)) if values else float("nan")  # noqa: E731
     minutes = sum(len(commands) for _, commands in log) / 60.0 / 60.0  # robot-frames at 60 Hz
-    per_minute = jumps / minutes if minutes else float("nan")
-    return dict(zip(METRICS, (mean(speeds), mean(targets), mean(ball), per_minute), strict=True))
+    per_minute = (jumps / minutes, swings / minutes) if minutes else (float("nan"),) * 2
+    return dict(zip(METRICS, (mean(speeds), mean(targets), mean(ball), *per_minute), strict=True))
 
 
 def main(args) -> int:
@@ -124,7 +129,8 @@ def main(args) -> int:
     print(f"{args.robots} v {args.opponents}, {args.scenario}, {state}, {args.seconds:g} s of world time per seed, "
           "lockstep:")  # fmt: skip
     for r in rows:
-        means = f"{r['speed_mps']:.2f} m/s {r['target_m']:.2f} m {r['ball_m']:.2f} m {r['jumps_per_min']:.1f}/min"
+        means = f"{r['speed_mps']:.2f} m/s {r['target_m']:.2f} m {r['ball_m']:.2f} m"
+        means += f" {r['jumps_per_min']:.1f}/min {r['swings_per_min']:.1f}/min"
         fouled = f"{r['fouls']:>2} foul{'s' * (r['fouls'] != 1)}"
         print(f"  seed {r['seed']:>3}: {fouled}  [{means}]  {'; '.join(r['first'])}")
     played = args.seconds * len(rows)
@@ -136,7 +142,8 @@ def main(args) -> int:
     print(
         f"achieved: field players' mean speed {means['speed_mps']:.3f} m/s, mean distance to target "
         f"{means['target_m']:.3f} m, closest robot to the ball {means['ball_m']:.3f} m, target jumps "
-        f"{means['jumps_per_min']:.1f} per robot and minute (means over seeds)"
+        f"{means['jumps_per_min']:.1f} and yaw swings {means['swings_per_min']:.1f} per robot and minute "
+        "(means over seeds)"
     )
     if args.json:
         print(json.dumps({"rows": rows, "total": total, "by_kind": kinds, "seconds": played, "clean_seeds": clean,

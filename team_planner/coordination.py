@@ -352,6 +352,13 @@ def _keeper_target(ball: complex, field: protocol.Field, g: _Geometry, rules: _R
     y = -g.half_goal_m if y < -g.half_goal_m else y
     y = g.half_goal_m if y > g.half_goal_m else y
     discs = _ball_disc(ball, field, rules, keeper=True)
+    if rules.corridor is not None:  # the other team's ball placement: its line is kept clear
+        lane = _corridor_discs(*rules.corridor, discs[0][1])
+        target = _nearest_legal(complex(want.real, y), g.keeper_region, discs + lane)
+        if not any(_in_disc(target, d) for d in discs + lane):
+            return target
+        # the line crosses the whole goal mouth: the keeper leaves its area (it may) rather than stand on it
+        return _nearest_legal(complex(want.real, y), _Region(g.region.box, g.region.holes[1:]), discs + lane)
     if discs:
         return _nearest_legal(complex(want.real, y), g.keeper_region, discs)
     x0, x1, y0, y1 = g.keeper_region.box  # no holes, no discs: _nearest_legal would only clamp

@@ -19,6 +19,7 @@ ALSO_ALLOWED = {
     "jit_paper.py": {"numba"},
     "jit_formation.py": {"numba"},
     "jit_moving.py": {"numba"},
+    "jit_safety.py": {"numba"},
     "coordination.py": {"scipy"},
 }
 

@@ -92,7 +92,7 @@ def distance_to_segment(z: complex, a: complex, b: complex) -> float:
 def test_their_ball_placement_keeps_the_line_clear(ball, to, n):
     keeper, slots = targets_of(ball, n, "BALL_PLACEMENT", "theirs", to)
     assert_spaced_and_in_field(keeper, slots)
-    for s in slots:
+    for s in (keeper, *slots):  # the keeper too: out of its area if the line crosses its goal mouth
         assert distance_to_segment(s.target, ball, to) >= STOP_CLEAR_M - TOL_M, (s, ball, to)
 
 

@@ -12,6 +12,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
+from benchmarks.fouls import METRICS
+
 
 def team_processes(prefix: str) -> list[int]:
     """Pids of live processes whose command line carries ``prefix`` (children of one sim run)."""
@@ -441,5 +443,5 @@ def test_bench_fouls_counts_what_the_verdict_holds_against_the_team_and_is_the_s
     (row,) = report["rows"]
     assert report["total"] == row["fouls"] == sum(row["by_kind"].values()) == 0, row["first"]
     assert row["speed_mps"] > 0.5 and 0 < row["target_m"] < 2.0 and 0 < row["ball_m"] < 3.0, row
-    assert report["achieved"] == {k: row[k] for k in ("speed_mps", "target_m", "ball_m", "jumps_per_min")}
+    assert report["achieved"] == {k: row[k] for k in METRICS}
     assert "total: 0 fouls" in runs[0].stdout and runs[1].stdout == runs[0].stdout  # lockstep
