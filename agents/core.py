@@ -31,6 +31,10 @@ DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been se
 MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapolate over
 SLOT_SPEED_MPS = 8.0  # a slot's target moves at most this fast for its robot: a jump of 0.5 m takes 4 frames
 HOLD_M = 0.15  # a goal moved out of a shape is held while the slot's target stays this close to where it was
+# A command's yaw rate changes by at most this much per second from the last: at a band's edge the
+# planner's wish alternated between +-12 rad/s from frame to frame (escaping, then not), 38.5 swings
+# per robot and minute on play seeds 0-7; 720 (12 rad/s a frame at 60 Hz): 4.5, and no worse play.
+YAW_ACCEL_RADPS2 = 720.0
 OWN_VIEW_HOLD_S = 0.3  # a robot that moving opponents concerned keeps its own view of them this long
 MODES = ("robust", "paper", "none")  # none: answer every frame with a stop (measures the transport floor)
 
@@ -102,6 +106,7 @@ class Agent:
         self._own_view_until_s = -math.inf  # keeps its own view of moving opponents until then (Scene.moving_view)
         self._slot: tuple[str, complex] | None = None  # (role, target) of the last frame, as steadied
         self._held: tuple[complex, complex] | None = None  # (slot target, goal out of a shape) held
+        self._yaw = 0.0  # the last command's yaw rate, rad/s
 
     def on_world(
         self,
@@ -178,14 +183,18 @@ class Agent:
         """The :class:`RobotCommand` of a planned :class:`Turn`, once :func:`jit_safety.safe_command`
         has passed it (or slowed or turned it so the robot can still stop); ``state`` is carried on."""
         start, forward, yaw = self._state, float(command.forward_speed_mps[0]), float(command.yaw_rate_radps[0])
+        planned, step = yaw, YAW_ACCEL_RADPS2 * turn.interval_s
+        yaw = min(max(yaw, self._yaw - step), self._yaw + step)
         velocity, heading, reason = complex(command.velocity_mps[0]), float(command.heading_rad[0]), ""
         safe_forward, safe_yaw, done = self._safe(turn, forward, yaw)
-        if done != jit_safety.SAFE:
+        if done != jit_safety.SAFE or yaw != planned:
             heading = float(start.theta_rad[0]) + safe_yaw * turn.interval_s
             velocity = safe_forward * complex(math.cos(heading), math.sin(heading))
             state = evolve(state, speed_mps=np.array([-safe_forward if state.reversed[0] else safe_forward]))
-            forward, yaw, reason = safe_forward, safe_yaw, _SAFETY_REASONS[done]  # a dodge says so first
+            forward, yaw = safe_forward, safe_yaw
+            reason = _SAFETY_REASONS.get(done, "")  # a dodge says so first
         self._state = state
+        self._yaw = yaw
         self._hold(turn, complex(command.goal[0]), bool(command.goal_adjusted[0]))
         return _command(
             self.config.robot_id,
@@ -326,6 +335,7 @@ class Agent:
         self._last_capture_s = capture_s
 
     def _halt(self, frame: int, status: str, reason: str, role: str = "", target: complex = 0j) -> RobotCommand:
+        self._yaw = 0.0
         return _command(self.config.robot_id, frame, 0j, 0.0, 0.0, 0.0, status, reason, role, target)
 
 

@@ -138,8 +138,9 @@ def _closest_to_defense_area_m(log) -> float:
 
 def test_planning_from_the_predicted_pose_absorbs_command_latency():
     """50 ms between capture and effect: told of it, the defenders keep their margin from the
-    defense areas (0.11 m here); not told, they brake late and come 4 cm closer. (Before the
-    arrival profile kept a share of the braking in reserve, 30 ms untold took them inside.)"""
+    defense areas (0.096 m here); not told, they brake late and come 2.6 cm closer. (Before the
+    arrival profile kept a share of the braking in reserve, 30 ms untold took them inside; before
+    the command's yaw rate changed at most YAW_ACCEL_RADPS2, told kept 0.108 m and untold 0.070.)"""
 
     def closest(delay_s):
         runs = [run_team(seed=seed, seconds=6.0, latency_s=0.05, delay_s=delay_s) for seed in (0, 2)]
@@ -147,8 +148,8 @@ def test_planning_from_the_predicted_pose_absorbs_command_latency():
         return min(_closest_to_defense_area_m(log) for _, log in runs)
 
     told, untold = closest(0.05), closest(0.0)
-    assert told > 0.1
-    assert told > untold + 0.03, (told, untold)
+    assert told > 0.09
+    assert told > untold + 0.02, (told, untold)
 
 
 def test_predicted_pose_follows_the_arc_the_robot_drives():
