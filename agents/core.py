@@ -358,21 +358,27 @@ def priority(assignment: coordination.Assignment | None, robot_id: int) -> int:
     """The rank every agent gives ``robot_id`` (lower goes first): a robot with no slot (its agent
     is gone: it cannot yield) -1, the keeper 0, then the field slots in their order of priority
     (attacker, central defender, ...: :data:`coordination.FIELD_SLOTS`)."""
-    slot = None if assignment is None else assignment.slot_of(robot_id)
-    if slot is None:
-        return -1
-    if slot.name == coordination.KEEPER:
-        return 0
-    return 1 + coordination.FIELD_SLOTS.index(slot.name)
+    return _ranks(assignment).get(robot_id, -1)
+
+
+def _ranks(assignment: coordination.Assignment | None) -> dict[int, int]:
+    """:func:`priority` of every robot with a slot."""
+    if assignment is None:
+        return {}
+    return {rid: _SLOT_RANK[slot.name] for rid, slot in zip(assignment.robot_ids, assignment.slots, strict=True)}
+
+
+_SLOT_RANK = {coordination.KEEPER: 0} | {name: 1 + k for k, name in enumerate(coordination.FIELD_SLOTS)}
 
 
 def _yields_to(assignment, robot_id: int, robots) -> tuple:
     """The moving team-mates ``robot_id`` yields to (higher :func:`priority`): ((z, velocity), ...)."""
-    mine = priority(assignment, robot_id)
+    ranks = _ranks(assignment)
+    mine = ranks.get(robot_id, -1)
     return tuple(
         (complex(r.x_m, r.y_m), complex(r.vx_mps, r.vy_mps))
         for r in robots
-        if r.id != robot_id and math.hypot(r.vx_mps, r.vy_mps) > MOVING_MPS and priority(assignment, r.id) < mine
+        if r.id != robot_id and ranks.get(r.id, -1) < mine and math.hypot(r.vx_mps, r.vy_mps) > MOVING_MPS
     )
 
 

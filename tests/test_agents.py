@@ -3,15 +3,18 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from agents.core import SLOT_SPEED_MPS, STOP_SPEED_MPS, Agent, AgentConfig, predicted_pose
+from agents.core import SLOT_SPEED_MPS, STOP_SPEED_MPS, YAW_ACCEL_RADPS2, Agent, AgentConfig, predicted_pose, priority
 from team.local import run_team
+from team_planner import coordination
 from team_planner.planner import wrap_angle
+from team_planner.protocol import Field
 from team_planner.scene import STOP_BALL_DISTANCE_M
 from world_model.frames import world_state
 from world_model.scenarios import make_sim
@@ -178,3 +181,25 @@ def test_with_the_keepers_agent_down_nobody_takes_our_defense_area():
     roles = {c.role for _, commands in log for c in commands.values()}
     assert "keeper" not in roles and "defender" in roles
     assert sim.totals["defense_area"] == 0, sim.totals
+
+
+def test_priority_is_the_keeper_then_the_field_slots_in_order_and_a_robot_without_agent_first():
+    field = Field.division_a()
+    assignment = coordination.assign([0, 1, 2, 3], [-5.5 + 0j, -1 + 0j, -2 + 1j, -2 - 1j], 0j, field, 0)
+    ranks = {rid: priority(assignment, rid) for rid in assignment.robot_ids}
+    names = {rid: slot.name for rid, slot in zip(assignment.robot_ids, assignment.slots, strict=True)}
+    assert ranks[0] == 0 and names[0] == "keeper"
+    order = sorted((rid for rid in ranks if rid != 0), key=ranks.get)
+    assert [names[rid] for rid in order] == [n for n in coordination.FIELD_SLOTS if n in names.values()]
+    assert priority(assignment, 7) == -1 and priority(None, 1) == -1  # no agent, no slot: it cannot yield
+
+
+def test_a_commands_yaw_rate_changes_at_most_its_limit_from_frame_to_frame():
+    """Outside the safety check's own turns (an emergency), the yaw rate a robot is sent moves by
+    at most YAW_ACCEL_RADPS2 a second: no +-12 rad/s swing from one frame to the next."""
+    _, log = run_team(robots=6, opponents=6, seed=5, seconds=8.0, scenario="play")
+    step = YAW_ACCEL_RADPS2 / 60.0 * 1.25 + 1e-9  # the agent's frame interval is smoothed towards 1/60 s
+    for (_, before), (_, after) in itertools.pairwise(log):
+        for rid, command in after.items():
+            if command.status not in ("HALT", "STALE") and not command.reason.startswith(("turned", "braking")):
+                assert abs(command.yaw_rate_radps - before[rid].yaw_rate_radps) <= step, (rid, command)
