@@ -190,9 +190,10 @@ class Agent:
         if done != jit_safety.SAFE or yaw != planned:
             heading = float(start.theta_rad[0]) + safe_yaw * turn.interval_s
             velocity = safe_forward * complex(math.cos(heading), math.sin(heading))
-            state = evolve(state, speed_mps=np.array([-safe_forward if state.reversed[0] else safe_forward]))
+            reached = _reached_mps(_forward_mps(start), safe_forward, turn)  # the robot's speed when the frame ends
+            state = evolve(state, speed_mps=np.array([-reached if state.reversed[0] else reached]))
             forward, yaw = safe_forward, safe_yaw
-            reason = _SAFETY_REASONS.get(done, "")  # a dodge says so first
+            reason = _SAFETY_REASONS.get(done, "")  # a dodge says so before a slowing, not before a turn or stop
         self._state = state
         self._yaw = yaw
         self._hold(turn, complex(command.goal[0]), bool(command.goal_adjusted[0]))
@@ -204,7 +205,7 @@ class Agent:
             forward,
             yaw,
             MODE_NAMES[int(command.mode[0])],
-            reason if reason and turn.aim == turn.target else _reason(turn, command),
+            reason if reason and (turn.aim == turn.target or done != jit_safety.SLOWED) else _reason(turn, command),
             turn.role,
             complex(command.goal[0]),
         )
@@ -345,6 +346,14 @@ _SAFETY_REASONS = {
     jit_safety.TRAPPED: "braking hard: no command could stop in time",
 }
 MOVING_MPS = 0.05  # a team-mate slower than this stands: its disc is all there is to yield to
+
+
+def _reached_mps(start_mps: float, command_mps: float, turn: Turn) -> float:
+    """The forward speed a robot at ``start_mps`` reaches by the end of the frame when sent
+    ``command_mps``, changing at most as the planner's limits allow (a stop takes several frames)."""
+    change = command_mps - start_mps
+    rate = turn.params.max_decel_mps2 if start_mps * change < 0 else turn.params.max_accel_mps2
+    return start_mps + math.copysign(min(abs(change), rate * turn.interval_s), change)
 
 
 def _forward_mps(state: RobotState) -> float:

@@ -361,13 +361,27 @@ def _escape(z, i, shapes, n_soft, active, has_active, hard, has_field, hx, hy, d
             outward = _div(grad, complex(norm, 0.0)) if norm > 0 else 1.0 + 0j
             push += d * outward
             depth = max(depth, d)
+    limits = np.zeros(2 + defense.shape[0], dtype=np.complex128)  # the region limits' outward normals (0: none)
     if has_field:
         over_x, over_y = abs(z.real) - (hx - margin), abs(z.imag) - (hy - margin)
         push -= _sign(z.real) * max(over_x, 0.0) + 1j * _sign(z.imag) * max(over_y, 0.0)
         depth = _maximum(depth, _maximum(over_x, over_y))
+        if over_x > 0:
+            limits[0] = -_sign(z.real)
+        if over_y > 0:
+            limits[1] = -1j * _sign(z.imag)
     exits = np.empty(4)
     for k in range(defense.shape[0]):
         if not _defense_exits(z, defense[k], margin, exits):
+            continue
+        nearest = 0
+        for s in range(1, 4):
+            if exits[s] < exits[nearest]:
+                nearest = s
+        limits[2 + k] = SIDES[nearest]
+        if exits[nearest] <= margin:  # in the band outside the area: out by the side it is on
+            push += exits[nearest] * SIDES[nearest]
+            depth = _maximum(depth, exits[nearest])
             continue
         deeper, other = _exit_blocked(z, i, exits, hard)
         for pass_ in range(2):  # a side with nothing in the way, then one that leads out of the shape
@@ -386,6 +400,11 @@ def _escape(z, i, shapes, n_soft, active, has_active, hard, has_field, hx, hy, d
         d = exits[best]
         push += d * SIDES[best]
         depth = _maximum(depth, d)
+        limits[2 + k] = SIDES[best]
+    for k in range(limits.shape[0]):  # never into a field line or a defense area: slide along it instead
+        along = push.real * limits[k].real + push.imag * limits[k].imag
+        if along < 0:
+            push -= along * limits[k]
     norm = abs(push)
     return (_div(push, complex(norm, 0.0)) if norm > 0 else 0j), depth
 

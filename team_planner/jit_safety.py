@@ -7,7 +7,7 @@ the planner's forward speed and yaw rate for the next frame and keeps them only 
 driving them for the frame and then braking in a straight line at ``decel``, touches no hard shape
 it is not in already, leaves no field line and enters no defense area; and, for every team-mate of
 higher priority (one the robot yields to), stays clear of where that team-mate goes if it brakes
-too, moment by moment (its velocity held, braking at ``decel``), grazing none by more than
+too, moment by moment (its velocity held, braking at ``decel``), grazing no shape by more than
 :data:`TOL_M`. Otherwise it tries the same turn down to half the planner's speed, then no turn and
 full turns either way at those speeds, then all of them slower, down to the hardest braking the
 frame allows, and takes the first that is safe; none is: a stop, straight on (the robot's own
@@ -28,7 +28,7 @@ JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 FRAME_SUBSTEPS = 4  # the frame's motion is followed in this many steps
 BRAKE_SAMPLE_M = 0.01  # the braking path is checked this often: a 0.2 m circle hides at most 0.06 mm between
 SPEED_LADDER = 4  # speeds tried between the planner's and the hardest braking
-TOL_M = 0.002  # how far into a hard limit (2 cm beyond contact) a path may graze: a robot standing on one, its
+TOL_M = 0.002  # how far into a hard shape (2 cm beyond contact) a path may graze: a robot standing on one, its
 # heading a hair inwards, could otherwise only stop, and stood there, stuck, while its planner led it along
 SAFE, SLOWED, TURNED, TRAPPED = 0, 1, 2, 3  # what safe_command did
 
@@ -49,18 +49,20 @@ def _depth(z, rect):
 
 @numba.njit(**JIT)
 def _blocked(z, start, hc, hf, row, skip, has_field, hx, hy, defense):
-    """Whether point ``z`` breaks a hard limit by more than TOL_M, or goes deeper into one the
-    start breaks by more already (``start``: :func:`_levels` of the start)."""
+    """Whether point ``z`` breaks a hard limit (a hard shape by more than TOL_M), or goes deeper
+    into one the start breaks already (``start``: :func:`_levels` of the start)."""
     m_count = hc.shape[2]
     for m in range(m_count):
         if m != skip and _level(z, hc, hf, row, m) < min(
             start[m], 1.0 - 2.0 * TOL_M / min(hf[0, row, m], hf[1, row, m])
         ):
             return True
-    if has_field and max(abs(z.real) - hx, abs(z.imag) - hy) > max(start[m_count], TOL_M):
+    # the field and the areas are never grazed: 2 mm into one is inside it for robust._escape, whose way
+    # out of an area may then lead across it (its near side blocked by the shape the robot is grazing)
+    if has_field and max(abs(z.real) - hx, abs(z.imag) - hy) > max(start[m_count], 0.0):
         return True
     for k in range(defense.shape[0]):  # noqa: SIM110 (no generators in nopython mode)
-        if _depth(z, defense[k]) > max(start[m_count + 1 + k], TOL_M):
+        if _depth(z, defense[k]) > max(start[m_count + 1 + k], 0.0):
             return True
     return False
 

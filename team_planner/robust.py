@@ -654,8 +654,11 @@ def _escape(z, sets: ObstacleSets, model: SafetyModel):
 
     Each shape or band the robot is in pushes along its outward normal, weighted by how deep
     the robot is; in a pocket between two shapes the pushes cancel across it and the sum leads
-    along and out of it. Returns the unit escape direction (N,) complex and the depth (N,)
-    (0: in no band).
+    along and out of it. The sum never leads into a field line or a defense area whose band the
+    robot is in: its part along the limit's inward normal is taken off, so the robot slides along
+    the limit (deep in the ball's STOP disc by our area's side, the ball's push led straight into
+    the area, and the robot stood still for good). Returns the unit escape direction (N,) complex
+    and the depth (N,) (0: in no band).
     """
     n = z.shape[0]
     depth = np.zeros(n)
@@ -677,25 +680,34 @@ def _escape(z, sets: ObstacleSets, model: SafetyModel):
             outward = np.where(norm > 0, grad / np.where(norm > 0, norm, 1.0), 1.0)
             push = push + np.sum(d * outward, axis=1)
             depth = d.max(axis=1)
+    limits = []  # the region limits' outward normals (N,) each, 0 where the robot is not in their band
     if model.field_half is not None:
         hx, hy = model.field_half.real - model.margin_m, model.field_half.imag - model.margin_m
         over_x, over_y = np.abs(z.real) - hx, np.abs(z.imag) - hy
         push = push - np.sign(z.real) * np.maximum(over_x, 0.0) - 1j * np.sign(z.imag) * np.maximum(over_y, 0.0)
         depth = np.maximum(depth, np.maximum(over_x, over_y))
+        limits += [np.where(over_x > 0, -np.sign(z.real), 0.0), np.where(over_y > 0, -1j * np.sign(z.imag), 0.0)]
     for rect in model.defense:
         exits, inside = _defense_exits(z, rect, model.margin_m)
         if not inside.any():
             continue
+        nearest = np.argmin(exits, axis=0)
+        near_m = exits[nearest, np.arange(n)]
+        in_band = near_m <= model.margin_m  # outside the area: out by the side it is on
         deeper, other = _exit_blocked(z, exits, sets)
-        # prefer a side with nothing in the way, then one that at least leads out of the shape
-        # the robot is in, then simply the nearest
+        # inside the area, prefer a side with nothing in the way, then one that at least leads out
+        # of the shape the robot is in, then simply the nearest
         for blocked in (deeper | other, deeper):
             free = np.where(blocked, np.inf, exits)
             exits = np.where(np.isfinite(free).any(axis=0), free, exits)
-        k = np.argmin(exits, axis=0)
-        d = np.where(inside, exits[k, np.arange(n)], 0.0)
+        k = np.where(in_band, nearest, np.argmin(exits, axis=0))
+        d = np.where(inside, np.where(in_band, near_m, exits[k, np.arange(n)]), 0.0)
         push = push + d * SIDES[k]
         depth = np.maximum(depth, d)
+        limits.append(np.where(inside, SIDES[k], 0.0))
+    for outward in limits:  # never into a field line or a defense area: slide along it instead
+        along = (push * np.conj(outward)).real
+        push = np.where(along < 0, push - along * outward, push)
     norm = np.abs(push)
     return np.where(norm > 0, push / np.where(norm > 0, norm, 1.0), 0.0), depth
 

@@ -114,7 +114,7 @@ def test_a_robot_obeying_the_check_never_enters_what_it_avoids_and_is_never_trap
     """Random planner commands for 3 s near our defense area's corner and two posts: each frame's
     command through the check, the robot's speed changing at the limits the check assumes. It
     starts at rest, so it can always stop, and must never be left without a safe command; it
-    grazes a hard outline (2 cm beyond contact) by TOL_M at most."""
+    grazes a hard shape's outline (2 cm beyond contact) by TOL_M at most, the area's not at all."""
     rng = np.random.default_rng(seed)
     shapes = _shapes([complex(-3.3, 2.4), complex(-3.0, 1.2)], 0.2)
     z, theta, speed = complex(rng.uniform(-3.8, -2.6), rng.uniform(1.9, 3.5)), rng.uniform(-math.pi, math.pi), 0.0
@@ -127,4 +127,4 @@ def test_a_robot_obeying_the_check_never_enters_what_it_avoids_and_is_never_trap
         z, theta, speed = _drive(z, theta, speed, v, w)
         assert min(abs(z - c) for c in shapes[0][0, 0]) >= 0.2 - TOL_M  # a graze of 2 mm, 18 mm from contact
         x0, x1, y0, y1 = OUR_AREA[0]
-        assert min(z.real - x0, x1 - z.real, z.imag - y0, y1 - z.imag) <= TOL_M
+        assert min(z.real - x0, x1 - z.real, z.imag - y0, y1 - z.imag) <= 1e-9  # the area: never
