@@ -353,7 +353,7 @@ def _keeper_target(ball: complex, field: protocol.Field, g: _Geometry, rules: _R
     y = g.half_goal_m if y > g.half_goal_m else y
     discs = _ball_disc(ball, field, rules, keeper=True)
     if rules.corridor is not None:  # the other team's ball placement: its line is kept clear
-        lane = _corridor_discs(*rules.corridor, discs[0][1])
+        lane = corridor_discs(*rules.corridor, discs[0][1])
         target = _nearest_legal(complex(want.real, y), g.keeper_region, discs + lane)
         if not any(_in_disc(target, d) for d in discs + lane):
             return target
@@ -463,7 +463,7 @@ def _set_piece(rules: _Rules, ball: complex, field: protocol.Field, targets, poi
         _off_their_area(field, targets, points, disc)
     if rules.corridor is None:
         return
-    lane = _corridor_discs(*rules.corridor, disc[1])
+    lane = corridor_discs(*rules.corridor, disc[1])
     for k, target in enumerate(targets):
         if any(_in_disc(target, d) for d in lane):
             others = [(t, MIN_SPACING_M) for j, t in enumerate(targets) if j != k]
@@ -483,7 +483,7 @@ def _off_their_area(field: protocol.Field, targets, points, disc) -> None:
             targets[k] = points[1 + k] = _nearest_legal(target, region, [disc, *others])
 
 
-def _corridor_discs(start: complex, end: complex, clear_m: float) -> list[tuple[complex, float]]:
+def corridor_discs(start: complex, end: complex, clear_m: float) -> list[tuple[complex, float]]:
     """Discs whose union covers every point within ``clear_m`` of the segment ``start``-``end``, m:
     centres CORRIDOR_STEP_M apart at most, radius grown so the gaps between them are covered too."""
     count = max(1, math.ceil(abs(end - start) / CORRIDOR_STEP_M))

@@ -31,6 +31,11 @@ SPEED_LADDER = 4  # speeds tried between the planner's and the hardest braking
 TOL_M = 0.002  # how far into a hard shape (2 cm beyond contact) a path may graze: a robot standing on one, its
 # heading a hair inwards, could otherwise only stop, and stood there, stuck, while its planner led it along
 SAFE, SLOWED, TURNED, TRAPPED = 0, 1, 2, 3  # what safe_command did
+STILL_MPS = 0.02  # slower than this a robot stands
+WAY_OUT_HEADINGS = 16  # headings tried for a way out of a trap at rest
+WAY_OUT_M = 0.05  # each tried over this short a move
+WAY_OUT_MPS = 0.3  # and driven at this speed once the robot faces it (within WAY_OUT_FACING_RAD)
+WAY_OUT_FACING_RAD = 0.2
 
 
 @numba.njit(**JIT)
@@ -151,6 +156,11 @@ def safe_command(z0, theta0, v0, v, w, frame_s, decel, accel, max_yaw, hc, hf, r
         mates_gap[j] = abs(z0 - mates_z[j])
     args = (frame_s, decel, accel, hc, hf, row, skip, has_field, hx, hy, defense, start, mates_z, mates_v,
             mates_gap, clear_m)  # fmt: skip
+    trapped = abs(v0) < STILL_MPS and abs(v) < STILL_MPS and _inside_any(start, skip, hc.shape[2])
+    if trapped:  # at rest inside a shape, and the planner will not move (every step of its way is refused)
+        speed, yaw = _way_out(z0, theta0, v, max_yaw, start, hc, hf, row, skip, has_field, hx, hy, defense)
+        if (speed != 0.0 or yaw != 0.0) and _safe(z0, theta0, v0, speed, yaw, *args):
+            return speed, yaw, TURNED
     if _safe(z0, theta0, v0, v, w, *args):
         return v, w, SAFE
     floor = math.copysign(max(abs(v0) - decel * frame_s, 0.0), v0)  # the hardest braking of one frame
@@ -160,9 +170,54 @@ def safe_command(z0, theta0, v0, v, w, frame_s, decel, accel, max_yaw, hc, hf, r
         for k in range(len(turns)):
             for step in range(max(low, 1 if k == 0 else 0), high + 1):
                 speed = v + (floor - v) * step / SPEED_LADDER
+                if abs(speed) < STILL_MPS and abs(v) >= STILL_MPS and abs(v0) < STILL_MPS:
+                    break  # nothing but standing is safe on the planner's way: look for another first
                 if _safe(z0, theta0, v0, speed, turns[k], *args):
                     return speed, turns[k], SLOWED if k == 0 else TURNED
+    if abs(v0) < STILL_MPS:  # at rest with the planner's way blocked: towards a way out
+        speed, yaw = _way_out(z0, theta0, v, max_yaw, start, hc, hf, row, skip, has_field, hx, hy, defense)
+        if _safe(z0, theta0, v0, speed, yaw, *args):
+            return speed, yaw, TURNED
     return 0.0, 0.0, TRAPPED
+
+
+@numba.njit(**JIT)
+def _inside_any(start, skip, m_count):
+    """Whether the start (:func:`_levels`) is inside any hard shape but column ``skip``."""
+    for m in range(m_count):  # noqa: SIM110 (no generators in nopython mode)
+        if m != skip and start[m] < 1.0:
+            return True
+    return False
+
+
+@numba.njit(**JIT)
+def _way_out(z0, theta0, v, max_yaw, start, hc, hf, row, skip, has_field, hx, hy, defense):
+    """``(forward speed, yaw rate)`` that take a robot at rest out of the shapes it is in: the
+    heading of travel, either way round, that leaves them the most over a short move and breaks no
+    limit; a full turn towards it, or WAY_OUT_MPS along it once the robot faces it; (0, 0) when no
+    heading leads out. The planner, its every step refused, stood a robot deep in a ball
+    placement's corridor of discs, where each step of its way was deeper in one, for good."""
+    best, best_score = -1.0, -np.inf
+    m_count = hc.shape[2]
+    for k in range(WAY_OUT_HEADINGS):
+        heading = 2.0 * math.pi * k / WAY_OUT_HEADINGS
+        p = z0 + WAY_OUT_M * complex(math.cos(heading), math.sin(heading))
+        if _blocked(p, start, hc, hf, row, skip, has_field, hx, hy, defense):
+            continue
+        score = 0.0
+        for m in range(m_count):
+            if m != skip and start[m] < 1.0:
+                score += min(_level(p, hc, hf, row, m), 1.0) - start[m]
+        if score > best_score + 1e-12:
+            best, best_score = heading, score
+    if best < 0 or best_score <= 0:
+        return 0.0, 0.0
+    ahead = math.atan2(math.sin(best - theta0), math.cos(best - theta0))  # from the orientation
+    back = math.atan2(math.sin(best - theta0 - math.pi), math.cos(best - theta0 - math.pi))
+    turn, way = (ahead, 1.0) if abs(ahead) <= abs(back) else (back, -1.0)  # forwards or backwards, the nearer
+    if abs(turn) > WAY_OUT_FACING_RAD:
+        return 0.0, math.copysign(max_yaw, turn)
+    return way * WAY_OUT_MPS, 0.0
 
 
 @numba.njit(**JIT)

@@ -270,13 +270,13 @@ def _teammate_rows(world: WorldState) -> list[tuple]:
 
 
 def _corridor_rows(ball: complex, to: complex) -> list[tuple]:
-    """The other team's ball placement line, kept STOP_BALL_DISTANCE_M clear: a disc at its far end
-    and an ellipse over the band between (semi-axes sqrt(2) times the half-length and the
-    distance hold the band's corners, (1/2 + 1/2 = 1); the ball's own disc is the other end)."""
-    half, d = abs(to - ball) / 2, STOP_BALL_DISTANCE_M
-    middle, angle = (ball + to) / 2, float(np.angle(to - ball))
-    a, b = max(math.sqrt(2) * half, math.sqrt(2) * d), math.sqrt(2) * d
-    return [(to.real, to.imag, d, d, 0.0), (middle.real, middle.imag, a, b, angle)]
+    """The other team's ball placement line, kept STOP_BALL_DISTANCE_M clear: the discs the
+    formation keeps its targets out of (:func:`coordination.corridor_discs`, 0.25 m apart, 1.5 cm
+    beyond the band; the first one round the ball, a little larger than the ball's own). One ellipse over the
+    band, 0.21 m wider than it at its middle, had robots inside it that could only go deeper into
+    it by moving away from the line, and the safety check stopped them there."""
+    discs = coordination.corridor_discs(ball, to, STOP_BALL_DISTANCE_M)
+    return [(c.real, c.imag, r, r, 0.0) for c, r in discs]
 
 
 def _obstacles(c: np.ndarray, f: np.ndarray) -> Obstacles:

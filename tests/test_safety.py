@@ -128,3 +128,16 @@ def test_a_robot_obeying_the_check_never_enters_what_it_avoids_and_is_never_trap
         assert min(abs(z - c) for c in shapes[0][0, 0]) >= 0.2 - TOL_M  # a graze of 2 mm, 18 mm from contact
         x0, x1, y0, y1 = OUR_AREA[0]
         assert min(z.real - x0, x1 - z.real, z.imag - y0, y1 - z.imag) <= 1e-9  # the area: never
+
+
+def test_a_robot_at_rest_inside_a_corridor_of_discs_turns_to_the_way_out_and_takes_it():
+    """The planner, its every step refused, leaves a robot standing on a ball placement's line (a
+    chain of discs): the check turns it to the way out, across the line, and drives it there."""
+    shapes = _shapes([-0.25 + 0j, 0j, 0.25 + 0j, 0.5 + 0j], 0.6)
+    v, w, done = check(0.1 + 0.05j, 0.0, 0.0, 0.0, 0.0, shapes, defense=np.zeros((0, 4)))
+    assert done == TURNED and v == 0.0 and abs(w) == MAX_YAW  # along the line: turn first
+    v, w, done = check(0.1 + 0.05j, math.pi / 2, 0.0, 0.0, 0.0, shapes, defense=np.zeros((0, 4)))
+    assert done == TURNED and v > 0 and w == 0.0  # facing away from it: drive out
+    v, w, done = check(0.1 - 0.05j, math.pi / 2, 0.0, 0.0, 0.0, shapes, defense=np.zeros((0, 4)))
+    assert done == TURNED and v < 0 and w == 0.0  # on the other side: backwards, its nearer way
+    assert check(2.0 + 0j, 0.0, 0.0, 0.0, 0.0, shapes)[2] == SAFE  # outside them a standing robot stands

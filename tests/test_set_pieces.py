@@ -148,17 +148,15 @@ def test_the_scene_keeps_off_the_ball_when_we_must_and_off_their_placement_line(
     assert len(_frame_rows(world("KICKOFF", "theirs"))[0]) == plain + 1, "the centre circle"
     assert len(_frame_rows(world("KICKOFF", "ours"))[0]) == plain, "our kicker must reach the ball"
     rows = _frame_rows(world("BALL_PLACEMENT", "theirs", 2 + 1j))[0]
-    assert len(rows) == plain + 3
-    band = rows[-1]  # the ellipse over the line holds every point within 0.5 m of it
-    a, b = band[2], band[3]
-    ball = complex(*rows[-3][:2])
-    for t in np.linspace(0, 1, 11):
-        for side in (-1, 1):
+    ball = complex(*rows[plain][:2])
+    lane = rows[plain + 1 :]  # discs along the line hold every point within 0.5 m of it
+    assert len(lane) == len(coordination.corridor_discs(ball, 2 + 1j, 0.5))
+    for t in np.linspace(0, 1, 41):
+        for side in np.linspace(-1, 1, 9):
             z = ball + t * (2 + 1j - ball) + side * 0.5j * (2 + 1j - ball) / abs(2 + 1j - ball)
-            local = (z - complex(band[0], band[1])) * np.exp(-1j * band[4])
-            inside = (local.real / a) ** 2 + (local.imag / b) ** 2 <= 1 + 1e-9
-            near_end = min(abs(z - ball), abs(z - (2 + 1j))) <= 0.5 + 1e-9
-            assert inside or near_end, z
+            inside = any(abs(z - complex(x, y)) <= a + 1e-9 for x, y, a, _, _ in lane)
+            assert inside or abs(z - ball) <= 0.5 + 1e-9, z
+    assert all(a == b and a <= math.hypot(0.5, 0.125) + 1e-9 for _, _, a, b, _ in lane)  # 1.5 cm beyond the band
 
 
 def test_the_team_plays_their_kickoff_and_their_ball_placement_by_the_rules():
