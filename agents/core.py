@@ -205,7 +205,7 @@ class Agent:
             forward,
             yaw,
             MODE_NAMES[int(command.mode[0])],
-            reason if reason and (turn.aim == turn.target or done != jit_safety.SLOWED) else _reason(turn, command),
+            _reason_of(turn, command, reason, done),
             turn.role,
             complex(command.goal[0]),
         )
@@ -389,6 +389,19 @@ def _yields_to(assignment, robot_id: int, robots) -> tuple:
         for r in robots
         if r.id != robot_id and ranks.get(r.id, -1) < mine and math.hypot(r.vx_mps, r.vy_mps) > MOVING_MPS
     )
+
+
+def _reason_of(turn: Turn, command, safety: str, done: int) -> str:
+    """The command's reason: the safety check's turn or stop first (", dodging" if the robot was
+    stepping out of a moving opponent's way), then a dodge, then the check's slowing, then a moved
+    target."""
+    dodging = turn.aim != turn.target
+    if safety and done != jit_safety.SLOWED:
+        return safety + (DODGING if dodging else "")
+    return safety if safety and not dodging else _reason(turn, command)
+
+
+DODGING = ", dodging"  # after a safety turn or stop while the robot steps out of a moving opponent's way
 
 
 def _reason(turn: Turn, command) -> str:

@@ -21,6 +21,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from agents.core import DODGING
 from team.local import run_team
 from team_planner.protocol import OPPONENT_ID_OFFSET, caused_by_us
 from world_model.autoref import Autoref
@@ -89,7 +90,8 @@ def achieved(log) -> dict[str, float]:
             swings += abs(w) >= SWING_RADPS and abs(yaw.get(rid, 0.0)) >= SWING_RADPS and w * yaw[rid] < 0
             yaw[rid] = w
         for rid, c in commands.items():  # a dodge's aim comes and goes by design: not a jump
-            goal = complex(c.target_x_m, c.target_y_m) if c.role and not c.reason.startswith(DODGE) else None
+            dodge = c.reason.startswith(DODGE) or c.reason.endswith(DODGING)
+            goal = complex(c.target_x_m, c.target_y_m) if c.role and not dodge else None
             jumps += goal is not None and last.get(rid) is not None and abs(goal - last[rid]) >= JUMP_M
             last[rid] = goal
         for r in world.robots:
