@@ -258,10 +258,11 @@ class Agent:
         mates_v = np.array([m[1] for m in mates], dtype=complex)
         field = turn.scene.world.field
         clear = 2 * field.robot_radius_m + turn.scene.tracking_margin_m
+        band_from = hc.shape[2] - turn.scene.placement_band()  # the band's discs are the frame's last shapes
         return jit_safety.safe_command(
             complex(start.z[0]), float(start.theta_rad[0]), _forward_mps(start), forward, yaw, turn.interval_s,
-            p.max_decel_mps2, p.max_accel_mps2, p.max_yaw_rate_radps, hc, hf, 0, skip, has_field, hx, hy, defense,
-            mates_z, mates_v, clear,
+            p.max_decel_mps2, p.max_accel_mps2, p.max_yaw_rate_radps, hc, hf, 0, skip, band_from, has_field, hx, hy,
+            defense, mates_z, mates_v, clear,
         )  # fmt: skip
 
     @property

@@ -32,9 +32,11 @@ TOL_M = 0.002  # how far into a hard shape (2 cm beyond contact) a path may graz
 # heading a hair inwards, could otherwise only stop, and stood there, stuck, while its planner led it along
 SAFE, SLOWED, TURNED, TRAPPED = 0, 1, 2, 3  # what safe_command did
 STILL_MPS = 0.02  # slower than this a robot stands
-WAY_OUT_HEADINGS = 16  # headings tried for a way out of a trap at rest
-WAY_OUT_M = 0.05  # each tried over this short a move
-WAY_OUT_MPS = 0.3  # and driven at this speed once the robot faces it (within WAY_OUT_FACING_RAD)
+WAY_OUT_HEADINGS = 32  # headings tried for a way out of the shapes a robot stands in
+WAY_OUT_STEP_M = 0.02  # each followed in steps this long
+WAY_OUT_REACH_M = 1.5  # up to this far
+WAY_OUT_MPS = 1.0  # and driven at this speed once the robot faces it (within WAY_OUT_FACING_RAD); the rules'
+# 1.5 m/s of STOP with room, fast enough to leave a placement line's 0.6 m within the 2 s grace
 WAY_OUT_FACING_RAD = 0.2
 
 
@@ -137,18 +139,20 @@ def _meets(p, t, mates_z, mates_v, mates_gap, decel, clear_m):
 
 
 @numba.njit(**JIT)
-def safe_command(z0, theta0, v0, v, w, frame_s, decel, accel, max_yaw, hc, hf, row, skip, has_field, hx, hy,
-                 defense, mates_z, mates_v, clear_m):  # fmt: skip
+def safe_command(z0, theta0, v0, v, w, frame_s, decel, accel, max_yaw, hc, hf, row, skip, band_from, has_field, hx,
+                 hy, defense, mates_z, mates_v, clear_m):  # fmt: skip
     """The command ``(forward speed m/s, yaw rate rad/s, what was done)`` the robot at ``z0``,
     heading ``theta0`` and forward speed ``v0`` (signed) is sent for the next ``frame_s``, from the
     planner's ``(v, w)``.
 
     ``hc``/``hf`` (2, L, M): the robot's hard shapes (centres and turns; semi-axes), row ``row``,
-    column ``skip`` left out (its own; -1: none); the region: field half extents ``hx, hy`` (when
-    ``has_field``) and ``defense`` (K, 4) rectangles ``x0, x1, y0, y1`` for the centre; ``mates_z``,
-    ``mates_v`` (J,): the team-mates it yields to, kept ``clear_m`` apart centre to centre.
-    What was done: SAFE (the planner's), SLOWED, TURNED (another yaw rate) or TRAPPED (nothing was
-    safe: a stop, no turn).
+    column ``skip`` left out (its own; -1: none), columns ``band_from`` on the other team's ball
+    placement line (a chain of discs; M: none); the region: field half extents
+    ``hx, hy`` (when ``has_field``) and ``defense`` (K, 4) rectangles ``x0, x1, y0, y1`` for the
+    centre; ``mates_z``, ``mates_v`` (J,): the team-mates it yields to, kept ``clear_m`` apart
+    centre to centre. What was done: SAFE (the planner's), SLOWED, TURNED (another yaw rate, or the
+    way out of the shapes it stands in, see :func:`_way_out`) or TRAPPED (nothing was safe: a stop,
+    no turn).
     """
     start = _levels(z0, hc, hf, row, has_field, hx, hy, defense)
     mates_gap = np.empty(mates_z.shape[0])
@@ -156,11 +160,12 @@ def safe_command(z0, theta0, v0, v, w, frame_s, decel, accel, max_yaw, hc, hf, r
         mates_gap[j] = abs(z0 - mates_z[j])
     args = (frame_s, decel, accel, hc, hf, row, skip, has_field, hx, hy, defense, start, mates_z, mates_v,
             mates_gap, clear_m)  # fmt: skip
-    trapped = abs(v0) < STILL_MPS and abs(v) < STILL_MPS and _inside_any(start, skip, hc.shape[2])
-    if trapped:  # at rest inside a shape, and the planner will not move (every step of its way is refused)
-        speed, yaw = _way_out(z0, theta0, v, max_yaw, start, hc, hf, row, skip, has_field, hx, hy, defense)
-        if (speed != 0.0 or yaw != 0.0) and _safe(z0, theta0, v0, speed, yaw, *args):
-            return speed, yaw, TURNED
+    inside = _inside_any(start, skip, hc.shape[2])
+    if inside and abs(v) < STILL_MPS:  # the planner will not move: every step of its way is refused
+        out = _way_out(z0, theta0, v0, max_yaw, frame_s, decel, accel, hc, hf, row, skip, band_from, has_field, hx,
+                       hy, defense, start, mates_z, mates_v, mates_gap, clear_m)  # fmt: skip
+        if out[2]:
+            return out[0], out[1], TURNED
     if _safe(z0, theta0, v0, v, w, *args):
         return v, w, SAFE
     floor = math.copysign(max(abs(v0) - decel * frame_s, 0.0), v0)  # the hardest braking of one frame
@@ -174,10 +179,11 @@ def safe_command(z0, theta0, v0, v, w, frame_s, decel, accel, max_yaw, hc, hf, r
                     break  # nothing but standing is safe on the planner's way: look for another first
                 if _safe(z0, theta0, v0, speed, turns[k], *args):
                     return speed, turns[k], SLOWED if k == 0 else TURNED
-    if abs(v0) < STILL_MPS:  # at rest with the planner's way blocked: towards a way out
-        speed, yaw = _way_out(z0, theta0, v, max_yaw, start, hc, hf, row, skip, has_field, hx, hy, defense)
-        if _safe(z0, theta0, v0, speed, yaw, *args):
-            return speed, yaw, TURNED
+    if inside:  # the planner's way blocked: towards a way out
+        out = _way_out(z0, theta0, v0, max_yaw, frame_s, decel, accel, hc, hf, row, skip, band_from, has_field, hx,
+                       hy, defense, start, mates_z, mates_v, mates_gap, clear_m)  # fmt: skip
+        if out[2]:
+            return out[0], out[1], TURNED
     return 0.0, 0.0, TRAPPED
 
 
@@ -191,33 +197,66 @@ def _inside_any(start, skip, m_count):
 
 
 @numba.njit(**JIT)
-def _way_out(z0, theta0, v, max_yaw, start, hc, hf, row, skip, has_field, hx, hy, defense):
-    """``(forward speed, yaw rate)`` that take a robot at rest out of the shapes it is in: the
-    heading of travel, either way round, that leaves them the most over a short move and breaks no
-    limit; a full turn towards it, or WAY_OUT_MPS along it once the robot faces it; (0, 0) when no
-    heading leads out. The planner, its every step refused, stood a robot deep in a ball
-    placement's corridor of discs, where each step of its way was deeper in one, for good."""
-    best, best_score = -1.0, -np.inf
+def _way_out(z0, theta0, v0, max_yaw, frame_s, decel, accel, hc, hf, row, skip, band_from, has_field, hx, hy,
+             defense, start, mates_z, mates_v, mates_gap, clear_m):  # fmt: skip
+    """``(forward speed, yaw rate, found)`` that take a robot out of the hard shapes it stands in:
+    the straight line, either way round, that leaves them soonest (:func:`_exit_m`); a full turn
+    towards it, if that is safe, or WAY_OUT_MPS along it once the robot faces it, if that is safe
+    with a placement line's discs free to cross when it stands in one (they are one band it is
+    leaving; every other limit, the ball's disc too, as :func:`_safe` keeps it).
+    The planner, its every step refused, stood a robot on a ball placement's line (a chain of
+    discs, each step of its way deeper in one) for good; a way out judged over 5 cm led a defender
+    along our area's front, 1.1 m to go, where crossing the line took 0.7."""
     m_count = hc.shape[2]
+    free = start.copy()
+    in_band = False
+    for m in range(max(band_from, 0), m_count):  # in it, not grazing it (a graze may go no deeper)
+        in_band = in_band or (m != skip and start[m] < 1.0 - 2.0 * TOL_M / min(hf[0, row, m], hf[1, row, m]))
+    for m in range(max(band_from, 0), m_count):  # inside one disc, the band is one shape to leave
+        if in_band and m != skip:
+            free[m] = -np.inf
+    best, best_m = -1.0, np.inf
     for k in range(WAY_OUT_HEADINGS):
         heading = 2.0 * math.pi * k / WAY_OUT_HEADINGS
-        p = z0 + WAY_OUT_M * complex(math.cos(heading), math.sin(heading))
-        if _blocked(p, start, hc, hf, row, skip, has_field, hx, hy, defense):
-            continue
-        score = 0.0
-        for m in range(m_count):
-            if m != skip and start[m] < 1.0:
-                score += min(_level(p, hc, hf, row, m), 1.0) - start[m]
-        if score > best_score + 1e-12:
-            best, best_score = heading, score
-    if best < 0 or best_score <= 0:
-        return 0.0, 0.0
+        exit_m = _exit_m(z0, complex(math.cos(heading), math.sin(heading)), start, free, hc, hf, row, skip,
+                         has_field, hx, hy, defense)  # fmt: skip
+        if exit_m < best_m - 1e-9:
+            best, best_m = heading, exit_m
+    if best < 0:
+        return 0.0, 0.0, False
     ahead = math.atan2(math.sin(best - theta0), math.cos(best - theta0))  # from the orientation
     back = math.atan2(math.sin(best - theta0 - math.pi), math.cos(best - theta0 - math.pi))
     turn, way = (ahead, 1.0) if abs(ahead) <= abs(back) else (back, -1.0)  # forwards or backwards, the nearer
-    if abs(turn) > WAY_OUT_FACING_RAD:
-        return 0.0, math.copysign(max_yaw, turn)
-    return way * WAY_OUT_MPS, 0.0
+    limits = start
+    if abs(turn) > WAY_OUT_FACING_RAD:  # turning while it brakes goes nowhere it must not
+        speed, yaw = math.copysign(max(abs(v0) - decel * frame_s, 0.0), v0), math.copysign(max_yaw, turn)
+    else:
+        speed, yaw, limits = way * WAY_OUT_MPS, 0.0, free
+    ok = _safe(z0, theta0, v0, speed, yaw, frame_s, decel, accel, hc, hf, row, skip, has_field, hx, hy, defense,
+               limits, mates_z, mates_v, mates_gap, clear_m)  # fmt: skip
+    return speed, yaw, ok
+
+
+@numba.njit(**JIT)
+def _exit_m(z0, ahead, start, free, hc, hf, row, skip, has_field, hx, hy, defense):
+    """How far the robot at ``z0`` must drive along ``ahead`` (a unit complex) to stand in none of
+    the hard shapes it starts in (:func:`_levels` ``start``) nor any it may cross (``free``:
+    ``start`` with those at -inf), m; inf when the line breaks a limit first or leads out no
+    nearer than WAY_OUT_REACH_M."""
+    m_count = hc.shape[2]
+    steps = math.ceil(WAY_OUT_REACH_M / WAY_OUT_STEP_M)
+    for k in range(1, steps + 1):
+        p = z0 + ahead * (k * WAY_OUT_STEP_M)
+        if _blocked(p, free, hc, hf, row, skip, has_field, hx, hy, defense):
+            return np.inf
+        out = True
+        for m in range(m_count):
+            if m != skip and (start[m] < 1.0 or free[m] == -np.inf) and _level(p, hc, hf, row, m) < 1.0:
+                out = False
+                break
+        if out:
+            return k * WAY_OUT_STEP_M
+    return np.inf
 
 
 @numba.njit(**JIT)
@@ -241,6 +280,6 @@ def warm_up() -> None:
     hc = np.zeros((2, 1, 1), dtype=complex)
     hc[1] = 1.0
     hf = np.full((2, 1, 1), 0.1)
-    safe_command(0j, 0.0, 1.0, 1.0, 0.0, 1 / 60, 3.0, 4.0, 12.0, hc, hf, 0, -1, True, 5.9, 4.4,
+    safe_command(0j, 0.0, 1.0, 1.0, 0.0, 1 / 60, 3.0, 4.0, 12.0, hc, hf, 0, -1, 1, True, 5.9, 4.4,
                  np.zeros((1, 4)), np.array([1j]), np.array([0j]), 0.2)  # fmt: skip
     free_point(0j, hc, hf, -1, True, 5.9, 4.4, np.zeros((1, 4)), 0.05)

@@ -137,6 +137,13 @@ class Scene:
             self._rows = _frame_rows(self.world)
         return self._rows
 
+    def placement_band(self) -> int:
+        """How many of the frame's obstacles, the last ones, are the discs of the other team's ball
+        placement line (:func:`_corridor_rows`): a band a robot inside it must leave, crossing it
+        if that is the short way, not a thing it may not touch."""
+        rows, _ = self._table()
+        return max(len(rows) - len(self.world.opponents) - len(self.world.robots) - 1, 0)  # less the ball's
+
     def _frame(self) -> tuple[Obstacles, dict[int, int]]:
         """Every obstacle of the frame (M,), our robots' circles included, and their indices."""
         rows, ids = self._table()

@@ -26,11 +26,13 @@ def _shapes(centres=(), radius_m=0.2):
     return hc, np.full((2, 1, m), radius_m)
 
 
-def check(z, theta, v0, v, w, shapes=None, defense=OUR_AREA, mates=NO_MATES, skip=-1, compiled=True):
+def check(z, theta, v0, v, w, shapes=None, defense=OUR_AREA, mates=NO_MATES, skip=-1, compiled=True, band_from=None):
+    """safe_command on Division A; ``band_from``: the first shape of a placement line's discs (None: none)."""
     hc, hf = _shapes() if shapes is None else shapes
     kernel = safe_command if compiled else safe_command.py_func
+    band_from = hc.shape[2] if band_from is None else band_from
     return kernel(complex(z), float(theta), float(v0), float(v), float(w), FRAME_S, DECEL, ACCEL, MAX_YAW, hc, hf,
-                  0, skip, True, HALF.real, HALF.imag, defense, *mates, 0.2)  # fmt: skip
+                  0, skip, band_from, True, HALF.real, HALF.imag, defense, *mates, 0.2)  # fmt: skip
 
 
 def test_a_command_that_can_stop_is_kept():
@@ -85,13 +87,14 @@ def test_it_yields_to_a_team_mate_of_higher_priority_crossing_its_way():
     w=st.floats(-12.0, 12.0),
     cx=st.floats(-1.0, 1.0),
     cy=st.floats(-1.0, 1.0),
+    band=st.integers(0, 2),
 )
-def test_the_compiled_kernel_is_its_python_reference(x, y, theta, v0, v, w, cx, cy):
+def test_the_compiled_kernel_is_its_python_reference(x, y, theta, v0, v, w, cx, cy, band):
     z = complex(x, y)
     shapes = _shapes([z + complex(cx, cy), z - complex(cy, cx)], 0.25)
     mates = (np.array([z + complex(cy, cx)]), np.array([complex(cx, -cy)]))
-    compiled = check(z, theta, v0, v, w, shapes, mates=mates)
-    reference = check(z, theta, v0, v, w, shapes, mates=mates, compiled=False)
+    compiled = check(z, theta, v0, v, w, shapes, mates=mates, band_from=band)
+    reference = check(z, theta, v0, v, w, shapes, mates=mates, compiled=False, band_from=band)
     assert compiled[2] == reference[2] and np.allclose(compiled[:2], reference[:2], atol=1e-12)
 
 
@@ -141,3 +144,22 @@ def test_a_robot_at_rest_inside_a_corridor_of_discs_turns_to_the_way_out_and_tak
     v, w, done = check(0.1 - 0.05j, math.pi / 2, 0.0, 0.0, 0.0, shapes, defense=np.zeros((0, 4)))
     assert done == TURNED and v < 0 and w == 0.0  # on the other side: backwards, its nearer way
     assert check(2.0 + 0j, 0.0, 0.0, 0.0, 0.0, shapes)[2] == SAFE  # outside them a standing robot stands
+
+
+def test_a_robot_on_a_placement_line_beside_an_area_crosses_the_line_to_leave_it_in_time():
+    """A defender 0.1 m from their placement line, our area 3 cm behind it and the line's discs
+    reaching 1.6 m along it: the only way out within reach is across the line (0.7 m), which it
+    may take because the discs are one band it is leaving. From rest, facing along the line, the
+    planner refusing every step, it is out within the rules' 2 s grace and never in the area."""
+    centres = [complex(x, 0.0) for x in np.arange(-1.0, 1.01, 0.25)]
+    shapes, area = _shapes(centres, 0.6), np.array([[-3.0, 3.0, 0.13, 2.0]])
+    z, theta, speed = 0.1j, 0.0, 0.0
+    assert check(z, theta, 0.0, 0.0, 0.0, shapes, defense=area)[:2] == (0.0, 0.0)  # plain shapes: it stands
+    frames = 0
+    while min(abs(z - c) for c in centres) < 0.6 and frames < 120:
+        frames += 1
+        v, w, done = check(z, theta, speed, 0.0, 0.0, shapes, defense=area, band_from=0)
+        assert done == TURNED
+        z, theta, speed = _drive(z, theta, speed, v, w)
+        assert z.imag < 0.13  # the area: never
+    assert min(abs(z - c) for c in centres) >= 0.6 and z.imag < 0.0 and frames * FRAME_S < 2.0
