@@ -216,7 +216,12 @@ def _way_out(z0, theta0, v0, max_yaw, frame_s, decel, accel, hc, hf, row, skip, 
         if in_band and m != skip:
             free[m] = -np.inf
     best, best_m = -1.0, np.inf
-    for k in range(WAY_OUT_HEADINGS):
+    if abs(v0) >= STILL_MPS:  # on its way already: on along it while it leads out (the nearest way out
+        travel = theta0 if v0 > 0 else theta0 + math.pi  # changes as the robot moves, and it reversed)
+        if _exit_m(z0, complex(math.cos(travel), math.sin(travel)), start, free, hc, hf, row, skip, has_field, hx,
+                   hy, defense) < np.inf:  # fmt: skip
+            best, best_m = travel % (2.0 * math.pi), 0.0
+    for k in range(WAY_OUT_HEADINGS if best < 0 else 0):
         heading = 2.0 * math.pi * k / WAY_OUT_HEADINGS
         exit_m = _exit_m(z0, complex(math.cos(heading), math.sin(heading)), start, free, hc, hf, row, skip,
                          has_field, hx, hy, defense)  # fmt: skip
