@@ -22,8 +22,8 @@ from team_planner import coordination, jit_safety
 from team_planner.obstacles import Obstacles
 from team_planner.planner import step as paper_step
 from team_planner.planner import wrap_angle
-from team_planner.protocol import RobotCommand, WorldState
-from team_planner.robust import MODE_NAMES, RobotState, RobustParams, evolve, initial_state
+from team_planner.protocol import Goal, RobotCommand, WorldState
+from team_planner.robust import MODE_NAMES, RobotState, RobustParams, evolve, initial_state, reachable_target
 from team_planner.scene import DEFAULT_TRACKING_MARGIN_M, Scene, SceneCache
 
 STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s (and keep 0.5 m from the ball: scene)
@@ -36,6 +36,9 @@ HOLD_M = 0.15  # a goal moved out of a shape is held while the slot's target sta
 # per robot and minute on play seeds 0-7; 720 (12 rad/s a frame at 60 Hz): 4.5, and no worse play.
 YAW_ACCEL_RADPS2 = 720.0
 OWN_VIEW_HOLD_S = 0.3  # a robot that moving opponents concerned keeps its own view of them this long
+APPROACH_M = 0.3  # a goal with a heading is approached from this far behind it, along the heading
+LINED_UP_RAD = 0.35  # a robot within this angle behind the goal (seen along the heading) is lined up
+NEAR_GOAL_M = 0.1  # nearer than this to a goal with a heading a robot drives straight to it
 MODES = ("robust", "paper", "none")  # none: answer every frame with a stop (measures the transport floor)
 
 
@@ -89,6 +92,8 @@ class Turn:
     aim: complex = 0j  # where the planner drives: the target, or a dodge out of a moving opponent's way
     model: object = None  # the robot's own safety model when moving opponents concern it (Scene.moving_view)
     yields_to: tuple = ()  # ((z, velocity) of each moving team-mate of higher priority), complex m, m/s
+    goal: Goal | None = None  # the strategy's order it follows (None: the formation's slot)
+    goal_moved: bool = False  # the goal was moved to a legal point (off the ball, out of our area)
 
 
 class Agent:
@@ -107,6 +112,9 @@ class Agent:
         self._slot: tuple[str, complex] | None = None  # (role, target) of the last frame, as steadied
         self._held: tuple[complex, complex] | None = None  # (slot target, goal out of a shape) held
         self._yaw = 0.0  # the last command's yaw rate, rad/s
+        self._out_rad = math.nan  # the way out of shapes the safety check last drove the robot along
+        self._lined_up: Goal | None = None  # the goal with a heading the robot is lined up behind
+        self._params_for: dict[tuple, RobustParams] = {}  # settings by (speed, heading at arrival)
 
     def on_world(
         self,
@@ -115,6 +123,7 @@ class Agent:
         team_previous: coordination.Assignment | None = None,
         delay_s: float = 0.0,
         scene: Scene | None = None,
+        goal: Goal | None = None,
     ) -> RobotCommand:
         """The command answering ``world``; ``alive``: ids whose agent is live (None: all).
 
@@ -129,13 +138,17 @@ class Agent:
 
         ``scene``: the frame's :class:`Scene` when the caller hosts several agents (built once for
         all of them); None builds this agent's own.
+
+        ``goal``: the team's own strategy's order for this robot while it holds (the shell drops
+        it once ``valid_s`` has passed); None: the formation's slot. Either way the same rules
+        hold: the planner moves a target out of shapes, off the field lines and out of the areas.
         """
-        turn = self.begin(world, alive, team_previous, delay_s, scene)
+        turn = self.begin(world, alive, team_previous, delay_s, scene, goal)
         if not isinstance(turn, Turn):
             return turn
         return self.plan(turn)
 
-    def begin(self, world: WorldState, alive=None, team_previous=None, delay_s: float = 0.0, scene=None):
+    def begin(self, world: WorldState, alive=None, team_previous=None, delay_s: float = 0.0, scene=None, goal=None):
         """:meth:`on_world` up to the robust planner: the command when nothing is left to plan
         (no planner, not in the frame, HALT, the paper mode), else the :class:`Turn` to plan,
         alone (:meth:`on_world`) or with other agents' (:func:`answer_together`)."""
@@ -150,6 +163,11 @@ class Agent:
         self._assignment = scene.assignment(alive, previous)
         role, slot_target = _role_and_target(self._assignment, me.id, complex(me.x_m, me.y_m))
         target = self._steady_slot(role, slot_target)
+        goal_moved = False
+        if goal is not None:  # a legal point: the rules (areas, field, ball) first, the shapes the planner's
+            target, goal_moved = legal_goal(goal, world, role == coordination.KEEPER)
+            inside, moved = reachable_target(target, scene.region(role == coordination.KEEPER))
+            target, goal_moved = complex(inside[0]), goal_moved or bool(moved[0])
         if world.game_state == "HALT":
             self._state = None  # restart from rest, at the observed pose
             return self._halt(world.frame, "HALT", "game state HALT", role, target)
@@ -159,7 +177,9 @@ class Agent:
         if self.config.mode == "paper":
             return self._paper(scene, me, role, target)
         keeper = role == coordination.KEEPER
-        params = self._params(world.game_state)
+        params = self._params(world.game_state, goal)
+        if goal is not None and goal.heading_rad is not None:
+            target = self._approach(goal, target, z)
         velocity = complex(me.vx_mps, me.vy_mps)
         hold = world.capture_time_s < self._own_view_until_s
         aim, model, guided = scene.moving_view(me.id, keeper, z, velocity, target, params.max_decel_mps2, hold)
@@ -170,7 +190,7 @@ class Agent:
         if aim == target:
             aim = self._held_aim(scene, me.id, keeper, model, target)
         yields = _yields_to(self._assignment, me.id, world.robots)
-        return Turn(self, scene, role, target, keeper, params, self._frame_s, aim, model, yields)
+        return Turn(self, scene, role, target, keeper, params, self._frame_s, aim, model, yields, goal, goal_moved)
 
     def plan(self, turn: Turn) -> RobotCommand:
         """This agent's :class:`Turn` planned on its own, and its command."""
@@ -187,6 +207,10 @@ class Agent:
         yaw = min(max(yaw, self._yaw - step), self._yaw + step)
         velocity, heading, reason = complex(command.velocity_mps[0]), float(command.heading_rad[0]), ""
         safe_forward, safe_yaw, done = self._safe(turn, forward, yaw)
+        if done == jit_safety.SAFE:
+            self._out_rad = math.nan
+        elif done == jit_safety.TURNED and abs(safe_forward) == jit_safety.WAY_OUT_MPS and safe_yaw == 0.0:
+            self._out_rad = float(start.theta_rad[0]) + (0.0 if safe_forward > 0 else math.pi)
         if done != jit_safety.SAFE or yaw != planned:
             heading = float(start.theta_rad[0]) + safe_yaw * turn.interval_s
             velocity = safe_forward * complex(math.cos(heading), math.sin(heading))
@@ -260,7 +284,8 @@ class Agent:
         clear = 2 * field.robot_radius_m + turn.scene.tracking_margin_m
         band_from = hc.shape[2] - turn.scene.placement_band()  # the band's discs are the frame's last shapes
         return jit_safety.safe_command(
-            complex(start.z[0]), float(start.theta_rad[0]), _forward_mps(start), forward, yaw, turn.interval_s,
+            complex(start.z[0]), float(start.theta_rad[0]), _forward_mps(start), forward, yaw, self._out_rad,
+            turn.interval_s,
             p.max_decel_mps2, p.max_accel_mps2, p.max_yaw_rate_radps, hc, hf, 0, skip, band_from, has_field, hx, hy,
             defense, mates_z, mates_v, clear,
         )  # fmt: skip
@@ -318,11 +343,47 @@ class Agent:
             self._unguided_for = (params, replace(params, guide=False))
         return self._unguided_for[1]
 
-    def _params(self, game_state: str) -> RobustParams:
+    def _params(self, game_state: str, goal: Goal | None = None) -> RobustParams:
+        """The planner's settings for the frame: the game state's speed limit, a goal's own limit
+        and heading at arrival (forwards only then: a robot backing in arrives facing away)."""
         params = self.config.params
-        if game_state in coordination.SLOW_STATES and params.flow.V_mps > STOP_SPEED_MPS:
-            return replace(params, flow=replace(params.flow, V_mps=STOP_SPEED_MPS))
-        return params
+        speed = params.flow.V_mps
+        if game_state in coordination.SLOW_STATES:
+            speed = min(speed, STOP_SPEED_MPS)
+        heading = None
+        if goal is not None:
+            speed = min(speed, goal.max_speed_mps or speed)
+            heading = goal.heading_rad
+        if speed == params.flow.V_mps and heading is None:
+            return params
+        key = (speed, heading)
+        cached = self._params_for.get(key)
+        if cached is None:
+            flow = replace(params.flow, V_mps=speed)
+            extra = {} if heading is None else {"final_heading_rad": heading, "reverse": False}
+            cached = self._params_for[key] = replace(params, flow=flow, **extra)
+            if len(self._params_for) > 64:  # a strategy streaming headings: keep the newest few
+                self._params_for.pop(next(iter(self._params_for)))
+        return cached
+
+    def _approach(self, goal: Goal, target: complex, z: complex) -> complex:
+        """Where to drive for a goal with a heading: ``target`` (the goal, legal) once the robot
+        is lined up behind it (within LINED_UP_RAD, seen along the heading) or within NEAR_GOAL_M,
+        else APPROACH_M behind it (from in front or beside it, by a point as far to its side
+        first), so the robot arrives driving along the heading and the turn on the spot at
+        arrival is a small one. Lined up stays lined up for the same goal."""
+        along = complex(math.cos(goal.heading_rad), math.sin(goal.heading_rad))
+        local = (z - target) / along  # the robot seen from the goal, the heading along +x
+        if self._lined_up is not None and self._lined_up == goal:
+            return target
+        behind = local.real < 0 and abs(math.atan2(local.imag, -local.real)) < LINED_UP_RAD
+        if behind or abs(local) < NEAR_GOAL_M:
+            self._lined_up = goal
+            return target
+        self._lined_up = None
+        if local.real > -APPROACH_M / 2:  # beside or in front of it: round it on the robot's side first
+            return target + APPROACH_M * along * complex(-1.0, math.copysign(1.0, local.imag))
+        return target - APPROACH_M * along
 
     def _observed(self, z: complex, theta: float, t_s: float) -> RobotState:
         """The planner state at the observed pose: speed, progress and detours carry over."""
@@ -395,11 +456,20 @@ def _yields_to(assignment, robot_id: int, robots) -> tuple:
 def _reason_of(turn: Turn, command, safety: str, done: int) -> str:
     """The command's reason: the safety check's turn or stop first (", dodging" if the robot was
     stepping out of a moving opponent's way), then a dodge, then the check's slowing, then a moved
-    target."""
+    target; under a goal, ``goal`` before it (``goal moved``: its point was not legal)."""
     dodging = turn.aim != turn.target
     if safety and done != jit_safety.SLOWED:
-        return safety + (DODGING if dodging else "")
-    return safety if safety and not dodging else _reason(turn, command)
+        reason = safety + (DODGING if dodging else "")
+    else:
+        reason = safety if safety and not dodging else _reason(turn, command)
+    if turn.goal is None:
+        return reason
+    moved = turn.goal_moved or bool(command.goal_adjusted[0])
+    head = GOAL_MOVED if moved else GOAL
+    return head + (": " + reason if reason else "")
+
+
+GOAL, GOAL_MOVED = "goal", "goal moved"  # a command's reason under a goal begins so
 
 
 DODGING = ", dodging"  # after a safety turn or stop while the robot steps out of a moving opponent's way
@@ -411,11 +481,15 @@ def _reason(turn: Turn, command) -> str:
     return "target moved out of an obstacle" if command.goal_adjusted[0] else ""
 
 
-def answer_together(agents: list[Agent], world: WorldState, alive, team_previous, delays_s, scene: Scene):
+def answer_together(agents: list[Agent], world: WorldState, alive, team_previous, delays_s, scene: Scene,
+                    goals: dict | None = None):  # fmt: skip
     """:meth:`Agent.on_world` of every agent a process hosts, in order: the robust field players
     that share the frame's scene, parameters and frame interval are planned in one kernel call
-    (:meth:`Scene.plan_together`: each its own obstacles, the same answers), the rest one by one."""
-    turns = [a.begin(world, alive, team_previous, d, scene) for a, d in zip(agents, delays_s, strict=True)]
+    (:meth:`Scene.plan_together`: each its own obstacles, the same answers), the rest one by one.
+    ``goals``: robot id -> the :class:`Goal` that holds for it."""
+    goals = goals or {}
+    turns = [a.begin(world, alive, team_previous, d, scene, goals.get(a.config.robot_id))
+             for a, d in zip(agents, delays_s, strict=True)]  # fmt: skip
     group = [t for t in turns if isinstance(t, Turn) and not t.keeper and t.scene is scene and t.model is None]
     group = [t for t in group if t.params == group[0].params and t.interval_s == group[0].interval_s]
     if len(group) > 1:
@@ -435,6 +509,32 @@ def answer_together(agents: list[Agent], world: WorldState, alive, team_previous
         else:
             commands.append(agent.plan(turn))
     return commands
+
+
+def legal_goal(goal: Goal, world: WorldState, keeper: bool) -> tuple[complex, bool]:
+    """``goal``'s point, and whether it had to move, before the planner moves it out of shapes,
+    field lines and areas (:func:`robust.reachable_target`): out of our defense area for the
+    keeper unless ``goal.keeper_in_area``, and 0.5 m plus the radius off the ball if the goal
+    asks to keep off it (a little more: the planner's soft outline)."""
+    point, moved = complex(goal.x_m, goal.y_m), False
+    f = world.field
+    margin = f.robot_radius_m + DEFAULT_TRACKING_MARGIN_M + TEAM_PARAMS.margin_m
+    if keeper and not goal.keeper_in_area:
+        half = f.length_m / 2
+        front, side = -half + f.defense_depth_m + margin, f.defense_width_m / 2 + margin
+        if point.real < front and abs(point.imag) < side:  # out by the nearer of the front and the side
+            if front - point.real <= side - abs(point.imag):
+                point = complex(front, point.imag)
+            else:
+                point = complex(point.real, math.copysign(side, point.imag))
+            moved = True
+    if goal.avoid_ball and world.ball is not None:
+        ball = complex(world.ball.x_m, world.ball.y_m)
+        clear = coordination.STOP_DISTANCE_M + margin
+        if abs(point - ball) < clear:
+            away = point - ball if point != ball else complex(-1.0, 0.0)  # from the ball towards our goal
+            point, moved = ball + clear * away / abs(away), True
+    return point, moved
 
 
 def predicted_pose(robot, delay_s: float) -> tuple[complex, float]:

@@ -10,7 +10,9 @@ The loop takes the newest valid world frame (:class:`transport.Latest`: never a 
 malformed frame, counted and logged, never displaces a good one), answers it with one
 :class:`RobotCommand` per robot (stamped with the robot's ``source_id`` and next ``seq``), and
 commands a stop (status STALE) while frames stay away longer than the timeout or come older than
-``--max-age``. The numba
+``--max-age``. A team's own strategy may put a :class:`~team_planner.protocol.Goal` on a robot's
+goal key: the agent follows the newest valid one until its ``valid_s`` has passed since it came,
+then the formation again (the command's reason says which). The numba
 kernels are compiled (or loaded from the on-disk cache) before any token is declared, so a live
 agent never stalls on a compilation.
 """
@@ -29,7 +31,7 @@ import numpy as np
 import transport
 from agents.core import MODES, Agent, AgentConfig, answer_together
 from team_planner import coordination, scene
-from team_planner.protocol import Event, ProtocolError, decode_assignment, decode_world, encode
+from team_planner.protocol import Event, ProtocolError, Senders, decode_assignment, decode_goal, decode_world, encode
 from team_planner.stats import Samples, percentiles
 from transport.options import DURATION_HELP, number
 
@@ -124,7 +126,7 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
     """Answer world frames until stopped; the process's figures, with one entry per robot under ``robots``."""
     stop = transport.stop_event()
     log = transport.RateLimitedLog(sys.stderr)
-    stats = {"frames": 0, "rejected": 0, "too_old": 0}
+    stats = {"frames": 0, "rejected": 0, "too_old": 0, "goals": 0}
     decode_s = Samples()
     received = _Received(decode_s)
     ids = sorted(a.config.robot_id for a in agents)
@@ -136,6 +138,7 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
     assignment_pub = transport.publisher(session, keys.assignment)
     events = transport.publisher(session, keys.events)
     hosted = [Hosted(a, transport.publisher(session, keys.command(a.config.robot_id))) for a in agents]
+    orders = Orders(session, keys, ids, stats, log)
     # the tokens last: whoever waits for them (sim starts the world model then) finds us subscribed
     tokens = [transport.token(session, keys.alive("agent", str(i))) for i in ids]
     frame_cpu_s = Samples()  # CPU of a whole frame: the decode and every robot's answer
@@ -161,13 +164,14 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
         live = alive.agents() | set(ids)
         # a command takes effect after the frame's trip here, our work and the trip back
         trip = min(max(time.time() - frame.publish_time_s, 0.0), 0.05)
-        _answer(hosted, frame, live, team_previous, 2 * trip, start, assignment_pub)
+        _answer(hosted, frame, live, team_previous, 2 * trip, start, assignment_pub, orders.holding(now))
         frame_cpu_s.append(time.thread_time() - cpu_start)
         stats["frames"] += 1
         last_frame, last_seen, stale_sent = frame.frame, now, 0.0
     for token in tokens:
         token.undeclare()
     world.close()
+    orders.close()
     return {
         **stats,
         "stale_stops": sum(h.stale_stops for h in hosted),
@@ -179,15 +183,17 @@ def _serve(session, agents: list[Agent], keys, args) -> dict:
     }
 
 
-def _answer(hosted: list[Hosted], frame, live: set[int], team_previous, trips_s: float, received: float, pub) -> None:
+def _answer(hosted: list[Hosted], frame, live: set[int], team_previous, trips_s: float, received: float, pub,
+            goals: dict | None = None) -> None:  # fmt: skip
     """Every hosted robot's command for ``frame``, published; the team's assignment too (on
     ``pub``) if one of them is its publisher. One scene for all of them, and the field players
-    planned in one kernel call (:func:`agents.core.answer_together`)."""
+    planned in one kernel call (:func:`agents.core.answer_together`); ``goals``: the goals that
+    hold, by robot."""
     cpu_start = time.thread_time()
     agents = [h.agent for h in hosted]
     scene = agents[0].scene(frame)
     delays = [trips_s + h.compute_ema_s for h in hosted]
-    commands = answer_together(agents, frame, live, team_previous, delays, scene)
+    commands = answer_together(agents, frame, live, team_previous, delays, scene, goals)
     cpu_each = (time.thread_time() - cpu_start) / len(hosted)  # planned together: a share each
     for h, command in zip(hosted, commands, strict=True):
         elapsed = time.perf_counter() - received  # includes the decode and the robots published before
@@ -219,6 +225,44 @@ def _too_old(frame, max_age_s: float, stats: dict, log, ids) -> bool:
     log("too old", f"agents {ids}: world frame {frame.frame} is {age_s:.3f} s old, over --max-age {max_age_s:g} "
                    "s: stopping, not planning (clocks out of sync? --max-age 0 turns this off)")  # fmt: skip
     return True
+
+
+class Orders:
+    """The goals of the robots a process hosts: per robot, the newest valid :class:`Goal` while
+    it holds (``valid_s`` from its receipt). A goal is rejected (counted in ``stats["rejected"]``,
+    logged) when it does not decode, names another robot than its key, is a replay or comes from a
+    second strategy while the robot's was heard within ``protocol.SENDER_HOLD_S``."""
+
+    def __init__(self, session, keys, ids, stats: dict, log):
+        self._senders, self._stats = Senders("goal", "strategy"), stats
+        self._held: dict[int, tuple] = {}  # robot -> (goal, monotonic s it holds until)
+        self._inboxes = {i: transport.Latest(session, keys.goal(i), self._checker(i),
+                                             transport.rejecter(stats, log, "goal", f"robot {i}: goal"))
+                         for i in ids}  # fmt: skip
+
+    def _checker(self, robot: int):
+        def check(payload: bytes):
+            goal = decode_goal(payload)
+            if goal.robot_id != robot:
+                raise ProtocolError(f"a goal for robot {goal.robot_id} on robot {robot}'s key")
+            self._senders.admit(goal, time.monotonic())
+            return goal
+
+        return check
+
+    def holding(self, now_s: float) -> dict:
+        """Robot id -> the goal that holds at monotonic ``now_s``."""
+        for robot, inbox in self._inboxes.items():
+            goal = inbox.take()
+            if goal is not None:
+                self._held[robot] = (goal, now_s + goal.valid_s)
+                self._stats["goals"] += 1
+        self._held = {robot: held for robot, held in self._held.items() if held[1] > now_s}
+        return {robot: held[0] for robot, held in self._held.items()}
+
+    def close(self) -> None:
+        for inbox in self._inboxes.values():
+            inbox.close()
 
 
 class _Received:

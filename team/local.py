@@ -33,6 +33,7 @@ def run_team(
     mode: str = "robust",
     events: list | None = None,
     state_from_s: float = 0.0,
+    goals: Callable | None = None,
 ):
     """Drive the simulator with one agent per robot; returns ``(sim, [(world, commands)] per frame)``.
 
@@ -41,7 +42,8 @@ def run_team(
 
     ``alive``: the ids whose agent runs (None: all); ``on_frame(k, world) -> world`` may alter a
     frame before the agents see it; ``latency_s``: the simulator's command latency; ``delay_s``:
-    what the agents are told of it; ``events``: a list that gets the simulator's events.
+    what the agents are told of it; ``events``: a list that gets the simulator's events;
+    ``goals(k, world) -> {robot id: Goal}``: the goals that hold in frame ``k`` (a strategy's).
     """
     sim = make_sim(scenario, robots, opponents, seed, command_latency_s=latency_s)
     agents = {i: Agent(AgentConfig(i, mode)) for i in range(robots) if alive is None or i in alive}
@@ -57,7 +59,8 @@ def run_team(
         world = world_state(sim, k + 1, "blue", 0.0, DEFAULT_HORIZON_S, game, field, cache)
         if on_frame is not None:
             world = on_frame(k, world)
-        commands = {i: a.on_world(world, alive, delay_s=delay_s) for i, a in agents.items()}
+        held = {} if goals is None else goals(k, world)
+        commands = {i: a.on_world(world, alive, delay_s=delay_s, goal=held.get(i)) for i, a in agents.items()}
         for c in commands.values():
             sim.command(c.robot_id, c.forward_speed_mps, c.yaw_rate_radps)
         for _ in range(substeps):

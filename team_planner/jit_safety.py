@@ -139,11 +139,12 @@ def _meets(p, t, mates_z, mates_v, mates_gap, decel, clear_m):
 
 
 @numba.njit(**JIT)
-def safe_command(z0, theta0, v0, v, w, frame_s, decel, accel, max_yaw, hc, hf, row, skip, band_from, has_field, hx,
-                 hy, defense, mates_z, mates_v, clear_m):  # fmt: skip
+def safe_command(z0, theta0, v0, v, w, out_rad, frame_s, decel, accel, max_yaw, hc, hf, row, skip, band_from,
+                 has_field, hx, hy, defense, mates_z, mates_v, clear_m):  # fmt: skip
     """The command ``(forward speed m/s, yaw rate rad/s, what was done)`` the robot at ``z0``,
     heading ``theta0`` and forward speed ``v0`` (signed) is sent for the next ``frame_s``, from the
-    planner's ``(v, w)``.
+    planner's ``(v, w)``; ``out_rad``: the way out of the shapes it stands in that the robot took
+    last (the direction of travel; NaN: none), kept while it still leads out.
 
     ``hc``/``hf`` (2, L, M): the robot's hard shapes (centres and turns; semi-axes), row ``row``,
     column ``skip`` left out (its own; -1: none), columns ``band_from`` on the other team's ball
@@ -162,8 +163,8 @@ def safe_command(z0, theta0, v0, v, w, frame_s, decel, accel, max_yaw, hc, hf, r
             mates_gap, clear_m)  # fmt: skip
     inside = _inside_any(start, skip, hc.shape[2])
     if inside and abs(v) < STILL_MPS:  # the planner will not move: every step of its way is refused
-        out = _way_out(z0, theta0, v0, max_yaw, frame_s, decel, accel, hc, hf, row, skip, band_from, has_field, hx,
-                       hy, defense, start, mates_z, mates_v, mates_gap, clear_m)  # fmt: skip
+        out = _way_out(z0, theta0, v0, out_rad, max_yaw, frame_s, decel, accel, hc, hf, row, skip, band_from,
+                       has_field, hx, hy, defense, start, mates_z, mates_v, mates_gap, clear_m)  # fmt: skip
         if out[2]:
             return out[0], out[1], TURNED
     if _safe(z0, theta0, v0, v, w, *args):
@@ -180,8 +181,8 @@ def safe_command(z0, theta0, v0, v, w, frame_s, decel, accel, max_yaw, hc, hf, r
                 if _safe(z0, theta0, v0, speed, turns[k], *args):
                     return speed, turns[k], SLOWED if k == 0 else TURNED
     if inside:  # the planner's way blocked: towards a way out
-        out = _way_out(z0, theta0, v0, max_yaw, frame_s, decel, accel, hc, hf, row, skip, band_from, has_field, hx,
-                       hy, defense, start, mates_z, mates_v, mates_gap, clear_m)  # fmt: skip
+        out = _way_out(z0, theta0, v0, out_rad, max_yaw, frame_s, decel, accel, hc, hf, row, skip, band_from,
+                       has_field, hx, hy, defense, start, mates_z, mates_v, mates_gap, clear_m)  # fmt: skip
         if out[2]:
             return out[0], out[1], TURNED
     return 0.0, 0.0, TRAPPED
@@ -197,7 +198,7 @@ def _inside_any(start, skip, m_count):
 
 
 @numba.njit(**JIT)
-def _way_out(z0, theta0, v0, max_yaw, frame_s, decel, accel, hc, hf, row, skip, band_from, has_field, hx, hy,
+def _way_out(z0, theta0, v0, out_rad, max_yaw, frame_s, decel, accel, hc, hf, row, skip, band_from, has_field, hx, hy,
              defense, start, mates_z, mates_v, mates_gap, clear_m):  # fmt: skip
     """``(forward speed, yaw rate, found)`` that take a robot out of the hard shapes it stands in:
     the straight line, either way round, that leaves them soonest (:func:`_exit_m`); a full turn
@@ -216,11 +217,12 @@ def _way_out(z0, theta0, v0, max_yaw, frame_s, decel, accel, hc, hf, row, skip, 
         if in_band and m != skip:
             free[m] = -np.inf
     best, best_m = -1.0, np.inf
-    if abs(v0) >= STILL_MPS:  # on its way already: on along it while it leads out (the nearest way out
-        travel = theta0 if v0 > 0 else theta0 + math.pi  # changes as the robot moves, and it reversed)
-        if _exit_m(z0, complex(math.cos(travel), math.sin(travel)), start, free, hc, hf, row, skip, has_field, hx,
-                   hy, defense) < np.inf:  # fmt: skip
-            best, best_m = travel % (2.0 * math.pi), 0.0
+    travel = out_rad  # on the way it took while that leads out: the nearest way out changes as the robot
+    if abs(v0) >= STILL_MPS:  # moves, and re-chosen every frame it went back and forth across a line
+        travel = theta0 if v0 > 0 else theta0 + math.pi
+    along = complex(math.cos(travel), math.sin(travel)) if travel == travel else 0j
+    if travel == travel and _exit_m(z0, along, start, free, hc, hf, row, skip, has_field, hx, hy, defense) < np.inf:
+        best, best_m = travel % (2.0 * math.pi), 0.0
     for k in range(WAY_OUT_HEADINGS if best < 0 else 0):
         heading = 2.0 * math.pi * k / WAY_OUT_HEADINGS
         exit_m = _exit_m(z0, complex(math.cos(heading), math.sin(heading)), start, free, hc, hf, row, skip,
@@ -285,6 +287,6 @@ def warm_up() -> None:
     hc = np.zeros((2, 1, 1), dtype=complex)
     hc[1] = 1.0
     hf = np.full((2, 1, 1), 0.1)
-    safe_command(0j, 0.0, 1.0, 1.0, 0.0, 1 / 60, 3.0, 4.0, 12.0, hc, hf, 0, -1, 1, True, 5.9, 4.4,
+    safe_command(0j, 0.0, 1.0, 1.0, 0.0, np.nan, 1 / 60, 3.0, 4.0, 12.0, hc, hf, 0, -1, 1, True, 5.9, 4.4,
                  np.zeros((1, 4)), np.array([1j]), np.array([0j]), 0.2)  # fmt: skip
     free_point(0j, hc, hf, -1, True, 5.9, 4.4, np.zeros((1, 4)), 0.05)

@@ -22,7 +22,7 @@ from typing import Annotated, Any, Callable, Literal, Union  # noqa: UP035 (the 
 
 import msgspec
 
-VERSION = 3
+VERSION = 4
 MAX_PAYLOAD_BYTES = 65536
 MAX_ROBOTS_PER_TEAM = 16
 MAX_STRING_CHARS = 64
@@ -38,6 +38,9 @@ GAME_STATES = ("RUNNING", "STOP", "HALT", "TIMEOUT", "BALL_PLACEMENT", "PREPARE_
                "PREPARE_PENALTY", "PENALTY", "FREE_KICK")  # fmt: skip
 SET_PIECES = ("BALL_PLACEMENT", "PREPARE_KICKOFF", "KICKOFF", "PREPARE_PENALTY", "PENALTY", "FREE_KICK")
 GAME_TEAMS = ("ours", "theirs")
+MAX_GOAL_VALID_S = 60.0  # a goal holds at most this long after its receipt
+MAX_KICK_MPS = 6.5  # SSL rules: the ball may leave a kick no faster (the agents cap kicks lower)
+MAX_GOAL_SPEED_MPS = 6.0
 STATUSES = ("OK", "STOPPED", "STALE", "ESCAPING", "DETOUR", "ARRIVED", "HALT")
 # what the world model detects; the other kinds are the processes' own reports
 CONTACT_KINDS = ("contact_robot_robot", "contact_robot_ball", "left_field", "defense_area")
@@ -183,6 +186,36 @@ class RobotCommand:
 
 
 @dataclass(frozen=True, slots=True)
+class Goal:
+    """Where a team's own strategy sends one robot (key ``<prefix>/<team>/robot/<id>/goal``).
+
+    ``x_m, y_m``: the point, world frame (as ``world``); ``heading_rad``: the heading to arrive
+    with (None: any); ``max_speed_mps``: a cruise speed below the agent's own (None: its own);
+    ``valid_s``: how long after its receipt the goal holds (the agent then falls back to the
+    formation unless a newer one came); ``kick_mps``: a kick to arm, the ball's speed (None: none),
+    ``chip`` a chip rather than flat; ``dribbler``: spin the dribbler; ``avoid_ball``: keep off
+    the ball (0.5 m) on the way; ``keeper_in_area``: the keeper may enter our defense area for it
+    (no other robot ever does). ``source_id``/``seq`` as on :class:`RobotCommand`: a receiver
+    refuses a replay and a second strategy driving the same robot.
+    """
+
+    robot_id: int
+    x_m: float
+    y_m: float
+    heading_rad: float | None
+    max_speed_mps: float | None
+    valid_s: float
+    kick_mps: float | None
+    chip: bool
+    dribbler: bool
+    avoid_ball: bool
+    keeper_in_area: bool
+    publish_time_s: float
+    source_id: int = 0
+    seq: int = 0
+
+
+@dataclass(frozen=True, slots=True)
 class Event:
     """Something worth recording (a contact, an agent joining, a rejected message, ...)."""
 
@@ -219,7 +252,7 @@ def is_foul(kind: str, ours_first: bool) -> bool:
     return kind in FOUL_KINDS or (kind == "contact_robot_robot" and ours_first)
 
 
-Message = WorldState | RobotCommand | Event | Assignment
+Message = WorldState | RobotCommand | Goal | Event | Assignment
 
 # ---------------------------------------------------------------------------------------------
 # Key expressions
@@ -258,6 +291,15 @@ class Keys:
         if type(robot_id) is not int or not 0 <= robot_id <= MAX_ID:
             raise ProtocolError(f"robot_id: expected an integer id 0..{MAX_ID}, got {robot_id!r}")
         return f"{self.root}/robot/{robot_id}/cmd"
+
+    def goal(self, robot_id: int) -> str:
+        """The key a strategy puts robot ``robot_id``'s :class:`Goal` on: ``rc/blue/robot/3/goal``."""
+        return self.command(robot_id)[: -len("cmd")] + "goal"
+
+    @property
+    def goals(self) -> str:
+        """Every robot's goal key (a wildcard)."""
+        return f"{self.root}/robot/*/goal"
 
     @property
     def commands(self) -> str:
@@ -417,6 +459,7 @@ _NONNEGATIVE = _bounded(msgspec.Meta(ge=0.0, le=_LARGEST_FLOAT), ">= 0", lambda 
 _ID = _integer(MAX_ID, f"an integer id 0..{MAX_ID}")
 _FRAME = _integer(MAX_FRAME, "an integer 0..2**63-1")
 _NAME = _text(MAX_STRING_CHARS)
+_BOOL = _Kind(bool, lambda value: None if type(value) is bool else f"expected true or false, got {_show(value)}")
 
 _FIELD = _record(Field, {f.name: _POSITIVE for f in dataclass_fields(Field)})
 _POINT = _record(Point, {"x_m": _REAL, "y_m": _REAL})
@@ -426,6 +469,12 @@ _POSE = {"id": _ID, "x_m": _REAL, "y_m": _REAL, "theta_rad": _REAL, "vx_mps": _R
 _ROBOT = _record(Robot, _POSE | {"yaw_rate_radps": _REAL})
 _OPPONENT = _record(Opponent, _POSE | {"shape": _SHAPE})
 _ROLE = _record("Role", {"robot_id": _ID, "role": _NAME, "target_x_m": _REAL, "target_y_m": _REAL})
+_GOAL_SPEED = _bounded(msgspec.Meta(gt=0.0, le=MAX_GOAL_SPEED_MPS), f"in (0, {MAX_GOAL_SPEED_MPS:g}]",
+                       lambda number: 0.0 < number <= MAX_GOAL_SPEED_MPS)  # fmt: skip
+_GOAL_VALID = _bounded(msgspec.Meta(gt=0.0, le=MAX_GOAL_VALID_S), f"in (0, {MAX_GOAL_VALID_S:g}] s",
+                       lambda number: 0.0 < number <= MAX_GOAL_VALID_S)  # fmt: skip
+_KICK = _bounded(msgspec.Meta(gt=0.0, le=MAX_KICK_MPS), f"in (0, {MAX_KICK_MPS:g}] m/s (SSL rules)",
+                 lambda number: 0.0 < number <= MAX_KICK_MPS)  # fmt: skip
 _MESSAGES: dict[str, _Kind] = {
     "world": _record(
         WorldState,
@@ -467,6 +516,26 @@ _MESSAGES: dict[str, _Kind] = {
         },
         tag="command",
     ),
+    "goal": _record(
+        Goal,
+        {
+            "robot_id": _ID,
+            "x_m": _REAL,
+            "y_m": _REAL,
+            "heading_rad": _optional(_REAL),
+            "max_speed_mps": _optional(_GOAL_SPEED),
+            "valid_s": _GOAL_VALID,
+            "kick_mps": _optional(_KICK),
+            "chip": _BOOL,
+            "dribbler": _BOOL,
+            "avoid_ball": _BOOL,
+            "keeper_in_area": _BOOL,
+            "publish_time_s": _REAL,
+            "source_id": _FRAME,
+            "seq": _FRAME,
+        },
+        tag="goal",
+    ),
     "event": _record(
         Event,
         {
@@ -480,7 +549,8 @@ _MESSAGES: dict[str, _Kind] = {
     ),
     "assignment": _record(Assignment, {"frame": _FRAME, "roles": _array(_ROLE, MAX_ROBOTS_PER_TEAM)}, tag="assignment"),
 }
-_TYPE_NAMES: dict[type, str] = {WorldState: "world", RobotCommand: "command", Event: "event", Assignment: "assignment"}
+_TYPE_NAMES: dict[type, str] = {WorldState: "world", RobotCommand: "command", Goal: "goal", Event: "event",
+                                 Assignment: "assignment"}  # fmt: skip
 
 # ---------------------------------------------------------------------------------------------
 # Decoding: msgspec decodes a payload straight into the Structs of its message type (the "type" tag
@@ -528,6 +598,10 @@ def _command(wire: Any) -> RobotCommand:
     return msgspec.convert(wire, RobotCommand, from_attributes=True)
 
 
+def _goal(wire: Any) -> Goal:
+    return msgspec.convert(wire, Goal, from_attributes=True)
+
+
 def _event(wire: Any) -> Event:
     return Event(wire.kind, wire.frame, wire.time_s, wire.robot_ids, wire.detail)
 
@@ -540,7 +614,13 @@ def _assignment(wire: Any) -> Assignment:
 
 _BUILDERS: dict[type, tuple[str, Callable[[Any], Message]]] = {
     _MESSAGES[tag].type: (tag, build)
-    for tag, build in (("world", _world), ("command", _command), ("event", _event), ("assignment", _assignment))
+    for tag, build in (
+        ("world", _world),
+        ("command", _command),
+        ("goal", _goal),
+        ("event", _event),
+        ("assignment", _assignment),
+    )
 }
 _DECODER = msgspec.msgpack.Decoder(Union[tuple(_BUILDERS)])  # noqa: UP007 (a union built at run time)
 
@@ -574,6 +654,10 @@ def decode_command(payload: bytes) -> RobotCommand:
     return _decode(payload, "command")  # type: ignore[return-value]
 
 
+def decode_goal(payload: bytes) -> Goal:
+    return _decode(payload, "goal")  # type: ignore[return-value]
+
+
 def decode_event(payload: bytes) -> Event:
     return _decode(payload, "event")  # type: ignore[return-value]
 
@@ -591,17 +675,20 @@ class Senders:
     over once the old one has been silent that long.
     """
 
-    def __init__(self):
+    def __init__(self, kind: str = "command", sender: str = "agent"):
         self._last: dict[int, tuple[int, int, float]] = {}  # robot -> (source_id, seq, monotonic s)
+        self._kind, self._sender = kind, sender  # for the errors: "command" from an "agent", "goal"s ...
 
     def admit(self, command, now_s: float) -> None:
-        """Note ``command`` as its robot's newest, or raise ProtocolError saying why it is refused."""
+        """Note ``command`` (or a goal: anything with ``robot_id``, ``source_id`` and ``seq``) as
+        its robot's newest, or raise ProtocolError saying why it is refused."""
         robot, source, seq = command.robot_id, command.source_id, command.seq
         last = self._last.get(robot)
         if last is not None and source == last[0] and seq <= last[1]:
-            raise ProtocolError(f"robot {robot}: replayed or reordered command (seq {seq} after {last[1]})")
+            raise ProtocolError(f"robot {robot}: replayed or reordered {self._kind} (seq {seq} after {last[1]})")
         if last is not None and source != last[0] and now_s - last[2] < SENDER_HOLD_S:
-            raise ProtocolError(f"robot {robot}: a second agent (source {source:x}) while {last[0]:x} drives it")
+            second = f"a second {self._sender} (source {source:x})"
+            raise ProtocolError(f"robot {robot}: {second} while {last[0]:x} drives it")
         self._last[robot] = (source, seq, now_s)
 
 
@@ -782,6 +869,18 @@ def _command_probe(c: RobotCommand) -> float:
     return total + c.target_x_m + c.target_y_m + c.publish_time_s
 
 
+def _goal_wire(g: Goal) -> dict[str, Any]:
+    return {"v": VERSION, "type": "goal", **{name: getattr(g, name) for name in _GOAL_FIELDS}}
+
+
+_GOAL_FIELDS = tuple(f.name for f in dataclass_fields(Goal))
+
+
+def _goal_probe(g: Goal) -> float:
+    optional = sum(v for v in (g.heading_rad, g.max_speed_mps, g.kick_mps) if v is not None)
+    return g.x_m + g.y_m + g.valid_s + g.publish_time_s + optional
+
+
 def _event_wire(e: Event) -> dict[str, Any]:
     return {
         "v": VERSION,
@@ -802,6 +901,7 @@ def _assignment_wire(a: Assignment) -> dict[str, Any]:
 _ENCODERS: dict[type, tuple[Callable[[Any], dict], Callable[[Any], float]]] = {
     WorldState: (_world_wire, _world_probe),
     RobotCommand: (_command_wire, _command_probe),
+    Goal: (_goal_wire, _goal_probe),
     Event: (_event_wire, lambda e: e.time_s),
     Assignment: (_assignment_wire, lambda a: sum(x + y for _, _, x, y in a.roles)),
 }

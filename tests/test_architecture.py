@@ -23,7 +23,8 @@ MAY_IMPORT = {
     "recorder": {"recorder", "transport", "core"},
     "team": {"team", "agents", "world_model", "transport", "core"},
     "benchmarks": {"benchmarks", "team", "recorder", "agents", "world_model", "transport", "core"},
-    "cli": {"cli", "benchmarks", "team", "recorder", "agents", "world_model", "transport", "core"},
+    "client": {"transport", "core"},  # a team's own strategy's library: a shell of its own
+    "cli": {"cli", "client", "benchmarks", "team", "recorder", "agents", "world_model", "transport", "core"},
 }
 
 
@@ -70,6 +71,8 @@ def layer_of(module: str) -> str:
     """The layer a module belongs to: a top-level package, but team_planner is the core and its command shell."""
     if module in ("team_planner.cli", "team_planner.__main__") or module.startswith("team_planner.cli."):
         return "cli"  # `python -m team_planner` only hands over to the command
+    if module == "team_planner.client":
+        return "client"
     if module.split(".")[0] == "team_planner":
         return "core"
     return module.split(".")[0]

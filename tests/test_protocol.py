@@ -31,6 +31,7 @@ from team_planner.protocol import (
     Ball,
     Event,
     Field,
+    Goal,
     Keys,
     Opponent,
     Point,
@@ -43,6 +44,7 @@ from team_planner.protocol import (
     decode_assignment,
     decode_command,
     decode_event,
+    decode_goal,
     decode_world,
     encode,
 )
@@ -84,6 +86,7 @@ COMMAND = RobotCommand(
 EVENT = Event("contact_robot_robot", 7, 0.5, (2, 5), "blue 2 touched yellow 5")
 ASSIGNMENT = Assignment(9, ((0, "keeper", -5.5, 0.0), (3, "attacker", 2.0, 1.0)))
 SAMPLES = {"world": world(), "command": COMMAND, "event": EVENT, "assignment": ASSIGNMENT}
+GOAL = Goal(3, 1.5, -2.0, 0.5, None, 0.5, 4.0, False, True, False, False, 1765530000.25, 0x5EED, 7)
 
 
 def wire(message) -> dict:
@@ -286,11 +289,11 @@ def test_messages_are_string_keyed_maps_with_version_and_type():
 def test_golden_bytes_pin_the_format():
     """Changing these bytes breaks every client: bump VERSION and update docs/protocol.md."""
     assert encode(EVENT).hex() == (
-        "87a17603a474797065a56576656e74a46b696e64b3636f6e746163745f726f626f745f726f626f74a56672616d6507a674696d655f73"
+        "87a17604a474797065a56576656e74a46b696e64b3636f6e746163745f726f626f745f726f626f74a56672616d6507a674696d655f73"
         "cb3fe0000000000000a9726f626f745f696473920205a664657461696cb7626c7565203220746f75636865642079656c6c6f772035"
     )
     assert encode(COMMAND).hex() == (
-        "de0012a17603a474797065a7636f6d6d616e64a8726f626f745f696403a56672616d652aa676785f6d7073cb3fe0000000000000a676"
+        "de0012a17604a474797065a7636f6d6d616e64a8726f626f745f696403a56672616d652aa676785f6d7073cb3fe0000000000000a676"
         "795f6d7073cbbfd0000000000000ab68656164696e675f726164cb3ff8000000000000b1666f72776172645f73706565645f6d7073cb"
         "3fe8000000000000ae7961775f726174655f7261647073cbc000000000000000ae636f6d707574655f74696d655f73cb3f50624dd2f1"
         "a9fca6737461747573a64445544f5552a6726561736f6eb5626c6f636b6564206279206f70706f6e656e742035a4726f6c65a8617474"
@@ -460,7 +463,7 @@ def test_other_versions_are_rejected(version):
 
 
 def test_version_message_is_exact():
-    assert rejected(pack(wire(EVENT) | {"v": 2}), "version") == "unsupported protocol version 2 (this build speaks 3)"
+    assert rejected(pack(wire(EVENT) | {"v": 2}), "version") == "unsupported protocol version 2 (this build speaks 4)"
 
 
 def test_missing_version_and_type_are_rejected():
@@ -736,7 +739,7 @@ def test_watcher_heads_read_a_few_fields_and_reject_what_is_not_that_message():
     assert (head.frame, head.publish_time_s) == (world.frame, world.publish_time_s)
     c = decode_command_head(encode(command))
     assert (c.robot_id, c.frame, c.status, c.target_x_m) == (0, command.frame, command.status, command.target_x_m)
-    with pytest.raises(ProtocolError, match="expected a version 3 world, got 'command'"):
+    with pytest.raises(ProtocolError, match="expected a version 4 world, got 'command'"):
         decode_world_head(encode(command))
     with pytest.raises(ProtocolError, match="robot_id"):
         decode_command_head(encode(world))
@@ -774,3 +777,43 @@ def test_the_documented_world_frame_decodes():
     world_state = decode_world(pack(example))
     assert f"{len(encode(world_state))} bytes of msgpack" in text
     assert world_state.game_state == "BALL_PLACEMENT" and world_state.designated_position == Point(1.0, -2.0)
+
+
+# --- goal (version 4) --------------------------------------------------------------------------
+
+
+def test_a_goal_round_trips_and_its_bytes_are_pinned():
+    assert decode_goal(encode(GOAL)) == GOAL
+    assert set(wire(GOAL)) - {"v", "type"} == {f.name for f in dataclasses.fields(Goal)}
+    assert wire(GOAL)["max_speed_mps"] is None and wire(GOAL)["dribbler"] is True
+    assert encode(GOAL).hex() == (
+        "de0010a17604a474797065a4676f616ca8726f626f745f696403a3785f6dcb3ff8000000000000a3795f6dcbc000000000000000ab68"
+        "656164696e675f726164cb3fe0000000000000ad6d61785f73706565645f6d7073c0a776616c69645f73cb3fe0000000000000a86b"
+        "69636b5f6d7073cb4010000000000000a463686970c2a864726962626c6572c3aa61766f69645f62616c6cc2ae6b65657065725f69"
+        "6e5f61726561c2ae7075626c6973685f74696d655f73cb41da4ef664100000a9736f757263655f6964cd5eeda373657107"
+    )
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "words"),
+    [
+        ("kick_mps", 7.0, "goal.kick_mps: expected a number in (0, 6.5] m/s (SSL rules), got 7.0"),
+        ("kick_mps", 0.0, "goal.kick_mps: expected a number in (0, 6.5] m/s (SSL rules), got 0.0"),
+        ("valid_s", 0.0, "goal.valid_s: expected a number in (0, 60] s, got 0.0"),
+        ("valid_s", float("nan"), "goal.valid_s: expected a finite number, got nan"),
+        ("max_speed_mps", -1.0, "goal.max_speed_mps: expected a number in (0, 6], got -1.0"),
+        ("heading_rad", float("inf"), "goal.heading_rad: expected a finite number, got inf"),
+        ("chip", 1, "goal.chip: expected true or false, got 1"),
+        ("x_m", None, "goal.x_m: expected a finite number, got None"),
+        ("robot_id", 300, "goal.robot_id: expected an integer id 0..255, got 300"),
+    ],
+)
+def test_a_bad_goal_is_rejected_naming_its_field(field, value, words):
+    assert rejected(pack(wire(GOAL) | {field: value})) == words
+
+
+def test_goal_keys():
+    keys = Keys("rc", "yellow")
+    assert keys.goal(3) == "rc/yellow/robot/3/goal" and keys.goals == "rc/yellow/robot/*/goal"
+    with pytest.raises(ProtocolError):
+        keys.goal(256)

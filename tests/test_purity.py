@@ -10,7 +10,7 @@ import team_planner
 ALLOWED = {"__future__", "dataclasses", "math", "numpy", "team_planner", "typing"}
 # team_planner.cli is the command shell around the core; the processes' shells are packages of their own
 # (transport, world_model, agents, recorder, team, benchmarks: see test_architecture), outside team_planner
-SHELL = "cli"
+SHELLS = {"cli", "client.py"}  # the command shell, and the strategies' client library (a Zenoh session)
 # the one wire-schema module owns the encoding (pure bytes in, bytes out); compiled kernels and the
 # optimal assignment come from their standard libraries (numba, scipy), still no I/O
 ALSO_ALLOWED = {
@@ -26,7 +26,7 @@ ALSO_ALLOWED = {
 
 def core_modules():
     root = Path(team_planner.__file__).parent
-    return [p for p in root.rglob("*.py") if SHELL not in p.relative_to(root).parts and p.name != "__main__.py"]
+    return [p for p in root.rglob("*.py") if not SHELLS & set(p.relative_to(root).parts) and p.name != "__main__.py"]
 
 
 def test_core_imports_only_numpy_and_pure_stdlib():
@@ -41,7 +41,8 @@ def test_core_imports_only_numpy_and_pure_stdlib():
                 names = [f"{node.module}.{alias.name}" for alias in node.names]
             else:
                 continue
-            bad = [n for n in names if n.split(".")[0] not in allowed or n.startswith("team_planner.cli")]
+            shells = ("team_planner.cli", "team_planner.client")
+            bad = [n for n in names if n.split(".")[0] not in allowed or n.startswith(shells)]
             if bad:
                 offenders[path.name] = bad
     assert not offenders

@@ -31,8 +31,8 @@ def check(z, theta, v0, v, w, shapes=None, defense=OUR_AREA, mates=NO_MATES, ski
     hc, hf = _shapes() if shapes is None else shapes
     kernel = safe_command if compiled else safe_command.py_func
     band_from = hc.shape[2] if band_from is None else band_from
-    return kernel(complex(z), float(theta), float(v0), float(v), float(w), FRAME_S, DECEL, ACCEL, MAX_YAW, hc, hf,
-                  0, skip, band_from, True, HALF.real, HALF.imag, defense, *mates, 0.2)  # fmt: skip
+    return kernel(complex(z), float(theta), float(v0), float(v), float(w), np.nan, FRAME_S, DECEL, ACCEL, MAX_YAW,
+                  hc, hf, 0, skip, band_from, True, HALF.real, HALF.imag, defense, *mates, 0.2)  # fmt: skip
 
 
 def test_a_command_that_can_stop_is_kept():

@@ -17,7 +17,7 @@ import pytest
 import zenoh
 
 import transport
-from team_planner.protocol import Keys, RobotCommand, decode_world, encode
+from team_planner.protocol import Goal, Keys, RobotCommand, decode_world, encode
 from tests.zenoh_fixtures import collect
 from transport import security
 
@@ -58,6 +58,8 @@ def test_each_credential_is_granted_only_its_own_keys():
     assert puts["world-model"] == [KEYS.world, KEYS.events]
     assert puts["agent-0"] == [KEYS.command(0), KEYS.assignment, KEYS.events]
     assert puts["agent-1-2"] == [KEYS.command(1), KEYS.command(2), KEYS.assignment, KEYS.events]
+    assert puts["strategy"] == [KEYS.goals], "goals, and nothing else"
+    assert all(KEYS.goals not in keys for name, keys in puts.items() if name != "strategy")
     assert "watcher" not in puts, "read-only"
     assert all(KEYS.world not in keys for name, keys in puts.items() if name != "world-model")
     assert rules["receive"]["flows"] == ["egress"] and rules["subscribe"]["flows"] == ["ingress"]
@@ -93,6 +95,19 @@ def test_a_team_credential_publishes_only_its_own_keys(team):
         seen = [s.payload.to_bytes() for s in collect(frames, 2, 3)]
     assert got == [(KEYS.command(1), own)]
     assert seen == [b"the world"]
+
+
+def test_only_the_strategy_credential_puts_goals(team):
+    out, _ = team
+    goal = encode(Goal(0, 1.0, 1.0, None, None, 0.5, None, False, False, False, False, time.time(), 1, 1))
+    with member(out, "agent-0") as agent_0, member(out, "strategy") as strategy, member(out, "agent-1") as agent_1:
+        goals = agent_0.declare_subscriber(KEYS.goals, zenoh.handlers.FifoChannel(64))
+        time.sleep(0.5)  # the subscription reaches the router
+        agent_1.put(KEYS.goal(0), b"a goal from robot 1's agent")
+        strategy.put(KEYS.command(0), command(0, 2.0))  # the strategy may not command a robot itself
+        strategy.put(KEYS.goal(0), goal)
+        got = [(str(s.key_expr), s.payload.to_bytes()) for s in collect(goals, 2, 3)]
+    assert got == [(KEYS.goal(0), goal)]
 
 
 def test_a_forged_command_for_a_robot_moves_nothing_its_own_agents_does(team):

@@ -7,7 +7,8 @@ At a competition the field network is shared with other teams, so with these con
   team's, is refused at the handshake: it can neither read nor publish);
 - the router's access-control list names each certificate by its CommonName and lets it publish
   only its own keys: the world model the world, the agent of robot N robot N's command (and the
-  assignment), every team process the events and its own liveliness token; everything else is
+  assignment), the strategy the robots' goals, every team process the events and its own
+  liveliness token; everything else is
   denied, in both directions (a certificate of the team's CA with an unknown name joins and gets
   nothing). Peers would bypass a router's ACL, which is why every process is a client.
 
@@ -34,6 +35,7 @@ from team_planner.protocol import Keys
 
 ROUTER = "router"
 WATCHER = "watcher"  # a read-only member: sim's watcher, `echo`, a team's own tools
+STRATEGY = "strategy"  # the team's own strategy (team_planner.client, `team-planner goal`): the robots' goals
 MESSAGES_IN = ["put", "declare_subscriber", "declare_liveliness_subscriber", "liveliness_query", "liveliness_token"]
 # Egress rules are needed too under a default deny: without "put" a subscriber receives nothing,
 # without "declare_subscriber" a declared publisher never sees its subscribers and sends nothing.
@@ -66,12 +68,13 @@ def agent_name(robots) -> str:
 def grants(keys: Keys, agent_groups) -> dict[str, Grant]:
     """Every team credential's grant: the world model, one agent credential per group of robots
     (one robot per group on a real field: one process per robot computer), the recorder, the
-    bridge and a read-only watcher."""
+    bridge, the team's own strategy (goals only) and a read-only watcher."""
     alive = f"{keys.root}/alive"
     own = {
         "world-model": Grant((keys.world, keys.events), (f"{alive}/world-model/*",)),
         "recorder": Grant((keys.events,), (f"{alive}/recorder/*",)),
         "bridge": Grant((keys.events,), (f"{alive}/bridge/*",)),
+        STRATEGY: Grant((keys.goals,), (f"{alive}/strategy/*",)),
         WATCHER: Grant((), ()),
     }
     for group in agent_groups:

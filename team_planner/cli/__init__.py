@@ -13,7 +13,7 @@ import argparse
 import importlib.metadata
 import sys
 
-from team_planner.cli import bench, deploy, echo, plan, plot, record, sim
+from team_planner.cli import bench, deploy, echo, goal, plan, plot, record, sim
 from team_planner.cli.checks import Parser
 from transport import NetworkError
 
@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_parser(commands)
     echo.add_parser(commands)
     sim.add_parser(commands)
+    goal.add_parser(commands)
     record.add_parser(commands)
     deploy.add_parser(commands)
     from agents import process as agent  # the processes' shells live in their own packages
