@@ -34,6 +34,7 @@ def run_team(
     events: list | None = None,
     state_from_s: float = 0.0,
     goals: Callable | None = None,
+    stop: Callable | None = None,
 ):
     """Drive the simulator with one agent per robot; returns ``(sim, [(world, commands)] per frame)``.
 
@@ -43,7 +44,8 @@ def run_team(
     ``alive``: the ids whose agent runs (None: all); ``on_frame(k, world) -> world`` may alter a
     frame before the agents see it; ``latency_s``: the simulator's command latency; ``delay_s``:
     what the agents are told of it; ``events``: a list that gets the simulator's events;
-    ``goals(k, world) -> {robot id: Goal}``: the goals that hold in frame ``k`` (a strategy's).
+    ``goals(k, world) -> {robot id: Goal}``: the goals that hold in frame ``k`` (a strategy's);
+    ``stop() -> bool``: ends the run early once true (asked after each frame).
     """
     sim = make_sim(scenario, robots, opponents, seed, command_latency_s=latency_s)
     agents = {i: Agent(AgentConfig(i, mode)) for i in range(robots) if alive is None or i in alive}
@@ -68,4 +70,6 @@ def run_team(
             if events is not None:
                 events.extend(happened)
         log.append((world, commands))
+        if stop is not None and stop():
+            break
     return sim, log

@@ -10,6 +10,7 @@ import math
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -163,3 +164,14 @@ def test_the_goal_command_waits_for_arrival_and_fails_on_timeout(team_sim):
     assert late.returncode == 1 and "did not reach" in late.stderr
     bad = subprocess.run([*run, "--to=1.0,1.0", "--kick", "9"], capture_output=True, text=True, timeout=60)
     assert bad.returncode == 2 and "--kick" in bad.stderr
+
+
+def test_the_example_strategy_walks_its_square(team_sim):
+    endpoint, _ = team_sim
+    example = Path(__file__).resolve().parent.parent / "examples" / "strategy.py"
+    done = subprocess.run([sys.executable, str(example), "--connect", endpoint, "--robot", "1", "--side", "1.0"],
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    print(done.stdout)
+    assert done.returncode == 0, done.stderr
+    lines = done.stdout.splitlines()
+    assert len(lines) == 4 and all(line.startswith("lap 1: corner") and "(goal" in line for line in lines)

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from agents.core import MODES
-from benchmarks import agent, batch, curvature, fouls, net, planner, soak, team, vision
+from benchmarks import agent, batch, curvature, fouls, goals, net, planner, soak, team, vision
 from team_planner.protocol import GAME_STATES, GAME_TEAMS
 from transport.options import number
 from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
@@ -12,7 +12,8 @@ from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
 def add_parser(commands) -> None:
     p = commands.add_parser("bench", help="benchmarks that print their measured figures")
     which = p.add_subparsers(dest="bench", required=True, metavar="WHAT")
-    for add in (_planner, _batch, _agent, _curvature, _wire, _team, _soak, _vision, _fouls):  # `bench --help`'s order
+    order = (_planner, _batch, _agent, _curvature, _wire, _team, _soak, _vision, _fouls, _goals)  # `bench --help`'s
+    for add in order:
         add(which)
 
 
@@ -144,3 +145,14 @@ def _fouls(which) -> None:
     p.add_argument("--jobs", type=number(1, 64, integer=True), default=2, help="worker processes (default 2)")
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object (last line)")
     p.set_defaults(run=fouls.main)
+
+
+def _goals(which) -> None:
+    p = which.add_parser("goals", help="one robot sent to seeded random goals among moving opponents (lockstep)")
+    p.add_argument("--goals", type=number(1, 10000, integer=True), default=200, help="goals in all (default 200)")
+    p.add_argument("--seeds", type=number(1, 1000, integer=True), default=4, help="runs the goals are shared among "
+                   "(default 4)")  # fmt: skip
+    p.add_argument("--seed", type=number(0, 2**31, integer=True), default=0, help="the first seed (default 0)")
+    p.add_argument("--jobs", type=number(1, 64, integer=True), default=2, help="worker processes (default 2)")
+    p.add_argument("--json", action="store_true", help="also print every goal's outcome as one JSON line")
+    p.set_defaults(run=goals.main)
