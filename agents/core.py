@@ -232,6 +232,7 @@ class Agent:
             _reason_of(turn, command, reason, done),
             turn.role,
             complex(command.goal[0]),
+            kick_of(turn.goal),
         )
 
     def _steady_slot(self, role: str, target: complex) -> complex:
@@ -511,6 +512,18 @@ def answer_together(agents: list[Agent], world: WorldState, alive, team_previous
     return commands
 
 
+NO_KICK = (0.0, False, False)
+KICK_CAP_MPS = 6.2  # a goal's kick is capped here: the rules' 6.5 m/s with room for the kicker's spread
+
+
+def kick_of(goal: Goal | None) -> tuple[float, bool, bool]:
+    """What a command arms for ``goal``: ``(kick_mps, chip, dribbler)``, the kick capped at
+    KICK_CAP_MPS; none without a goal (the formation never kicks)."""
+    if goal is None:
+        return NO_KICK
+    return (min(goal.kick_mps or 0.0, KICK_CAP_MPS), goal.chip and bool(goal.kick_mps), goal.dribbler)
+
+
 def legal_goal(goal: Goal, world: WorldState, keeper: bool) -> tuple[complex, bool]:
     """``goal``'s point, and whether it had to move, before the planner moves it out of shapes,
     field lines and areas (:func:`robust.reachable_target`): out of our defense area for the
@@ -557,13 +570,14 @@ def _role_and_target(assignment, robot_id: int, fallback: complex) -> tuple[str,
     return ("", fallback) if slot is None else (slot.role, slot.target)
 
 
-def _command(robot_id, frame, velocity, heading, forward, yaw, status, reason, role, target) -> RobotCommand:
+def _command(robot_id, frame, velocity, heading, forward, yaw, status, reason, role, target,
+             kick=NO_KICK) -> RobotCommand:  # fmt: skip
     """A :class:`RobotCommand` (compute and publish times, source and seq 0: the shell stamps
     them), built through its slots' own setters: the frozen ``__init__`` costs three times as
-    much, every frame."""
+    much, every frame. ``kick``: ``(kick_mps, chip, dribbler)``."""
     command = object.__new__(RobotCommand)
     values = (robot_id, frame, velocity.real, velocity.imag, heading, forward, yaw, 0.0, status, reason[:64], role,
-              target.real, target.imag, 0.0, 0, 0)  # fmt: skip
+              target.real, target.imag, 0.0, 0, 0, *kick)  # fmt: skip
     for set_field, value in zip(_COMMAND_SETTERS, values, strict=True):
         set_field(command, value)
     return command

@@ -64,7 +64,7 @@ def run_team(
         held = {} if goals is None else goals(k, world)
         commands = {i: a.on_world(world, alive, delay_s=delay_s, goal=held.get(i)) for i, a in agents.items()}
         for c in commands.values():
-            sim.command(c.robot_id, c.forward_speed_mps, c.yaw_rate_radps)
+            sim.command(c.robot_id, c.forward_speed_mps, c.yaw_rate_radps, None, c.kick_mps, c.chip, c.dribbler)
         for _ in range(substeps):
             happened = sim.step(1.0 / rate_hz / substeps, game.state)
             if events is not None:

@@ -34,7 +34,7 @@ from team_planner.protocol import (
 
 RESEND_S = 0.1  # how often :meth:`Team.hold` sends a goal again
 DEFAULT_VALID_S = 0.5  # a goal holds this long after it came: a few resends may be lost
-KICK_CAP_MPS = 6.2  # kicks are capped here: the rules' 6.5 m/s with room for the kicker's spread
+KICK_CAP_MPS = 6.2  # kicks are capped here (and again by the agents): the rules' 6.5 m/s with room
 
 
 @dataclass

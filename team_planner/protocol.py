@@ -164,7 +164,8 @@ class RobotCommand:
     ``forward_speed_mps`` and ``yaw_rate_radps`` the same motion for a unicycle controller.
     ``source_id`` names the agent that sent it (drawn at random when it starts) and ``seq``
     counts its commands for this robot: a receiver rejects a replayed or reordered command and
-    a second agent publishing for the same robot.
+    a second agent publishing for the same robot. ``kick_mps``: a kick armed (the ball's speed;
+    0: none), fired when the ball touches the kicker, ``chip`` a chip; ``dribbler``: spin it.
     """
 
     robot_id: int
@@ -183,6 +184,9 @@ class RobotCommand:
     publish_time_s: float
     source_id: int = 0
     seq: int = 0
+    kick_mps: float = 0.0
+    chip: bool = False
+    dribbler: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -475,6 +479,8 @@ _GOAL_VALID = _bounded(msgspec.Meta(gt=0.0, le=MAX_GOAL_VALID_S), f"in (0, {MAX_
                        lambda number: 0.0 < number <= MAX_GOAL_VALID_S)  # fmt: skip
 _KICK = _bounded(msgspec.Meta(gt=0.0, le=MAX_KICK_MPS), f"in (0, {MAX_KICK_MPS:g}] m/s (SSL rules)",
                  lambda number: 0.0 < number <= MAX_KICK_MPS)  # fmt: skip
+_KICK_ARMED = _bounded(msgspec.Meta(ge=0.0, le=MAX_KICK_MPS), f"in [0, {MAX_KICK_MPS:g}] m/s (SSL rules)",
+                       lambda number: 0.0 <= number <= MAX_KICK_MPS)  # fmt: skip
 _MESSAGES: dict[str, _Kind] = {
     "world": _record(
         WorldState,
@@ -513,6 +519,9 @@ _MESSAGES: dict[str, _Kind] = {
             "publish_time_s": _REAL,
             "source_id": _FRAME,
             "seq": _FRAME,
+            "kick_mps": _KICK_ARMED,
+            "chip": _BOOL,
+            "dribbler": _BOOL,
         },
         tag="command",
     ),
@@ -861,12 +870,15 @@ def _command_wire(c: RobotCommand) -> dict[str, Any]:
         "publish_time_s": c.publish_time_s,
         "source_id": c.source_id,
         "seq": c.seq,
+        "kick_mps": c.kick_mps,
+        "chip": c.chip,
+        "dribbler": c.dribbler,
     }
 
 
 def _command_probe(c: RobotCommand) -> float:
     total = c.vx_mps + c.vy_mps + c.heading_rad + c.forward_speed_mps + c.yaw_rate_radps + c.compute_time_s
-    return total + c.target_x_m + c.target_y_m + c.publish_time_s
+    return total + c.target_x_m + c.target_y_m + c.publish_time_s + c.kick_mps
 
 
 def _goal_wire(g: Goal) -> dict[str, Any]:

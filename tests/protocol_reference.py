@@ -23,6 +23,7 @@ from team_planner.protocol import (
     MAX_EVENT_ROBOTS,
     MAX_FRAME,
     MAX_ID,
+    MAX_KICK_MPS,
     MAX_PAYLOAD_BYTES,
     MAX_ROBOTS_PER_TEAM,
     MAX_STRING_CHARS,
@@ -87,6 +88,18 @@ def _nonnegative(value: Any) -> float:
     if (number := _real(value)) >= 0.0:
         return number
     raise _Invalid(f"expected a number >= 0, got {number!r}")
+
+
+def _kick(value: Any) -> float:
+    if 0.0 <= (number := _real(value)) <= MAX_KICK_MPS:
+        return number
+    raise _Invalid(f"expected a number in [0, {MAX_KICK_MPS:g}] m/s (SSL rules), got {number!r}")
+
+
+def _bool(value: Any) -> bool:
+    if type(value) is bool:
+        return value
+    raise _Invalid(f"expected true or false, got {_show(value)}")
 
 
 def _id(value: Any) -> int:
@@ -275,6 +288,9 @@ _COMMAND = _record(
         ("publish_time_s", _real),
         ("source_id", _frame),
         ("seq", _frame),
+        ("kick_mps", _kick),
+        ("chip", _bool),
+        ("dribbler", _bool),
     ),
     RobotCommand,
 )
@@ -458,12 +474,15 @@ def _command_wire(c: RobotCommand) -> dict[str, Any]:
         "publish_time_s": c.publish_time_s,
         "source_id": c.source_id,
         "seq": c.seq,
+        "kick_mps": c.kick_mps,
+        "chip": c.chip,
+        "dribbler": c.dribbler,
     }
 
 
 def _command_probe(c: RobotCommand) -> float:
     total = c.vx_mps + c.vy_mps + c.heading_rad + c.forward_speed_mps + c.yaw_rate_radps + c.compute_time_s
-    return total + c.target_x_m + c.target_y_m + c.publish_time_s
+    return total + c.target_x_m + c.target_y_m + c.publish_time_s + c.kick_mps
 
 
 def _event_wire(e: Event) -> dict[str, Any]:

@@ -52,6 +52,21 @@ def test_the_datagrams_decode_to_the_velocities():
         3, 0.5, 0.25, -1.0)  # fmt: skip
 
 
+def test_kicks_and_the_dribbler_go_out_in_both_protocols():
+    kicks = {2: (4.0, False, True), 0: (5.0, True, False)}
+    control = ssl.RobotControl.FromString(robot_control({2: (0.5, 0.0, 0.0), 0: (1.0, 0.0, 0.0)}, kicks))
+    flat, chip = control.robot_commands[1], control.robot_commands[0]
+    assert (flat.kick_speed, flat.kick_angle, flat.dribbler_speed > 0) == (4.0, 0.0, True)
+    assert (chip.kick_speed, chip.kick_angle, chip.dribbler_speed) == (5.0, 45.0, 0.0)
+    plain = ssl.RobotControl.FromString(robot_control({1: (0.5, 0.0, 0.0)})).robot_commands[0]
+    assert plain.kick_speed == 0.0 and plain.dribbler_speed == 0.0
+    packet = ssl.GrSimPacket.FromString(grsim_packet({0: (1.0, 0.0, 0.0), 2: (0.5, 0.0, 0.0)}, False, 1.0, kicks))
+    chipped, rolled = packet.commands.robot_commands
+    half = pytest.approx(5.0 / math.sqrt(2))  # 45 degrees: as much up as along the ground
+    assert chipped.kickspeedx == half and chipped.kickspeedz == half
+    assert (rolled.kickspeedx, rolled.kickspeedz, rolled.spinner) == (4.0, 0.0, True)
+
+
 def receive(sock: socket.socket, timeout_s: float = 10.0) -> bytes:
     sock.settimeout(timeout_s)
     return sock.recv(65_535)

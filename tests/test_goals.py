@@ -175,3 +175,39 @@ def test_the_example_strategy_walks_its_square(team_sim):
     assert done.returncode == 0, done.stderr
     lines = done.stdout.splitlines()
     assert len(lines) == 4 and all(line.startswith("lap 1: corner") and "(goal" in line for line in lines)
+
+
+# --- kicks -------------------------------------------------------------------------------------
+
+
+def test_a_robot_told_to_kick_at_the_goal_from_a_still_ball_scores_within_10_s():
+    """No opponents, the ball still at the centre: one goal on the ball, facing their goal, with a
+    kick. The kick is capped at 6.2 m/s whatever the goal asks; the ball crosses their goal line
+    between the posts."""
+    scored = []
+
+    def goals(k, world):
+        if world.ball.x_m > 6.0 and abs(world.ball.y_m) < 0.9:
+            scored.append(k / 60)
+        return {1: Goal(1, 0.0, 0.0, 0.0, None, 1.0, 6.5, False, False, False, False, 0.0)}
+
+    _, log = run_team(6, 0, 0, 60.0, 10.0, "empty", goals=goals)
+    sent = [c.kick_mps for _, commands in log for c in commands.values()]
+    assert scored and scored[0] < 10.0, "scored"
+    others = [c.kick_mps for _, commands in log for i, c in commands.items() if i != 1]
+    assert max(sent) == pytest.approx(6.2) and not any(others), "capped; nobody else kicks"
+
+
+def test_the_simulator_kicks_only_a_ball_that_touches_an_armed_kicker_in_front():
+    from world_model.scenarios import make_sim
+
+    sim = make_sim("empty", robots=2, opponents=0)  # robot 1 at (-1, 0) facing +x, the ball at the centre
+    for _ in range(150):  # dribbler only: it reaches the ball and holds it, no kick
+        sim.command(1, 1.0, 0.0, None, 0.0, False, True)
+        sim.step(1 / 60)
+    held = abs(sim.ball_position_m - sim.robot_positions_m[1])
+    assert held < 0.09 + 0.0215 + 0.01 and abs(sim.ball_velocity_mps - sim.robot_velocities_mps[1]) < 0.05
+    for _ in range(5):
+        sim.command(1, 0.0, 0.0, None, 3.0, False, False)
+        sim.step(1 / 60)
+    assert abs(sim.ball_velocity_mps) > 2.5, "kicked along the heading"

@@ -81,7 +81,7 @@ def world(**changes) -> WorldState:
 
 COMMAND = RobotCommand(
     3, 42, 0.5, -0.25, 1.5, 0.75, -2.0, 0.001, "DETOUR", "blocked by opponent 5", "attacker", 1.0, -2.0, 1765530000.25,
-    0x5EED, 7,
+    0x5EED, 7, 3.0, True, False,
 )  # fmt: skip
 EVENT = Event("contact_robot_robot", 7, 0.5, (2, 5), "blue 2 touched yellow 5")
 ASSIGNMENT = Assignment(9, ((0, "keeper", -5.5, 0.0), (3, "attacker", 2.0, 1.0)))
@@ -293,12 +293,13 @@ def test_golden_bytes_pin_the_format():
         "cb3fe0000000000000a9726f626f745f696473920205a664657461696cb7626c7565203220746f75636865642079656c6c6f772035"
     )
     assert encode(COMMAND).hex() == (
-        "de0012a17604a474797065a7636f6d6d616e64a8726f626f745f696403a56672616d652aa676785f6d7073cb3fe0000000000000a676"
-        "795f6d7073cbbfd0000000000000ab68656164696e675f726164cb3ff8000000000000b1666f72776172645f73706565645f6d7073cb"
-        "3fe8000000000000ae7961775f726174655f7261647073cbc000000000000000ae636f6d707574655f74696d655f73cb3f50624dd2f1"
-        "a9fca6737461747573a64445544f5552a6726561736f6eb5626c6f636b6564206279206f70706f6e656e742035a4726f6c65a8617474"
-        "61636b6572aa7461726765745f785f6dcb3ff0000000000000aa7461726765745f795f6dcbc000000000000000ae7075626c6973685f"
-        "74696d655f73cb41da4ef664100000a9736f757263655f6964cd5eeda373657107"
+        "de0015a17604a474797065a7636f6d6d616e64a8726f626f745f696403a56672616d652aa676785f6d7073cb3fe0000000000000a67679"
+        "5f6d7073cbbfd0000000000000ab68656164696e675f726164cb3ff8000000000000b1666f72776172645f73706565645f6d7073cb3fe8"
+        "000000000000ae7961775f726174655f7261647073cbc000000000000000ae636f6d707574655f74696d655f73cb3f50624dd2f1a9fca6"
+        "737461747573a64445544f5552a6726561736f6eb5626c6f636b6564206279206f70706f6e656e742035a4726f6c65a861747461636b65"
+        "72aa7461726765745f785f6dcb3ff0000000000000aa7461726765745f795f6dcbc000000000000000ae7075626c6973685f74696d655f"
+        "73cb41da4ef664100000a9736f757263655f6964cd5eeda373657107a86b69636b5f6d7073cb4008000000000000a463686970c3a86472"
+        "6962626c6572c2"
     )
 
 
@@ -499,13 +500,15 @@ BAD_BY_TYPE = {
     dict: [[], "x", 1.0, {}],
     list: [{}, "x", 1.0, [None]],
 }
+BOOL_BAD = [math.nan, 0, 1, "true", None, b"x", [], {}]  # a flag: true or false, nothing else
 NULLABLE = ("world.ball", "world.keeper_id", "world.designated_position")
 
 
 def field_cases():
     for kind, message in SAMPLES.items():
         for path, keys, value in leaves(wire(message), kind):
-            for bad in ALWAYS_BAD + BAD_BY_TYPE[type(value)]:
+            bads = BOOL_BAD if type(value) is bool else ALWAYS_BAD + BAD_BY_TYPE[type(value)]
+            for bad in bads:
                 if bad is None and path in NULLABLE:
                     continue
                 yield pytest.param(kind, keys, bad, path, id=f"{path}={bad!r:.20}")

@@ -8,7 +8,11 @@ command of each robot goes out in one datagram: ``--to sim-protocol HOST:PORT`` 
 simulation protocol's ``RobotControl`` (local velocities; a simulator's blue port is 10301, yellow
 10302), ``--to grsim HOST:PORT`` grSim's own ``grSim_Packet`` (port 20011). A robot whose last
 command is older than ``--timeout`` gets zero velocities, as the simulator's robots would otherwise
-run on at their last speed. Bad messages are counted and skipped.
+run on at their last speed. A command's armed kick and dribbler go along: ``kick_speed`` (m/s),
+``kick_angle`` (0 flat, 45 degrees a chip) and ``dribbler_speed`` (rpm) in ``RobotControl``;
+``kickspeedx``/``kickspeedz`` and ``spinner`` in grSim's packet. Simulators fire a kick only when
+the ball touches the kicker, so it stays armed for as long as the agent sends it. Bad messages are
+counted and skipped.
 """
 
 from __future__ import annotations
@@ -29,6 +33,14 @@ from world_model.vision_source import parse_address
 TARGETS = ("sim-protocol", "grsim")
 DEFAULT_PERIOD_S = 1 / 120
 DEFAULT_TIMEOUT_S = 0.2  # as the built-in simulator's robots brake when commands stop
+CHIP_DEG = 45.0  # a chip's angle above the ground
+DRIBBLER_RPM = 10000.0  # the dribbler's speed when it is on (the simulation protocol's unit)
+NO_KICK = (0.0, False, False)
+
+
+def kick_of(command: RobotCommand) -> tuple[float, bool, bool]:
+    """``(kick_mps, chip, dribbler)`` of ``command``, as the datagrams carry them."""
+    return command.kick_mps, command.chip, command.dribbler
 
 
 def local_velocity(command: RobotCommand, heading_rad: float) -> tuple[float, float, float]:
@@ -39,25 +51,34 @@ def local_velocity(command: RobotCommand, heading_rad: float) -> tuple[float, fl
     return vx * c + vy * s, -vx * s + vy * c, command.yaw_rate_radps
 
 
-def robot_control(velocities: dict[int, tuple[float, float, float]]) -> bytes:
-    """A ``RobotControl`` datagram of local velocities, robots by id."""
+def robot_control(velocities: dict[int, tuple[float, float, float]], kicks: dict | None = None) -> bytes:
+    """A ``RobotControl`` datagram of local velocities, robots by id; ``kicks``: robot id ->
+    ``(kick_mps, chip, dribbler)`` (none: no kick, dribbler off)."""
     message = ssl.RobotControl()
     for robot_id in sorted(velocities):
         forward, left, angular = velocities[robot_id]
-        move = message.robot_commands.add(id=robot_id).move_command.local_velocity
+        kick_mps, chip, dribbler = (kicks or {}).get(robot_id, NO_KICK)
+        command = message.robot_commands.add(id=robot_id, kick_speed=kick_mps, kick_angle=CHIP_DEG if chip else 0.0,
+                                             dribbler_speed=DRIBBLER_RPM if dribbler else 0.0)  # fmt: skip
+        move = command.move_command.local_velocity
         move.forward, move.left, move.angular = forward, left, angular
     return message.SerializeToString()
 
 
-def grsim_packet(velocities: dict[int, tuple[float, float, float]], yellow: bool, t_s: float) -> bytes:
-    """A ``grSim_Packet`` of robot-frame velocities for one team, robots by id."""
+def grsim_packet(velocities: dict[int, tuple[float, float, float]], yellow: bool, t_s: float,
+                 kicks: dict | None = None) -> bytes:  # fmt: skip
+    """A ``grSim_Packet`` of robot-frame velocities for one team, robots by id; ``kicks`` as for
+    :func:`robot_control` (a chip splits its speed into the ground and the vertical component)."""
     message = ssl.GrSimPacket()
     commands = message.commands
     commands.timestamp, commands.isteamyellow = t_s, yellow
     for robot_id in sorted(velocities):
         forward, left, angular = velocities[robot_id]
-        commands.robot_commands.add(id=robot_id, kickspeedx=0.0, kickspeedz=0.0, veltangent=forward, velnormal=left,
-                                    velangular=angular, spinner=False, wheelsspeed=False)  # fmt: skip
+        kick_mps, chip, dribbler = (kicks or {}).get(robot_id, NO_KICK)
+        angle = math.radians(CHIP_DEG) if chip else 0.0
+        commands.robot_commands.add(id=robot_id, kickspeedx=kick_mps * math.cos(angle),
+                                    kickspeedz=kick_mps * math.sin(angle), veltangent=forward, velnormal=left,
+                                    velangular=angular, spinner=bool(dribbler), wheelsspeed=False)  # fmt: skip
     return message.SerializeToString()
 
 
@@ -130,9 +151,11 @@ def _serve(session, keys, args, target: str, address: tuple[str, int]) -> dict:
                     for rid, (t, c) in newest.items()
                     if rid in headings
                 }
+                kicks = {rid: kick_of(c) if now - t <= args.timeout else NO_KICK for rid, (t, c) in newest.items()}
+                yellow = args.our_color == "yellow"
                 if velocities:
-                    datagram = (robot_control(velocities) if target == "sim-protocol"
-                                else grsim_packet(velocities, args.our_color == "yellow", time.time()))  # fmt: skip
+                    datagram = (robot_control(velocities, kicks) if target == "sim-protocol"
+                                else grsim_packet(velocities, yellow, time.time(), kicks))  # fmt: skip
                     out.sendto(datagram, address)
                     stats["datagrams"] += 1
                 stop.wait(args.period)

@@ -299,7 +299,8 @@ def _apply(sim, robot_id: int, command, stats, published_s, speed, dt_s) -> None
     if command is None:
         return
     late_s = command_delay_s(published_s, command.publish_time_s, speed, dt_s)
-    sim.command(robot_id, command.forward_speed_mps, command.yaw_rate_radps, sim.time_s + late_s)
+    sim.command(robot_id, command.forward_speed_mps, command.yaw_rate_radps, sim.time_s + late_s, command.kick_mps,
+                command.chip, command.dribbler)  # fmt: skip
     stats["commands"] += 1
 
 

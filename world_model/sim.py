@@ -12,7 +12,9 @@ state it gets back. One call advances everything by ``dt_s``:
 3. opponents follow their scripted behaviour (:data:`BEHAVIOURS`) as accel-limited points; a
    kicker that reaches a slow ball kicks it on (:func:`_kick`), so a game goes on by itself;
 4. the ball rolls with constant deceleration, is pushed out of any robot disc it overlaps and
-   bounces off the walls (field plus ``runoff_m``);
+   bounces off the walls (field plus ``runoff_m``); a robot of ours with a kick armed that the
+   ball touches in front kicks it along its heading (a chip at 45 degrees, its ground speed),
+   one with its dribbler on holds a slow ball at its front (:func:`_kick_ours`);
 5. contacts are detected at the new positions and the start of each one becomes a
    :class:`SimEvent`.
 
@@ -24,7 +26,7 @@ never collide with our ids. Of two robots that touch, the one that ran into the 
 speed towards it) comes first: :func:`team_planner.protocol.caused_by_us` reads that.
 
 Not modelled: robots are not blocked by each other (contacts are counted, not resolved; the
-walls do stop them), the ball does not spin, chip or stop at the goals. A contact ends only
+walls do stop them), the ball does not spin, fly over robots when chipped or stop at the goals. A contact ends only
 when the gap exceeds ``contact_hysteresis_m``, so a robot dribbling the ball or grazing a line
 counts once, not every time the gap flickers.
 """
@@ -150,13 +152,18 @@ class RobotCommand:
     forward_speed_mps: float
     yaw_rate_radps: float
     received_time_s: float
+    kick_mps: float = 0.0  # a kick armed (0: none), fired when the ball touches the front
+    chip: bool = False
+    dribbler: bool = False
 
     def __post_init__(self):
         if isinstance(self.robot_id, bool) or not isinstance(self.robot_id, int | np.integer):
             raise ValueError(f"command robot_id must be an int, got {self.robot_id!r}")
         object.__setattr__(self, "robot_id", int(self.robot_id))
-        for name in ("forward_speed_mps", "yaw_rate_radps", "received_time_s"):
+        for name in ("forward_speed_mps", "yaw_rate_radps", "received_time_s", "kick_mps"):
             object.__setattr__(self, name, _finite(f"command {name}", getattr(self, name)))
+        if self.kick_mps < 0:
+            raise ValueError(f"command kick_mps must be >= 0, got {self.kick_mps!r}")
 
 
 @dataclass(frozen=True, slots=True)
@@ -206,7 +213,9 @@ class Drive:
     forward_speed_mps: current signed forward speed. speed_command_mps, yaw_command_radps: the
     applied command, unclipped. applied_received_s: when it was received (-inf: none yet).
     last_received_s: newest receive time, due or not (-inf: none); the timeout runs from it.
-    pending: received but not yet due, ``(index, received_s, speed_mps, yaw_radps)`` in arrival order.
+    kick: the applied command's ``(kick_mps, chip, dribbler)``, ``(N, 3)`` float.
+    pending: received but not yet due, ``(index, received_s, speed_mps, yaw_radps, kick_mps, chip,
+    dribbler)`` in arrival order.
     """
 
     forward_speed_mps: np.ndarray
@@ -214,7 +223,8 @@ class Drive:
     yaw_command_radps: np.ndarray
     applied_received_s: np.ndarray
     last_received_s: np.ndarray
-    pending: tuple[tuple[int, float, float, float], ...] = ()
+    kick: np.ndarray
+    pending: tuple[tuple, ...] = ()
 
 
 @dataclass(frozen=True, slots=True, eq=False)
@@ -312,7 +322,7 @@ def initial_state(layout: Layout, params: SimParams, seed: int = 0) -> SimState:
     if n == 0:
         raise ValueError("a simulation needs at least one robot of ours")
     zeros, never = np.zeros(n), np.full(n, -np.inf)
-    drive = Drive(zeros, zeros, zeros, never, never)
+    drive = Drive(zeros, zeros, zeros, never, never, np.zeros((n, 3)))
     script = _initial_script(layout, opponents, params, seed)
     ball = _finite_complex("ball position", layout.ball_position_m)
     ball_v = _finite_complex("ball velocity", layout.ball_velocity_mps)
@@ -449,6 +459,8 @@ def step(
     z_all = np.concatenate((ours.position_m, opponents.position_m))
     v_all = np.concatenate((ours.velocity_mps, opponents.velocity_mps))
     ball, ball_v = _move_ball(state.ball_position_m, ball_v, z_all, v_all, dt, params)
+    live = drive.last_received_s >= t - params.command_timeout_s
+    ball, ball_v = _kick_ours(ours, drive.kick * live[:, None], ball, ball_v, params)
     contacts, events = _detect(state.contacts, ours, opponents.ids, z_all, v_all, ball, t + dt, params)
     return SimState(t + dt, ours, drive, opponents, script, ball, ball_v, contacts), events
 
@@ -463,7 +475,7 @@ def _receive(drive: Drive, ids: np.ndarray, commands: tuple[RobotCommand, ...] |
         if c.robot_id not in index:
             raise ValueError(f"no robot of ours has id {c.robot_id}; ids are {sorted(index)}")
         i = index[c.robot_id]
-        queued.append((i, c.received_time_s, c.forward_speed_mps, c.yaw_rate_radps))
+        queued.append((i, c.received_time_s, c.forward_speed_mps, c.yaw_rate_radps, c.kick_mps, c.chip, c.dribbler))
         last[i] = max(last[i], c.received_time_s)
     return replace(drive, pending=drive.pending + tuple(queued), last_received_s=last)
 
@@ -474,12 +486,13 @@ def _apply_due(drive: Drive, t_s: float, latency_s: float) -> Drive:
     if not due:
         return drive
     speed, yaw = drive.speed_command_mps.copy(), drive.yaw_command_radps.copy()
-    received = drive.applied_received_s.copy()
-    for i, received_s, speed_mps, yaw_radps in sorted(due, key=lambda c: c[1]):  # stable: ties keep arrival order
+    received, kick = drive.applied_received_s.copy(), drive.kick.copy()
+    for i, received_s, speed_mps, yaw_radps, *armed in sorted(due, key=lambda c: c[1]):  # stable: ties keep order
         if received_s >= received[i]:  # an old command arriving late never overrides a newer one
-            speed[i], yaw[i], received[i] = speed_mps, yaw_radps, received_s
+            speed[i], yaw[i], received[i], kick[i] = speed_mps, yaw_radps, received_s, armed
     pending = tuple(c for c in drive.pending if c[1] + latency_s > t_s + _DUE_EPS_S)
-    return replace(drive, speed_command_mps=speed, yaw_command_radps=yaw, applied_received_s=received, pending=pending)
+    return replace(drive, speed_command_mps=speed, yaw_command_radps=yaw, applied_received_s=received, kick=kick,
+                   pending=pending)  # fmt: skip
 
 
 def _drive_ours(ours: Robots, drive: Drive, t_s: float, dt: float, p: SimParams) -> tuple[Robots, Drive]:
@@ -502,6 +515,7 @@ def _command_fields(drive: Drive) -> tuple:
         drive.yaw_command_radps,
         drive.applied_received_s,
         drive.last_received_s,
+        drive.kick,
         drive.pending,
     )
 
@@ -645,6 +659,32 @@ def _advance(script: Script, ids: np.ndarray, reached: np.ndarray, walking: np.n
 
 # ---------------------------------------------------------------------------------------------
 # ball
+
+
+KICK_FRONT_RAD = 0.5  # the ball touches a robot's kicker within this angle of its heading
+TOUCH_M = 0.005  # and within this of contact
+DRIBBLE_MAX_MPS = 1.5  # a dribbler holds a ball slower than this relative to the robot
+CHIP_RAD = math.pi / 4  # a chip leaves at this angle: its ground speed is cos of it
+
+
+def _kick_ours(ours: Robots, kick: np.ndarray, ball: complex, ball_v: complex, p: SimParams):
+    """The ball after our kickers and dribblers (``kick`` (N, 3): kick_mps, chip, dribbler of the
+    applied commands, zero for a silent robot): the first robot the ball touches in front kicks
+    it at ``kick_mps`` along its heading, or, with its dribbler on and no kick, holds it at its
+    front moving with it."""
+    reach = p.robot_radius_m + p.ball_radius_m + TOUCH_M
+    gap = ball - ours.position_m
+    for k in np.flatnonzero((np.abs(gap) <= reach) & ((kick[:, 0] > 0) | (kick[:, 2] > 0))):
+        ahead = np.exp(1j * ours.heading_rad[k])
+        if abs(np.angle(gap[k] / ahead)) > KICK_FRONT_RAD:
+            continue
+        front = complex(ours.position_m[k] + ahead * (p.robot_radius_m + p.ball_radius_m))
+        if kick[k, 0] > 0:
+            ground = kick[k, 0] * (math.cos(CHIP_RAD) if kick[k, 1] else 1.0)
+            return front, complex(ahead * ground + ours.velocity_mps[k])
+        if abs(ball_v - ours.velocity_mps[k]) < DRIBBLE_MAX_MPS:
+            return front, complex(ours.velocity_mps[k])
+    return ball, ball_v
 
 
 def _move_ball(z: complex, v: complex, robots_z: np.ndarray, robots_v: np.ndarray, dt: float, p: SimParams):
@@ -807,11 +847,13 @@ class Sim:
         return cls(initial_state(layout, params, seed), params)
 
     def command(
-        self, robot_id: int, forward_speed_mps: float, yaw_rate_radps: float, received_time_s: float | None = None
-    ) -> None:
-        """Receive a command for robot ``robot_id`` (at ``received_time_s``, default now)."""
+        self, robot_id: int, forward_speed_mps: float, yaw_rate_radps: float, received_time_s: float | None = None,
+        kick_mps: float = 0.0, chip: bool = False, dribbler: bool = False,
+    ) -> None:  # fmt: skip
+        """Receive a command for robot ``robot_id`` (at ``received_time_s``, default now), with a
+        kick armed (``kick_mps``, ``chip``) and the dribbler on or off."""
         received = self._state.time_s if received_time_s is None else received_time_s
-        cmd = RobotCommand(robot_id, forward_speed_mps, yaw_rate_radps, received)
+        cmd = RobotCommand(robot_id, forward_speed_mps, yaw_rate_radps, received, kick_mps, chip, dribbler)
         if cmd.robot_id not in self._index:
             raise ValueError(f"no robot of ours has id {cmd.robot_id}; ids are {sorted(self._index)}")
         self._inbox.append(cmd)

@@ -59,8 +59,12 @@ class SslIO:
                 move = command.move_command
                 if command.id in ids and move.WhichOneof("command") == "local_velocity":
                     v = move.local_velocity
-                    if np.isfinite([v.forward, v.angular]).all():
-                        sim.command(int(command.id), float(v.forward), float(v.angular))
+                    kick = command.kick_speed if command.HasField("kick_speed") else 0.0
+                    if np.isfinite([v.forward, v.angular, kick]).all() and kick >= 0:
+                        chip = command.HasField("kick_angle") and command.kick_angle > 0
+                        dribbler = command.HasField("dribbler_speed") and command.dribbler_speed > 0
+                        sim.command(int(command.id), float(v.forward), float(v.angular), None, float(kick), chip,
+                                    dribbler)  # fmt: skip
                         stats["commands"] += 1
 
     def close(self) -> None:
