@@ -72,7 +72,11 @@ def run(args) -> int:
             print(f"team-planner goal: error: {exc}", file=sys.stderr)
             return 2
         where = client.distance_to(team.world, args.robot, point.real, point.imag)
+        last = team.commands.get(args.robot)
     took = time.monotonic() - start
+    if last is not None and last.reason.startswith("goal moved"):  # the point broke a rule: say where it went
+        print(f"robot {args.robot}'s agent moved the goal to ({last.target_x_m:.2f}, {last.target_y_m:.2f}): "
+              f"{last.reason}", file=sys.stderr)  # fmt: skip
     if args.wait and reached:
         print(f"robot {args.robot} reached ({point.real:g}, {point.imag:g}) in {took:.2f} s ({where:.3f} m off)")
         return 0
