@@ -36,8 +36,11 @@ HOLD_M = 0.15  # a goal moved out of a shape is held while the slot's target sta
 # per robot and minute on play seeds 0-7; 720 (12 rad/s a frame at 60 Hz): 4.5, and no worse play.
 YAW_ACCEL_RADPS2 = 720.0
 OWN_VIEW_HOLD_S = 0.3  # a robot that moving opponents concerned keeps its own view of them this long
-APPROACH_M = 0.3  # a goal with a heading is approached from this far behind it, along the heading
-LINED_UP_RAD = 0.35  # a robot within this angle behind the goal (seen along the heading) is lined up
+APPROACH_M = 0.2  # a goal with a heading is approached from this far behind it, along the heading
+LINED_UP_RAD = 0.8  # a robot within this angle behind the goal (seen along the heading) is lined up:
+# the turn on the spot left at arrival is at most this (0.07 s); 0.35 rad detoured more (bench goals seeds 0-1:
+# time over the bang-bang bound 1.24 with 0.3 m and 0.35 rad, 1.22 with 0.3 m and 0.8, 1.16 with 0.2 m and 0.8;
+# no approach at all 1.13 but 2 of 60 goals missed)
 NEAR_GOAL_M = 0.1  # nearer than this to a goal with a heading a robot drives straight to it
 MODES = ("robust", "paper", "none")  # none: answer every frame with a stop (measures the transport floor)
 
