@@ -979,8 +979,9 @@ def plan_steps(
                 if reached:
                     left = 0.0
             new_left[i] = left
-            stalled = new_since[i] > prm[STALL_TIME] and distance[i] > 2 * prm[STOP_RADIUS] + 0.05 and left <= 0
-            if stalled or reached:  # stuck, or at a detour's waypoint: the grid's next one, if still needed
+            far = distance[i] > 2 * prm[STOP_RADIUS] + 0.05
+            stalled = new_since[i] > prm[STALL_TIME] and far and left <= 0
+            if stalled or (reached and far):  # stuck, or at a detour's waypoint: the next one, if still needed
                 target = _detour_target(z[i], goal[i], i, sf[7, i], shapes, n_soft, active, has_active, region, prm)
                 new_best[i], new_since[i] = distance[i], 0.0
                 new_left[i] = 2.0 * abs(target - z[i]) / prm[ESCAPE_SPEED] + 1.0

@@ -852,8 +852,11 @@ def _track_progress(state: RobotState, goal, sets: ObstacleSets, model: SafetyMo
         detour_left = np.where(new_goal, 0.0, detour_left)
         reached_detour = (detour_left > 0) & (np.abs(state.detour_target - state.z) < 0.15)
         detour_left = np.where(reached_detour, 0.0, detour_left)
-    stalled = (since > params.stall_time_s) & (distance > 2 * params.stop_radius_m + 0.05) & (detour_left <= 0)
-    stalled |= reached_detour  # at a waypoint of a detour: take the next one, if still needed
+    far = distance > 2 * params.stop_radius_m + 0.05
+    stalled = (since > params.stall_time_s) & far & (detour_left <= 0)
+    # at a waypoint of a detour: take the next one, if still needed; at the goal, none (its waypoint
+    # was the goal itself, reached again every step: a robot turning to its heading stood in DETOUR)
+    stalled |= reached_detour & far
     goal = goal.copy()
     if not stalled.any():
         return _Progress(goal, best, since, detour_left, state.detour_target, state.detours, distance)

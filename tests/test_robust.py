@@ -14,6 +14,7 @@ from team_planner.obstacles import circles, ellipses, signed_distance
 from team_planner.offset import swept_ellipse
 from team_planner.planner import FlowParams, wrap_angle
 from team_planner.robust import (
+    ARRIVED,
     DETOUR,
     ESCAPING,
     RobustParams,
@@ -403,3 +404,20 @@ def test_the_band_back_out_choice_holds_between_frames():
     _, _, _, reverse = robust._steer(np.zeros(5), error, error, band, band, np.zeros(5, dtype=bool),
                                      RobustParams(), speed)  # fmt: skip
     assert reverse.tolist() == [True, False, True, True, False]
+
+
+@pytest.mark.parametrize("compiled", [True, False])
+def test_a_detour_whose_waypoint_is_the_goal_ends_at_the_goal(compiled):
+    """bench goals, seed 6: a robot detouring to a waypoint that was its goal stood 0.016 m from it
+    in DETOUR for 10 s, never turning to its final heading: reaching the waypoint started the next
+    detour, to the same point, every step. At the goal a reached waypoint ends the detour."""
+    params = RobustParams(final_heading_rad=np.pi / 2)
+    model = safety_model(circles(np.array([2.0 + 2.0j]), 0.1), R, params.margin_m, (12.0, 9.0), [])
+    goal = 0.016 + 0j
+    start = initial_state(np.array([0j]), np.array([0.0]))
+    state = evolve(start, goal=np.array([goal]), detour_left_s=np.array([1.5]), detour_target=np.array([goal]),
+                   best_distance_m=np.array([0.016]))  # fmt: skip
+    for k in range(64):
+        state, command = plan_interval(state, np.array([goal]), model, params, (k + 1) / 128, compiled=compiled)
+    assert command.mode[0] == ARRIVED
+    assert abs(wrap_angle(state.theta_rad[0] - np.pi / 2)) < 0.05, "turned to its heading at the goal"
