@@ -106,7 +106,7 @@ def main(args) -> int:
     }
     print(f"reached {len(reached)}/{len(results)} ({100 * share:.1f}%) within {REACHED_M} m at rest "
           f"(and {FACING_RAD} rad of a heading); fouls {fouls}; time / bang-bang bound median "
-          f"{summary['over_bang_bang_median']:.2f}, p90 {summary['over_bang_bang_p90']:.2f}; "
+          f"{summary['over_bang_bang_median']:.3f}, p90 {summary['over_bang_bang_p90']:.2f}; "
           f"worst heading error {summary['heading_error_max_rad'] or 0:.3f} rad")  # fmt: skip
     if args.json:
         print(json.dumps({"rows": rows, **summary}))
