@@ -64,6 +64,7 @@ def run_team(args, progress=None) -> dict:
     elif endpoint is None:
         endpoint = transport.free_loopback_endpoint()
         router = transport.open_router(endpoint)
+        print(f"router: {endpoint}", flush=True)  # where a team's own strategy connects (team-planner goal)
     children: dict[str, subprocess.Popen] = {}
     watch = Watch(args.robots, team=args.team)
     died: list[str] = []
