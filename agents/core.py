@@ -169,7 +169,8 @@ class Agent:
         goal_moved = False
         if goal is not None:  # a legal point: the rules (areas, field, ball) first, the shapes the planner's
             target, goal_moved = legal_goal(goal, world, role == coordination.KEEPER)
-            inside, moved = reachable_target(target, scene.region(role == coordination.KEEPER))
+            region = scene.region(role == coordination.KEEPER, goal.keep_off_their_area)
+            inside, moved = reachable_target(target, region)
             target, goal_moved = complex(inside[0]), goal_moved or bool(moved[0])
         if world.game_state == "HALT":
             self._state = None  # restart from rest, at the observed pose
@@ -185,9 +186,13 @@ class Agent:
             target = self._approach(goal, target, z)
         velocity = complex(me.vx_mps, me.vy_mps)
         hold = world.capture_time_s < self._own_view_until_s
-        aim, model, guided = scene.moving_view(me.id, keeper, z, velocity, target, params.max_decel_mps2, hold)
+        off_theirs = goal is not None and goal.keep_off_their_area
+        aim, model, guided = scene.moving_view(me.id, keeper, z, velocity, target, params.max_decel_mps2, hold,
+                                               off_theirs)  # fmt: skip
         if model is not None and not hold:
             self._own_view_until_s = world.capture_time_s + OWN_VIEW_HOLD_S
+        if model is None and off_theirs:  # its own region: planned alone, checked against it
+            model = scene.safety_model(me.id, keeper, off_their_area=True)
         if not guided:
             params = self._unguided(params)
         if aim == target:

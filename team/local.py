@@ -35,6 +35,7 @@ def run_team(
     state_from_s: float = 0.0,
     goals: Callable | None = None,
     stop: Callable | None = None,
+    sim=None,
 ):
     """Drive the simulator with one agent per robot; returns ``(sim, [(world, commands)] per frame)``.
 
@@ -45,10 +46,12 @@ def run_team(
     frame before the agents see it; ``latency_s``: the simulator's command latency; ``delay_s``:
     what the agents are told of it; ``events``: a list that gets the simulator's events;
     ``goals(k, world) -> {robot id: Goal}``: the goals that hold in frame ``k`` (a strategy's);
-    ``stop() -> bool``: ends the run early once true (asked after each frame).
+    ``stop() -> bool``: ends the run early once true (asked after each frame); ``sim``: a
+    simulator of the caller's own instead of ``scenario``'s.
     """
-    sim = make_sim(scenario, robots, opponents, seed, command_latency_s=latency_s)
-    agents = {i: Agent(AgentConfig(i, mode)) for i in range(robots) if alive is None or i in alive}
+    sim = make_sim(scenario, robots, opponents, seed, command_latency_s=latency_s) if sim is None else sim
+    ids = [int(i) for i in sim.robot_ids]
+    agents = {i: Agent(AgentConfig(i, mode)) for i in ids if alive is None or i in alive}
     field, cache, log = field_of(sim), {}, []
     substeps = max(1, round(PHYSICS_HZ / rate_hz))
     start = round(state_from_s * rate_hz) if game_state != "RUNNING" else 0

@@ -115,6 +115,7 @@ class Team:
         dribbler: bool = False,
         avoid_ball: bool = False,
         keeper_in_area: bool = False,
+        keep_off_their_area: bool = False,
     ) -> Goal:
         """Put a :class:`Goal` for ``robot_id`` (world frame, SI units; see the protocol) and
         return it. A kick faster than :data:`KICK_CAP_MPS` is capped; a bad value (NaN, a speed
@@ -124,7 +125,7 @@ class Team:
         key = self.keys.goal(robot_id)  # checks the id
         seq = self._seq.get(robot_id, 0) + 1
         goal = Goal(robot_id, x_m, y_m, heading_rad, max_speed_mps, valid_s, kick_mps, chip, dribbler, avoid_ball,
-                    keeper_in_area, time.time(), self.source_id, seq)  # fmt: skip
+                    keeper_in_area, time.time(), self.source_id, seq, keep_off_their_area)  # fmt: skip
         payload = encode(goal)
         decode_goal(payload)  # the receivers' own check (the ranges encode leaves to them), before it goes
         publisher = self._goal_pubs.get(robot_id)

@@ -200,7 +200,9 @@ class Goal:
     ``chip`` a chip rather than flat; ``dribbler``: spin the dribbler; ``avoid_ball``: keep off
     the ball (0.5 m) on the way; ``keeper_in_area``: the keeper may enter our defense area for it
     (no other robot ever does). ``source_id``/``seq`` as on :class:`RobotCommand`: a receiver
-    refuses a replay and a second strategy driving the same robot.
+    refuses a replay and a second strategy driving the same robot. ``keep_off_their_area``: keep
+    0.2 m from their defense area in every game state (the rules ask it in STOP and free kicks
+    only; the 2025 obstacle-avoidance challenge in its ball placement too).
     """
 
     robot_id: int
@@ -217,6 +219,7 @@ class Goal:
     publish_time_s: float
     source_id: int = 0
     seq: int = 0
+    keep_off_their_area: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -542,6 +545,7 @@ _MESSAGES: dict[str, _Kind] = {
             "publish_time_s": _REAL,
             "source_id": _FRAME,
             "seq": _FRAME,
+            "keep_off_their_area": _BOOL,
         },
         tag="goal",
     ),

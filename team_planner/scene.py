@@ -82,11 +82,12 @@ class Scene:
             return self._frame()[0]
         return _obstacles(*jit.shape_rows(rows, ids[robot_id]))  # less its own circle
 
-    def region(self, keeper: bool) -> SafetyModel:
+    def region(self, keeper: bool, off_their_area: bool = False) -> SafetyModel:
         """Field and defense areas; the keeper may enter its own area (at x < 0). In STOP and free
-        kicks the other team's area is grown by ``coordination.THEIR_AREA_DISTANCE_M`` (SSL rules)."""
+        kicks the other team's area is grown by ``coordination.THEIR_AREA_DISTANCE_M`` (SSL rules),
+        and in every state with ``off_their_area`` (a goal that asks it)."""
         f = self.world.field
-        near_their_area = self.world.game_state in coordination.NEAR_THEIR_AREA_STATES
+        near_their_area = off_their_area or self.world.game_state in coordination.NEAR_THEIR_AREA_STATES
         extra = coordination.THEIR_AREA_DISTANCE_M if near_their_area else 0.0
         key = (f, keeper, self.margin_m, self.tracking_margin_m, extra)
         model = self._cache.regions.get(key)
@@ -99,13 +100,15 @@ class Scene:
             model = self._cache.regions[key] = region_model(radius, self.margin_m, size, areas[1:] if keeper else areas)
         return model
 
-    def safety_model(self, robot_id: int, keeper: bool) -> SafetyModel:
-        """What robot ``robot_id``'s robust planner avoids (the recorder draws the same)."""
-        key = (robot_id, keeper)
+    def safety_model(self, robot_id: int, keeper: bool, off_their_area: bool = False) -> SafetyModel:
+        """What robot ``robot_id``'s robust planner avoids (the recorder draws the same);
+        ``off_their_area``: see :meth:`region`."""
+        key = (robot_id, keeper) if not off_their_area else (robot_id, keeper, True)
         model = self._models.get(key)
         if model is None:
             physical = self.physical(robot_id)
-            model = self._models[key] = with_obstacles(self.region(keeper), physical, self._cache.offsets)
+            region = self.region(keeper, off_their_area)
+            model = self._models[key] = with_obstacles(region, physical, self._cache.offsets)
         return model
 
     def plan_together(self, robot_ids: list[int], states: list, targets: list[complex], params: RobustParams,
@@ -179,7 +182,8 @@ class Scene:
         return plan_interval(state, np.array([target]), model, params, until_t_s, teammates=False)
 
     def moving_view(self, robot_id: int, keeper: bool, z: complex, velocity_mps: complex, target: complex,
-                    decel_mps2: float, hold: bool = False) -> tuple[complex, SafetyModel | None, bool]:  # fmt: skip
+                    decel_mps2: float, hold: bool = False,
+                    off_their_area: bool = False) -> tuple[complex, SafetyModel | None, bool]:  # fmt: skip
         """Where robot ``robot_id`` at ``z`` should go and what it avoids, given the opponents that
         move (:mod:`moving`): ``(aim, model, guided)``, the aim a dodge or ``target``, ``model`` the
         robot's own safety model with each moving opponent swept for it, or None when no moving
@@ -187,7 +191,8 @@ class Scene:
         ``guided``: whether the grid guide may lead it (``RobustParams.guide``; not near a mover,
         :func:`moving.yields_guide`); ``hold``: the robot had its own view a moment ago, so it keeps
         one while any opponent moves (a concern that came and went every other frame swung the
-        flow's sink by 0.5 rad from frame to frame, and the robot's yaw at +-12 rad/s)."""
+        flow's sink by 0.5 rad from frame to frame, and the robot's yaw at +-12 rad/s);
+        ``off_their_area``: see :meth:`region`."""
         guided = not self._near_teammate(robot_id, z)
         movers = self._movers()
         if movers is None:
@@ -200,7 +205,7 @@ class Scene:
                                               moving.MAX_HORIZON_S)  # fmt: skip
         if not concerned and threat < 0 and not hold:  # the common case, compiled: the shared shapes serve
             return target, None, guided and not moving.yields_guide(z, centers, velocities)
-        region = self.region(keeper)
+        region = self.region(keeper, off_their_area)
         aim = moving.dodge(z, target, centers, radius, velocities, clearance, region) if threat >= 0 else target
         swept = moving.sweeps(centers, radius, velocities, z, velocity_mps, clearance, target, decel_mps2,
                               None if aim == target else aim)  # fmt: skip

@@ -10,6 +10,7 @@ import math
 import subprocess
 import sys
 import time
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -211,3 +212,31 @@ def test_the_simulator_kicks_only_a_ball_that_touches_an_armed_kicker_in_front()
         sim.command(1, 0.0, 0.0, None, 3.0, False, False)
         sim.step(1 / 60)
     assert abs(sim.ball_velocity_mps) > 2.5, "kicked along the heading"
+
+
+# --- the 2025 obstacle-avoidance challenge -----------------------------------------------------
+
+
+@pytest.mark.parametrize("number", [1, 2])
+def test_the_challenges_example_scenarios_score_above_half_with_no_violation(number):
+    from benchmarks.challenge import trial
+
+    result = trial(number)
+    print(result)
+    assert result["violations"] == []
+    assert result["reached_s"] is not None and result["reached_s"] < 15.0, "a score above 15 of 30"
+    assert result["closest_area_m"] >= 0.2 and result["closest_line_m"] >= 0.5
+
+
+def test_a_goal_that_keeps_off_their_area_keeps_0_2_m_from_it_while_running():
+    """In RUNNING the rules leave their area's 0.2 m to STOP and free kicks; a goal may ask for it."""
+    front = 6.0 - 1.8 - 0.09  # the robot's centre at their area's front, body touching
+    near = Goal(1, 4.45, 0.0, None, None, 30.0, None, False, False, False, False, 0.0)
+    log, events = drive({1: near}, seconds=6.0, opponents=0, scenario="empty")
+    plain, _ = pose(log[-1][0], 1)
+    log, events_off = drive({1: replace(near, keep_off_their_area=True)}, seconds=6.0, opponents=0, scenario="empty")
+    kept, _ = pose(log[-1][0], 1)
+    assert front - 0.2 < plain.real < front, "out of the area only"
+    assert kept.real < front - 0.2, "and 0.2 m off it"
+    assert log[-1][1][1].reason.startswith(GOAL_MOVED)
+    assert not fouls(events) and not fouls(events_off)

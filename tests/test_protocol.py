@@ -86,7 +86,7 @@ COMMAND = RobotCommand(
 EVENT = Event("contact_robot_robot", 7, 0.5, (2, 5), "blue 2 touched yellow 5")
 ASSIGNMENT = Assignment(9, ((0, "keeper", -5.5, 0.0), (3, "attacker", 2.0, 1.0)))
 SAMPLES = {"world": world(), "command": COMMAND, "event": EVENT, "assignment": ASSIGNMENT}
-GOAL = Goal(3, 1.5, -2.0, 0.5, None, 0.5, 4.0, False, True, False, False, 1765530000.25, 0x5EED, 7)
+GOAL = Goal(3, 1.5, -2.0, 0.5, None, 0.5, 4.0, False, True, False, False, 1765530000.25, 0x5EED, 7, True)
 
 
 def wire(message) -> dict:
@@ -789,11 +789,13 @@ def test_a_goal_round_trips_and_its_bytes_are_pinned():
     assert decode_goal(encode(GOAL)) == GOAL
     assert set(wire(GOAL)) - {"v", "type"} == {f.name for f in dataclasses.fields(Goal)}
     assert wire(GOAL)["max_speed_mps"] is None and wire(GOAL)["dribbler"] is True
+    assert wire(GOAL)["keep_off_their_area"] is True
     assert encode(GOAL).hex() == (
-        "de0010a17604a474797065a4676f616ca8726f626f745f696403a3785f6dcb3ff8000000000000a3795f6dcbc000000000000000ab68"
-        "656164696e675f726164cb3fe0000000000000ad6d61785f73706565645f6d7073c0a776616c69645f73cb3fe0000000000000a86b"
-        "69636b5f6d7073cb4010000000000000a463686970c2a864726962626c6572c3aa61766f69645f62616c6cc2ae6b65657065725f69"
-        "6e5f61726561c2ae7075626c6973685f74696d655f73cb41da4ef664100000a9736f757263655f6964cd5eeda373657107"
+        "de0011a17604a474797065a4676f616ca8726f626f745f696403a3785f6dcb3ff8000000000000a3795f6dcbc000000000000000ab6865"
+        "6164696e675f726164cb3fe0000000000000ad6d61785f73706565645f6d7073c0a776616c69645f73cb3fe0000000000000a86b69636b"
+        "5f6d7073cb4010000000000000a463686970c2a864726962626c6572c3aa61766f69645f62616c6cc2ae6b65657065725f696e5f617265"
+        "61c2ae7075626c6973685f74696d655f73cb41da4ef664100000a9736f757263655f6964cd5eeda373657107b36b6565705f6f66665f74"
+        "686569725f61726561c3"
     )
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from agents.core import MODES
-from benchmarks import agent, batch, curvature, fouls, goals, net, planner, soak, team, vision
+from benchmarks import agent, batch, challenge, curvature, fouls, goals, net, planner, soak, team, vision
 from team_planner.protocol import GAME_STATES, GAME_TEAMS
 from transport.options import number
 from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
@@ -12,7 +12,7 @@ from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
 def add_parser(commands) -> None:
     p = commands.add_parser("bench", help="benchmarks that print their measured figures")
     which = p.add_subparsers(dest="bench", required=True, metavar="WHAT")
-    order = (_planner, _batch, _agent, _curvature, _wire, _team, _soak, _vision, _fouls, _goals)  # `bench --help`'s
+    order = (_planner, _batch, _agent, _curvature, _wire, _team, _soak, _vision, _fouls, _goals, _challenge)
     for add in order:
         add(which)
 
@@ -156,3 +156,9 @@ def _goals(which) -> None:
     p.add_argument("--jobs", type=number(1, 64, integer=True), default=2, help="worker processes (default 2)")
     p.add_argument("--json", action="store_true", help="also print every goal's outcome as one JSON line")
     p.set_defaults(run=goals.main)
+
+
+def _challenge(which) -> None:
+    p = which.add_parser("challenge", help="the 2025 obstacle-avoidance challenge's example scenarios (lockstep)")
+    p.add_argument("--json", action="store_true", help="also print both trials as one JSON line")
+    p.set_defaults(run=challenge.main)

@@ -44,6 +44,8 @@ def add_parser(commands) -> None:
     p.add_argument("--dribbler", action="store_true")
     p.add_argument("--avoid-ball", action="store_true", help="keep 0.5 m off the ball")
     p.add_argument("--keeper-in-area", action="store_true", help="the keeper may enter our defense area for it")
+    p.add_argument("--keep-off-their-area", action="store_true",
+                   help="0.2 m from their defense area in every game state (not only STOP and free kicks)")  # fmt: skip
     p.add_argument("--wait", action="store_true", help=f"exit 0 once the robot is within {REACHED_M} m "
                    f"(and {FACING_RAD} rad of --heading), 1 on --timeout")  # fmt: skip
     p.add_argument("--timeout", type=number(0.0, above=True), default=30.0, metavar="S",
@@ -61,7 +63,7 @@ def run(args) -> int:
     point = args.to
     options = {"heading_rad": args.heading, "max_speed_mps": args.max_speed, "kick_mps": args.kick,
                "chip": args.chip, "dribbler": args.dribbler, "avoid_ball": args.avoid_ball,
-               "keeper_in_area": args.keeper_in_area}  # fmt: skip
+               "keeper_in_area": args.keeper_in_area, "keep_off_their_area": args.keep_off_their_area}  # fmt: skip
     start = time.monotonic()
     with client.Team(args.team, args.prefix, args.connect, args.zenoh_config) as team:
         try:
