@@ -167,11 +167,8 @@ class Agent:
         role, slot_target = _role_and_target(self._assignment, me.id, complex(me.x_m, me.y_m))
         target = self._steady_slot(role, slot_target)
         goal_moved = False
-        if goal is not None:  # a legal point: the rules (areas, field, ball) first, the shapes the planner's
-            target, goal_moved = legal_goal(goal, world, role == coordination.KEEPER)
-            region = scene.region(role == coordination.KEEPER, goal.keep_off_their_area)
-            inside, moved = reachable_target(target, region)
-            target, goal_moved = complex(inside[0]), goal_moved or bool(moved[0])
+        if goal is not None:
+            target, goal_moved = _goal_point(goal, scene, role == coordination.KEEPER)
         if world.game_state == "HALT":
             self._state = None  # restart from rest, at the observed pose
             return self._halt(world.frame, "HALT", "game state HALT", role, target)
@@ -530,6 +527,16 @@ def kick_of(goal: Goal | None) -> tuple[float, bool, bool]:
     if goal is None:
         return NO_KICK
     return (min(goal.kick_mps or 0.0, KICK_CAP_MPS), goal.chip and bool(goal.kick_mps), goal.dribbler)
+
+
+def _goal_point(goal: Goal, scene: Scene, keeper: bool) -> tuple[complex, bool]:
+    """Where the robot drives for ``goal`` and whether that moved it: the rules' limits first
+    (:func:`legal_goal`), then out of the field lines and areas as the planner keeps its own
+    targets (:func:`robust.reachable_target` in the robot's region); the shapes, which move
+    from frame to frame, the planner's own target rule takes care of."""
+    point, moved = legal_goal(goal, scene.world, keeper)
+    inside, pushed = reachable_target(point, scene.region(keeper, goal.keep_off_their_area))
+    return complex(inside[0]), moved or bool(pushed[0])
 
 
 def legal_goal(goal: Goal, world: WorldState, keeper: bool) -> tuple[complex, bool]:
