@@ -291,7 +291,7 @@ class Agent:
         band_from = hc.shape[2] - turn.scene.placement_band()  # the band's discs are the frame's last shapes
         return jit_safety.safe_command(
             complex(start.z[0]), float(start.theta_rad[0]), _forward_mps(start), forward, yaw, self._out_rad,
-            self._yaw, turn.interval_s,
+            turn.interval_s,
             p.max_decel_mps2, p.max_accel_mps2, p.max_yaw_rate_radps, hc, hf, 0, skip, band_from, has_field, hx, hy,
             defense, mates_z, mates_v, clear,
         )  # fmt: skip

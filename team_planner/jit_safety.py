@@ -10,8 +10,7 @@ higher priority (one the robot yields to), stays clear of where that team-mate g
 too, moment by moment (its velocity held, braking at ``decel``), grazing no shape by more than
 :data:`TOL_M`. Otherwise it tries the same turn down to half the planner's speed, then no turn and
 full turns either way at those speeds, then all of them slower, down to the hardest braking the
-frame allows, and takes the first that is safe (the turns no farther from the last command's
-than the yaw rate may change in a frame); none is: a stop, straight on (the robot's own
+frame allows, and takes the first that is safe; none is: a stop, straight on (the robot's own
 controller brakes as hard as it can, harder than the planner ever plans).
 
 Written for numba; :func:`safe_command.py_func` is the same code run by Python, the reference
@@ -140,13 +139,12 @@ def _meets(p, t, mates_z, mates_v, mates_gap, decel, clear_m):
 
 
 @numba.njit(**JIT)
-def safe_command(z0, theta0, v0, v, w, out_rad, last_w, frame_s, decel, accel, max_yaw, hc, hf, row, skip, band_from,
+def safe_command(z0, theta0, v0, v, w, out_rad, frame_s, decel, accel, max_yaw, hc, hf, row, skip, band_from,
                  has_field, hx, hy, defense, mates_z, mates_v, clear_m):  # fmt: skip
     """The command ``(forward speed m/s, yaw rate rad/s, what was done)`` the robot at ``z0``,
     heading ``theta0`` and forward speed ``v0`` (signed) is sent for the next ``frame_s``, from the
     planner's ``(v, w)``; ``out_rad``: the way out of the shapes it stands in that the robot took
-    last (the direction of travel; NaN: none), kept while it still leads out; ``last_w``: the yaw
-    rate of the robot's last command.
+    last (the direction of travel; NaN: none), kept while it still leads out.
 
     ``hc``/``hf`` (2, L, M): the robot's hard shapes (centres and turns; semi-axes), row ``row``,
     column ``skip`` left out (its own; -1: none), columns ``band_from`` on the other team's ball
@@ -172,10 +170,7 @@ def safe_command(z0, theta0, v0, v, w, out_rad, last_w, frame_s, decel, accel, m
     if _safe(z0, theta0, v0, v, w, *args):
         return v, w, SAFE
     floor = math.copysign(max(abs(v0) - decel * frame_s, 0.0), v0)  # the hardest braking of one frame
-    # other turns only as far as the yaw rate can change in a frame (by max_yaw) from the last command's
-    # ``last_w``: +12 rad/s one frame and -12 the next swung robots at speed (crossing: 16.7 swings a minute)
-    lo, hi = max(last_w - max_yaw, -max_yaw), min(last_w + max_yaw, max_yaw)
-    turns = (w, min(max(0.0, lo), hi), hi, lo)
+    turns = (w, 0.0, max_yaw, -max_yaw)
     half = SPEED_LADDER // 2  # the planner's turn down to half its speed, then any turn, then slower still
     for low, high in ((0, half), (half + 1, SPEED_LADDER)):
         for k in range(len(turns)):
@@ -292,6 +287,6 @@ def warm_up() -> None:
     hc = np.zeros((2, 1, 1), dtype=complex)
     hc[1] = 1.0
     hf = np.full((2, 1, 1), 0.1)
-    safe_command(0j, 0.0, 1.0, 1.0, 0.0, np.nan, 0.0, 1 / 60, 3.0, 4.0, 12.0, hc, hf, 0, -1, 1, True, 5.9, 4.4,
+    safe_command(0j, 0.0, 1.0, 1.0, 0.0, np.nan, 1 / 60, 3.0, 4.0, 12.0, hc, hf, 0, -1, 1, True, 5.9, 4.4,
                  np.zeros((1, 4)), np.array([1j]), np.array([0j]), 0.2)  # fmt: skip
     free_point(0j, hc, hf, -1, True, 5.9, 4.4, np.zeros((1, 4)), 0.05)

@@ -26,17 +26,13 @@ def _shapes(centres=(), radius_m=0.2):
     return hc, np.full((2, 1, m), radius_m)
 
 
-def check(z, theta, v0, v, w, shapes=None, defense=OUR_AREA, mates=NO_MATES, skip=-1, compiled=True, band_from=None,
-          last_w=None):  # fmt: skip
-    """safe_command on Division A; ``band_from``: the first shape of a placement line's discs (None:
-    none); ``last_w``: the last command's yaw rate (None: ``w``)."""
+def check(z, theta, v0, v, w, shapes=None, defense=OUR_AREA, mates=NO_MATES, skip=-1, compiled=True, band_from=None):
+    """safe_command on Division A; ``band_from``: the first shape of a placement line's discs (None: none)."""
     hc, hf = _shapes() if shapes is None else shapes
     kernel = safe_command if compiled else safe_command.py_func
     band_from = hc.shape[2] if band_from is None else band_from
-    last_w = w if last_w is None else last_w
-    return kernel(complex(z), float(theta), float(v0), float(v), float(w), np.nan, float(last_w), FRAME_S, DECEL,
-                  ACCEL, MAX_YAW, hc, hf, 0, skip, band_from, True, HALF.real, HALF.imag, defense, *mates,
-                  0.2)  # fmt: skip
+    return kernel(complex(z), float(theta), float(v0), float(v), float(w), np.nan, FRAME_S, DECEL, ACCEL, MAX_YAW,
+                  hc, hf, 0, skip, band_from, True, HALF.real, HALF.imag, defense, *mates, 0.2)  # fmt: skip
 
 
 def test_a_command_that_can_stop_is_kept():
@@ -57,20 +53,6 @@ def test_turning_towards_an_obstacle_one_cannot_stop_before_is_refused():
     v, w, done = check(z, 0.0, 1.5, 1.5, MAX_YAW)
     assert done in (SLOWED, TURNED) and (w < MAX_YAW or v < 1.5)
     assert check(z, 0.0, 1.5, 1.5, 0.0)[2] == SAFE  # straight on is fine
-
-
-def test_its_turns_change_the_yaw_rate_no_faster_than_a_frame_allows():
-    """crossing: at 1.5 m/s the check turned a robot +12 rad/s one frame and -12 the next (16.7 yaw
-    swings a minute). Heading into a wall 6 cm away, whatever the last command turned, its
-    answer turns at most a frame's change (12 rad/s) from it."""
-    z = complex(0.0, HALF.imag - 0.06)
-    answers = {}
-    for last in np.linspace(-MAX_YAW, MAX_YAW, 9):
-        wish = min(max(5.0, last - MAX_YAW), last + MAX_YAW)  # the planner's, already limited so
-        _, w, done = check(z, 0.2, 1.5, 1.5, wish, last_w=last)
-        assert abs(w - last) <= MAX_YAW + 1e-9, (last, w)
-        answers[float(last)] = done
-    assert answers[-MAX_YAW] != SAFE and answers[MAX_YAW] != SAFE, "into the wall: never as planned"
 
 
 def test_nothing_safe_left_is_a_stop():
