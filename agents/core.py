@@ -184,12 +184,13 @@ class Agent:
         velocity = complex(me.vx_mps, me.vy_mps)
         hold = world.capture_time_s < self._own_view_until_s
         off_theirs = goal is not None and goal.keep_off_their_area
+        off_ball = goal is not None and goal.avoid_ball
         aim, model, guided = scene.moving_view(me.id, keeper, z, velocity, target, params.max_decel_mps2, hold,
-                                               off_theirs)  # fmt: skip
+                                               off_theirs, off_ball)  # fmt: skip
         if model is not None and not hold:
             self._own_view_until_s = world.capture_time_s + OWN_VIEW_HOLD_S
-        if model is None and off_theirs:  # its own region: planned alone, checked against it
-            model = scene.safety_model(me.id, keeper, off_their_area=True)
+        if model is None and (off_theirs or off_ball):  # a model of its own: planned alone, checked against it
+            model = scene.safety_model(me.id, keeper, off_theirs, off_ball)
         if not guided:
             params = self._unguided(params)
         if aim == target:

@@ -100,16 +100,28 @@ class Scene:
             model = self._cache.regions[key] = region_model(radius, self.margin_m, size, areas[1:] if keeper else areas)
         return model
 
-    def safety_model(self, robot_id: int, keeper: bool, off_their_area: bool = False) -> SafetyModel:
+    def safety_model(self, robot_id: int, keeper: bool, off_their_area: bool = False,
+                     off_ball: bool = False) -> SafetyModel:  # fmt: skip
         """What robot ``robot_id``'s robust planner avoids (the recorder draws the same);
-        ``off_their_area``: see :meth:`region`."""
-        key = (robot_id, keeper) if not off_their_area else (robot_id, keeper, True)
+        ``off_their_area``: see :meth:`region`; ``off_ball``: the ball kept STOP_BALL_DISTANCE_M
+        clear too, in a game state that does not ask it (a goal that does)."""
+        off_ball = off_ball and self._ball_row() is not None
+        key = (robot_id, keeper) if not (off_their_area or off_ball) else (robot_id, keeper, off_their_area, off_ball)
         model = self._models.get(key)
         if model is None:
             physical = self.physical(robot_id)
+            if off_ball:
+                physical = Obstacles.concat(physical, _obstacles(*jit.shape_rows(np.array([self._ball_row()]), -1)))
             region = self.region(keeper, off_their_area)
             model = self._models[key] = with_obstacles(region, physical, self._cache.offsets)
         return model
+
+    def _ball_row(self) -> tuple | None:
+        """The ball's disc as a frame row, when the frame's rows do not hold it already."""
+        world = self.world
+        if world.ball is None or coordination.keeps_off_ball(world.game_state, world.game_team):
+            return None
+        return (world.ball.x_m, world.ball.y_m, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0)
 
     def plan_together(self, robot_ids: list[int], states: list, targets: list[complex], params: RobustParams,
                       until_t_s: float) -> list:  # fmt: skip
@@ -182,8 +194,8 @@ class Scene:
         return plan_interval(state, np.array([target]), model, params, until_t_s, teammates=False)
 
     def moving_view(self, robot_id: int, keeper: bool, z: complex, velocity_mps: complex, target: complex,
-                    decel_mps2: float, hold: bool = False,
-                    off_their_area: bool = False) -> tuple[complex, SafetyModel | None, bool]:  # fmt: skip
+                    decel_mps2: float, hold: bool = False, off_their_area: bool = False,
+                    off_ball: bool = False) -> tuple[complex, SafetyModel | None, bool]:  # fmt: skip
         """Where robot ``robot_id`` at ``z`` should go and what it avoids, given the opponents that
         move (:mod:`moving`): ``(aim, model, guided)``, the aim a dodge or ``target``, ``model`` the
         robot's own safety model with each moving opponent swept for it, or None when no moving
@@ -192,7 +204,7 @@ class Scene:
         :func:`moving.yields_guide`); ``hold``: the robot had its own view a moment ago, so it keeps
         one while any opponent moves (a concern that came and went every other frame swung the
         flow's sink by 0.5 rad from frame to frame, and the robot's yaw at +-12 rad/s);
-        ``off_their_area``: see :meth:`region`."""
+        ``off_their_area``, ``off_ball``: see :meth:`safety_model`."""
         guided = not self._near_teammate(robot_id, z)
         movers = self._movers()
         if movers is None:
@@ -214,6 +226,8 @@ class Scene:
         rows = rows.copy()
         rows[rows_at] = np.column_stack([shapes.center.real, shapes.center.imag, shapes.a_m, shapes.b_m,
                                          shapes.angle_rad])  # fmt: skip
+        if off_ball and self._ball_row() is not None:
+            rows = np.vstack([rows, self._ball_row()])
         physical = _obstacles(*jit.shape_rows(rows, ids.get(robot_id, -1)))
         return aim, with_obstacles(region, physical, self._cache.offsets), False
 

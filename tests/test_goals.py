@@ -240,3 +240,19 @@ def test_a_goal_that_keeps_off_their_area_keeps_0_2_m_from_it_while_running():
     assert kept.real < front - 0.2, "and 0.2 m off it"
     assert log[-1][1][1].reason.startswith(GOAL_MOVED)
     assert not fouls(events) and not fouls(events_off)
+
+
+def test_a_goal_that_avoids_the_ball_goes_round_it_all_the_way():
+    """The ball between the robot and its goal, in RUNNING (where the rules let robots touch it):
+    with avoid_ball the robot goes round it, its body 0.5 m clear all the way; without, through."""
+
+    def closest(goal):
+        log, events = drive({1: goal}, seconds=5.0, opponents=0, scenario="empty")
+        gaps = [abs(pose(w, 1)[0] - complex(w.ball.x_m, w.ball.y_m)) - 0.09 for w, _ in log]
+        return min(gaps), pose(log[-1][0], 1)[0], events
+
+    straight = Goal(1, 1.5, 0.0, None, None, 30.0, None, False, False, False, False, 0.0)
+    plain, _, _ = closest(straight)
+    kept, end, events = closest(replace(straight, avoid_ball=True))
+    assert plain < 0.05, "without it the robot drives into the ball"
+    assert kept >= 0.5 - 0.01 and abs(end - complex(1.5, 0.0)) < 0.07 and not fouls(events)
