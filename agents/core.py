@@ -22,7 +22,7 @@ from team_planner import coordination, jit_safety
 from team_planner.obstacles import Obstacles
 from team_planner.planner import step as paper_step
 from team_planner.planner import wrap_angle
-from team_planner.protocol import Goal, RobotCommand, WorldState
+from team_planner.protocol import KICK_CAP_MPS, Goal, RobotCommand, WorldState
 from team_planner.robust import MODE_NAMES, RobotState, RobustParams, evolve, initial_state, reachable_target
 from team_planner.scene import DEFAULT_TRACKING_MARGIN_M, Scene, SceneCache
 
@@ -381,7 +381,7 @@ class Agent:
         arrival is a small one. Lined up stays lined up for the same goal."""
         along = complex(math.cos(goal.heading_rad), math.sin(goal.heading_rad))
         local = (z - target) / along  # the robot seen from the goal, the heading along +x
-        if self._lined_up is not None and self._lined_up == goal:
+        if self._lined_up == goal:
             return target
         behind = local.real < 0 and abs(math.atan2(local.imag, -local.real)) < LINED_UP_RAD
         if behind or abs(local) < NEAR_GOAL_M:
@@ -519,7 +519,6 @@ def answer_together(agents: list[Agent], world: WorldState, alive, team_previous
 
 
 NO_KICK = (0.0, False, False)
-KICK_CAP_MPS = 6.2  # a goal's kick is capped here: the rules' 6.5 m/s with room for the kicker's spread
 
 
 def kick_of(goal: Goal | None) -> tuple[float, bool, bool]:

@@ -24,6 +24,7 @@ import numpy as np
 from team.local import run_team
 from team_planner.obstacles import DIVISION_B
 from team_planner.protocol import Ball, Goal, Opponent, Shape
+from world_model.autoref import segment_distance_m, their_area_gap_m
 from world_model.sim import Layout, Sim, SimParams
 
 TARGET = complex(4.35, 1.35)  # (-4350, -1350) mm on the vision's frame, their goal on -x there
@@ -119,19 +120,16 @@ def _challenge_world(world, s: dict):
 def _judge(world, seen: dict, t_s: float) -> None:
     """Note the target reached and every violation of the frame (no grace periods)."""
     me = next(r for r in world.robots if r.id == ROBOT)
-    z, radius, f = complex(me.x_m, me.y_m), world.field.robot_radius_m, world.field
+    z, radius = complex(me.x_m, me.y_m), world.field.robot_radius_m
     if abs(z - TARGET) <= REACHED_M and seen["reached_s"] is None:
         seen["reached_s"] = t_s
-    half = f.length_m / 2
-    dx = max(half - f.defense_depth_m - z.real, 0.0, z.real - half)
-    dy = max(abs(z.imag) - f.defense_width_m / 2, 0.0)
-    area_m = math.hypot(dx, dy) - radius  # body to their defense area
+    area_m = their_area_gap_m(z, world) - radius  # body to their defense area
     seen["closest_area_m"] = min(seen["closest_area_m"], area_m)
     if area_m < AREA_BUFFER_M:
         seen["violations"].append(f"t={t_s:.2f} s: {area_m:.3f} m from their defense area")
     ball, to = complex(world.ball.x_m, world.ball.y_m), complex(world.designated_position.x_m,
                                                                 world.designated_position.y_m)  # fmt: skip
-    line_m = _segment_distance(z, ball, to) - radius
+    line_m = segment_distance_m(z, ball, to) - radius
     seen["closest_line_m"] = min(seen["closest_line_m"], line_m)
     if line_m < LINE_BUFFER_M:
         seen["violations"].append(f"t={t_s:.2f} s: {line_m:.3f} m from their placement line")
@@ -140,15 +138,8 @@ def _judge(world, seen: dict, t_s: float) -> None:
         s = virtual.shape
         along = complex(math.cos(s.angle_rad), math.sin(s.angle_rad)) * s.a_m
         centre = complex(s.cx_m, s.cy_m)
-        if _segment_distance(z, centre - along, centre + along) < radius:
+        if segment_distance_m(z, centre - along, centre + along) < radius:
             seen["violations"].append(f"t={t_s:.2f} s: touched the virtual line")
-
-
-def _segment_distance(z: complex, a: complex, b: complex) -> float:
-    if a == b:
-        return abs(z - a)
-    u = max(0.0, min(1.0, ((z - a) * (b - a).conjugate()).real / abs(b - a) ** 2))
-    return abs(z - (a + u * (b - a)))
 
 
 def main(args) -> int:

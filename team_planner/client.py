@@ -19,7 +19,9 @@ import time
 from dataclasses import dataclass, field
 
 import transport
+from team_planner.planner import wrap_angle
 from team_planner.protocol import (
+    KICK_CAP_MPS,
     MAX_KICK_MPS,
     Goal,
     Keys,
@@ -34,7 +36,6 @@ from team_planner.protocol import (
 
 RESEND_S = 0.1  # how often :meth:`Team.hold` sends a goal again
 DEFAULT_VALID_S = 0.5  # a goal holds this long after it came: a few resends may be lost
-KICK_CAP_MPS = 6.2  # kicks are capped here (and again by the agents): the rules' 6.5 m/s with room
 
 
 @dataclass
@@ -149,16 +150,18 @@ class Team:
 
 def distance_to(world: WorldState | None, robot_id: int, x_m: float, y_m: float) -> float:
     """How far robot ``robot_id`` stands from ``(x_m, y_m)`` in ``world``, m (inf if unseen)."""
-    robot = None if world is None else next((r for r in world.robots if r.id == robot_id), None)
+    robot = _robot(world, robot_id)
     return math.inf if robot is None else math.hypot(robot.x_m - x_m, robot.y_m - y_m)
 
 
 def heading_error(world: WorldState | None, robot_id: int, heading_rad: float) -> float:
     """How far robot ``robot_id``'s heading is from ``heading_rad`` in ``world``, rad (inf if unseen)."""
-    robot = None if world is None else next((r for r in world.robots if r.id == robot_id), None)
-    if robot is None:
-        return math.inf
-    return abs(math.atan2(math.sin(robot.theta_rad - heading_rad), math.cos(robot.theta_rad - heading_rad)))
+    robot = _robot(world, robot_id)
+    return math.inf if robot is None else abs(float(wrap_angle(robot.theta_rad - heading_rad)))
+
+
+def _robot(world: WorldState | None, robot_id: int):
+    return None if world is None else next((r for r in world.robots if r.id == robot_id), None)
 
 
 __all__ = ["KICK_CAP_MPS", "MAX_KICK_MPS", "Team", "distance_to", "heading_error"]

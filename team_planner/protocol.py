@@ -39,7 +39,8 @@ GAME_STATES = ("RUNNING", "STOP", "HALT", "TIMEOUT", "BALL_PLACEMENT", "PREPARE_
 SET_PIECES = ("BALL_PLACEMENT", "PREPARE_KICKOFF", "KICKOFF", "PREPARE_PENALTY", "PENALTY", "FREE_KICK")
 GAME_TEAMS = ("ours", "theirs")
 MAX_GOAL_VALID_S = 60.0  # a goal holds at most this long after its receipt
-MAX_KICK_MPS = 6.5  # SSL rules: the ball may leave a kick no faster (the agents cap kicks lower)
+MAX_KICK_MPS = 6.5  # SSL rules: the ball may leave a kick no faster
+KICK_CAP_MPS = 6.2  # what our agents and client send at most: the rules' limit with room for the kicker's spread
 MAX_GOAL_SPEED_MPS = 6.0
 STATUSES = ("OK", "STOPPED", "STALE", "ESCAPING", "DETOUR", "ARRIVED", "HALT")
 # what the world model detects; the other kinds are the processes' own reports

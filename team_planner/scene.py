@@ -121,7 +121,7 @@ class Scene:
         world = self.world
         if world.ball is None or coordination.keeps_off_ball(world.game_state, world.game_team):
             return None
-        return (world.ball.x_m, world.ball.y_m, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0)
+        return _ball_row(world.ball)
 
     def plan_together(self, robot_ids: list[int], states: list, targets: list[complex], params: RobustParams,
                       until_t_s: float) -> list:  # fmt: skip
@@ -275,10 +275,15 @@ def _frame_rows(world: WorldState) -> tuple[np.ndarray, dict[int, int]]:
     rows += _teammate_rows(world)
     if world.ball is not None and coordination.keeps_off_ball(world.game_state, world.game_team):
         ball = complex(world.ball.x_m, world.ball.y_m)
-        rows.append((ball.real, ball.imag, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0))
+        rows.append(_ball_row(world.ball))
         if world.game_state == "BALL_PLACEMENT":
             rows += _corridor_rows(ball, complex(world.designated_position.x_m, world.designated_position.y_m))
     return np.array(rows, dtype=float).reshape(len(rows), 5), ids
+
+
+def _ball_row(ball) -> tuple:
+    """The ball's disc kept STOP_BALL_DISTANCE_M clear, as a frame row."""
+    return (ball.x_m, ball.y_m, STOP_BALL_DISTANCE_M, STOP_BALL_DISTANCE_M, 0.0)
 
 
 def _teammate_rows(world: WorldState) -> list[tuple]:

@@ -70,19 +70,19 @@ def breaches(world: WorldState) -> list[tuple[str, int, str]]:
         if off_ball and ball is not None and abs(z - ball) - radius < BALL_DISTANCE_M:
             gap = abs(z - ball) - radius
             out.append(("too_close_to_ball", r.id, f"came {gap:.3f} m from the ball in {state} {where}"))
-        if state in NEAR_THEIR_AREA_STATES and (gap := _their_area_gap_m(z, world) - radius) < THEIR_AREA_DISTANCE_M:
+        if state in NEAR_THEIR_AREA_STATES and (gap := their_area_gap_m(z, world) - radius) < THEIR_AREA_DISTANCE_M:
             out.append(("too_close_to_their_defense_area", r.id, f"came {gap:.3f} m from their defense area {where}"))
         if state in _KICKOFF and (why := _kickoff_breach(z, r.id, world)):
             out.append(("kickoff_position", r.id, f"{why} in {state} {where}"))
         if state == "BALL_PLACEMENT" and theirs and ball is not None and world.designated_position is not None:
             target = complex(world.designated_position.x_m, world.designated_position.y_m)
-            gap = _segment_distance_m(z, ball, target) - radius
+            gap = segment_distance_m(z, ball, target) - radius
             if gap < BALL_DISTANCE_M:
                 out.append(("placement_interference", r.id, f"came {gap:.3f} m from their placement line {where}"))
     return out
 
 
-def _their_area_gap_m(z: complex, world: WorldState) -> float:
+def their_area_gap_m(z: complex, world: WorldState) -> float:
     """Distance from ``z`` to the other team's defense area (at x > 0), m; 0 inside."""
     f = world.field
     x0, y_half = f.length_m / 2 - f.defense_depth_m, f.defense_width_m / 2
@@ -108,7 +108,8 @@ def _nearest_to_ball(world: WorldState) -> int | None:
     return min(world.robots, key=lambda r: abs(complex(r.x_m, r.y_m) - ball)).id
 
 
-def _segment_distance_m(z: complex, a: complex, b: complex) -> float:
+def segment_distance_m(z: complex, a: complex, b: complex) -> float:
+    """Distance from ``z`` to the segment ``a``-``b``, m."""
     ab = b - a
     if ab == 0:
         return abs(z - a)
