@@ -52,14 +52,14 @@ def fouls_of(scenario: str, seed: int, robots: int, opponents: int, seconds: flo
     if game_state == "BALL_PLACEMENT" and designated is None:
         designated = placement_target(seed)
     events: list = []
-    autoref, broken = Autoref(), []
+    autoref, broken, slots = Autoref(), [], []
 
     def watch(_k, world):
         broken.extend(autoref.observe(world))
         return world
 
     _, log = run_team(robots, opponents, seed, 60.0, seconds, scenario, game_state, game_team, designated,
-                      on_frame=watch, events=events, state_from_s=play_first_s)  # fmt: skip
+                      on_frame=watch, events=events, state_from_s=play_first_s, slots=slots)  # fmt: skip
     fouls = [(e.time_s, e.text(), _kind(e)) for e in events if caused_by_us(event_of(e, 0))]
     fouls += [(v.time_s, v.text(), v.kind) for v in broken]
     fouls.sort(key=lambda f: f[0])
@@ -68,7 +68,7 @@ def fouls_of(scenario: str, seed: int, robots: int, opponents: int, seconds: flo
         kinds[kind] = kinds.get(kind, 0) + 1
     shown = [f"t={t:.2f} s: {text}" for t, text, _ in fouls[:SHOWN]]
     return {"seed": seed, "fouls": len(fouls), "by_kind": kinds, "first": shown, "events": len(events),
-            **achieved(log)}  # fmt: skip
+            **achieved(log, slots)}  # fmt: skip
 
 
 def _kind(event) -> str:
@@ -76,15 +76,18 @@ def _kind(event) -> str:
     return "team-mate contact" if event.kind == "contact_robot_robot" and ours_only else event.kind
 
 
-def achieved(log) -> dict[str, float]:
-    """What the team achieved over ``log`` (:func:`run_team`'s): the field players' mean speed,
-    m/s; the mean distance from each robot to its assigned target, m; the mean over frames of
-    our closest robot's distance to the ball, m; and how often a robot's target (where its
-    planner drives, a dodge aside) jumped by JUMP_M or more from one frame to the next, and how often
-    its yaw rate swung from SWING_RADPS one way to as much the other, per robot and minute."""
+def achieved(log, slots) -> dict[str, float]:
+    """What the team achieved over ``log`` (:func:`run_team`'s, ``slots`` its assigned targets per
+    frame): the field players' mean speed, m/s; the mean distance from each robot to its assigned
+    target (its formation slot), m; the mean over frames of our closest robot's distance to the
+    ball, m; and how often a robot's target (where its planner drives, a dodge aside) jumped by
+    JUMP_M or more from one frame to the next, and how often its yaw rate swung from SWING_RADPS
+    one way to as much the other, per robot and minute. The slot, not the planner's target: a
+    dodge's aim or a target moved out of a shape is where the robot goes meanwhile, not where the
+    team wants it."""
     speeds, targets, ball = [], [], []
     jumps, last, swings, yaw = 0, {}, 0, {}
-    for world, commands in log:
+    for (world, commands), slot in zip(log, slots, strict=True):
         for rid, c in commands.items():
             w = c.yaw_rate_radps
             swings += abs(w) >= SWING_RADPS and abs(yaw.get(rid, 0.0)) >= SWING_RADPS and w * yaw[rid] < 0
@@ -97,9 +100,8 @@ def achieved(log) -> dict[str, float]:
         for r in world.robots:
             if r.id != world.keeper_id:
                 speeds.append(float(np.hypot(r.vx_mps, r.vy_mps)))
-            c = commands.get(r.id)
-            if c is not None and c.role:
-                targets.append(float(np.hypot(r.x_m - c.target_x_m, r.y_m - c.target_y_m)))
+            if r.id in slot:
+                targets.append(abs(complex(r.x_m, r.y_m) - slot[r.id]))
         if world.ball is not None and world.robots:
             ball.append(min(float(np.hypot(r.x_m - world.ball.x_m, r.y_m - world.ball.y_m)) for r in world.robots))
     mean = lambda values: float(np.mean(values)) if values else float("nan")  # noqa: E731
@@ -142,7 +144,7 @@ def main(args) -> int:
     print(f"total: {total} fouls in {played:g} s ({per}; {by}); {clean} of {len(rows)} seeds clean")
     means = {m: float(np.mean([r[m] for r in rows])) for m in METRICS}
     print(
-        f"achieved: field players' mean speed {means['speed_mps']:.3f} m/s, mean distance to target "
+        f"achieved: field players' mean speed {means['speed_mps']:.3f} m/s, mean distance to its assigned target "
         f"{means['target_m']:.3f} m, closest robot to the ball {means['ball_m']:.3f} m, target jumps "
         f"{means['jumps_per_min']:.1f} and yaw swings {means['swings_per_min']:.1f} per robot and minute "
         "(means over seeds)"

@@ -36,6 +36,7 @@ def run_team(
     goals: Callable | None = None,
     stop: Callable | None = None,
     sim=None,
+    slots: list | None = None,
 ):
     """Drive the simulator with one agent per robot; returns ``(sim, [(world, commands)] per frame)``.
 
@@ -47,7 +48,8 @@ def run_team(
     what the agents are told of it; ``events``: a list that gets the simulator's events;
     ``goals(k, world) -> {robot id: Goal}``: the goals that hold in frame ``k`` (a strategy's);
     ``stop() -> bool``: ends the run early once true (asked after each frame); ``sim``: a
-    simulator of the caller's own instead of ``scenario``'s.
+    simulator of the caller's own instead of ``scenario``'s; ``slots``: a list that gets, per
+    frame, ``{robot id: its slot's target}`` of the team assignment each agent computed.
     """
     sim = make_sim(scenario, robots, opponents, seed, command_latency_s=latency_s) if sim is None else sim
     ids = [int(i) for i in sim.robot_ids]
@@ -73,6 +75,12 @@ def run_team(
             if events is not None:
                 events.extend(happened)
         log.append((world, commands))
+        if slots is not None:
+            slots.append({i: s.target for i, a in agents.items() if (s := _slot_of(a)) is not None})
         if stop is not None and stop():
             break
     return sim, log
+
+
+def _slot_of(agent: Agent):
+    return None if agent.assignment is None else agent.assignment.slot_of(agent.config.robot_id)

@@ -436,7 +436,7 @@ def test_same_seed_same_trajectories_different_seed_different():
     def everything(sim):
         return np.concatenate([sim.robot_positions_m, sim.opponent_positions_m, [sim.ball_position_m]])
 
-    for scenario in ("random", "kickoff"):
+    for scenario in ("random", "kickoff", "crossing", "chase"):
         first, again, other = run(scenario, 7), run(scenario, 7), run(scenario, 8)
         assert np.array_equal(first, again)
         assert not np.allclose(first, other)

@@ -116,27 +116,32 @@ def play(robots: int, opponents: int, rng: np.random.Generator, params: SimParam
 
 
 def crossing(robots: int, opponents: int, rng: np.random.Generator, params: SimParams) -> Layout:
-    """Our robots in a grid; opponents patrol lanes along y between its columns, nearest lanes first."""
+    """Our robots in a grid; opponents patrol lanes along y between its columns, nearest lanes first,
+    each from a seeded point of its lane in a seeded direction (so seeds meet in different places)."""
     ours = _ours(robots, _GRID_SLOTS, params)
-    ends = [((x, _LANE_END_Y), (x, -_LANE_END_Y))[:: 1 if k % 2 == 0 else -1] for k, x in enumerate(_LANES_X)]
+    ends = [((x, _LANE_END_Y), (x, -_LANE_END_Y))[:: 1 if rng.random() < 0.5 else -1] for x in _LANES_X]
     loops = [tuple(_scaled(pair, params)) for pair in ends[:opponents]]
-    start = np.array([loop[0] for loop in loops], complex)
-    heading = np.array([np.angle(loop[1] - loop[0]) for loop in loops])
+    start = np.array([a + rng.uniform(0.0, 1.0) * (b - a) for a, b in loops], complex)
+    heading = np.array([np.angle(b - a) for a, b in loops])
+    loops = [(b, a) for a, b in loops]  # from the start, on to the lane's far end first
     ball = complex(_scaled((0.4, 0.0), params)[0])  # between two lanes
     return Layout(ours, np.zeros(robots), start, heading, ("patrol",) * opponents, tuple(loops), ball_position_m=ball)
 
 
 def chase(robots: int, opponents: int, rng: np.random.Generator, params: SimParams) -> Layout:
-    """Opponents run from their half at a ball rolling slowly in ours."""
-    ball = complex(_scaled((-2.0, 0.0), params)[0])
+    """Opponents run from their half at a ball rolling slowly in ours (a seeded start and roll)."""
+    ours = _ours(robots, _OUR_SLOTS, params)
+    spacing = params.robot_radius_m + params.ball_radius_m + _CLEARANCE_M
+    ball = next(z for z in (complex(_scaled((rng.uniform(-3.0, -1.0), rng.uniform(-1.5, 1.5)), params)[0])
+                            for _ in range(_MAX_DRAWS)) if np.abs(ours - z).min() >= spacing)  # fmt: skip
     return Layout(
-        _ours(robots, _OUR_SLOTS, params),
+        ours,
         np.zeros(robots),
         _theirs(opponents, params),
         np.full(opponents, np.pi),
         ("chase_ball",) * opponents,
         ball_position_m=ball,
-        ball_velocity_mps=0.8j,
+        ball_velocity_mps=rng.uniform(0.5, 1.0) * np.exp(1j * rng.uniform(-np.pi, np.pi)),
     )
 
 
