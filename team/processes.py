@@ -118,7 +118,9 @@ def field_processes(args, recording: bool) -> dict[str, list[str]]:
     via, source = getattr(args, "via", "native"), getattr(args, "source", "sim")
     game = ["--game-state", getattr(args, "game_state", "RUNNING")]
     game += ["--game-team", args.game_team] if getattr(args, "game_team", None) else []
-    game += ["--designated", args.designated] if getattr(args, "designated", None) else []
+    game += [f"--designated={args.designated}"] if getattr(args, "designated", None) else []  # "-2,-2" is no option
+    if getattr(args, "virtual_line", None):
+        game += ["--virtual-line", ",".join(str(i) for i in args.virtual_line)]
     vision_args = ["world-model", "--source", "ssl-vision", "--rate", str(args.rate), "--our-color", args.team,
                    "--referee-address", getattr(args, "referee_address", "none"), *game]  # fmt: skip
     if source == "ssl-vision":

@@ -22,7 +22,7 @@ MAY_IMPORT = {
     "agents": {"agents", "transport", "core"},
     "recorder": {"recorder", "transport", "core"},
     "team": {"team", "agents", "world_model", "transport", "core"},
-    "benchmarks": {"benchmarks", "team", "recorder", "agents", "world_model", "transport", "core"},
+    "benchmarks": {"benchmarks", "client", "team", "recorder", "agents", "world_model", "transport", "core"},
     "client": {"transport", "core"},  # a team's own strategy's library: a shell of its own
     "cli": {"cli", "client", "benchmarks", "team", "recorder", "agents", "world_model", "transport", "core"},
 }

@@ -331,7 +331,7 @@ def test_every_process_refuses_a_bad_number_in_one_line(argv, capsys):
         (["simm"], "; did you mean sim?"),
         (["bench", "tem"], "did you mean team?"),
         (["world-model", "--dur", "3"], "unrecognized arguments: --dur 3; did you mean --duration?"),
-        (["sim", "--scenario", "kikoff"], "'empty', 'random'); did you mean kickoff?"),
+        (["sim", "--scenario", "kikoff"], "'random', 'challenge-1', 'challenge-2'); did you mean kickoff?"),
     ],
     ids=lambda v: " ".join(v) if isinstance(v, list) else None,
 )

@@ -256,3 +256,15 @@ def test_a_goal_that_avoids_the_ball_goes_round_it_all_the_way():
     kept, end, events = closest(replace(straight, avoid_ball=True))
     assert plain < 0.05, "without it the robot drives into the ball"
     assert kept >= 0.5 - 0.01 and abs(end - complex(1.5, 0.0)) < 0.07 and not fouls(events)
+
+
+def test_the_challenges_second_example_through_sim_via_ssl_scores_above_half_with_no_violation():
+    """Real processes: the simulator's SSL-Vision packets, the tracker, the bridge's datagrams, the
+    carried ball and the world model's virtual line; the goal sent with the client library."""
+    from benchmarks.challenge import process_trial
+
+    result = process_trial(2, "ssl")
+    print(result)
+    assert result["violations"] == []
+    assert result["reached_s"] is not None and result["reached_s"] < 15.0, "a score above 15 of 30"
+    assert result["closest_area_m"] >= 0.2 and result["closest_line_m"] >= 0.5

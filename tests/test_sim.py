@@ -10,9 +10,10 @@ import pytest
 from team_planner.obstacles import DIVISION_A, DIVISION_B
 from team_planner.protocol import caused_by_us
 from world_model.frames import event_of
-from world_model.scenarios import MAX_ROBOTS, SCENARIOS, make_sim
+from world_model.scenarios import CHALLENGES, MAX_ROBOTS, SCENARIOS, make_sim
 from world_model.sim import (
     BALL_RADIUS_M,
+    CARRY_GAP_M,
     EVENT_KINDS,
     OPPONENT_ID_OFFSET,
     Layout,
@@ -362,7 +363,7 @@ def assert_valid_start(sim: Sim) -> None:
     assert (depth[keeper] > 0).all(), "the keeper does not start in our defense area"
 
 
-@pytest.mark.parametrize("name", sorted(SCENARIOS))
+@pytest.mark.parametrize("name", sorted(n for n in SCENARIOS if not n.startswith("challenge")))
 def test_every_scenario_builds_for_every_team_size_without_overlaps(name):
     for robots in range(1, MAX_ROBOTS + 1):
         for opponents in range(MAX_ROBOTS + 1):
@@ -373,6 +374,28 @@ def test_every_scenario_builds_for_every_team_size_without_overlaps(name):
     sim = make_sim(name, robots=11, opponents=11, division=DIVISION_B)
     assert_valid_start(sim)
     assert sim.step(1 / 60) == ()  # nothing starts in contact
+
+
+@pytest.mark.parametrize("number", sorted(CHALLENGES))
+def test_a_challenge_builds_its_own_team_on_division_b_and_refuses_other_sizes(number):
+    c = CHALLENGES[number]
+    sim = make_sim(f"challenge-{number}", robots=1, opponents=len(c.theirs_m))
+    assert sim.division == DIVISION_B and sim.params.opponent_max_speed_mps == 1.0
+    assert sim.robot_positions_m.tolist() == [c.start_m] and sim.opponent_positions_m.tolist() == list(c.theirs_m)
+    assert sim.step(1 / 60) == ()  # nothing starts in contact
+    with pytest.raises(ValueError, match=f"--robots 1 --opponents {len(c.theirs_m)}"):
+        make_sim(f"challenge-{number}", robots=6, opponents=6)
+
+
+def test_a_carrier_patrols_with_the_ball_at_its_front_in_their_ball_placement():
+    sim = make_sim("challenge-2", robots=1, opponents=5)
+    for _ in range(90):
+        sim.step(1 / 60, "BALL_PLACEMENT")  # the others keep off the ball; the carrier is its own
+    carrier, heading = sim.opponent_positions_m[0], sim.opponent_headings_rad[0]
+    front = carrier + np.exp(1j * heading) * (R + BALL_RADIUS_M + CARRY_GAP_M)
+    assert abs(sim.ball_position_m - front) < 1e-9
+    assert abs(sim.ball_velocity_mps - sim.opponent_velocities_mps[0]) < 1e-9
+    assert abs(sim.opponent_velocities_mps[0]) > 0.9 and carrier.real < 3.93 - 1.0  # carrying it along at 1 m/s
 
 
 def test_random_scenario_keeps_opponents_out_of_the_defense_areas():

@@ -15,6 +15,7 @@ import zenoh
 
 from team_planner.protocol import (
     SENDER_HOLD_S,
+    Field,
     Keys,
     ProtocolError,
     RobotCommand,
@@ -208,3 +209,32 @@ def test_senders_refuse_a_replay_and_a_second_agent_and_let_a_restarted_one_take
     sent(0xB, 1, 0.3 + SENDER_HOLD_S)  # silent that long: a restarted agent takes over
     with pytest.raises(ProtocolError, match="a second agent"):
         sent(0xA, 4, 0.9)
+
+
+def test_a_virtual_line_is_one_more_opponent_between_its_two_robots_grown_while_they_move():
+    from dataclasses import replace
+
+    from world_model.frames import LINE_LEAD_S, VIRTUAL_LINE_ID, with_virtual_line
+
+    world = world_state(make_sim("challenge-2", 1, 5), 1, "blue", 0.0)
+    line = with_virtual_line(world, (2, 3)).opponents[-1]
+    two, three = (next(o for o in world.opponents if o.id == i) for i in (2, 3))
+    assert line.id == VIRTUAL_LINE_ID and (line.vx_mps, line.vy_mps) == (0.0, 0.0)
+    assert abs(complex(line.x_m, line.y_m) - complex(two.x_m + three.x_m, two.y_m + three.y_m) / 2) < 1e-12
+    assert line.shape.b_m == 0.0 and line.shape.a_m == pytest.approx(abs(two.y_m - three.y_m) / 2)  # a plate
+    moving = replace(world, opponents=tuple(replace(o, vx_mps=-1.0) if o.id == 2 else o for o in world.opponents))
+    grown = with_virtual_line(moving, (2, 3)).opponents[-1].shape
+    assert grown.b_m == pytest.approx(LINE_LEAD_S) and grown.a_m == pytest.approx(line.shape.a_m + LINE_LEAD_S)
+    assert with_virtual_line(world, (2, 9)) is world and with_virtual_line(world, None) is world  # no such robot
+    assert len(with_virtual_line(with_virtual_line(world, (2, 3)), (2, 3)).opponents) == 6  # one line, not two
+
+
+def test_a_tracked_opponent_slower_than_the_trackers_noise_stands():
+    from world_model.frames import OPPONENT_STILL_MPS, tracked_world_state
+    from world_model.tracker import Tracked, TrackedRobot
+
+    still, slow = (TrackedRobot(i, complex(i, 0), v, 0.0, 0.0) for i, v in ((1, 0.1 + 0.05j), (2, 0.3 + 0j)))
+    tracked = Tracked(0.0, (TrackedRobot(0, -1 + 0j, 0j, 0.0, 0.0),), (still, slow), None)
+    world = tracked_world_state(tracked, 1, "blue", "blue", Field.division_a(), 0.0)
+    assert abs(0.1 + 0.05j) < OPPONENT_STILL_MPS < 0.3
+    assert [(o.vx_mps, o.vy_mps) for o in world.opponents] == [(0.0, 0.0), (0.3, 0.0)]

@@ -7,6 +7,9 @@ should avoid: the disc swept along their velocity over ``horizon_s`` (a circle w
 
 from __future__ import annotations
 
+import math
+from dataclasses import replace
+
 import numpy as np
 
 from team_planner.offset import swept_ellipse
@@ -15,6 +18,11 @@ from world_model.referee import Game
 from world_model.sim import Sim, SimEvent
 
 DEFAULT_HORIZON_S = 0.3
+OPPONENT_STILL_MPS = 0.2  # a tracked opponent slower than this stands: the tracker's velocity of a robot at rest
+# wanders to 0.14 m/s (5 mm of vision noise, sim --via ssl), and a "mover" there turned off the planner's grid
+# guide: our robot dithered 20 s in front of a row of still robots (the obstacle challenge's example 1)
+VIRTUAL_LINE_ID = 15  # the opponent id a virtual line is published under (SSL ids are 0..15; a challenge has 5)
+LINE_LEAD_S = 0.1  # a virtual line between moving robots is grown by how far they go in this long
 
 
 def field_of(sim: Sim) -> Field:
@@ -139,14 +147,16 @@ def tracked_world_state(
 ) -> WorldState:
     """Frame ``frame`` of the vision tracker's estimate (:class:`world_model.tracker.Tracked`):
     ``our_color``'s robots are ours, the other team's are opponents (swept shapes as the
-    simulator's, ``field.robot_radius_m`` in size); capture time = the vision's."""
+    simulator's, ``field.robot_radius_m`` in size; one slower than OPPONENT_STILL_MPS at rest);
+    capture time = the vision's."""
     ours, theirs = (tracked.blue, tracked.yellow) if our_color == "blue" else (tracked.yellow, tracked.blue)
     robots = tuple(
         Robot(r.id, r.z.real, r.z.imag, r.theta_rad, r.velocity_mps.real, r.velocity_mps.imag, r.yaw_rate_radps)
         for r in ours
     )
     opponents = opponents_of([r.id for r in theirs], [r.z for r in theirs], [r.theta_rad for r in theirs],
-                             [r.velocity_mps for r in theirs], field.robot_radius_m, horizon_s, cache)  # fmt: skip
+                             [_still(r.velocity_mps) for r in theirs], field.robot_radius_m, horizon_s,
+                             cache)  # fmt: skip
     b = tracked.ball
     ball = None if b is None else Ball(b.z.real, b.z.imag, b.velocity_mps.real, b.velocity_mps.imag)
     return WorldState(
@@ -161,3 +171,26 @@ def tracked_world_state(
         keeper_id=keeper_id if any(r.id == keeper_id for r in ours) else None,
         **_game_fields(game),
     )
+
+
+def _still(velocity_mps: complex) -> complex:
+    return 0j if abs(velocity_mps) < OPPONENT_STILL_MPS else velocity_mps
+
+
+def with_virtual_line(world: WorldState, pair: tuple[int, int] | None) -> WorldState:
+    """``world`` with the segment between their robots ``pair`` (ids) as one more opponent, id
+    VIRTUAL_LINE_ID, at rest: a line ours must not touch (the 2025 obstacle challenge's). A plate
+    (the planner's own Joukowsky shape) while its ends stand; grown by how far they move in
+    LINE_LEAD_S while they move (a line swung by a robot at 1 m/s was touched over the vision's
+    latency). Unchanged without ``pair`` or either robot."""
+    if pair is None:
+        return world
+    ends = {o.id: o for o in world.opponents}
+    if pair[0] not in ends or pair[1] not in ends:
+        return world
+    (a, va), (b, vb) = ((complex(o.x_m, o.y_m), complex(o.vx_mps, o.vy_mps)) for o in (ends[pair[0]], ends[pair[1]]))
+    mid, angle = (a + b) / 2, math.atan2((b - a).imag, (b - a).real)
+    lead = max(abs(va), abs(vb)) * LINE_LEAD_S
+    shape = Shape(mid.real, mid.imag, abs(b - a) / 2 + lead, lead, angle)
+    others = tuple(o for o in world.opponents if o.id != VIRTUAL_LINE_ID)
+    return replace(world, opponents=(*others, Opponent(VIRTUAL_LINE_ID, mid.real, mid.imag, angle, 0.0, 0.0, shape)))

@@ -10,6 +10,7 @@ command.
 
 from __future__ import annotations
 
+import argparse
 import json
 import math
 import socket
@@ -31,7 +32,7 @@ from team_planner.protocol import (
     game_problem,
 )
 from transport.options import DURATION_HELP, number
-from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, world_state
+from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, with_virtual_line, world_state
 from world_model.referee import Game, ball_in_play
 from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS, make_sim
 from world_model.ssl_io import SslIO
@@ -69,6 +70,9 @@ def add_parser(commands) -> None:
                    help="the game state to publish (until a referee message says otherwise)")  # fmt: skip
     p.add_argument("--game-team", choices=GAME_TEAMS, help="--game-state: whose set piece it is")
     p.add_argument("--designated", metavar="X,Y", help="--game-state BALL_PLACEMENT: where the ball goes, m")
+    p.add_argument("--virtual-line", type=id_pair, metavar="A,B",
+                   help="a line between their robots A and B (ids) that ours must not touch, published as one "
+                        "more opponent (the 2025 obstacle challenge's)")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
     p.add_argument(
         "--wait-agents",
@@ -98,6 +102,17 @@ def add_parser(commands) -> None:
                    help="the half of the field our goal is on in vision's frame (default negative)")  # fmt: skip
     transport.add_arguments(p)
     p.set_defaults(run=run)
+
+
+def id_pair(text: str) -> tuple[int, int]:
+    """``--virtual-line A,B``: two different robot ids, 0..15."""
+    try:
+        a, b = (int(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected two robot ids A,B, got {text!r}") from None
+    if not (0 <= a <= 15 and 0 <= b <= 15) or a == b:
+        raise argparse.ArgumentTypeError(f"expected two different robot ids in 0..15, got {text!r}")
+    return a, b
 
 
 def game_of(args) -> Game:
@@ -244,7 +259,8 @@ def _serve(session, sim, keys, args) -> dict:
             ssl_io.send_frame(sim, frame)
         else:
             game = ball_in_play(game, complex(sim.ball_position_m))
-            state = world_state(sim, frame, keys.team, 0.0, args.horizon, game, field, shapes)
+            state = with_virtual_line(world_state(sim, frame, keys.team, 0.0, args.horizon, game, field, shapes),
+                                      args.virtual_line)  # fmt: skip
             published_s = time.time()  # stamped as late as it can be
             world_pub.put(encode(replace(state, publish_time_s=published_s)))
         for event in events:

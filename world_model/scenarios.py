@@ -9,11 +9,13 @@ other robot of ours starts outside both areas. Positions are complex ``x + 1j*y`
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
+from team_planner.obstacles import DIVISION_B
 from world_model.sim import (
     BEHAVIOURS,
     Layout,
@@ -55,6 +57,7 @@ class Scenario:
     name: str
     description: str
     build: Callable[[int, int, np.random.Generator, SimParams], Layout]
+    params: dict = field(default_factory=dict)  # SimParams of its own (the caller's win)
 
 
 def _scaled(slots, params: SimParams) -> np.ndarray:
@@ -172,6 +175,72 @@ def random_scatter(robots: int, opponents: int, rng: np.random.Generator, params
     )
 
 
+@dataclass(frozen=True, slots=True)
+class Challenge:
+    """One of the 2025 obstacle-avoidance challenge's example scenarios (RoboCup-SSL/technical-
+    challenge-rules, 2025, appendix A), read off the rules' figures and mirrored into our frame
+    (their goal at +x): our one robot (id 0) from ``start_m`` to :data:`CHALLENGE_TARGET_M` during
+    their ball placement to ``designated_m``, past their robots ``theirs_m`` (``patrols_m``: loops
+    of those that move, ``carrier``: the one that carries the ball along its loop, or None) and,
+    with ``line``, the virtual line between two of them (ids). Division B, opponents at 1 m/s."""
+
+    start_m: complex
+    theirs_m: tuple[complex, ...]
+    patrols_m: dict
+    ball_m: complex | None
+    designated_m: complex
+    carrier: int | None = None
+    line: tuple[int, int] | None = None
+
+
+CHALLENGE_TARGET_M = 4.35 + 1.35j  # (-4350, -1350) mm on the rules' figures, their goal on -x there
+CHALLENGE_PARAMS = {"division": DIVISION_B, "opponent_max_speed_mps": 1.0}
+CHALLENGES = {
+    1: Challenge(  # three robots in a row across the way, their keeper in goal; the placement far off
+        0.58 + 2.45j, (3.10 + 2.01j, 2.96 + 1.74j, 2.86 + 1.50j, 4.34 + 0j), {}, -2.0 - 2.0j, -2.0 - 2.0j
+    ),
+    2: Challenge(  # the ball carried back and forth at 1 m/s, two robots 0.2 m apart, a line between 2 and 3
+        4.19 - 2.69j,
+        (3.93 - 1.48j, 3.09 - 0.01j, 3.18 + 1.73j, 3.18 + 1.33j, 2.71 - 0.01j),
+        {0: (3.93 - 1.48j, 1.80 - 1.48j), 2: (3.18 + 1.73j, 1.77 + 1.73j)},
+        None,
+        0.52 + 0j,
+        carrier=0,
+        line=(2, 3),
+    ),
+}
+
+
+def _challenge(number: int):
+    """The :class:`Layout` builder of challenge ``number`` (``robots`` 1, ``opponents`` its own)."""
+    c = CHALLENGES[number]
+
+    def build(robots: int, opponents: int, rng: np.random.Generator, params: SimParams) -> Layout:
+        if robots != 1 or opponents != len(c.theirs_m):
+            raise ValueError(f"challenge-{number} is one robot of ours against {len(c.theirs_m)} of theirs: "
+                             f"--robots 1 --opponents {len(c.theirs_m)}, got {robots} and {opponents}")  # fmt: skip
+        theirs = np.array(c.theirs_m, complex)
+        behaviour = tuple("carry" if k == c.carrier else "patrol" if k in c.patrols_m else "stand"
+                          for k in range(len(theirs)))  # fmt: skip
+        loops = tuple(c.patrols_m.get(k, (theirs[k], theirs[k])) for k in range(len(theirs)))
+        ball = c.ball_m
+        if ball is None:  # at the carrier's front, facing along its loop
+            ball = theirs[c.carrier] - (params.robot_radius_m + params.ball_radius_m + 0.005)
+        heading = math.atan2((CHALLENGE_TARGET_M - c.start_m).imag, (CHALLENGE_TARGET_M - c.start_m).real)
+        return Layout(np.array([c.start_m]), np.array([heading]), theirs, np.full(len(theirs), math.pi), behaviour,
+                      loops, ball_position_m=ball)  # fmt: skip
+
+    return build
+
+
+def _challenge_scenario(number: int) -> Scenario:
+    c = CHALLENGES[number]
+    line = f", --virtual-line {c.line[0]},{c.line[1]}" if c.line else ""
+    about = (f"the 2025 obstacle challenge's example {number} (Division B, --robots 1 --opponents {len(c.theirs_m)}, "
+             f"their BALL_PLACEMENT to {c.designated_m.real:g},{c.designated_m.imag:g}{line})")  # fmt: skip
+    return Scenario(f"challenge-{number}", about, _challenge(number), CHALLENGE_PARAMS)
+
+
 def _field_point(rng: np.random.Generator, params: SimParams, inset_m: float, count: int = 1) -> np.ndarray:
     d = params.division
     hx, hy = d.field_length_m / 2 - inset_m, d.field_width_m / 2 - inset_m
@@ -220,6 +289,7 @@ SCENARIOS: dict[str, Scenario] = {
         Scenario("chase", "opponents chase a ball rolling in our half", chase),
         Scenario("empty", "our kickoff formation, no opponents", empty),
         Scenario("random", "seeded random positions, behaviours and ball", random_scatter),
+        *(_challenge_scenario(n) for n in CHALLENGES),
     )
 }
 
@@ -239,7 +309,7 @@ def make_sim(scenario: str = "kickoff", robots: int = 6, opponents: int = 6, see
     unknown = sorted(set(params) - set(param_names()))
     if unknown:
         raise ValueError(f"unknown sim parameter(s) {', '.join(unknown)}; known: {', '.join(param_names())}")
-    sim_params = SimParams(**params)
+    sim_params = SimParams(**{**SCENARIOS[scenario].params, **params})
     layout = SCENARIOS[scenario].build(robots, opponents, np.random.default_rng(seed), sim_params)
     return Sim.from_layout(layout, sim_params, seed)
 

@@ -10,7 +10,8 @@ state it gets back. One call advances everything by ``dt_s``:
    forward speed changed at most ``max_accel`` / ``max_decel``); a robot that has received
    nothing for ``command_timeout_s`` brakes to a halt at ``max_decel`` with zero yaw rate;
 3. opponents follow their scripted behaviour (:data:`BEHAVIOURS`) as accel-limited points; a
-   kicker that reaches a slow ball kicks it on (:func:`_kick`), so a game goes on by itself;
+   kicker that reaches a slow ball kicks it on (:func:`_kick`), so a game goes on by itself; a
+   carrier patrols with the ball held at its front (:func:`_carried`: their ball placement);
 4. the ball rolls with constant deceleration, is pushed out of any robot disc it overlaps and
    bounces off the walls (field plus ``runoff_m``); a robot of ours with a kick armed that the
    ball touches in front kicks it along its heading (a chip at 45 degrees, its ground speed),
@@ -44,8 +45,9 @@ from team_planner.protocol import CONTACT_KINDS, OPPONENT_ID_OFFSET, robot_label
 
 BALL_RADIUS_M = 0.0215
 EVENT_KINDS = CONTACT_KINDS  # what the simulator detects: the wire's contact kinds, in their order
-BEHAVIOURS = ("stand", "patrol", "chase_ball", "random_walk", "kick")
-STAND, PATROL, CHASE, WALK, KICK = range(len(BEHAVIOURS))
+BEHAVIOURS = ("stand", "patrol", "chase_ball", "random_walk", "kick", "carry")
+STAND, PATROL, CHASE, WALK, KICK, CARRY = range(len(BEHAVIOURS))
+CARRY_GAP_M = 0.005  # a carried ball sits this far in front of its carrier's body: held, not touching
 _KICK_READY_MPS = 0.3  # a kicker kicks a ball slower than this (a faster one it chases)
 _KICK_SPREAD_RAD = 0.8  # ... within this of its run-up's direction
 _KICK_STREAM = 1  # kicks draw from their own stream: default_rng((seed, id, _KICK_STREAM, count))
@@ -292,7 +294,7 @@ class Layout:
     robot_position_m, robot_heading_rad: ``(N,)`` our robots, ids ``robot_ids`` (default 0..N-1).
     opponent_position_m, opponent_heading_rad: ``(M,)``, ids 0..M-1.
     opponent_behaviour: M names from :data:`BEHAVIOURS` (default all "stand").
-    opponent_waypoints_m: per opponent, its patrol loop (needed for "patrol", else ignored);
+    opponent_waypoints_m: per opponent, its patrol loop (needed for "patrol" and "carry", else ignored);
     ``()`` for none at all.
     opponent_walk_region_m: per opponent, ``(lo, hi)`` opposite corners of its random-walk region;
     ``()`` for the field shrunk by ``walk_margin_m``.
@@ -400,7 +402,7 @@ def _waypoints(loops, behaviour: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     if len(loops) != m:
         raise ValueError(f"need one waypoint loop per opponent ({m}), got {len(loops)}")
     for k, loop in enumerate(loops):
-        if behaviour[k] == PATROL and len(loop) == 0:
+        if behaviour[k] in (PATROL, CARRY) and len(loop) == 0:
             raise ValueError(f"opponent {k} patrols but has no waypoints")
         if not np.isfinite(loop).all():
             raise ValueError(f"opponent {k} waypoints must be finite")
@@ -459,6 +461,7 @@ def step(
     z_all = np.concatenate((ours.position_m, opponents.position_m))
     v_all = np.concatenate((ours.velocity_mps, opponents.velocity_mps))
     ball, ball_v = _move_ball(state.ball_position_m, ball_v, z_all, v_all, dt, params)
+    ball, ball_v = _carried(opponents, script, ball, ball_v, params)
     live = drive.last_received_s >= t - params.command_timeout_s
     ball, ball_v = _kick_ours(ours, drive.kick * live[:, None], ball, ball_v, params)
     contacts, events = _detect(state.contacts, ours, opponents.ids, z_all, v_all, ball, t + dt, params)
@@ -570,10 +573,11 @@ def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: 
         return opp, script
     z, v0 = opp.position_m, opp.velocity_mps
     goals = _goals(z, script, ball_m, p)
+    carrier = script.behaviour == CARRY  # the ball's own: the rules' distance is for the others
     if game_state == "HALT":
         goals = z + v0 * np.abs(v0) / (2 * p.opponent_max_accel_mps2)  # where braking stops them
     elif game_state != "RUNNING":
-        goals = _off_ball(goals, z, ball_m)
+        goals = np.where(carrier, goals, _off_ball(goals, z, ball_m))
     gap = goals - z
     distance = np.abs(gap)
     walking = script.behaviour == WALK
@@ -582,7 +586,7 @@ def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: 
     speed = np.minimum(cap, np.sqrt(p.opponent_max_accel_mps2 * np.maximum(distance - _ARRIVE_M, 0.0)))
     want = gap * (speed / np.maximum(distance, _TINY_M))
     if game_state not in ("RUNNING", "HALT"):
-        want = _no_closer(want, z, ball_m)
+        want = np.where(carrier, want, _no_closer(want, z, ball_m))
     v1 = v0 + _limit_norm(want - v0, p.opponent_max_accel_mps2 * dt)
     z, v1 = _inside_walls(z + 0.5 * (v0 + v1) * dt, v1, _wall_half_extents(p, p.robot_radius_m))
     heading, turn = _face(opp.heading_rad, v1, p.opponent_max_yaw_rate_radps * dt)
@@ -610,7 +614,7 @@ def _goals(z: np.ndarray, script: Script, ball_m: complex, p: SimParams) -> np.n
     """Where each opponent heads: itself (stand), its waypoint, short of the ball (chase, kick), or its random goal."""
     patrol = script.waypoints_m[np.arange(len(z)), script.waypoint_index]
     chase = ball_m + _unit(z - ball_m) * (p.robot_radius_m + p.ball_radius_m + p.chase_gap_m)
-    return np.choose(script.behaviour, (z, patrol, chase, script.walk_goal_m, chase))
+    return np.choose(script.behaviour, (z, patrol, chase, script.walk_goal_m, chase, patrol))
 
 
 def _kick(opp: Robots, script: Script, ball_m: complex, ball_v: complex, p: SimParams) -> tuple[complex, Script]:
@@ -631,6 +635,16 @@ def _kick(opp: Robots, script: Script, ball_m: complex, ball_v: complex, p: SimP
     return direction * np.exp(1j * spread) * scale * p.kick_speed_mps, replace(script, kick_count=count)
 
 
+def _carried(opp: Robots, script: Script, ball_m: complex, ball_v: complex, p: SimParams) -> tuple[complex, complex]:
+    """The ball at the first carrier's front (its heading), moving with it; else as it was."""
+    carriers = np.flatnonzero(script.behaviour == CARRY)
+    if not len(carriers):
+        return ball_m, ball_v
+    k = int(carriers[0])
+    ahead = np.exp(1j * opp.heading_rad[k]) * (p.robot_radius_m + p.ball_radius_m + CARRY_GAP_M)
+    return complex(opp.position_m[k] + ahead), complex(opp.velocity_mps[k])
+
+
 def _limit_norm(v: np.ndarray, limit: float) -> np.ndarray:
     return v * (limit / np.maximum(np.abs(v), limit))
 
@@ -644,7 +658,7 @@ def _face(heading, velocity, max_turn_rad: float):
 
 def _advance(script: Script, ids: np.ndarray, reached: np.ndarray, walking: np.ndarray) -> Script:
     """Next waypoint / next random goal for opponents that had reached theirs at the start of the step."""
-    at_waypoint = reached & (script.behaviour == PATROL)
+    at_waypoint = reached & ((script.behaviour == PATROL) | (script.behaviour == CARRY))
     at_goal = reached & walking
     if not (at_waypoint.any() or at_goal.any()):
         return script

@@ -23,7 +23,7 @@ from dataclasses import replace
 import transport
 from team_planner.protocol import Event, Field, encode
 from world_model import ssl, ssl_log
-from world_model.frames import tracked_world_state
+from world_model.frames import tracked_world_state, with_virtual_line
 from world_model.referee import RefereeError, ball_in_play, decode_referee, next_game
 from world_model.tracked import TrackerError, decode_tracked
 from world_model.tracker import Tracker
@@ -142,6 +142,7 @@ class VisionWorld:
         self.game = ball_in_play(self.game, self.ball_m)
         state = tracked_world_state(tracked, self.frame, self.team, a.our_color, self.field, 0.0, a.horizon,
                                     self.game, self.keeper, self.shapes)  # fmt: skip
+        state = with_virtual_line(state, getattr(a, "virtual_line", None))
         self.world_pub.put(encode(replace(state, publish_time_s=time.time())))
         self.stats["frames"] = self.frame
 

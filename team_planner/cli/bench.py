@@ -159,6 +159,13 @@ def _goals(which) -> None:
 
 
 def _challenge(which) -> None:
-    p = which.add_parser("challenge", help="the 2025 obstacle-avoidance challenge's example scenarios (lockstep)")
+    p = which.add_parser("challenge", help="the 2025 obstacle-avoidance challenge's example scenarios")
+    p.add_argument(
+        "--via",
+        default="lockstep",
+        choices=("lockstep", "ssl", "native"),
+        help="lockstep (default): one process; ssl: team-planner sim --via ssl (SSL-Vision, tracker, "
+        "bridge on loopback); native: team-planner sim",
+    )
     p.add_argument("--json", action="store_true", help="also print both trials as one JSON line")
     p.set_defaults(run=challenge.main)

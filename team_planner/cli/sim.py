@@ -12,7 +12,7 @@ from team.processes import run_team
 from team.watch import short_of_cpu, summary_line
 from team_planner.protocol import GAME_STATES, GAME_TEAMS
 from transport.options import number
-from world_model.process import game_of
+from world_model.process import game_of, id_pair
 from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
 
 
@@ -34,6 +34,12 @@ def add_parser(commands) -> None:
                    help="the game state the world model publishes until a referee says otherwise")  # fmt: skip
     p.add_argument("--game-team", choices=GAME_TEAMS, help="--game-state: whose set piece it is")
     p.add_argument("--designated", metavar="X,Y", help="--game-state BALL_PLACEMENT: where the ball goes, m")
+    p.add_argument(
+        "--virtual-line",
+        type=id_pair,
+        metavar="A,B",
+        help="a line between their robots A and B that ours must not touch (the world model publishes it)",
+    )
     p.set_defaults(run=run)
 
 
