@@ -30,7 +30,6 @@ STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s (and kee
 DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been seen
 MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapolate over
 SLOT_SPEED_MPS = 8.0  # a slot's target moves at most this fast for its robot: a jump of 0.5 m takes 4 frames
-HOLD_M = 0.15  # a goal moved out of a shape is held while the slot's target stays this close to where it was
 # A command's yaw rate changes by at most this much per second from the last: at a band's edge the
 # planner's wish alternated between +-12 rad/s from frame to frame (escaping, then not), 38.5 swings
 # per robot and minute on play seeds 0-7; 720 (12 rad/s a frame at 60 Hz): 4.5, and no worse play.
@@ -97,6 +96,7 @@ class Turn:
     yields_to: tuple = ()  # ((z, velocity) of each moving team-mate of higher priority), complex m, m/s
     goal: Goal | None = None  # the strategy's order it follows (None: the formation's slot)
     goal_moved: bool = False  # the goal was moved to a legal point (off the ball, out of our area)
+    dodge: bool = False  # ``aim`` steps out of a moving opponent's way (else it is the target or a held one)
 
 
 class Agent:
@@ -193,10 +193,12 @@ class Agent:
             model = scene.safety_model(me.id, keeper, off_theirs, off_ball)
         if not guided:
             params = self._unguided(params)
-        if aim == target:
+        dodge = aim != target
+        if not dodge:
             aim = self._held_aim(scene, me.id, keeper, model, target)
         yields = _yields_to(self._assignment, me.id, world.robots)
-        return Turn(self, scene, role, target, keeper, params, self._frame_s, aim, model, yields, goal, goal_moved)
+        return Turn(self, scene, role, target, keeper, params, self._frame_s, aim, model, yields, goal, goal_moved,
+                    dodge)  # fmt: skip
 
     def plan(self, turn: Turn) -> RobotCommand:
         """This agent's :class:`Turn` planned on its own, and its command."""
@@ -257,26 +259,27 @@ class Agent:
         return target
 
     def _held_aim(self, scene: Scene, robot_id: int, keeper: bool, model, target: complex) -> complex:
-        """``target``, or the goal the planner last moved it to out of a shape while ``target`` is
-        still inside one and has moved less than HOLD_M since: the nearest point out of a shape
-        jumps from side to side as shapes come and go round it (a team-mate's disc, a corridor)."""
+        """``target``, or, while it is inside a shape, ``target`` plus the offset the planner last
+        moved it by (out of the shape, on the same side): the nearest point out of a shape flips
+        from side to side as the target crosses the shape's middle or as shapes come and go round
+        it (a team-mate's disc, our area's corner, an opponent at the ball), and the target then
+        jumped 0.2-0.7 m from one frame to the next, 18.5 times per robot and minute in play."""
         held = self._held
-        if held is None or abs(target - held[0]) > HOLD_M:
-            self._held = None
+        if held is None:
             return target
         own, skip = scene.own_model(robot_id, keeper, model)
         (soft_c, soft_f), (has_field, hx, hy, defense, margin), _ = own.compiled
         if jit_safety.free_point(target, soft_c, soft_f, skip, has_field, hx, hy, defense, margin):
             self._held = None
             return target
-        return held[1]
+        return target + (held[1] - held[0])
 
     def _hold(self, turn: Turn, goal: complex, adjusted: bool) -> None:
-        """Remember where the planner moved this frame's aim out of a shape (see :meth:`_held_aim`)."""
-        if turn.aim != turn.target and (self._held is None or turn.aim != self._held[1]):
-            self._held = None  # a dodge
+        """Remember how far the planner moved this frame's aim out of a shape (see :meth:`_held_aim`)."""
+        if turn.dodge:
+            self._held = None
         elif adjusted or self._held is not None:
-            self._held = (turn.target if self._held is None else self._held[0], goal)
+            self._held = (turn.target, goal)
 
     def _safe(self, turn: Turn, forward: float, yaw: float) -> tuple[float, float, int]:
         """:func:`jit_safety.safe_command` of the planner's ``(forward, yaw)`` for ``turn``."""
@@ -464,7 +467,7 @@ def _reason_of(turn: Turn, command, safety: str, done: int) -> str:
     """The command's reason: the safety check's turn or stop first (", dodging" if the robot was
     stepping out of a moving opponent's way), then a dodge, then the check's slowing, then a moved
     target; under a goal, ``goal`` before it (``goal moved``: its point was not legal)."""
-    dodging = turn.aim != turn.target
+    dodging = turn.dodge
     if safety and done != jit_safety.SLOWED:
         reason = safety + (DODGING if dodging else "")
     else:
@@ -483,9 +486,10 @@ DODGING = ", dodging"  # after a safety turn or stop while the robot steps out o
 
 
 def _reason(turn: Turn, command) -> str:
-    if turn.aim != turn.target:
+    if turn.dodge:
         return "stepping out of a moving opponent's way"
-    return "target moved out of an obstacle" if command.goal_adjusted[0] else ""
+    held = turn.aim != turn.target  # the last target moved out of a shape, held (Agent._held_aim)
+    return "target moved out of an obstacle" if command.goal_adjusted[0] or held else ""
 
 
 def answer_together(agents: list[Agent], world: WorldState, alive, team_previous, delays_s, scene: Scene,
