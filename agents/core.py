@@ -30,6 +30,7 @@ STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s (and kee
 DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been seen
 MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapolate over
 SLOT_SPEED_MPS = 8.0  # a slot's target moves at most this fast for its robot: a jump of 0.5 m takes 4 frames
+HOLD_M = 0.15  # a goal moved out of a shape is held while the slot's target stays this close to where it was
 # A command's yaw rate changes by at most this much per second from the last: at a band's edge the
 # planner's wish alternated between +-12 rad/s from frame to frame (escaping, then not), 38.5 swings
 # per robot and minute on play seeds 0-7; 720 (12 rad/s a frame at 60 Hz): 4.5, and no worse play.
@@ -259,27 +260,26 @@ class Agent:
         return target
 
     def _held_aim(self, scene: Scene, robot_id: int, keeper: bool, model, target: complex) -> complex:
-        """``target``, or, while it is inside a shape, ``target`` plus the offset the planner last
-        moved it by (out of the shape, on the same side): the nearest point out of a shape flips
-        from side to side as the target crosses the shape's middle or as shapes come and go round
-        it (a team-mate's disc, our area's corner, an opponent at the ball), and the target then
-        jumped 0.2-0.7 m from one frame to the next, 18.5 times per robot and minute in play."""
+        """``target``, or the goal the planner last moved it to out of a shape while ``target`` is
+        still inside one and has moved less than HOLD_M since: the nearest point out of a shape
+        jumps from side to side as shapes come and go round it (a team-mate's disc, a corridor)."""
         held = self._held
-        if held is None:
+        if held is None or abs(target - held[0]) > HOLD_M:
+            self._held = None
             return target
         own, skip = scene.own_model(robot_id, keeper, model)
         (soft_c, soft_f), (has_field, hx, hy, defense, margin), _ = own.compiled
         if jit_safety.free_point(target, soft_c, soft_f, skip, has_field, hx, hy, defense, margin):
             self._held = None
             return target
-        return target + (held[1] - held[0])
+        return held[1]
 
     def _hold(self, turn: Turn, goal: complex, adjusted: bool) -> None:
-        """Remember how far the planner moved this frame's aim out of a shape (see :meth:`_held_aim`)."""
+        """Remember where the planner moved this frame's aim out of a shape (see :meth:`_held_aim`)."""
         if turn.dodge:
             self._held = None
         elif adjusted or self._held is not None:
-            self._held = (turn.target, goal)
+            self._held = (turn.target if self._held is None else self._held[0], goal)
 
     def _safe(self, turn: Turn, forward: float, yaw: float) -> tuple[float, float, int]:
         """:func:`jit_safety.safe_command` of the planner's ``(forward, yaw)`` for ``turn``."""
