@@ -202,9 +202,9 @@ def _way_out(z0, theta0, v0, out_rad, max_yaw, frame_s, decel, accel, hc, hf, ro
              defense, start, mates_z, mates_v, mates_gap, clear_m):  # fmt: skip
     """``(forward speed, yaw rate, found)`` that take a robot out of the hard shapes it stands in:
     the straight line, either way round, that leaves them soonest (:func:`_exit_m`); a full turn
-    towards it, if that is safe, or WAY_OUT_MPS along it once the robot faces it, if that is safe
-    with a placement line's discs free to cross when it stands in one (they are one band it is
-    leaving; every other limit, the ball's disc too, as :func:`_safe` keeps it).
+    towards it or WAY_OUT_MPS along it once the robot faces it, either if it is safe with a
+    placement line's discs free to cross when it stands in one (they are one band it is leaving;
+    every other limit, the ball's disc too, as :func:`_safe` keeps it).
     The planner, its every step refused, stood a robot on a ball placement's line (a chain of
     discs, each step of its way deeper in one) for good; a way out judged over 5 cm led a defender
     along our area's front, 1.1 m to go, where crossing the line took 0.7."""
@@ -234,13 +234,15 @@ def _way_out(z0, theta0, v0, out_rad, max_yaw, frame_s, decel, accel, hc, hf, ro
     ahead = math.atan2(math.sin(best - theta0), math.cos(best - theta0))  # from the orientation
     back = math.atan2(math.sin(best - theta0 - math.pi), math.cos(best - theta0 - math.pi))
     turn, way = (ahead, 1.0) if abs(ahead) <= abs(back) else (back, -1.0)  # forwards or backwards, the nearer
-    limits = start
     if abs(turn) > WAY_OUT_FACING_RAD:  # turning while it brakes goes nowhere it must not
         speed, yaw = math.copysign(max(abs(v0) - decel * frame_s, 0.0), v0), math.copysign(max_yaw, turn)
     else:
-        speed, yaw, limits = way * WAY_OUT_MPS, 0.0, free
+        speed, yaw = way * WAY_OUT_MPS, 0.0
+    # the band is one shape to leave, turning or driving: a robot that had to turn to a new way out
+    # (driving along a placement line, a disc of it came in) was held to every disc's depth while it
+    # braked, found nothing safe, stopped, turned, drove 0.2 s, and stood in the band after the grace
     ok = _safe(z0, theta0, v0, speed, yaw, frame_s, decel, accel, hc, hf, row, skip, has_field, hx, hy, defense,
-               limits, mates_z, mates_v, mates_gap, clear_m)  # fmt: skip
+               free, mates_z, mates_v, mates_gap, clear_m)  # fmt: skip
     return speed, yaw, ok
 
 
