@@ -31,7 +31,7 @@ import time
 
 import transport
 from agents.process import warmed_up_s
-from team.watch import Watch, drain, progress_line, silent_robots
+from team.watch import Watch, drain, field_time_s, progress_line, silent_robots
 from team_planner.protocol import CONTACT_KINDS, Keys
 from team_planner.stats import percentiles
 from transport import security
@@ -280,6 +280,7 @@ def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timin
         "rate_hz": args.rate,
         "frames": whole.frames,
         "wall_time_s": round(wall_s, 3),
+        "field_time_s": round(field_time_s(world, watch.first_capture_s), 3) if (world := watch.last_world()) else 0.0,
         "frames_answered_by_all": round(whole.answered_by_all / max(whole.frames, 1), 4),
         "commands_per_frame": round(whole.commands / max(whole.frames, 1), 3),
         "recent_commands_per_frame": round(sum(len(watch.answers.get(f, ())) for f in recent) / max(len(recent), 1), 3),

@@ -83,6 +83,7 @@ class Watch:
     lost: dict[int, str] = field(default_factory=dict)  # robot -> why its agent is gone
     rejoined: int = 0  # tokens that vanished and came back (a link that timed out on a starved machine)
     first_answer_s: float | None = None  # wall time of the first command for a world frame
+    first_capture_s: float | None = None  # capture time of the first world frame: field time counts from it
 
     def gap_m(self, robot_id: int) -> float | None:
         """Distance from the robot (newest world frame) to its latest target, m."""
@@ -132,6 +133,8 @@ def drain(watch: Watch, subs) -> None:
     for _, payload, w in _decoded(subs["world"], decode_world_head, watch):
         watch.published[w.frame] = w.publish_time_s
         watch.last_world_payload = payload
+        if watch.first_capture_s is None and (world := watch.last_world()) is not None:
+            watch.first_capture_s = world.capture_time_s  # a field's vision stamps the epoch, the simulator 0
     for arrival, _, c in _decoded(subs["commands"], decode_command_head, watch):
         if c.status == "STALE":
             # a stop for want of frames carries the last frame's number but answers nothing: counted
@@ -178,20 +181,27 @@ def progress_line(watch: Watch, frames: list[int], seconds: float) -> str:
     p50, p99 = (np.percentile(lat, 50), np.percentile(lat, 99)) if len(lat) else (float("nan"),) * 2
     contacts = sum(v for k, v in watch.contacts.items() if k in CONTACT_KINDS)
     changes, watch.role_changes = watch.role_changes, []
+    scene, roles = _scene(watch.last_world(), watch.first_capture_s), ", ".join(dict.fromkeys(changes))
     return (
-        f"{_scene(watch.last_world())}  roles: {', '.join(dict.fromkeys(changes)) or 'as before'}  |  "
+        f"{scene}  roles: {roles or 'as before'}  |  "
         f"{len(frames) / seconds:5.1f} frames/s  {answered / max(len(frames), 1):4.1f} commands/frame  "
         f"latency p50 {p50:5.2f} ms p99 {p99:5.2f} ms  |  contacts {contacts}, fouls {watch.fouls}"
     )
 
 
-def _scene(world) -> str:
-    """World time and the ball of the newest frame: ``t=  4.0 s  ball (-1.23, +0.40) m 2.1 m/s``."""
+def _scene(world, first_capture_s: float | None) -> str:
+    """Field time (since the first frame) and the ball of the newest frame:
+    ``t=  4.0 s  ball (-1.23, +0.40) m 2.1 m/s``."""
     if world is None:
         return "t=    - s  no world yet"
     b = world.ball
     ball = "no ball" if b is None else f"ball ({b.x_m:+5.2f}, {b.y_m:+5.2f}) m {np.hypot(b.vx_mps, b.vy_mps):3.1f} m/s"
-    return f"t={world.capture_time_s:5.1f} s  {ball}"
+    return f"t={field_time_s(world, first_capture_s):5.1f} s  {ball}"
+
+
+def field_time_s(world, first_capture_s: float | None) -> float:
+    """Seconds of capture time from the first frame to ``world`` (0 before any)."""
+    return 0.0 if first_capture_s is None else world.capture_time_s - first_capture_s
 
 
 def silent_robots(watch: Watch, frames: list[int], robots: int) -> list[int]:

@@ -188,14 +188,17 @@ def test_the_progress_line_says_world_time_the_ball_and_which_roles_changed():
     from tests.test_protocol import COMMAND
     from tests.test_protocol import world as world_state
 
-    world = world_state(frame=5, capture_time_s=12.25)
+    first = world_state(frame=4, capture_time_s=1798105100.0)  # a field's vision stamps the epoch
+    world = world_state(frame=5, capture_time_s=1798105112.25)
     commands = [replace(COMMAND, robot_id=2, frame=f, role=role) for f, role in ((4, "supporter"), (5, "attacker"))]
     watch = Watch(2, team="yellow")
+    inboxes = {"world": Inbox([encode(first)]), "commands": Inbox([]), "events": Inbox([])}
+    drain(watch, inboxes)
     inboxes = {"world": Inbox([encode(world)]), "commands": Inbox([encode(c) for c in commands]), "events": Inbox([])}
     drain(watch, inboxes)
     line = progress_line(watch, [5], 1.0)
     b = world.ball
-    assert line.startswith(f"t= 12.2 s  ball ({b.x_m:+5.2f}, {b.y_m:+5.2f}) m "), line
+    assert line.startswith(f"t= 12.2 s  ball ({b.x_m:+5.2f}, {b.y_m:+5.2f}) m "), line  # field time, not the epoch
     assert "roles: Y2 attacker  |" in line and line.endswith("contacts 0, fouls 0")
     assert "roles: as before" in progress_line(watch, [5], 1.0)  # each change is told once
 
