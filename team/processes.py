@@ -122,6 +122,7 @@ def field_processes(args, recording: bool) -> dict[str, list[str]]:
     if getattr(args, "virtual_line", None):
         game += ["--virtual-line", ",".join(str(i) for i in args.virtual_line)]
     vision_args = ["world-model", "--source", "ssl-vision", "--rate", str(args.rate), "--our-color", args.team,
+                   "--speed", str(getattr(args, "speed", 1.0) if source == "sim" else 1.0),
                    "--referee-address", getattr(args, "referee_address", "none"), *game]  # fmt: skip
     if source == "ssl-vision":
         processes = {"vision world model": [*vision_args, "--vision-address", args.vision_address,

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
@@ -150,3 +151,32 @@ def test_an_overtaken_frame_is_refused_and_a_quiet_camera_named():
 def test_headings_survive_mirroring_across_the_wrap():
     f = decode_packet(detection(yellow=[(7, 0, 0, math.pi - 0.05, 1.0)])).frame
     assert mirrored(f).yellow[0].theta_rad == pytest.approx(-0.05, abs=1e-6)
+
+
+def test_the_schedule_publishes_every_frame_at_the_cameras_pace_and_rate_hz_from_faster_cameras():
+    from world_model.vision import Schedule
+
+    def published(times, rate_hz=60.0):
+        schedule = Schedule(rate_hz)
+        return sum(schedule.due(t) for t in times)
+
+    rng = np.random.default_rng(28)
+    assert published(np.arange(600) / 60.0) == 600  # rSim: a packet per 16.7 ms frame (its capture steps 16 ms)
+    jittered = np.sort(np.arange(600) / 60.0 + rng.uniform(-0.004, 0.004, 600))
+    assert published(jittered) >= 599
+    cameras = [np.arange(750) / 75.0 + k * 0.003 + rng.uniform(-0.002, 0.002, 750) for k in range(4)]
+    assert abs(published(np.sort(np.concatenate(cameras))) - 600) <= 10  # 4 cameras at 75 Hz, 10 s: --rate +- 1
+    assert published(np.arange(600) / 60.0, rate_hz=30.0) == pytest.approx(300, abs=2)
+    assert published([0.0] + [5.0] * 10) == 1 + Schedule.BURST  # after a gap, a burst of at most BURST
+
+
+@given(st.lists(st.floats(0.0, 10.0), min_size=1, max_size=400), st.floats(10.0, 128.0))
+def test_the_schedule_never_publishes_faster_than_its_rate_over_any_stretch(times, rate_hz):
+    from world_model.vision import Schedule
+
+    times = sorted(times)
+    schedule = Schedule(rate_hz)
+    sent = np.array([t for t in times if schedule.due(t)])
+    for k, start in enumerate(sent):  # any window [start, start + w] holds at most rate * w + burst + 1
+        within = sent[k:] - start
+        assert (np.arange(1, len(within) + 1) <= rate_hz * within + Schedule.BURST + 1 + 1e-9).all()

@@ -8,6 +8,7 @@ import math
 import socket
 import time
 
+import numpy as np
 import pytest
 import zenoh
 
@@ -229,3 +230,38 @@ def test_a_camera_gone_quiet_is_reported_once(processes):
     world.terminate()
     out, _ = world.communicate(timeout=30)
     assert json.loads(out.splitlines()[-1])["cameras_silent"] == 1
+
+
+def _frames_per_second(processes, cameras: int, camera_hz: float, capture_step_s: float, seconds: float = 3.0):
+    """World frames per wall second a vision world model (``--rate 60``) publishes, by its own
+    count, fed ``cameras`` cameras at ``camera_hz`` each (seeded jitter of 2 ms on the 75 Hz ones),
+    capture times advancing ``capture_step_s`` per frame (rSim steps 16 ms of physics per 16.7 ms
+    frame)."""
+    port = free_udp_port()
+    world = processes.start("world-model", "--source", "ssl-vision", "--vision-address", f"127.0.0.1:{port}",
+                            "--referee-address", "none", "--duration", "60", "--json")  # fmt: skip
+    rng = np.random.default_rng(cameras)
+    sends = sorted((k / camera_hz + c * 0.003 + (rng.uniform(-0.002, 0.002) if cameras > 1 else 0.0), c, k)
+                   for c in range(cameras) for k in range(int(seconds * camera_hz)))  # fmt: skip
+    with peer(processes.endpoint) as session:
+        wait_alive(session)
+    time.sleep(0.5)
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+        start = time.monotonic()
+        for at, camera, k in sends:
+            time.sleep(max(start + at - time.monotonic(), 0.0))
+            tx.sendto(detection(camera, k, 1000.0 + k * capture_step_s, blue=[(0, 1000, 500, 0.3, 0.9)]),
+                      ("127.0.0.1", port))  # fmt: skip
+    time.sleep(0.5)  # the last datagrams read
+    world.terminate()
+    out, _ = world.communicate(timeout=30)
+    summary = json.loads(out.splitlines()[-1])
+    assert summary["packets"] == len(sends)
+    return summary["frames"] / seconds
+
+
+def test_every_frame_of_a_60_hz_simulator_is_used_and_faster_cameras_give_the_rate(processes):
+    """rSim's 16 ms capture steps at 60 Hz once lost every other frame to a minimum gap of 1/rate."""
+    simulator, cameras = _frames_per_second(processes, 1, 60.0, 0.016), _frames_per_second(processes, 4, 75.0, 1 / 75)
+    print(f"world frames per second: rSim-style 60 Hz {simulator:.1f}, 4 cameras at 75 Hz {cameras:.1f}")
+    assert simulator >= 59.0 and abs(cameras - 60.0) <= 1.0

@@ -201,6 +201,31 @@ class Cameras:
         return sorted(c for c, t in self._newest.items() if now_s - t > after_s)
 
 
+class Schedule:
+    """When the vision source publishes a world frame: at the cameras' own pace, up to ``rate_hz``
+    on average (a token bucket on the arrival clock, world seconds). A minimum gap from the last
+    publication lost every other frame of a simulator stepping 16 ms per 16.7 ms frame; here an
+    arrival up to SLACK of a period early still goes out (its debt paid by the next), a gap lets at
+    most BURST go out at once, and four cameras at 75 Hz give ``rate_hz``."""
+
+    SLACK = 0.25  # of a period: camera and network jitter
+    BURST = 2.0  # frames that may go out back to back after a gap
+
+    def __init__(self, rate_hz: float):
+        self.rate_hz = rate_hz
+        self._tokens, self._last_s = 1.0, None
+
+    def due(self, now_s: float) -> bool:
+        """Whether the frame arriving at ``now_s`` is published (then it is counted)."""
+        if self._last_s is not None:
+            self._tokens = min(self.BURST, self._tokens + max(now_s - self._last_s, 0.0) * self.rate_hz)
+        self._last_s = now_s
+        if self._tokens < 1.0 - self.SLACK:
+            return False
+        self._tokens -= 1.0
+        return True
+
+
 # ---------------------------------------------------------------------------------------------
 # The other way: a simulated field's state as SSL-Vision packets (the built-in simulator's --emit)
 

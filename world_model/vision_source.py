@@ -3,8 +3,9 @@
 The process shell around :mod:`world_model.vision` and :mod:`world_model.tracker`: a UDP socket
 (unicast, or a multicast group joined on ``--interface`` as on a real field), each datagram
 decoded, a frame turned by half a turn when our goal is on the positive half (the planner always
-plays towards +x), every camera's newest frame merged, the tracker updated and, at most ``--rate``
-times per second of capture time, a world frame published. The game controller's referee
+plays towards +x), every camera's newest frame merged, the tracker updated and a world frame published at the
+cameras' pace, up to ``--rate`` on average (:class:`world_model.vision.Schedule`, on the arrival
+clock times ``--speed``). The game controller's referee
 messages (``--referee-address``; :mod:`world_model.referee`) set the game state, our keeper and
 our side (until the first one: ``--game-state``, ``--keeper``, ``--our-side``). A bad datagram is counted, logged
 (rate-limited) and published as a ``rejected_message`` event; it never stops the process.
@@ -12,6 +13,7 @@ our side (until the first one: ``--game-state``, ``--keeper``, ``--our-side``). 
 
 from __future__ import annotations
 
+import contextlib
 import ipaddress
 import select
 import socket
@@ -27,9 +29,10 @@ from world_model.frames import tracked_world_state, with_virtual_line
 from world_model.referee import RefereeError, ball_in_play, decode_referee, next_game
 from world_model.tracked import TrackerError, decode_tracked
 from world_model.tracker import Tracker
-from world_model.vision import Cameras, VisionError, decode_packet, detections_of, mirrored
+from world_model.vision import Cameras, Schedule, VisionError, decode_packet, detections_of, mirrored
 
 SILENT_CAMERA_S = 0.5  # of capture time without a frame from a camera that sent before: reported
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)  # Linux's; Python does not name it
 RECEIVE_TIMEOUT_S = 0.05  # the loop looks at its stop flag and duration this often when vision is silent
 
 
@@ -54,7 +57,20 @@ def open_socket(address: tuple[str, int], interface: str) -> socket.socket:
     else:
         sock.bind((host, port))
     sock.settimeout(RECEIVE_TIMEOUT_S)
+    with contextlib.suppress(OSError):  # not Linux: the arrival is when it is read
+        sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)  # the kernel stamps each datagram's arrival: a
+        # process that fell behind reads a queue of them at once, and they would all seem to come now
     return sock
+
+
+def receive(sock: socket.socket) -> tuple[bytes, float]:
+    """One datagram and its arrival time (the kernel's stamp, else now), wall seconds since the epoch."""
+    payload, ancillary, _, _ = sock.recvmsg(ssl.MAX_DATAGRAM_BYTES + 1, socket.CMSG_SPACE(16))
+    for level, kind, data in ancillary:
+        if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(data) >= 16:
+            seconds, nanoseconds = struct.unpack("qq", data[:16])
+            return payload, seconds + nanoseconds * 1e-9
+    return payload, time.time()
 
 
 class VisionWorld:
@@ -74,11 +90,11 @@ class VisionWorld:
         self.stats = {"packets": 0, "frames": 0, "rejected": 0, "dropped_detections": 0, "geometry": 0, "referee": 0,
                       "cameras_silent": 0}  # fmt: skip
         self._silent: set[int] = set()  # cameras reported silent and not heard from since
-        self.last_published_s, self.frame = -float("inf"), 0
+        self.schedule, self.frame = Schedule(args.rate), 0
 
-    def vision(self, payload: bytes) -> None:
-        """One SSL-Vision datagram: the field from its geometry, a world frame from its detections
-        (at most ``--rate`` per second of capture time)."""
+    def vision(self, payload: bytes, now_s: float | None = None) -> None:
+        """One SSL-Vision datagram arriving at ``now_s`` (world seconds: :meth:`clock_s` unless a
+        log says): the field from its geometry, a world frame from its detections (:class:`Schedule`)."""
         self.stats["packets"] += 1
         try:
             packet = decode_packet(payload)
@@ -96,7 +112,7 @@ class VisionWorld:
         if not self.cameras.add(seen):
             return
         self._note_silent(seen.t_capture_s)
-        self._publish(self.tracker.update(detections_of(seen)))
+        self._publish(self.tracker.update(detections_of(seen)), now_s)
 
     def _note_silent(self, now_s: float) -> None:
         """A ``camera_silent`` event for each camera newly quiet for SILENT_CAMERA_S of capture time."""
@@ -118,8 +134,9 @@ class VisionWorld:
         if packet.field is not None:
             self.field, self.stats["geometry"] = packet.field, self.stats["geometry"] + 1
 
-    def tracked(self, payload: bytes) -> None:
-        """One tracker datagram (``--source ssl-tracker``): its estimate published as it is."""
+    def tracked(self, payload: bytes, now_s: float | None = None) -> None:
+        """One tracker datagram (``--source ssl-tracker``) arriving at ``now_s``: its estimate
+        published as it is (:class:`Schedule`)."""
         self.stats["packets"] += 1
         try:
             tracked, _, problems = decode_tracked(payload, mirror=self.side == "positive")
@@ -129,14 +146,18 @@ class VisionWorld:
         self.stats["dropped_detections"] += len(problems)
         for why in problems:
             self.log("dropped", f"ssl-tracker: {why}")
-        self._publish(tracked)
+        self._publish(tracked, now_s)
 
-    def _publish(self, tracked) -> None:
-        """A world frame of ``tracked``, at most ``--rate`` per second of capture time."""
-        if tracked.t_s - self.last_published_s < 1.0 / self.args.rate - 1e-6:
+    def clock_s(self, arrival_s: float | None = None) -> float:
+        """The schedule's clock at a datagram's wall ``arrival_s`` (None: now): times ``--speed``,
+        a simulator's world running faster than the wall."""
+        return (time.time() if arrival_s is None else arrival_s) * self.args.speed
+
+    def _publish(self, tracked, now_s: float | None) -> None:
+        """A world frame of ``tracked`` when the :class:`Schedule` says (the cameras' pace, up to ``--rate``)."""
+        if not self.schedule.due(self.clock_s() if now_s is None else now_s):
             return
         self.frame += 1
-        self.last_published_s = tracked.t_s
         a = self.args
         self.ball_m = None if tracked.ball is None else tracked.ball.z
         self.game = ball_in_play(self.game, self.ball_m)
@@ -181,12 +202,18 @@ def serve_vision(session, keys, args, field: Field) -> dict:
         sockets = {open_socket(parse_address(args.vision_address), args.interface): world.vision}
     if args.referee_address != "none":
         sockets[open_socket(parse_address(args.referee_address), args.interface)] = world.referee
+    timed = {world.vision, world.tracked}  # these take the datagram's arrival
     start = time.monotonic()
     try:
         while not stop.is_set() and (args.duration <= 0 or time.monotonic() - start < args.duration):
             ready, _, _ = select.select(list(sockets), [], [], RECEIVE_TIMEOUT_S)
             for sock in ready:
-                sockets[sock](sock.recv(ssl.MAX_DATAGRAM_BYTES + 1))
+                payload, arrival_s = receive(sock)
+                take = sockets[sock]
+                if take in timed:
+                    take(payload, world.clock_s(arrival_s))
+                else:
+                    take(payload)
     finally:
         for sock in sockets:
             sock.close()
@@ -206,6 +233,7 @@ def replay_log(session, keys, args, field: Field) -> dict:
         takes = {ssl_log.TRACKER: world.tracked, ssl_log.VISION: world.geometry, ssl_log.REFEREE: world.referee}
     else:
         takes = {ssl_log.VISION: world.vision, ssl_log.REFEREE: world.referee}
+    timed = {world.vision, world.tracked}  # these take the log's own receive time: any --speed, the same frames
     start, first_ns, skipped, error = time.monotonic(), None, 0, None
     try:
         for t_ns, kind, payload in ssl_log.records(args.log):
@@ -216,6 +244,8 @@ def replay_log(session, keys, args, field: Field) -> dict:
             take = takes.get(kind)
             if take is None:
                 skipped += 1  # the other source of objects, and legacy types
+            elif take in timed:
+                take(payload, t_ns * 1e-9)
             else:
                 take(payload)
     except (ssl_log.LogError, OSError) as exc:
