@@ -18,6 +18,7 @@ import numpy as np
 from team_planner.obstacles import DIVISION_B
 from world_model.sim import (
     BEHAVIOURS,
+    CARRY_GAP_M,
     Layout,
     Sim,
     SimParams,
@@ -134,9 +135,9 @@ def crossing(robots: int, opponents: int, rng: np.random.Generator, params: SimP
 def chase(robots: int, opponents: int, rng: np.random.Generator, params: SimParams) -> Layout:
     """Opponents run from their half at a ball rolling slowly in ours (a seeded start and roll)."""
     ours = _ours(robots, _OUR_SLOTS, params)
-    spacing = params.robot_radius_m + params.ball_radius_m + _CLEARANCE_M
-    ball = next(z for z in (complex(_scaled((rng.uniform(-3.0, -1.0), rng.uniform(-1.5, 1.5)), params)[0])
-                            for _ in range(_MAX_DRAWS)) if np.abs(ours - z).min() >= spacing)  # fmt: skip
+    ball = _draw_ball(
+        rng, params, list(ours), lambda: complex(_scaled((rng.uniform(-3.0, -1.0), rng.uniform(-1.5, 1.5)), params)[0])
+    )
     return Layout(
         ours,
         np.zeros(robots),
@@ -225,7 +226,7 @@ def _challenge(number: int):
         loops = tuple(c.patrols_m.get(k, (theirs[k], theirs[k])) for k in range(len(theirs)))
         ball = c.ball_m
         if ball is None:  # at the carrier's front, facing along its loop
-            ball = theirs[c.carrier] - (params.robot_radius_m + params.ball_radius_m + 0.005)
+            ball = theirs[c.carrier] - (params.robot_radius_m + params.ball_radius_m + CARRY_GAP_M)
         heading = math.atan2((CHALLENGE_TARGET_M - c.start_m).imag, (CHALLENGE_TARGET_M - c.start_m).real)
         return Layout(np.array([c.start_m]), np.array([heading]), theirs, np.full(len(theirs), math.pi), behaviour,
                       loops, ball_position_m=ball)  # fmt: skip
@@ -271,10 +272,11 @@ def _draw(rng: np.random.Generator, params: SimParams, placed: list[complex], ke
     raise ValueError(f"could not place {len(placed) + 1} robots without overlaps on this field")
 
 
-def _draw_ball(rng: np.random.Generator, params: SimParams, placed: list[complex]) -> complex:
+def _draw_ball(rng: np.random.Generator, params: SimParams, placed: list[complex], point=None) -> complex:
+    """Rejection-sample a ball position clear of ``placed`` from ``point()`` (default: anywhere in the field)."""
     spacing = params.robot_radius_m + params.ball_radius_m + _CLEARANCE_M
     for _ in range(_MAX_DRAWS):
-        z = complex(_field_point(rng, params, params.ball_radius_m + _CLEARANCE_M)[0])
+        z = point() if point is not None else complex(_field_point(rng, params, params.ball_radius_m + _CLEARANCE_M)[0])
         if not placed or np.abs(np.asarray(placed) - z).min() >= spacing:
             return z
     raise ValueError("could not place the ball clear of the robots")
