@@ -29,6 +29,7 @@ from team_planner.scene import DEFAULT_TRACKING_MARGIN_M, Scene, SceneCache
 STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s (and keep 0.5 m from the ball: scene)
 DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been seen
 MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapolate over
+PREDICTION_STEP_S = 1 / 240  # the step the pose is driven forward over the commands in flight
 SLOT_SPEED_MPS = 8.0  # a slot's target moves at most this fast for its robot: a jump of 0.5 m takes 4 frames
 HOLD_M = 0.15  # a goal moved out of a shape is held while the slot's target stays this close to where it was
 # A command's yaw rate changes by at most this much per second from the last: at a band's edge the
@@ -119,6 +120,9 @@ class Agent:
         self._out_rad = math.nan  # the way out of shapes the safety check last drove the robot along
         self._lined_up: Goal | None = None  # the goal with a heading the robot is lined up behind
         self._params_for: dict[tuple, RobustParams] = {}  # settings by (speed, heading at arrival)
+        self._sent: list[tuple[float, float, float]] = []  # (takes effect, capture clock s; forward m/s; yaw rad/s)
+        self._effect_s = 0.0  # when this frame's command takes effect (capture clock, s)
+        self._speed_mps = 0.0  # the forward speed the robot will have then (signed), as driven_pose predicts it
 
     def on_world(
         self,
@@ -174,8 +178,10 @@ class Agent:
             self._state = None  # restart from rest, at the observed pose
             return self._halt(world.frame, "HALT", "game state HALT", role, target)
         delay = min(max(delay_s, 0.0), MAX_DELAY_S)
-        z, theta = predicted_pose(me, delay)
-        self._state = self._observed(z, theta, world.capture_time_s + delay)
+        self._effect_s = world.capture_time_s + delay
+        z, theta, self._speed_mps = driven_pose(me, delay, self._in_flight(world.capture_time_s, delay),
+                                                self.config.params)  # fmt: skip
+        self._state = self._observed(z, theta, self._effect_s)
         if self.config.mode == "paper":
             return self._paper(scene, me, role, target)
         keeper = role == coordination.KEEPER
@@ -223,12 +229,13 @@ class Agent:
         if done != jit_safety.SAFE or yaw != planned:
             heading = float(start.theta_rad[0]) + safe_yaw * turn.interval_s
             velocity = safe_forward * complex(math.cos(heading), math.sin(heading))
-            reached = _reached_mps(_forward_mps(start), safe_forward, turn)  # the robot's speed when the frame ends
+            reached = _reached_mps(self._speed_mps, safe_forward, turn)  # the robot's speed when the frame ends
             state = evolve(state, speed_mps=np.array([-reached if state.reversed[0] else reached]))
             forward, yaw = safe_forward, safe_yaw
             reason = _SAFETY_REASONS.get(done, "")  # a dodge says so before a slowing, not before a turn or stop
         self._state = state
         self._yaw = yaw
+        self._sent.append((self._effect_s, forward, yaw))
         self._hold(turn, complex(command.goal[0]), bool(command.goal_adjusted[0]))
         return _command(
             self.config.robot_id,
@@ -294,7 +301,7 @@ class Agent:
         clear = 2 * field.robot_radius_m + turn.scene.tracking_margin_m
         band_from = hc.shape[2] - turn.scene.placement_band()  # the band's discs are the frame's last shapes
         return jit_safety.safe_command(
-            complex(start.z[0]), float(start.theta_rad[0]), _forward_mps(start), forward, yaw, self._out_rad,
+            complex(start.z[0]), float(start.theta_rad[0]), self._speed_mps, forward, yaw, self._out_rad,
             turn.interval_s,
             p.max_decel_mps2, p.max_accel_mps2, p.max_yaw_rate_radps, hc, hf, 0, skip, band_from, has_field, hx, hy,
             defense, mates_z, mates_v, clear,
@@ -407,8 +414,15 @@ class Agent:
             self._frame_s = 0.8 * self._frame_s + 0.2 * min(capture_s - self._last_capture_s, 0.1)
         self._last_capture_s = capture_s
 
+    def _in_flight(self, capture_s: float, delay_s: float) -> tuple:
+        """This agent's commands that take effect after ``capture_s`` and within ``delay_s``:
+        ``(after_s, forward_mps, yaw_radps)``, seconds after the capture, in order."""
+        self._sent = [c for c in self._sent if c[0] > capture_s]  # the robot drove the others already
+        return tuple((e - capture_s, f, y) for e, f, y in self._sent if e - capture_s < delay_s)
+
     def _halt(self, frame: int, status: str, reason: str, role: str = "", target: complex = 0j) -> RobotCommand:
         self._yaw = 0.0
+        self._sent.clear()  # a stop: from the observed motion on, as after any unknown command
         return _command(self.config.robot_id, frame, 0j, 0.0, 0.0, 0.0, status, reason, role, target)
 
 
@@ -426,13 +440,6 @@ def _reached_mps(start_mps: float, command_mps: float, turn: Turn) -> float:
     change = command_mps - start_mps
     rate = turn.params.max_decel_mps2 if start_mps * change < 0 else turn.params.max_accel_mps2
     return start_mps + math.copysign(min(abs(change), rate * turn.interval_s), change)
-
-
-def _forward_mps(state: RobotState) -> float:
-    """The forward speed ``state`` (one robot) carries, signed along the orientation: what the
-    last command left the robot at when it takes the next one (the observed speed lags it by the
-    command's latency)."""
-    return -float(state.speed_mps[0]) if state.reversed[0] else float(state.speed_mps[0])
 
 
 def priority(assignment: coordination.Assignment | None, robot_id: int) -> int:
@@ -582,6 +589,40 @@ def predicted_pose(robot, delay_s: float) -> tuple[complex, float]:
     velocity = complex(robot.vx_mps, robot.vy_mps)
     z = complex(robot.x_m, robot.y_m) + velocity * chord * complex(math.cos(half), math.sin(half))
     return z, robot.theta_rad + 2.0 * half
+
+
+def driven_pose(robot, delay_s: float, in_flight: tuple, params: RobustParams) -> tuple[complex, float, float]:
+    """Where ``robot`` (a wire :class:`Robot`) will be ``delay_s`` after its capture, driving the
+    commands ``in_flight``: ``(after_s, forward_mps, yaw_radps)`` that take effect within that
+    time, seconds after the capture, in order. Position (m, complex), heading (rad) and forward
+    speed (m/s, signed along the heading): what the safety check starts from. The speed the
+    planner carried from its own plans stayed up while a robot braked harder than it plans (6 m/s^2
+    to its 3): for 18 frames the check had a standing robot still moving into an oncoming one.
+
+    Up to the first of them it keeps its observed forward speed and yaw rate; from each on, it
+    turns at that command's yaw rate and changes its forward speed towards the command's at
+    ``params``' acceleration or deceleration, as the robots (and the simulator) drive. With none
+    in flight, :func:`predicted_pose`. Holding the observed motion over 60 ms of latency, a robot
+    swung its heading back and forth at full yaw rate (each frame undoing turns still on their
+    way) and ran into a standing robot at 0.29 m/s.
+    """
+    z, theta = complex(robot.x_m, robot.y_m), robot.theta_rad
+    speed = (complex(robot.vx_mps, robot.vy_mps) * complex(math.cos(theta), -math.sin(theta))).real  # signed
+    if not in_flight:
+        return (*predicted_pose(robot, delay_s), speed)
+    command, yaw, t = speed, robot.yaw_rate_radps, 0.0
+    for after_s, forward, turn in (*in_flight, (delay_s, command, 0.0)):
+        end = min(after_s, delay_s)
+        while t < end - 1e-9:
+            dt = min(PREDICTION_STEP_S, end - t)
+            change = command - speed
+            rate = params.max_decel_mps2 if speed * change < 0 else params.max_accel_mps2
+            after = speed + max(-rate * dt, min(rate * dt, change))
+            mid = theta + 0.5 * yaw * dt  # the step's chord, close enough to the arc at 1/240 s
+            z += 0.5 * (speed + after) * dt * complex(math.cos(mid), math.sin(mid))
+            theta, speed, t = theta + yaw * dt, after, t + dt
+        command, yaw = forward, turn
+    return z, theta, speed
 
 
 def _role_and_target(assignment, robot_id: int, fallback: complex) -> tuple[str, complex]:

@@ -45,10 +45,12 @@ def placement_target(seed: int) -> complex:
 
 def fouls_of(scenario: str, seed: int, robots: int, opponents: int, seconds: float, game_state: str = "RUNNING",
              game_team: str | None = None, designated: complex | None = None,
-             play_first_s: float = PLAY_FIRST_S) -> dict:  # fmt: skip
+             play_first_s: float = PLAY_FIRST_S, latency_s: float = 0.0) -> dict:  # fmt: skip
     """One seed's run: its fouls (text, first :data:`SHOWN`), by kind, every event, and the means
     of :data:`METRICS`. A ``game_state`` other than RUNNING begins after ``play_first_s`` of play,
-    the ball stopped where play left it and the robots wherever they were going."""
+    the ball stopped where play left it and the robots wherever they were going. ``latency_s``:
+    from a frame's capture to its commands taking effect (vision, transport, radio), the agents
+    told of it as the shells tell them of what they measure."""
     if game_state == "BALL_PLACEMENT" and designated is None:
         designated = placement_target(seed)
     events: list = []
@@ -59,7 +61,8 @@ def fouls_of(scenario: str, seed: int, robots: int, opponents: int, seconds: flo
         return world
 
     _, log = run_team(robots, opponents, seed, 60.0, seconds, scenario, game_state, game_team, designated,
-                      on_frame=watch, events=events, state_from_s=play_first_s, slots=slots)  # fmt: skip
+                      on_frame=watch, events=events, state_from_s=play_first_s, slots=slots, latency_s=latency_s,
+                      delay_s=latency_s)  # fmt: skip
     fouls = [(e.time_s, e.text(), _kind(e)) for e in events if caused_by_us(event_of(e, 0))]
     fouls += [(v.time_s, v.text(), v.kind) for v in broken]
     fouls.sort(key=lambda f: f[0])
@@ -119,7 +122,8 @@ def main(args) -> int:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     game = (game.state, game.team, None if placement else game.designated_m)
-    jobs = [(args.scenario, s, args.robots, args.opponents, args.seconds, *game, args.play_first) for s in seeds]
+    run = (args.robots, args.opponents, args.seconds, *game, args.play_first, args.latency)
+    jobs = [(args.scenario, s, *run) for s in seeds]
     with ProcessPoolExecutor(max(args.jobs, 1)) as pool:
         rows = list(pool.map(fouls_of, *zip(*jobs, strict=True)))
     total = sum(r["fouls"] for r in rows)
@@ -130,6 +134,8 @@ def main(args) -> int:
     state = args.game_state + (f" ({args.game_team})" if args.game_team else "")
     if args.game_state != "RUNNING":
         state += f" after {args.play_first:g} s of play"
+    if args.latency:
+        state += f", {args.latency * 1e3:g} ms from capture to effect"
     print(f"{args.robots} v {args.opponents}, {args.scenario}, {state}, {args.seconds:g} s of world time per seed, "
           "lockstep:")  # fmt: skip
     for r in rows:

@@ -50,7 +50,8 @@ def run_team(args, progress=None) -> dict:
     """Start the team, watch it for ``args.duration`` wall seconds (the world model's), stop it; the summary dict."""
     begun = time.time()
     keys = Keys(args.prefix, args.team)
-    per_process = getattr(args, "agents_per_process", 1)
+    given = getattr(args, "agents_per_process", None)
+    per_process = given or default_agents_per_process(args.robots)
     if per_process < 1:
         raise ValueError(f"--agents-per-process must be at least 1, got {per_process}")
     timing = {"warm_up_s": warmed_up_s()}  # once here: the agents then load the kernels from the on-disk cache
@@ -65,6 +66,8 @@ def run_team(args, progress=None) -> dict:
         endpoint = transport.free_loopback_endpoint()
         router = transport.open_router(endpoint)
         print(f"router: {endpoint}", flush=True)  # where a team's own strategy connects (team-planner goal)
+    if progress is not None:
+        print(layout_line(args.robots, per_process, given is not None), file=progress, flush=True)
     children: dict[str, subprocess.Popen] = {}
     watch = Watch(args.robots, team=args.team)
     died: list[str] = []
@@ -100,7 +103,7 @@ def run_team(args, progress=None) -> dict:
         credentials.close()  # a throwaway team: its CA and keys go with the run
     if watch.first_answer_s is not None:
         timing["first_command_s"] = watch.first_answer_s - begun
-    summary = _summary(watch, args, wall, died, children, {k: round(v, 3) for k, v in timing.items()})
+    summary = _summary(watch, args, wall, died, children, {k: round(v, 3) for k, v in timing.items()}, per_process)
     return {**summary, "interrupted": stop.is_set()}  # Ctrl-C (or SIGTERM): the run until then
 
 
@@ -143,6 +146,37 @@ def field_processes(args, recording: bool) -> dict[str, list[str]]:
         "vision world model": [*vision_args, "--vision-address", f"127.0.0.1:{vision_port}"],
         "bridge": ["bridge", "--to", "sim-protocol", f"127.0.0.1:{control_port}", "--our-color", args.team],
     }
+
+
+def available_cores() -> float:
+    """The CPUs this process may run on: its affinity, capped by a cgroup v2 quota (a container's
+    ``--cpus``), which ``os.cpu_count()`` ignores."""
+    cores = float(len(os.sched_getaffinity(0)))
+    try:
+        with open("/sys/fs/cgroup/cpu.max") as f:
+            quota, period = f.read().split()
+    except (OSError, ValueError):
+        return cores
+    return cores if quota == "max" else max(min(cores, int(quota) / int(period)), 1.0)
+
+
+def default_agents_per_process(robots: int, cores: float | None = None) -> int:
+    """Robots per agent process when ``--agents-per-process`` is not given: one process per robot
+    where half the cores cover the team (the other half for the world model, router, watcher and
+    recorder), else the robots spread evenly over ``cores // 2`` processes (at least one). Each
+    process costs its own Zenoh runtime and interpreter per frame: on 2 cores, 11 robots at 128 Hz
+    are answered 97.4% with p99 11.3 ms as 11 processes, and all of them as 1 (README)."""
+    cores = available_cores() if cores is None else cores
+    processes = max(1, min(robots, int(cores // 2)))
+    return -(-robots // processes)
+
+
+def layout_line(robots: int, per_process: int, given: bool) -> str:
+    """The line ``sim`` starts with after the router's: how the robots' agents are spread."""
+    processes = -(-robots // per_process)
+    how = "--agents-per-process" if given else f"the default for {available_cores():g} cores"
+    how += "" if given else "; --agents-per-process K to choose"
+    return f"layout: {robots} agents in {processes} process{'es' * (processes != 1)} ({how})"
 
 
 def agent_hosts(robots: int, per_process: int) -> dict[str, list[int]]:
@@ -263,7 +297,7 @@ def _stop_children(children: dict[str, subprocess.Popen], interrupted: bool = Fa
             child.wait()
 
 
-def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timing: dict) -> dict:
+def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timing: dict, per_process: int) -> dict:
     frames = sorted(watch.published)  # the newest ones (team.watch.OPEN_FRAMES)
     whole = watch.totals()
     codes = {name: child.returncode for name, child in children.items()}
@@ -277,7 +311,7 @@ def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timin
     return {
         "ok": ok,
         "robots": args.robots,
-        "agents_per_process": getattr(args, "agents_per_process", 1),
+        "agents_per_process": per_process,
         "rate_hz": args.rate,
         "frames": whole.frames,
         "wall_time_s": round(wall_s, 3),

@@ -10,7 +10,17 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from agents.core import SLOT_SPEED_MPS, STOP_SPEED_MPS, YAW_ACCEL_RADPS2, Agent, AgentConfig, predicted_pose, priority
+from agents.core import (
+    SLOT_SPEED_MPS,
+    STOP_SPEED_MPS,
+    TEAM_PARAMS,
+    YAW_ACCEL_RADPS2,
+    Agent,
+    AgentConfig,
+    driven_pose,
+    predicted_pose,
+    priority,
+)
 from team.local import run_team
 from team_planner import coordination
 from team_planner.planner import wrap_angle
@@ -153,6 +163,41 @@ def test_planning_from_the_predicted_pose_absorbs_command_latency():
     told, untold = closest(0.05), closest(0.0)
     assert told > 0.09
     assert told > untold + 0.02, (told, untold)
+
+
+def test_the_pose_in_effect_drives_the_commands_still_on_their_way():
+    """50 ms from capture to effect, a robot at 1 m/s straight was sent a turn at 4 rad/s and
+    1.5 m/s for the last two frames (both still on their way): the observed motion held misses
+    the heading the simulator has when the next command takes effect by 0.13 rad (3 mm of
+    position); the commands in flight, driven, by nothing (the speed ramps at the acceleration
+    both share)."""
+    latency, frame = 0.05, 1 / 60
+    sim = make_sim("empty", 1, 0, 0, command_latency_s=latency)
+    sent = []  # (takes effect, forward, yaw)
+
+    def run(frames: int, forward: float, yaw: float) -> None:
+        for _ in range(frames):
+            now = sim.time_s
+            sim.command(0, forward, yaw, received_time_s=now)
+            sent.append((now + latency, forward, yaw))
+            for _ in range(4):
+                sim.step(frame / 4)
+
+    run(60, 1.0, 0.0)
+    run(2, 1.5, 4.0)
+    capture = sim.time_s
+    (me,) = world_state(sim, 1, "blue", 0.0).robots
+    in_flight = tuple((e - capture, f, y) for e, f, y in sent if e > capture + 1e-9)
+    assert len(in_flight) == 2
+    while sim.time_s < capture + latency - 1e-9:  # no new command: the in-flight ones are all it gets
+        sim.step(frame / 4)
+    truth, heading = complex(sim.robot_positions_m[0]), float(sim.robot_headings_rad[0])
+    z, theta, speed = driven_pose(me, latency, in_flight, TEAM_PARAMS)
+    assert abs(z - truth) < 1e-4 and abs(wrap_angle(theta - heading)) < 1e-6
+    assert speed == pytest.approx(float(sim.robot_forward_speeds_mps[0]), abs=0.01)
+    held, held_heading = predicted_pose(me, latency)
+    assert abs(held - truth) > 2e-3 and abs(wrap_angle(held_heading - heading)) > 0.1
+    assert driven_pose(me, latency, (), TEAM_PARAMS)[:2] == (held, held_heading)  # none in flight: the arc
 
 
 def test_predicted_pose_follows_the_arc_the_robot_drives():

@@ -414,3 +414,15 @@ def test_every_option_with_a_default_shows_it_in_its_help():
     assert silent == []
     bridge = " ".join(build_parser()._subparsers._group_actions[0].choices["bridge"].format_help().split())
     assert "a command older than this: stop (default: 0.2)" in bridge
+
+
+def test_warm_up_fills_the_kernel_cache_the_agents_load(capsys):
+    """What CI and the README run once after the install: every kernel a scene runs, compiled
+    or loaded; a second call loads them all from the cache (well under the ~65 s CPU of a compile)."""
+    from team_planner.cli import main
+
+    assert main(["warm-up"]) == 0
+    out = capsys.readouterr().out
+    assert out.startswith("warm-up: the planner's kernels compiled or loaded in "), out
+    cpu_s = float(out.split("(")[1].split(" s CPU")[0])
+    assert 0.0 <= cpu_s < 30.0, out

@@ -263,12 +263,17 @@ def all_answering(watch: Watch, robots) -> bool:
 def team_running(watch: Watch, robots, what: str, children: Children) -> float:
     """Wait until every robot is answered; the monotonic time it was. On a timeout, the children's
     exit codes and stderr say why."""
+    waited_for(children, lambda: all_answering(watch, robots), f"{what}: every robot answered")
+    return time.monotonic()
+
+
+def waited_for(children: Children, condition, what: str):
+    """:func:`wait_for` over START_S; on a timeout, the children's exit codes and stderr say why."""
     try:
-        wait_for(lambda: all_answering(watch, robots), START_S, f"{what}: every robot answered")
+        return wait_for(condition, START_S, what)
     except AssertionError as exc:
         why = "; ".join(f"{n} (exit {c.poll()}): {children.errors(n)[-300:]!r}" for n, c in children.procs.items())
         raise AssertionError(f"{exc}; {why}") from None
-    return time.monotonic()
 
 
 def is_stop(c) -> bool:
@@ -710,7 +715,7 @@ def relayed_team(children: Children, watches, router: str, prefix: str) -> tuple
     watch = watches(router, prefix)
     world_port = transport.free_udp_port()
     start_world(children, "world", router, prefix, robots=1, extra=("--listen", f"udp/127.0.0.1:{world_port}"))
-    wait_for(lambda: watch.live("world-model"), START_S, "the world model's token")
+    waited_for(children, lambda: watch.live("world-model"), "the world model's token")
     relay = LossyRelay(world_port, max_s=120.0)
     try:  # the agent after the world model: a client whose first connection fails gives up
         children.start("agent0", "agent", "--robot", "0", "--stale-timeout", str(STALE_TIMEOUT_S), "--duration",

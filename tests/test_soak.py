@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from benchmarks import soak
+from team.processes import agent_hosts, default_agents_per_process
 from team.watch import OPEN_FRAMES, Watch, progress_line
 from team_planner.stats import Samples, percentiles
 
@@ -141,7 +142,8 @@ def test_bench_soak_runs_the_team_and_reports_bounded_memory_per_process():
     assert run.returncode == 0, run.stdout[-3000:] + run.stderr[-2000:]
     lines = run.stdout.splitlines()
     r = json.loads(lines[-1])
-    assert set(r["processes"]) == {"sim (watcher, router)", "agent 0", "agent 1", "agent 2", "world model"}
+    agents = agent_hosts(3, default_agents_per_process(3))  # sim's default layout on this machine
+    assert set(r["processes"]) == {"sim (watcher, router)", *agents, "world model"}
     for name, p in r["processes"].items():
         assert len(p["rss_mb"]) == soak.COLUMNS and min(p["rss_mb"]) > 20, (name, p)
         assert p["growth_mb"] <= r["max_growth_mb"], (name, p)

@@ -13,6 +13,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from benchmarks.fouls import METRICS
+from team.processes import available_cores, default_agents_per_process
 
 
 def team_processes(prefix: str) -> list[int]:
@@ -30,9 +31,11 @@ def team_processes(prefix: str) -> list[int]:
 
 
 def sim(*args: str, prefix: str, timeout: float = 240) -> subprocess.Popen:
-    """``sim`` in the kickoff scenario (still, once the team stands): these tests watch the processes."""
+    """``sim`` in the kickoff scenario (still, once the team stands): these tests watch the processes,
+    one per robot unless ``args`` give ``--agents-per-process``."""
     command = [sys.executable, "-m", "team_planner", "sim", "--quiet", "--json", "--prefix", prefix]
     command += ["--scenario", "kickoff", *args]
+    command += [] if "--agents-per-process" in args else ["--agents-per-process", "1"]
     return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -414,6 +417,15 @@ def test_sim_attaches_to_an_external_simulator_over_ssl_vision_and_the_bridge(pr
     assert external.poll() is None
 
 
+def test_the_default_layout_is_a_process_per_robot_where_half_the_cores_cover_the_team():
+    assert default_agents_per_process(11, cores=2) == 11  # one process on CI's 2 cores
+    assert default_agents_per_process(11, cores=4) == 6  # two
+    assert default_agents_per_process(11, cores=8) == 3  # four: 3, 3, 3, 2
+    assert default_agents_per_process(11, cores=22) == 1 == default_agents_per_process(6, cores=64)
+    assert default_agents_per_process(3, cores=1) == 3 == default_agents_per_process(3, cores=0.5)
+    assert 1 <= available_cores() <= os.cpu_count()
+
+
 def test_ctrl_c_ends_sim_with_its_summary_and_exit_0():
     """Issue 16: Ctrl-C reported FAILED and exit 1 (every child, given the terminal's SIGINT too,
     was counted as dead, and a SIGTERM during its shutdown killed the world model with -15)."""
@@ -421,6 +433,11 @@ def test_ctrl_c_ends_sim_with_its_summary_and_exit_0():
                "--json"]  # fmt: skip
     sim = subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
+        first = [sim.stdout.readline().strip() for _ in range(2)]
+        per_process = default_agents_per_process(2)
+        assert first[0].startswith("router: tcp/127.0.0.1:"), first
+        assert first[1].startswith(f"layout: 2 agents in {-(-2 // per_process)} process"), first  # by the cores
+        assert "the default for" in first[1] and "--agents-per-process K to choose" in first[1], first
         progress = 0
         while progress < 2 and (line := sim.stdout.readline()):
             progress += "frames/s" in line

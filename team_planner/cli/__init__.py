@@ -13,7 +13,7 @@ import argparse
 import importlib.metadata
 import sys
 
-from team_planner.cli import bench, deploy, echo, goal, plan, plot, record, sim
+from team_planner.cli import bench, deploy, echo, goal, plan, plot, record, sim, warm
 from team_planner.cli.checks import Parser
 from transport import NetworkError
 
@@ -31,6 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     goal.add_parser(commands)
     record.add_parser(commands)
     deploy.add_parser(commands)
+    warm.add_parser(commands)
     from agents import process as agent  # the processes' shells live in their own packages
     from world_model import bridge
     from world_model import process as world_model

@@ -142,6 +142,9 @@ def _fouls(which) -> None:
     p.add_argument("--play-first", type=number(0.0, 3600.0), default=fouls.PLAY_FIRST_S,
                    help="--game-state: seconds of RUNNING play before it begins, the ball stopped where play left "
                    f"it (default {fouls.PLAY_FIRST_S:g})")  # fmt: skip
+    p.add_argument("--latency", type=number(0.0, 0.1), default=0.0, metavar="S",
+                   help="seconds from a frame's capture to its commands taking effect, agents told (default 0; "
+                   "a field's vision and radio: 0.03-0.1)")  # fmt: skip
     p.add_argument("--jobs", type=number(1, 64, integer=True), default=2, help="worker processes (default 2)")
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object (last line)")
     p.set_defaults(run=fouls.main)

@@ -60,8 +60,9 @@ def add_team_arguments(p) -> None:
                    help="world time per wall second, > 0 (default 1)")  # fmt: skip
     p.add_argument("--planner", default="robust", choices=MODES, help="planner mode (default robust; none: agents "
                    "answer every frame with a stop, the transport floor)")  # fmt: skip
-    p.add_argument("--agents-per-process", type=number(1, MAX_ROBOTS, integer=True), default=1, metavar="K",
-                   help="robots whose agents share one process (default 1: a process per robot)")  # fmt: skip
+    p.add_argument("--agents-per-process", type=number(1, MAX_ROBOTS, integer=True), default=None, metavar="K",
+                   help="robots whose agents share one process (default by the cores: a process per robot "
+                   "where half the cores cover the team, else the robots spread over cores // 2)")  # fmt: skip
     p.add_argument("--connect", metavar="ENDPOINT", help="join this router instead of embedding one")
     p.add_argument("--secure", action="store_true", help="mutual TLS and access control (a throwaway team CA); "
                    "prints `router: ENDPOINT` first; none but the team's own processes read or publish")  # fmt: skip
