@@ -6,7 +6,9 @@ contacts, latency p50/p99 and the world frames it left unanswered; and a verdict
 (:func:`verdict`): our fouls, the faults of the run (stale worlds and stops, rejected messages,
 agents that left) and robots that left many frames unanswered, each with its evidence. Start-up
 (before a robot's first command) and shut-down (the last :data:`SHUTDOWN_S` of the world) are
-no faults: every agent reports a stale world before the first frame and after the last.
+no faults: every agent reports a stale world before the first frame and after the last. Robots of
+our colour that no agent drove are no robots of ours here: the vision world model publishes them
+as obstacles (opponent UNDRIVEN_ID_OFFSET + id), and the review names them (``undriven``).
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from team_planner.stats import percentiles
 FAULT_KINDS = ("stale_world", "stale_stop", "rejected_message", "agent_left", "camera_silent")
 SHUTDOWN_S = 0.25  # world time before the last frame in which agents and processes may already be stopping
 MAX_MISSING = 0.1  # a robot that left more of the frames in play unanswered fails the review (sim's bar too)
+UNDRIVEN_ID_OFFSET = 16  # world_model.vision_source's (not imported: it would load Zenoh and the SSL protocols here)
 
 
 @dataclass
@@ -170,9 +173,18 @@ def review(path: str | Path) -> dict:
             "missing_in_play": len(in_play - answered),
         }
     summary.update(commands=commands, events=sum(kinds.values()), event_kinds=dict(sorted(kinds.items())))
-    summary.update(_in_play(parsed, events, summary, letter, shut_down))
+    summary.update(_in_play(parsed, events, summary, letter, shut_down), undriven=_undriven(data, letter))
     summary["verdict"] = verdict(summary)
     return summary
+
+
+def _undriven(data: dict, letter: str) -> list[str]:
+    """Our colour's robots that no agent drove, by name (``B6``): the obstacles the vision world
+    model published as opponent UNDRIVEN_ID_OFFSET + id. Named, never counted as unanswered: no
+    agent of ours was there to answer (grSim's 11 a side against a team of six)."""
+    ids = data.get("/world/opponents", {}).get("Points2D:class_ids")
+    seen = [] if ids is None else sorted(set(ids.values.tolist()))
+    return [f"{letter}{i - UNDRIVEN_ID_OFFSET}" for i in seen if i >= UNDRIVEN_ID_OFFSET]
 
 
 def _shut_down_frame(positions: Column) -> int:
@@ -262,6 +274,8 @@ def review_lines(s: dict) -> list[str]:
         )
     if s["event_kinds"]:
         lines.append("events: " + ", ".join(f"{k} {v}" for k, v in s["event_kinds"].items()))
+    if s.get("undriven"):
+        lines.append(f"undriven: {', '.join(s['undriven'])} (our colour, no agent: obstacles, not robots of ours)")
     if s.get("start_up_shut_down_reports"):
         lines.append(f"start-up and shut-down: {s['start_up_shut_down_reports']} stale or leaving reports (no faults)")
     lines.append(f"verdict: {s['verdict']}")

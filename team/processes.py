@@ -125,6 +125,7 @@ def field_processes(args, recording: bool) -> dict[str, list[str]]:
     if getattr(args, "virtual_line", None):
         game += ["--virtual-line", ",".join(str(i) for i in args.virtual_line)]
     vision_args = ["world-model", "--source", "ssl-vision", "--rate", str(args.rate), "--our-color", args.team,
+                   "--robots", str(args.robots),  # ids 0..N-1 ours, the rest of our colour obstacles
                    "--speed", str(getattr(args, "speed", 1.0) if source == "sim" else 1.0),
                    "--referee-address", getattr(args, "referee_address", "none"), *game]  # fmt: skip
     if source == "ssl-vision":

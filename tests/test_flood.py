@@ -79,9 +79,9 @@ def test_megabyte_payloads_leave_memory_bounded_and_the_team_driving(processes, 
     agent = processes.start("agent", "--robot", "0", "--json")
     world = processes.start("world-model", "--robots", "1", "--opponents", "1", "--rate", "60", "--duration",
                             "120", "--wait-agents", "1", "--json", "--scenario", "kickoff")  # fmt: skip
-    # 2 x 20 MB/s of garbage on the command and the world keys: 20 s of it (the README's minute
-    # grew no more than its first 20 s; the suite's time is better spent elsewhere)
-    seconds, rate_hz = 20, 20
+    # 2 x 20 MB/s of garbage on the command and the world keys: 10 s of it, 400 MB through each
+    # process (the README's minute grew no more than its first 10 s; the suite's time is better spent elsewhere)
+    seconds, rate_hz = 10, 20
     big = np.random.default_rng(3).bytes(1 << 20)
     with peer(processes.endpoint) as session:
         first_frame(session)

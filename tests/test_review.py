@@ -9,14 +9,14 @@ import sys
 from recorder import import_rerun
 from recorder.layout import open_recording
 from recorder.recording import Recorder
-from recorder.review import review, review_lines
-from team_planner.protocol import Event, encode
+from recorder.review import UNDRIVEN_ID_OFFSET, review, review_lines
+from team_planner.protocol import Event, Opponent, Shape, encode
 from tests.rerun_fixtures import quiet  # noqa: F401 (a fixture)
 from tests.test_recorder import KEYS, command, world
 
 
-def recording(path, events: dict[int, Event], unanswered=range(0)) -> None:
-    """100 frames at 100 Hz of tests.test_recorder's world, both robots answering (robot 0 not
+def recording(path, events: dict[int, Event], unanswered=range(0), world=world) -> None:
+    """100 frames at 100 Hz of ``world`` (tests.test_recorder's), both robots answering (robot 0 not
     ``unanswered``), ``events`` logged at their frames."""
     rr = import_rerun()
     recorder = Recorder(rr, open_recording(rr, KEYS, str(path)), KEYS)
@@ -62,3 +62,25 @@ def test_our_fouls_a_stale_world_in_play_and_unanswered_frames_fail_the_review_w
     ), s["verdict"]
     run = subprocess.run([sys.executable, "-m", "team_planner", "review", str(path)], capture_output=True, text=True)
     assert run.returncode == 1 and run.stdout.splitlines()[-1] == f"verdict: {s['verdict']}"
+
+
+def test_robots_of_our_colour_without_an_agent_are_named_not_counted_as_unanswered(quiet):  # noqa: F811
+    """grSim's 11 a side against a team of six: the vision world model publishes blue 6 and 7 as
+    obstacles (opponents 22, 23); the review names them and the run passes (issue 28: "B6 left 1275
+    of 1275 frames in play unanswered")."""
+    from dataclasses import replace
+
+    from world_model.vision_source import UNDRIVEN_ID_OFFSET as PUBLISHED
+
+    def with_undriven(frame: int):
+        w = world(frame)
+        standing = tuple(Opponent(UNDRIVEN_ID_OFFSET + i, -1.0, 0.5 * i - 3, 0.0, 0.0, 0.0,
+                                  Shape(-1.0, 0.5 * i - 3, 0.09, 0.09, 0.0)) for i in (6, 7))  # fmt: skip
+        return replace(w, opponents=(*w.opponents, *standing))
+
+    assert UNDRIVEN_ID_OFFSET == PUBLISHED, "review reads what the vision world model publishes"
+    path = quiet / "undriven.rrd"
+    recording(path, {}, world=with_undriven)
+    s = review(path)
+    assert s["verdict"] == "ok" and sorted(s["robots"]) == ["0", "5"] and s["undriven"] == ["B6", "B7"]
+    assert "undriven: B6, B7 (our colour, no agent: obstacles, not robots of ours)" in review_lines(s)

@@ -13,7 +13,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from benchmarks.fouls import METRICS
-from team.processes import available_cores, default_agents_per_process
+from team.processes import agent_hosts, available_cores, default_agents_per_process
 
 
 def team_processes(prefix: str) -> list[int]:
@@ -31,11 +31,9 @@ def team_processes(prefix: str) -> list[int]:
 
 
 def sim(*args: str, prefix: str, timeout: float = 240) -> subprocess.Popen:
-    """``sim`` in the kickoff scenario (still, once the team stands): these tests watch the processes,
-    one per robot unless ``args`` give ``--agents-per-process``."""
+    """``sim`` in the kickoff scenario (still, once the team stands): these tests watch the processes."""
     command = [sys.executable, "-m", "team_planner", "sim", "--quiet", "--json", "--prefix", prefix]
     command += ["--scenario", "kickoff", *args]
-    command += [] if "--agents-per-process" in args else ["--agents-per-process", "1"]
     return subprocess.Popen(command, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
@@ -61,9 +59,10 @@ def test_interrupted_sim_stops_every_child():
     prefix = f"t{os.getpid()}b"
     run = sim("--robots", "3", "--opponents", "0", "--duration", "600", prefix=prefix)
     deadline = time.monotonic() + 120
-    while len(team_processes(prefix)) < 4 and time.monotonic() < deadline:  # 3 agents + the world model
+    expected = len(agent_hosts(3, default_agents_per_process(3))) + 1  # the agents' processes + the world model
+    while len(team_processes(prefix)) < expected and time.monotonic() < deadline:
         time.sleep(0.2)
-    assert len(team_processes(prefix)) >= 4
+    assert len(team_processes(prefix)) >= expected
     time.sleep(1.0)
     run.send_signal(signal.SIGINT)
     run.communicate(timeout=60)
@@ -75,7 +74,8 @@ def test_a_killed_sim_takes_its_children_along():
     prefix = f"t{os.getpid()}c"
     run = sim("--robots", "2", "--opponents", "0", "--duration", "600", prefix=prefix)
     deadline = time.monotonic() + 120
-    while len(team_processes(prefix)) < 3 and time.monotonic() < deadline:
+    expected = len(agent_hosts(2, default_agents_per_process(2))) + 1
+    while len(team_processes(prefix)) < expected and time.monotonic() < deadline:
         time.sleep(0.2)
     run.kill()  # SIGKILL: no clean-up code runs in the parent
     run.communicate(timeout=30)
@@ -119,8 +119,9 @@ def test_sim_fails_when_an_agent_dies_or_falls_silent(router):
     prefix = f"t{os.getpid()}e"
     with peer(router) as session:
         tokens = _agent_tokens(session, prefix)
+        # a process per robot: one robot's is killed, another's frozen
         run = sim("--robots", "3", "--opponents", "0", "--duration", "6", "--rate", "30", "--connect", router,
-                  prefix=prefix)  # fmt: skip
+                  "--agents-per-process", "1", prefix=prefix)  # fmt: skip
         killed, frozen = _agent_pid(prefix, 1), _agent_pid(prefix, 2)
         assert _wait_for(tokens, lambda live: live == {0, 1, 2}) == {0, 1, 2}  # the world model starts now
     time.sleep(1.0)

@@ -118,6 +118,75 @@ def test_geometry_without_defense_area_sizes_is_rejected():
         field_of(ssl.WrapperPacket.FromString(packet.SerializeToString()).geometry)
 
 
+def grsim_geometry(length=12000, width=9000, depth=1800, area=3600, goal=1800, line=10, halves="LR") -> bytes:
+    """A geometry packet laid out as grSim's (src/sslworld.cpp, addFieldLinesArcs): no
+    penalty_area_depth / _width and no max_robot_radius, the defense area only as field lines; the
+    goal lines centred a line in from the field's end, each penalty stretch half a line short of
+    the full depth, its side lines from the goal line to the full depth. ``halves``: which halves'
+    stretches are drawn (L, R)."""
+    packet = ssl.WrapperPacket()
+    f = packet.geometry.field
+    f.field_length, f.field_width, f.goal_width, f.goal_depth, f.boundary_width = length, width, goal, 180, 300
+    x_goal, y_touch = (length - 2 * line) / 2, (width - line) / 2
+
+    def add(name, x1, y1, x2, y2):
+        segment = f.field_lines.add(name=name, thickness=line)
+        segment.p1.x, segment.p1.y, segment.p2.x, segment.p2.y = x1, y1, x2, y2
+
+    add("TopTouchLine", -x_goal - line / 2, y_touch, x_goal + line / 2, y_touch)
+    add("BottomTouchLine", -x_goal - line / 2, -y_touch, x_goal + line / 2, -y_touch)
+    add("LeftGoalLine", -x_goal, -y_touch, -x_goal, y_touch)
+    add("RightGoalLine", x_goal, -y_touch, x_goal, y_touch)
+    add("HalfwayLine", 0, -y_touch, 0, y_touch)
+    add("CenterLine", -x_goal, 0, x_goal, 0)
+    for side, name in ((-1, "Left"), (1, "Right")):
+        if name[0] in halves:
+            x_stretch = side * (x_goal - depth + line / 2)
+            add(f"{name}PenaltyStretch", x_stretch, -area / 2, x_stretch, area / 2)
+        for end, y in (("Left", -side * area / 2), ("Right", side * area / 2)):  # from the goal line to the full depth
+            add(f"{name}Field{end}PenaltyStretch", side * x_goal, y, side * (x_goal - depth), y)
+    arc = f.field_arcs.add(name="CenterCircle", radius=500 - line / 2, a1=0, a2=2 * math.pi, thickness=line)
+    arc.center.x, arc.center.y = 0, 0
+    return packet.SerializeToString()
+
+
+def test_grsims_geometry_gives_the_defense_area_from_its_field_lines():
+    """grSim sends no penalty_area_depth / _width (issue 28): its Division A and B defaults."""
+    a = decode_packet(grsim_geometry()).field
+    assert (a.length_m, a.width_m, a.goal_width_m, a.robot_radius_m) == (12.0, 9.0, 1.8, 0.09)
+    assert (a.defense_depth_m, a.defense_width_m) == (pytest.approx(1.8), pytest.approx(3.6))
+    b = decode_packet(grsim_geometry(9000, 6000, 1000, 2000, 1000)).field
+    assert (b.length_m, b.width_m, b.defense_depth_m, b.defense_width_m, b.goal_width_m) == pytest.approx(
+        (9.0, 6.0, 1.0, 2.0, 1.0)
+    )
+    for half in "LR":  # one half's lines are enough
+        assert decode_packet(grsim_geometry(halves=half)).field == a
+
+
+def test_the_sizes_when_given_win_over_the_lines():
+    packet = ssl.WrapperPacket.FromString(grsim_geometry())
+    packet.geometry.field.penalty_area_depth, packet.geometry.field.penalty_area_width = 1200, 2400
+    assert decode_packet(packet.SerializeToString()).field.defense_depth_m == pytest.approx(1.2)
+
+
+def test_field_lines_whose_halves_disagree_or_lie_askew_are_rejected_with_what_is_wrong():
+    packet = ssl.WrapperPacket.FromString(grsim_geometry())
+    (right,) = [line for line in packet.geometry.field.field_lines if line.name == "RightPenaltyStretch"]
+    right.p1.x = right.p2.x = right.p1.x + 100  # the right area 100 mm shallower
+    with pytest.raises(VisionError, match=r"defense areas disagree: left 1800 x 3600 mm, right 1700 x 3600 mm"):
+        decode_packet(packet.SerializeToString())
+    right.p2.x += 300
+    with pytest.raises(VisionError, match=r"RightPenaltyStretch .* is not parallel to the goal lines"):
+        decode_packet(packet.SerializeToString())
+
+
+def test_geometry_without_sizes_or_penalty_stretches_names_what_it_looked_at():
+    packet = ssl.WrapperPacket.FromString(grsim_geometry(halves=""))
+    with pytest.raises(VisionError, match=r"missing or 0 \(0, 0 mm\) and no LeftPenaltyStretch .* among its 10 field "
+                                          r"lines \(looked at: BottomTouchLine, CenterLine"):  # fmt: skip
+        field_of(packet.geometry)
+
+
 def test_mirroring_turns_the_field_by_half_a_turn():
     f = decode_packet(detection(blue=[(1, 2000, 1000, 3.0, 1.0)], balls=[(500, -100, 1.0)])).frame
     m = mirrored(f)

@@ -14,9 +14,11 @@ import zenoh
 
 from team_planner.protocol import Keys, decode_event, decode_world
 from tests.test_referee import referee
-from tests.test_vision import detection, geometry
+from tests.test_vision import detection, geometry, grsim_geometry
 from tests.zenoh_fixtures import collect, peer
 from world_model import ssl
+from world_model.tracker import Tracked, TrackedRobot
+from world_model.vision_source import UNDRIVEN_ID_OFFSET, undriven_as_obstacles
 
 KEYS = Keys()
 
@@ -265,3 +267,61 @@ def test_every_frame_of_a_60_hz_simulator_is_used_and_faster_cameras_give_the_ra
     simulator, cameras = _frames_per_second(processes, 1, 60.0, 0.016), _frames_per_second(processes, 4, 75.0, 1 / 75)
     print(f"world frames per second: rSim-style 60 Hz {simulator:.1f}, 4 cameras at 75 Hz {cameras:.1f}")
     assert simulator >= 59.0 and abs(cameras - 60.0) <= 1.0
+
+
+def test_robots_of_our_colour_no_agent_drives_are_obstacles_named_once(processes):
+    """grSim's 11 a side against a team of six (issue 28): with --robots 6, our colour's robots 6
+    and 7 are no robots of ours but obstacles (opponents 22 and 23, beside their 3 and 5), named
+    once on stderr and in the summary; the field from grSim's lines (no defense area sizes)."""
+    port = free_udp_port()
+    world = processes.start("world-model", "--source", "ssl-vision", "--vision-address", f"127.0.0.1:{port}",
+                            "--referee-address", "none", "--robots", "6", "--duration", "30", "--json")  # fmt: skip
+    ours = [(k, -2000 + 500 * k, -2000, 0.0, 0.9) for k in range(8)]
+    theirs = [(3, 1000, 1000, 0.0, 0.9), (5, 2000, 1000, 0.0, 0.9)]
+    with peer(processes.endpoint) as session:
+        frames_sub = session.declare_subscriber(KEYS.world, zenoh.handlers.FifoChannel(1024))
+        wait_alive(session)
+        time.sleep(0.5)
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as tx:
+            tx.sendto(grsim_geometry(), ("127.0.0.1", port))
+            for k in range(60):
+                tx.sendto(detection(0, k, 100.0 + k / 60, blue=ours, yellow=theirs), ("127.0.0.1", port))
+                time.sleep(1 / 60)
+        frames = [decode_world(s.payload.to_bytes()) for s in collect(frames_sub, 60, 1.5)]
+    last = frames[-1]
+    assert [r.id for r in last.robots] == [0, 1, 2, 3, 4, 5]
+    obstacles = {o.id: (round(o.x_m, 2), round(o.y_m, 2)) for o in last.opponents}
+    assert obstacles == {3: (1.0, 1.0), 5: (2.0, 1.0), 22: (1.0, -2.0), 23: (1.5, -2.0)}
+    assert (last.field.defense_depth_m, last.field.defense_width_m) == (pytest.approx(1.8), pytest.approx(3.6))
+    world.terminate()
+    out, err = world.communicate(timeout=30)
+    summary = json.loads(out.splitlines()[-1])
+    assert summary["undriven"] == [6, 7] and summary["obstacles_left_out"] == 0 and summary["rejected"] == 0
+    named = [line for line in err.splitlines() if "has no agent" in line]
+    assert named == [
+        "world model: blue robot 6 has no agent (--robots 6: ours are 0..5): an obstacle, opponent 22",
+        "world model: blue robot 7 has no agent (--robots 6: ours are 0..5): an obstacle, opponent 23",
+    ], err
+
+
+def _robots(ids, y_m: float = 0.0) -> tuple[TrackedRobot, ...]:
+    """Robots ``ids`` standing 0.1 m apart along x at ``y_m``."""
+    return tuple(TrackedRobot(i, complex(0.1 * i, y_m), 0j, 0.0, 0.0) for i in ids)
+
+
+def test_undriven_robots_move_to_the_other_team_and_the_farthest_wait_when_the_wire_is_full():
+    tracked = Tracked(1.0, blue=_robots(range(3), 1.0), yellow=_robots(range(11)), ball=None)
+    same, undriven, left_out = undriven_as_obstacles(tracked, "blue", 6)
+    assert same is tracked and undriven == () and left_out == 0, "every robot of ours has its agent"
+    assert undriven_as_obstacles(tracked, "blue", None)[0] is tracked, "no --robots: all are ours"
+    split, undriven, left_out = undriven_as_obstacles(tracked, "yellow", 6)  # we are yellow 0..10, 6..10 undriven
+    assert [r.id for r in split.yellow] == [0, 1, 2, 3, 4, 5] and undriven == (6, 7, 8, 9, 10) and left_out == 0
+    assert [r.id for r in split.blue] == [0, 1, 2, *(UNDRIVEN_ID_OFFSET + i for i in range(6, 11))]
+    assert split.blue[-1].z == pytest.approx(1.0), "an obstacle where the robot is"
+    far = _robots(range(8, 11), 9.0)  # blue 8..10 across the field
+    full = Tracked(1.0, blue=(*_robots(range(8), 1.0), *far), yellow=_robots(range(11)), ball=None)
+    split, undriven, left_out = undriven_as_obstacles(full, "yellow", 3)  # 11 + 8 obstacles, 16 on the wire
+    assert undriven == tuple(range(3, 11)) and left_out == 3 and len(split.blue) == 16
+    assert [r.id for r in split.blue] == [*range(8), *(UNDRIVEN_ID_OFFSET + i for i in range(3, 11))], (
+        "blue 8, 9 and 10, the farthest from our yellow 0..2, wait"
+    )

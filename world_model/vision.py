@@ -8,7 +8,8 @@ of one camera and/or the field's geometry. Here:
   every number (finite, on a plausible field, confidence in [0, 1]) and keeps the good
   detections of a frame when one is absurd, saying which and why (:class:`Packet.problems`);
   a datagram that is not a wrapper packet at all raises :class:`VisionError`.
-- :func:`field_of` reads the field (the venue's, up to 10% off the rule book) from the geometry.
+- :func:`field_of` reads the field (the venue's, up to 10% off the rule book) from the geometry;
+  the defense area from its field lines when the packet leaves its sizes out (as grSim does).
 - :func:`mirrored` turns a frame by half a turn, so our goal is always at ``x < 0``: the planner
   always plays the same way, whichever half the referee gives us.
 - :class:`Cameras` keeps each camera's newest capture time (an overtaken datagram is refused, a
@@ -131,20 +132,78 @@ def _no_id_or_heading(robot) -> str:
 
 
 def field_of(geometry) -> protocol.Field:
-    """The field of a geometry packet, m; :class:`VisionError` for a field no robot could play on."""
+    """The field of a geometry packet, m; :class:`VisionError` for a field no robot could play on.
+
+    The defense area comes from ``penalty_area_depth`` and ``penalty_area_width`` when they are
+    given, else from the field lines (:func:`_area_from_lines_mm`): grSim leaves the two sizes out
+    and draws the area only as lines."""
     f = geometry.field
-    sizes_mm = (f.field_length, f.field_width, f.penalty_area_depth, f.penalty_area_width, f.goal_width)
-    if not all(s > 0 for s in sizes_mm) or not f.HasField("penalty_area_depth") or not f.HasField("penalty_area_width"):
-        raise VisionError(f"geometry with non-positive or missing sizes (mm): {sizes_mm}")
+    sizes_mm = (f.field_length, f.field_width, f.goal_width)
+    if not all(s > 0 for s in sizes_mm):
+        raise VisionError(f"geometry with non-positive or missing sizes (mm): field, goal {sizes_mm}")
     radius_m = f.max_robot_radius * MM_M if f.HasField("max_robot_radius") else DEFAULT_ROBOT_RADIUS_M
     if not 0.0 < radius_m < 0.5:
         raise VisionError(f"geometry: max_robot_radius {f.max_robot_radius} mm is not a robot's")
-    length, width, depth, area_width, goal = (s * MM_M for s in sizes_mm)
-    if not (depth < length / 2 and area_width < width):
+    given = f.penalty_area_depth > 0 and f.penalty_area_width > 0  # absent reads 0
+    depth_mm, area_mm = (f.penalty_area_depth, f.penalty_area_width) if given else _area_from_lines_mm(f)
+    all_mm = (f.field_length, f.field_width, depth_mm, area_mm, f.goal_width)
+    length, width, depth, area_width, goal = (s * MM_M for s in all_mm)
+    if not (0.0 < depth < length / 2 and 0.0 < area_width < width):
         raise VisionError(
             f"geometry: a {area_width} x {depth} m defense area does not fit a {length} x {width} m field"
         )
     return protocol.Field(length, width, depth, area_width, goal, radius_m)
+
+
+PENALTY_STRETCHES = {"LeftPenaltyStretch": ("LeftGoalLine", -1.0), "RightPenaltyStretch": ("RightGoalLine", 1.0)}
+LINE_TOLERANCE_MM = 5.0  # half a line: two halves' areas, or a line and the goal lines' direction, may differ this much
+
+
+def _area_from_lines_mm(f) -> tuple[float, float]:
+    """The defense area's (depth, width), mm, from the penalty stretches among ``f.field_lines``:
+    each half's (:func:`_half_area_mm`), the mean of both when both are drawn (they must agree
+    within LINE_TOLERANCE_MM: a field whose halves differ is not one we can plan on)."""
+    lines = {line.name: line for line in f.field_lines}
+    halves = {name: _half_area_mm(lines, name, f.field_length) for name in PENALTY_STRETCHES if name in lines}
+    if not halves:
+        names = ", ".join(sorted(lines)) or "none"
+        raise VisionError(
+            f"geometry without the defense area: penalty_area_depth and penalty_area_width missing or 0 "
+            f"({f.penalty_area_depth}, {f.penalty_area_width} mm) and no LeftPenaltyStretch or RightPenaltyStretch "
+            f"among its {len(lines)} field lines (looked at: {names})"
+        )
+    left, right = halves.get("LeftPenaltyStretch"), halves.get("RightPenaltyStretch")
+    if left and right and max(abs(a - b) for a, b in zip(left, right, strict=True)) > LINE_TOLERANCE_MM:
+        raise VisionError(
+            f"geometry: the field lines' defense areas disagree: left {left[0]:g} x {left[1]:g} mm, right "
+            f"{right[0]:g} x {right[1]:g} mm (depth x width), more than {LINE_TOLERANCE_MM:g} mm apart"
+        )
+    drawn = [h for h in (left, right) if h]
+    return sum(h[0] for h in drawn) / len(drawn), sum(h[1] for h in drawn) / len(drawn)
+
+
+def _half_area_mm(lines: dict, stretch_name: str, field_length_mm: float) -> tuple[float, float]:
+    """One half's defense area (depth, width), mm, from its penalty stretch (the line across the
+    field, parallel to the goal line): the width is the stretch's length; the depth runs from the
+    goal line (its named line, else the field's end) to the stretch's far edge, half its thickness
+    beyond its centre line, as the area includes its lines (grSim centres its 1800 mm area's
+    stretch 1795 mm from its goal line; a source centring it at the full depth comes out half a
+    line, 5 mm, deeper)."""
+    goal_name, side = PENALTY_STRETCHES[stretch_name]
+    stretch = lines[stretch_name]
+    x_goal_mm = _x_across_mm(lines[goal_name]) if goal_name in lines else side * field_length_mm / 2
+    depth_mm = abs(x_goal_mm - _x_across_mm(stretch)) + stretch.thickness / 2
+    return depth_mm, abs(stretch.p2.y - stretch.p1.y)
+
+
+def _x_across_mm(line) -> float:
+    """The x of a line across the field (parallel to the goal lines), mm; VisionError if it is not one."""
+    if not abs(line.p1.x - line.p2.x) <= LINE_TOLERANCE_MM:  # NaN fails too
+        raise VisionError(
+            f"geometry: field line {line.name} from ({line.p1.x:g}, {line.p1.y:g}) to ({line.p2.x:g}, {line.p2.y:g}) "
+            "mm is not parallel to the goal lines"
+        )
+    return (line.p1.x + line.p2.x) / 2
 
 
 def mirrored(frame: CameraFrame) -> CameraFrame:

@@ -8,7 +8,9 @@ cameras' pace, up to ``--rate`` on average (:class:`world_model.vision.Schedule`
 clock times ``--speed``). The game controller's referee
 messages (``--referee-address``; :mod:`world_model.referee`) set the game state, our keeper and
 our side (until the first one: ``--game-state``, ``--keeper``, ``--our-side``). A bad datagram is counted, logged
-(rate-limited) and published as a ``rejected_message`` event; it never stops the process.
+(rate-limited) and published as a ``rejected_message`` event; it never stops the process. Robots of
+our colour that no agent of ours drives (ids from ``--robots`` up) are published as obstacles
+(:func:`undriven_as_obstacles`), each named once on stderr and in the summary's ``undriven``.
 """
 
 from __future__ import annotations
@@ -23,17 +25,18 @@ import time
 from dataclasses import replace
 
 import transport
-from team_planner.protocol import Event, Field, encode
+from team_planner.protocol import MAX_ROBOTS_PER_TEAM, Event, Field, encode
 from world_model import ssl, ssl_log
 from world_model.frames import tracked_world_state, with_virtual_line
 from world_model.referee import RefereeError, ball_in_play, decode_referee, next_game
 from world_model.tracked import TrackerError, decode_tracked
-from world_model.tracker import Tracker
+from world_model.tracker import Tracked, TrackedRobot, Tracker
 from world_model.vision import Cameras, Schedule, VisionError, decode_packet, detections_of, mirrored
 
 SILENT_CAMERA_S = 0.5  # of capture time without a frame from a camera that sent before: reported
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)  # Linux's; Python does not name it
 RECEIVE_TIMEOUT_S = 0.05  # the loop looks at its stop flag and duration this often when vision is silent
+UNDRIVEN_ID_OFFSET = 16  # our undriven robot k is obstacle 16 + k: SSL ids are 0..15, so it is never one of theirs
 
 
 def parse_address(text: str) -> tuple[str, int]:
@@ -73,6 +76,36 @@ def receive(sock: socket.socket) -> tuple[bytes, float]:
     return payload, time.time()
 
 
+def undriven_as_obstacles(tracked: Tracked, our_color: str, robots: int | None,
+                          room: int = MAX_ROBOTS_PER_TEAM) -> tuple[Tracked, tuple[int, ...], int]:  # fmt: skip
+    """``tracked`` with the robots of our colour that no agent of ours drives (ids ``robots`` and
+    up: the team's agents drive 0..robots-1; None: all are ours) moved to the other team's as
+    obstacles, id UNDRIVEN_ID_OFFSET + their own; their ids; and how many obstacles found no room.
+
+    grSim puts 11 a side on the field: published as ours, the five robots a team of six leaves
+    standing took roles no agent filled, left every frame unanswered and were no opponents to
+    avoid. The wire holds ``room`` opponents; past that the ones farthest from our robots are left
+    out (frame by frame: a robot that comes near gets its place back)."""
+    ours, theirs = (tracked.blue, tracked.yellow) if our_color == "blue" else (tracked.yellow, tracked.blue)
+    if robots is None or all(r.id < robots for r in ours):
+        return tracked, (), 0
+    driven = tuple(r for r in ours if r.id < robots)
+    undriven = tuple(r for r in ours if r.id >= robots)
+    obstacles = [*theirs, *(replace(r, id=UNDRIVEN_ID_OFFSET + r.id) for r in undriven)]
+    kept = _nearest(obstacles, driven, room)
+    teams = (driven, kept) if our_color == "blue" else (kept, driven)
+    return Tracked(tracked.t_s, *teams, tracked.ball), tuple(r.id for r in undriven), len(obstacles) - len(kept)
+
+
+def _nearest(obstacles: list[TrackedRobot], ours: tuple[TrackedRobot, ...], room: int) -> tuple[TrackedRobot, ...]:
+    """The ``room`` of ``obstacles`` nearest to any of ``ours`` (all when they fit), in their order."""
+    if len(obstacles) <= room:
+        return tuple(obstacles)
+    gap = [min((abs(o.z - r.z) for r in ours), default=0.0) for o in obstacles]
+    chosen = set(sorted(range(len(obstacles)), key=gap.__getitem__)[:room])
+    return tuple(o for k, o in enumerate(obstacles) if k in chosen)
+
+
 class VisionWorld:
     """What the vision source keeps between datagrams: each camera's newest frame, the tracker,
     what the referee last said, the field; :meth:`vision` and :meth:`referee` take one datagram
@@ -88,7 +121,8 @@ class VisionWorld:
         self.ball_m: complex | None = None  # the last published ball
         self.cameras, self.tracker, self.shapes = Cameras(), Tracker(), {}
         self.stats = {"packets": 0, "frames": 0, "rejected": 0, "dropped_detections": 0, "geometry": 0, "referee": 0,
-                      "cameras_silent": 0}  # fmt: skip
+                      "cameras_silent": 0, "undriven": [], "obstacles_left_out": 0}  # fmt: skip
+        self.driven = getattr(args, "robots", None)  # our agents drive ids 0..robots-1 (sim starts them so)
         self._silent: set[int] = set()  # cameras reported silent and not heard from since
         self.schedule, self.frame = Schedule(args.rate), 0
 
@@ -159,6 +193,7 @@ class VisionWorld:
             return
         self.frame += 1
         a = self.args
+        tracked = self._undriven_as_obstacles(tracked)
         self.ball_m = None if tracked.ball is None else tracked.ball.z
         self.game = ball_in_play(self.game, self.ball_m)
         state = tracked_world_state(tracked, self.frame, self.team, a.our_color, self.field, 0.0, a.horizon,
@@ -166,6 +201,20 @@ class VisionWorld:
         state = with_virtual_line(state, getattr(a, "virtual_line", None))
         self.world_pub.put(encode(replace(state, publish_time_s=time.time())))
         self.stats["frames"] = self.frame
+
+    def _undriven_as_obstacles(self, tracked: Tracked) -> Tracked:
+        """``tracked`` with our colour's robots no agent drives as obstacles (:func:`undriven_as_obstacles`),
+        each named once on stderr and in ``stats["undriven"]``: a robot standing in for the other
+        team's, not one of ours that does not answer."""
+        room = MAX_ROBOTS_PER_TEAM - (getattr(self.args, "virtual_line", None) is not None)  # the line is one more
+        tracked, undriven, left_out = undriven_as_obstacles(tracked, self.args.our_color, self.driven, room)
+        for robot_id in sorted(set(undriven) - set(self.stats["undriven"])):
+            print(f"world model: {self.args.our_color} robot {robot_id} has no agent (--robots {self.driven}: ours "
+                  f"are 0..{self.driven - 1}): an obstacle, opponent {UNDRIVEN_ID_OFFSET + robot_id}",
+                  file=sys.stderr, flush=True)  # fmt: skip
+            self.stats["undriven"] = sorted([*self.stats["undriven"], robot_id])
+        self.stats["obstacles_left_out"] += left_out > 0  # frames whose wire had no room for every obstacle
+        return tracked
 
     def referee(self, payload: bytes) -> None:
         """One referee datagram: the game state, our keeper and side from now on."""

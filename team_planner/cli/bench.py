@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from agents.core import MODES
-from benchmarks import agent, batch, challenge, curvature, fouls, goals, net, planner, soak, team, vision
+from benchmarks import agent, batch, challenge, curvature, fouls, goals, hosts, net, planner, soak, team, vision
 from team_planner.protocol import GAME_STATES, GAME_TEAMS
 from transport.options import number
 from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
@@ -12,7 +12,7 @@ from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
 def add_parser(commands) -> None:
     p = commands.add_parser("bench", help="benchmarks that print their measured figures")
     which = p.add_subparsers(dest="bench", required=True, metavar="WHAT")
-    order = (_planner, _batch, _agent, _curvature, _wire, _team, _soak, _vision, _fouls, _goals, _challenge)
+    order = (_planner, _batch, _agent, _curvature, _wire, _team, _soak, _hosts, _vision, _fouls, _goals, _challenge)
     for add in order:
         add(which)
 
@@ -113,6 +113,19 @@ def _soak(which) -> None:
                    f"(default {soak.MAX_GROWTH_MB:g})")  # fmt: skip
     p.add_argument("--json", action="store_true", help="also print the report as one JSON object (last line)")
     p.set_defaults(run=soak.run_soak)
+
+
+def _hosts(which) -> None:
+    p = which.add_parser("hosts", help="the team over network namespaces joined by veth links (root), TLS and "
+                         "access control; one host's link cut and restored")  # fmt: skip
+    p.add_argument("--seconds", type=number(5.0, 3600.0), default=20.0, help="the world model's run, wall s "
+                   "(default 20)")  # fmt: skip
+    p.add_argument("--cut-at", type=number(0.0, 3600.0), default=6.0, help="team-b's link goes down this long after "
+                   "the first frame, s (default 6)")  # fmt: skip
+    p.add_argument("--cut-for", type=number(0.0, 3600.0), default=3.0, help="and stays down this long, s (default 3)")
+    p.add_argument("--out", metavar="DIR", help="keep the run's files here: keys, logs, timeline, team.rrd "
+                   "(default: a temporary directory)")  # fmt: skip
+    p.set_defaults(run=hosts.main)
 
 
 def _vision(which) -> None:
