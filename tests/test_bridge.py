@@ -6,6 +6,7 @@ from __future__ import annotations
 import itertools
 import math
 import socket
+import struct
 
 import pytest
 
@@ -50,6 +51,16 @@ def test_the_datagrams_decode_to_the_velocities():
     (robot,) = packet.commands.robot_commands
     assert packet.commands.isteamyellow and (robot.id, robot.veltangent, robot.velnormal, robot.velangular) == (
         3, 0.5, 0.25, -1.0)  # fmt: skip
+
+
+def test_grsim_packets_carry_grsims_own_field_numbers():
+    """grSim (built from source) read our forward speed as a sideways one and our sideways speed
+    as a turn: the .proto had a field 4 (triggermode) grSim does not, shifting the rest by one."""
+    numbers = {f.name: f.number for f in ssl.GrSimPacket().commands.robot_commands.add().DESCRIPTOR.fields}
+    assert numbers == {"id": 1, "kickspeedx": 2, "kickspeedz": 3, "veltangent": 4, "velnormal": 5, "velangular": 6,
+                       "spinner": 7, "wheelsspeed": 8}  # fmt: skip
+    raw = grsim_packet({3: (1.0, 0.0, 0.0)}, False, 0.0)
+    assert bytes([4 << 3 | 5]) + struct.pack("<f", 1.0) in raw  # field 4, a 32-bit float: the forward speed
 
 
 def test_kicks_and_the_dribbler_go_out_in_both_protocols():

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from agents.core import MODES
-from benchmarks import agent, batch, challenge, curvature, fouls, goals, hosts, net, planner, soak, team, vision
+from benchmarks import agent, batch, challenge, curvature, fouls, goals, grsim, hosts, net, planner, soak, team, vision
 from team_planner.protocol import GAME_STATES, GAME_TEAMS
 from transport.options import number
 from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
@@ -12,7 +12,21 @@ from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
 def add_parser(commands) -> None:
     p = commands.add_parser("bench", help="benchmarks that print their measured figures")
     which = p.add_subparsers(dest="bench", required=True, metavar="WHAT")
-    order = (_planner, _batch, _agent, _curvature, _wire, _team, _soak, _hosts, _vision, _fouls, _goals, _challenge)
+    order = (
+        _planner,
+        _batch,
+        _agent,
+        _curvature,
+        _wire,
+        _team,
+        _soak,
+        _hosts,
+        _grsim,
+        _vision,
+        _fouls,
+        _goals,
+        _challenge,
+    )
     for add in order:
         add(which)
 
@@ -126,6 +140,17 @@ def _hosts(which) -> None:
     p.add_argument("--out", metavar="DIR", help="keep the run's files here: keys, logs, timeline, team.rrd "
                    "(default: a temporary directory)")  # fmt: skip
     p.set_defaults(run=hosts.main)
+
+
+def _grsim(which) -> None:
+    p = which.add_parser("grsim", help="the team against a real grSim (built by ../shared/tools/build-grsim.sh), "
+                         "closed loop in a private network namespace (root)")  # fmt: skip
+    p.add_argument("--grsim", required=True, metavar="PATH", help="grSim's executable")
+    p.add_argument("--seconds", type=number(5.0, 3600.0), default=30.0, help="sim's run, wall s (default 30)")
+    p.add_argument("--robots", type=number(1, MAX_ROBOTS, integer=True), default=6,
+                   help="grSim's blue robots our agents drive (default 6; the others are obstacles)")  # fmt: skip
+    p.add_argument("--out", metavar="DIR", help="the run's files: grSim's home and log, sim's stderr, grsim.rrd")
+    p.set_defaults(run=grsim.main)
 
 
 def _vision(which) -> None:
