@@ -122,7 +122,7 @@ class Agent:
         self._params_for: dict[tuple, RobustParams] = {}  # settings by (speed, heading at arrival)
         self._sent: list[tuple[float, float, float]] = []  # (takes effect, capture clock s; forward m/s; yaw rad/s)
         self._effect_s = 0.0  # when this frame's command takes effect (capture clock, s)
-        self._speed_mps = 0.0  # the forward speed the robot will have then (signed), as driven_pose predicts it
+        self._speed_mps = 0.0  # the forward speed it will have then (signed, m/s): what the safety check starts from
 
     def on_world(
         self,
@@ -179,9 +179,9 @@ class Agent:
             return self._halt(world.frame, "HALT", "game state HALT", role, target)
         delay = min(max(delay_s, 0.0), MAX_DELAY_S)
         self._effect_s = world.capture_time_s + delay
-        z, theta, self._speed_mps = driven_pose(me, delay, self._in_flight(world.capture_time_s, delay),
-                                                self.config.params)  # fmt: skip
+        z, theta, driven = driven_pose(me, delay, self._in_flight(world.capture_time_s, delay), self.config.params)
         self._state = self._observed(z, theta, self._effect_s)
+        self._speed_mps = _slower(driven, self._state)
         if self.config.mode == "paper":
             return self._paper(scene, me, role, target)
         keeper = role == coordination.KEEPER
@@ -434,6 +434,17 @@ _SAFETY_REASONS = {
 MOVING_MPS = 0.05  # a team-mate slower than this stands: its disc is all there is to yield to
 
 
+def _slower(driven_mps: float, state: RobotState) -> float:
+    """The forward speed the safety check starts from (signed): the slower of the robot's, driven
+    over the commands in flight (:func:`driven_pose`), and the one the planner carried from its own
+    plans. The carried one stayed up while a robot braked harder than the planner plans (6 m/s^2
+    to its 3): for 18 frames the check had a standing robot still moving into an oncoming one. The
+    driven one alone lost a robot its way out of a placement band (its speed the simulator's,
+    frame by frame, the way out re-chosen from a crawl each frame)."""
+    carried = -float(state.speed_mps[0]) if state.reversed[0] else float(state.speed_mps[0])
+    return carried if abs(carried) < abs(driven_mps) else driven_mps
+
+
 def _reached_mps(start_mps: float, command_mps: float, turn: Turn) -> float:
     """The forward speed a robot at ``start_mps`` reaches by the end of the frame when sent
     ``command_mps``, changing at most as the planner's limits allow (a stop takes several frames)."""
@@ -595,9 +606,7 @@ def driven_pose(robot, delay_s: float, in_flight: tuple, params: RobustParams) -
     """Where ``robot`` (a wire :class:`Robot`) will be ``delay_s`` after its capture, driving the
     commands ``in_flight``: ``(after_s, forward_mps, yaw_radps)`` that take effect within that
     time, seconds after the capture, in order. Position (m, complex), heading (rad) and forward
-    speed (m/s, signed along the heading): what the safety check starts from. The speed the
-    planner carried from its own plans stayed up while a robot braked harder than it plans (6 m/s^2
-    to its 3): for 18 frames the check had a standing robot still moving into an oncoming one.
+    speed (m/s, signed along the heading; see :func:`_slower`).
 
     Up to the first of them it keeps its observed forward speed and yaw rate; from each on, it
     turns at that command's yaw rate and changes its forward speed towards the command's at
