@@ -10,40 +10,50 @@ a clock; the core does none of it.
 from __future__ import annotations
 
 import argparse
+import importlib
 import importlib.metadata
 import sys
 
-from team_planner.cli import bench, deploy, echo, goal, plan, plot, record, sim, warm
 from team_planner.cli.checks import Parser
 from transport import NetworkError
 
+# each command -> the module that registers it, in --help's order; a command imports its own module
+# only: every team-planner process paid 1.9 s of CPU for every command's imports (scipy through the
+# benchmarks among them), a world model 0.9 of its own, and sim starts one process per robot
+COMMANDS = {
+    "plan": "team_planner.cli.plan",
+    "plot": "team_planner.cli.plot",
+    "bench": "team_planner.cli.bench",
+    "echo": "team_planner.cli.echo",
+    "router": "team_planner.cli.echo",
+    "sim": "team_planner.cli.sim",
+    "goal": "team_planner.cli.goal",
+    "record": "team_planner.cli.record",
+    "review": "team_planner.cli.record",
+    "keys": "team_planner.cli.deploy",
+    "warm-up": "team_planner.cli.warm",
+    "world-model": "world_model.process",  # the processes' shells live in their own packages
+    "agent": "agents.process",
+    "bridge": "world_model.bridge",
+}
 
-def build_parser() -> argparse.ArgumentParser:
+
+def build_parser(only: str | None = None) -> argparse.ArgumentParser:
+    """The whole command line, or with ``only`` (a command's name) just that command's."""
     parser = Parser(prog="team-planner", description=__doc__.splitlines()[0])
     version = f"team-planner {importlib.metadata.version('team-planner')}"
     parser.add_argument("--version", action="version", version=version)
     commands = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-    plan.add_parser(commands)
-    plot.add_parser(commands)
-    bench.add_parser(commands)
-    echo.add_parser(commands)
-    sim.add_parser(commands)
-    goal.add_parser(commands)
-    record.add_parser(commands)
-    deploy.add_parser(commands)
-    warm.add_parser(commands)
-    from agents import process as agent  # the processes' shells live in their own packages
-    from world_model import bridge
-    from world_model import process as world_model
-
-    world_model.add_parser(commands)
-    agent.add_parser(commands)
-    bridge.add_parser(commands)
+    modules = dict.fromkeys(COMMANDS.values()) if only is None else [COMMANDS[only]]
+    for module in modules:
+        importlib.import_module(module).add_parser(commands)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
-    args = build_parser().parse_args(argv)
+    argv = sys.argv[1:] if argv is None else argv
+    named = next((a for a in argv if not a.startswith("-")), None)  # the command (no option before it takes a value)
+    args = build_parser(named if named in COMMANDS else None).parse_args(argv)
     try:
         return args.run(args)
     except NetworkError as err:  # a bad endpoint or config file: one line, like a bad option
