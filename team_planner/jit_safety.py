@@ -11,7 +11,8 @@ too, moment by moment (its velocity held, braking at ``decel``), grazing no shap
 :data:`TOL_M`. Otherwise it tries the same turn down to half the planner's speed, then no turn and
 full turns either way at those speeds, then all of them slower, down to the hardest braking the
 frame allows, and takes the first that is safe; none is: a stop, straight on (the robot's own
-controller brakes as hard as it can, harder than the planner ever plans).
+controller brakes as hard as it can, harder than the planner ever plans), or a standing robot's
+turn on the spot towards the planner's heading.
 
 Written for numba; :func:`safe_command.py_func` is the same code run by Python, the reference
 the tests compare the compiled kernel with. Units SI; positions complex (m), headings rad.
@@ -185,6 +186,11 @@ def safe_command(z0, theta0, v0, v, w, out_rad, frame_s, decel, accel, max_yaw, 
                        has_field, hx, hy, defense, start, mates_z, mates_v, mates_gap, clear_m)  # fmt: skip
         if out[2]:
             return out[0], out[1], TURNED
+    if abs(v0) < STILL_MPS and w != 0.0:
+        # standing, a turn on the spot goes nowhere: towards the planner's heading, so its next step may lead
+        # out (a robot standing in an oncoming robot's lane, its dodge at right angles, stood facing along
+        # the lane until the other's swept shape and a virtual line reached it)
+        return 0.0, w, TURNED
     return 0.0, 0.0, TRAPPED
 
 

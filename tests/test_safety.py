@@ -61,6 +61,16 @@ def test_nothing_safe_left_is_a_stop():
     assert check(0j, 0.0, 2.0, 2.0, 0.0, _shapes([0.25 + 0j]))[0] == 0.0
 
 
+def test_a_standing_robot_with_nothing_safe_turns_on_the_spot_towards_the_planners_heading():
+    # standing in a disc swept over it, facing its centre, no way out within reach (1.85 m of it ahead
+    # of the robot every way): every step forward goes deeper, a turn goes nowhere
+    shapes = _shapes([0.15 + 0j], radius_m=2.0)
+    for compiled in (True, False):
+        assert check(0j, 0.0, 0.0, 0.5, MAX_YAW, shapes, compiled=compiled) == (0.0, MAX_YAW, TURNED)
+        assert check(0j, 0.0, 0.0, 0.5, 0.0, shapes, compiled=compiled)[1:] == (0.0, TRAPPED)  # no turn asked
+        assert check(0j, 0.0, 1.0, 1.0, MAX_YAW, shapes, compiled=compiled)[1:] == (0.0, TRAPPED)  # moving: no turn
+
+
 def test_inside_a_shape_already_it_may_leave_but_not_go_deeper():
     shapes = _shapes([0.1 + 0j])  # the robot 0.1 m inside a circle of 0.2 m
     assert check(0j, math.pi, 0.5, 0.5, 0.0, shapes)[2] == SAFE  # away from its centre
