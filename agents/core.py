@@ -448,9 +448,15 @@ def _slower(driven_mps: float, state: RobotState) -> float:
 def _reached_mps(start_mps: float, command_mps: float, turn: Turn) -> float:
     """The forward speed a robot at ``start_mps`` reaches by the end of the frame when sent
     ``command_mps``, changing at most as the planner's limits allow (a stop takes several frames)."""
+    return _ramped_mps(start_mps, command_mps, turn.interval_s, turn.params)
+
+
+def _ramped_mps(start_mps: float, command_mps: float, dt_s: float, params: RobustParams) -> float:
+    """``start_mps`` moved towards ``command_mps`` for ``dt_s`` at ``params``' acceleration, or
+    its deceleration while the speed comes down."""
     change = command_mps - start_mps
-    rate = turn.params.max_decel_mps2 if start_mps * change < 0 else turn.params.max_accel_mps2
-    return start_mps + math.copysign(min(abs(change), rate * turn.interval_s), change)
+    rate = params.max_decel_mps2 if start_mps * change < 0 else params.max_accel_mps2
+    return start_mps + math.copysign(min(abs(change), rate * dt_s), change)
 
 
 def priority(assignment: coordination.Assignment | None, robot_id: int) -> int:
@@ -624,9 +630,7 @@ def driven_pose(robot, delay_s: float, in_flight: tuple, params: RobustParams) -
         end = min(after_s, delay_s)
         while t < end - 1e-9:
             dt = min(PREDICTION_STEP_S, end - t)
-            change = command - speed
-            rate = params.max_decel_mps2 if speed * change < 0 else params.max_accel_mps2
-            after = speed + max(-rate * dt, min(rate * dt, change))
+            after = _ramped_mps(speed, command, dt, params)
             mid = theta + 0.5 * yaw * dt  # the step's chord, close enough to the arc at 1/240 s
             z += 0.5 * (speed + after) * dt * complex(math.cos(mid), math.sin(mid))
             theta, speed, t = theta + yaw * dt, after, t + dt

@@ -22,6 +22,7 @@ import sys
 import time
 from pathlib import Path
 
+from benchmarks.hosts import ip
 from benchmarks.soak import last_json
 from recorder.review import review
 
@@ -34,12 +35,12 @@ def run_grsim(grsim: str, seconds: float, robots: int, out_dir: str, tag: str) -
     """One closed-loop run (see the module): its figures."""
     ns, home, recording = f"{tag}-grsim", os.path.join(out_dir, "home"), os.path.join(out_dir, "grsim.rrd")
     os.makedirs(home, exist_ok=True)
-    _ip("netns", "add", ns)
+    ip("netns", "add", ns)
     procs: list[subprocess.Popen] = []
     try:
         for args in (("link", "set", "lo", "up"), ("link", "set", "lo", "multicast", "on"),
                      ("route", "add", "224.0.0.0/4", "dev", "lo")):  # fmt: skip
-            _ip("-n", ns, *args)
+            ip("-n", ns, *args)
         env = {**os.environ, "HOME": home, "QT_QPA_PLATFORM": "offscreen", "RERUN_ANALYTICS": "0",
                "PYTHONPATH": os.pathsep.join(sys.path)}  # fmt: skip
         with open(os.path.join(out_dir, "grsim.log"), "w") as log:
@@ -91,12 +92,6 @@ def _field_seen(team: subprocess.Popen, ns: str, env: dict) -> dict | None:
     with contextlib.suppress(ValueError):
         return json.loads(read.stdout.strip().splitlines()[-1])
     return {"error": read.stderr.strip()[-300:]}
-
-
-def _ip(*args: str) -> None:
-    done = subprocess.run(["ip", *args], capture_output=True, text=True, check=False)
-    if done.returncode != 0:
-        raise RuntimeError(f"ip {' '.join(args)}: {done.stderr.strip() or f'exit {done.returncode}'}")
 
 
 def main(args) -> int:

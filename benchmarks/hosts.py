@@ -33,8 +33,11 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import numpy as np
+
 from benchmarks.soak import last_json
 from recorder.review import review
+from team_planner.stats import percentiles
 from transport import security
 
 NET = "10.77.0"  # the field network's /24; the bridge in `field` is .1
@@ -73,23 +76,23 @@ class Hosts:
     def _build(self) -> None:
         field_ns = self.names["field"]
         for ns in self.names.values():
-            _ip("netns", "add", ns)
+            ip("netns", "add", ns)
             self.made.append(ns)
-            _ip("-n", ns, "link", "set", "lo", "up")
-        _ip("-n", field_ns, "link", "add", "br0", "type", "bridge")
-        _ip("-n", field_ns, "addr", "add", f"{NET}.1/24", "dev", "br0")
-        _ip("-n", field_ns, "link", "set", "br0", "up")
+            ip("-n", ns, "link", "set", "lo", "up")
+        ip("-n", field_ns, "link", "add", "br0", "type", "bridge")
+        ip("-n", field_ns, "addr", "add", f"{NET}.1/24", "dev", "br0")
+        ip("-n", field_ns, "link", "set", "br0", "up")
         for host, (address, _) in HOSTS.items():
             ns, near, far = self.names[host], f"v{address}", f"p{address}"
-            _ip("-n", ns, "link", "add", near, "type", "veth", "peer", "name", far, "netns", field_ns)
-            _ip("-n", ns, "addr", "add", f"{NET}.{address}/24", "dev", near)
-            _ip("-n", ns, "link", "set", near, "up")
-            _ip("-n", field_ns, "link", "set", far, "master", "br0")
-            _ip("-n", field_ns, "link", "set", far, "up")
+            ip("-n", ns, "link", "add", near, "type", "veth", "peer", "name", far, "netns", field_ns)
+            ip("-n", ns, "addr", "add", f"{NET}.{address}/24", "dev", near)
+            ip("-n", ns, "link", "set", near, "up")
+            ip("-n", field_ns, "link", "set", far, "master", "br0")
+            ip("-n", field_ns, "link", "set", far, "up")
 
     def link(self, host: str, up: bool) -> float:
         """Bring ``host``'s link up or down; the wall time it was done."""
-        _ip("-n", self.names[host], "link", "set", f"v{HOSTS[host][0]}", "up" if up else "down")
+        ip("-n", self.names[host], "link", "set", f"v{HOSTS[host][0]}", "up" if up else "down")
         return time.time()
 
     def wait_listening(self, host: str, port: int, within_s: float) -> None:
@@ -113,7 +116,8 @@ class Hosts:
         self.made.clear()
 
 
-def _ip(*args: str) -> None:
+def ip(*args: str) -> None:
+    """``ip ARGS`` (iproute2); RuntimeError with what it said when it fails."""
     done = subprocess.run(["ip", *args], capture_output=True, text=True, check=False)
     if done.returncode != 0:
         raise RuntimeError(f"ip {' '.join(args)}: {done.stderr.strip() or f'exit {done.returncode}'}")
@@ -248,7 +252,7 @@ def figures(t: Timeline, cut_s: float, back_s: float) -> dict:
     answered = _answered(t, others, cut_s, back_s)
     rejoined = {r: _first_planned(t.commands, r, back_s) for r in sorted(cut_off)}
     return {
-        "latency_ms": {h: _percentiles_ms(v) for h, v in latency.items()},
+        "latency_ms": {h: {**percentiles(1e3 * np.asarray(v), digits=2), "n": len(v)} for h, v in latency.items()},
         "stood_after_cut_s": None if stood is None else round(stood - cut_s, 3),
         "others_answered_during_cut": answered,
         "cut_off_planned_during_cut": sum(
@@ -289,14 +293,6 @@ def _answered(t: Timeline, robots: set, since_s: float, until_s: float) -> float
 
 def _first_planned(commands: list, robot: int, since_s: float) -> float | None:
     return next((heard for heard, r, _, s in commands if r == robot and s != "STALE" and heard >= since_s), None)
-
-
-def _percentiles_ms(values: list[float]) -> dict:
-    if not values:
-        return {"p50": None, "p99": None, "n": 0}
-    ordered = sorted(values)
-    pick = lambda q: round(1e3 * ordered[min(int(q * len(ordered)), len(ordered) - 1)], 2)  # noqa: E731
-    return {"p50": pick(0.5), "p99": pick(0.99), "n": len(ordered)}
 
 
 def watch(config: str, out: str, seconds: float) -> None:

@@ -51,7 +51,8 @@ def run_team(args, progress=None) -> dict:
     begun = time.time()
     keys = Keys(args.prefix, args.team)
     given = getattr(args, "agents_per_process", None)
-    per_process = given or default_agents_per_process(args.robots)
+    cores = available_cores()
+    per_process = given or default_agents_per_process(args.robots, cores)
     if per_process < 1:
         raise ValueError(f"--agents-per-process must be at least 1, got {per_process}")
     timing = {"warm_up_s": warmed_up_s()}  # once here: the agents then load the kernels from the on-disk cache
@@ -67,7 +68,7 @@ def run_team(args, progress=None) -> dict:
         router = transport.open_router(endpoint)
         print(f"router: {endpoint}", flush=True)  # where a team's own strategy connects (team-planner goal)
     if progress is not None:
-        print(layout_line(args.robots, per_process, given is not None), file=progress, flush=True)
+        print(layout_line(args.robots, per_process, given is not None, cores), file=progress, flush=True)
     children: dict[str, subprocess.Popen] = {}
     watch = Watch(args.robots, team=args.team)
     died: list[str] = []
@@ -172,10 +173,10 @@ def default_agents_per_process(robots: int, cores: float | None = None) -> int:
     return -(-robots // processes)
 
 
-def layout_line(robots: int, per_process: int, given: bool) -> str:
+def layout_line(robots: int, per_process: int, given: bool, cores: float) -> str:
     """The line ``sim`` starts with after the router's: how the robots' agents are spread."""
     processes = -(-robots // per_process)
-    how = "--agents-per-process" if given else f"the default for {available_cores():g} cores"
+    how = "--agents-per-process" if given else f"the default for {cores:g} cores"
     how += "" if given else "; --agents-per-process K to choose"
     return f"layout: {robots} agents in {processes} process{'es' * (processes != 1)} ({how})"
 
