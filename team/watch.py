@@ -218,7 +218,8 @@ def summary_line(s: dict) -> str:
     lat = s["latency_ms"]
     contacts = ", ".join(f"{k} {v}" for k, v in s["contacts"].items())
     verdict = "ok" if s["ok"] else f"FAILED: {'; '.join(why_failed(s))}"
-    layout = f" in {-(-s['robots'] // s['agents_per_process'])} processes" if s["agents_per_process"] > 1 else ""
+    processes = -(-s["robots"] // s["agents_per_process"])
+    layout = f" in {processes} process{'es' * (processes != 1)}" if s["agents_per_process"] > 1 else ""
     start = s["startup_s"]
     first = f", first command {start['first_command_s']:.1f} s after start" if "first_command_s" in start else ""
     return (
