@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from team_planner import coordination, jit_safety
+from team_planner import coordination, jit, jit_safety
 from team_planner.obstacles import Obstacles
 from team_planner.planner import step as paper_step
 from team_planner.planner import wrap_angle
@@ -31,7 +31,9 @@ DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been se
 MAX_DELAY_S = 0.1  # longer delays are a stale world, not something to extrapolate over
 PREDICTION_STEP_S = 1 / 240  # the step the pose is driven forward over the commands in flight
 SLOT_SPEED_MPS = 8.0  # a slot's target moves at most this fast for its robot: a jump of 0.5 m takes 4 frames
-HOLD_M = 0.15  # a goal moved out of a shape is held while the slot's target stays this close to where it was
+GOAL_SPEED_MPS = 6.0  # the planner's goal moves at most this fast for its robot while it keeps its role
+STILL_M = 0.01  # a target that moves less than this in a frame stands (0.6 m/s at 60 Hz)
+HOLD_M = 0.6  # a free goal is held while the way to the new one is blocked and it is this close to it
 # A command's yaw rate changes by at most this much per second from the last: at a band's edge the
 # planner's wish alternated between +-12 rad/s from frame to frame (escaping, then not), 38.5 swings
 # per robot and minute on play seeds 0-7; 720 (12 rad/s a frame at 60 Hz): 4.5, and no worse play.
@@ -115,7 +117,7 @@ class Agent:
         self._unguided_for: tuple[RobustParams, RobustParams] | None = None
         self._own_view_until_s = -math.inf  # keeps its own view of moving opponents until then (Scene.moving_view)
         self._slot: tuple[str, complex] | None = None  # (role, target) of the last frame, as steadied
-        self._held: tuple[complex, complex] | None = None  # (slot target, goal out of a shape) held
+        self._goal: tuple[str, complex, complex] | None = None  # (role, planner goal, target) last frame; None: dodged
         self._yaw = 0.0  # the last command's yaw rate, rad/s
         self._out_rad = math.nan  # the way out of shapes the safety check last drove the robot along
         self._lined_up: Goal | None = None  # the goal with a heading the robot is lined up behind
@@ -202,7 +204,7 @@ class Agent:
             params = self._unguided(params)
         dodge = aim != target
         if not dodge:
-            aim = self._held_aim(scene, me.id, keeper, model, target)
+            aim = self._slewed_aim(scene, me.id, keeper, model, role, target)
         yields = _yields_to(self._assignment, me.id, world.robots)
         return Turn(self, scene, role, target, keeper, params, self._frame_s, aim, model, yields, goal, goal_moved,
                     dodge)  # fmt: skip
@@ -236,7 +238,7 @@ class Agent:
         self._state = state
         self._yaw = yaw
         self._sent.append((self._effect_s, forward, yaw))
-        self._hold(turn, complex(command.goal[0]), bool(command.goal_adjusted[0]))
+        self._goal = None if turn.dodge else (turn.role, complex(command.goal[0]), turn.target)
         return _command(
             self.config.robot_id,
             turn.scene.world.frame,
@@ -266,27 +268,28 @@ class Agent:
             self._slot = (role, target)
         return target
 
-    def _held_aim(self, scene: Scene, robot_id: int, keeper: bool, model, target: complex) -> complex:
-        """``target``, or the goal the planner last moved it to out of a shape while ``target`` is
-        still inside one and has moved less than HOLD_M since: the nearest point out of a shape
-        jumps from side to side as shapes come and go round it (a team-mate's disc, a corridor)."""
-        held = self._held
-        if held is None or abs(target - held[0]) > HOLD_M:
-            self._held = None
+    def _slewed_aim(self, scene: Scene, robot_id: int, keeper: bool, model, role: str, target: complex) -> complex:
+        """``target``, or a goal that moves at most GOAL_SPEED_MPS a second towards where the
+        planner would move ``target`` out of the shapes (:func:`robust.reachable_target`) while
+        the robot keeps its role: the nearest point out of a shape jumps from side to side as
+        shapes come and go round it (a team-mate's disc, our area's corner), and a goal held still
+        until it had to move jumped 0.3-0.5 m, frame after frame, along a shape chasing the ball."""
+        if self._goal is None or self._goal[0] != role:
             return target
-        own, skip = scene.own_model(robot_id, keeper, model)
-        (soft_c, soft_f), (has_field, hx, hy, defense, margin), _ = own.compiled
-        if jit_safety.free_point(target, soft_c, soft_f, skip, has_field, hx, hy, defense, margin):
-            self._held = None
+        _, last, last_target = self._goal
+        model = scene.safety_model(robot_id, keeper) if model is None else model
+        pushed = complex(_reachable(np.array([target]), model)[0])
+        gap, step = pushed - last, GOAL_SPEED_MPS * self._frame_s
+        if abs(gap) <= step:
             return target
-        return held[1]
-
-    def _hold(self, turn: Turn, goal: complex, adjusted: bool) -> None:
-        """Remember where the planner moved this frame's aim out of a shape (see :meth:`_held_aim`)."""
-        if turn.dodge:
-            self._held = None
-        elif adjusted or self._held is not None:
-            self._held = (turn.target if self._held is None else self._held[0], goal)
+        # A step on the way, where the planner would put it, if it gets nearer or the target itself
+        # moves: a shape sweeping over a standing target would drag the goal along with it (an
+        # opponent crossing a defender's slot took its goal 1.7 m along our area). Else, while
+        # near the new one, the last goal if it is still free; else the new one.
+        way, held = _reachable(np.array([last + gap * (step / abs(gap)), last]), model)
+        if abs(way - last) <= 2 * step and (abs(pushed - way) < abs(gap) or abs(target - last_target) > STILL_M):
+            return complex(way)
+        return last if abs(gap) <= HOLD_M and held == last else target
 
     def _safe(self, turn: Turn, forward: float, yaw: float) -> tuple[float, float, int]:
         """:func:`jit_safety.safe_command` of the planner's ``(forward, yaw)`` for ``turn``."""
@@ -509,10 +512,16 @@ GOAL, GOAL_MOVED = "goal", "goal moved"  # a command's reason under a goal begin
 DODGING = ", dodging"  # after a safety turn or stop while the robot steps out of a moving opponent's way
 
 
+def _reachable(points, model) -> np.ndarray:
+    """:func:`robust.reachable_target`'s goals for ``points`` (N,) complex in ``model``, compiled (per frame)."""
+    (soft_c, soft_f), region, _ = model.compiled
+    return jit.reachable_targets(points, soft_c, soft_f, *region)[0]
+
+
 def _reason(turn: Turn, command) -> str:
     if turn.dodge:
         return "stepping out of a moving opponent's way"
-    held = turn.aim != turn.target  # the last target moved out of a shape, held (Agent._held_aim)
+    held = turn.aim != turn.target  # on the way to a target moved out of a shape (Agent._slewed_aim)
     return "target moved out of an obstacle" if command.goal_adjusted[0] or held else ""
 
 

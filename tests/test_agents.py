@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from agents.core import (
+    DODGING,
     SLOT_SPEED_MPS,
     STOP_SPEED_MPS,
     TEAM_PARAMS,
@@ -248,3 +249,39 @@ def test_a_commands_yaw_rate_changes_at_most_its_limit_from_frame_to_frame():
         for rid, command in after.items():
             if command.status not in ("HALT", "STALE") and not command.reason.startswith(("turned", "braking")):
                 assert abs(command.yaw_rate_radps - before[rid].yaw_rate_radps) <= step, (rid, command)
+
+
+def _planned(command) -> complex | None:
+    """Where the command's planner drives (its goal), None while it dodges (a dodge's aim comes and goes)."""
+    dodge = command.reason.startswith("stepping out") or command.reason.endswith(DODGING)
+    return None if dodge or not command.role else complex(command.target_x_m, command.target_y_m)
+
+
+@pytest.mark.parametrize("seed", [41, 42])
+def test_a_goal_does_not_jump_from_frame_to_frame_while_its_robot_keeps_its_role(seed):
+    """Issue 26: a slot's target moved out of a shape (a team-mate's disc, our area's corner)
+    flipped from side to side, 0.2-1 m from one frame to the next: 15 and 26 such jumps in 8 s
+    of play on these seeds before the goal was slewed (Agent._slewed_aim), 4 and 6 after."""
+    _, log = run_team(robots=6, opponents=6, seed=seed, seconds=8.0, scenario="play")
+    jumps = []
+    for (_, before), (_, after) in itertools.pairwise(log):
+        for rid, c in after.items():
+            a, b = _planned(before[rid]) if rid in before else None, _planned(c)
+            if a is not None and b is not None and c.role == before[rid].role and abs(b - a) >= 0.2:
+                jumps.append((rid, c.role, round(abs(b - a), 2)))
+    assert len(jumps) <= 8, jumps
+
+
+def test_an_opponent_crossing_a_standing_slot_does_not_drag_the_goal_away():
+    """Opponents patrol lanes through our robots' slots: the goal moved out of one's disc stays
+    by the slot (0.42 m at most on seed 0), not pushed along in front of it (2.1 m: a defender's
+    goal taken along our area's front; 2.4 m before the goal was slewed)."""
+    slots = []
+    _, log = run_team(robots=6, opponents=6, seed=0, seconds=8.0, scenario="crossing", slots=slots)
+    worst = max(
+        abs(goal - slot[rid])
+        for (_, commands), slot in zip(log, slots, strict=True)
+        for rid, c in commands.items()
+        if rid in slot and (goal := _planned(c)) is not None
+    )
+    assert worst < 0.6, worst
