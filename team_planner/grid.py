@@ -32,12 +32,14 @@ def free_cells(points, soft_center, soft_a, soft_b, soft_turn, field_half, defen
     return free
 
 
-def grid_path(start: complex, goal: complex, is_free, extent: complex, resolution_m: float = RESOLUTION_M):
+def grid_path(start: complex, goal: complex, is_free, extent: complex, resolution_m: float = RESOLUTION_M,
+              nearest: bool = False):  # fmt: skip
     """Shortest 8-connected grid path from ``start`` to ``goal`` through free cells, or None.
 
     ``is_free(points) -> bool array`` tells free space; ``extent = hx + 1j*hy`` is the half size of
     the searched rectangle (centred at the origin). Returns (P,) complex cell centres from near
-    ``start`` to ``goal``.
+    ``start`` to ``goal``. ``nearest``: when no path reaches the goal, the path to the cell nearest
+    ``goal`` that one does reach (the first in row-major order on a tie) instead of None.
     """
     xs = np.arange(-extent.real, extent.real + 1e-9, resolution_m)
     ys = np.arange(-extent.imag, extent.imag + 1e-9, resolution_m)
@@ -50,7 +52,12 @@ def grid_path(start: complex, goal: complex, is_free, extent: complex, resolutio
         return None
     cost = _wavefront(free, g, s)
     if not np.isfinite(cost[s]):
-        return None
+        if not nearest:
+            return None
+        reached = np.isfinite(_wavefront(free, s, s))
+        g = np.unravel_index(np.argmin(np.where(reached, np.abs(centres - goal), np.inf)), free.shape)
+        g = (int(g[0]), int(g[1]))
+        cost = _wavefront(free, g, s)
     path = [s]
     while path[-1] != g and len(path) < free.size:
         i, j = path[-1]

@@ -45,6 +45,7 @@ ARRIVAL_DECEL_SHARE = 0.85  # of max_decel the arrival profile plans with: the r
 GUIDE_PERIOD_S = 0.125  # a hidden goal's grid path is searched again this often (robust._guides)
 GUIDE_NEAR_M = 0.3  # or when the robot is this close to the guide (the next corner comes into view)
 GUIDE_MIN_S = 0.03  # but never more often than this
+WAYPOINT_M = 0.15  # a detour's waypoint this close is reached; one this close when the detour is chosen: no detour
 SIDES = np.array([-1.0 + 0j, 1.0 + 0j, -1j, 1j])  # the outward directions of a rectangle's four sides
 EXIT_SAMPLES = np.linspace(0.1, 1.0, 8)  # robust._exit_blocked's points along a way out
 
@@ -724,9 +725,10 @@ def _distances(free, gi, gj, si, sj):
 
 
 @numba.njit(**JIT)
-def _grid_path(z, goal, ex, ey, soft, region):
+def _grid_path(z, goal, ex, ey, soft, region, nearest):
     """grid.grid_path on the rectangle of half size ``ex, ey``: (P,) complex cell centres from
-    near ``z`` to ``goal``; empty when there is no path."""
+    near ``z`` to ``goal`` (``nearest``: or to the reached cell nearest it); empty when there is
+    no path."""
     xs = _arange(-ex, ex + 1e-9, RESOLUTION_M)
     ys = _arange(-ey, ey + 1e-9, RESOLUTION_M)
     free = _free_grid(xs, ys, soft, region)
@@ -737,7 +739,10 @@ def _grid_path(z, goal, ex, ey, soft, region):
         return none
     cost = _distances(free, gi, gj, si, sj)
     if not math.isfinite(cost[si, sj]):
-        return none
+        if not nearest:
+            return none
+        gi, gj = _nearest_reached(_distances(free, si, sj, -1, -1), goal, xs, ys)
+        cost = _distances(free, gi, gj, si, sj)
     path = np.empty(free.size, dtype=np.complex128)
     path[0] = complex(xs[si], ys[sj])
     length, i, j = 1, si, sj
@@ -753,6 +758,20 @@ def _grid_path(z, goal, ex, ey, soft, region):
         path[length] = complex(xs[i], ys[j])
         length += 1
     return path[:length]
+
+
+@numba.njit(**JIT)
+def _nearest_reached(cost, goal, xs, ys):
+    """The cell of finite ``cost`` whose centre is nearest ``goal`` (the first in row-major order
+    on a tie, as np.argmin)."""
+    best, bi, bj = np.inf, -1, -1
+    for i in range(cost.shape[0]):
+        for j in range(cost.shape[1]):
+            if math.isfinite(cost[i, j]):
+                d = abs(complex(xs[i], ys[j]) - goal)
+                if d < best:
+                    best, bi, bj = d, i, j
+    return bi, bj
 
 
 @numba.njit(**JIT)
@@ -774,7 +793,7 @@ def _farthest_visible(path, soft, region):
 def _detour_target(z, goal, i, detours, shapes, n_soft, active, has_active, region, prm):
     """robust._detour_target for robot ``i``: the farthest visible point of a grid path to the
     goal, the goal itself when the way is clear, a side step when there is no path."""
-    aim, found = _grid_aim(z, goal, _live_soft(i, shapes, n_soft, active, has_active), region)
+    aim, found = _grid_aim(z, goal, _live_soft(i, shapes, n_soft, active, has_active), region, True)
     if found:
         return aim
     side = 1j if detours % 2 == 0 else -1j
@@ -783,9 +802,10 @@ def _detour_target(z, goal, i, detours, shapes, n_soft, active, has_active, regi
 
 
 @numba.njit(**JIT)
-def _grid_aim(z, goal, soft, region):
+def _grid_aim(z, goal, soft, region, nearest):
     """robust._grid_aim: ``(point, found)``, the goal when the way is clear, else the farthest
-    visible point of a grid path to it; found False when there is no path."""
+    visible point of a grid path to it (``nearest``: or to the reached cell nearest it); found
+    False when there is no path."""
     has_field, hx, hy = region[0], region[1], region[2]
     clear = True
     for t in LINE_SAMPLES:
@@ -798,9 +818,9 @@ def _grid_aim(z, goal, soft, region):
         ex, ey = hx, hy
     else:
         ex, ey = max(abs(z.real), abs(goal.real)) + 2.0, max(abs(z.imag), abs(goal.imag)) + 2.0
-    path = _grid_path(z, goal, ex, ey, soft, region)
+    path = _grid_path(z, goal, ex, ey, soft, region, nearest)
     if path.shape[0] < 2:
-        return goal, False
+        return (path[0], True) if nearest and path.shape[0] == 1 else (goal, False)
     return _farthest_visible(path, soft, region), True
 
 
@@ -881,7 +901,7 @@ def _guide(z, goal, guide, age, previous_goal, due, i, shapes, n_soft, active, h
     stale = stale or abs(guide - z) < GUIDE_NEAR_M
     stale = stale or not _visible_row(z, guide, i, shapes, n_soft, active, has_active, region)
     if stale and age >= GUIDE_MIN_S:
-        aim, found = _grid_aim(z, goal, _live_soft(i, shapes, n_soft, active, has_active), region)
+        aim, found = _grid_aim(z, goal, _live_soft(i, shapes, n_soft, active, has_active), region, False)
         return (aim if found else goal), 0.0
     if not (abs(guide) < np.inf):
         return goal, age
@@ -975,7 +995,7 @@ def plan_steps(
             if left > 0:
                 if new_goal:
                     left = 0.0
-                reached = left > 0 and abs(detour_target[i] - z[i]) < 0.15
+                reached = left > 0 and abs(detour_target[i] - z[i]) < WAYPOINT_M
                 if reached:
                     left = 0.0
             new_left[i] = left
@@ -984,7 +1004,9 @@ def plan_steps(
             if stalled or (reached and far):  # stuck, or at a detour's waypoint: the next one, if still needed
                 target = _detour_target(z[i], goal[i], i, sf[7, i], shapes, n_soft, active, has_active, region, prm)
                 new_best[i], new_since[i] = distance[i], 0.0
-                new_left[i] = 2.0 * abs(target - z[i]) / prm[ESCAPE_SPEED] + 1.0
+                # a waypoint reached already (the nearest the robot can get): it waits under its flow
+                waits = abs(target - z[i]) < WAYPOINT_M
+                new_left[i] = 0.0 if waits else 2.0 * abs(target - z[i]) / prm[ESCAPE_SPEED] + 1.0
                 detour_target[i] = target
                 sf[7, i] += 1.0
             if prm[GUIDE] <= 0:  # where the flow's sink goes (robust._guides)

@@ -51,6 +51,7 @@ from team_planner.jit import (
     REST_MPS,
     REVERSE_RAD,
     SIDES,
+    WAYPOINT_M,
 )
 from team_planner.kernel import Prepared, prepare
 from team_planner.kernel import flow as fused_flow
@@ -850,7 +851,7 @@ def _track_progress(state: RobotState, goal, sets: ObstacleSets, model: SafetyMo
     reached_detour = False
     if detour_left.any():
         detour_left = np.where(new_goal, 0.0, detour_left)
-        reached_detour = (detour_left > 0) & (np.abs(state.detour_target - state.z) < 0.15)
+        reached_detour = (detour_left > 0) & (np.abs(state.detour_target - state.z) < WAYPOINT_M)
         detour_left = np.where(reached_detour, 0.0, detour_left)
     far = distance > 2 * params.stop_radius_m + 0.05
     stalled = (since > params.stall_time_s) & far & (detour_left <= 0)
@@ -863,11 +864,13 @@ def _track_progress(state: RobotState, goal, sets: ObstacleSets, model: SafetyMo
     detour = state.detour_target.copy()
     for i in np.flatnonzero(stalled):  # rare: only robots that are stuck search a path
         detour[i] = _detour_target(state, i, goal[i], sets, model, params)
+    away = np.abs(detour - state.z)
+    waits = away < WAYPOINT_M  # a waypoint reached already (the nearest it can get): it waits under its flow
     return _Progress(
         goal,
         np.where(stalled, distance, best),
         np.where(stalled, 0.0, since),
-        np.where(stalled, 2.0 * np.abs(detour - state.z) / params.escape_speed_mps + 1.0, detour_left),
+        np.where(stalled, np.where(waits, 0.0, 2.0 * away / params.escape_speed_mps + 1.0), detour_left),
         np.where(stalled, detour, state.detour_target),
         state.detours + stalled,
         distance,
@@ -877,8 +880,11 @@ def _track_progress(state: RobotState, goal, sets: ObstacleSets, model: SafetyMo
 def _detour_target(
     state: RobotState, i: int, goal: complex, sets: ObstacleSets, model: SafetyModel, params: RobustParams
 ) -> complex:
-    """The farthest visible point of a grid path to the goal; a side step if there is none."""
-    aim = _grid_aim(complex(state.z[i]), goal, _soft_of(sets, i), model)
+    """The farthest visible point of a grid path to the goal, or, when none reaches it, to the
+    point nearest the goal that one reaches: a robot whose goal is walled off (by team-mates in a
+    corridor along our area, say) waits as near as it can get. Side-stepping 1 m to either side
+    instead, it wandered 5 m off over 20 s. A side step when the robot reaches nothing at all."""
+    aim = _grid_aim(complex(state.z[i]), goal, _soft_of(sets, i), model, nearest=True)
     if aim is not None:
         return aim
     side = 1j if state.detours[i] % 2 == 0 else -1j
@@ -941,9 +947,10 @@ def _crosses_rect(z: complex, point: complex, rect) -> bool:
     return low < high
 
 
-def _grid_aim(z: complex, goal: complex, soft: tuple, model: SafetyModel):
+def _grid_aim(z: complex, goal: complex, soft: tuple, model: SafetyModel, nearest: bool = False):
     """The goal when the straight way is free, else the farthest visible point of a grid path
-    to it; None when there is no path."""
+    to it (``nearest``: or to the nearest point a path reaches, :func:`grid.grid_path`); None
+    when there is no path."""
     is_free = _free_of(soft, model)
     if is_free(z + (goal - z) * LINE_SAMPLES).all():
         return goal  # nothing in the way any more
@@ -952,9 +959,9 @@ def _grid_aim(z: complex, goal: complex, soft: tuple, model: SafetyModel):
         if model.field_half is not None
         else complex(max(abs(z.real), abs(goal.real)) + 2.0, max(abs(z.imag), abs(goal.imag)) + 2.0)
     )
-    path = grid_path(z, goal, is_free, extent)
+    path = grid_path(z, goal, is_free, extent, nearest=nearest)
     if path is None or len(path) < 2:
-        return None
+        return None if path is None or not nearest else complex(path[0])
     return complex(farthest_visible(path[0], path, is_free))
 
 

@@ -317,8 +317,9 @@ def _detour_pair(state, i, goal, sets, model, params):
 @pytest.mark.parametrize("field", [True, False])
 def test_detour_targets_match_numpy(field):
     """The compiled grid detour (Dijkstra) picks robust._detour_target's point (the numpy sweeps)
-    for robots anywhere — in bands, behind walls, with no way through (the side step) — and each
-    robot of a team reads only its own obstacles."""
+    for robots anywhere — in bands, behind walls, with no way through (the reached point nearest
+    the goal; the side step when nothing is free) — and each robot of a team reads only its own
+    obstacles."""
     rng = np.random.default_rng(41 if field else 42)
     params = RobustParams()
     kinds = set()
@@ -338,7 +339,11 @@ def test_detour_targets_match_numpy(field):
     state = initial_state(np.array([-1.0 + 0j]), np.zeros(1))
     sets = model.static_sets
     expected, got = _detour_pair(state, 0, 1.0 + 0j, sets, model, params)
-    assert abs(expected - got) <= TOL_M and abs(abs(got + 1.0) - params.detour_distance_m) < 1e-9  # the side step
+    assert abs(expected - got) <= TOL_M and -1.0 < got.real < 0 and abs(got.imag) <= 0.1  # nearer, at the wall
+    everywhere = Obstacles(np.array([0j]), np.array([40.0]), 40.0, np.array([0.0]))  # no cell free: the side step
+    model = robust.safety_model(everywhere, 0.09, 0.05, FIELD if field else None, AREAS if field else ())
+    expected, got = _detour_pair(state, 0, 1.0 + 0j, model.static_sets, model, params)
+    assert abs(expected - got) <= TOL_M and abs(abs(got + 1.0) - params.detour_distance_m) < 1e-9
     assert kinds == {"goal", "detour"}
 
 
