@@ -45,6 +45,9 @@ ARRIVAL_DECEL_SHARE = 0.85  # of max_decel the arrival profile plans with: the r
 GUIDE_PERIOD_S = 0.125  # a hidden goal's grid path is searched again this often (robust._guides)
 GUIDE_NEAR_M = 0.3  # or when the robot is this close to the guide (the next corner comes into view)
 GUIDE_MIN_S = 0.03  # but never more often than this
+# past a field or area plate (in the region's band) a robot reads the flow this far inside it: on the plate's far
+# side the flow runs along the plate to its end (a robot on our goal line drove 2.4 m along it into the corner)
+INSIDE_M = 0.02
 WAYPOINT_M = 0.15  # a detour's waypoint this close is reached; one this close when the detour is chosen: no detour
 SIDES = np.array([-1.0 + 0j, 1.0 + 0j, -1j, 1j])  # the outward directions of a rectangle's four sides
 EXIT_SAMPLES = np.linspace(0.1, 1.0, 8)  # robust._exit_blocked's points along a way out
@@ -1058,6 +1061,15 @@ def plan_steps(
                 escape, depth = _escape(
                     zi, i, shapes, n_soft, active, has_active, hard, has_field, hx, hy, defense, margin
                 )
+                if at_limit[i] and not detouring:  # robust.step: the flow just inside the plate
+                    inside = zi + escape * (depth + INSIDE_M)
+                    target = guide[i]
+                    if m_count:
+                        row = i if fc.shape[1] > 1 else 0
+                        sink[i] = _flow_row(inside, heading, target, row, prep, prm[QE], prm[QS], prm[D], eq6,
+                                            nearest_k, work, cwork, chosen)[1]  # fmt: skip
+                    else:
+                        sink[i] = _free_flow(inside, heading, target, prm[QE], prm[QS], prm[D])[1]
                 along = w if detouring else sink[i]  # robust.step: no source in a band
                 w = _blend_escape(_unit(along, heading), escape, depth, margin)
             heading_error = _angle(w * heading.conjugate())

@@ -46,6 +46,7 @@ from team_planner.jit import (
     GUIDE_NEAR_M,
     GUIDE_PERIOD_S,
     HEADING_AWAY_RAD,
+    INSIDE_M,
     LINE_SAMPLES,
     NORMAL,
     REST_MPS,
@@ -449,6 +450,9 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
         any_band = bool(in_band.any())
         if any_band:
             escape, depth = _escape(z, sets, model)
+            if at_limit.any():  # past a field or area plate its flow runs along it to its end: read it inside
+                inside = _flow(z + escape * (depth + INSIDE_M), heading, target, sets, params)[1]
+                sink = np.where(at_limit & ~detouring, inside, sink)
             # in a band the source is left out: next to a goal or a limit it carries the robot along
             along = np.where(detouring, wanted, sink) if any_detour else sink
             wanted = _blend_escape(_unit(along, heading), escape, depth, model.margin_m)
