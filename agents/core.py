@@ -297,10 +297,10 @@ class Agent:
         _, _, hc, hf, _, _ = model.static_sets.compiled
         has_field, hx, hy, defense, _ = model.compiled[1]
         p, start = turn.params, self._state
-        mates = turn.yields_to
+        field = turn.scene.world.field
+        mates = turn.yields_to + _movers_near(turn.scene.world.opponents, complex(start.z[0]), field.robot_radius_m)
         mates_z = np.array([m[0] for m in mates], dtype=complex)
         mates_v = np.array([m[1] for m in mates], dtype=complex)
-        field = turn.scene.world.field
         clear = 2 * field.robot_radius_m + turn.scene.tracking_margin_m
         band_from = hc.shape[2] - turn.scene.placement_band()  # the band's discs are the frame's last shapes
         return jit_safety.safe_command(
@@ -435,6 +435,8 @@ _SAFETY_REASONS = {
     jit_safety.TRAPPED: "braking hard: no command could stop in time",
 }
 MOVING_MPS = 0.05  # a team-mate slower than this stands: its disc is all there is to yield to
+MOVER_MPS = 0.2  # an opponent slower than this stands (a still robot's tracked velocity wanders to 0.14 m/s)
+MOVER_REACH_M = 1.5  # the safety check looks at moving opponents this near (braking from 3 m/s at 3 m/s² takes 1.5 m)
 
 
 def _slower(driven_mps: float, state: RobotState) -> float:
@@ -487,6 +489,21 @@ def _yields_to(assignment, robot_id: int, robots) -> tuple:
         (complex(r.x_m, r.y_m), complex(r.vx_mps, r.vy_mps))
         for r in robots
         if r.id != robot_id and ranks.get(r.id, -1) < mine and math.hypot(r.vx_mps, r.vy_mps) > MOVING_MPS
+    )
+
+
+def _movers_near(opponents, z: complex, radius_m: float) -> tuple:
+    """The moving opponent robots within MOVER_REACH_M of ``z``, ((z, velocity), ...), that the
+    safety check keeps clear of as it does team-mates (each braking along its velocity): inside an
+    opponent's swept shape a robot may move anywhere that goes no deeper in it, and one squeezed
+    between two movers drove into the real one (bench goals seed 1, at 0.48 m/s). Robot-sized
+    shapes only (a world model's swept ellipse is no wider than a robot and its margins)."""
+    return tuple(
+        (complex(o.x_m, o.y_m), complex(o.vx_mps, o.vy_mps))
+        for o in opponents
+        if math.hypot(o.vx_mps, o.vy_mps) > MOVER_MPS
+        and o.shape.b_m <= 2 * radius_m
+        and abs(complex(o.x_m, o.y_m) - z) < MOVER_REACH_M
     )
 
 

@@ -18,6 +18,7 @@ from agents.core import (
     YAW_ACCEL_RADPS2,
     Agent,
     AgentConfig,
+    _movers_near,
     driven_pose,
     predicted_pose,
     priority,
@@ -25,7 +26,7 @@ from agents.core import (
 from team.local import run_team
 from team_planner import coordination
 from team_planner.planner import wrap_angle
-from team_planner.protocol import Field
+from team_planner.protocol import Field, Opponent, Shape
 from team_planner.scene import STOP_BALL_DISTANCE_M
 from world_model.frames import world_state
 from world_model.scenarios import make_sim
@@ -285,3 +286,15 @@ def test_an_opponent_crossing_a_standing_slot_does_not_drag_the_goal_away():
         if rid in slot and (goal := _planned(c)) is not None
     )
     assert worst < 0.6, worst
+
+
+def test_the_safety_check_keeps_clear_of_moving_opponent_robots_near_it():
+    """Moving opponents of a robot's size within reach join the team-mates the check keeps clear of;
+    a standing one (tracked velocity under 0.2 m/s), a far one and a large obstacle do not."""
+
+    def opponent(i, x, v, b_m=0.09):
+        return Opponent(i, x, 0.0, 0.0, v, 0.0, Shape(x, 0.0, max(b_m, 0.09), b_m, 0.0))
+
+    near = opponent(16, 0.5, 1.0)
+    others = [opponent(17, 0.5, 0.15), opponent(18, 2.0, 1.0), opponent(19, -0.5, 1.0, b_m=0.6)]
+    assert _movers_near([near, *others], 0j, 0.09) == ((0.5 + 0j, 1.0 + 0j),)

@@ -87,6 +87,22 @@ def test_it_yields_to_a_team_mate_of_higher_priority_crossing_its_way():
     assert check(0j, 0.0, 1.5, 1.5, 0.0, mates=still)[2] == SAFE  # standing aside: nothing to yield to
 
 
+def test_inside_a_movers_swept_shape_it_keeps_clear_of_the_mover_itself():
+    """bench goals seed 1, frame 2768: a robot deep in the swept shape of an opponent passing below
+    it at 1 m/s (going no deeper in that shape is all the shape asks) and in a second mover's band,
+    driving down at 0.59 m/s and turning: the planner's command passes the shapes but runs into
+    the mover itself. With the mover kept clear of as a team-mate is (agents.core._movers_near)
+    nothing but a stop is safe."""
+    hc = np.zeros((2, 1, 2), dtype=complex)
+    hc[0, 0, :] = [2.082 - 1.890j, 1.993 - 1.659j]
+    hc[1, 0, :] = [np.exp(-0.09j), np.exp(0.76j)]
+    hf = np.array([[[0.646, 0.382]], [[0.495, 0.232]]])
+    z, command = 1.993 - 1.933j, (-1.87, 0.59, 0.65, -12.0)
+    assert check(z, *command, (hc, hf))[2] == SAFE
+    mover = (np.array([1.910 - 2.137j]), np.array([1.0 - 0.09j]))
+    assert check(z, *command, (hc, hf), mates=mover) == (0.0, 0.0, TRAPPED)
+
+
 @settings(max_examples=200, deadline=None)
 @given(
     x=st.floats(-5.5, 5.5),
