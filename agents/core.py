@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from team_planner import coordination, jit, jit_safety
+from team_planner import coordination, jit_safety
 from team_planner.obstacles import Obstacles
 from team_planner.planner import step as paper_step
 from team_planner.planner import wrap_angle
@@ -277,8 +277,7 @@ class Agent:
         if self._goal is None or self._goal[0] != role:
             return target
         _, last, last_target = self._goal
-        model = scene.safety_model(robot_id, keeper) if model is None else model
-        pushed = complex(_reachable(np.array([target]), model)[0])
+        pushed = complex(scene.reachable(robot_id, keeper, np.array([target]), model)[0])
         gap, step = pushed - last, GOAL_SPEED_MPS * self._frame_s
         if abs(gap) <= step:
             return target
@@ -286,7 +285,7 @@ class Agent:
         # moves: a shape sweeping over a standing target would drag the goal along with it (an
         # opponent crossing a defender's slot took its goal 1.7 m along our area). Else, while
         # near the new one, the last goal if it is still free; else the new one.
-        way, held = _reachable(np.array([last + gap * (step / abs(gap)), last]), model)
+        way, held = scene.reachable(robot_id, keeper, np.array([last + gap * (step / abs(gap)), last]), model)
         if abs(way - last) <= 2 * step and (abs(pushed - way) < abs(gap) or abs(target - last_target) > STILL_M):
             return complex(way)
         return last if abs(gap) <= HOLD_M and held == last else target
@@ -529,12 +528,6 @@ GOAL, GOAL_MOVED = "goal", "goal moved"  # a command's reason under a goal begin
 DODGING = ", dodging"  # after a safety turn or stop while the robot steps out of a moving opponent's way
 
 
-def _reachable(points, model) -> np.ndarray:
-    """:func:`robust.reachable_target`'s goals for ``points`` (N,) complex in ``model``, compiled (per frame)."""
-    (soft_c, soft_f), region, _ = model.compiled
-    return jit.reachable_targets(points, soft_c, soft_f, *region)[0]
-
-
 def _reason(turn: Turn, command) -> str:
     if turn.dodge:
         return "stepping out of a moving opponent's way"
@@ -549,6 +542,8 @@ def answer_together(agents: list[Agent], world: WorldState, alive, team_previous
     (:meth:`Scene.plan_together`: each its own obstacles, the same answers), the rest one by one.
     ``goals``: robot id -> the :class:`Goal` that holds for it."""
     goals = goals or {}
+    if len(agents) > 1:
+        scene.share()
     turns = [a.begin(world, alive, team_previous, d, scene, goals.get(a.config.robot_id))
              for a, d in zip(agents, delays_s, strict=True)]  # fmt: skip
     group = [t for t in turns if isinstance(t, Turn) and not t.keeper and t.scene is scene and t.model is None]

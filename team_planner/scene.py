@@ -185,6 +185,33 @@ class Scene:
             return self._everything(keeper), self._frame()[1].get(robot_id, -1)
         return model, -1
 
+    def share(self) -> None:
+        """Build the frame's model of every obstacle now: a process hosting several robots plans
+        them with it (:meth:`plan_together`), and their per-frame checks (:meth:`reachable`) then
+        read it too instead of building a model of each robot's own."""
+        self._everything(False)
+
+    def reachable(self, robot_id: int, keeper: bool, points: np.ndarray, model: SafetyModel | None = None):
+        """Where robot ``robot_id``'s planner moves ``points`` (N,) complex out of the shapes
+        (:func:`robust.reachable_target`, compiled), in ``model`` (its own, from
+        :meth:`moving_view`) or its :meth:`safety_model`, or, after :meth:`share`, the frame's
+        every shape but its own circle: the same points either way."""
+        if model is None:
+            model = self._models.get((robot_id, keeper))
+        if model is None and ("everything", keeper) not in self._models:
+            model = self.safety_model(robot_id, keeper)  # its plan needs it anyway (:meth:`plan`)
+        if model is not None:
+            (soft_c, soft_f), region, _ = model.compiled
+        else:
+            key = ("soft", robot_id, keeper)  # its rows of the frame's soft shapes, kept for its next call
+            if key not in self._models:
+                (soft_c, soft_f), region, _ = self._everything(keeper).compiled
+                own = self._frame()[1].get(robot_id, -1)
+                self._models[key] = (*(_without_own((soft_c, soft_f), [own]) if own >= 0 else (soft_c, soft_f)),
+                                     region)  # fmt: skip
+            soft_c, soft_f, region = self._models[key]
+        return jit.reachable_targets(points, soft_c, soft_f, *region)[0]
+
     def plan(self, robot_id: int, keeper: bool, state, target: complex, params: RobustParams, until_t_s: float,
              model: SafetyModel | None = None):  # fmt: skip
         """Robot ``robot_id``'s robust interval to ``until_t_s`` from ``state`` (one robot):

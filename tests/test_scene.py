@@ -166,3 +166,22 @@ def test_agents_answered_together_answer_as_each_alone(state, mode):
             )
             for name in ("vx_mps", "vy_mps", "forward_speed_mps", "yaw_rate_radps", "target_x_m", "target_y_m"):
                 assert abs(getattr(a, name) - getattr(b, name)) <= 1e-7, name
+
+
+@pytest.mark.parametrize("state", ["RUNNING", "STOP"])
+def test_reachable_points_are_the_same_from_the_shared_frame_and_from_each_robots_own_model(state):
+    """Scene.reachable after share() (every obstacle but the robot's own circle) moves points as
+    the robot's own safety model does: a process hosting several robots builds no model per robot."""
+    world = _world(state, robots=6, opponents=6, seed=5)
+    rng = np.random.default_rng(7)
+    near = [complex(o.x_m, o.y_m) for o in world.opponents] + [complex(r.x_m, r.y_m) for r in world.robots]
+    points = np.repeat(near, 8) + rng.normal(0.0, 0.15, 8 * len(near)) + 1j * rng.normal(0.0, 0.15, 8 * len(near))
+    for robot in world.robots:
+        shared = Scene(world, MARGIN_M, TRACKING_M)
+        shared.share()
+        own = Scene(world, MARGIN_M, TRACKING_M)
+        got = shared.reachable(robot.id, False, points)
+        (soft_c, soft_f), region, _ = own.safety_model(robot.id, False).compiled
+        expected, moved = robust.jit.reachable_targets(points, soft_c, soft_f, *region)
+        np.testing.assert_allclose(got, expected, atol=1e-12)
+        assert moved.any() and np.array_equal(own.reachable(robot.id, False, points), expected)
