@@ -450,7 +450,7 @@ def step(state: RobotState, goal, sets: ObstacleSets, model: SafetyModel, params
         any_band = bool(in_band.any())
         if any_band:
             escape, depth = _escape(z, sets, model)
-            if at_limit.any():  # past a field or area plate its flow runs along it to its end: read it inside
+            if np.any(at_limit):  # past a field or area plate its flow runs along it to its end: read it inside
                 inside = _flow(z + escape * (depth + INSIDE_M), heading, target, sets, params)[1]
                 sink = np.where(at_limit & ~detouring, inside, sink)
             # in a band the source is left out: next to a goal or a limit it carries the robot along
