@@ -283,10 +283,14 @@ class Agent:
             return target
         # A step on the way, where the planner would put it, if it gets nearer or the target itself
         # moves: a shape sweeping over a standing target would drag the goal along with it (an
-        # opponent crossing a defender's slot took its goal 1.7 m along our area). Else, while
-        # near the new one, the last goal if it is still free; else the new one.
+        # opponent crossing a defender's slot took its goal 1.7 m along our area). A step the
+        # shapes push back to under half its length, the new goal still far, is stuck behind one:
+        # an attacker's goal stood on the far side of their area for 6 s while the ball went round
+        # it. Else, while near the new one, the last goal if it is still free; else the new one.
         way, held = scene.reachable(robot_id, keeper, np.array([last + gap * (step / abs(gap)), last]), model)
-        if abs(way - last) <= 2 * step and (abs(pushed - way) < abs(gap) or abs(target - last_target) > STILL_M):
+        moved, nearer = abs(way - last), abs(gap) - abs(pushed - way)
+        stuck = moved < 0.5 * step and abs(gap) > 2 * HOLD_M  # pushed back, far from the new one
+        if moved <= 2 * step and not stuck and (nearer > 0 or abs(target - last_target) > STILL_M):
             return complex(way)
         return last if abs(gap) <= HOLD_M and held == last else target
 

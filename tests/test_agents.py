@@ -298,3 +298,19 @@ def test_the_safety_check_keeps_clear_of_moving_opponent_robots_near_it():
     near = opponent(16, 0.5, 1.0)
     others = [opponent(17, 0.5, 0.15), opponent(18, 2.0, 1.0), opponent(19, -0.5, 1.0, b_m=0.6)]
     assert _movers_near([near, *others], 0j, 0.09) == ((0.5 + 0j, 1.0 + 0j),)
+
+
+def test_a_goal_does_not_stick_behind_an_area_while_its_target_goes_round_it():
+    """random seed 1: the ball ran down the far side of their defense area and the attacker's
+    goal, slewed towards it in a straight line, stood pushed back against the area's side 5 m
+    from its slot for 6 s. A step the shapes push back, far from the new goal, is stuck: the
+    goal goes to the target and the planner finds the way round."""
+    slots: list = []
+    _, log = run_team(robots=6, opponents=6, seed=1, seconds=10.0, scenario="random", slots=slots)
+    run = longest = 0
+    for (_, commands), slot in zip(log, slots, strict=True):
+        far = any(c.role == "attacker" and (g := _planned(c)) is not None and abs(g - slot[rid]) > 1.5
+                  for rid, c in commands.items())  # fmt: skip
+        run = run + 1 if far else 0
+        longest = max(longest, run)
+    assert longest < 60, f"the attacker's goal stood over 1.5 m from its slot for {longest} frames"
