@@ -421,3 +421,17 @@ def test_a_detour_whose_waypoint_is_the_goal_ends_at_the_goal(compiled):
         state, command = plan_interval(state, np.array([goal]), model, params, (k + 1) / 128, compiled=compiled)
     assert command.mode[0] == ARRIVED
     assert abs(wrap_angle(state.theta_rad[0] - np.pi / 2)) < 0.05, "turned to its heading at the goal"
+
+
+def test_a_robot_a_hair_past_the_goal_line_plate_heads_into_the_field_not_along_the_line():
+    """The region's band begins on the field's flow plates: a robot 10 um past our goal-line
+    plate beside our area stands on its far side, where the plate's flow runs along it to its end.
+    Reading it there, a defender drove 2.4 m along our goal line into the corner (11 v 11 seed 7);
+    read 2 cm inside (jit.INSIDE_M) the robot turns into the field."""
+    data = field_scenario(obstacles=[], start={"x": -5.86001, "y": -2.3, "theta": -np.pi / 2},
+                          targets=[{"x": -3.4, "y": -0.7}], max_time=3.0)  # fmt: skip
+    _, traj, metrics = robust_run(data)
+    first_second = traj.z[:128]
+    assert first_second.imag.min() > -2.4, "slid along the goal line"
+    assert traj.z[128].real > -5.6 and metrics.reached
+    assert_safe(metrics)
