@@ -795,7 +795,8 @@ def _farthest_visible(path, soft, region):
 @numba.njit(**JIT)
 def _detour_target(z, goal, i, detours, shapes, n_soft, active, has_active, region, prm):
     """robust._detour_target for robot ``i``: the farthest visible point of a grid path to the
-    goal, the goal itself when the way is clear, a side step when there is no path."""
+    goal (or to the reached cell nearest it), the goal itself when the way is clear, a side step
+    when the robot reaches no free cell."""
     aim, found = _grid_aim(z, goal, _live_soft(i, shapes, n_soft, active, has_active), region, True)
     if found:
         return aim

@@ -274,22 +274,6 @@ def _exit_m(z0, ahead, start, free, hc, hf, row, skip, has_field, hx, hy, defens
     return np.inf
 
 
-@numba.njit(**JIT)
-def free_point(z, soft_c, soft_f, skip, has_field, hx, hy, defense, margin):
-    """Whether the planner would leave target ``z`` where it is (robust.reachable_target): inside
-    no soft shape (``soft_c`` (2, 1, M) centres and turns, ``soft_f`` semi-axes; column ``skip``
-    left out), within the field's soft outline and out of every defense area's."""
-    for m in range(soft_c.shape[2]):
-        if m != skip and _level(z, soft_c, soft_f, 0, m) < 1.0:
-            return False
-    if has_field and (abs(z.real) > hx - margin or abs(z.imag) > hy - margin):
-        return False
-    for k in range(defense.shape[0]):  # noqa: SIM110 (no generators in nopython mode)
-        if _depth(z, defense[k]) > -margin:
-            return False
-    return True
-
-
 def warm_up() -> None:
     """Compile (or load from numba's cache) :func:`safe_command` for the types the agents pass."""
     hc = np.zeros((2, 1, 1), dtype=complex)
@@ -297,4 +281,3 @@ def warm_up() -> None:
     hf = np.full((2, 1, 1), 0.1)
     safe_command(0j, 0.0, 1.0, 1.0, 0.0, np.nan, 1 / 60, 3.0, 4.0, 12.0, hc, hf, 0, -1, 1, True, 5.9, 4.4,
                  np.zeros((1, 4)), np.array([1j]), np.array([0j]), 0.2)  # fmt: skip
-    free_point(0j, hc, hf, -1, True, 5.9, 4.4, np.zeros((1, 4)), 0.05)

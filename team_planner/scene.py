@@ -63,6 +63,7 @@ class Scene:
         self._rows: tuple | None = None  # (rows, ids) of _frame_rows, on first use
         self._every: Obstacles | None = None  # all of them as obstacles, on first use
         self._models: dict = {}
+        self._soft_rows: dict = {}  # (robot id, keeper) -> its rows of the frame's soft shapes (Scene.reachable)
         self._assignments: dict = {}
         self._moving: tuple | None = None  # _movers, on first use
 
@@ -203,13 +204,13 @@ class Scene:
         if model is not None:
             (soft_c, soft_f), region, _ = model.compiled
         else:
-            key = ("soft", robot_id, keeper)  # its rows of the frame's soft shapes, kept for its next call
-            if key not in self._models:
+            rows = self._soft_rows.get((robot_id, keeper))
+            if rows is None:
                 (soft_c, soft_f), region, _ = self._everything(keeper).compiled
                 own = self._frame()[1].get(robot_id, -1)
-                self._models[key] = (*(_without_own((soft_c, soft_f), [own]) if own >= 0 else (soft_c, soft_f)),
-                                     region)  # fmt: skip
-            soft_c, soft_f, region = self._models[key]
+                soft = _without_own((soft_c, soft_f), [own]) if own >= 0 else (soft_c, soft_f)
+                rows = self._soft_rows[(robot_id, keeper)] = (*soft, region)
+            soft_c, soft_f, region = rows
         return jit.reachable_targets(points, soft_c, soft_f, *region)[0]
 
     def plan(self, robot_id: int, keeper: bool, state, target: complex, params: RobustParams, until_t_s: float,
