@@ -10,6 +10,7 @@ from collections.abc import Callable
 
 from agents.core import Agent, AgentConfig
 from world_model.frames import DEFAULT_HORIZON_S, field_of, world_state
+from world_model.game import Match, officiate
 from world_model.referee import Game, ball_in_play
 from world_model.scenarios import make_sim
 
@@ -37,6 +38,7 @@ def run_team(
     stop: Callable | None = None,
     sim=None,
     slots: list | None = None,
+    matches: list | None = None,
 ):
     """Drive the simulator with one agent per robot; returns ``(sim, [(world, commands)] per frame)``.
 
@@ -49,7 +51,9 @@ def run_team(
     ``goals(k, world) -> {robot id: Goal}``: the goals that hold in frame ``k`` (a strategy's);
     ``stop() -> bool``: ends the run early once true (asked after each frame); ``sim``: a
     simulator of the caller's own instead of ``scenario``'s; ``slots``: a list that gets, per
-    frame, ``{robot id: its slot's target}`` of the team assignment each agent computed.
+    frame, ``{robot id: its slot's target}`` of the team assignment each agent computed;
+    ``matches``: a list that gets, per frame, the built-in referee's :class:`world_model.game.Match`
+    (a game: goals, the ball out, restarts; ``game_state`` is where it starts).
     """
     sim = make_sim(scenario, robots, opponents, seed, command_latency_s=latency_s) if sim is None else sim
     ids = [int(i) for i in sim.robot_ids]
@@ -62,7 +66,12 @@ def run_team(
         if k == start and start:
             sim.hold_ball()
             game = Game(game_state, game_team, designated_m)
-        game = ball_in_play(game, complex(sim.ball_position_m))
+        if matches is not None:
+            match = officiate(matches[-1] if matches else Match(game), sim, field)
+            matches.append(match)
+            game = match.game
+        else:
+            game = ball_in_play(game, complex(sim.ball_position_m))
         world = world_state(sim, k + 1, "blue", 0.0, DEFAULT_HORIZON_S, game, field, cache)
         if on_frame is not None:
             world = on_frame(k, world)

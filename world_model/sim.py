@@ -876,6 +876,10 @@ class Sim:
         """Stop the ball where it is (a referee's stoppage: the ball is placed)."""
         self._state = replace(self._state, ball_velocity_mps=0j)
 
+    def place_ball(self, z_m: complex) -> None:
+        """Put the ball at ``z_m``, at rest (the referee places it)."""
+        self._state = replace(self._state, ball_position_m=_finite_complex("z_m", z_m), ball_velocity_mps=0j)
+
     def step(self, dt_s: float, game_state: str = "RUNNING") -> tuple[SimEvent, ...]:
         """Advance by ``dt_s`` in ``game_state`` (the opponents obey it); returns the events that
         started in this step."""

@@ -1,0 +1,95 @@
+"""The built-in referee (world_model/game.py): goals, the ball out, restarts, and a game in the simulator."""
+
+from __future__ import annotations
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from team.local import run_team
+from team_planner.protocol import Field, caused_by_us
+from world_model.game import PREPARE_S, SET_PIECE_S, STOP_S, Match, free_kick_spot, judge
+from world_model.referee import BALL_IN_PLAY_M, Game
+
+FIELD = Field.division_a()
+R_BALL = 0.0215
+FAR = [complex(0, 3)]  # robots nowhere near the ball
+
+
+def _at(match: Match, t_s: float, ball: complex, ours=FAR, theirs=FAR) -> Match:
+    return judge(match, t_s, ball, ours, theirs, FIELD, R_BALL)
+
+
+def test_a_ball_over_their_goal_line_between_the_posts_is_our_goal_and_a_kickoff_for_them_follows():
+    m = _at(Match(), 1.0, complex(6.05, 0.3))
+    assert (m.ours, m.theirs, m.game.state, m.call) == (1, 0, "STOP", "goal ours")
+    m = _at(m, 1.0 + STOP_S - 0.01, complex(6.2, 0.3))
+    assert m.game.state == "STOP" and m.place_m is None
+    m = _at(m, 1.0 + STOP_S, complex(6.2, 0.3))
+    assert m.place_m == 0j and (m.game.state, m.game.team) == ("PREPARE_KICKOFF", "theirs")
+    m = _at(m, 1.0 + STOP_S + PREPARE_S, 0j)
+    assert (m.game.state, m.game.team) == ("KICKOFF", "theirs")
+    m = _at(m, 5.5, complex(BALL_IN_PLAY_M + 0.01, 0))
+    assert m.game.state == "RUNNING" and (m.ours, m.theirs) == (1, 0)
+
+
+def test_a_ball_over_our_goal_line_scores_for_them():
+    m = _at(Match(), 0.0, complex(-6.03, -0.8))
+    assert (m.ours, m.theirs, m.restart.team) == (0, 1, "ours")
+
+
+def test_a_ball_at_the_line_but_not_wholly_over_it_is_in_play():
+    m = _at(Match(), 0.0, complex(6.0 + R_BALL * 0.9, 0.0))
+    assert m.game.state == "RUNNING" and m.ours == 0
+    m = _at(Match(), 0.0, complex(1.0, 4.5 + R_BALL * 0.9))
+    assert m.game.state == "RUNNING"
+
+
+def test_out_over_the_touch_line_gives_the_other_team_a_free_kick_inside_the_line():
+    touched = _at(Match(), 0.0, complex(2.0, 4.0), ours=[complex(2.0, 4.0 - 0.09 - R_BALL)])
+    assert touched.touch == "ours"
+    m = _at(touched, 0.5, complex(2.5, 4.53))
+    assert m.game.state == "STOP" and m.restart == Game("FREE_KICK", "theirs")
+    m = _at(m, 0.5 + STOP_S, complex(2.5, 4.6))
+    assert m.place_m == complex(2.5, 4.3) and (m.game.state, m.game.team) == ("FREE_KICK", "theirs")
+
+
+def test_out_over_the_goal_line_beside_the_posts_is_a_free_kick_from_the_corner():
+    touched = _at(Match(), 0.0, complex(5.0, -3.0), theirs=[complex(5.0, -3.0 + 0.1)])
+    m = _at(touched, 0.2, complex(6.05, -3.5))
+    assert m.restart == Game("FREE_KICK", "ours") and m.restart_m == complex(5.0, -4.3)
+
+
+def test_a_free_kick_not_taken_is_forced_and_a_taken_one_runs():
+    kick = Match(game=Game("FREE_KICK", "ours", None, complex(1, 1)), since_s=0.0)
+    assert _at(kick, SET_PIECE_S - 0.01, complex(1, 1)).game.state == "FREE_KICK"
+    forced = _at(kick, SET_PIECE_S, complex(1, 1))
+    assert (forced.game.state, forced.call) == ("RUNNING", "FORCE_START")
+    assert _at(kick, 1.0, complex(1 + BALL_IN_PLAY_M, 1)).game.state == "RUNNING"
+
+
+def test_a_stop_without_a_restart_stays_a_stop():
+    m = Match(game=Game("STOP"))
+    assert _at(m, 100.0, complex(9, 9)).game.state == "STOP"
+
+
+@given(st.floats(-8, 8), st.floats(-6, 6), st.booleans())
+def test_every_free_kick_spot_is_inside_the_field_off_the_lines(x, y, goal_line):
+    spot = free_kick_spot(complex(x, y), FIELD, goal_line)
+    assert abs(spot.real) <= FIELD.length_m / 2 - 0.2 + 1e-9 and abs(spot.imag) <= FIELD.width_m / 2 - 0.2 + 1e-9
+    assert (spot.imag > 0) == (y >= 0)  # on the side it left
+
+
+def test_a_game_in_the_simulator_restarts_after_every_stoppage_without_a_foul():
+    """Seeded `play` with the built-in referee: the opponents kick the ball out, the referee
+    places it, every restart is called and play resumes; the team fouls nothing."""
+    matches, events = [], []
+    run_team(6, 6, 3, 60.0, 40.0, "play", matches=matches, events=events)
+    calls = [m.call for m in matches if m.call]
+    assert any(c.startswith("ball out") or c.startswith("goal") for c in calls), calls
+    stops = [k for k, m in enumerate(matches) if m.call.startswith(("ball out", "goal"))]
+    for k in stops[:-1]:  # each stoppage is followed by a restart and then play
+        later = [m.game.state for m in matches[k : k + 60 * int(STOP_S + PREPARE_S + SET_PIECE_S + 1)]]
+        assert "RUNNING" in later[1:], calls
+    placed = [m.place_m for m in matches if m.place_m is not None]
+    assert placed and all(abs(z.real) < 6 and abs(z.imag) < 4.5 for z in placed)
+    assert [e for e in events if caused_by_us(e)] == []

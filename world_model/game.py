@@ -1,0 +1,133 @@
+"""A built-in referee for a game in the simulator: goals, the ball out of the field, restarts.
+
+What the game controller and the human referee do in an SSL match, as far as a simulated game
+needs it: :func:`judge` looks at one frame of world time and returns the next :class:`Match`.
+
+- RUNNING: the ball wholly over a goal line between the posts is a goal (we attack +x); wholly
+  over a touch line, or over a goal line beside the posts, it is out. Either way the game STOPs.
+- After STOP_S of STOP the referee places the ball itself (``Match.place_m``, once; the teams'
+  own placement is not asked for yet) and calls the restart: PREPARE_KICKOFF for the team that
+  conceded (the centre spot), or a FREE_KICK for the team that did not touch the ball last, 0.2 m
+  inside the touch line where the ball left, or 1 m from the goal line and 0.2 m from the touch
+  line on the side it left (the game controller's automatic placement positions).
+- PREPARE_KICKOFF becomes KICKOFF (NORMAL_START) after PREPARE_S; a kickoff or free kick ends
+  when the ball has moved ``referee.BALL_IN_PLAY_M`` and is forced (FORCE_START) after
+  SET_PIECE_S untaken.
+
+Pure: positions in the planner's frame (m, complex ``x + 1j*y``), world time in s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+
+from team_planner.protocol import Field
+from world_model.referee import ENDS_WHEN_BALL_MOVES, Game, ball_in_play
+
+STOP_S = 2.0  # STOP before the referee places the ball and calls the restart
+PREPARE_S = 2.0  # PREPARE_KICKOFF before NORMAL_START
+SET_PIECE_S = 10.0  # SSL rules: a kickoff or free kick not taken in 10 s is forced (FORCE_START)
+TOUCH_GAP_M = 0.02  # a robot this close to the ball (surface to surface) touched it
+TOUCH_LINE_INSET_M = 0.2  # the free kick's spot inside the touch line
+GOAL_LINE_INSET_M = 1.0  # ... and inside the goal line, for a ball out over a goal line
+
+
+_RUNNING = Game()
+
+
+@dataclass(frozen=True, slots=True)
+class Match:
+    """The built-in referee's state: the game the team plays by, the score, who touched last.
+
+    ``since_s``: world time the current state began; ``restart``: the game a STOP leads to, with
+    its ball spot in ``restart_m``; ``place_m``: where the referee put the ball this frame (the
+    caller moves the ball there), else None; ``call``: what the referee called this frame
+    ("goal ours", "ball out ...", "KICKOFF ours", ...), else "".
+    """
+
+    game: Game = _RUNNING
+    ours: int = 0
+    theirs: int = 0
+    since_s: float = 0.0
+    touch: str | None = None  # "ours" or "theirs"
+    restart: Game | None = None
+    restart_m: complex = 0j
+    place_m: complex | None = None
+    call: str = ""
+
+
+def judge(match: Match, t_s: float, ball_m: complex, ours_m, theirs_m, field: Field, ball_radius_m: float) -> Match:
+    """The match after world time ``t_s``: ``ball_m`` the ball now, ``ours_m`` / ``theirs_m`` the
+    robots' centres (iterables of complex)."""
+    match = replace(match, place_m=None, call="")
+    if match.game.state == "RUNNING":
+        return _running(match, t_s, ball_m, ours_m, theirs_m, field, ball_radius_m)
+    if match.game.state == "STOP" and match.restart is not None and t_s - match.since_s >= STOP_S:
+        kick = match.restart
+        return replace(match, game=replace(kick, ball_m=match.restart_m), since_s=t_s, restart=None,
+                       place_m=match.restart_m, call=f"{kick.state} {kick.team}", touch=None)  # fmt: skip
+    if match.game.state == "PREPARE_KICKOFF" and t_s - match.since_s >= PREPARE_S:
+        game = Game("KICKOFF", match.game.team, None, match.game.ball_m)
+        return replace(match, game=game, since_s=t_s, call=f"KICKOFF {game.team}")
+    if match.game.state in ENDS_WHEN_BALL_MOVES:
+        game = ball_in_play(match.game, ball_m)
+        if game.state == "RUNNING":
+            return replace(match, game=game, since_s=t_s, call="RUNNING")
+        if t_s - match.since_s >= SET_PIECE_S:
+            return replace(match, game=Game(), since_s=t_s, call="FORCE_START")
+    return match
+
+
+def _running(match: Match, t_s: float, ball_m: complex, ours_m, theirs_m, field: Field, r_ball: float) -> Match:
+    touch = _toucher(ball_m, ours_m, theirs_m, field.robot_radius_m + r_ball + TOUCH_GAP_M) or match.touch
+    half_l, half_w = field.length_m / 2, field.width_m / 2
+    over_goal_line = abs(ball_m.real) > half_l + r_ball
+    if over_goal_line and abs(ball_m.imag) < field.goal_width_m / 2:
+        scorer = "ours" if ball_m.real > 0 else "theirs"
+        conceded = "theirs" if scorer == "ours" else "ours"
+        score = {"ours": match.ours + (scorer == "ours"), "theirs": match.theirs + (scorer == "theirs")}
+        return replace(match, **score, game=Game("STOP"), since_s=t_s, touch=touch, call=f"goal {scorer}",
+                       restart=Game("PREPARE_KICKOFF", conceded), restart_m=0j)  # fmt: skip
+    if over_goal_line or abs(ball_m.imag) > half_w + r_ball:
+        team = ("theirs" if touch == "ours" else "ours") if touch else ("ours" if ball_m.real < 0 else "theirs")
+        spot = free_kick_spot(ball_m, field, over_goal_line)
+        return replace(match, game=Game("STOP"), since_s=t_s, touch=touch, restart=Game("FREE_KICK", team),
+                       restart_m=spot, call=f"ball out: FREE_KICK {team}")  # fmt: skip
+    return replace(match, touch=touch)
+
+
+def free_kick_spot(ball_m: complex, field: Field, over_goal_line: bool) -> complex:
+    """Where the free kick after the ball left the field at ``ball_m`` is taken (inside the field,
+    on the side it left)."""
+    x_limit = field.length_m / 2 - GOAL_LINE_INSET_M
+    y_limit = field.width_m / 2 - TOUCH_LINE_INSET_M
+    if over_goal_line:  # the corner on the side it left
+        return complex(_sign(ball_m.real) * x_limit, _sign(ball_m.imag) * y_limit)
+    return complex(min(max(ball_m.real, -x_limit), x_limit), _sign(ball_m.imag) * y_limit)
+
+
+def _toucher(ball_m: complex, ours_m, theirs_m, reach_m: float) -> str | None:
+    """The team whose robot is nearest the ball within ``reach_m`` of its centre, else None."""
+    best, who = reach_m, None
+    for team, points in (("ours", ours_m), ("theirs", theirs_m)):
+        for z in points:
+            if abs(z - ball_m) <= best:
+                best, who = abs(z - ball_m), team
+    return who
+
+
+def _sign(v: float) -> float:
+    return 1.0 if v >= 0 else -1.0
+
+
+def officiate(match: Match, sim, field: Field) -> Match:
+    """:func:`judge` on the simulator's state now; the ball put where the referee places it."""
+    match = judge(match, float(sim.time_s), complex(sim.ball_position_m), sim.robot_positions_m,
+                  sim.opponent_positions_m, field, sim.params.ball_radius_m)  # fmt: skip
+    if match.place_m is not None:
+        sim.place_ball(match.place_m)
+    return match
+
+
+def score_text(match: Match) -> str:
+    return f"ours {match.ours} : {match.theirs} theirs"
