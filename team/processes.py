@@ -70,7 +70,8 @@ def run_team(args, progress=None) -> dict:
     if progress is not None:
         print(layout_line(args.robots, per_process, given is not None, cores), file=progress, flush=True)
     children: dict[str, subprocess.Popen] = {}
-    watch = Watch(args.robots, team=args.team)
+    score = {"ours": 0, "theirs": 0} if getattr(args, "play_game", False) else None  # a game: the referee's goals
+    watch = Watch(args.robots, team=args.team, score=score)
     died: list[str] = []
     stop = transport.stop_event()
     # Zenoh's own thread pools, not a small process's (the embedded router's process has them anyway)
@@ -138,7 +139,7 @@ def field_processes(args, recording: bool) -> dict[str, list[str]]:
     sim_args = ["world-model", "--rate", str(args.rate), "--speed", str(args.speed), "--duration", str(args.duration)]
     sim_args += ["--robots", str(args.robots), "--opponents", str(args.opponents), "--seed", str(args.seed)]
     sim_args += ["--scenario", args.scenario, "--wait-agents", str(args.robots), *(["--wait-recorder"] * recording)]
-    sim_args += game
+    sim_args += game + ["--game"] * bool(getattr(args, "play_game", False))
     if via != "ssl":
         return {"world model": sim_args}
     vision_port, control_port = transport.free_udp_port(), transport.free_udp_port()
@@ -325,6 +326,7 @@ def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timin
         "contacts": {k: watch.contacts.get(k, 0) for k in CONTACT_KINDS},
         "contact_events": watch.contact_log,
         "fouls": watch.fouls,
+        **({"score": watch.score, "referee_calls": watch.calls} if watch.score is not None else {}),
         "foul_events": watch.foul_log,
         "stale_stops": watch.stale_stops,
         "rejected": watch.rejected,

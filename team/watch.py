@@ -36,6 +36,7 @@ from team_planner.stats import Samples
 
 MIN_ANSWERED = 0.1  # of the last second's frames, per robot: fewer and the team has stopped hearing it
 CONTACT_LOG_MAX = 20  # contacts named in the summary; the counts go on
+CALL_LOG_MAX = 40  # the built-in referee's calls named in the summary
 # frames held one by one: 34 s at 60 Hz, 8.5 s at 240 frames/s (--speed 4); an answer later than
 # that answers nothing anyway, and the progress line and the last second's check read fewer
 OPEN_FRAMES = 2048
@@ -81,6 +82,8 @@ class Watch:
     first_gap_m: dict[int, float] = field(default_factory=dict)  # robot -> distance to its first target
     target: dict[int, complex] = field(default_factory=dict)  # robot -> its latest target
     lost: dict[int, str] = field(default_factory=dict)  # robot -> why its agent is gone
+    score: dict[str, int] | None = None  # {"ours": n, "theirs": m} in a game (sim --game), else None
+    calls: list[str] = field(default_factory=list)  # the referee's calls, "t=12.30 s: goal ours", the first few
     rejoined: int = 0  # tokens that vanished and came back (a link that timed out on a starved machine)
     first_answer_s: float | None = None  # wall time of the first command for a world frame
     first_capture_s: float | None = None  # capture time of the first world frame: field time counts from it
@@ -156,11 +159,24 @@ def drain(watch: Watch, subs) -> None:
         watch.contacts[e.kind] = watch.contacts.get(e.kind, 0) + 1
         if e.kind in CONTACT_KINDS and len(watch.contact_log) < CONTACT_LOG_MAX:
             watch.contact_log.append(f"t={e.time_s:.2f} s: {e.detail}")
+        if e.kind in ("goal", "referee"):
+            _referee_call(watch, e)
         if caused_by_us(e):
             watch.fouls += 1
             if len(watch.foul_log) < CONTACT_LOG_MAX:
                 watch.foul_log.append(f"t={e.time_s:.2f} s: {e.detail}")
     watch.settle()
+
+
+def _referee_call(watch: Watch, e) -> None:
+    """A goal counts for the team its detail names first ("ours scored: ..."); every call is logged."""
+    if e.kind == "goal":
+        watch.score = {"ours": 0, "theirs": 0} if watch.score is None else watch.score
+        scorer = e.detail.split()[0]
+        if scorer in watch.score:
+            watch.score[scorer] += 1
+    if len(watch.calls) < CALL_LOG_MAX:
+        watch.calls.append(f"t={e.time_s:.2f} s: {e.detail}")
 
 
 def _decoded(inbox, decode, watch: Watch):
@@ -186,7 +202,15 @@ def progress_line(watch: Watch, frames: list[int], seconds: float) -> str:
         f"{scene}  roles: {roles or 'as before'}  |  "
         f"{len(frames) / seconds:5.1f} frames/s  {answered / max(len(frames), 1):4.1f} commands/frame  "
         f"latency p50 {p50:5.2f} ms p99 {p99:5.2f} ms  |  contacts {contacts}, fouls {watch.fouls}"
+        + (_game(watch) if watch.score is not None else "")
     )
+
+
+def _game(watch: Watch) -> str:
+    """``  |  FREE_KICK theirs, score 1:0`` (ours first): the newest frame's game state and the score."""
+    world = watch.last_world()
+    state = "-" if world is None else " ".join(filter(None, (world.game_state, world.game_team)))
+    return f"  |  {state}, score {watch.score['ours']}:{watch.score['theirs']}"
 
 
 def _scene(world, first_capture_s: float | None) -> str:
@@ -226,7 +250,9 @@ def summary_line(s: dict) -> str:
         f"sim: {s['robots']} agents{layout}, {s['frames']} frames in {s['wall_time_s']:.1f} s{first}, "
         f"{100 * s['frames_answered_by_all']:.1f}% answered by every agent, "
         f"{s['commands_per_frame']:.2f} commands/frame, "
-        f"latency p50 {lat['p50']} ms p99 {lat['p99']} ms max {lat['max']} ms; contacts: {contacts}; {verdict}"
+        f"latency p50 {lat['p50']} ms p99 {lat['p99']} ms max {lat['max']} ms; contacts: {contacts}; "
+        + (f"score: ours {s['score']['ours']} : {s['score']['theirs']} theirs; " if "score" in s else "")
+        + verdict
     )
 
 

@@ -52,6 +52,8 @@ EVENT_KINDS = (
     "stale_world",
     "rejected_message",
     "camera_silent",
+    "goal",  # the built-in referee's: detail "ours scored: ours 1 : 0 theirs"
+    "referee",  # the built-in referee's other calls: "ball out: FREE_KICK theirs", "KICKOFF ours", ...
 )
 OPPONENT_ID_OFFSET = 100  # events name opponent k as 100 + k, so it never collides with one of ours
 # what the verdict counts against the team: these, and a robot-robot contact one of ours ran into

@@ -2,6 +2,11 @@
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -93,3 +98,26 @@ def test_a_game_in_the_simulator_restarts_after_every_stoppage_without_a_foul():
     placed = [m.place_m for m in matches if m.place_m is not None]
     assert placed and all(abs(z.real) < 6 and abs(z.imag) < 4.5 for z in placed)
     assert [e for e in events if caused_by_us(e)] == []
+
+
+def test_sim_game_over_zenoh_shows_the_referees_calls_and_the_score():
+    """The real processes: `sim --game` publishes the referee's calls as events, the progress line
+    carries the game state and the score, the summary the score and the calls."""
+    command = [sys.executable, "-m", "team_planner", "sim", "--game", "--json", "--prefix", f"g{os.getpid()}",
+               "--duration", "10", "--speed", "2", "--seed", "0"]  # fmt: skip
+    run = subprocess.run(command, capture_output=True, text=True, timeout=240, check=False)
+    assert run.returncode == 0, run.stdout[-2000:] + run.stderr[-2000:]
+    s = json.loads(run.stdout.splitlines()[-1])
+    assert s["ok"] and set(s["score"]) == {"ours", "theirs"}, s
+    assert any("ball out" in c or "scored" in c for c in s["referee_calls"]), s["referee_calls"]
+    assert any(c.endswith(("FREE_KICK ours", "FREE_KICK theirs", "KICKOFF ours", "KICKOFF theirs"))
+               for c in s["referee_calls"]), s["referee_calls"]  # fmt: skip
+    assert "score: ours" in run.stdout.splitlines()[-2]
+    progress = [line for line in run.stdout.splitlines() if line.startswith("t=")]
+    assert progress and all(", score " in line for line in progress)
+
+
+def test_sim_game_refuses_the_ssl_path_with_a_reason():
+    command = [sys.executable, "-m", "team_planner", "sim", "--game", "--via", "ssl", "--duration", "1"]
+    run = subprocess.run(command, capture_output=True, text=True, timeout=60, check=False)
+    assert run.returncode == 2 and "--game" in run.stderr

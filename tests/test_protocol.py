@@ -581,7 +581,7 @@ def test_duplicate_ids_are_rejected():
         (world(game_state="PLAYING"), "world.game_state: expected one of"),
         (world(team="red"), "world.team: expected one of blue, yellow"),
         (dataclasses.replace(COMMAND, status="FINE"), "command.status: expected one of OK, STOPPED"),
-        (dataclasses.replace(EVENT, kind="goal"), "event.kind: expected one of contact_robot_robot"),
+        (dataclasses.replace(EVENT, kind="penalty"), "event.kind: expected one of contact_robot_robot"),
         (dataclasses.replace(COMMAND, compute_time_s=-1e-6), "command.compute_time_s: expected a number >= 0"),
         (dataclasses.replace(COMMAND, robot_id=256), "command.robot_id: expected an integer id 0..255, got 256"),
         (dataclasses.replace(COMMAND, role="r" * 65), "command.role: 65 characters, at most 64"),

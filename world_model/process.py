@@ -33,6 +33,7 @@ from team_planner.protocol import (
 )
 from transport.options import DURATION_HELP, number
 from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, with_virtual_line, world_state
+from world_model.game import Match, officiate, score_text
 from world_model.referee import Game, ball_in_play
 from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS, make_sim
 from world_model.ssl_io import SslIO
@@ -73,6 +74,9 @@ def add_parser(commands) -> None:
     p.add_argument("--virtual-line", type=id_pair, metavar="A,B",
                    help="a line between their robots A and B (ids) that ours must not touch, published as one "
                         "more opponent (the 2025 obstacle challenge's)")  # fmt: skip
+    p.add_argument("--game", action="store_true", dest="play_game",
+                   help="--source sim: play a game: the built-in referee scores goals, calls the ball out and "
+                        "restarts play (placing the ball itself); --game-state is where it starts")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the final summary as one JSON line")
     p.add_argument(
         "--wait-agents",
@@ -137,6 +141,10 @@ def run(args) -> int:
         args.game = game_of(args)
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
+        return 2
+    if args.play_game and (args.emit or args.source != "sim"):
+        print("error: --game: the built-in referee plays with the built-in simulator over Zenoh (no --emit)",
+              file=sys.stderr)  # fmt: skip
         return 2
     if args.source != "sim":
         return _run_vision(args)
@@ -243,6 +251,7 @@ def _serve(session, sim, keys, args) -> dict:
     start = time.monotonic()
     clock = transport.Ticker(dt / args.speed)
     frame, game = 0, args.game
+    match = Match(game) if args.play_game else None  # the built-in referee's game
     published_s = None  # wall time the last frame went out
     # duration x speed of world time: duration wall seconds where the machine keeps pace, and every
     # frame of it (the clock waits for an overrun, never skips a frame: a run's frames are exact)
@@ -258,7 +267,12 @@ def _serve(session, sim, keys, args) -> dict:
         if ssl_io is not None and ssl_io.vision is not None:
             ssl_io.send_frame(sim, frame)
         else:
-            game = ball_in_play(game, complex(sim.ball_position_m))
+            if match is not None:
+                match = officiate(match, sim, field)
+                game = match.game
+                _report_call(match, frame, float(sim.time_s), events_pub)
+            else:
+                game = ball_in_play(game, complex(sim.ball_position_m))
             state = with_virtual_line(world_state(sim, frame, keys.team, 0.0, args.horizon, game, field, shapes),
                                       args.virtual_line)  # fmt: skip
             published_s = time.time()  # stamped as late as it can be
@@ -273,11 +287,21 @@ def _serve(session, sim, keys, args) -> dict:
         ssl_io.close()
     return {
         **stats,
+        **({"score": {"ours": match.ours, "theirs": match.theirs}} if match is not None else {}),
         "world_time_s": round(float(sim.time_s), 6),
         "wall_time_s": round(wall, 3),
         "frame_rate_hz": round(frame / wall, 2) if wall > 0 else 0.0,
         "contacts": sim.totals,
     }
+
+
+def _report_call(match: Match, frame: int, time_s: float, events_pub) -> None:
+    """The referee's call of this frame, if any, as an event: ``goal`` or ``referee``."""
+    if match.call.startswith("goal"):
+        scorer = match.call.split()[1]
+        events_pub.put(encode(Event("goal", frame, time_s, (), f"{scorer} scored: {score_text(match)}")))
+    elif match.call:
+        events_pub.put(encode(Event("referee", frame, time_s, (), match.call)))
 
 
 def _wait_for_team(session, keys, args, stop, log) -> None:

@@ -30,6 +30,9 @@ def add_parser(commands) -> None:
     p.add_argument("--referee-address", default="none", help="the game controller's HOST:PORT (default none)")
     p.add_argument("--bridge", choices=("sim-protocol", "grsim"), help="--source ssl-vision: send the commands so")
     p.add_argument("--bridge-address", help="--bridge: the simulator's or base station's HOST:PORT")
+    p.add_argument("--game", action="store_true", dest="play_game",
+                   help="play a game: the built-in referee scores goals, calls the ball out and restarts play "
+                        "(placing the ball itself); the progress line and the summary show the score")  # fmt: skip
     p.add_argument("--game-state", default="RUNNING", choices=GAME_STATES,
                    help="the game state the world model publishes until a referee says otherwise")  # fmt: skip
     p.add_argument("--game-team", choices=GAME_TEAMS, help="--game-state: whose set piece it is")
@@ -71,6 +74,9 @@ def add_team_arguments(p) -> None:
 
 
 def run(args) -> int:
+    if args.play_game and (args.via == "ssl" or args.source != "sim"):
+        print("error: --game runs the built-in referee beside the built-in simulator (--via native)", file=sys.stderr)
+        return 2
     if args.source == "ssl-vision" and args.via == "ssl":
         print("error: --via ssl runs the built-in simulator; --source ssl-vision replaces it", file=sys.stderr)
         return 2
