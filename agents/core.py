@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from team_planner import coordination, jit_safety
+from team_planner import coordination, jit_safety, skills
 from team_planner.obstacles import Obstacles
 from team_planner.planner import step as paper_step
 from team_planner.planner import wrap_angle
@@ -67,6 +67,9 @@ class AgentConfig:
         tracking_margin_m: added to the robot radius for planning: a robot executing a frame's
             command (with latency and its own acceleration limits) ends up a little off the planned
             arc, and the planner may use its margin band right up to the hard limit.
+        skills: the built-in strategy plays the ball (:mod:`team_planner.skills`: take it, shoot,
+            pass, receive, clear) when no goal of a team's own strategy holds; False: the
+            formation's slots alone.
     """
 
     robot_id: int
@@ -74,6 +77,7 @@ class AgentConfig:
     params: RobustParams = field(default_factory=lambda: TEAM_PARAMS)
     stale_timeout_s: float = 0.1
     tracking_margin_m: float = DEFAULT_TRACKING_MARGIN_M
+    skills: bool = bool(int(__import__("os").environ.get("TP_SKILLS", "1")))
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -174,6 +178,8 @@ class Agent:
         role, slot_target = _role_and_target(self._assignment, me.id, complex(me.x_m, me.y_m))
         target = self._steady_slot(role, slot_target)
         goal_moved = False
+        if goal is None and self.config.skills:  # the built-in strategy's goal, through the same door
+            goal = skills.goal_for(world, self._assignment, me.id)
         if goal is not None:
             target, goal_moved = _goal_point(goal, scene, role == coordination.KEEPER)
         if world.game_state == "HALT":

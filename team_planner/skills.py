@@ -1,0 +1,236 @@
+"""Ball skills of the built-in strategy: take the ball, shoot, pass, receive, clear; as goals.
+
+Each skill is a :class:`protocol.Goal` for one robot, the same order a team's own strategy sends
+through the goal API, so the same rules hold for both (the agent moves the point out of shapes,
+lines and areas, arrives with the heading, arms the kick). :func:`goal_for` is a pure function of
+the world frame and the team's assignment: every agent computes the same skills for the team, as
+it computes the same assignment, so who takes the ball and who receives it is agreed without a
+word.
+
+- **Take the ball** (the attacker; RUNNING, or our kickoff, free kick or penalty): stand behind the
+  ball, facing where it should go, the ball at the kicker, the kick armed (the robot arrives
+  along the heading; the kicker fires when the ball touches it).
+- **Where it goes**: a shot at the point of their goal mouth with the widest lane past the
+  opponents when that lane is open; otherwise a pass to the team-mate with the widest open lane
+  (at a speed that reaches it at PASS_ARRIVAL_MPS); otherwise a shot anyway. Our kickoff is
+  always a pass when a team-mate is open (its first pass).
+- **Receive**: the field player nearest the line of a ball rolling towards our robots meets it on
+  that line, facing it, the dribbler on.
+- **Clear** (the keeper): a slow ball in our defense area is chipped out towards the field's centre.
+
+Conventions: world frame, x towards the opponents' goal; m, m/s, rad; complex points.
+"""
+
+from __future__ import annotations
+
+import math
+
+from team_planner import coordination
+from team_planner.protocol import KICK_CAP_MPS, Goal, WorldState
+
+BALL_RADIUS_M = 0.0215
+SHOT_MPS = 6.0  # under the rules' 6.5 m/s with the kicker's spread
+PASS_ARRIVAL_MPS = 1.0  # a pass reaches the receiver this fast: a dribbler holds it
+BALL_DECEL_MPS2 = 0.5  # rolling friction the pass speed plans with (carpet: 0.3-0.5)
+PASS_MIN_MPS, PASS_MAX_MPS = 1.5, 4.5
+CLEAR_MPS = 3.0  # the keeper's chip out of the area
+LANE_MARGIN_M = 0.05  # a lane is open when no opponent comes within robot + ball radius + this of it
+GOAL_POINTS = 7  # candidate shot points across their goal mouth (the posts kept a ball's width off)
+MIN_PASS_M = 1.0  # a team-mate nearer the ball than this is no pass target
+SLOW_BALL_MPS = 0.5  # a ball this slow is taken where it lies; faster, it is received
+RECEIVE_REACH_M = 1.5  # a robot receives a ball whose line passes this near it
+SHOT_RANGE_M = 4.5  # shots from farther than this from their goal are passes (or a kick forward)
+FORWARD_MPS = 3.0  # no shot in range and no open pass: the ball kicked on towards their goal
+ALIGNED_RAD = 0.12  # the kick is armed only with the robot's heading this near the aim ...
+ALIGNED_M = 0.03  # ... and the ball this near the robot's line along it (the kicker fires on touch)
+REGION_MARGIN_M = 0.08  # robots keep radius + this from the field lines and the areas (the planner's ~0.07)
+APPROACH_M = 0.2  # the agent approaches a goal with a heading from this far behind it (agents.core)
+KICK_TURN_RAD = math.radians(5)
+PRE_KICK_M = 0.12  # the robot lines up this far behind touching the ball, then drives in with the kick armed
+KICK_DEPTH_M = 0.03  # the kick spot is this much nearer the ball than touching: the kicker fires on arrival
+VALID_S = 0.2  # a skill's goal is made afresh every frame; this is only its wire validity
+TAKES_BALL = ("RUNNING", "KICKOFF", "FREE_KICK", "PENALTY")  # states in which our attacker may play the ball
+
+
+def goal_for(world: WorldState, assignment: coordination.Assignment | None, robot_id: int) -> Goal | None:
+    """The skill's goal for robot ``robot_id`` in ``world``, or None (the formation's slot)."""
+    if world.ball is None or assignment is None or not _ours_to_play(world):
+        return None
+    slot = assignment.slot_of(robot_id)
+    if slot is None:
+        return None
+    ball = complex(world.ball.x_m, world.ball.y_m)
+    ball_v = complex(world.ball.vx_mps, world.ball.vy_mps)
+    if slot.role == coordination.KEEPER:
+        return _clear(world, robot_id, ball, ball_v)
+    if world.game_state == "RUNNING" and abs(ball_v) > SLOW_BALL_MPS:
+        return _receive(world, assignment, robot_id, ball, ball_v)
+    if slot.name != "attacker" or _in_an_area(ball, world):
+        return None
+    aim, speed = kick_aim(world, robot_id, ball)
+    return _kick_goal(world, robot_id, ball, aim, speed)
+
+
+def _ours_to_play(world: WorldState) -> bool:
+    state = world.game_state
+    return state == "RUNNING" or (state in TAKES_BALL and world.game_team == "ours")
+
+
+def kick_aim(world: WorldState, robot_id: int, ball: complex) -> tuple[complex, float]:
+    """Where the ball at ``ball`` should go and how fast (m/s): a shot through the widest open
+    lane, else a pass to the team-mate with the widest open lane, else a shot anyway (our kickoff
+    passes first)."""
+    f = world.field
+    opponents = [complex(o.x_m, o.y_m) for o in world.opponents]
+    reach = f.robot_radius_m + BALL_RADIUS_M + LANE_MARGIN_M
+    shot, shot_gap = max(((p, _lane_gap(ball, p, opponents)) for p in _goal_mouth(f)), key=lambda pg: pg[1])
+    passes = [(z, _lane_gap(ball, z, opponents)) for z in _pass_targets(world, robot_id, ball)]
+    open_passes = [(z, gap) for z, gap in passes if gap >= reach]
+    kickoff = world.game_state == "KICKOFF"
+    in_range = abs(shot - ball) <= SHOT_RANGE_M
+    if shot_gap >= reach and in_range and not (kickoff and open_passes):
+        return shot, SHOT_MPS
+    if open_passes:
+        target = max(open_passes, key=lambda zg: (zg[1] >= 2 * reach, zg[0].real - 0.5 * abs(zg[0] - ball)))[0]
+        return target, pass_speed_mps(abs(target - ball))
+    return shot, SHOT_MPS if in_range else FORWARD_MPS
+
+
+def pass_speed_mps(distance_m: float) -> float:
+    """The kick that rolls ``distance_m`` and arrives at PASS_ARRIVAL_MPS (constant deceleration)."""
+    v = math.sqrt(PASS_ARRIVAL_MPS**2 + 2 * BALL_DECEL_MPS2 * max(distance_m, 0.0))
+    return min(max(v, PASS_MIN_MPS), PASS_MAX_MPS)
+
+
+def _goal_mouth(field) -> list[complex]:
+    half = field.goal_width_m / 2 - 2 * BALL_RADIUS_M
+    x = field.length_m / 2
+    return [complex(x, -half + 2 * half * k / (GOAL_POINTS - 1)) for k in range(GOAL_POINTS)]
+
+
+def _pass_targets(world: WorldState, robot_id: int, ball: complex) -> list[complex]:
+    """Our field players but the kicker, at least MIN_PASS_M from the ball, not in a defense area."""
+    points = []
+    for r in world.robots:
+        z = complex(r.x_m, r.y_m)
+        if r.id not in (robot_id, world.keeper_id) and abs(z - ball) >= MIN_PASS_M and not _in_an_area(z, world):
+            points.append(z)
+    return points
+
+
+def _lane_gap(a: complex, b: complex, opponents: list[complex]) -> float:
+    """The nearest any opponent centre comes to the segment ``a``-``b``, m (inf with none)."""
+    return min((segment_distance_m(z, a, b) for z in opponents), default=math.inf)
+
+
+def segment_distance_m(z: complex, a: complex, b: complex) -> float:
+    ab = b - a
+    if ab == 0:
+        return abs(z - a)
+    t = min(max(((z - a) * ab.conjugate()).real / abs(ab) ** 2, 0.0), 1.0)
+    return abs(z - (a + t * ab))
+
+
+def _kick_goal(world: WorldState, robot_id: int, ball: complex, aim: complex, speed_mps: float) -> Goal:
+    """Behind ``ball`` facing ``aim``, the ball at the kicker, the kick armed; a ball too near a
+    line or an area to be kicked that way from the field is kicked the nearest way it can be, at
+    FORWARD_MPS."""
+    along = aim - ball
+    along = along / abs(along) if along else 1 + 0j
+    if not _kickable(ball, along, world):
+        along, speed_mps = _nearest_kickable(ball, along, world), FORWARD_MPS
+    heading = math.atan2(along.imag, along.real)
+    touching = world.field.robot_radius_m + BALL_RADIUS_M
+    if not _lined_up(world, robot_id, ball, along):  # first behind the ball, facing the aim, clear of it
+        return _goal(world, robot_id, ball - (touching + PRE_KICK_M) * along, heading)
+    return _goal(world, robot_id, ball - (touching - KICK_DEPTH_M) * along, heading, min(speed_mps, KICK_CAP_MPS))
+
+
+def _kickable(ball: complex, along: complex, world: WorldState) -> bool:
+    """Whether a robot may stand behind ``ball`` to kick it ``along``: the kick spot and the point
+    the approach comes from inside the field and out of the areas, as the planner keeps robots."""
+    f = world.field
+    inset = f.robot_radius_m + REGION_MARGIN_M
+    for depth in (f.robot_radius_m + BALL_RADIUS_M, f.robot_radius_m + BALL_RADIUS_M + APPROACH_M):
+        z = ball - depth * along
+        if abs(z.real) > f.length_m / 2 - inset or abs(z.imag) > f.width_m / 2 - inset:
+            return False
+        if abs(z.real) > f.length_m / 2 - f.defense_depth_m - inset and abs(z.imag) < f.defense_width_m / 2 + inset:
+            return False
+    return True
+
+
+def _nearest_kickable(ball: complex, along: complex, world: WorldState) -> complex:
+    """``along`` turned by the least angle (steps of KICK_TURN_RAD, either way) that is kickable;
+    ``along`` itself if none is."""
+    for k in range(1, int(math.pi / KICK_TURN_RAD) + 1):
+        for sign in (1, -1):
+            turned = along * complex(math.cos(sign * k * KICK_TURN_RAD), math.sin(sign * k * KICK_TURN_RAD))
+            if _kickable(ball, turned, world):
+                return turned
+    return along
+
+
+def _lined_up(world: WorldState, robot_id: int, ball: complex, along: complex) -> bool:
+    """Whether the robot faces ``along`` (within ALIGNED_RAD) with the ball on its line ahead of it
+    (within ALIGNED_M): a kick fires when the ball touches the kicker, along the robot's heading."""
+    me = next((r for r in world.robots if r.id == robot_id), None)
+    if me is None:
+        return False
+    local = (ball - complex(me.x_m, me.y_m)) / along
+    facing = abs(math.remainder(me.theta_rad - math.atan2(along.imag, along.real), math.tau))
+    touching = world.field.robot_radius_m + BALL_RADIUS_M
+    if not 0 < local.real <= touching + PRE_KICK_M + 0.05:
+        return False
+    driving_in = local.real < touching + PRE_KICK_M - 0.02  # nearer than the line-up point: keep going
+    slack = 2.0 if driving_in else 1.0
+    return facing <= slack * ALIGNED_RAD and abs(local.imag) <= slack * ALIGNED_M
+
+
+def _receive(world, assignment, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:
+    """The field player nearest the rolling ball's line (within RECEIVE_REACH_M, ahead of the
+    ball) meets it there, facing the ball, the dribbler on; the others keep their slots."""
+    best, meet = None, None
+    for r in world.robots:
+        slot = assignment.slot_of(r.id)
+        if slot is None or slot.role == coordination.KEEPER:
+            continue
+        z = complex(r.x_m, r.y_m)
+        ahead = ((z - ball) * ball_v.conjugate()).real / abs(ball_v)  # along the ball's way, m
+        if ahead <= 0:
+            continue
+        point = ball + ahead * ball_v / abs(ball_v)
+        if abs(z - point) <= RECEIVE_REACH_M and (best is None or abs(z - point) < best[0]):
+            best, meet = (abs(z - point), r.id), point
+    if best is None or best[1] != robot_id or _in_an_area(meet, world):
+        return None
+    facing = -ball_v
+    return _goal(world, robot_id, meet, math.atan2(facing.imag, facing.real), dribbler=True)
+
+
+def _clear(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:
+    """A slow ball in our defense area: the keeper chips it towards the field's centre."""
+    f = world.field
+    inside = ball.real < -f.length_m / 2 + f.defense_depth_m and abs(ball.imag) < f.defense_width_m / 2
+    if not inside or abs(ball_v) > SLOW_BALL_MPS or world.game_state != "RUNNING":
+        return None
+    along = -ball / abs(ball) if ball else 1 + 0j  # towards the centre spot
+    spot = ball - (f.robot_radius_m + BALL_RADIUS_M - KICK_DEPTH_M) * along
+    armed = _lined_up(world, robot_id, ball, along)
+    goal = _goal(world, robot_id, spot, math.atan2(along.imag, along.real), CLEAR_MPS if armed else None, armed)
+    return Goal(**{**_fields(goal), "keeper_in_area": True})
+
+
+def _in_an_area(z: complex, world: WorldState) -> bool:
+    f = world.field
+    return abs(z.real) > f.length_m / 2 - f.defense_depth_m and abs(z.imag) < f.defense_width_m / 2
+
+
+def _goal(world, robot_id: int, z: complex, heading: float, kick_mps: float | None = None, chip: bool = False,
+          dribbler: bool = False) -> Goal:  # fmt: skip
+    return Goal(robot_id, z.real, z.imag, heading, None, VALID_S, kick_mps, chip, dribbler, False, False,
+                world.publish_time_s)  # fmt: skip
+
+
+def _fields(goal: Goal) -> dict:
+    return {name: getattr(goal, name) for name in Goal.__dataclass_fields__}
