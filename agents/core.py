@@ -125,6 +125,7 @@ class Agent:
         self._yaw = 0.0  # the last command's yaw rate, rad/s
         self._out_rad = math.nan  # the way out of shapes the safety check last drove the robot along
         self._lined_up: Goal | None = None  # the goal with a heading the robot is lined up behind
+        self._kicked_set_piece = False  # armed the kick of our set piece: off the ball till another touches it
         self._params_for: dict[tuple, RobustParams] = {}  # settings by (speed, heading at arrival)
         self._sent: list[tuple[float, float, float]] = []  # (takes effect, capture clock s; forward m/s; yaw rad/s)
         self._effect_s = 0.0  # when this frame's command takes effect (capture clock, s)
@@ -179,7 +180,7 @@ class Agent:
         target = self._steady_slot(role, slot_target)
         goal_moved = False
         if goal is None and self.config.skills:  # the built-in strategy's goal, through the same door
-            goal = skills.goal_for(world, self._assignment, me.id)
+            goal = self._skill(world, me.id, target)
         if goal is not None:
             target, goal_moved = _goal_point(goal, scene, role == coordination.KEEPER)
         if world.game_state == "HALT":
@@ -258,6 +259,16 @@ class Agent:
             complex(command.goal[0]),
             kick_of(turn.goal),
         )
+
+    def _skill(self, world: WorldState, robot_id: int, slot_target: complex) -> Goal | None:
+        """The built-in strategy's goal (:func:`skills.goal_for`); the kicker of our set piece keeps
+        off the ball once it is in play until another robot has touched it (no double touch)."""
+        if world.game_state == "RUNNING" and self._kicked_set_piece and not skills.touched_by_another(world, robot_id):
+            return skills.keep_off(world, robot_id, slot_target)
+        self._kicked_set_piece = False
+        goal = skills.goal_for(world, self._assignment, robot_id)
+        self._kicked_set_piece = bool(goal and goal.kick_mps and skills.our_set_piece(world))
+        return goal
 
     def _steady_slot(self, role: str, target: complex) -> complex:
         """The slot's target, moving at most SLOT_SPEED_MPS while the robot keeps its role: at the

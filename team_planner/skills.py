@@ -33,7 +33,8 @@ SHOT_MPS = 6.0  # under the rules' 6.5 m/s with the kicker's spread
 PASS_ARRIVAL_MPS = 1.0  # a pass reaches the receiver this fast: a dribbler holds it
 BALL_DECEL_MPS2 = 0.5  # rolling friction the pass speed plans with (carpet: 0.3-0.5)
 PASS_MIN_MPS, PASS_MAX_MPS = 1.5, 4.5
-CLEAR_MPS = 3.0  # the keeper's chip out of the area
+CLEAR_MPS = 3.0
+KEEPER_LINE_M = 0.25  # the keeper blocks a shot this far in front of our goal line  # the keeper's chip out of the area
 LANE_MARGIN_M = 0.05  # a lane is open when no opponent comes within robot + ball radius + this of it
 GOAL_POINTS = 7  # candidate shot points across their goal mouth (the posts kept a ball's width off)
 MIN_PASS_M = 1.0  # a team-mate nearer the ball than this is no pass target
@@ -46,6 +47,9 @@ ALIGNED_M = 0.03  # ... and the ball this near the robot's line along it (the ki
 REGION_MARGIN_M = 0.08  # robots keep radius + this from the field lines and the areas (the planner's ~0.07)
 APPROACH_M = 0.2  # the agent approaches a goal with a heading from this far behind it (agents.core)
 KICK_TURN_RAD = math.radians(5)
+TOUCH_GAP_M = 0.02  # a robot this near the ball (surface to surface) touches it
+KICKOFF_CONE_RAD = math.radians(30)  # our kickoff: a kicker touching the ball within this of +x stays in our
+# half (its centre (radius + ball radius + the kicker's reach) cos 30 = 0.10 m behind the halfway line)
 PRE_KICK_M = 0.12  # the robot lines up this far behind touching the ball, then drives in with the kick armed
 KICK_DEPTH_M = 0.03  # the kick spot is this much nearer the ball than touching: the kicker fires on arrival
 VALID_S = 0.2  # a skill's goal is made afresh every frame; this is only its wire validity
@@ -62,13 +66,34 @@ def goal_for(world: WorldState, assignment: coordination.Assignment | None, robo
     ball = complex(world.ball.x_m, world.ball.y_m)
     ball_v = complex(world.ball.vx_mps, world.ball.vy_mps)
     if slot.role == coordination.KEEPER:
-        return _clear(world, robot_id, ball, ball_v)
+        return _block(world, robot_id, ball, ball_v) or _clear(world, robot_id, ball, ball_v)
     if world.game_state == "RUNNING" and abs(ball_v) > SLOW_BALL_MPS:
         return _receive(world, assignment, robot_id, ball, ball_v)
     if slot.name != "attacker" or _in_an_area(ball, world):
         return None
     aim, speed = kick_aim(world, robot_id, ball)
     return _kick_goal(world, robot_id, ball, aim, speed)
+
+
+def our_set_piece(world: WorldState) -> bool:
+    """Whether ``world`` is our kickoff, free kick or penalty (its ball not yet in play)."""
+    return world.game_state in TAKES_BALL[1:] and world.game_team == "ours"
+
+
+def touched_by_another(world: WorldState, robot_id: int) -> bool:
+    """Whether a robot other than ``robot_id`` (either team's) touches the ball in ``world``."""
+    if world.ball is None:
+        return False
+    ball = complex(world.ball.x_m, world.ball.y_m)
+    reach = world.field.robot_radius_m + BALL_RADIUS_M + TOUCH_GAP_M
+    others = [r for r in world.robots if r.id != robot_id] + list(world.opponents)
+    return any(abs(complex(r.x_m, r.y_m) - ball) <= reach for r in others)
+
+
+def keep_off(world: WorldState, robot_id: int, z: complex) -> Goal:
+    """``z`` kept off the ball on the way (a set piece's kicker until another robot has touched
+    it: the rules forbid a double touch)."""
+    return Goal(robot_id, z.real, z.imag, None, None, VALID_S, None, False, False, True, False, world.publish_time_s)
 
 
 def _ours_to_play(world: WorldState) -> bool:
@@ -137,6 +162,8 @@ def _kick_goal(world: WorldState, robot_id: int, ball: complex, aim: complex, sp
     FORWARD_MPS."""
     along = aim - ball
     along = along / abs(along) if along else 1 + 0j
+    if world.game_state == "KICKOFF":  # the kicker stays in our half until it kicks: forwards only
+        along = _within(along, KICKOFF_CONE_RAD)
     if not _kickable(ball, along, world):
         along, speed_mps = _nearest_kickable(ball, along, world), FORWARD_MPS
     heading = math.atan2(along.imag, along.real)
@@ -144,6 +171,13 @@ def _kick_goal(world: WorldState, robot_id: int, ball: complex, aim: complex, sp
     if not _lined_up(world, robot_id, ball, along):  # first behind the ball, facing the aim, clear of it
         return _goal(world, robot_id, ball - (touching + PRE_KICK_M) * along, heading)
     return _goal(world, robot_id, ball - (touching - KICK_DEPTH_M) * along, heading, min(speed_mps, KICK_CAP_MPS))
+
+
+def _within(along: complex, cone_rad: float) -> complex:
+    """``along`` turned (the least) into the cone of ``cone_rad`` about +x."""
+    angle = math.atan2(along.imag, along.real)
+    angle = min(max(angle, -cone_rad), cone_rad)
+    return complex(math.cos(angle), math.sin(angle))
 
 
 def _kickable(ball: complex, along: complex, world: WorldState) -> bool:
@@ -206,6 +240,26 @@ def _receive(world, assignment, robot_id: int, ball: complex, ball_v: complex) -
         return None
     facing = -ball_v
     return _goal(world, robot_id, meet, math.atan2(facing.imag, facing.real), dribbler=True)
+
+
+def _block(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:
+    """A ball rolling at our goal mouth: the keeper steps onto its line KEEPER_LINE_M in front of
+    the goal line (inside our area), facing the ball, the dribbler on."""
+    f = world.field
+    goal_x = -f.length_m / 2
+    if ball_v.real >= -SLOW_BALL_MPS or world.game_state != "RUNNING":
+        return None
+    x = goal_x + KEEPER_LINE_M
+    t = (x - ball.real) / ball_v.real
+    if t <= 0:
+        return None
+    y = ball.imag + ball_v.imag * t
+    if abs(y) > f.goal_width_m / 2 + f.robot_radius_m:
+        return None  # wide of the goal
+    y = min(max(y, -f.goal_width_m / 2), f.goal_width_m / 2)
+    facing = -ball_v
+    goal = _goal(world, robot_id, complex(x, y), math.atan2(facing.imag, facing.real), dribbler=True)
+    return Goal(**{**_fields(goal), "keeper_in_area": True})
 
 
 def _clear(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:

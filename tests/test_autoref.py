@@ -54,7 +54,9 @@ def test_kickoff_own_half_and_out_of_the_centre_circle_but_our_kicker():
     kicker, other = (1, complex(-0.2, 0), 0j), (2, complex(-0.4, 0.3), 0j)
     assert kinds(world([kicker, (2, complex(-1.0, 2.0), 0j)], "KICKOFF", "ours")) == []
     assert kinds(world([kicker, other], "KICKOFF", "ours")) == ["kickoff_position"]
-    assert kinds(world([(1, complex(-0.05, 3.0), 0j)], "PREPARE_KICKOFF", "theirs")) == ["kickoff_position"]
+    assert kinds(world([(1, complex(-0.05, 3.0), 0j)], "KICKOFF", "theirs")) == ["kickoff_position"]
+    # while the teams prepare the game controller waits for them: no foul yet
+    assert kinds(world([(1, complex(-0.05, 3.0), 0j)], "PREPARE_KICKOFF", "theirs")) == []
     assert kinds(world([(1, complex(-0.55, 0), 0j)], "KICKOFF", "theirs")) == ["kickoff_position", "too_close_to_ball"]
 
 

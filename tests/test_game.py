@@ -12,7 +12,7 @@ from hypothesis import strategies as st
 
 from team.local import run_team
 from team_planner.protocol import Field, caused_by_us
-from world_model.game import PREPARE_S, SET_PIECE_S, STOP_S, Match, free_kick_spot, judge
+from world_model.game import PREPARE_MAX_S, PREPARE_S, SET_PIECE_S, STOP_S, Match, free_kick_spot, judge
 from world_model.referee import BALL_IN_PLAY_M, Game
 
 FIELD = Field.division_a()
@@ -31,10 +31,19 @@ def test_a_ball_over_their_goal_line_between_the_posts_is_our_goal_and_a_kickoff
     assert m.game.state == "STOP" and m.place_m is None
     m = _at(m, 1.0 + STOP_S, complex(6.2, 0.3))
     assert m.place_m == 0j and (m.game.state, m.game.team) == ("PREPARE_KICKOFF", "theirs")
-    m = _at(m, 1.0 + STOP_S + PREPARE_S, 0j)
+    apart = {"ours": [complex(-1, 3)], "theirs": [complex(1, 3)]}  # each team in its own half
+    assert _at(m, 1.0 + STOP_S + PREPARE_S, 0j).game.state == "PREPARE_KICKOFF", "robots not in their halves"
+    m = _at(m, 1.0 + STOP_S + PREPARE_S, 0j, **apart)
     assert (m.game.state, m.game.team) == ("KICKOFF", "theirs")
     m = _at(m, 5.5, complex(BALL_IN_PLAY_M + 0.01, 0))
     assert m.game.state == "RUNNING" and (m.ours, m.theirs) == (1, 0)
+
+
+def test_a_kickoff_waits_for_the_robots_to_be_in_their_halves_at_most_prepare_max_s():
+    m = Match(game=Game("PREPARE_KICKOFF", "ours"), since_s=0.0)
+    across = [complex(0.05, 1.0)]  # one of ours over the halfway line
+    assert _at(m, PREPARE_S + 1.0, 0j, ours=across, theirs=[complex(2, 0)]).game.state == "PREPARE_KICKOFF"
+    assert _at(m, PREPARE_MAX_S, 0j, ours=across, theirs=[complex(2, 0)]).game.state == "KICKOFF"
 
 
 def test_a_ball_over_our_goal_line_scores_for_them():

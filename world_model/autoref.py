@@ -39,7 +39,7 @@ RULE_KINDS = (
     "placement_interference",
 )
 _OFF_BALL = ("STOP", "TIMEOUT")  # and the other team's set pieces
-_KICKOFF = ("PREPARE_KICKOFF", "KICKOFF")
+_KICKOFF = ("KICKOFF",)  # from NORMAL_START on: the game controller waits in PREPARE_KICKOFF until the teams stand
 
 
 @dataclass(frozen=True, slots=True)

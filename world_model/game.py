@@ -10,7 +10,9 @@ needs it: :func:`judge` looks at one frame of world time and returns the next :c
   conceded (the centre spot), or a FREE_KICK for the team that did not touch the ball last, 0.2 m
   inside the touch line where the ball left, or 1 m from the goal line and 0.2 m from the touch
   line on the side it left (the game controller's automatic placement positions).
-- PREPARE_KICKOFF becomes KICKOFF (NORMAL_START) after PREPARE_S; a kickoff or free kick ends
+- PREPARE_KICKOFF becomes KICKOFF (NORMAL_START) after PREPARE_S once the robots stand for it
+  (every one in its own half, the other team's outside the centre circle: the game controller
+  waits for the teams), at the latest after PREPARE_MAX_S; a kickoff or free kick ends
   when the ball has moved ``referee.BALL_IN_PLAY_M`` and is forced (FORCE_START) after
   SET_PIECE_S untaken.
 
@@ -25,8 +27,10 @@ from team_planner.protocol import Field
 from world_model.referee import ENDS_WHEN_BALL_MOVES, Game, ball_in_play
 
 STOP_S = 2.0  # STOP before the referee places the ball and calls the restart
-PREPARE_S = 2.0  # PREPARE_KICKOFF before NORMAL_START
+PREPARE_S = 2.0  # PREPARE_KICKOFF before NORMAL_START, once every robot is in its own half ...
+PREPARE_MAX_S = 10.0  # ... or after this long whatever the robots do
 SET_PIECE_S = 10.0  # SSL rules: a kickoff or free kick not taken in 10 s is forced (FORCE_START)
+CENTRE_CIRCLE_RADIUS_M = 0.5
 TOUCH_GAP_M = 0.02  # a robot this close to the ball (surface to surface) touched it
 TOUCH_LINE_INSET_M = 0.2  # the free kick's spot inside the touch line
 GOAL_LINE_INSET_M = 1.0  # ... and inside the goal line, for a ball out over a goal line
@@ -66,7 +70,10 @@ def judge(match: Match, t_s: float, ball_m: complex, ours_m, theirs_m, field: Fi
         kick = match.restart
         return replace(match, game=replace(kick, ball_m=match.restart_m), since_s=t_s, restart=None,
                        place_m=match.restart_m, call=f"{kick.state} {kick.team}", touch=None)  # fmt: skip
-    if match.game.state == "PREPARE_KICKOFF" and t_s - match.since_s >= PREPARE_S:
+    waited = t_s - match.since_s
+    stands = _kickoff_ready(match.game.team, ours_m, theirs_m, field)
+    ready = waited >= PREPARE_MAX_S or (waited >= PREPARE_S and stands)
+    if match.game.state == "PREPARE_KICKOFF" and ready:
         game = Game("KICKOFF", match.game.team, None, match.game.ball_m)
         return replace(match, game=game, since_s=t_s, call=f"KICKOFF {game.team}")
     if match.game.state in ENDS_WHEN_BALL_MOVES:
@@ -75,6 +82,7 @@ def judge(match: Match, t_s: float, ball_m: complex, ours_m, theirs_m, field: Fi
             return replace(match, game=game, since_s=t_s, call="RUNNING")
         if t_s - match.since_s >= SET_PIECE_S:
             return replace(match, game=Game(), since_s=t_s, call="FORCE_START")
+        return replace(match, game=game)  # the ball's spot, once seen
     return match
 
 
@@ -104,6 +112,15 @@ def free_kick_spot(ball_m: complex, field: Field, over_goal_line: bool) -> compl
     if over_goal_line:  # the corner on the side it left
         return complex(_sign(ball_m.real) * x_limit, _sign(ball_m.imag) * y_limit)
     return complex(min(max(ball_m.real, -x_limit), x_limit), _sign(ball_m.imag) * y_limit)
+
+
+def _kickoff_ready(team: str | None, ours_m, theirs_m, field: Field) -> bool:
+    """Whether the robots stand for ``team``'s kickoff (SSL rules): every body in its team's half
+    (ours at x < 0), and the other team's outside the centre circle."""
+    r = field.robot_radius_m
+    halves = all(z.real + r <= 0 for z in ours_m) and all(z.real - r >= 0 for z in theirs_m)
+    defenders = theirs_m if team == "ours" else ours_m
+    return halves and all(abs(z) - r >= CENTRE_CIRCLE_RADIUS_M for z in defenders)
 
 
 def _toucher(ball_m: complex, ours_m, theirs_m, reach_m: float) -> str | None:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -117,6 +117,14 @@ def play(robots: int, opponents: int, rng: np.random.Generator, params: SimParam
         behaviour,
         opponent_waypoints_m=(guard,) + ((),) * max(opponents - 1, 0) if opponents else (),
     )
+
+
+def game(robots: int, opponents: int, rng: np.random.Generator, params: SimParams) -> Layout:
+    """A match (``sim --game``, ``bench game``): as ``play``, but their two strikers go round the
+    ball and kick it towards our goal, and take their set pieces."""
+    layout = play(robots, opponents, rng, params)
+    strikers = tuple("strike" if b == "kick" else b for b in layout.opponent_behaviour)
+    return replace(layout, opponent_behaviour=strikers)
 
 
 def crossing(robots: int, opponents: int, rng: np.random.Generator, params: SimParams) -> Layout:
@@ -286,6 +294,7 @@ SCENARIOS: dict[str, Scenario] = {
     s.name: s
     for s in (
         Scenario("play", "a game goes on: their strikers kick the ball on, the rest roam, their keeper guards", play),
+        Scenario("game", "a match: as play, their strikers kick towards our goal and take their set pieces", game),
         Scenario("kickoff", "our formation in our half; their keeper stands, the rest random-walk in theirs", kickoff),
         Scenario("crossing", "opponents patrol lanes across the field through our robots' grid", crossing),
         Scenario("chase", "opponents chase a ball rolling in our half", chase),

@@ -45,11 +45,14 @@ from team_planner.protocol import CONTACT_KINDS, OPPONENT_ID_OFFSET, robot_label
 
 BALL_RADIUS_M = 0.0215
 EVENT_KINDS = CONTACT_KINDS  # what the simulator detects: the wire's contact kinds, in their order
-BEHAVIOURS = ("stand", "patrol", "chase_ball", "random_walk", "kick", "carry")
-STAND, PATROL, CHASE, WALK, KICK, CARRY = range(len(BEHAVIOURS))
+BEHAVIOURS = ("stand", "patrol", "chase_ball", "random_walk", "kick", "carry", "strike")
+STAND, PATROL, CHASE, WALK, KICK, CARRY, STRIKE = range(len(BEHAVIOURS))
+KICKERS = (KICK, STRIKE)  # behaviours that kick a slow ball they reach
 CARRY_GAP_M = 0.005  # a carried ball sits this far in front of its carrier's body: held, not touching
 _KICK_READY_MPS = 0.3  # a kicker kicks a ball slower than this (a faster one it chases)
 _KICK_SPREAD_RAD = 0.8  # ... within this of its run-up's direction
+STRIKE_ROUND_M = 0.3  # a striker farther than this from the ball first goes round to behind it
+STRIKE_SPREAD = 0.25  # a striker's kicks spread this share of a kicker's (it aims at our goal)
 _KICK_STREAM = 1  # kicks draw from their own stream: default_rng((seed, id, _KICK_STREAM, count))
 _DUE_EPS_S = 1e-9  # a command due "now" must survive rounding in the accumulated time
 _TOUCH_EPS_M = 1e-9  # a pushed ball sits exactly at the touching distance; that still touches
@@ -441,10 +444,12 @@ def step(
     dt_s: float,
     params: SimParams,
     game_state: str = "RUNNING",
+    game_team: str | None = None,
 ) -> tuple[SimState, tuple[SimEvent, ...]]:
     """Advance the world by ``dt_s`` after receiving ``commands`` (those since the last step).
 
-    ``game_state`` (``protocol.GAME_STATES``): the opponents obey it (:func:`_move_opponents`).
+    ``game_state`` (``protocol.GAME_STATES``): the opponents obey it (:func:`_move_opponents`);
+    ``game_team``: whose set piece it is ("ours" or "theirs"; their strikers take theirs).
     Returns the new state and the events that started during the step, ordered by kind
     (:data:`EVENT_KINDS` order), then by robot index.
     """
@@ -454,10 +459,12 @@ def step(
     t = state.time_s
     drive = _apply_due(_receive(state.drive, state.ours.ids, commands), t, params.command_latency_s)
     ours, drive = _drive_ours(state.ours, drive, t, dt, params)
-    opponents, script = _move_opponents(state.opponents, state.script, state.ball_position_m, dt, params, game_state)
+    theirs = game_team == "theirs" and game_state in _SET_PIECES  # their strikers take it
+    opponents, script = _move_opponents(state.opponents, state.script, state.ball_position_m, dt, params, game_state,
+                                        theirs)  # fmt: skip
     ball_v = state.ball_velocity_mps
-    if game_state == "RUNNING":  # nobody kicks while the game is stopped or a set piece waits
-        ball_v, script = _kick(opponents, script, state.ball_position_m, ball_v, params)
+    if game_state == "RUNNING" or theirs:  # nobody kicks while the game is stopped or a set piece waits
+        ball_v, script = _kick(opponents, script, state.ball_position_m, ball_v, params, strikers_only=theirs)
     z_all = np.concatenate((ours.position_m, opponents.position_m))
     v_all = np.concatenate((ours.velocity_mps, opponents.velocity_mps))
     ball, ball_v = _move_ball(state.ball_position_m, ball_v, z_all, v_all, dt, params)
@@ -564,20 +571,32 @@ def _unit(z: np.ndarray) -> np.ndarray:
 OPPONENT_BALL_CLEAR_M = 0.7  # centre to ball, opponents off the ball while the game is not running (0.5 m + body)
 
 
-def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: SimParams, game_state="RUNNING"):
+KICKOFF_INSET_M = 0.15  # kickoffs: opponents keep this far beyond the halfway line, body included
+
+
+_SET_PIECES = ("KICKOFF", "FREE_KICK", "PENALTY")
+
+
+def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: SimParams, game_state="RUNNING",
+                    their_set_piece: bool = False):  # fmt: skip
     """The opponents' step: each drives towards its behaviour's goal. They obey the game state:
     in HALT they brake to a halt; in every other state but RUNNING they keep
     OPPONENT_BALL_CLEAR_M off the ball (their goals pushed out of that disc, no velocity into it),
-    as the rules ask of the team that does not kick, so the ball lies still until play resumes."""
+    as the rules ask of the team that does not kick, so the ball lies still until play resumes; in
+    a kickoff they go to their own half."""
     if not len(opp.ids):
         return opp, script
     z, v0 = opp.position_m, opp.velocity_mps
     goals = _goals(z, script, ball_m, p)
     carrier = script.behaviour == CARRY  # the ball's own: the rules' distance is for the others
+    if their_set_piece:
+        carrier = carrier | (script.behaviour == STRIKE)  # ... and their set piece's kickers
     if game_state == "HALT":
         goals = z + v0 * np.abs(v0) / (2 * p.opponent_max_accel_mps2)  # where braking stops them
     elif game_state != "RUNNING":
         goals = np.where(carrier, goals, _off_ball(goals, z, ball_m))
+    if game_state in ("PREPARE_KICKOFF", "KICKOFF"):  # every robot in its own half (theirs: x > 0)
+        goals = np.maximum(goals.real, p.robot_radius_m + KICKOFF_INSET_M) + 1j * goals.imag
     gap = goals - z
     distance = np.abs(gap)
     walking = script.behaviour == WALK
@@ -611,25 +630,37 @@ def _no_closer(want: np.ndarray, z: np.ndarray, ball_m: complex) -> np.ndarray:
 
 
 def _goals(z: np.ndarray, script: Script, ball_m: complex, p: SimParams) -> np.ndarray:
-    """Where each opponent heads: itself (stand), its waypoint, short of the ball (chase, kick), or its random goal."""
+    """Where each opponent heads: itself (stand), its waypoint, short of the ball (chase, kick),
+    its random goal, or behind the ball as seen from our goal (strike: it kicks towards it)."""
     patrol = script.waypoints_m[np.arange(len(z)), script.waypoint_index]
     chase = ball_m + _unit(z - ball_m) * (p.robot_radius_m + p.ball_radius_m + p.chase_gap_m)
-    return np.choose(script.behaviour, (z, patrol, chase, script.walk_goal_m, chase, patrol))
+    behind = ball_m + _unit(np.array([ball_m - _our_goal(p)]))[0] * (p.robot_radius_m + p.ball_radius_m + p.chase_gap_m)
+    strike = np.where(np.abs(z - ball_m) > STRIKE_ROUND_M, behind, chase)  # round the ball, then at it
+    return np.choose(script.behaviour, (z, patrol, chase, script.walk_goal_m, chase, patrol, strike))
 
 
-def _kick(opp: Robots, script: Script, ball_m: complex, ball_v: complex, p: SimParams) -> tuple[complex, Script]:
+def _our_goal(p: SimParams) -> complex:
+    return complex(-p.division.field_length_m / 2, 0.0)
+
+
+def _kick(opp: Robots, script: Script, ball_m: complex, ball_v: complex, p: SimParams,
+          strikers_only: bool = False) -> tuple[complex, Script]:  # fmt: skip
     """The first kicker within reach of a slow ball kicks it away from itself: a seeded draw of
     0.6..1.4 x ``kick_speed_mps`` within :data:`_KICK_SPREAD_RAD` of the line from it through the ball."""
-    if abs(ball_v) >= _KICK_READY_MPS or not (script.behaviour == KICK).any():
+    kickers = script.behaviour == STRIKE if strikers_only else np.isin(script.behaviour, KICKERS)
+    if abs(ball_v) >= _KICK_READY_MPS or not kickers.any():
         return ball_v, script
     reach = p.robot_radius_m + p.ball_radius_m + p.chase_gap_m + p.waypoint_tolerance_m
-    ready = np.flatnonzero((script.behaviour == KICK) & (np.abs(opp.position_m - ball_m) < reach))
+    ready = np.flatnonzero(kickers & (np.abs(opp.position_m - ball_m) < reach))
     if not len(ready):
         return ball_v, script
     k = int(ready[0])
     stream = (script.seed, int(opp.ids[k]), _KICK_STREAM, int(script.kick_count[k]))
     spread, scale = np.random.default_rng(stream).uniform((-_KICK_SPREAD_RAD, 0.6), (_KICK_SPREAD_RAD, 1.4))
-    direction = complex(_unit(np.array([ball_m - opp.position_m[k]]))[0]) or 1 + 0j
+    aim = _our_goal(p) if script.behaviour[k] == STRIKE else ball_m + (ball_m - opp.position_m[k])
+    direction = complex(_unit(np.array([aim - ball_m]))[0]) or 1 + 0j
+    if script.behaviour[k] == STRIKE:
+        spread *= STRIKE_SPREAD
     count = script.kick_count.copy()
     count[k] += 1
     return direction * np.exp(1j * spread) * scale * p.kick_speed_mps, replace(script, kick_count=count)
@@ -880,10 +911,10 @@ class Sim:
         """Put the ball at ``z_m``, at rest (the referee places it)."""
         self._state = replace(self._state, ball_position_m=_finite_complex("z_m", z_m), ball_velocity_mps=0j)
 
-    def step(self, dt_s: float, game_state: str = "RUNNING") -> tuple[SimEvent, ...]:
-        """Advance by ``dt_s`` in ``game_state`` (the opponents obey it); returns the events that
-        started in this step."""
-        self._state, events = step(self._state, self._inbox, dt_s, self._params, game_state)
+    def step(self, dt_s: float, game_state: str = "RUNNING", game_team: str | None = None) -> tuple[SimEvent, ...]:
+        """Advance by ``dt_s`` in ``game_state`` (``game_team``'s set piece; the opponents obey
+        it); returns the events that started in this step."""
+        self._state, events = step(self._state, self._inbox, dt_s, self._params, game_state, game_team)
         self._inbox = []
         return events
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from agents.core import MODES
-from benchmarks import agent, batch, challenge, curvature, fouls, goals, grsim, hosts, net, planner, soak, team, vision
+from benchmarks import agent, batch, challenge, curvature, fouls, game, goals, grsim, hosts, net, planner, soak, team, vision
 from team_planner.protocol import GAME_STATES, GAME_TEAMS
 from transport.options import number
 from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
@@ -24,6 +24,7 @@ def add_parser(commands) -> None:
         _grsim,
         _vision,
         _fouls,
+        _game,
         _goals,
         _challenge,
     )
@@ -186,6 +187,20 @@ def _fouls(which) -> None:
     p.add_argument("--jobs", type=number(1, 64, integer=True), default=2, help="worker processes (default 2)")
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object (last line)")
     p.set_defaults(run=fouls.main)
+
+
+def _game(which) -> None:
+    p = which.add_parser("game", help="seeded games against the built-in opponents with the built-in referee: "
+                         "goals, shots, passes, set pieces, fouls, rule events (lockstep)")  # fmt: skip
+    p.add_argument("--seeds", type=number(1, 1000, integer=True), default=16, help="games (default 16)")
+    p.add_argument("--seed", type=number(0, integer=True), default=0, help="the first seed (default 0)")
+    p.add_argument("--seconds", type=number(0.0, 3600.0, above=True), default=120.0,
+                   help="world time per game, s (default 120)")  # fmt: skip
+    p.add_argument("--robots", type=number(1, MAX_ROBOTS, integer=True), default=6, help="our robots (default 6)")
+    p.add_argument("--opponents", type=number(0, MAX_ROBOTS, integer=True), default=6, help="opponents (default 6)")
+    p.add_argument("--jobs", type=number(1, 64, integer=True), default=2, help="worker processes (default 2)")
+    p.add_argument("--json", action="store_true", help="also print the rows as one JSON object (last line)")
+    p.set_defaults(run=game.main)
 
 
 def _goals(which) -> None:

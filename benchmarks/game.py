@@ -1,0 +1,192 @@
+"""``team-planner bench game``: seeded games against the built-in opponents, with a score.
+
+Each seed is a game in lockstep (:mod:`team.local`, the built-in referee of
+:mod:`world_model.game`): the `play` scenario's opponents (two kickers, a patrolling keeper and
+random walkers), a kickoff to start with (ours on even seeds, theirs on odd ones), goals, the ball
+out, restarts. From the frames it reports what a league team is judged by: goals for and against,
+shots, passes tried and completed, possession, our set pieces taken in time (the ball in play
+before the 10 s run out), fouls (what ``sim``'s verdict counts, and every game state's rules
+as :mod:`world_model.autoref` checks them) and the rules on playing the ball: a double touch (the
+kicker of a set piece touching the ball again before anyone else has), dribbling farther than
+1 m, a kick faster than 6.5 m/s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from team.local import run_team
+from team_planner.protocol import caused_by_us
+from world_model.autoref import Autoref
+from world_model.frames import event_of
+from world_model.game import SET_PIECE_S, TOUCH_GAP_M
+
+KICK_JUMP_MPS = 1.0  # the ball speeding up this much in a frame, a robot of ours at it: our kick
+MAX_KICK_MPS = 6.5  # SSL rules
+MAX_DRIBBLE_M = 1.0  # SSL rules: a robot may not carry the ball farther
+PASS_LANE_M = 0.5  # a kick whose line passes this near a team-mate was a pass to it
+SET_PIECES = ("KICKOFF", "FREE_KICK", "PENALTY")
+COUNTS = ("goals_for", "goals_against", "shots", "passes", "passes_completed", "set_pieces", "set_pieces_in_time",
+          "fouls", "double_touch", "dribbling", "kick_too_fast")  # fmt: skip
+
+
+@dataclass
+class _Tally:
+    """Touches and kicks as the frames go by."""
+
+    counts: dict = field(default_factory=lambda: dict.fromkeys(COUNTS, 0))
+    ours_touch_frames: int = 0
+    touch_frames: int = 0
+    last: tuple | None = None  # (team, robot id) of the last touch
+    prev: tuple | None = None  # who touched the ball in the frame before (None: nobody)
+    pass_to: int | None = None  # the team-mate our last kick went to, until the next touch
+    kicker: int | None = None  # our set piece's kicker, until another robot touches the ball
+    carry: tuple | None = None  # (robot id, where it started carrying the ball)
+    notes: list = field(default_factory=list)
+
+
+def game_of(seed: int, robots: int, opponents: int, seconds: float) -> dict:
+    """One seed's game: :data:`COUNTS`, possession and the first few events worth a look."""
+    matches, events, broken, autoref = [], [], [], Autoref()
+
+    def watch(_k, world):
+        broken.extend(autoref.observe(world))
+        return world
+
+    team = "ours" if seed % 2 == 0 else "theirs"
+    _, log = run_team(robots, opponents, seed, 60.0, seconds, "game", "PREPARE_KICKOFF", team, on_frame=watch,
+                      events=events, matches=matches)  # fmt: skip
+    tally = tally_game(log, matches)
+    counts = tally.counts
+    counts["fouls"] = sum(caused_by_us(event_of(e, 0)) for e in events) + len(broken)
+    counts["goals_for"], counts["goals_against"] = matches[-1].ours, matches[-1].theirs
+    fouls = [e.text() for e in events if caused_by_us(event_of(e, 0))] + [v.text() for v in broken]
+    possession = tally.ours_touch_frames / tally.touch_frames if tally.touch_frames else float("nan")
+    return {"seed": seed, **counts, "possession": possession, "first": (fouls + tally.notes)[:3]}
+
+
+def tally_game(log, matches) -> _Tally:
+    """The counts :func:`game_of` reports but the score and the fouls, from the frames."""
+    tally = _Tally()
+    for k in range(1, len(log)):
+        before, world = log[k - 1][0], log[k][0]
+        if world.ball is None or before.ball is None:
+            continue
+        _set_piece(tally, matches, k)
+        _touch(tally, before, world)
+    return tally
+
+
+def _set_piece(tally: _Tally, matches, k: int) -> None:
+    """Our set piece called in frame ``k``: counted, and in time if the ball is in play before
+    SET_PIECE_S (the referee calls RUNNING, not FORCE_START)."""
+    call = matches[k].call
+    if call.split()[:1] and call.split()[0] in SET_PIECES and call.endswith("ours"):
+        tally.counts["set_pieces"] += 1
+        later = [m.call for m in matches[k + 1 : k + 1 + int(60 * SET_PIECE_S)] if m.call]
+        tally.counts["set_pieces_in_time"] += bool(later) and later[0] == "RUNNING"
+
+
+def _touch(tally: _Tally, before, world) -> None:
+    f = world.field
+    ball = complex(world.ball.x_m, world.ball.y_m)
+    reach = f.robot_radius_m + 0.0215 + TOUCH_GAP_M
+    toucher = _nearest(world, ball, reach)
+    if toucher is not None:
+        tally.touch_frames += 1
+        tally.ours_touch_frames += toucher[0] == "ours"
+    v0 = abs(complex(before.ball.vx_mps, before.ball.vy_mps))
+    v = complex(world.ball.vx_mps, world.ball.vy_mps)
+    kicked = toucher is not None and toucher[0] == "ours" and abs(v) - v0 > KICK_JUMP_MPS
+    if kicked:
+        _our_kick(tally, world, toucher[1], ball, v)
+    if toucher is not None and toucher != tally.prev:  # a touch begins
+        _new_touch(tally, world, toucher)
+    tally.prev = toucher
+    _carrying(tally, toucher, ball)
+
+
+def _our_kick(tally: _Tally, world, robot_id: int, ball: complex, v: complex) -> None:
+    tally.counts["kick_too_fast"] += abs(v) > MAX_KICK_MPS
+    f = world.field
+    if v.real > 0:
+        y_at_goal = ball.imag + v.imag * (f.length_m / 2 - ball.real) / v.real
+        tally.counts["shots"] += abs(y_at_goal) < f.goal_width_m / 2
+    mates = [(r.id, complex(r.x_m, r.y_m)) for r in world.robots if r.id != robot_id]
+    along = v / abs(v)
+    near = [(abs(((z - ball) / along).imag), rid) for rid, z in mates if ((z - ball) / along).real > 0]
+    lane, mate = min(near, default=(math.inf, None))
+    if lane <= PASS_LANE_M:
+        tally.counts["passes"] += 1
+        tally.pass_to = mate
+    if world.game_state in SET_PIECES:
+        tally.kicker = robot_id
+
+
+def _new_touch(tally: _Tally, world, toucher: tuple) -> None:
+    """A touch begins: a pass received (by a team-mate) or lost; the set piece's kicker touching
+    the ball again before anyone else is a double touch."""
+    team, robot_id = toucher
+    if tally.pass_to is not None and tally.last is not None and toucher != tally.last:
+        tally.counts["passes_completed"] += team == "ours"
+        tally.pass_to = None
+    if tally.kicker is not None and world.game_state == "RUNNING":
+        if toucher == ("ours", tally.kicker):
+            tally.counts["double_touch"] += 1
+            tally.notes.append(f"t={world.capture_time_s:.2f} s: double touch by robot {robot_id}")
+        tally.kicker = None
+    tally.last = toucher
+
+
+def _carrying(tally: _Tally, toucher, ball: complex) -> None:
+    """Dribbling: one robot of ours touching the ball frame after frame, farther than 1 m."""
+    if toucher is None or toucher[0] != "ours":
+        tally.carry = None
+        return
+    if tally.carry is None or tally.carry[0] != toucher[1]:
+        tally.carry = (toucher[1], ball, False)
+        return
+    robot_id, start, counted = tally.carry
+    if not counted and abs(ball - start) > MAX_DRIBBLE_M:
+        tally.counts["dribbling"] += 1
+        tally.carry = (robot_id, start, True)
+
+
+def _nearest(world, ball: complex, reach_m: float) -> tuple | None:
+    best, who = reach_m, None
+    for team, robots in (("ours", world.robots), ("theirs", world.opponents)):
+        for r in robots:
+            d = abs(complex(r.x_m, r.y_m) - ball)
+            if d <= best:
+                best, who = d, (team, r.id)
+    return who
+
+
+def main(args) -> int:
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    jobs = [(s, args.robots, args.opponents, args.seconds) for s in seeds]
+    with ProcessPoolExecutor(max(args.jobs, 1)) as pool:
+        rows = list(pool.map(game_of, *zip(*jobs, strict=True)))
+    print(f"{args.robots} v {args.opponents}, games of {args.seconds:g} s against the built-in opponents (play), "
+          "lockstep, the built-in referee:")  # fmt: skip
+    for r in rows:
+        print(f"  seed {r['seed']:>3}: {r['goals_for']}:{r['goals_against']}  shots {r['shots']}  passes "
+              f"{r['passes_completed']}/{r['passes']}  possession {100 * r['possession']:.0f}%  set pieces "
+              f"{r['set_pieces_in_time']}/{r['set_pieces']} in time  fouls {r['fouls']}  rule events "
+              f"{r['double_touch'] + r['dribbling'] + r['kick_too_fast']}  {'; '.join(r['first'])}")  # fmt: skip
+    total = {c: int(sum(r[c] for r in rows)) for c in COUNTS}
+    won = sum(r["goals_for"] > r["goals_against"] for r in rows)
+    possession = float(np.nanmean([r["possession"] for r in rows]))
+    print(f"total: goals {total['goals_for']}:{total['goals_against']} ({won} of {len(rows)} games won), shots "
+          f"{total['shots']}, passes {total['passes_completed']}/{total['passes']} completed, possession "
+          f"{100 * possession:.0f}%, our set pieces {total['set_pieces_in_time']}/{total['set_pieces']} taken in "
+          f"time, fouls {total['fouls']}, double touches {total['double_touch']}, dribbling over 1 m "
+          f"{total['dribbling']}, kicks over 6.5 m/s {total['kick_too_fast']}")  # fmt: skip
+    if args.json:
+        print(json.dumps({"rows": rows, "total": total, "won": won, "possession": possession}))
+    return 0
