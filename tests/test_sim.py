@@ -503,7 +503,7 @@ def test_a_step_of_eleven_against_eleven_is_fast():
 @pytest.mark.parametrize(
     ("kwargs", "message"),
     [
-        ({"scenario": "nope"}, "unknown scenario 'nope'; known: play, kickoff, crossing, chase, empty, random"),
+        ({"scenario": "nope"}, "unknown scenario 'nope'; known: play, game, kickoff, crossing, chase, empty, random"),
         ({"robots": 0}, "robots must be an int in 1..11"),
         ({"robots": 12}, "robots must be an int in 1..11"),
         ({"robots": 2.0}, "robots must be an int in 1..11"),
