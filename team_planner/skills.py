@@ -15,7 +15,8 @@ word.
   (at a speed that reaches it at PASS_ARRIVAL_MPS); otherwise a shot anyway. Our kickoff is
   always a pass when a team-mate is open (its first pass).
 - **Receive**: the field player nearest the line of a ball rolling towards our robots meets it on
-  that line, facing it, the dribbler on.
+  that line, the dribbler on.
+- **Block** (the keeper): a ball rolling at our goal mouth is met on its line in front of the goal.
 - **Clear** (the keeper): a slow ball in our defense area is chipped out towards the field's centre.
 
 Conventions: world frame, x towards the opponents' goal; m, m/s, rad; complex points.
@@ -223,7 +224,7 @@ def _lined_up(world: WorldState, robot_id: int, ball: complex, along: complex) -
 
 def _receive(world, assignment, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:
     """The field player nearest the rolling ball's line (within RECEIVE_REACH_M, ahead of the
-    ball) meets it there, facing the ball, the dribbler on; the others keep their slots."""
+    ball) meets it there, the dribbler on; the others keep their slots."""
     best, meet = None, None
     for r in world.robots:
         slot = assignment.slot_of(r.id)
@@ -238,13 +239,13 @@ def _receive(world, assignment, robot_id: int, ball: complex, ball_v: complex) -
             best, meet = (abs(z - point), r.id), point
     if best is None or best[1] != robot_id or _in_an_area(meet, world):
         return None
-    facing = -ball_v
-    return _goal(world, robot_id, meet, math.atan2(facing.imag, facing.real), dribbler=True)
+    # no heading: a goal with one is approached from behind along it, a detour the ball does not wait for
+    return _goal(world, robot_id, meet, None, dribbler=True)
 
 
 def _block(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:
     """A ball rolling at our goal mouth: the keeper steps onto its line KEEPER_LINE_M in front of
-    the goal line (inside our area), facing the ball, the dribbler on."""
+    the goal line (inside our area), the dribbler on."""
     f = world.field
     goal_x = -f.length_m / 2
     if ball_v.real >= -SLOW_BALL_MPS or world.game_state != "RUNNING":
@@ -257,8 +258,7 @@ def _block(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> 
     if abs(y) > f.goal_width_m / 2 + f.robot_radius_m:
         return None  # wide of the goal
     y = min(max(y, -f.goal_width_m / 2), f.goal_width_m / 2)
-    facing = -ball_v
-    goal = _goal(world, robot_id, complex(x, y), math.atan2(facing.imag, facing.real), dribbler=True)
+    goal = _goal(world, robot_id, complex(x, y), None, dribbler=True)  # the body blocks it (see _receive)
     return Goal(**{**_fields(goal), "keeper_in_area": True})
 
 
@@ -280,7 +280,7 @@ def _in_an_area(z: complex, world: WorldState) -> bool:
     return abs(z.real) > f.length_m / 2 - f.defense_depth_m and abs(z.imag) < f.defense_width_m / 2
 
 
-def _goal(world, robot_id: int, z: complex, heading: float, kick_mps: float | None = None, chip: bool = False,
+def _goal(world, robot_id: int, z: complex, heading: float | None, kick_mps: float | None = None, chip: bool = False,
           dribbler: bool = False) -> Goal:  # fmt: skip
     return Goal(robot_id, z.real, z.imag, heading, None, VALID_S, kick_mps, chip, dribbler, False, False,
                 world.publish_time_s)  # fmt: skip

@@ -53,6 +53,7 @@ _KICK_READY_MPS = 0.3  # a kicker kicks a ball slower than this (a faster one it
 _KICK_SPREAD_RAD = 0.8  # ... within this of its run-up's direction
 STRIKE_ROUND_M = 0.3  # a striker farther than this from the ball first goes round to behind it
 STRIKE_SPREAD = 0.25  # a striker's kicks spread this share of a kicker's (it aims at our goal)
+AREA_MARGIN_M = 0.05  # strikers stay this far out of the defense areas
 _KICK_STREAM = 1  # kicks draw from their own stream: default_rng((seed, id, _KICK_STREAM, count))
 _DUE_EPS_S = 1e-9  # a command due "now" must survive rounding in the accumulated time
 _TOUCH_EPS_M = 1e-9  # a pushed ball sits exactly at the touching distance; that still touches
@@ -635,8 +636,17 @@ def _goals(z: np.ndarray, script: Script, ball_m: complex, p: SimParams) -> np.n
     patrol = script.waypoints_m[np.arange(len(z)), script.waypoint_index]
     chase = ball_m + _unit(z - ball_m) * (p.robot_radius_m + p.ball_radius_m + p.chase_gap_m)
     behind = ball_m + _unit(np.array([ball_m - _our_goal(p)]))[0] * (p.robot_radius_m + p.ball_radius_m + p.chase_gap_m)
-    strike = np.where(np.abs(z - ball_m) > STRIKE_ROUND_M, behind, chase)  # round the ball, then at it
+    strike = _out_of_areas(np.where(np.abs(z - ball_m) > STRIKE_ROUND_M, behind, chase), p)  # round the ball
     return np.choose(script.behaviour, (z, patrol, chase, script.walk_goal_m, chase, patrol, strike))
+
+
+def _out_of_areas(goals: np.ndarray, p: SimParams) -> np.ndarray:
+    """``goals`` (M,) inside either defense area (grown by the radius and AREA_MARGIN_M) moved
+    out of it through its front (the rules keep field players out of both areas)."""
+    d = p.division
+    front = d.field_length_m / 2 - d.defense_depth_m - p.robot_radius_m - AREA_MARGIN_M
+    inside = defense_depth_m(goals, p) > -AREA_MARGIN_M
+    return np.where(inside, np.sign(goals.real) * front + 1j * goals.imag, goals)
 
 
 def _our_goal(p: SimParams) -> complex:
