@@ -154,6 +154,7 @@ def _carrying(tally: _Tally, toucher, ball: complex) -> None:
     robot_id, start, counted = tally.carry
     if not counted and abs(ball - start) > MAX_DRIBBLE_M:
         tally.counts["dribbling"] += 1
+        tally.notes.append(f"dribbled by robot {robot_id} from {start:.2f} to {ball:.2f}")
         tally.carry = (robot_id, start, True)
 
 

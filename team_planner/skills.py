@@ -35,6 +35,7 @@ PASS_ARRIVAL_MPS = 1.0  # a pass reaches the receiver this fast: a dribbler hold
 BALL_DECEL_MPS2 = 0.5  # rolling friction the pass speed plans with (carpet: 0.3-0.5)
 PASS_MIN_MPS, PASS_MAX_MPS = 1.5, 4.5
 CLEAR_MPS = 3.0
+CLEAR_COS = 0.3  # a keeper holding the ball chips it on at once when facing within ~70 degrees of +x
 KEEPER_LINE_M = 0.25  # the keeper blocks a shot this far in front of our goal line  # the keeper's chip out of the area
 LANE_MARGIN_M = 0.05  # a lane is open when no opponent comes within robot + ball radius + this of it
 GOAL_POINTS = 7  # candidate shot points across their goal mouth (the posts kept a ball's width off)
@@ -53,6 +54,8 @@ KICKOFF_CONE_RAD = math.radians(30)  # our kickoff: a kicker touching the ball w
 # half (its centre (radius + ball radius + the kicker's reach) cos 30 = 0.10 m behind the halfway line)
 PRE_KICK_M = 0.12  # the robot lines up this far behind touching the ball, then drives in with the kick armed
 KICK_DEPTH_M = 0.03  # the kick spot is this much nearer the ball than touching: the kicker fires on arrival
+ROUND_M = 0.3  # a robot on the wrong side of the ball goes round it this far from its centre ...
+ROUND_NEAR_M = 0.6  # ... when it is this near it
 VALID_S = 0.2  # a skill's goal is made afresh every frame; this is only its wire validity
 TAKES_BALL = ("RUNNING", "KICKOFF", "FREE_KICK", "PENALTY")  # states in which our attacker may play the ball
 
@@ -68,9 +71,11 @@ def goal_for(world: WorldState, assignment: coordination.Assignment | None, robo
     ball_v = complex(world.ball.vx_mps, world.ball.vy_mps)
     if slot.role == coordination.KEEPER:
         return _block(world, robot_id, ball, ball_v) or _clear(world, robot_id, ball, ball_v)
-    if world.game_state == "RUNNING" and abs(ball_v) > SLOW_BALL_MPS:
+    holder = _holder(world, ball)
+    if holder is None and world.game_state == "RUNNING" and abs(ball_v) > SLOW_BALL_MPS:
         return _receive(world, assignment, robot_id, ball, ball_v)
-    if slot.name != "attacker" or _in_an_area(ball, world):
+    taker = holder if holder is not None else assignment.robot_of("attacker")  # who plays it: no dribbling on
+    if taker != robot_id or _in_an_area(ball, world):
         return None
     aim, speed = kick_aim(world, robot_id, ball)
     return _kick_goal(world, robot_id, ball, aim, speed)
@@ -95,6 +100,14 @@ def keep_off(world: WorldState, robot_id: int, z: complex) -> Goal:
     """``z`` kept off the ball on the way (a set piece's kicker until another robot has touched
     it: the rules forbid a double touch)."""
     return Goal(robot_id, z.real, z.imag, None, None, VALID_S, None, False, False, True, False, world.publish_time_s)
+
+
+def _holder(world: WorldState, ball: complex) -> int | None:
+    """Our field player the ball touches (it received it, or carries it), else None."""
+    reach = world.field.robot_radius_m + BALL_RADIUS_M + TOUCH_GAP_M
+    near = [(abs(complex(r.x_m, r.y_m) - ball), r.id) for r in world.robots if r.id != world.keeper_id]
+    d, robot_id = min(near, default=(math.inf, None))
+    return robot_id if d <= reach else None
 
 
 def _ours_to_play(world: WorldState) -> bool:
@@ -157,7 +170,8 @@ def segment_distance_m(z: complex, a: complex, b: complex) -> float:
     return abs(z - (a + t * ab))
 
 
-def _kick_goal(world: WorldState, robot_id: int, ball: complex, aim: complex, speed_mps: float) -> Goal:
+def _kick_goal(world: WorldState, robot_id: int, ball: complex, aim: complex, speed_mps: float,
+               chip: bool = False) -> Goal:  # fmt: skip
     """Behind ``ball`` facing ``aim``, the ball at the kicker, the kick armed; a ball too near a
     line or an area to be kicked that way from the field is kicked the nearest way it can be, at
     FORWARD_MPS."""
@@ -170,8 +184,12 @@ def _kick_goal(world: WorldState, robot_id: int, ball: complex, aim: complex, sp
     heading = math.atan2(along.imag, along.real)
     touching = world.field.robot_radius_m + BALL_RADIUS_M
     if not _lined_up(world, robot_id, ball, along):  # first behind the ball, facing the aim, clear of it
+        around = _round_the_ball(world, robot_id, ball, along, touching)
+        if around is not None:
+            return _goal(world, robot_id, around, None)
         return _goal(world, robot_id, ball - (touching + PRE_KICK_M) * along, heading)
-    return _goal(world, robot_id, ball - (touching - KICK_DEPTH_M) * along, heading, min(speed_mps, KICK_CAP_MPS))
+    spot = ball - (touching - KICK_DEPTH_M) * along
+    return _goal(world, robot_id, spot, heading, min(speed_mps, KICK_CAP_MPS), chip)
 
 
 def _within(along: complex, cone_rad: float) -> complex:
@@ -204,6 +222,22 @@ def _nearest_kickable(ball: complex, along: complex, world: WorldState) -> compl
             if _kickable(ball, turned, world):
                 return turned
     return along
+
+
+def _round_the_ball(world: WorldState, robot_id: int, ball: complex, along: complex, touching: float):
+    """A robot near the ball but not behind it (seen along ``along``) goes round it on its own
+    side, ROUND_M clear of it, first sideways, then back, so it does not push the ball on; None
+    for a robot behind the ball or far from it."""
+    me = next((r for r in world.robots if r.id == robot_id), None)
+    if me is None:
+        return None
+    local = (complex(me.x_m, me.y_m) - ball) / along  # the ball at 0, the aim along +x
+    if local.real < -touching or abs(local) > ROUND_NEAR_M:
+        return None
+    side = math.copysign(ROUND_M, local.imag if local.imag else 1.0)
+    if abs(local.imag) < ROUND_M - 0.03:  # in front of the ball: step aside first
+        return ball + along * complex(max(local.real, 0.0), side)
+    return ball + along * complex(-(touching + PRE_KICK_M), side)
 
 
 def _lined_up(world: WorldState, robot_id: int, ball: complex, along: complex) -> bool:
@@ -266,13 +300,25 @@ def _clear(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> 
     """A slow ball in our defense area: the keeper chips it towards the field's centre."""
     f = world.field
     inside = ball.real < -f.length_m / 2 + f.defense_depth_m and abs(ball.imag) < f.defense_width_m / 2
-    if not inside or abs(ball_v) > SLOW_BALL_MPS or world.game_state != "RUNNING":
+    if not inside or world.game_state != "RUNNING":
         return None
-    along = -ball / abs(ball) if ball else 1 + 0j  # towards the centre spot
-    spot = ball - (f.robot_radius_m + BALL_RADIUS_M - KICK_DEPTH_M) * along
-    armed = _lined_up(world, robot_id, ball, along)
-    goal = _goal(world, robot_id, spot, math.atan2(along.imag, along.real), CLEAR_MPS if armed else None, armed)
+    me = next((r for r in world.robots if r.id == robot_id), None)
+    if me is not None and _at_kicker(me, ball, f) and math.cos(me.theta_rad) > CLEAR_COS:
+        # it holds the ball facing out of our goal: chip it on now rather than carry it round
+        ahead = complex(math.cos(me.theta_rad), math.sin(me.theta_rad))
+        goal = _goal(world, robot_id, complex(me.x_m, me.y_m) + 0.1 * ahead, me.theta_rad, CLEAR_MPS, True)
+        return Goal(**{**_fields(goal), "keeper_in_area": True})
+    if abs(ball_v) > SLOW_BALL_MPS:
+        return None
+    goal = _kick_goal(world, robot_id, ball, 0j, CLEAR_MPS, chip=True)  # towards the centre spot
     return Goal(**{**_fields(goal), "keeper_in_area": True})
+
+
+def _at_kicker(robot, ball: complex, field) -> bool:
+    """Whether ``ball`` touches ``robot``'s front (where the kicker and the dribbler are)."""
+    gap = ball - complex(robot.x_m, robot.y_m)
+    reach = field.robot_radius_m + BALL_RADIUS_M + TOUCH_GAP_M
+    return abs(gap) <= reach and abs(math.remainder(math.atan2(gap.imag, gap.real) - robot.theta_rad, math.tau)) < 0.5
 
 
 def _in_an_area(z: complex, world: WorldState) -> bool:
