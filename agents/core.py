@@ -39,6 +39,7 @@ HOLD_M = 0.6  # a free goal is held while the way to the new one is blocked and 
 # per robot and minute on play seeds 0-7; 720 (12 rad/s a frame at 60 Hz): 4.5, and no worse play.
 YAW_ACCEL_RADPS2 = 720.0
 OWN_VIEW_HOLD_S = 0.3  # a robot that moving opponents concerned keeps its own view of them this long
+KICK_STILL_M = 0.05  # a ball that moved less than this since the kick was armed is the same kick's
 APPROACH_M = 0.2  # a goal with a heading is approached from this far behind it, along the heading
 LINED_UP_RAD = 0.8  # a robot within this angle behind the goal (seen along the heading) is lined up:
 # the turn on the spot left at arrival is at most this (0.07 s); 0.35 rad detoured more (bench goals seeds 0-1:
@@ -126,6 +127,7 @@ class Agent:
         self._out_rad = math.nan  # the way out of shapes the safety check last drove the robot along
         self._lined_up: Goal | None = None  # the goal with a heading the robot is lined up behind
         self._kicked_set_piece = False  # armed the kick of our set piece: off the ball till another touches it
+        self._kick_at: complex | None = None  # where the ball was when the last frame's command armed a kick
         self._params_for: dict[tuple, RobustParams] = {}  # settings by (speed, heading at arrival)
         self._sent: list[tuple[float, float, float]] = []  # (takes effect, capture clock s; forward m/s; yaw rad/s)
         self._effect_s = 0.0  # when this frame's command takes effect (capture clock, s)
@@ -210,7 +212,8 @@ class Agent:
         if not guided:
             params = self._unguided(params)
         dodge = aim != target
-        if not dodge:
+        plays_ball = goal is not None and (bool(goal.kick_mps) or goal.dribbler)  # exactly there: no slew
+        if not dodge and not plays_ball:
             aim = self._slewed_aim(scene, me.id, keeper, model, role, target)
         yields = _yields_to(self._assignment, me.id, world.robots)
         return Turn(self, scene, role, target, keeper, params, self._frame_s, aim, model, yields, goal, goal_moved,
@@ -266,8 +269,11 @@ class Agent:
         if world.game_state == "RUNNING" and self._kicked_set_piece and not skills.touched_by_another(world, robot_id):
             return skills.keep_off(world, robot_id, slot_target)
         self._kicked_set_piece = False
-        goal = skills.goal_for(world, self._assignment, robot_id)
+        ball = None if world.ball is None else complex(world.ball.x_m, world.ball.y_m)
+        committed = ball is not None and self._kick_at is not None and abs(ball - self._kick_at) < KICK_STILL_M
+        goal = skills.goal_for(world, self._assignment, robot_id, committed)
         self._kicked_set_piece = bool(goal and goal.kick_mps and skills.our_set_piece(world))
+        self._kick_at = ball if goal is not None and goal.kick_mps else None
         return goal
 
     def _steady_slot(self, role: str, target: complex) -> complex:

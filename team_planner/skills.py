@@ -56,12 +56,18 @@ PRE_KICK_M = 0.12  # the robot lines up this far behind touching the ball, then 
 KICK_DEPTH_M = 0.03  # the kick spot is this much nearer the ball than touching: the kicker fires on arrival
 ROUND_M = 0.3  # a robot on the wrong side of the ball goes round it this far from its centre ...
 ROUND_NEAR_M = 0.6  # ... when it is this near it
+ROUND_DONE_M = 0.05
+COMMITTED_SLACK = 4.0  # a robot that armed the kick keeps it within this many times the line-up tolerances
 VALID_S = 0.2  # a skill's goal is made afresh every frame; this is only its wire validity
 TAKES_BALL = ("RUNNING", "KICKOFF", "FREE_KICK", "PENALTY")  # states in which our attacker may play the ball
 
 
-def goal_for(world: WorldState, assignment: coordination.Assignment | None, robot_id: int) -> Goal | None:
-    """The skill's goal for robot ``robot_id`` in ``world``, or None (the formation's slot)."""
+def goal_for(world: WorldState, assignment: coordination.Assignment | None, robot_id: int,
+             committed: bool = False) -> Goal | None:  # fmt: skip
+    """The skill's goal for robot ``robot_id`` in ``world``, or None (the formation's slot).
+    ``committed``: the robot armed a kick for this ball last frame; it keeps driving in while it
+    is roughly behind the ball (the flow near a line or a shape turns it a little on the way, and
+    a strict test flipped it between lining up and kicking at 12 rad/s)."""
     if world.ball is None or assignment is None or not _ours_to_play(world):
         return None
     slot = assignment.slot_of(robot_id)
@@ -70,7 +76,7 @@ def goal_for(world: WorldState, assignment: coordination.Assignment | None, robo
     ball = complex(world.ball.x_m, world.ball.y_m)
     ball_v = complex(world.ball.vx_mps, world.ball.vy_mps)
     if slot.role == coordination.KEEPER:
-        return _block(world, robot_id, ball, ball_v) or _clear(world, robot_id, ball, ball_v)
+        return _block(world, robot_id, ball, ball_v) or _clear(world, robot_id, ball, ball_v, committed)
     holder = _holder(world, ball)
     if holder is None and world.game_state == "RUNNING" and abs(ball_v) > SLOW_BALL_MPS:
         return _receive(world, assignment, robot_id, ball, ball_v)
@@ -78,7 +84,7 @@ def goal_for(world: WorldState, assignment: coordination.Assignment | None, robo
     if taker != robot_id or _in_an_area(ball, world):
         return None
     aim, speed = kick_aim(world, robot_id, ball)
-    return _kick_goal(world, robot_id, ball, aim, speed)
+    return _kick_goal(world, robot_id, ball, aim, speed, committed=committed)
 
 
 def our_set_piece(world: WorldState) -> bool:
@@ -171,7 +177,7 @@ def segment_distance_m(z: complex, a: complex, b: complex) -> float:
 
 
 def _kick_goal(world: WorldState, robot_id: int, ball: complex, aim: complex, speed_mps: float,
-               chip: bool = False) -> Goal:  # fmt: skip
+               chip: bool = False, keeper: bool = False, committed: bool = False) -> Goal:  # fmt: skip
     """Behind ``ball`` facing ``aim``, the ball at the kicker, the kick armed; a ball too near a
     line or an area to be kicked that way from the field is kicked the nearest way it can be, at
     FORWARD_MPS."""
@@ -179,11 +185,11 @@ def _kick_goal(world: WorldState, robot_id: int, ball: complex, aim: complex, sp
     along = along / abs(along) if along else 1 + 0j
     if world.game_state == "KICKOFF":  # the kicker stays in our half until it kicks: forwards only
         along = _within(along, KICKOFF_CONE_RAD)
-    if not _kickable(ball, along, world):
-        along, speed_mps = _nearest_kickable(ball, along, world), FORWARD_MPS
+    if not _kickable(ball, along, world, keeper):
+        along, speed_mps = _nearest_kickable(ball, along, world, keeper), FORWARD_MPS
     heading = math.atan2(along.imag, along.real)
     touching = world.field.robot_radius_m + BALL_RADIUS_M
-    if not _lined_up(world, robot_id, ball, along):  # first behind the ball, facing the aim, clear of it
+    if not _lined_up(world, robot_id, ball, along, COMMITTED_SLACK if committed else 1.0):  # first behind it
         around = _round_the_ball(world, robot_id, ball, along, touching)
         if around is not None:
             return _goal(world, robot_id, around, None)
@@ -199,27 +205,31 @@ def _within(along: complex, cone_rad: float) -> complex:
     return complex(math.cos(angle), math.sin(angle))
 
 
-def _kickable(ball: complex, along: complex, world: WorldState) -> bool:
+def _kickable(ball: complex, along: complex, world: WorldState, keeper: bool = False) -> bool:
     """Whether a robot may stand behind ``ball`` to kick it ``along``: the kick spot and the point
-    the approach comes from inside the field and out of the areas, as the planner keeps robots."""
+    the approach comes from inside the field and out of the areas (the keeper: out of theirs), as
+    the planner keeps robots."""
     f = world.field
     inset = f.robot_radius_m + REGION_MARGIN_M
     for depth in (f.robot_radius_m + BALL_RADIUS_M, f.robot_radius_m + BALL_RADIUS_M + APPROACH_M):
         z = ball - depth * along
         if abs(z.real) > f.length_m / 2 - inset or abs(z.imag) > f.width_m / 2 - inset:
             return False
-        if abs(z.real) > f.length_m / 2 - f.defense_depth_m - inset and abs(z.imag) < f.defense_width_m / 2 + inset:
+        in_area = (
+            abs(z.real) > f.length_m / 2 - f.defense_depth_m - inset and abs(z.imag) < f.defense_width_m / 2 + inset
+        )
+        if in_area and not (keeper and z.real < 0):
             return False
     return True
 
 
-def _nearest_kickable(ball: complex, along: complex, world: WorldState) -> complex:
+def _nearest_kickable(ball: complex, along: complex, world: WorldState, keeper: bool = False) -> complex:
     """``along`` turned by the least angle (steps of KICK_TURN_RAD, either way) that is kickable;
     ``along`` itself if none is."""
     for k in range(1, int(math.pi / KICK_TURN_RAD) + 1):
         for sign in (1, -1):
             turned = along * complex(math.cos(sign * k * KICK_TURN_RAD), math.sin(sign * k * KICK_TURN_RAD))
-            if _kickable(ball, turned, world):
+            if _kickable(ball, turned, world, keeper):
                 return turned
     return along
 
@@ -236,11 +246,17 @@ def _round_the_ball(world: WorldState, robot_id: int, ball: complex, along: comp
         return None
     side = math.copysign(ROUND_M, local.imag if local.imag else 1.0)
     if abs(local.imag) < ROUND_M - 0.03:  # in front of the ball: step aside first
-        return ball + along * complex(max(local.real, 0.0), side)
-    return ball + along * complex(-(touching + PRE_KICK_M), side)
+        point = ball + along * complex(max(local.real, 0.0), side)
+    else:
+        point = ball + along * complex(-(touching + PRE_KICK_M), side)
+    f, inset = world.field, world.field.robot_radius_m + REGION_MARGIN_M
+    half_l, half_w = f.length_m / 2 - inset, f.width_m / 2 - inset
+    point = complex(min(max(point.real, -half_l), half_l), min(max(point.imag, -half_w), half_w))
+    # there already (the way round runs off the field): the agent's own approach along the heading
+    return None if abs(point - complex(me.x_m, me.y_m)) < ROUND_DONE_M else point
 
 
-def _lined_up(world: WorldState, robot_id: int, ball: complex, along: complex) -> bool:
+def _lined_up(world: WorldState, robot_id: int, ball: complex, along: complex, slack: float = 1.0) -> bool:
     """Whether the robot faces ``along`` (within ALIGNED_RAD) with the ball on its line ahead of it
     (within ALIGNED_M): a kick fires when the ball touches the kicker, along the robot's heading."""
     me = next((r for r in world.robots if r.id == robot_id), None)
@@ -252,7 +268,7 @@ def _lined_up(world: WorldState, robot_id: int, ball: complex, along: complex) -
     if not 0 < local.real <= touching + PRE_KICK_M + 0.05:
         return False
     driving_in = local.real < touching + PRE_KICK_M - 0.02  # nearer than the line-up point: keep going
-    slack = 2.0 if driving_in else 1.0
+    slack = max(slack, 2.0 if driving_in else 1.0)
     return facing <= slack * ALIGNED_RAD and abs(local.imag) <= slack * ALIGNED_M
 
 
@@ -296,7 +312,7 @@ def _block(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> 
     return Goal(**{**_fields(goal), "keeper_in_area": True})
 
 
-def _clear(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:
+def _clear(world: WorldState, robot_id: int, ball: complex, ball_v: complex, committed: bool) -> Goal | None:
     """A slow ball in our defense area: the keeper chips it towards the field's centre."""
     f = world.field
     inside = ball.real < -f.length_m / 2 + f.defense_depth_m and abs(ball.imag) < f.defense_width_m / 2
@@ -310,7 +326,12 @@ def _clear(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> 
         return Goal(**{**_fields(goal), "keeper_in_area": True})
     if abs(ball_v) > SLOW_BALL_MPS:
         return None
-    goal = _kick_goal(world, robot_id, ball, 0j, CLEAR_MPS, chip=True)  # towards the centre spot
+    at_ball = ball - complex(me.x_m, me.y_m) if me is not None else 0j
+    if at_ball and at_ball.real / abs(at_ball) > CLEAR_COS:
+        # coming at it from our goal's side: straight through it, the chip armed (any way out will do)
+        goal = _goal(world, robot_id, ball + 0.05 * at_ball / abs(at_ball), None, CLEAR_MPS, True)
+    else:
+        goal = _kick_goal(world, robot_id, ball, 0j, CLEAR_MPS, True, True, committed)  # round it first
     return Goal(**{**_fields(goal), "keeper_in_area": True})
 
 
