@@ -78,7 +78,7 @@ class AgentConfig:
     params: RobustParams = field(default_factory=lambda: TEAM_PARAMS)
     stale_timeout_s: float = 0.1
     tracking_margin_m: float = DEFAULT_TRACKING_MARGIN_M
-    skills: bool = bool(int(__import__("os").environ.get("TP_SKILLS", "1")))
+    skills: bool = True
 
     def __post_init__(self):
         if self.mode not in MODES:

@@ -43,6 +43,7 @@ MIN_PASS_M = 1.0  # a team-mate nearer the ball than this is no pass target
 SLOW_BALL_MPS = 0.5  # a ball this slow is taken where it lies; faster, it is received
 RECEIVE_REACH_M = 1.5  # a robot receives a ball whose line passes this near it
 SHOT_RANGE_M = 4.5  # shots from farther than this from their goal are passes (or a kick forward)
+LONG_SHOT_GAP_M = 1.0  # a shot from beyond SHOT_RANGE_M when no opponent comes this near its line
 FORWARD_MPS = 3.0  # no shot in range and no open pass: the ball kicked on towards their goal
 ALIGNED_RAD = 0.12  # the kick is armed only with the robot's heading this near the aim ...
 ALIGNED_M = 0.03  # ... and the ball this near the robot's line along it (the kicker fires on touch)
@@ -128,11 +129,13 @@ def kick_aim(world: WorldState, robot_id: int, ball: complex) -> tuple[complex, 
     f = world.field
     opponents = [complex(o.x_m, o.y_m) for o in world.opponents]
     reach = f.robot_radius_m + BALL_RADIUS_M + LANE_MARGIN_M
-    shot, shot_gap = max(((p, _lane_gap(ball, p, opponents)) for p in _goal_mouth(f)), key=lambda pg: pg[1])
+    # the widest lane, and of lanes open alike the one nearest the goal's centre (not the post)
+    lanes = [(p, _lane_gap(ball, p, opponents)) for p in _goal_mouth(f)]
+    shot, shot_gap = max(lanes, key=lambda pg: (min(pg[1], 2 * LONG_SHOT_GAP_M), -abs(pg[0].imag)))
     passes = [(z, _lane_gap(ball, z, opponents)) for z in _pass_targets(world, robot_id, ball)]
     open_passes = [(z, gap) for z, gap in passes if gap >= reach]
     kickoff = world.game_state == "KICKOFF"
-    in_range = abs(shot - ball) <= SHOT_RANGE_M
+    in_range = abs(shot - ball) <= SHOT_RANGE_M or shot_gap >= LONG_SHOT_GAP_M  # far, but nobody near its way
     if shot_gap >= reach and in_range and not (kickoff and open_passes):
         return shot, SHOT_MPS
     if open_passes:
