@@ -25,7 +25,9 @@ from team_planner.protocol import caused_by_us
 from world_model.autoref import Autoref
 from world_model.frames import event_of
 from world_model.game import SET_PIECE_S, TOUCH_GAP_M
+from world_model.scenarios import make_sim
 
+FORCE_START_S = 10.0
 KICK_JUMP_MPS = 1.0  # the ball speeding up this much in a frame, a robot of ours at it: our kick
 MAX_KICK_MPS = 6.5  # SSL rules
 MAX_DRIBBLE_M = 1.0  # SSL rules: a robot may not carry the ball farther
@@ -68,6 +70,23 @@ def game_of(seed: int, robots: int, opponents: int, seconds: float) -> dict:
     fouls = [e.text() for e in events if caused_by_us(event_of(e, 0))] + [v.text() for v in broken]
     possession = tally.ours_touch_frames / tally.touch_frames if tally.touch_frames else float("nan")
     return {"seed": seed, **counts, "possession": possession, "first": (fouls + tally.notes)[:3]}
+
+
+def force_start_ball(seed: int) -> complex:
+    """The seeded ball position of :func:`force_start`, m: anywhere on a Division A field but
+    near the lines, the areas and their goal."""
+    x, y = np.random.default_rng((seed, 29)).uniform((-3.5, -3.5), (4.0, 3.5))
+    return complex(x, y)
+
+
+def force_start(seed: int, robots: int = 6, seconds: float = FORCE_START_S) -> float | None:
+    """Our team alone, a stationary ball at :func:`force_start_ball`, RUNNING (a force start):
+    seconds to our first goal, None if none within ``seconds`` (TIGERs' acceptance: 10 s)."""
+    sim = make_sim("empty", robots, 0, seed)
+    sim.place_ball(force_start_ball(seed))
+    matches: list = []
+    run_team(robots, 0, seed, 60.0, seconds, sim=sim, matches=matches, stop=lambda: matches[-1].ours > 0)
+    return len(matches) / 60.0 if matches and matches[-1].ours > 0 else None
 
 
 def tally_game(log, matches) -> _Tally:
@@ -170,6 +189,8 @@ def _nearest(world, ball: complex, reach_m: float) -> tuple | None:
 
 def main(args) -> int:
     seeds = list(range(args.seed, args.seed + args.seeds))
+    if args.force_start:
+        return _force_starts(args, seeds)
     jobs = [(s, args.robots, args.opponents, args.seconds) for s in seeds]
     with ProcessPoolExecutor(max(args.jobs, 1)) as pool:
         rows = list(pool.map(game_of, *zip(*jobs, strict=True)))
@@ -190,4 +211,20 @@ def main(args) -> int:
           f"{total['dribbling']}, kicks over 6.5 m/s {total['kick_too_fast']}")  # fmt: skip
     if args.json:
         print(json.dumps({"rows": rows, "total": total, "won": won, "possession": possession}))
+    return 0
+
+
+def _force_starts(args, seeds) -> int:
+    with ProcessPoolExecutor(max(args.jobs, 1)) as pool:
+        times = list(pool.map(force_start, seeds, [args.robots] * len(seeds)))
+    print(f"{args.robots} of ours alone, a stationary ball, force start: seconds to the first goal (of "
+          f"{FORCE_START_S:g})")  # fmt: skip
+    for seed, t in zip(seeds, times, strict=True):
+        z = force_start_ball(seed)
+        print(f"  seed {seed:>3}: ball ({z.real:+.2f}, {z.imag:+.2f}) m  " + ("no goal" if t is None else f"{t:.2f} s"))
+    scored = [t for t in times if t is not None]
+    median = f", median {np.median(scored):.2f} s" if scored else ""
+    print(f"total: {len(scored)} of {len(seeds)} scored within {FORCE_START_S:g} s{median}")
+    if args.json:
+        print(json.dumps({"seeds": seeds, "seconds_to_goal": times}))
     return 0

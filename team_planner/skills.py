@@ -198,7 +198,9 @@ def _kick_goal(world: WorldState, robot_id: int, ball: complex, aim: complex, sp
             return _goal(world, robot_id, around, None)
         return _goal(world, robot_id, ball - (touching + PRE_KICK_M) * along, heading)
     spot = ball - (touching - KICK_DEPTH_M) * along
-    return _goal(world, robot_id, spot, heading, min(speed_mps, KICK_CAP_MPS), chip)
+    # lined up: straight in, no heading to arrive with (a final heading near the goal had the
+    # planner turn the robot away at 12 rad/s, and the line-up start over)
+    return _goal(world, robot_id, spot, None, min(speed_mps, KICK_CAP_MPS), chip)
 
 
 def _within(along: complex, cone_rad: float) -> complex:

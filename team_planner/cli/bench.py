@@ -3,7 +3,22 @@
 from __future__ import annotations
 
 from agents.core import MODES
-from benchmarks import agent, batch, challenge, curvature, fouls, game, goals, grsim, hosts, net, planner, soak, team, vision
+from benchmarks import (
+    agent,
+    batch,
+    challenge,
+    curvature,
+    fouls,
+    game,
+    goals,
+    grsim,
+    hosts,
+    net,
+    planner,
+    soak,
+    team,
+    vision,
+)
 from team_planner.protocol import GAME_STATES, GAME_TEAMS
 from transport.options import number
 from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
@@ -198,6 +213,8 @@ def _game(which) -> None:
                    help="world time per game, s (default 120)")  # fmt: skip
     p.add_argument("--robots", type=number(1, MAX_ROBOTS, integer=True), default=6, help="our robots (default 6)")
     p.add_argument("--opponents", type=number(0, MAX_ROBOTS, integer=True), default=6, help="opponents (default 6)")
+    p.add_argument("--force-start", action="store_true", help="instead: our team alone, a stationary seeded ball, "
+                   "a force start; seconds to the first goal (of 10)")  # fmt: skip
     p.add_argument("--jobs", type=number(1, 64, integer=True), default=2, help="worker processes (default 2)")
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object (last line)")
     p.set_defaults(run=game.main)
