@@ -1,0 +1,128 @@
+"""Ball skills of the built-in strategy (team_planner/skills.py): where a kick goes, how the
+kicker stands, who receives, what the keeper does; and the closed loop of a force start."""
+
+from __future__ import annotations
+
+import math
+
+from hypothesis import given
+from hypothesis import strategies as st
+
+from benchmarks.game import force_start
+from team_planner import coordination, skills
+from team_planner.protocol import Ball, Field, Opponent, Robot, Shape, WorldState
+from team_planner.scene import assign_team
+
+FIELD = Field.division_a()
+R = FIELD.robot_radius_m
+
+
+def world(ours, ball=0j, ball_v=0j, opponents=(), state="RUNNING", team=None, keeper=0):
+    """A frame: ``ours`` as (id, z, heading) with complex m, opponents as complex centres."""
+    robots = tuple(Robot(i, z.real, z.imag, h, 0.0, 0.0, 0.0) for i, z, h in ours)
+    theirs = tuple(Opponent(k, z.real, z.imag, 0.0, 0.0, 0.0, Shape(z.real, z.imag, R, R, 0.0))
+                   for k, z in enumerate(opponents))  # fmt: skip
+    b = Ball(ball.real, ball.imag, ball_v.real, ball_v.imag)
+    return WorldState(1, 1.0, 0.0, "blue", FIELD, b, robots, theirs, state, keeper, team)
+
+
+def assignment_of(w: WorldState) -> coordination.Assignment:
+    return assign_team(w)
+
+
+def test_an_open_lane_is_a_shot_at_the_middle_of_their_goal():
+    w = world([(0, complex(-5.5, 0), 0.0), (1, complex(2.5, 1.0), 0.0)], ball=complex(3.0, 1.0))
+    aim, speed = skills.kick_aim(w, 1, complex(3.0, 1.0))
+    assert aim.real == FIELD.length_m / 2 and abs(aim.imag) < 0.2 and speed == skills.SHOT_MPS
+
+
+def test_a_blocked_goal_mouth_makes_it_a_pass_to_the_open_team_mate():
+    wall = [complex(5.0, -1.0 + 0.2 * k) for k in range(11)]  # every shot lane shut
+    mate = complex(2.0, -2.5)
+    w = world([(0, complex(-5.5, 0), 0.0), (1, complex(2.5, 1.0), 0.0), (2, mate, 0.0)], ball=complex(3.0, 1.0),
+              opponents=wall)  # fmt: skip
+    aim, speed = skills.kick_aim(w, 1, complex(3.0, 1.0))
+    assert aim == mate
+    assert speed == skills.pass_speed_mps(abs(mate - complex(3.0, 1.0)))
+
+
+@given(st.floats(0.0, 12.0), st.floats(0.0, 12.0))
+def test_a_pass_arrives_at_the_receiving_speed_within_the_kickers_limits(d1, d2):
+    v1, v2 = skills.pass_speed_mps(d1), skills.pass_speed_mps(d2)
+    assert skills.PASS_MIN_MPS <= v1 <= skills.PASS_MAX_MPS
+    assert (v1 <= v2) == (d1 <= d2) or v1 == v2  # farther, no slower
+
+
+def test_the_kicker_lines_up_behind_the_ball_first_and_arms_the_kick_only_then():
+    ball = complex(2.0, 0.0)
+    from_side = world([(0, complex(-5.5, 0), 0.0), (1, complex(2.1, 0.4), 0.0)], ball=ball)  # beside it, ahead
+    goal = skills.goal_for(from_side, assignment_of(from_side), 1)
+    assert goal is not None and not goal.kick_mps
+    assert abs(complex(goal.x_m, goal.y_m) - ball) >= skills.ROUND_M - 1e-9, "round the ball, clear of it"
+    behind = ball - (R + skills.BALL_RADIUS_M + skills.PRE_KICK_M)  # aim +x, at their goal
+    lined = world([(0, complex(-5.5, 0), 0.0), (1, behind, 0.0)], ball=ball)
+    goal = skills.goal_for(lined, assignment_of(lined), 1)
+    assert goal.kick_mps == skills.SHOT_MPS and goal.heading_rad is None
+    assert abs(complex(goal.x_m, goal.y_m) - (ball - (R + skills.BALL_RADIUS_M - skills.KICK_DEPTH_M))) < 0.02
+
+
+@given(st.floats(-4.3, 4.3), st.floats(-3.0, 3.0))
+def test_our_kickoff_kicker_stays_in_our_half_whatever_the_team_mates(y1, y2):
+    """The kicker touches the ball (at the centre spot) from our half: its kick spot, body
+    included, is on our side of the halfway line, whichever team-mate it passes to."""
+    ours = [
+        (0, complex(-5.5, 0), 0.0),
+        (1, complex(-0.3, 0), 0.0),
+        (2, complex(-1.5, y1), 0.0),
+        (3, complex(-2.5, y2), 0.0),
+    ]
+    w = world(ours, state="KICKOFF", team="ours")
+    goal = skills.goal_for(w, assignment_of(w), assignment_of(w).robot_of("attacker"))
+    reach = R + skills.BALL_RADIUS_M + 0.005  # where the kicker fires (the simulator's reach)
+    spot = complex(goal.x_m, goal.y_m)
+    along = -spot / abs(spot)
+    assert (-reach * along).real + R <= 0.0
+
+
+@given(st.floats(-5.9, 5.9), st.sampled_from([-1.0, 1.0]))
+def test_a_ball_by_the_touch_line_is_kicked_a_way_a_robot_can_stand_behind(x, side):
+    ball = complex(x, side * (FIELD.width_m / 2 - 0.2))
+    w = world([(0, complex(-5.5, 0), 0.0), (1, ball - 2.0 * side * 1j, 0.0)], ball=ball)
+    goal = skills.goal_for(w, assignment_of(w), 1)
+    if goal is None:  # the ball by an area: no field player plays it
+        return
+    z = complex(goal.x_m, goal.y_m)
+    assert abs(z.imag) <= FIELD.width_m / 2 - R - 0.05 + 1e-9, "the robot's spot is inside the field"
+
+
+def test_the_field_player_nearest_a_rolling_balls_line_receives_it():
+    ours = [(0, complex(-5.5, 0), 0.0), (1, complex(0.0, 2.0), 0.0), (2, complex(2.0, 0.4), 0.0)]
+    w = world(ours, ball=complex(-1.0, 0.0), ball_v=complex(2.0, 0.0))
+    asg = assignment_of(w)
+    goal = skills.goal_for(w, asg, 2)
+    assert goal is not None and goal.dribbler and abs(goal.y_m) < 1e-9 and goal.heading_rad is None
+    assert skills.goal_for(w, asg, 1) is None  # the other one keeps its slot
+
+
+def test_the_keeper_blocks_a_ball_rolling_at_our_goal_mouth():
+    w = world([(0, complex(-5.5, 0.5), 0.0)], ball=complex(-3.0, 0.0), ball_v=complex(-2.0, -0.2))
+    goal = skills.goal_for(w, assignment_of(w), 0)
+    expected_y = -0.2 * (-FIELD.length_m / 2 + skills.KEEPER_LINE_M + 3.0) / -2.0
+    assert goal.keeper_in_area and math.isclose(goal.y_m, expected_y, abs_tol=1e-9)
+
+
+def test_their_set_piece_has_no_skills_and_the_kicker_of_ours_keeps_off_until_another_touches():
+    w = world([(0, complex(-5.5, 0), 0.0), (1, complex(1.0, 0), 0.0)], ball=complex(2.0, 0.0), state="FREE_KICK",
+              team="theirs")  # fmt: skip
+    assert skills.goal_for(w, assignment_of(w), 1) is None
+    assert skills.keep_off(w, 1, 1 + 0j).avoid_ball
+    touching = world([(0, complex(-5.5, 0), 0.0), (1, complex(1.0, 0), 0.0)], ball=complex(1.0 + R + 0.02, 0.0))
+    assert not skills.touched_by_another(touching, 1) and skills.touched_by_another(touching, 2)
+
+
+def test_a_force_start_without_opponents_scores_within_ten_seconds():
+    """The closed loop, a short slice of `bench game --force-start` (20 of 20 there): two seeded
+    ball positions, our team alone."""
+    for seed in (400, 401):
+        t = force_start(seed)
+        assert t is not None and t <= 10.0, seed
