@@ -8,7 +8,7 @@ import pytest
 
 from benchmarks.fouls import fouls_of
 from team_planner.protocol import Ball, Field, Point, Robot, WorldState
-from world_model.autoref import GRACE_S, Autoref, breaches
+from world_model.autoref import GRACE_S, PLACEMENT_HOLD_S, Autoref, breaches
 from world_model.scenarios import make_sim
 
 FIELD = Field.division_a()
@@ -105,3 +105,20 @@ def test_the_team_keeps_every_game_states_rules_and_plays_meanwhile(state, team)
     row = fouls_of("play", 21, 6, 6, 6.0, state, team)
     assert row["fouls"] == 0, row["first"]
     assert row["target_m"] < 1.0 and row["ball_m"] > 0.5 + R
+
+
+def test_placement_interference_counts_after_two_seconds_in_the_tube_at_a_stretch():
+    """As the league's autorefs count it: the carrier comes at a robot, which needs time to step aside."""
+    ball, to = complex(-1, 0), complex(2, 0)
+    inside, outside = [(1, complex(0.5, 0.2), 0j)], [(1, complex(0.5, 1.5), 0j)]
+
+    def at(robots, t):
+        return ref.observe(world(robots, "BALL_PLACEMENT", "theirs", ball, t=t, designated=to))
+
+    ref = Autoref()
+    assert at(outside, 0.0) == [] and at(inside, GRACE_S) == []
+    assert at(inside, GRACE_S + PLACEMENT_HOLD_S - 0.05) == []
+    assert at(outside, GRACE_S + PLACEMENT_HOLD_S) == []  # out in time: nothing
+    assert at(inside, GRACE_S + PLACEMENT_HOLD_S + 0.1) == []  # in again: the clock starts over
+    (began,) = at(inside, GRACE_S + 2 * PLACEMENT_HOLD_S + 0.1)
+    assert began.kind == "placement_interference"

@@ -11,7 +11,8 @@ checks what each game state adds, on the wire's :class:`WorldState`, so it serve
 - ``kickoff_position``: in a kickoff, any part of a robot in the other half, or in the centre
   circle (but our kicker in ours);
 - ``placement_interference``: within :data:`BALL_DISTANCE_M` of the line from the ball to the
-  other team's ball placement target.
+  other team's ball placement target for more than :data:`PLACEMENT_HOLD_S` at a time (as the
+  league's autorefs count it: the carrier moves, and a robot it comes at needs time to step aside).
 
 Each rule applies :data:`GRACE_S` after its game state began (the robots need time to get there),
 and a robot breaking it counts once until it keeps it again. Pure but for the :class:`Autoref`'s
@@ -27,6 +28,7 @@ from team_planner.coordination import NEAR_THEIR_AREA_STATES, THEIR_AREA_DISTANC
 from team_planner.protocol import WorldState, robot_label
 
 GRACE_S = 2.0  # SSL rules: a robot gets this long to obey a new game state
+PLACEMENT_HOLD_S = 2.0  # in their placement's tube this long at a stretch (TIGERs' and ER-Force's autorefs)
 STOP_SPEED_MPS = 1.5
 BALL_DISTANCE_M = 0.5  # body to ball, and body to their ball placement line
 CENTRE_CIRCLE_RADIUS_M = 0.5
@@ -125,16 +127,23 @@ class Autoref:
     since_s: float | None = None
     game: tuple = ()
     active: set = field(default_factory=set)
+    inside: dict = field(default_factory=dict)  # (placement_interference, robot) -> since when, s
 
     def observe(self, world: WorldState) -> list[Violation]:
         """The violations that begin in ``world``."""
         game = (world.game_state, world.game_team, world.designated_position)
         if game != self.game:
-            self.game, self.since_s, self.active = game, world.capture_time_s, set()
+            self.game, self.since_s, self.active, self.inside = game, world.capture_time_s, set(), {}
         if world.capture_time_s - self.since_s < GRACE_S:
             return []
-        now = {(kind, rid): detail for kind, rid, detail in breaches(world)}
         t = world.capture_time_s
+        now = {(kind, rid): detail for kind, rid, detail in breaches(world)}
+        self.inside = {key: self.inside.get(key, t) for key in now if key[0] == "placement_interference"}
+        now = {
+            key: d
+            for key, d in now.items()
+            if key[0] != "placement_interference" or t - self.inside[key] >= PLACEMENT_HOLD_S
+        }
         began = [Violation(k, t, rid, detail) for (k, rid), detail in now.items() if (k, rid) not in self.active]
         self.active = set(now)
         return began
