@@ -106,6 +106,7 @@ class Turn:
     goal: Goal | None = None  # the strategy's order it follows (None: the formation's slot)
     goal_moved: bool = False  # the goal was moved to a legal point (off the ball, out of our area)
     dodge: bool = False  # ``aim`` steps out of a moving opponent's way (else it is the target or a held one)
+    skill: bool = False  # ``goal`` is the built-in strategy's (team_planner.skills), not a team's own
 
 
 class Agent:
@@ -181,8 +182,10 @@ class Agent:
         role, slot_target = _role_and_target(self._assignment, me.id, complex(me.x_m, me.y_m))
         target = self._steady_slot(role, slot_target)
         goal_moved = False
-        if goal is None and self.config.skills:  # the built-in strategy's goal, through the same door
+        skill = goal is None and self.config.skills
+        if skill:  # the built-in strategy's goal, through the same door
             goal = self._skill(world, me.id, target)
+            skill = goal is not None
         if goal is not None:
             target, goal_moved = _goal_point(goal, scene, role == coordination.KEEPER)
         if world.game_state == "HALT":
@@ -217,7 +220,7 @@ class Agent:
             aim = self._slewed_aim(scene, me.id, keeper, model, role, target)
         yields = _yields_to(self._assignment, me.id, world.robots)
         return Turn(self, scene, role, target, keeper, params, self._frame_s, aim, model, yields, goal, goal_moved,
-                    dodge)  # fmt: skip
+                    dodge, skill)  # fmt: skip
 
     def plan(self, turn: Turn) -> RobotCommand:
         """This agent's :class:`Turn` planned on its own, and its command."""
@@ -536,7 +539,8 @@ def _movers_near(opponents, z: complex, radius_m: float) -> tuple:
 def _reason_of(turn: Turn, command, safety: str, done: int) -> str:
     """The command's reason: the safety check's turn or stop first (", dodging" if the robot was
     stepping out of a moving opponent's way), then a dodge, then the check's slowing, then a moved
-    target; under a goal, ``goal`` before it (``goal moved``: its point was not legal)."""
+    target; under a goal, ``goal`` before it (``goal moved``: its point was not legal), ``skill``
+    (``skill moved``) under the built-in strategy's."""
     dodging = turn.dodge
     if safety and done != jit_safety.SLOWED:
         reason = safety + (DODGING if dodging else "")
@@ -545,11 +549,12 @@ def _reason_of(turn: Turn, command, safety: str, done: int) -> str:
     if turn.goal is None:
         return reason
     moved = turn.goal_moved or bool(command.goal_adjusted[0])
-    head = GOAL_MOVED if moved else GOAL
+    head = (SKILL if turn.skill else GOAL) + (" moved" if moved else "")
     return head + (": " + reason if reason else "")
 
 
 GOAL, GOAL_MOVED = "goal", "goal moved"  # a command's reason under a goal begins so
+SKILL = "skill"  # ... and under the built-in strategy's ("skill moved": its point was not legal)
 
 
 DODGING = ", dodging"  # after a safety turn or stop while the robot steps out of a moving opponent's way

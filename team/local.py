@@ -39,6 +39,7 @@ def run_team(
     sim=None,
     slots: list | None = None,
     matches: list | None = None,
+    skills: bool = True,
 ):
     """Drive the simulator with one agent per robot; returns ``(sim, [(world, commands)] per frame)``.
 
@@ -53,11 +54,12 @@ def run_team(
     simulator of the caller's own instead of ``scenario``'s; ``slots``: a list that gets, per
     frame, ``{robot id: its slot's target}`` of the team assignment each agent computed;
     ``matches``: a list that gets, per frame, the built-in referee's :class:`world_model.game.Match`
-    (a game: goals, the ball out, restarts; ``game_state`` is where it starts).
+    (a game: goals, the ball out, restarts; ``game_state`` is where it starts); ``skills``: the
+    built-in strategy plays the ball (False: the formation's slots alone).
     """
     sim = make_sim(scenario, robots, opponents, seed, command_latency_s=latency_s) if sim is None else sim
     ids = [int(i) for i in sim.robot_ids]
-    agents = {i: Agent(AgentConfig(i, mode)) for i in ids if alive is None or i in alive}
+    agents = {i: Agent(AgentConfig(i, mode, skills=skills)) for i in ids if alive is None or i in alive}
     field, cache, log = field_of(sim), {}, []
     substeps = max(1, round(PHYSICS_HZ / rate_hz))
     start = round(state_from_s * rate_hz) if game_state != "RUNNING" else 0

@@ -34,7 +34,7 @@ from world_model.scenarios import make_sim
 
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_team_reaches_its_slots_without_any_contact(seed):
-    sim, log = run_team(seed=seed)
+    sim, log = run_team(seed=seed, skills=False)  # the formation: nobody plays the ball
     assert sim.totals == {"contact_robot_robot": 0, "contact_robot_ball": 0, "left_field": 0, "defense_area": 0}
     world, commands = log[-1]
     for robot in world.robots:
@@ -48,7 +48,7 @@ def test_team_reaches_its_slots_without_any_contact(seed):
 def test_frame_rates_30_60_128_give_the_same_team_outcome():
     finals = []
     for rate in (30.0, 60.0, 128.0):
-        sim, _ = run_team(robots=4, opponents=3, seed=1, rate_hz=rate, seconds=5.0)
+        sim, _ = run_team(robots=4, opponents=3, seed=1, rate_hz=rate, seconds=5.0, skills=False)
         assert sum(sim.totals.values()) == 0
         finals.append(np.asarray(sim.robot_positions_m))
     assert np.max(np.abs(finals[0] - finals[2])) < 0.05 and np.max(np.abs(finals[1] - finals[2])) < 0.05
@@ -158,7 +158,7 @@ def test_planning_from_the_predicted_pose_absorbs_command_latency():
     the command's yaw rate changed at most YAW_ACCEL_RADPS2, told kept 0.108 m and untold 0.070.)"""
 
     def closest(delay_s):
-        runs = [run_team(seed=seed, seconds=6.0, latency_s=0.05, delay_s=delay_s) for seed in (0, 2)]
+        runs = [run_team(seed=seed, seconds=6.0, latency_s=0.05, delay_s=delay_s, skills=False) for seed in (0, 2)]
         assert all(sim.totals["defense_area"] + sim.totals["left_field"] == 0 for sim, _ in runs)
         return min(_closest_to_defense_area_m(log) for _, log in runs)
 
@@ -248,7 +248,8 @@ def test_a_commands_yaw_rate_changes_at_most_its_limit_from_frame_to_frame():
     step = YAW_ACCEL_RADPS2 / 60.0 * 1.25 + 1e-9  # the agent's frame interval is smoothed towards 1/60 s
     for (_, before), (_, after) in itertools.pairwise(log):
         for rid, command in after.items():
-            if command.status not in ("HALT", "STALE") and not command.reason.startswith(("turned", "braking")):
+            own = command.reason.split(": ", 1)[-1] if command.reason.startswith(("goal", "skill")) else command.reason
+            if command.status not in ("HALT", "STALE") and not own.startswith(("turned", "braking")):
                 assert abs(command.yaw_rate_radps - before[rid].yaw_rate_radps) <= step, (rid, command)
 
 
@@ -263,7 +264,7 @@ def test_a_goal_does_not_jump_from_frame_to_frame_while_its_robot_keeps_its_role
     """Issue 26: a slot's target moved out of a shape (a team-mate's disc, our area's corner)
     flipped from side to side, 0.2-1 m from one frame to the next: 15 and 26 such jumps in 8 s
     of play on these seeds before the goal was slewed (Agent._slewed_aim), 4 and 6 after."""
-    _, log = run_team(robots=6, opponents=6, seed=seed, seconds=8.0, scenario="play")
+    _, log = run_team(robots=6, opponents=6, seed=seed, seconds=8.0, scenario="play", skills=False)  # the slots
     jumps = []
     for (_, before), (_, after) in itertools.pairwise(log):
         for rid, c in after.items():
@@ -278,7 +279,7 @@ def test_an_opponent_crossing_a_standing_slot_does_not_drag_the_goal_away():
     by the slot (0.42 m at most on seed 0), not pushed along in front of it (2.1 m: a defender's
     goal taken along our area's front; 2.4 m before the goal was slewed)."""
     slots = []
-    _, log = run_team(robots=6, opponents=6, seed=0, seconds=8.0, scenario="crossing", slots=slots)
+    _, log = run_team(robots=6, opponents=6, seed=0, seconds=8.0, scenario="crossing", slots=slots, skills=False)
     worst = max(
         abs(goal - slot[rid])
         for (_, commands), slot in zip(log, slots, strict=True)
