@@ -28,8 +28,9 @@ import time
 
 from team.local import run_team
 from team_planner.client import Team
+from team_planner.obstacles import segment_distance_m
 from team_planner.protocol import Goal
-from world_model.autoref import segment_distance_m, their_area_gap_m
+from world_model.autoref import their_area_gap_m
 from world_model.frames import VIRTUAL_LINE_ID, with_virtual_line
 from world_model.scenarios import CHALLENGE_TARGET_M, CHALLENGES, make_sim
 

@@ -286,3 +286,12 @@ def _positive_half(value: float, what: str) -> float:
     if not np.isfinite(value) or value <= 0:
         raise ValueError(f"{what} must be finite and > 0, got {value!r}")
     return 0.5 * float(value)
+
+
+def segment_distance_m(z: complex, a: complex, b: complex) -> float:
+    """Distance from ``z`` to the segment ``a``-``b``, m."""
+    ab = b - a
+    if ab == 0:
+        return abs(z - a)
+    t = min(max(((z - a) * ab.conjugate()).real / abs(ab) ** 2, 0.0), 1.0)
+    return abs(z - (a + t * ab))

@@ -27,6 +27,7 @@ from __future__ import annotations
 import math
 
 from team_planner import coordination
+from team_planner.obstacles import segment_distance_m
 from team_planner.protocol import KICK_CAP_MPS, Goal, WorldState
 
 BALL_RADIUS_M = 0.0215
@@ -169,14 +170,6 @@ def _pass_targets(world: WorldState, robot_id: int, ball: complex) -> list[compl
 def _lane_gap(a: complex, b: complex, opponents: list[complex]) -> float:
     """The nearest any opponent centre comes to the segment ``a``-``b``, m (inf with none)."""
     return min((segment_distance_m(z, a, b) for z in opponents), default=math.inf)
-
-
-def segment_distance_m(z: complex, a: complex, b: complex) -> float:
-    ab = b - a
-    if ab == 0:
-        return abs(z - a)
-    t = min(max(((z - a) * ab.conjugate()).real / abs(ab) ** 2, 0.0), 1.0)
-    return abs(z - (a + t * ab))
 
 
 def _kick_goal(world: WorldState, robot_id: int, ball: complex, aim: complex, speed_mps: float,

@@ -25,6 +25,7 @@ import math
 from dataclasses import dataclass, field
 
 from team_planner.coordination import NEAR_THEIR_AREA_STATES, THEIR_AREA_DISTANCE_M
+from team_planner.obstacles import segment_distance_m
 from team_planner.protocol import WorldState, robot_label
 
 GRACE_S = 2.0  # SSL rules: a robot gets this long to obey a new game state
@@ -108,15 +109,6 @@ def _nearest_to_ball(world: WorldState) -> int | None:
         return None
     ball = complex(world.ball.x_m, world.ball.y_m)
     return min(world.robots, key=lambda r: abs(complex(r.x_m, r.y_m) - ball)).id
-
-
-def segment_distance_m(z: complex, a: complex, b: complex) -> float:
-    """Distance from ``z`` to the segment ``a``-``b``, m."""
-    ab = b - a
-    if ab == 0:
-        return abs(z - a)
-    t = min(max(((z - a) * ab.conjugate()).real / abs(ab) ** 2, 0.0), 1.0)
-    return abs(z - (a + t * ab))
 
 
 @dataclass
