@@ -269,13 +269,17 @@ class Agent:
     def _skill(self, world: WorldState, robot_id: int, slot_target: complex) -> Goal | None:
         """The built-in strategy's goal (:func:`skills.goal_for`); the kicker of our set piece keeps
         off the ball once it is in play until another robot has touched it (no double touch)."""
-        if world.game_state == "RUNNING" and self._kicked_set_piece and not skills.touched_by_another(world, robot_id):
-            return skills.keep_off(world, robot_id, slot_target)
-        self._kicked_set_piece = False
+        if self._kicked_set_piece and world.game_state == "RUNNING":
+            if not skills.touched_by_another(world, robot_id):
+                return skills.keep_off(world, robot_id, slot_target)
+            self._kicked_set_piece = False
+        elif self._kicked_set_piece and not skills.our_set_piece(world):
+            self._kicked_set_piece = False  # a new stoppage
         ball = None if world.ball is None else complex(world.ball.x_m, world.ball.y_m)
         committed = ball is not None and self._kick_at is not None and abs(ball - self._kick_at) < KICK_STILL_M
         goal = skills.goal_for(world, self._assignment, robot_id, committed)
-        self._kicked_set_piece = bool(goal and goal.kick_mps and skills.our_set_piece(world))
+        if goal is not None and goal.kick_mps and skills.our_set_piece(world):
+            self._kicked_set_piece = True  # till the ball is in play and another robot touched it
         self._kick_at = ball if goal is not None and goal.kick_mps else None
         return goal
 

@@ -29,6 +29,7 @@ from world_model.scenarios import make_sim
 
 FORCE_START_S = 10.0
 KICK_JUMP_MPS = 1.0  # the ball speeding up this much in a frame, a robot of ours at it: our kick
+KICK_REACH_M = 0.3  # the simulator's opponents kick a ball up to 0.26 m from their centre
 MAX_KICK_MPS = 6.5  # SSL rules
 MAX_DRIBBLE_M = 1.0  # SSL rules: a robot may not carry the ball farther
 PASS_LANE_M = 0.5  # a kick whose line passes this near a team-mate was a pass to it
@@ -116,11 +117,13 @@ def _touch(tally: _Tally, before, world) -> None:
     ball = complex(world.ball.x_m, world.ball.y_m)
     reach = f.robot_radius_m + 0.0215 + TOUCH_GAP_M
     toucher = _nearest(world, ball, reach)
+    v0 = abs(complex(before.ball.vx_mps, before.ball.vy_mps))
+    v = complex(world.ball.vx_mps, world.ball.vy_mps)
+    if toucher is None and abs(v) - v0 > KICK_JUMP_MPS:  # a kick from farther: the simulator's opponents reach
+        toucher = _nearest(world, ball, KICK_REACH_M, teams=("theirs",))
     if toucher is not None:
         tally.touch_frames += 1
         tally.ours_touch_frames += toucher[0] == "ours"
-    v0 = abs(complex(before.ball.vx_mps, before.ball.vy_mps))
-    v = complex(world.ball.vx_mps, world.ball.vy_mps)
     kicked = toucher is not None and toucher[0] == "ours" and abs(v) - v0 > KICK_JUMP_MPS
     if kicked:
         _our_kick(tally, world, toucher[1], ball, v)
@@ -177,9 +180,11 @@ def _carrying(tally: _Tally, toucher, ball: complex) -> None:
         tally.carry = (robot_id, start, True)
 
 
-def _nearest(world, ball: complex, reach_m: float) -> tuple | None:
+def _nearest(world, ball: complex, reach_m: float, teams=("ours", "theirs")) -> tuple | None:
     best, who = reach_m, None
     for team, robots in (("ours", world.robots), ("theirs", world.opponents)):
+        if team not in teams:
+            continue
         for r in robots:
             d = abs(complex(r.x_m, r.y_m) - ball)
             if d <= best:
