@@ -35,7 +35,7 @@ MAX_DRIBBLE_M = 1.0  # SSL rules: a robot may not carry the ball farther
 PASS_LANE_M = 0.5  # a kick whose line passes this near a team-mate was a pass to it
 SET_PIECES = ("KICKOFF", "FREE_KICK", "PENALTY")
 COUNTS = ("goals_for", "goals_against", "shots", "passes", "passes_completed", "set_pieces", "set_pieces_in_time",
-          "fouls", "double_touch", "dribbling", "kick_too_fast")  # fmt: skip
+          "placements", "placements_done", "fouls", "double_touch", "dribbling", "kick_too_fast")  # fmt: skip
 
 
 @dataclass
@@ -51,6 +51,7 @@ class _Tally:
     kicker: int | None = None  # our set piece's kicker, until another robot touches the ball
     carry: tuple | None = None  # (robot id, where it started carrying the ball)
     notes: list = field(default_factory=list)
+    placement_s: list = field(default_factory=list)  # our placements' durations, s (those that succeeded)
 
 
 def game_of(seed: int, robots: int, opponents: int, seconds: float) -> dict:
@@ -70,7 +71,8 @@ def game_of(seed: int, robots: int, opponents: int, seconds: float) -> dict:
     counts["goals_for"], counts["goals_against"] = matches[-1].ours, matches[-1].theirs
     fouls = [e.text() for e in events if caused_by_us(event_of(e, 0))] + [v.text() for v in broken]
     possession = tally.ours_touch_frames / tally.touch_frames if tally.touch_frames else float("nan")
-    return {"seed": seed, **counts, "possession": possession, "first": (fouls + tally.notes)[:3]}
+    return {"seed": seed, **counts, "possession": possession, "placement_s": tally.placement_s,
+            "first": (fouls + tally.notes)[:3]}  # fmt: skip
 
 
 def force_start_ball(seed: int) -> complex:
@@ -106,6 +108,12 @@ def _set_piece(tally: _Tally, matches, k: int) -> None:
     """Our set piece called in frame ``k``: counted, and in time if the ball is in play before
     SET_PIECE_S (the referee calls RUNNING, not FORCE_START)."""
     call = matches[k].call
+    if call == "BALL_PLACEMENT ours":  # done when the referee calls our free kick, failed when theirs
+        tally.counts["placements"] += 1
+        later = next(((j, m.call) for j, m in enumerate(matches[k + 1 :], 1) if m.call), None)
+        if later is not None and later[1] == "FREE_KICK ours":
+            tally.counts["placements_done"] += 1
+            tally.placement_s.append(later[0] / 60.0)
     if call.split()[:1] and call.split()[0] in SET_PIECES and call.endswith("ours"):
         tally.counts["set_pieces"] += 1
         later = [m.call for m in matches[k + 1 : k + 1 + int(60 * SET_PIECE_S)] if m.call]
@@ -130,7 +138,7 @@ def _touch(tally: _Tally, before, world) -> None:
     if toucher is not None and toucher != tally.prev:  # a touch begins
         _new_touch(tally, world, toucher)
     tally.prev = toucher
-    _carrying(tally, toucher, ball)
+    _carrying(tally, toucher if world.game_state == "RUNNING" else None, ball)  # placing a ball is no dribbling
 
 
 def _our_kick(tally: _Tally, world, robot_id: int, ball: complex, v: complex) -> None:
@@ -192,10 +200,78 @@ def _nearest(world, ball: complex, reach_m: float, teams=("ours", "theirs")) -> 
     return who
 
 
+PLACEMENT_S = 20.0  # TIGERs' acceptance: a placement done within 20 s (the rules allow 30)
+PLACED_M = 0.10  # ... the ball this near the spot (the rules: 0.15)
+PLACER_CLEAR_M = 0.05  # ... no robot of ours this near the ball, surface to surface
+INSET_M = 0.15  # the placements start this far inside the field lines
+
+
+def placement_cases(field_length_m: float = 12.0, field_width_m: float = 9.0) -> list[tuple[complex, complex]]:
+    """(ball, designated position), m: from the four corners, the touch lines' middles and beside
+    each goal (by the defense area's corners, on the goal line), to the centre and to the
+    opposite corner's free kick spot (1 m and 0.2 m inside the lines): 20 cases."""
+    x, y = field_length_m / 2 - INSET_M, field_width_m / 2 - INSET_M
+    starts = [complex(sx * x, sy * y) for sx in (-1, 1) for sy in (-1, 1)] + [complex(0, y), complex(0, -y)]
+    starts += [complex(sx * x, sy * 2.0) for sx in (-1, 1) for sy in (-1, 1)]
+    corner = complex(field_length_m / 2 - 1.0, field_width_m / 2 - 0.2)
+    opposite = [complex(-corner.real if z.real >= 0 else corner.real, -corner.imag if z.imag >= 0 else corner.imag)
+                for z in starts]  # fmt: skip
+    return [(z, t) for z, far in zip(starts, opposite, strict=True) for t in (0j, far)]
+
+
+def placement(case: int, seed: int, robots: int = 6, opponents: int = 3, seconds: float = PLACEMENT_S) -> dict:
+    """Case ``case`` of :func:`placement_cases` (its ball placed at rest), BALL_PLACEMENT ours
+    from the start, the `play` scenario's opponents about: seconds until the ball lies still
+    within PLACED_M of the spot, no robot of ours within PLACER_CLEAR_M of it (None if not within
+    ``seconds``), and where it ended."""
+    start, spot = placement_cases()[case]
+    sim = make_sim("play", robots, opponents, seed)
+    sim.place_ball(start)
+    done, events = [], []
+
+    def placed(k, world):
+        ball = complex(world.ball.x_m, world.ball.y_m)
+        touching = world.field.robot_radius_m + 0.0215
+        clear = all(abs(complex(r.x_m, r.y_m) - ball) - touching >= PLACER_CLEAR_M for r in world.robots)
+        still = abs(complex(world.ball.vx_mps, world.ball.vy_mps)) < 0.05
+        if not done and abs(ball - spot) <= PLACED_M and clear and still:
+            done.append(k / 60.0)
+        return world
+
+    _, log = run_team(robots, opponents, seed, 60.0, seconds, sim=sim, game_state="BALL_PLACEMENT", game_team="ours",
+                      designated_m=spot, on_frame=placed, events=events, stop=lambda: bool(done))  # fmt: skip
+    ball = complex(log[-1][0].ball.x_m, log[-1][0].ball.y_m)
+    fouls = sum(caused_by_us(event_of(e, 0)) for e in events)
+    return {"case": case, "seed": seed, "seconds": done[0] if done else None, "off_m": abs(ball - spot), "fouls": fouls}
+
+
+def _placements(args) -> int:
+    cases = list(range(len(placement_cases())))
+    seeds = [args.seed + k for k in cases]
+    with ProcessPoolExecutor(max(args.jobs, 1)) as pool:
+        rows = list(pool.map(placement, cases, seeds))
+    print(f"our ball placement, {len(rows)} cases, 3 opponents about (play), lockstep: seconds until the ball "
+          f"lies within {PLACED_M:g} m of the spot, ours {PLACER_CLEAR_M:g} m clear (of {PLACEMENT_S:g})")  # fmt: skip
+    for r in rows:
+        start, spot = placement_cases()[r["case"]]
+        t = "FAILED" if r["seconds"] is None else f"{r['seconds']:.1f} s"
+        print(f"  ({start.real:+.2f}, {start.imag:+.2f}) -> ({spot.real:+.2f}, {spot.imag:+.2f}), seed {r['seed']}: "
+              f"{t}, {r['off_m']:.3f} m off, fouls {r['fouls']}")  # fmt: skip
+    times = [r["seconds"] for r in rows if r["seconds"] is not None]
+    median = f", median {np.median(times):.1f} s, slowest {max(times):.1f} s" if times else ""
+    print(f"total: {len(times)} of {len(rows)} placed within {PLACEMENT_S:g} s{median}, fouls "
+          f"{sum(r['fouls'] for r in rows)}")  # fmt: skip
+    if args.json:
+        print(json.dumps({"rows": rows}))
+    return 0
+
+
 def main(args) -> int:
     seeds = list(range(args.seed, args.seed + args.seeds))
     if args.force_start:
         return _force_starts(args, seeds)
+    if args.placement:
+        return _placements(args)
     jobs = [(s, args.robots, args.opponents, args.seconds) for s in seeds]
     with ProcessPoolExecutor(max(args.jobs, 1)) as pool:
         rows = list(pool.map(game_of, *zip(*jobs, strict=True)))
@@ -204,15 +280,19 @@ def main(args) -> int:
     for r in rows:
         print(f"  seed {r['seed']:>3}: {r['goals_for']}:{r['goals_against']}  shots {r['shots']}  passes "
               f"{r['passes_completed']}/{r['passes']}  possession {100 * r['possession']:.0f}%  set pieces "
-              f"{r['set_pieces_in_time']}/{r['set_pieces']} in time  fouls {r['fouls']}  rule events "
+              f"{r['set_pieces_in_time']}/{r['set_pieces']} in time  placements {r['placements_done']}/"
+              f"{r['placements']}  fouls {r['fouls']}  rule events "
               f"{r['double_touch'] + r['dribbling'] + r['kick_too_fast']}  {'; '.join(r['first'])}")  # fmt: skip
     total = {c: int(sum(r[c] for r in rows)) for c in COUNTS}
     won = sum(r["goals_for"] > r["goals_against"] for r in rows)
     possession = float(np.nanmean([r["possession"] for r in rows]))
+    times = [t for r in rows for t in r["placement_s"]]
+    placed = f"median {np.median(times):.1f} s, slowest {max(times):.1f} s" if times else "none done"
     print(f"total: goals {total['goals_for']}:{total['goals_against']} ({won} of {len(rows)} games won), shots "
           f"{total['shots']}, passes {total['passes_completed']}/{total['passes']} completed, possession "
           f"{100 * possession:.0f}%, our set pieces {total['set_pieces_in_time']}/{total['set_pieces']} taken in "
-          f"time, fouls {total['fouls']}, double touches {total['double_touch']}, dribbling over 1 m "
+          f"time, our placements {total['placements_done']}/{total['placements']} done ({placed}), fouls "
+          f"{total['fouls']}, double touches {total['double_touch']}, dribbling over 1 m "
           f"{total['dribbling']}, kicks over 6.5 m/s {total['kick_too_fast']}")  # fmt: skip
     if args.json:
         print(json.dumps({"rows": rows, "total": total, "won": won, "possession": possession}))

@@ -82,7 +82,7 @@ def run_team(
         for c in commands.values():
             sim.command(c.robot_id, c.forward_speed_mps, c.yaw_rate_radps, None, c.kick_mps, c.chip, c.dribbler)
         for _ in range(substeps):
-            happened = sim.step(1.0 / rate_hz / substeps, game.state, game.team)
+            happened = sim.step(1.0 / rate_hz / substeps, game.state, game.team, game.designated_m)
             if events is not None:
                 events.extend(happened)
         log.append((world, commands))

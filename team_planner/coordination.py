@@ -274,7 +274,8 @@ class _Rules:
     """What a game state asks of the targets (see docs/protocol.md): field slots keep the STOP
     distance from the ball (else ATTACKER_STANDOFF_M), the keeper too; the field slots' x within
     ``x_limits``; the attacker behind the ball at ATTACKER_STANDOFF_M whatever the others keep
-    (``kicker``); ``corridor``: the ball placement line kept clear, (from, to) m."""
+    (``kicker``); ``corridor``: the ball placement line kept clear, (from, to) m (of ours: by all
+    but the placer, the attacker)."""
 
     stop_disc: bool = False
     keeper_disc: bool = False
@@ -306,7 +307,7 @@ def _rules(game_state: str, game_team: str | None, ball: complex, field: protoco
     if game_state == "FREE_KICK":
         return _OUR_FREE_KICK if ours else _STOP
     if game_state == "BALL_PLACEMENT":
-        return _Rules(True, True, kicker=ours, corridor=None if ours else (ball, complex(designated)))
+        return _Rules(True, True, kicker=ours, corridor=(ball, complex(designated)))  # ours: off our placer's way
     step, r = 0.01, field.robot_radius_m  # limits that follow the ball are rounded outwards to 1 cm (memo keys)
     if game_state in ("PREPARE_KICKOFF", "KICKOFF"):
         return _Rules(True, True, (-math.inf, -(r + HALFWAY_MARGIN_M)), kicker=ours)
@@ -316,7 +317,7 @@ def _rules(game_state: str, game_team: str | None, ball: complex, field: protoco
     return _Rules(True, True, (math.ceil((ball.real + behind) / step) * step, math.inf))
 
 
-SLOW_STATES = ("STOP", "TIMEOUT", "BALL_PLACEMENT")  # our robots drive at most the STOP speed
+SLOW_STATES = ("STOP", "TIMEOUT")  # our robots drive at most the STOP speed (the rules: not in a ball placement)
 NEAR_THEIR_AREA_STATES = ("STOP", "FREE_KICK")  # robots keep THEIR_AREA_DISTANCE_M from the other team's area
 
 
@@ -352,7 +353,7 @@ def _keeper_target(ball: complex, field: protocol.Field, g: _Geometry, rules: _R
     y = -g.half_goal_m if y < -g.half_goal_m else y
     y = g.half_goal_m if y > g.half_goal_m else y
     discs = _ball_disc(ball, field, rules, keeper=True)
-    if rules.corridor is not None:  # the other team's ball placement: its line is kept clear
+    if rules.corridor is not None:  # a ball placement: its line is kept clear
         lane = corridor_discs(*rules.corridor, discs[0][1])
         target = _nearest_legal(complex(want.real, y), g.keeper_region, discs + lane)
         if not any(_in_disc(target, d) for d in discs + lane):
@@ -465,7 +466,7 @@ def _set_piece(rules: _Rules, ball: complex, field: protocol.Field, targets, poi
         return
     lane = corridor_discs(*rules.corridor, disc[1])
     for k, target in enumerate(targets):
-        if any(_in_disc(target, d) for d in lane):
+        if any(_in_disc(target, d) for d in lane) and not (rules.kicker and k == 0):  # our placer takes the line
             others = [(t, MIN_SPACING_M) for j, t in enumerate(targets) if j != k]
             targets[k] = points[1 + k] = _nearest_legal(target, region, [disc, *lane, *others])
 

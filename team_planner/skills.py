@@ -42,15 +42,23 @@ LANE_MARGIN_M = 0.05  # a lane is open when no opponent comes within robot + bal
 GOAL_POINTS = 7  # candidate shot points across their goal mouth (the posts kept a ball's width off)
 MIN_PASS_M = 1.0  # a team-mate nearer the ball than this is no pass target
 SLOW_BALL_MPS = 0.5  # a ball this slow is taken where it lies; faster, it is received
-RECEIVE_REACH_M = 1.5  # a robot receives a ball whose line passes this near it
+RECEIVE_MPS = 1.5  # a receiver's pace towards the ball's way, as the skills plan with it ...
+RECEIVE_REACT_S = 0.3  # ... after this long
+RECEIVE_STEP_S, RECEIVE_HORIZON_S = 0.05, 4.0  # the rolling ball's way looked along this far, in these steps
 SHOT_RANGE_M = 4.5  # shots from farther than this from their goal are passes (or a kick forward)
 LONG_SHOT_GAP_M = 1.0  # a shot from beyond SHOT_RANGE_M when no opponent comes this near its line
 FORWARD_MPS = 3.0  # no shot in range and no open pass: the ball kicked on towards their goal
 ALIGNED_RAD = 0.12  # the kick is armed only with the robot's heading this near the aim ...
 ALIGNED_M = 0.03  # ... and the ball this near the robot's line along it (the kicker fires on touch)
 REGION_MARGIN_M = 0.08  # robots keep radius + this from the field lines and the areas (the planner's ~0.07)
+AREA_REACH_M = 0.09  # a ball this near a defense area is out of a field player's reach (its centre keeps
+# radius + REGION_MARGIN_M off the area, the ball touching it is radius + ball radius from it): ours the keeper's
 APPROACH_M = 0.2  # the agent approaches a goal with a heading from this far behind it (agents.core)
 KICK_TURN_RAD = math.radians(5)
+OPPORTUNE_OFF_M = 0.04  # a ball this near the robot's line ahead is kicked as the robot faces, if that is good
+OPPORTUNE_PASS_M = 0.25  # ... a pass when a team-mate stands this near the heading's line
+FORWARD_COS = 0.7  # ... a kick on towards their goal when facing within ~45 degrees of +x
+CLEAR_RUN_M = 3.0  # a clear out of our third that stays inside the touch lines this far
 TOUCH_GAP_M = 0.02  # a robot this near the ball (surface to surface) touches it
 KICKOFF_CONE_RAD = math.radians(30)  # our kickoff: a kicker touching the ball within this of +x stays in our
 # half (its centre (radius + ball radius + the kicker's reach) cos 30 = 0.10 m behind the halfway line)
@@ -60,6 +68,15 @@ ROUND_M = 0.3  # a robot on the wrong side of the ball goes round it this far fr
 ROUND_NEAR_M = 0.6  # ... when it is this near it
 ROUND_DONE_M = 0.05
 COMMITTED_SLACK = 4.0  # a robot that armed the kick keeps it within this many times the line-up tolerances
+PLACE_DONE_M = 0.08  # a ball placed this near the designated position (the rule's 0.15, the issue's 0.10) ...
+PLACE_STILL_MPS = 0.05  # ... and this still is let go
+PLACE_NEAR_M = 0.3  # the carrier's last bit to the spot, slowly
+PLACE_SIDEWAYS_M = 0.04  # ... when it is this near the robot's line
+PLACE_STEP_M = 0.1  # the carried ball's way looked along in these steps ...
+PLACE_CORNER_M = 0.35  # ... and led round a defense area it crosses this far out of the area's corner
+PLACE_SLOW_M = 0.4  # the placer comes at the ball at PLACE_CONTACT_MPS from this far (surface to surface)
+PLACE_CONTACT_MPS = 0.5
+PLACE_CLEAR_M = 0.2  # the placer then backs off this far from the ball, surface to surface (the rule's 0.05)
 VALID_S = 0.2  # a skill's goal is made afresh every frame; this is only its wire validity
 TAKES_BALL = ("RUNNING", "KICKOFF", "FREE_KICK", "PENALTY")  # states in which our attacker may play the ball
 
@@ -70,12 +87,14 @@ def goal_for(world: WorldState, assignment: coordination.Assignment | None, robo
     ``committed``: the robot armed a kick for this ball last frame; it keeps driving in while it
     is roughly behind the ball (the flow near a line or a shape turns it a little on the way, and
     a strict test flipped it between lining up and kicking at 12 rad/s)."""
-    if world.ball is None or assignment is None or not _ours_to_play(world):
-        return None
-    slot = assignment.slot_of(robot_id)
-    if slot is None:
+    if world.ball is None or assignment is None:
         return None
     ball = complex(world.ball.x_m, world.ball.y_m)
+    if world.game_state == "BALL_PLACEMENT" and world.game_team == "ours":
+        return _place(world, robot_id, ball) if _placer(world, assignment, ball) == robot_id else None
+    slot = assignment.slot_of(robot_id)
+    if slot is None or not _ours_to_play(world):
+        return None
     ball_v = complex(world.ball.vx_mps, world.ball.vy_mps)
     if slot.role == coordination.KEEPER:
         return _block(world, robot_id, ball, ball_v) or _clear(world, robot_id, ball, ball_v, committed)
@@ -83,8 +102,10 @@ def goal_for(world: WorldState, assignment: coordination.Assignment | None, robo
     if holder is None and world.game_state == "RUNNING" and abs(ball_v) > SLOW_BALL_MPS:
         return _receive(world, assignment, robot_id, ball, ball_v)
     taker = holder if holder is not None else assignment.robot_of("attacker")  # who plays it: no dribbling on
-    if taker != robot_id or _in_an_area(ball, world):
+    if taker != robot_id or _in_an_area(ball, world.field, AREA_REACH_M):
         return None
+    if world.game_state == "RUNNING" and (now := _kick_as_it_faces(world, robot_id, ball)) is not None:
+        return now
     aim, speed = kick_aim(world, robot_id, ball)
     return _kick_goal(world, robot_id, ball, aim, speed, committed=committed)
 
@@ -145,6 +166,130 @@ def kick_aim(world: WorldState, robot_id: int, ball: complex) -> tuple[complex, 
     return shot, SHOT_MPS if in_range else FORWARD_MPS
 
 
+def _placer(world: WorldState, assignment: coordination.Assignment, ball: complex) -> int | None:
+    """Who places our ball: the robot that holds it, else the keeper when it lies in (or by) our
+    defense area, else the attacker."""
+    holding = [r.id for r in world.robots if _at_kicker(r, ball, world.field)]
+    if holding:
+        return holding[0]
+    ours = ball.real < 0 and _in_an_area(ball, world.field, AREA_REACH_M)
+    return world.keeper_id if ours and world.keeper_id is not None else assignment.robot_of("attacker")
+
+
+def _place(world: WorldState, robot_id: int, ball: complex) -> Goal | None:
+    """Our ball placement, by the attacker: drive at the ball, the dribbler on, until it holds it
+    at its front; carry it so that it comes to rest on the designated position; let go and back
+    off (the rules: the ball within 0.15 m, no robot of ours within 0.05 m). From the frame
+    alone, so a ball lost on the way is taken again."""
+    goal = _placing(world, robot_id, ball)
+    keeper = goal is not None and robot_id == world.keeper_id
+    return Goal(**{**_fields(goal), "keeper_in_area": True}) if keeper else goal
+
+
+def _placing(world: WorldState, robot_id: int, ball: complex) -> Goal | None:
+    me = next((r for r in world.robots if r.id == robot_id), None)
+    if me is None or world.designated_position is None:
+        return None
+    f = world.field
+    here = complex(me.x_m, me.y_m)
+    target = complex(world.designated_position.x_m, world.designated_position.y_m)
+    touching = f.robot_radius_m + BALL_RADIUS_M
+    if abs(ball - target) <= PLACE_DONE_M and abs(complex(world.ball.vx_mps, world.ball.vy_mps)) < PLACE_STILL_MPS:
+        away = ball + _unit(here - ball, -1 + 0j) * (touching + PLACE_CLEAR_M)
+        return keep_off(world, robot_id, away)  # placed: let go and step back
+    if _at_kicker(me, ball, f):  # it holds the ball: the ball's stop where the robot's front ends up
+        # the ball at the front, pushed on (the robot turns with it): the robot ends its front's reach
+        # short of the spot; the last bit slowly along its heading (the way to the spot swings about)
+        ahead = complex(math.cos(me.theta_rad), math.sin(me.theta_rad))
+        off = (target - ball) * ahead.conjugate()  # the spot as the robot sees it: along, sideways
+        if abs(target - ball) < PLACE_NEAR_M and abs(off.imag) < PLACE_SIDEWAYS_M:  # straight on or back, no turn
+            along = off.real
+            goal = _goal(world, robot_id, here + along * ahead, None, dribbler=True)
+            return Goal(**{**_fields(goal), "max_speed_mps": PLACE_CONTACT_MPS})
+        via = _round_the_areas(ball, target, f)
+        return _goal(world, robot_id, via - touching * _unit(via - ball, 1 + 0j), None, dribbler=True)
+    beside = abs(here.real) > f.length_m / 2 - f.defense_depth_m - PLACE_CORNER_M  # not in front of an area
+    if robot_id != world.keeper_id and beside and _crossed_area(here, ball, f, 0.0) is not None:
+        # beside an area, the ball beyond it: by its front corner (the flow field stalls at its side)
+        return _goal(world, robot_id, _round_the_areas(here, ball, f), None)
+    # at the ball from where the robot is, facing it, slowly at the last (a bump pushes it off)
+    u = _unit(ball - here, 1 + 0j)
+    goal = _goal(world, robot_id, ball - (touching - KICK_DEPTH_M) * u, math.atan2(u.imag, u.real), dribbler=True)
+    slow = PLACE_CONTACT_MPS if abs(ball - here) < touching + PLACE_SLOW_M else None
+    return Goal(**{**_fields(goal), "max_speed_mps": slow})
+
+
+def _round_the_areas(ball: complex, target: complex, f) -> complex:
+    """Where a carried ball goes next on its way to ``target``: ``target``, or, when the straight
+    way crosses a defense area (our robots keep out of both), first a front corner of that area,
+    PLACE_CORNER_M out: the one on the target's side if the way there is clear, else the ball's."""
+    crossed = _crossed_area(ball, target, f)
+    if crossed is None:
+        return target
+    x = math.copysign(f.length_m / 2 - f.defense_depth_m - PLACE_CORNER_M, crossed.real)
+    y = f.defense_width_m / 2 + PLACE_CORNER_M
+    corner_target, corner_ball = complex(x, math.copysign(y, target.imag)), complex(x, math.copysign(y, ball.imag))
+    return corner_target if _crossed_area(ball, corner_target, f) is None else corner_ball
+
+
+def _crossed_area(a: complex, b: complex, f, grow_m: float = AREA_REACH_M) -> complex | None:
+    """The first point of the segment ``a``-``b`` (in PLACE_STEP_M steps) in a defense area grown
+    by ``grow_m`` (by default: out of a field player's reach), else None."""
+    steps = max(1, int(abs(b - a) / PLACE_STEP_M))
+    return next((z for k in range(1, steps) if _in_an_area(z := a + (b - a) * k / steps, f, grow_m)), None)
+
+
+def _unit(z: complex, otherwise: complex) -> complex:
+    return z / abs(z) if abs(z) > 1e-9 else otherwise
+
+
+def _kick_as_it_faces(world: WorldState, robot_id: int, ball: complex) -> Goal | None:
+    """The ball just ahead of the robot and its heading already a good kick (a shot into an open
+    lane of their goal mouth, a pass to a team-mate in an open lane, or out of our third towards
+    theirs): straight on, the kick armed, without lining up to the best aim first (the other
+    team's strikers take a ball that waits for a line-up; the kicker fires along the heading)."""
+    me = next((r for r in world.robots if r.id == robot_id), None)
+    if me is None:
+        return None
+    f = world.field
+    here, ahead = complex(me.x_m, me.y_m), complex(math.cos(me.theta_rad), math.sin(me.theta_rad))
+    local = (ball - here) / ahead
+    touching = f.robot_radius_m + BALL_RADIUS_M
+    if not 0 < local.real <= touching + PRE_KICK_M or abs(local.imag) > OPPORTUNE_OFF_M:
+        return None
+    speed = _heading_kick_mps(world, robot_id, ball, ahead)
+    if speed is None or not _kickable(ball, ahead, world):
+        return None
+    return _goal(world, robot_id, ball + KICK_DEPTH_M * ahead, None, min(speed, KICK_CAP_MPS))
+
+
+def _heading_kick_mps(world: WorldState, robot_id: int, ball: complex, ahead: complex) -> float | None:
+    """How fast to kick ``ball`` along ``ahead`` (unit), or None when that way is no good kick."""
+    f = world.field
+    opponents = [complex(o.x_m, o.y_m) for o in world.opponents]
+    reach = f.robot_radius_m + BALL_RADIUS_M + LANE_MARGIN_M
+    goal_x = f.length_m / 2
+    if ahead.real > 0:
+        at_goal = ball + ahead * (goal_x - ball.real) / ahead.real
+        mouth = abs(at_goal.imag) < f.goal_width_m / 2 - 2 * BALL_RADIUS_M
+        gap = _lane_gap(ball, at_goal, opponents)
+        if mouth and gap >= reach and (abs(at_goal - ball) <= SHOT_RANGE_M or gap >= LONG_SHOT_GAP_M):
+            return SHOT_MPS
+    for z in _pass_targets(world, robot_id, ball):
+        along = (z - ball) / ahead
+        if along.real > 0 and abs(along.imag) <= OPPORTUNE_PASS_M and _lane_gap(ball, z, opponents) >= reach:
+            return pass_speed_mps(along.real)
+    facing_cos = CLEAR_COS if ball.real < -f.length_m / 6 else FORWARD_COS
+    if ahead.real > facing_cos and _stays_in(ball, ahead, f, CLEAR_RUN_M):
+        return FORWARD_MPS  # on towards their goal (out of our third, any way towards theirs)
+    return None
+
+
+def _stays_in(ball: complex, ahead: complex, field, run_m: float) -> bool:
+    """Whether a ball kicked from ``ball`` along ``ahead`` stays inside the touch lines for ``run_m``."""
+    return abs((ball + run_m * ahead).imag) < field.width_m / 2 - BALL_RADIUS_M
+
+
 def pass_speed_mps(distance_m: float) -> float:
     """The kick that rolls ``distance_m`` and arrives at PASS_ARRIVAL_MPS (constant deceleration)."""
     v = math.sqrt(PASS_ARRIVAL_MPS**2 + 2 * BALL_DECEL_MPS2 * max(distance_m, 0.0))
@@ -162,7 +307,7 @@ def _pass_targets(world: WorldState, robot_id: int, ball: complex) -> list[compl
     points = []
     for r in world.robots:
         z = complex(r.x_m, r.y_m)
-        if r.id not in (robot_id, world.keeper_id) and abs(z - ball) >= MIN_PASS_M and not _in_an_area(z, world):
+        if r.id not in (robot_id, world.keeper_id) and abs(z - ball) >= MIN_PASS_M and not _in_an_area(z, world.field):
             points.append(z)
     return points
 
@@ -271,24 +416,49 @@ def _lined_up(world: WorldState, robot_id: int, ball: complex, along: complex, s
 
 
 def _receive(world, assignment, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:
-    """The field player nearest the rolling ball's line (within RECEIVE_REACH_M, ahead of the
-    ball) meets it there, the dribbler on; the others keep their slots."""
-    best, meet = None, None
+    """The field player that can first reach the rolling ball's way (:func:`intercept_s`) meets it
+    there, the dribbler on; the others keep their slots."""
+    f = world.field
+    times = []
     for r in world.robots:
         slot = assignment.slot_of(r.id)
         if slot is None or slot.role == coordination.KEEPER:
             continue
-        z = complex(r.x_m, r.y_m)
-        ahead = ((z - ball) * ball_v.conjugate()).real / abs(ball_v)  # along the ball's way, m
-        if ahead <= 0:
-            continue
-        point = ball + ahead * ball_v / abs(ball_v)
-        if abs(z - point) <= RECEIVE_REACH_M and (best is None or abs(z - point) < best[0]):
-            best, meet = (abs(z - point), r.id), point
-    if best is None or best[1] != robot_id or _in_an_area(meet, world):
+        met = intercept_s(complex(r.x_m, r.y_m), ball, ball_v, f)
+        if met is not None:
+            times.append((met[0], r.id, met[1]))
+    if not times or min(times)[1] != robot_id:
         return None
     # no heading: a goal with one is approached from behind along it, a detour the ball does not wait for
-    return _goal(world, robot_id, meet, None, dribbler=True)
+    return _goal(world, robot_id, min(times)[2], None, dribbler=True)
+
+
+def ball_at(ball: complex, ball_v: complex, t_s: float) -> complex:
+    """Where a ball at ``ball`` rolling at ``ball_v`` is after ``t_s`` (constant deceleration), m."""
+    speed = abs(ball_v)
+    if speed == 0:
+        return ball
+    t = min(t_s, speed / BALL_DECEL_MPS2)
+    return ball + ball_v / speed * (speed * t - 0.5 * BALL_DECEL_MPS2 * t * t)
+
+
+def intercept_s(z: complex, ball: complex, ball_v: complex, field) -> tuple[float, complex] | None:
+    """The first time (s) and place (m) at which a robot at ``z`` can meet the rolling ball, out
+    of the areas and inside the field: the robot reacts after RECEIVE_REACT_S and covers
+    RECEIVE_MPS (the planner's pace with its margins); None within RECEIVE_HORIZON_S."""
+    touching = field.robot_radius_m + BALL_RADIUS_M
+    inset = field.robot_radius_m + REGION_MARGIN_M
+    steps = int(RECEIVE_HORIZON_S / RECEIVE_STEP_S)
+    for k in range(1, steps + 1):
+        t = k * RECEIVE_STEP_S
+        p = ball_at(ball, ball_v, t)
+        if abs(p.real) > field.length_m / 2 - inset or abs(p.imag) > field.width_m / 2 - inset:
+            return None  # it leaves the field first
+        if _in_an_area(p, field, AREA_REACH_M):
+            continue
+        if abs(p - z) - touching <= RECEIVE_MPS * max(t - RECEIVE_REACT_S, 0.0):
+            return t, p
+    return None
 
 
 def _block(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:
@@ -313,7 +483,7 @@ def _block(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> 
 def _clear(world: WorldState, robot_id: int, ball: complex, ball_v: complex, committed: bool) -> Goal | None:
     """A slow ball in our defense area: the keeper chips it towards the field's centre."""
     f = world.field
-    inside = ball.real < -f.length_m / 2 + f.defense_depth_m and abs(ball.imag) < f.defense_width_m / 2
+    inside = ball.real < 0 and _in_an_area(ball, f, AREA_REACH_M)  # field players leave this one to it
     if not inside or world.game_state != "RUNNING":
         return None
     me = next((r for r in world.robots if r.id == robot_id), None)
@@ -340,9 +510,9 @@ def _at_kicker(robot, ball: complex, field) -> bool:
     return abs(gap) <= reach and abs(math.remainder(math.atan2(gap.imag, gap.real) - robot.theta_rad, math.tau)) < 0.5
 
 
-def _in_an_area(z: complex, world: WorldState) -> bool:
-    f = world.field
-    return abs(z.real) > f.length_m / 2 - f.defense_depth_m and abs(z.imag) < f.defense_width_m / 2
+def _in_an_area(z: complex, f, grow_m: float = 0.0) -> bool:
+    """Whether ``z`` lies in either defense area grown by ``grow_m``."""
+    return abs(z.real) > f.length_m / 2 - f.defense_depth_m - grow_m and abs(z.imag) < f.defense_width_m / 2 + grow_m
 
 
 def _goal(world, robot_id: int, z: complex, heading: float | None, kick_mps: float | None = None, chip: bool = False,

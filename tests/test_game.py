@@ -12,7 +12,18 @@ from hypothesis import strategies as st
 
 from team.local import run_team
 from team_planner.protocol import Field, caused_by_us
-from world_model.game import PREPARE_MAX_S, PREPARE_S, SET_PIECE_S, STOP_S, Match, free_kick_spot, judge
+from world_model.game import (
+    PLACEMENT_CLEAR_M,
+    PLACEMENT_INSET_M,
+    PLACEMENT_S,
+    PREPARE_MAX_S,
+    PREPARE_S,
+    SET_PIECE_S,
+    STOP_S,
+    Match,
+    free_kick_spot,
+    judge,
+)
 from world_model.referee import BALL_IN_PLAY_M, Game
 
 FIELD = Field.division_a()
@@ -130,3 +141,42 @@ def test_sim_game_refuses_the_ssl_path_with_a_reason():
     command = [sys.executable, "-m", "team_planner", "sim", "--game", "--via", "ssl", "--duration", "1"]
     run = subprocess.run(command, capture_output=True, text=True, timeout=60, check=False)
     assert run.returncode == 2 and "--game" in run.stderr
+
+
+def _our_placement(ball_out: complex) -> Match:
+    """The match just after the referee called our placement for a ball that left at ``ball_out``
+    (their robot touched it last)."""
+    m = _at(Match(touch="theirs"), 1.0, ball_out)
+    assert m.call == "ball out: FREE_KICK ours"
+    return _at(m, 1.0 + STOP_S, ball_out)
+
+
+def test_our_free_kick_is_placed_by_our_team_and_called_once_the_ball_lies_on_the_spot():
+    m = _our_placement(complex(2.0, 4.6))
+    spot = free_kick_spot(complex(2.0, 4.6), FIELD, False)
+    assert (m.game.state, m.game.team, m.game.designated_m, m.call) == ("BALL_PLACEMENT", "ours", spot,
+                                                                       "BALL_PLACEMENT ours")  # fmt: skip
+    assert m.place_m == complex(2.0, FIELD.width_m / 2 - PLACEMENT_INSET_M), "put back inside, where robots go"
+    on_spot = spot + 0.1
+    touching = FIELD.robot_radius_m + R_BALL
+    close = _at(m, 5.0, on_spot, ours=[on_spot - touching - PLACEMENT_CLEAR_M + 0.01])
+    assert close.game.state == "BALL_PLACEMENT", "our placer still too near the ball"
+    rolling = judge(m, 5.0, on_spot, FAR, FAR, FIELD, R_BALL, 0.5 + 0j)
+    assert rolling.game.state == "BALL_PLACEMENT", "the ball still rolling"
+    done = _at(m, 5.0, on_spot, ours=[on_spot - touching - PLACEMENT_CLEAR_M - 0.01])
+    assert (done.game.state, done.game.team, done.game.ball_m, done.call) == ("FREE_KICK", "ours", on_spot,
+                                                                             "FREE_KICK ours")  # fmt: skip
+
+
+def test_a_placement_not_done_in_time_hands_the_free_kick_to_them():
+    m = _our_placement(complex(-2.0, -4.6))
+    t0 = m.since_s
+    assert _at(m, t0 + PLACEMENT_S - 0.01, complex(-1.0, -4.35)).game.state == "BALL_PLACEMENT"
+    failed = _at(m, t0 + PLACEMENT_S, complex(-1.0, -4.35))
+    assert (failed.game.state, failed.game.team, failed.place_m) == ("FREE_KICK", "theirs", m.game.designated_m)
+
+
+def test_a_ball_out_by_their_goal_is_put_back_outside_their_defense_area():
+    m = _our_placement(complex(6.1, 1.2))  # over their goal line beside the posts, in their area
+    front = FIELD.length_m / 2 - FIELD.defense_depth_m - PLACEMENT_INSET_M
+    assert m.place_m is not None and (m.place_m.real <= front + 1e-9 or abs(m.place_m.imag) >= 1.8)

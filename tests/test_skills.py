@@ -4,13 +4,14 @@ kicker stands, who receives, what the keeper does; and the closed loop of a forc
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from hypothesis import given
 from hypothesis import strategies as st
 
-from benchmarks.game import force_start
+from benchmarks.game import PLACEMENT_S, force_start, placement, placement_cases
 from team_planner import coordination, skills
-from team_planner.protocol import Ball, Field, Opponent, Robot, Shape, WorldState
+from team_planner.protocol import Ball, Field, Opponent, Point, Robot, Shape, WorldState
 from team_planner.scene import assign_team
 
 FIELD = Field.division_a()
@@ -126,3 +127,72 @@ def test_a_force_start_without_opponents_scores_within_ten_seconds():
     for seed in (400, 401):
         t = force_start(seed)
         assert t is not None and t <= 10.0, seed
+
+
+def placing(ours, ball, spot, opponents=()):
+    """A frame of our ball placement to ``spot``."""
+    return replace(world(ours, ball=ball, opponents=opponents, state="BALL_PLACEMENT", team="ours"),
+                   designated_position=Point(spot.real, spot.imag))  # fmt: skip
+
+
+def test_our_placer_drives_at_the_ball_with_the_dribbler_on_and_slowly_at_the_last():
+    ours = [(0, complex(-5.5, 0), 0.0), (1, complex(-1.0, 0.0), 0.0), (2, complex(-3.0, 2.0), 0.0)]
+    w = placing(ours, complex(2.0, 0.0), 0j)
+    asg = assignment_of(w)
+    placer = asg.robot_of("attacker")
+    goal = skills.goal_for(w, asg, placer)
+    assert goal.dribbler and not goal.kick_mps and goal.max_speed_mps is None  # far: at its pace
+    assert abs(complex(goal.x_m, goal.y_m) - complex(2.0 - R - skills.BALL_RADIUS_M + skills.KICK_DEPTH_M, 0)) < 0.05
+    assert all(skills.goal_for(w, asg, i) is None for i in (0, 1, 2) if i != placer)  # the others keep their slots
+    near = placing([(0, complex(-5.5, 0), 0.0), (placer, complex(1.6, 0.0), 0.0)], complex(2.0, 0.0), 0j)
+    assert skills.goal_for(near, assignment_of(near), placer).max_speed_mps == skills.PLACE_CONTACT_MPS
+
+
+@given(st.floats(-3.0, 3.0), st.floats(-math.pi, math.pi))
+def test_a_held_ball_is_carried_so_that_it_stops_on_the_spot(y, heading):
+    """Holding the ball at its front, the placer's point is the spot less its front's reach along
+    the way there (far), or moved along its heading alone (near the spot)."""
+    spot = complex(0.5, y)
+    ahead = complex(math.cos(heading), math.sin(heading))
+    me = complex(-2.0, 0.5)
+    ball = me + (R + skills.BALL_RADIUS_M) * ahead
+    w = placing([(0, complex(-5.5, 0), 0.0), (1, me, heading)], ball, spot)
+    goal = skills._place(w, 1, ball)
+    z = complex(goal.x_m, goal.y_m)
+    assert goal.dribbler and abs(z + (R + skills.BALL_RADIUS_M) * (spot - ball) / abs(spot - ball) - spot) < 1e-9
+
+
+def test_a_placed_ball_is_let_go_and_the_placer_backs_off_it():
+    spot = complex(1.0, 1.0)
+    ball = spot + 0.03
+    w = placing([(0, complex(-5.5, 0), 0.0), (1, ball - (R + skills.BALL_RADIUS_M), 0.0)], ball, spot)
+    goal = skills._place(w, 1, ball)
+    assert goal.avoid_ball and not goal.dribbler and complex(goal.x_m, goal.y_m).real < ball.real - R
+
+
+def test_a_ball_in_our_defense_area_is_placed_by_the_keeper():
+    ball = complex(-5.5, 0.5)
+    w = placing([(0, complex(-5.7, 0), 0.0), (1, complex(-2.0, 0.5), 0.0)], ball, complex(-5.0, 4.3))
+    goal = skills.goal_for(w, assignment_of(w), 0)
+    assert goal is not None and goal.keeper_in_area and goal.dribbler
+    assert skills.goal_for(w, assignment_of(w), 1) is None
+
+
+def test_a_carry_whose_way_crosses_a_defense_area_goes_round_its_front_corner():
+    ball, spot = complex(-5.85, 2.0), complex(-5.0, -4.3)
+    via = skills._round_the_areas(ball, spot, FIELD)
+    corner = FIELD.length_m / 2 - FIELD.defense_depth_m - skills.PLACE_CORNER_M
+    assert via == complex(-corner, FIELD.defense_width_m / 2 + skills.PLACE_CORNER_M)  # the ball's side first
+    on = skills._round_the_areas(via, spot, FIELD)
+    assert on == complex(-corner, -(FIELD.defense_width_m / 2 + skills.PLACE_CORNER_M))  # then the target's
+    assert skills._round_the_areas(on, spot, FIELD) == spot
+    assert skills._round_the_areas(complex(0, 1), complex(3, -2), FIELD) == complex(3, -2)  # clear: straight
+
+
+def test_our_ball_placement_closed_loop_from_a_corner_and_beside_our_goal():
+    """A short slice of `bench game --placement` (20 of 20 there on held-out seeds): two cases
+    placed within 20 s, the ball within 0.10 m, our robots 0.05 m clear, no contact."""
+    cases = placement_cases()
+    for case in (cases.index((complex(5.85, 4.35), 0j)), cases.index((complex(-5.85, -2.0), complex(5.0, 4.3)))):
+        row = placement(case, 900 + case)
+        assert row["seconds"] is not None and row["seconds"] <= PLACEMENT_S and row["fouls"] == 0, row

@@ -5,11 +5,16 @@ needs it: :func:`judge` looks at one frame of world time and returns the next :c
 
 - RUNNING: the ball wholly over a goal line between the posts is a goal (we attack +x); wholly
   over a touch line, or over a goal line beside the posts, it is out. Either way the game STOPs.
-- After STOP_S of STOP the referee places the ball itself (``Match.place_m``, once; the teams'
-  own placement is not asked for yet) and calls the restart: PREPARE_KICKOFF for the team that
-  conceded (the centre spot), or a FREE_KICK for the team that did not touch the ball last, 0.2 m
-  inside the touch line where the ball left, or 1 m from the goal line and 0.2 m from the touch
-  line on the side it left (the game controller's automatic placement positions).
+- After STOP_S of STOP the referee calls the restart: PREPARE_KICKOFF for the team that
+  conceded (the ball placed on the centre spot by the referee, ``Match.place_m``), or a FREE_KICK
+  for the team that did not touch the ball last, 0.2 m inside the touch line where the ball
+  left, or 1 m from the goal line and 0.2 m from the touch line on the side it left (the game
+  controller's automatic placement positions). Their free kick's ball the referee places itself;
+  ours our team places: BALL_PLACEMENT ours to that spot (the ball stopped where it lies, one out
+  of the field or by its lines put back PLACEMENT_INSET_M inside them, one in their defense area
+  out of it: where our robots may go; our keeper places a ball in ours), a success (the ball within
+  PLACEMENT_TOLERANCE_M of the spot, still, no robot of ours within PLACEMENT_CLEAR_M) calls
+  FREE_KICK ours, a placement not done in PLACEMENT_S hands the free kick to them (the rules).
 - PREPARE_KICKOFF becomes KICKOFF (NORMAL_START) after PREPARE_S once the robots stand for it
   (every one in its own half, the other team's outside the centre circle: the game controller
   waits for the teams), at the latest after PREPARE_MAX_S; a kickoff or free kick ends
@@ -21,6 +26,7 @@ Pure: positions in the planner's frame (m, complex ``x + 1j*y``), world time in 
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from team_planner.protocol import Field
@@ -31,6 +37,11 @@ PREPARE_S = 2.0  # PREPARE_KICKOFF before NORMAL_START, once every robot is in i
 PREPARE_MAX_S = 10.0  # ... or after this long whatever the robots do
 SET_PIECE_S = 10.0  # SSL rules: a kickoff or free kick not taken in 10 s is forced (FORCE_START)
 CENTRE_CIRCLE_RADIUS_M = 0.5
+PLACEMENT_S = 30.0  # SSL rules: a ball placement not done in this long failed
+PLACEMENT_TOLERANCE_M = 0.15  # ... done: the ball this near the designated position, ...
+PLACEMENT_STILL_MPS = 0.2  # ... this slow (TIGERs' autoref) ...
+PLACEMENT_CLEAR_M = 0.05  # ... and no robot of the placing team this near it (surface to surface)
+PLACEMENT_INSET_M = 0.15  # a ball out of the field is put back this far inside the lines for our placement
 TOUCH_GAP_M = 0.02  # a robot this close to the ball (surface to surface) touched it
 TOUCH_LINE_INSET_M = 0.2  # the free kick's spot inside the touch line
 GOAL_LINE_INSET_M = 1.0  # ... and inside the goal line, for a ball out over a goal line
@@ -60,16 +71,17 @@ class Match:
     call: str = ""
 
 
-def judge(match: Match, t_s: float, ball_m: complex, ours_m, theirs_m, field: Field, ball_radius_m: float) -> Match:
-    """The match after world time ``t_s``: ``ball_m`` the ball now, ``ours_m`` / ``theirs_m`` the
-    robots' centres (iterables of complex)."""
+def judge(match: Match, t_s: float, ball_m: complex, ours_m, theirs_m, field: Field, ball_radius_m: float,
+          ball_v_mps: complex = 0j) -> Match:  # fmt: skip
+    """The match after world time ``t_s``: ``ball_m`` the ball now (``ball_v_mps`` its velocity),
+    ``ours_m`` / ``theirs_m`` the robots' centres (iterables of complex)."""
     match = replace(match, place_m=None, call="")
     if match.game.state == "RUNNING":
         return _running(match, t_s, ball_m, ours_m, theirs_m, field, ball_radius_m)
     if match.game.state == "STOP" and match.restart is not None and t_s - match.since_s >= STOP_S:
-        kick = match.restart
-        return replace(match, game=replace(kick, ball_m=match.restart_m), since_s=t_s, restart=None,
-                       place_m=match.restart_m, call=f"{kick.state} {kick.team}", touch=None)  # fmt: skip
+        return _restart(match, t_s, ball_m, field)
+    if match.game.state == "BALL_PLACEMENT":
+        return _placing(match, t_s, ball_m, ball_v_mps, ours_m, field.robot_radius_m + ball_radius_m)
     waited = t_s - match.since_s
     stands = _kickoff_ready(match.game.team, ours_m, theirs_m, field)
     ready = waited >= PREPARE_MAX_S or (waited >= PREPARE_S and stands)
@@ -83,6 +95,45 @@ def judge(match: Match, t_s: float, ball_m: complex, ours_m, theirs_m, field: Fi
         if t_s - match.since_s >= SET_PIECE_S:
             return replace(match, game=Game(), since_s=t_s, call="FORCE_START")
         return replace(match, game=game)  # the ball's spot, once seen
+    return match
+
+
+def _restart(match: Match, t_s: float, ball_m: complex, field: Field) -> Match:
+    """The restart a STOP led to: our free kick's ball placed by our team first."""
+    kick = match.restart
+    if kick.state == "FREE_KICK" and kick.team == "ours":
+        half_l, half_w = field.length_m / 2 - PLACEMENT_INSET_M, field.width_m / 2 - PLACEMENT_INSET_M
+        inside = _out_of_their_area(complex(min(max(ball_m.real, -half_l), half_l),
+                                            min(max(ball_m.imag, -half_w), half_w)), field)  # fmt: skip
+        game = Game("BALL_PLACEMENT", "ours", match.restart_m)
+        return replace(match, game=game, since_s=t_s, restart=None, place_m=inside, call="BALL_PLACEMENT ours",
+                       touch=None)  # fmt: skip
+    return replace(match, game=replace(kick, ball_m=match.restart_m), since_s=t_s, restart=None,
+                   place_m=match.restart_m, call=f"{kick.state} {kick.team}", touch=None)  # fmt: skip
+
+
+def _out_of_their_area(z: complex, field: Field) -> complex:
+    """``z``, or, in (or within PLACEMENT_INSET_M of) their defense area, where our robots never go,
+    the nearest point that far outside it."""
+    front = field.length_m / 2 - field.defense_depth_m - PLACEMENT_INSET_M
+    side = field.defense_width_m / 2 + PLACEMENT_INSET_M
+    if z.real <= front or abs(z.imag) >= side:
+        return z
+    if z.real - front < side - abs(z.imag):
+        return complex(front, z.imag)
+    return complex(z.real, math.copysign(side, z.imag))
+
+
+def _placing(match: Match, t_s: float, ball_m: complex, ball_v: complex, ours_m, touching_m: float) -> Match:
+    """Our ball placement: done (FREE_KICK ours where the ball lies), or failed after PLACEMENT_S
+    (FREE_KICK theirs, the ball placed by the referee), or still going."""
+    spot = match.game.designated_m
+    clear = all(abs(z - ball_m) - touching_m >= PLACEMENT_CLEAR_M for z in ours_m)
+    if abs(ball_m - spot) <= PLACEMENT_TOLERANCE_M and abs(ball_v) < PLACEMENT_STILL_MPS and clear:
+        return replace(match, game=Game("FREE_KICK", "ours", None, ball_m), since_s=t_s, call="FREE_KICK ours")
+    if t_s - match.since_s >= PLACEMENT_S:
+        return replace(match, game=Game("FREE_KICK", "theirs", None, spot), since_s=t_s, place_m=spot,
+                       call="FREE_KICK theirs")  # fmt: skip
     return match
 
 
@@ -140,7 +191,8 @@ def _sign(v: float) -> float:
 def officiate(match: Match, sim, field: Field) -> Match:
     """:func:`judge` on the simulator's state now; the ball put where the referee places it."""
     match = judge(match, float(sim.time_s), complex(sim.ball_position_m), sim.robot_positions_m,
-                  sim.opponent_positions_m, field, sim.params.ball_radius_m)  # fmt: skip
+                  sim.opponent_positions_m, field, sim.params.ball_radius_m,
+                  complex(sim.ball_velocity_mps))  # fmt: skip
     if match.place_m is not None:
         sim.place_ball(match.place_m)
     return match

@@ -262,7 +262,7 @@ def _serve(session, sim, keys, args) -> dict:
             for robot_id, inbox in inboxes.items():
                 _apply(sim, robot_id, inbox.take(), stats, published_s, args.speed, dt)
             _report_rejects(rejects, frame, float(sim.time_s), events_pub, log, stats)
-        events = [e for _ in range(substeps) for e in sim.step(dt / substeps, game.state, game.team)]
+        events = [e for _ in range(substeps) for e in sim.step(dt / substeps, game.state, game.team, game.designated_m)]
         frame += 1
         if ssl_io is not None and ssl_io.vision is not None:
             ssl_io.send_frame(sim, frame)

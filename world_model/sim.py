@@ -446,11 +446,13 @@ def step(
     params: SimParams,
     game_state: str = "RUNNING",
     game_team: str | None = None,
+    designated_m: complex | None = None,
 ) -> tuple[SimState, tuple[SimEvent, ...]]:
     """Advance the world by ``dt_s`` after receiving ``commands`` (those since the last step).
 
     ``game_state`` (``protocol.GAME_STATES``): the opponents obey it (:func:`_move_opponents`);
-    ``game_team``: whose set piece it is ("ours" or "theirs"; their strikers take theirs).
+    ``game_team``: whose set piece it is ("ours" or "theirs"; their strikers take theirs);
+    ``designated_m``: our ball placement's target (the opponents keep off its line too).
     Returns the new state and the events that started during the step, ordered by kind
     (:data:`EVENT_KINDS` order), then by robot index.
     """
@@ -461,8 +463,10 @@ def step(
     drive = _apply_due(_receive(state.drive, state.ours.ids, commands), t, params.command_latency_s)
     ours, drive = _drive_ours(state.ours, drive, t, dt, params)
     theirs = game_team == "theirs" and game_state in _SET_PIECES  # their strikers take it
-    opponents, script = _move_opponents(state.opponents, state.script, state.ball_position_m, dt, params, game_state,
-                                        theirs)  # fmt: skip
+    ball_m = state.ball_position_m
+    ours_placing = game_state == "BALL_PLACEMENT" and game_team == "ours" and designated_m is not None
+    line = (ball_m, complex(designated_m)) if ours_placing else (ball_m, ball_m)
+    opponents, script = _move_opponents(state.opponents, state.script, ball_m, dt, params, game_state, theirs, line)
     ball_v = state.ball_velocity_mps
     if game_state == "RUNNING" or theirs:  # nobody kicks while the game is stopped or a set piece waits
         ball_v, script = _kick(opponents, script, state.ball_position_m, ball_v, params, strikers_only=theirs)
@@ -579,12 +583,14 @@ _SET_PIECES = ("KICKOFF", "FREE_KICK", "PENALTY")
 
 
 def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: SimParams, game_state="RUNNING",
-                    their_set_piece: bool = False):  # fmt: skip
+                    their_set_piece: bool = False, line: tuple[complex, complex] | None = None):  # fmt: skip
     """The opponents' step: each drives towards its behaviour's goal. They obey the game state:
     in HALT they brake to a halt; in every other state but RUNNING they keep
     OPPONENT_BALL_CLEAR_M off the ball (their goals pushed out of that disc, no velocity into it),
-    as the rules ask of the team that does not kick, so the ball lies still until play resumes; in
-    a kickoff they go to their own half."""
+    as the rules ask of the team that does not kick, so the ball lies still until play resumes
+    (in our ball placement off ``line``, the ball to its target, as well, and in a ball placement
+    those that chase the ball wait where they are); in a kickoff they go to their own half."""
+    line = (ball_m, ball_m) if line is None else line
     if not len(opp.ids):
         return opp, script
     z, v0 = opp.position_m, opp.velocity_mps
@@ -595,7 +601,9 @@ def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: 
     if game_state == "HALT":
         goals = z + v0 * np.abs(v0) / (2 * p.opponent_max_accel_mps2)  # where braking stops them
     elif game_state != "RUNNING":
-        goals = np.where(carrier, goals, _off_ball(goals, z, ball_m))
+        if game_state == "BALL_PLACEMENT":  # the ball's chasers wait where they are (off its way)
+            goals = np.where(np.isin(script.behaviour, (CHASE, *KICKERS)) & ~carrier, z, goals)
+        goals = np.where(carrier, goals, _off_ball(goals, z, line))
     if game_state in ("PREPARE_KICKOFF", "KICKOFF"):  # every robot in its own half (theirs: x > 0)
         goals = np.maximum(goals.real, p.robot_radius_m + KICKOFF_INSET_M) + 1j * goals.imag
     gap = goals - z
@@ -606,7 +614,7 @@ def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: 
     speed = np.minimum(cap, np.sqrt(p.opponent_max_accel_mps2 * np.maximum(distance - _ARRIVE_M, 0.0)))
     want = gap * (speed / np.maximum(distance, _TINY_M))
     if game_state not in ("RUNNING", "HALT"):
-        want = np.where(carrier, want, _no_closer(want, z, ball_m))
+        want = np.where(carrier, want, _no_closer(want, z, line))
     v1 = v0 + _limit_norm(want - v0, p.opponent_max_accel_mps2 * dt)
     z, v1 = _inside_walls(z + 0.5 * (v0 + v1) * dt, v1, _wall_half_extents(p, p.robot_radius_m))
     heading, turn = _face(opp.heading_rad, v1, p.opponent_max_yaw_rate_radps * dt)
@@ -614,19 +622,32 @@ def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: 
     return Robots(opp.ids, z, heading, v1, turn / dt), script
 
 
-def _off_ball(goals: np.ndarray, z: np.ndarray, ball_m: complex) -> np.ndarray:
-    """``goals`` (M,) pushed out to OPPONENT_BALL_CLEAR_M from the ball, along the robot's side."""
-    away = np.where(np.abs(goals - ball_m) > _TINY_M, goals - ball_m, z - ball_m)
+def _nearest_on(line: tuple[complex, complex], z: np.ndarray) -> np.ndarray:
+    """The points (M,) of the segment ``line`` nearest ``z`` (M,); a segment of one point: that point."""
+    a, b = line
+    span = b - a
+    if abs(span) < _TINY_M:
+        return np.full(z.shape, a, dtype=complex)
+    t = np.clip(((z - a) * np.conj(span)).real / abs(span) ** 2, 0.0, 1.0)
+    return a + t * span
+
+
+def _off_ball(goals: np.ndarray, z: np.ndarray, line: tuple[complex, complex]) -> np.ndarray:
+    """``goals`` (M,) pushed out to OPPONENT_BALL_CLEAR_M from the ball (``line``: the ball, and
+    to where our placement takes it), along the robot's side."""
+    near = _nearest_on(line, goals)
+    away = np.where(np.abs(goals - near) > _TINY_M, goals - near, z - _nearest_on(line, z))
     inside = np.abs(away) < OPPONENT_BALL_CLEAR_M
-    return np.where(inside, ball_m + _unit(away) * OPPONENT_BALL_CLEAR_M, goals)
+    return np.where(inside, near + _unit(away) * OPPONENT_BALL_CLEAR_M, goals)
 
 
-def _no_closer(want: np.ndarray, z: np.ndarray, ball_m: complex) -> np.ndarray:
-    """Wanted velocities (M,) without the part towards the ball for opponents within
-    OPPONENT_BALL_CLEAR_M of it (they slide round its disc, and drift out)."""
-    out = _unit(z - ball_m)
+def _no_closer(want: np.ndarray, z: np.ndarray, line: tuple[complex, complex]) -> np.ndarray:
+    """Wanted velocities (M,) without the part towards the ball (``line``, see :func:`_off_ball`)
+    for opponents within OPPONENT_BALL_CLEAR_M of it (they slide round its disc, and drift out)."""
+    nearest = _nearest_on(line, z)
+    out = _unit(z - nearest)
     inward = np.minimum((want * out.conjugate()).real, 0.0)
-    near = np.abs(z - ball_m) < OPPONENT_BALL_CLEAR_M
+    near = np.abs(z - nearest) < OPPONENT_BALL_CLEAR_M
     return np.where(near, want - inward * out + 0.2 * out, want)
 
 
@@ -921,10 +942,11 @@ class Sim:
         """Put the ball at ``z_m``, at rest (the referee places it)."""
         self._state = replace(self._state, ball_position_m=_finite_complex("z_m", z_m), ball_velocity_mps=0j)
 
-    def step(self, dt_s: float, game_state: str = "RUNNING", game_team: str | None = None) -> tuple[SimEvent, ...]:
-        """Advance by ``dt_s`` in ``game_state`` (``game_team``'s set piece; the opponents obey
-        it); returns the events that started in this step."""
-        self._state, events = step(self._state, self._inbox, dt_s, self._params, game_state, game_team)
+    def step(self, dt_s: float, game_state: str = "RUNNING", game_team: str | None = None,
+             designated_m: complex | None = None) -> tuple[SimEvent, ...]:  # fmt: skip
+        """Advance by ``dt_s`` in ``game_state`` (``game_team``'s set piece, ``designated_m`` a
+        ball placement's target; the opponents obey it); returns the events that started in this step."""
+        self._state, events = step(self._state, self._inbox, dt_s, self._params, game_state, game_team, designated_m)
         self._inbox = []
         return events
 

@@ -215,6 +215,9 @@ def _game(which) -> None:
     p.add_argument("--opponents", type=number(0, MAX_ROBOTS, integer=True), default=6, help="opponents (default 6)")
     p.add_argument("--force-start", action="store_true", help="instead: our team alone, a stationary seeded ball, "
                    "a force start; seconds to the first goal (of 10)")  # fmt: skip
+    p.add_argument("--placement", action="store_true", help="instead: our ball placement from the corners, the "
+                   "touch lines and beside the goals to the centre and the opposite corner (20 cases, case k on seed "
+                   "--seed + k), 3 opponents about")  # fmt: skip
     p.add_argument("--jobs", type=number(1, 64, integer=True), default=2, help="worker processes (default 2)")
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object (last line)")
     p.set_defaults(run=game.main)
