@@ -199,7 +199,7 @@ class Agent:
         if self.config.mode == "paper":
             return self._paper(scene, me, role, target)
         keeper = role == coordination.KEEPER
-        params = self._params(world.game_state, goal)
+        params = self._params(world.game_state, goal, world.game_team)
         if goal is not None and goal.heading_rad is not None:
             target = self._approach(goal, target, z)
         velocity = complex(me.vx_mps, me.vy_mps)
@@ -370,7 +370,7 @@ class Agent:
     def _paper(self, scene: Scene, me, role: str, target: complex) -> RobotCommand:
         """The paper's flow as it stands: no margin, no braking, one Euler step per h."""
         world = scene.world
-        flow = self._params(world.game_state).flow
+        flow = self._params(world.game_state, None, world.game_team).flow
         radius = world.field.robot_radius_m
         physical = scene.physical(self.config.robot_id).inflated(radius)
         obstacles = Obstacles.concat(physical, scene.region(role == coordination.KEEPER).plates)
@@ -396,12 +396,13 @@ class Agent:
             self._unguided_for = (params, replace(params, guide=False))
         return self._unguided_for[1]
 
-    def _params(self, game_state: str, goal: Goal | None = None) -> RobustParams:
+    def _params(self, game_state: str, goal: Goal | None = None, game_team: str | None = None) -> RobustParams:
         """The planner's settings for the frame: the game state's speed limit, a goal's own limit
         and heading at arrival (forwards only then: a robot backing in arrives facing away)."""
         params = self.config.params
         speed = params.flow.V_mps
-        if game_state in coordination.SLOW_STATES:
+        ours_placing = game_state == "BALL_PLACEMENT" and game_team == "ours"  # the rules: no STOP speed
+        if game_state in coordination.SLOW_STATES and not ours_placing:
             speed = min(speed, STOP_SPEED_MPS)
         heading = None
         if goal is not None:

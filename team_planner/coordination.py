@@ -317,7 +317,7 @@ def _rules(game_state: str, game_team: str | None, ball: complex, field: protoco
     return _Rules(True, True, (math.ceil((ball.real + behind) / step) * step, math.inf))
 
 
-SLOW_STATES = ("STOP", "TIMEOUT")  # our robots drive at most the STOP speed (the rules: not in a ball placement)
+SLOW_STATES = ("STOP", "TIMEOUT", "BALL_PLACEMENT")  # our robots drive at most the STOP speed (not in ours)
 NEAR_THEIR_AREA_STATES = ("STOP", "FREE_KICK")  # robots keep THEIR_AREA_DISTANCE_M from the other team's area
 
 

@@ -253,6 +253,8 @@ def _kick_as_it_faces(world: WorldState, robot_id: int, ball: complex) -> Goal |
         return None
     f = world.field
     here, ahead = complex(me.x_m, me.y_m), complex(math.cos(me.theta_rad), math.sin(me.theta_rad))
+    if any(abs(complex(r.x_m, r.y_m) - ball) < abs(here - ball) for r in world.robots if r.id != robot_id):
+        return None  # a team-mate nearer the ball plays it (a strategy's own kicker, say)
     local = (ball - here) / ahead
     touching = f.robot_radius_m + BALL_RADIUS_M
     if not 0 < local.real <= touching + PRE_KICK_M or abs(local.imag) > OPPORTUNE_OFF_M:

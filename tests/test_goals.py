@@ -195,8 +195,9 @@ def test_a_robot_told_to_kick_at_the_goal_from_a_still_ball_scores_within_10_s()
     _, log = run_team(6, 0, 0, 60.0, 10.0, "empty", goals=goals)
     sent = [c.kick_mps for _, commands in log for c in commands.values()]
     assert scored and scored[0] < 10.0, "scored"
-    others = [c.kick_mps for _, commands in log for i, c in commands.items() if i != 1]
-    assert max(sent) == pytest.approx(6.2) and not any(others), "capped; nobody else kicks"
+    before = log[: round(scored[0] * 60)]  # no referee here: after the goal the ball rolls back into play
+    others = [c.kick_mps for _, commands in before for i, c in commands.items() if i != 1]
+    assert max(sent) == pytest.approx(6.2) and not any(others), "capped; nobody else kicks before the goal"
 
 
 def test_the_simulator_kicks_only_a_ball_that_touches_an_armed_kicker_in_front():
