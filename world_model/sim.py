@@ -588,8 +588,8 @@ def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: 
     in HALT they brake to a halt; in every other state but RUNNING they keep
     OPPONENT_BALL_CLEAR_M off the ball (their goals pushed out of that disc, no velocity into it),
     as the rules ask of the team that does not kick, so the ball lies still until play resumes
-    (in our ball placement off ``line``, the ball to its target, as well, and in a ball placement
-    those that chase the ball wait where they are); in a kickoff they go to their own half."""
+    (in our ball placement off ``line``, the ball to its target, as well, and those that chase the
+    ball wait where they are); in a kickoff they go to their own half."""
     line = (ball_m, ball_m) if line is None else line
     if not len(opp.ids):
         return opp, script
@@ -601,7 +601,7 @@ def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: 
     if game_state == "HALT":
         goals = z + v0 * np.abs(v0) / (2 * p.opponent_max_accel_mps2)  # where braking stops them
     elif game_state != "RUNNING":
-        if game_state == "BALL_PLACEMENT":  # the ball's chasers wait where they are (off its way)
+        if line[0] != line[1]:  # our ball placement: the ball's chasers wait where they are (off its way)
             goals = np.where(np.isin(script.behaviour, (CHASE, *KICKERS)) & ~carrier, z, goals)
         goals = np.where(carrier, goals, _off_ball(goals, z, line))
     if game_state in ("PREPARE_KICKOFF", "KICKOFF"):  # every robot in its own half (theirs: x > 0)
