@@ -157,7 +157,7 @@ def kick_aim(world: WorldState, robot_id: int, ball: complex) -> tuple[complex, 
     passes = [(z, _lane_gap(ball, z, opponents)) for z in _pass_targets(world, robot_id, ball)]
     open_passes = [(z, gap) for z, gap in passes if gap >= reach]
     kickoff = world.game_state == "KICKOFF"
-    in_range = abs(shot - ball) <= SHOT_RANGE_M or shot_gap >= LONG_SHOT_GAP_M  # far, but nobody near its way
+    in_range = _in_shot_range(ball, shot, shot_gap)
     if shot_gap >= reach and in_range and not (kickoff and open_passes):
         return shot, SHOT_MPS
     if open_passes:
@@ -275,7 +275,7 @@ def _heading_kick_mps(world: WorldState, robot_id: int, ball: complex, ahead: co
         at_goal = ball + ahead * (goal_x - ball.real) / ahead.real
         mouth = abs(at_goal.imag) < f.goal_width_m / 2 - 2 * BALL_RADIUS_M
         gap = _lane_gap(ball, at_goal, opponents)
-        if mouth and gap >= reach and (abs(at_goal - ball) <= SHOT_RANGE_M or gap >= LONG_SHOT_GAP_M):
+        if mouth and gap >= reach and _in_shot_range(ball, at_goal, gap):
             return SHOT_MPS
     for z in _pass_targets(world, robot_id, ball):
         along = (z - ball) / ahead
@@ -290,6 +290,12 @@ def _heading_kick_mps(world: WorldState, robot_id: int, ball: complex, ahead: co
 def _stays_in(ball: complex, ahead: complex, field, run_m: float) -> bool:
     """Whether a ball kicked from ``ball`` along ``ahead`` stays inside the touch lines for ``run_m``."""
     return abs((ball + run_m * ahead).imag) < field.width_m / 2 - BALL_RADIUS_M
+
+
+def _in_shot_range(ball: complex, point: complex, gap_m: float) -> bool:
+    """Whether a shot from ``ball`` at ``point`` of their goal mouth is near enough, or far but
+    with nobody within LONG_SHOT_GAP_M of its way (``gap_m``)."""
+    return abs(point - ball) <= SHOT_RANGE_M or gap_m >= LONG_SHOT_GAP_M
 
 
 def pass_speed_mps(distance_m: float) -> float:
@@ -324,8 +330,7 @@ def _kick_goal(world: WorldState, robot_id: int, ball: complex, aim: complex, sp
     """Behind ``ball`` facing ``aim``, the ball at the kicker, the kick armed; a ball too near a
     line or an area to be kicked that way from the field is kicked the nearest way it can be, at
     FORWARD_MPS."""
-    along = aim - ball
-    along = along / abs(along) if along else 1 + 0j
+    along = _unit(aim - ball, 1 + 0j)
     if world.game_state == "KICKOFF":  # the kicker stays in our half until it kicks: forwards only
         along = _within(along, KICKOFF_CONE_RAD)
     if not _kickable(ball, along, world, keeper):
