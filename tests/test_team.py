@@ -396,7 +396,9 @@ def test_team_through_the_ssl_protocols_reaches_its_formation_without_contacts()
 
 def test_sim_attaches_to_an_external_simulator_over_ssl_vision_and_the_bridge(processes):
     """sim --source ssl-vision --bridge sim-protocol: no built-in simulator in the team; here the
-    'external' simulator is world-model --emit, on loopback."""
+    'external' simulator is world-model --emit, on loopback. In STOP the targets hold still (the
+    formation 0.5 m off a ball nobody kicks): in RUNNING the skills chase a rolling ball and the
+    gap at the end says where the ball went, not whether the commands arrived."""
     import transport
     from world_model.vision_source import parse_address  # noqa: F401 (the address form the options take)
 
@@ -407,7 +409,7 @@ def test_sim_attaches_to_an_external_simulator_over_ssl_vision_and_the_bridge(pr
                                "--control-address", f"127.0.0.1:{control}")  # fmt: skip
     run = sim("--source", "ssl-vision", "--vision-address", f"127.0.0.1:{vision}", "--bridge", "sim-protocol",
               "--bridge-address", f"127.0.0.1:{control}", "--robots", "3", "--agents-per-process", "3",
-              "--duration", "8", prefix=prefix)  # fmt: skip
+              "--duration", "8", "--game-state", "STOP", prefix=prefix)  # fmt: skip
     out, err = run.communicate(timeout=240)
     assert run.returncode == 0, err[-2000:]
     s = json.loads(out.splitlines()[-1])
