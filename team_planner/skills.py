@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from team_planner import coordination
 from team_planner.obstacles import segment_distance_m
 from team_planner.protocol import KICK_CAP_MPS, Goal, WorldState
@@ -423,49 +425,51 @@ def _lined_up(world: WorldState, robot_id: int, ball: complex, along: complex, s
 
 
 def _receive(world, assignment, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:
-    """The field player that can first reach the rolling ball's way (:func:`intercept_s`) meets it
+    """The field player that can first reach the rolling ball's way (:func:`intercepts`) meets it
     there, the dribbler on; the others keep their slots."""
-    f = world.field
-    times = []
-    for r in world.robots:
-        slot = assignment.slot_of(r.id)
-        if slot is None or slot.role == coordination.KEEPER:
-            continue
-        met = intercept_s(complex(r.x_m, r.y_m), ball, ball_v, f)
-        if met is not None:
-            times.append((met[0], r.id, met[1]))
-    if not times or min(times)[1] != robot_id:
+    players = [
+        r for r in world.robots if (slot := assignment.slot_of(r.id)) is not None and slot.role != coordination.KEEPER
+    ]
+    if not players:
+        return None
+    times_s, places = intercepts(np.array([complex(r.x_m, r.y_m) for r in players]), ball, ball_v, world.field)
+    first = min(range(len(players)), key=lambda k: (times_s[k], players[k].id))  # ties to the lower id
+    if players[first].id != robot_id or not math.isfinite(times_s[first]):
         return None
     # no heading: a goal with one is approached from behind along it, a detour the ball does not wait for
-    return _goal(world, robot_id, min(times)[2], None, dribbler=True)
+    return _goal(world, robot_id, complex(places[first]), None, dribbler=True)
 
 
-def ball_at(ball: complex, ball_v: complex, t_s: float) -> complex:
-    """Where a ball at ``ball`` rolling at ``ball_v`` is after ``t_s`` (constant deceleration), m."""
+def ball_path(ball: complex, ball_v: complex, t_s: np.ndarray) -> np.ndarray:
+    """Where a ball at ``ball`` rolling at ``ball_v`` is after each of ``t_s`` (N,) s, constant
+    deceleration BALL_DECEL_MPS2: (N,) complex, m."""
     speed = abs(ball_v)
     if speed == 0:
-        return ball
-    t = min(t_s, speed / BALL_DECEL_MPS2)
+        return np.full(t_s.shape, ball, dtype=complex)
+    t = np.minimum(t_s, speed / BALL_DECEL_MPS2)
     return ball + ball_v / speed * (speed * t - 0.5 * BALL_DECEL_MPS2 * t * t)
 
 
-def intercept_s(z: complex, ball: complex, ball_v: complex, field) -> tuple[float, complex] | None:
-    """The first time (s) and place (m) at which a robot at ``z`` can meet the rolling ball, out
-    of the areas and inside the field: the robot reacts after RECEIVE_REACT_S and covers
-    RECEIVE_MPS (the planner's pace with its margins); None within RECEIVE_HORIZON_S."""
-    touching = field.robot_radius_m + BALL_RADIUS_M
+def intercepts(z: np.ndarray, ball: complex, ball_v: complex, field) -> tuple[np.ndarray, np.ndarray]:
+    """The first time (s) and place (m) at which each robot at ``z`` (R,) complex can meet the
+    rolling ball, out of the areas and inside the field: (R,) times, inf where none within
+    RECEIVE_HORIZON_S or before the ball leaves the field, and (R,) complex places (the ball
+    where none). The robot reacts after RECEIVE_REACT_S and covers RECEIVE_MPS (the planner's
+    pace with its margins); the ball's way is looked along in RECEIVE_STEP_S steps."""
+    t = RECEIVE_STEP_S * np.arange(1, int(RECEIVE_HORIZON_S / RECEIVE_STEP_S) + 1)
+    p = ball_path(ball, ball_v, t)
     inset = field.robot_radius_m + REGION_MARGIN_M
-    steps = int(RECEIVE_HORIZON_S / RECEIVE_STEP_S)
-    for k in range(1, steps + 1):
-        t = k * RECEIVE_STEP_S
-        p = ball_at(ball, ball_v, t)
-        if abs(p.real) > field.length_m / 2 - inset or abs(p.imag) > field.width_m / 2 - inset:
-            return None  # it leaves the field first
-        if _in_an_area(p, field, AREA_REACH_M):
-            continue
-        if abs(p - z) - touching <= RECEIVE_MPS * max(t - RECEIVE_REACT_S, 0.0):
-            return t, p
-    return None
+    out = (np.abs(p.real) > field.length_m / 2 - inset) | (np.abs(p.imag) > field.width_m / 2 - inset)
+    if out.any():  # it leaves the field first: nothing after
+        t, p = t[: out.argmax()], p[: out.argmax()]
+    reachable = ~_in_an_area(p, field, AREA_REACH_M)
+    t, p = t[reachable], p[reachable]
+    if not t.size:
+        return np.full(len(z), np.inf), np.full(len(z), ball, dtype=complex)
+    touching = field.robot_radius_m + BALL_RADIUS_M
+    met = np.abs(p[None, :] - z[:, None]) - touching <= RECEIVE_MPS * np.maximum(t - RECEIVE_REACT_S, 0.0)
+    first, hit = met.argmax(axis=1), met.any(axis=1)
+    return np.where(hit, t[first], np.inf), np.where(hit, p[first], ball)
 
 
 def _block(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:
@@ -517,9 +521,10 @@ def _at_kicker(robot, ball: complex, field) -> bool:
     return abs(gap) <= reach and abs(math.remainder(math.atan2(gap.imag, gap.real) - robot.theta_rad, math.tau)) < 0.5
 
 
-def _in_an_area(z: complex, f, grow_m: float = 0.0) -> bool:
-    """Whether ``z`` lies in either defense area grown by ``grow_m``."""
-    return abs(z.real) > f.length_m / 2 - f.defense_depth_m - grow_m and abs(z.imag) < f.defense_width_m / 2 + grow_m
+def _in_an_area(z, f, grow_m: float = 0.0):
+    """Whether ``z`` (a complex, or an array of them: a bool array then) lies in either defense
+    area grown by ``grow_m``."""
+    return (abs(z.real) > f.length_m / 2 - f.defense_depth_m - grow_m) & (abs(z.imag) < f.defense_width_m / 2 + grow_m)
 
 
 def _goal(world, robot_id: int, z: complex, heading: float | None, kick_mps: float | None = None, chip: bool = False,

@@ -105,6 +105,34 @@ def test_the_field_player_nearest_a_rolling_balls_line_receives_it():
     assert skills.goal_for(w, asg, 1) is None  # the other one keeps its slot
 
 
+xy = st.tuples(st.floats(-6.0, 6.0), st.floats(-4.5, 4.5)).map(lambda p: complex(*p))
+
+
+@given(robots=st.lists(xy, min_size=1, max_size=11), ball=xy, ball_v=st.tuples(st.floats(-6, 6), st.floats(-6, 6)))
+def test_a_robot_meets_the_rolling_ball_at_the_first_step_of_its_way_it_can_reach(robots, ball, ball_v):
+    """Each robot's meeting is the earliest step of the ball's way (inside the field, out of the
+    areas) that it reaches at RECEIVE_MPS after RECEIVE_REACT_S; none where no step is."""
+    import numpy as np
+
+    v = complex(*ball_v)
+    times_s, places = skills.intercepts(np.array(robots), ball, v, FIELD)
+    steps = [k * skills.RECEIVE_STEP_S for k in range(1, int(skills.RECEIVE_HORIZON_S / skills.RECEIVE_STEP_S) + 1)]
+    inset = R + skills.REGION_MARGIN_M
+    way = []  # the steps a robot may meet the ball at, in order
+    for t, p in zip(steps, skills.ball_path(ball, v, np.array(steps)), strict=True):
+        if abs(p.real) > FIELD.length_m / 2 - inset or abs(p.imag) > FIELD.width_m / 2 - inset:
+            break
+        if not skills._in_an_area(p, FIELD, skills.AREA_REACH_M):
+            way.append((t, p))
+    for z, t_met, at in zip(robots, times_s, places, strict=True):
+        pace, react = skills.RECEIVE_MPS, skills.RECEIVE_REACT_S
+        reach = [(t, p) for t, p in way if abs(p - z) - R - skills.BALL_RADIUS_M <= pace * max(t - react, 0)]
+        if not reach:
+            assert t_met == math.inf and at == ball
+        else:
+            assert (t_met, at) == reach[0]
+
+
 def test_the_keeper_blocks_a_ball_rolling_at_our_goal_mouth():
     w = world([(0, complex(-5.5, 0.5), 0.0)], ball=complex(-3.0, 0.0), ball_v=complex(-2.0, -0.2))
     goal = skills.goal_for(w, assignment_of(w), 0)
