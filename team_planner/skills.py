@@ -427,17 +427,34 @@ def _lined_up(world: WorldState, robot_id: int, ball: complex, along: complex, s
 def _receive(world, assignment, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:
     """The field player that can first reach the rolling ball's way (:func:`intercepts`) meets it
     there, the dribbler on; the others keep their slots."""
+    receiver = _receiver(world, assignment, ball, ball_v)
+    if receiver is None or receiver[0] != robot_id:
+        return None
+    # no heading: a goal with one is approached from behind along it, a detour the ball does not wait for
+    return _goal(world, robot_id, receiver[1], None, dribbler=True)
+
+
+_last_receiver: list = [None, None, None]  # world, assignment, their receiver: a process's agents share a frame
+
+
+def _receiver(world, assignment, ball: complex, ball_v: complex) -> tuple[int, complex] | None:
+    """The receiving field player's id and meeting point, or None: worked out once per frame
+    and assignment (every agent a process hosts asks the same; identity, not equality, is the
+    key, and the memo holds both so neither id is reused)."""
+    memo = _last_receiver
+    if memo[0] is world and memo[1] is assignment:
+        return memo[2]
     players = [
         r for r in world.robots if (slot := assignment.slot_of(r.id)) is not None and slot.role != coordination.KEEPER
     ]
-    if not players:
-        return None
-    times_s, places = intercepts(np.array([complex(r.x_m, r.y_m) for r in players]), ball, ball_v, world.field)
-    first = min(range(len(players)), key=lambda k: (times_s[k], players[k].id))  # ties to the lower id
-    if players[first].id != robot_id or not math.isfinite(times_s[first]):
-        return None
-    # no heading: a goal with one is approached from behind along it, a detour the ball does not wait for
-    return _goal(world, robot_id, complex(places[first]), None, dribbler=True)
+    receiver = None
+    if players:
+        times_s, places = intercepts(np.array([complex(r.x_m, r.y_m) for r in players]), ball, ball_v, world.field)
+        first = min(range(len(players)), key=lambda k: (times_s[k], players[k].id))  # ties to the lower id
+        if math.isfinite(times_s[first]):
+            receiver = (players[first].id, complex(places[first]))
+    memo[:] = [world, assignment, receiver]
+    return receiver
 
 
 def ball_path(ball: complex, ball_v: complex, t_s: np.ndarray) -> np.ndarray:
