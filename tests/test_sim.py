@@ -547,3 +547,23 @@ def test_bad_commands_steps_and_layouts_raise_value_errors():
         Sim.from_layout(Layout([0j], [0.0], [1 + 1j], [0.0], ("dance",)))
     with pytest.raises(ValueError, match="ball position must be one finite point"):
         Sim.from_layout(Layout([0j], [0.0], ball_position_m=complex("nan")))
+
+
+def test_in_a_stoppage_an_opponent_stops_short_of_our_standing_robot_instead_of_pushing_into_it():
+    """An opponent patrolling through our robot standing in its way: in STOP it keeps a gap between
+    their bodies (two of theirs sent off our placement line drove into B5), in RUNNING it runs
+    into it (the adversarial opponents whose contacts are theirs)."""
+    from world_model.sim import YIELD_GAP_M
+
+    for state in ("STOP", "RUNNING"):
+        layout = Layout(np.array([0j]), np.zeros(1), np.array([-2.0 + 0.05j]), np.zeros(1), ("patrol",),
+                        opponent_waypoints_m=((2.0 + 0.05j, -2.0 + 0.05j),), ball_position_m=FAR_BALL)  # fmt: skip
+        sim = Sim.from_layout(layout, SimParams(), 0)
+        gaps = []
+        for _ in range(round(3.0 / DT)):
+            sim.step(DT, state)
+            gaps.append(abs(sim.opponent_positions_m[0] - sim.robot_positions_m[0]))
+        if state == "STOP":
+            assert sim.totals["contact_robot_robot"] == 0 and min(gaps) >= 2 * R + YIELD_GAP_M - 0.02, min(gaps)
+        else:
+            assert sim.totals["contact_robot_robot"] >= 1

@@ -466,7 +466,8 @@ def step(
     ball_m = state.ball_position_m
     ours_placing = game_state == "BALL_PLACEMENT" and game_team == "ours" and designated_m is not None
     line = (ball_m, complex(designated_m)) if ours_placing else (ball_m, ball_m)
-    opponents, script = _move_opponents(state.opponents, state.script, ball_m, dt, params, game_state, theirs, line)
+    opponents, script = _move_opponents(state.opponents, state.script, ball_m, dt, params, game_state, theirs, line,
+                                        ours.position_m)  # fmt: skip
     ball_v = state.ball_velocity_mps
     if game_state == "RUNNING" or theirs:  # nobody kicks while the game is stopped or a set piece waits
         ball_v, script = _kick(opponents, script, state.ball_position_m, ball_v, params, strikers_only=theirs)
@@ -573,6 +574,7 @@ def _unit(z: np.ndarray) -> np.ndarray:
 # opponents
 
 
+YIELD_GAP_M = 0.1  # in a stoppage an opponent drives no nearer a robot than this gap between their bodies
 OPPONENT_BALL_CLEAR_M = 0.7  # centre to ball, opponents off the ball while the game is not running (0.5 m + body)
 
 
@@ -583,7 +585,8 @@ _SET_PIECES = ("KICKOFF", "FREE_KICK", "PENALTY")
 
 
 def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: SimParams, game_state="RUNNING",
-                    their_set_piece: bool = False, line: tuple[complex, complex] | None = None):  # fmt: skip
+                    their_set_piece: bool = False, line: tuple[complex, complex] | None = None,
+                    ours_m: np.ndarray | None = None):  # fmt: skip
     """The opponents' step: each drives towards its behaviour's goal. They obey the game state:
     in HALT they brake to a halt; in every other state but RUNNING they keep
     OPPONENT_BALL_CLEAR_M off the ball (their goals pushed out of that disc, no velocity into it),
@@ -615,6 +618,9 @@ def _move_opponents(opp: Robots, script: Script, ball_m: complex, dt: float, p: 
     want = gap * (speed / np.maximum(distance, _TINY_M))
     if game_state not in ("RUNNING", "HALT"):
         want = np.where(carrier, want, _no_closer(want, z, line))
+        others = z if ours_m is None else np.concatenate((ours_m, z))
+        braking_m = np.abs(v0) ** 2 / (2 * p.opponent_max_accel_mps2)
+        want = _not_into(want, z, others, 2 * p.robot_radius_m + YIELD_GAP_M + braking_m)
     v1 = v0 + _limit_norm(want - v0, p.opponent_max_accel_mps2 * dt)
     z, v1 = _inside_walls(z + 0.5 * (v0 + v1) * dt, v1, _wall_half_extents(p, p.robot_radius_m))
     heading, turn = _face(opp.heading_rad, v1, p.opponent_max_yaw_rate_radps * dt)
@@ -639,6 +645,22 @@ def _off_ball(goals: np.ndarray, z: np.ndarray, line: tuple[complex, complex]) -
     away = np.where(np.abs(goals - near) > _TINY_M, goals - near, z - _nearest_on(line, z))
     inside = np.abs(away) < OPPONENT_BALL_CLEAR_M
     return np.where(inside, near + _unit(away) * OPPONENT_BALL_CLEAR_M, goals)
+
+
+def _not_into(want: np.ndarray, z: np.ndarray, others: np.ndarray, reach_m: np.ndarray) -> np.ndarray:
+    """Wanted velocities (M,) of robots at ``z`` (M,) without the part towards any robot of
+    ``others`` (K,; ``z``'s own entries among them are skipped) within ``reach_m`` (M,) of each:
+    they slide past instead of pushing (two of theirs sent off our placement line drove B5 back
+    into one)."""
+    gap = others[None, :] - z[:, None]  # (M, K)
+    near = (np.abs(gap) < np.asarray(reach_m)[:, None]) & (np.abs(gap) > _TINY_M)
+    units = _unit(gap)
+    for k in range(others.size):  # one robot at a time ...
+        toward = np.maximum((want * units[:, k].conjugate()).real, 0.0)
+        want = np.where(near[:, k], want - toward * units[:, k], want)
+    # ... so between two robots a later removal can turn it back towards an earlier one: then it waits
+    into = (near & ((want[:, None] * units.conjugate()).real > 1e-9)).any(axis=1)
+    return np.where(into, 0j, want)
 
 
 def _no_closer(want: np.ndarray, z: np.ndarray, line: tuple[complex, complex]) -> np.ndarray:
