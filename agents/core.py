@@ -576,23 +576,23 @@ def answer_together(agents: list[Agent], world: WorldState, alive, team_previous
                     goals: dict | None = None):  # fmt: skip
     """:meth:`Agent.on_world` of every agent a process hosts, in order: the robust field players
     that share the frame's scene, parameters and frame interval are planned in one kernel call
-    (:meth:`Scene.plan_together`: each its own obstacles, the same answers), the rest one by one.
+    per set of equal parameters (:meth:`Scene.plan_together`: each its own obstacles, the same
+    answers), the rest one by one.
     ``goals``: robot id -> the :class:`Goal` that holds for it."""
     goals = goals or {}
     if len(agents) > 1:
         scene.share()
     turns = [a.begin(world, alive, team_previous, d, scene, goals.get(a.config.robot_id))
              for a, d in zip(agents, delays_s, strict=True)]  # fmt: skip
-    group = [t for t in turns if isinstance(t, Turn) and not t.keeper and t.scene is scene and t.model is None]
-    group = [t for t in group if t.params == group[0].params and t.interval_s == group[0].interval_s]
-    if len(group) > 1:
-        states = [t.agent._state for t in group]
-        until = max(float(s.t_s[0]) for s in states) + group[0].interval_s
-        ids = [t.agent.config.robot_id for t in group]
-        planned = scene.plan_together(ids, states, [t.aim for t in group], group[0].params, until)
-        done = {id(t): t.agent.finish(t, *result) for t, result in zip(group, planned, strict=True)}
-    else:
-        done = {}
+    done = {}
+    for group in _alike([t for t in turns if isinstance(t, Turn) and not t.keeper and t.scene is scene
+                         and t.model is None]):  # fmt: skip
+        if len(group) > 1:
+            states = [t.agent._state for t in group]
+            until = max(float(s.t_s[0]) for s in states) + group[0].interval_s
+            ids = [t.agent.config.robot_id for t in group]
+            planned = scene.plan_together(ids, states, [t.aim for t in group], group[0].params, until)
+            done |= {id(t): t.agent.finish(t, *result) for t, result in zip(group, planned, strict=True)}
     commands = []
     for agent, turn in zip(agents, turns, strict=True):
         if not isinstance(turn, Turn):
@@ -602,6 +602,20 @@ def answer_together(agents: list[Agent], world: WorldState, alive, team_previous
         else:
             commands.append(agent.plan(turn))
     return commands
+
+
+def _alike(turns: list[Turn]) -> list[list[Turn]]:
+    """``turns`` in groups of equal parameters and frame interval, in order (one kernel call
+    each: a robot near a moving team-mate plans without the grid guide, and half the field
+    players were planned one by one for it)."""
+    groups: list[list[Turn]] = []
+    for t in turns:
+        group = next((g for g in groups if g[0].params == t.params and g[0].interval_s == t.interval_s), None)
+        if group is None:
+            groups.append([t])
+        else:
+            group.append(t)
+    return groups
 
 
 NO_KICK = (0.0, False, False)

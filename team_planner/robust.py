@@ -1002,12 +1002,18 @@ def _guides(state: RobotState, goal, detouring, sets: ObstacleSets, model: Safet
     return guide, age
 
 
-def reachable_target(target, model: SafetyModel, passes: int = 3):
+def reachable_target(target, model: SafetyModel, passes: int = 3, compiled: bool = True):
     """Move targets that lie inside a soft shape, off the field or in a defense area outside.
 
     ``target`` (N,) complex. Returns ``(goal, adjusted)``: the nearest point a little outside
-    (repeated ``passes`` times for overlapping shapes) and whether it moved.
+    (repeated ``passes`` times for overlapping shapes) and whether it moved. ``compiled``: in
+    :func:`jit.reachable_targets` (three passes; the same points within its tolerance), a
+    tenth of the cost for the one point an agent asks about; False: the numpy reference.
     """
+    if compiled and passes == 3 and model.compiled is not None:
+        soft, region, _ = model.compiled
+        points = np.ascontiguousarray(np.atleast_1d(np.asarray(target, dtype=complex)))
+        return jit.reachable_targets(points, *soft, *region)
     goal = np.atleast_1d(np.asarray(target, dtype=complex)).copy()
     eps = 1e-3
     for _ in range(passes):
@@ -1080,7 +1086,7 @@ def plan_interval(
     """
     if compiled and params.flow.weighting == "confocal":
         return _compiled_interval(state, target, model, params, until_t_s, teammates)
-    goal, adjusted = reachable_target(np.broadcast_to(target, state.z.shape), model)
+    goal, adjusted = reachable_target(np.broadcast_to(target, state.z.shape), model, compiled=compiled)
     h = params.flow.step_s
     count = max(1, round((until_t_s - float(state.t_s.max())) / h))
     travelled = np.zeros(state.z.shape)

@@ -374,7 +374,7 @@ def test_reachable_targets_match_numpy(field):
         targets[-1] += 0.05  # off a centre: the nearest outline point is one point
         soft, region, _ = model.compiled
         goal, adjusted = jit.reachable_targets(targets, *soft, *region)
-        ref_goal, ref_adjusted = robust.reachable_target(targets, model)
+        ref_goal, ref_adjusted = robust.reachable_target(targets, model, compiled=False)
         assert np.abs(goal - ref_goal).max() <= TOL_M
         np.testing.assert_array_equal(adjusted, ref_adjusted)
         moved += int(adjusted.sum())
