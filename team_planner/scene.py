@@ -66,6 +66,7 @@ class Scene:
         self._soft_rows: dict = {}  # (robot id, keeper) -> its rows of the frame's soft shapes (Scene.reachable)
         self._assignments: dict = {}
         self._moving: tuple | None = None  # _movers, on first use
+        self._moving_mates: list | None = None  # _near_teammate's (id, centre) of our moving robots
 
     def assignment(self, alive: set[int] | None, previous: coordination.Assignment | None) -> coordination.Assignment:
         """The team's assignment (:func:`assign_team`), once per (alive, previous) in this frame."""
@@ -244,7 +245,7 @@ class Scene:
                                               clearance, moving.STILL_MPS, moving.MIN_HORIZON_S,
                                               moving.MAX_HORIZON_S)  # fmt: skip
         if not concerned and threat < 0 and not hold:  # the common case, compiled: the shared shapes serve
-            return target, None, guided and not moving.yields_guide(z, centers, velocities)
+            return target, None, guided and not any(abs(c - z) < moving.GUIDE_REACH_M for c in centers.tolist())
         region = self.region(keeper, off_their_area)
         aim = moving.dodge(z, target, centers, radius, velocities, clearance, region) if threat >= 0 else target
         swept = moving.sweeps(centers, radius, velocities, z, velocity_mps, clearance, target, decel_mps2,
@@ -262,11 +263,12 @@ class Scene:
     def _near_teammate(self, robot_id: int, z: complex) -> bool:
         """Whether a teammate that moves is within moving.GUIDE_REACH_M of ``z`` (the grid guide
         then yields too: laid round its circle of this instant, it led two defenders into each
-        other in the crossing scenario)."""
-        others = [r for r in self.world.robots if r.id != robot_id]
-        centers = np.array([complex(r.x_m, r.y_m) for r in others], dtype=complex)
-        velocities = np.array([complex(r.vx_mps, r.vy_mps) for r in others], dtype=complex)
-        return moving.yields_guide(z, centers, velocities)
+        other in the crossing scenario). :func:`moving.yields_guide`'s test, in Python over the
+        frame's few moving team-mates (numpy's cost per call was most of it)."""
+        if self._moving_mates is None:
+            self._moving_mates = [(r.id, complex(r.x_m, r.y_m)) for r in self.world.robots
+                                  if abs(complex(r.vx_mps, r.vy_mps)) > moving.STILL_MPS]  # fmt: skip
+        return any(i != robot_id and abs(c - z) < moving.GUIDE_REACH_M for i, c in self._moving_mates)
 
     def _movers(self) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """The opponents that move: their centres, velocities and rows in the frame's table, (K,);
