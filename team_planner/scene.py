@@ -209,8 +209,10 @@ class Scene:
             if rows is None:
                 (soft_c, soft_f), region, _ = self._everything(keeper).compiled
                 own = self._frame()[1].get(robot_id, -1)
-                soft = _without_own((soft_c, soft_f), [own]) if own >= 0 else (soft_c, soft_f)
-                rows = self._soft_rows[(robot_id, keeper)] = (*soft, region)
+                if own >= 0:  # its own circle sent out of reach: no point is inside it (dropping the column cost 5x)
+                    soft_c = soft_c.copy()
+                    soft_c[0, 0, own] = FAR_M
+                rows = self._soft_rows[(robot_id, keeper)] = (soft_c, soft_f, region)
             soft_c, soft_f, region = rows
         return jit.reachable_targets(points, soft_c, soft_f, *region)[0]
 
@@ -282,6 +284,7 @@ class Scene:
         return self._moving or None
 
 
+FAR_M = 1e6 + 0j  # a shape centred here holds no point of the field (Scene.reachable)
 TEAMMATE_SWEEP_S = 0.1  # how far ahead a teammate's disc is swept: the command's delay, with room
 
 
