@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from team_planner.obstacles import Obstacles
-from team_planner.offset import swept_ellipse
+from team_planner.offset import swept_rows
 
 MIN_HORIZON_S = 0.3  # every moving obstacle sweeps at least this far ahead (the world model's default)
 MAX_HORIZON_S = 1.5  # and at most this: farther ahead a constant velocity is a guess
@@ -87,7 +87,7 @@ def predicted(
     cache=None,
 ) -> Obstacles:
     """The physical shapes to plan against: each moving obstacle's bounding disc swept over its
-    :func:`horizons` (see :func:`offset.swept_ellipse`), still ones as they are.
+    :func:`horizons` (see :func:`offset.swept_rows`), still ones as they are.
 
     The sweep reaches until the obstacle has passed our robot on whichever of its courses it
     meets: keeping its velocity, braking to a stop at ``decel_mps2`` (or standing), and standing
@@ -97,17 +97,17 @@ def predicted(
     from it, so the robot's way out of the sweep is sideways, never back towards it. ``dodge_to``:
     where :func:`dodge` sends the robot (complex, m; None: nowhere): the disc of each obstacle
     coming over it grows and moves away from that side, so the robot's way out of every such sweep
-    leads there (the grown disc holds the true one). ``cache``: as :func:`offset.swept_ellipse`'s."""
+    leads there (the grown disc holds the true one). ``cache``: as :func:`offset.swept_rows`'s."""
     v = np.asarray(velocities_mps, dtype=complex)
     moving = np.abs(v) > STILL_MPS
     if not moving.any():
         return obstacles
     centers, radius, h = sweeps(obstacles.center[moving], obstacles.a_m[moving], v[moving], z, velocity_mps,
                                 clearance_m, goal, decel_mps2, dodge_to)  # fmt: skip
-    swept = swept_ellipse(centers, radius, v[moving], h, cache)
+    swept = swept_rows(centers, radius, v[moving], h, cache)
     center, a, b, angle = (np.array(x, copy=True) for x in (obstacles.center, obstacles.a_m, obstacles.b_m,
                                                             obstacles.angle_rad))  # fmt: skip
-    center[moving], a[moving], b[moving], angle[moving] = swept.center, swept.a_m, swept.b_m, swept.angle_rad
+    center[moving], a[moving], b[moving], angle[moving] = swept
     return Obstacles(center, a, b, angle)
 
 

@@ -116,7 +116,7 @@ def _cached_growth_m(a, b, delta, cache: dict):
     return a, b, grow
 
 
-def swept_ellipse(center, radius_m, velocity_mps, horizon_s, cache: dict | None = None) -> Obstacles:
+def swept_rows(center, radius_m, velocity_mps, horizon_s, cache: dict | None = None) -> tuple[np.ndarray, ...]:
     """A bounding ellipse of a moving disc: its sweep from now to ``horizon_s`` seconds ahead.
 
     An opponent of radius ``radius_m`` (m, > 0) at ``center`` (complex, m) moving at
@@ -126,6 +126,8 @@ def swept_ellipse(center, radius_m, velocity_mps, horizon_s, cache: dict | None 
     the segment's midpoint with its major axis along the velocity. A segment shorter than 2e-9 m
     gives a circle of radius ``radius_m`` plus half its length (exactly ``radius_m`` at rest).
     Arguments broadcast to one shape S (``(M,)``). ``cache`` as in :func:`offset_containing`.
+    Returns the ellipses' ``(center, a_m, b_m, angle_rad)``, each S (a caller making rows of
+    them skips :class:`Obstacles`' derived values; :func:`swept_ellipse` builds one).
     """
     c, r, v, h = np.broadcast_arrays(
         np.atleast_1d(np.asarray(center, dtype=complex)),
@@ -148,12 +150,17 @@ def swept_ellipse(center, radius_m, velocity_mps, horizon_s, cache: dict | None 
         grow = _growth_m(plate_half, np.zeros_like(r), r)
     else:
         plate_half, _, grow = _cached_growth_m(plate_half, np.zeros_like(r), r, cache)
-    return Obstacles(
+    return (
         c + 0.5 * path,
         np.where(still, r + half, plate_half + grow),
         np.where(still, r + half, grow),
         np.where(still, 0.0, np.angle(path)),
     )
+
+
+def swept_ellipse(center, radius_m, velocity_mps, horizon_s, cache: dict | None = None) -> Obstacles:
+    """:func:`swept_rows` as :class:`Obstacles`."""
+    return Obstacles(*swept_rows(center, radius_m, velocity_mps, horizon_s, cache))
 
 
 def growth_factor(a_m, b_m, offset_m):

@@ -21,7 +21,7 @@ import numpy as np
 
 from team_planner import coordination, jit, jit_moving, jit_safety, moving, robust
 from team_planner.obstacles import EMPTY, Obstacles
-from team_planner.offset import swept_ellipse
+from team_planner.offset import swept_rows
 from team_planner.protocol import WorldState
 from team_planner.robust import (
     NO_MASK,
@@ -44,7 +44,7 @@ class SceneCache:
 
     regions: dict = field(default_factory=dict)
     offsets: jit.GrowthTable = field(default_factory=jit.growth_table)  # robust.with_obstacles' offset growths
-    sweeps: dict = field(default_factory=dict)  # offset.swept_ellipse's growths, for moving opponents
+    sweeps: dict = field(default_factory=dict)  # offset.swept_rows's growths, for moving opponents
 
 
 class Scene:
@@ -252,11 +252,10 @@ class Scene:
         aim = moving.dodge(z, target, centers, radius, velocities, clearance, region) if threat >= 0 else target
         swept = moving.sweeps(centers, radius, velocities, z, velocity_mps, clearance, target, decel_mps2,
                               None if aim == target else aim)  # fmt: skip
-        shapes = swept_ellipse(*swept[:2], velocities, swept[2], self._cache.sweeps)
+        center, a, b, angle = swept_rows(*swept[:2], velocities, swept[2], self._cache.sweeps)
         rows, ids = self._table()
         rows = rows.copy()
-        rows[rows_at] = np.column_stack([shapes.center.real, shapes.center.imag, shapes.a_m, shapes.b_m,
-                                         shapes.angle_rad])  # fmt: skip
+        rows[rows_at] = np.column_stack([center.real, center.imag, a, b, angle])
         if off_ball and self._ball_row() is not None:
             rows = np.vstack([rows, self._ball_row()])
         physical = _obstacles(*jit.shape_rows(rows, ids.get(robot_id, -1)))

@@ -2,7 +2,7 @@
 
 Pure: the process shell passes the clock readings in. Opponents carry the shape the planner
 should avoid: the disc swept along their velocity over ``horizon_s`` (a circle when still), as
-:func:`team_planner.offset.swept_ellipse` bounds it (physical size; the planner adds its margin).
+:func:`team_planner.offset.swept_rows` bounds it (physical size; the planner adds its margin).
 """
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ from dataclasses import replace
 
 import numpy as np
 
-from team_planner.offset import swept_ellipse
+from team_planner.offset import swept_rows
 from team_planner.protocol import MAX_DETAIL_CHARS, Ball, Event, Field, Opponent, Point, Robot, Shape, WorldState
 from world_model.referee import Game
 from world_model.sim import Sim, SimEvent
@@ -50,7 +50,7 @@ def world_state(
     """Frame ``frame`` of the simulator as our team ``team`` sees it (capture time = sim time).
 
     ``cache``: kept by the caller between frames for the opponents' shapes (see
-    :func:`team_planner.offset.swept_ellipse`).
+    :func:`team_planner.offset.swept_rows`).
     """
     radius = sim.params.robot_radius_m
     z, v = sim.robot_positions_m, sim.robot_velocities_mps
@@ -106,7 +106,7 @@ def opponents_of(ids, z, headings, v, radius_m: float, horizon_s: float, cache: 
     z, v = np.asarray(z, dtype=complex), np.asarray(v, dtype=complex)
     if not len(z):
         return ()
-    shapes = swept_ellipse(z, radius_m, v, horizon_s, cache)
+    center, a, b, angle = swept_rows(z, radius_m, v, horizon_s, cache)
     rows = zip(
         ids,
         z.real.tolist(),
@@ -114,11 +114,11 @@ def opponents_of(ids, z, headings, v, radius_m: float, horizon_s: float, cache: 
         headings,
         v.real.tolist(),
         v.imag.tolist(),
-        shapes.center.real.tolist(),
-        shapes.center.imag.tolist(),
-        shapes.a_m.tolist(),
-        shapes.b_m.tolist(),
-        shapes.angle_rad.tolist(),
+        center.real.tolist(),
+        center.imag.tolist(),
+        a.tolist(),
+        b.tolist(),
+        angle.tolist(),
         strict=True,
     )
     return tuple(

@@ -243,7 +243,7 @@ def _serve(session, sim, keys, args) -> dict:
     }  # fmt: skip
     ssl_io = SslIO(args, sim, field_of(sim)) if args.emit or args.control_address else None
     field = field_of(sim)
-    shapes: dict = {}  # the opponents' swept shapes, solved once each (offset.swept_ellipse)
+    shapes: dict = {}  # the opponents' swept shapes, solved once each (offset.swept_rows)
     dt = 1.0 / args.rate
     substeps = max(1, math.ceil(dt / PHYSICS_STEP_S - 1e-9))
     stats = {"frames": 0, "commands": 0, "rejected": 0, "overruns": 0}
