@@ -40,6 +40,7 @@ HOLD_M = 0.6  # a free goal is held while the way to the new one is blocked and 
 YAW_ACCEL_RADPS2 = 720.0
 OWN_VIEW_HOLD_S = 0.3  # a robot that moving opponents concerned keeps its own view of them this long
 KICK_STILL_M = 0.05  # a ball that moved less than this since the kick was armed is the same kick's
+SET_PIECE_MOVED_M = 0.03  # a set piece whose ball moved this much by the first frame in play was kicked
 APPROACH_M = 0.2  # a goal with a heading is approached from this far behind it, along the heading
 LINED_UP_RAD = 0.8  # a robot within this angle behind the goal (seen along the heading) is lined up:
 # the turn on the spot left at arrival is at most this (0.07 s); 0.35 rad detoured more (bench goals seeds 0-1:
@@ -127,7 +128,8 @@ class Agent:
         self._yaw = 0.0  # the last command's yaw rate, rad/s
         self._out_rad = math.nan  # the way out of shapes the safety check last drove the robot along
         self._lined_up: Goal | None = None  # the goal with a heading the robot is lined up behind
-        self._kicked_set_piece = False  # armed the kick of our set piece: off the ball till another touches it
+        self._set_piece_at: tuple | None = None  # our set piece's robot nearest the ball, and where the ball lay
+        self._barred: int | None = None  # our set piece's kicker, off the ball till another robot touches it
         self._kick_at: complex | None = None  # where the ball was when the last frame's command armed a kick
         self._params_for: dict[tuple, RobustParams] = {}  # settings by (speed, heading at arrival)
         self._sent: list[tuple[float, float, float]] = []  # (takes effect, capture clock s; forward m/s; yaw rad/s)
@@ -268,20 +270,37 @@ class Agent:
 
     def _skill(self, world: WorldState, robot_id: int, slot_target: complex) -> Goal | None:
         """The built-in strategy's goal (:func:`skills.goal_for`); the kicker of our set piece keeps
-        off the ball once it is in play until another robot has touched it (no double touch)."""
-        if self._kicked_set_piece and world.game_state == "RUNNING":
-            if not skills.touched_by_another(world, robot_id):
-                return skills.keep_off(world, robot_id, slot_target)
-            self._kicked_set_piece = False
-        elif self._kicked_set_piece and not skills.our_set_piece(world):
-            self._kicked_set_piece = False  # a new stoppage
+        off the ball once it is in play until another robot has touched it (no double touch), and
+        another robot plays it: every agent tells the kicker alike, from the frames."""
+        self._note_set_piece(world)
+        if self._barred == robot_id:
+            return skills.keep_off(world, robot_id, slot_target)
         ball = None if world.ball is None else complex(world.ball.x_m, world.ball.y_m)
         committed = ball is not None and self._kick_at is not None and abs(ball - self._kick_at) < KICK_STILL_M
-        goal = skills.goal_for(world, self._assignment, robot_id, committed)
-        if goal is not None and goal.kick_mps and skills.our_set_piece(world):
-            self._kicked_set_piece = True  # till the ball is in play and another robot touched it
+        goal = skills.goal_for(world, self._assignment, robot_id, committed, self._barred)
         self._kick_at = ball if goal is not None and goal.kick_mps else None
         return goal
+
+    def _note_set_piece(self, world: WorldState) -> None:
+        """Who kicked our set piece: the robot of ours nearest the ball in its last frame, once
+        the ball is in play having moved from where it lay (a force start of an untaken one bars
+        nobody); barred
+        until a robot other than it touches the ball, or a new stoppage."""
+        ball = None if world.ball is None else complex(world.ball.x_m, world.ball.y_m)
+        if skills.our_set_piece(world) and ball is not None and world.robots:
+            nearest = min(world.robots, key=lambda r: abs(complex(r.x_m, r.y_m) - ball))
+            start = ball if self._set_piece_at is None else self._set_piece_at[1]  # where it lay to be kicked
+            self._set_piece_at, self._barred = (nearest.id, start), None
+            return
+        if world.game_state != "RUNNING" or ball is None:
+            self._set_piece_at = self._barred = None  # a stoppage
+            return
+        if self._set_piece_at is not None:  # the first frame in play
+            kicker, at = self._set_piece_at
+            self._barred = kicker if abs(ball - at) > SET_PIECE_MOVED_M else None
+            self._set_piece_at = None
+        if self._barred is not None and skills.touched_by_another(world, self._barred):
+            self._barred = None
 
     def _steady_slot(self, role: str, target: complex) -> complex:
         """The slot's target, moving at most SLOT_SPEED_MPS while the robot keeps its role: at the

@@ -92,6 +92,42 @@ def force_start(seed: int, robots: int = 6, seconds: float = FORCE_START_S) -> f
     return len(matches) / 60.0 if matches and matches[-1].ours > 0 else None
 
 
+KICKOFF_RUNNING_S = 11.0  # TIGERs' acceptance: our kickoff in RUNNING within 11 s, its first pass completed
+KICKOFF_S = 16.0  # world time a kickoff run is given: RUNNING, then the pass's way
+
+
+def kickoff(seed: int, scenario: str = "kickoff", robots: int = 6, opponents: int = 6,
+            seconds: float = KICKOFF_S) -> dict:  # fmt: skip
+    """Our kickoff (PREPARE_KICKOFF ours, the built-in referee) against ``scenario``'s opponents
+    (kickoff: their keeper and random walkers in their half; game: their strikers too, at the
+    centre circle): ``running_s``, seconds to the referee's RUNNING (None: not within
+    ``seconds``), and ``pass``: who touched the ball first after our kick, "ours" (a team-mate:
+    the pass completed), "theirs", or None (nobody in time)."""
+    matches: list = []
+    _, log = run_team(robots, opponents, seed, 60.0, seconds, scenario, "PREPARE_KICKOFF", "ours", matches=matches)
+    running = next((k for k, m in enumerate(matches) if m.call == "RUNNING"), None)
+    return {"seed": seed, "running_s": None if running is None else running / 60.0, "pass": _first_pass(log)}
+
+
+def _first_pass(log) -> str | None:
+    """After our first kick in ``log``, the team of the first robot but the kicker to touch the ball."""
+    kicker = None
+    for k in range(1, len(log)):
+        before, world = log[k - 1][0], log[k][0]
+        if world.ball is None or before.ball is None:
+            continue
+        ball = complex(world.ball.x_m, world.ball.y_m)
+        toucher = _nearest(world, ball, world.field.robot_radius_m + 0.0215 + TOUCH_GAP_M)
+        if kicker is None:
+            speed, speed_before = (abs(complex(w.ball.vx_mps, w.ball.vy_mps)) for w in (world, before))
+            jump = speed - speed_before
+            if toucher is not None and toucher[0] == "ours" and jump > KICK_JUMP_MPS:
+                kicker = toucher
+        elif toucher is not None and toucher != kicker:
+            return toucher[0]
+    return None
+
+
 def tally_game(log, matches) -> _Tally:
     """The counts :func:`game_of` reports but the score and the fouls, from the frames."""
     tally = _Tally()
@@ -272,6 +308,8 @@ def main(args) -> int:
         return _force_starts(args, seeds)
     if args.placement:
         return _placements(args)
+    if args.kickoff:
+        return _kickoffs(args, seeds)
     jobs = [(s, args.robots, args.opponents, args.seconds) for s in seeds]
     with ProcessPoolExecutor(max(args.jobs, 1)) as pool:
         rows = list(pool.map(game_of, *zip(*jobs, strict=True)))
@@ -296,6 +334,23 @@ def main(args) -> int:
           f"{total['dribbling']}, kicks over 6.5 m/s {total['kick_too_fast']}")  # fmt: skip
     if args.json:
         print(json.dumps({"rows": rows, "total": total, "won": won, "possession": possession}))
+    return 0
+
+
+def _kickoffs(args, seeds) -> int:
+    with ProcessPoolExecutor(max(args.jobs, 1)) as pool:
+        rows = list(pool.map(kickoff, seeds, [args.kickoff] * len(seeds), [args.robots] * len(seeds),
+                             [args.opponents] * len(seeds)))  # fmt: skip
+    print(f"our kickoff, {args.robots} v {args.opponents} ({args.kickoff} scenario's opponents), lockstep: seconds to "
+          f"RUNNING (of {KICKOFF_RUNNING_S:g}) and who touched the ball first after our kick")  # fmt: skip
+    for r in rows:
+        running = "not in time" if r["running_s"] is None else f"RUNNING after {r['running_s']:.2f} s"
+        print(f"  seed {r['seed']:>3}: {running}, first touch after the kick: {r['pass'] or 'nobody'}")
+    done = [r for r in rows if r["running_s"] is not None and r["running_s"] <= KICKOFF_RUNNING_S]
+    print(f"total: {len(done)} of {len(rows)} in RUNNING within {KICKOFF_RUNNING_S:g} s, first pass completed in "
+          f"{sum(r['pass'] == 'ours' for r in done)} of them")  # fmt: skip
+    if args.json:
+        print(json.dumps({"rows": rows}))
     return 0
 
 

@@ -64,6 +64,10 @@ CLEAR_RUN_M = 3.0  # a clear out of our third that stays inside the touch lines 
 TOUCH_GAP_M = 0.02  # a robot this near the ball (surface to surface) touches it
 KICKOFF_CONE_RAD = math.radians(30)  # our kickoff: a kicker touching the ball within this of +x stays in our
 # half (its centre (radius + ball radius + the kicker's reach) cos 30 = 0.10 m behind the halfway line)
+KICKOFF_KICKS = (np.array([1.0, 1.5, 2.0, 2.5, 3.0, 3.5])[:, None]
+                 * np.exp(1j * np.linspace(-KICKOFF_CONE_RAD, KICKOFF_CONE_RAD, 9))).ravel()  # fmt: skip
+# ^ the kickoff's lead passes weighed: ball velocities, m/s, in the kicker's cone
+OPPONENT_PACE_MPS, OPPONENT_REACT_S = 2.0, 0.1  # a kickoff pass is weighed against opponents this quick
 PRE_KICK_M = 0.12  # the robot lines up this far behind touching the ball, then drives in with the kick armed
 KICK_DEPTH_M = 0.03  # the kick spot is this much nearer the ball than touching: the kicker fires on arrival
 ROUND_M = 0.3  # a robot on the wrong side of the ball goes round it this far from its centre ...
@@ -84,11 +88,13 @@ TAKES_BALL = ("RUNNING", "KICKOFF", "FREE_KICK", "PENALTY")  # states in which o
 
 
 def goal_for(world: WorldState, assignment: coordination.Assignment | None, robot_id: int,
-             committed: bool = False) -> Goal | None:  # fmt: skip
+             committed: bool = False, barred: int | None = None) -> Goal | None:  # fmt: skip
     """The skill's goal for robot ``robot_id`` in ``world``, or None (the formation's slot).
     ``committed``: the robot armed a kick for this ball last frame; it keeps driving in while it
     is roughly behind the ball (the flow near a line or a shape turns it a little on the way, and
-    a strict test flipped it between lining up and kicking at 12 rad/s)."""
+    a strict test flipped it between lining up and kicking at 12 rad/s). ``barred``: the kicker
+    of our set piece, which may not touch the ball again before another robot has (the rules'
+    double touch): the nearest other field player takes or receives it."""
     if world.ball is None or assignment is None:
         return None
     ball = complex(world.ball.x_m, world.ball.y_m)
@@ -100,10 +106,12 @@ def goal_for(world: WorldState, assignment: coordination.Assignment | None, robo
     ball_v = complex(world.ball.vx_mps, world.ball.vy_mps)
     if slot.role == coordination.KEEPER:
         return _block(world, robot_id, ball, ball_v) or _clear(world, robot_id, ball, ball_v, committed)
-    holder = _holder(world, ball)
+    holder = _holder(world, ball, barred)
     if holder is None and world.game_state == "RUNNING" and abs(ball_v) > SLOW_BALL_MPS:
-        return _receive(world, assignment, robot_id, ball, ball_v)
+        return _receive(world, assignment, robot_id, ball, ball_v, barred)
     taker = holder if holder is not None else assignment.robot_of("attacker")  # who plays it: no dribbling on
+    if taker is not None and taker == barred:
+        taker = _nearest_player(world, ball, barred)
     if taker != robot_id or _in_an_area(ball, world.field, AREA_REACH_M):
         return None
     if world.game_state == "RUNNING" and (now := _kick_as_it_faces(world, robot_id, ball)) is not None:
@@ -133,12 +141,18 @@ def keep_off(world: WorldState, robot_id: int, z: complex) -> Goal:
     return Goal(robot_id, z.real, z.imag, None, None, VALID_S, None, False, False, True, False, world.publish_time_s)
 
 
-def _holder(world: WorldState, ball: complex) -> int | None:
-    """Our field player the ball touches (it received it, or carries it), else None."""
+def _holder(world: WorldState, ball: complex, barred: int | None = None) -> int | None:
+    """Our field player (but ``barred``) the ball touches (it received it, or carries it), else None."""
     reach = world.field.robot_radius_m + BALL_RADIUS_M + TOUCH_GAP_M
-    near = [(abs(complex(r.x_m, r.y_m) - ball), r.id) for r in world.robots if r.id != world.keeper_id]
+    near = [(abs(complex(r.x_m, r.y_m) - ball), r.id) for r in world.robots if r.id not in (world.keeper_id, barred)]
     d, robot_id = min(near, default=(math.inf, None))
     return robot_id if d <= reach else None
+
+
+def _nearest_player(world: WorldState, ball: complex, barred: int | None) -> int | None:
+    """Our field player nearest ``ball``, ``barred`` and the keeper left out (None: nobody)."""
+    near = [(abs(complex(r.x_m, r.y_m) - ball), r.id) for r in world.robots if r.id not in (world.keeper_id, barred)]
+    return min(near, default=(math.inf, None))[1]
 
 
 def _ours_to_play(world: WorldState) -> bool:
@@ -159,6 +173,8 @@ def kick_aim(world: WorldState, robot_id: int, ball: complex) -> tuple[complex, 
     passes = [(z, _lane_gap(ball, z, opponents)) for z in _pass_targets(world, robot_id, ball)]
     open_passes = [(z, gap) for z, gap in passes if gap >= reach]
     kickoff = world.game_state == "KICKOFF"
+    if kickoff and (lead := _kickoff_pass(world, robot_id, ball)) is not None:
+        return lead
     in_range = _in_shot_range(ball, shot, shot_gap)
     if shot_gap >= reach and in_range and not (kickoff and open_passes):
         return shot, SHOT_MPS
@@ -166,6 +182,28 @@ def kick_aim(world: WorldState, robot_id: int, ball: complex) -> tuple[complex, 
         target = max(open_passes, key=lambda zg: (zg[1] >= 2 * reach, zg[0].real - 0.5 * abs(zg[0] - ball)))[0]
         return target, pass_speed_mps(abs(target - ball))
     return shot, SHOT_MPS if in_range else FORWARD_MPS
+
+
+def _kickoff_pass(world: WorldState, robot_id: int, ball: complex) -> tuple[complex, float] | None:
+    """Our kickoff's first pass, led into the kicker's cone (its mates wait in our half): of
+    KICKOFF_KICKS kicks, the one a team-mate meets (:func:`intercepts_of`) the longest before any
+    opponent could (at OPPONENT_PACE_MPS after OPPONENT_REACT_S; against quicker ones the least
+    after), the sooner of those a second ahead; as (a point on its way, speed). None when no
+    team-mate can meet any of them."""
+    mates = np.array([complex(r.x_m, r.y_m) for r in world.robots if r.id not in (robot_id, world.keeper_id)])
+    if not mates.size:
+        return None
+    v = KICKOFF_KICKS
+    mine = intercepts_of(mates, ball, v, world.field)[0].min(axis=1)
+    theirs = np.array([complex(o.x_m, o.y_m) for o in world.opponents])
+    first = (intercepts_of(theirs, ball, v, world.field, OPPONENT_PACE_MPS, OPPONENT_REACT_S)[0].min(axis=1)
+             if theirs.size else np.full(v.shape, np.inf))  # fmt: skip
+    margin = np.minimum(first - mine, 1.0)  # a second ahead is enough: then the sooner
+    ok = np.flatnonzero(np.isfinite(mine))  # ahead or, against quick opponents, the least behind
+    if not ok.size:
+        return None
+    k = max(ok.tolist(), key=lambda c: (margin[c], -mine[c]))
+    return ball + v[k] / abs(v[k]), float(abs(v[k]))
 
 
 def _placer(world: WorldState, assignment: coordination.Assignment, ball: complex) -> int | None:
@@ -424,47 +462,48 @@ def _lined_up(world: WorldState, robot_id: int, ball: complex, along: complex, s
     return facing <= slack * ALIGNED_RAD and abs(local.imag) <= slack * ALIGNED_M
 
 
-def _receive(world, assignment, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:
+def _receive(
+    world, assignment, robot_id: int, ball: complex, ball_v: complex, barred: int | None = None
+) -> Goal | None:
     """The field player that can first reach the rolling ball's way (:func:`intercepts`) meets it
     there, the dribbler on; the others keep their slots."""
-    receiver = _receiver(world, assignment, ball, ball_v)
+    receiver = _receiver(world, assignment, ball, ball_v, barred)
     if receiver is None or receiver[0] != robot_id:
         return None
     # no heading: a goal with one is approached from behind along it, a detour the ball does not wait for
     return _goal(world, robot_id, receiver[1], None, dribbler=True)
 
 
-_last_receiver: list = [None, None, None]  # world, assignment, their receiver: a process's agents share a frame
+_last_receiver: list = [None, None, None, None]  # world, assignment, barred, their receiver: an agent process's
+# robots share a frame
 
 
-def _receiver(world, assignment, ball: complex, ball_v: complex) -> tuple[int, complex] | None:
-    """The receiving field player's id and meeting point, or None: worked out once per frame
-    and assignment (every agent a process hosts asks the same; identity, not equality, is the
-    key, and the memo holds both so neither id is reused)."""
+def _receiver(world, assignment, ball: complex, ball_v: complex, barred: int | None) -> tuple[int, complex] | None:
+    """The receiving field player's id (not ``barred``) and meeting point, or None: worked out
+    once per frame and assignment (every agent a process hosts asks the same; identity, not
+    equality, is the key, and the memo holds both so neither id is reused)."""
     memo = _last_receiver
-    if memo[0] is world and memo[1] is assignment:
-        return memo[2]
-    players = [
-        r for r in world.robots if (slot := assignment.slot_of(r.id)) is not None and slot.role != coordination.KEEPER
-    ]
+    if memo[0] is world and memo[1] is assignment and memo[2] == barred:
+        return memo[3]
+    players = [r for r in world.robots if r.id != barred and (slot := assignment.slot_of(r.id)) is not None
+               and slot.role != coordination.KEEPER]  # fmt: skip
     receiver = None
     if players:
         times_s, places = intercepts(np.array([complex(r.x_m, r.y_m) for r in players]), ball, ball_v, world.field)
         first = min(range(len(players)), key=lambda k: (times_s[k], players[k].id))  # ties to the lower id
         if math.isfinite(times_s[first]):
             receiver = (players[first].id, complex(places[first]))
-    memo[:] = [world, assignment, receiver]
+    memo[:] = [world, assignment, barred, receiver]
     return receiver
 
 
-def ball_path(ball: complex, ball_v: complex, t_s: np.ndarray) -> np.ndarray:
-    """Where a ball at ``ball`` rolling at ``ball_v`` is after each of ``t_s`` (N,) s, constant
-    deceleration BALL_DECEL_MPS2: (N,) complex, m."""
-    speed = abs(ball_v)
-    if speed == 0:
-        return np.full(t_s.shape, ball, dtype=complex)
+def ball_path(ball: complex, ball_v, t_s: np.ndarray) -> np.ndarray:
+    """Where a ball at ``ball`` rolling at ``ball_v`` (a complex, or (C,) of them) is after each
+    of ``t_s`` (K,) s, constant deceleration BALL_DECEL_MPS2: (K,) or (C, K) complex, m."""
+    v = np.asarray(ball_v, dtype=complex)[..., None]
+    speed = np.abs(v)
     t = np.minimum(t_s, speed / BALL_DECEL_MPS2)
-    return ball + ball_v / speed * (speed * t - 0.5 * BALL_DECEL_MPS2 * t * t)
+    return ball + v / np.maximum(speed, 1e-12) * (speed * t - 0.5 * BALL_DECEL_MPS2 * t * t)
 
 
 def intercepts(z: np.ndarray, ball: complex, ball_v: complex, field) -> tuple[np.ndarray, np.ndarray]:
@@ -473,20 +512,26 @@ def intercepts(z: np.ndarray, ball: complex, ball_v: complex, field) -> tuple[np
     RECEIVE_HORIZON_S or before the ball leaves the field, and (R,) complex places (the ball
     where none). The robot reacts after RECEIVE_REACT_S and covers RECEIVE_MPS (the planner's
     pace with its margins); the ball's way is looked along in RECEIVE_STEP_S steps."""
+    times, places = intercepts_of(z, ball, np.array([ball_v]), field)
+    return times[0], places[0]
+
+
+def intercepts_of(z: np.ndarray, ball: complex, ball_v: np.ndarray, field, pace_mps: float = RECEIVE_MPS,
+                  react_s: float = RECEIVE_REACT_S) -> tuple[np.ndarray, np.ndarray]:  # fmt: skip
+    """:func:`intercepts` for each of the ball's velocities ``ball_v`` (C,) at once, robots that
+    cover ``pace_mps`` after ``react_s``: (C, R) times, s, and places, m."""
     t = RECEIVE_STEP_S * np.arange(1, int(RECEIVE_HORIZON_S / RECEIVE_STEP_S) + 1)
-    p = ball_path(ball, ball_v, t)
+    p = ball_path(ball, ball_v, t)  # (C, K)
     inset = field.robot_radius_m + REGION_MARGIN_M
     out = (np.abs(p.real) > field.length_m / 2 - inset) | (np.abs(p.imag) > field.width_m / 2 - inset)
-    if out.any():  # it leaves the field first: nothing after
-        t, p = t[: out.argmax()], p[: out.argmax()]
-    reachable = ~_in_an_area(p, field, AREA_REACH_M)
-    t, p = t[reachable], p[reachable]
-    if not t.size:
-        return np.full(len(z), np.inf), np.full(len(z), ball, dtype=complex)
+    # from where it leaves the field nothing counts; in the areas no field player may take it
+    usable = ~np.logical_or.accumulate(out, axis=1) & ~_in_an_area(p, field, AREA_REACH_M)
     touching = field.robot_radius_m + BALL_RADIUS_M
-    met = np.abs(p[None, :] - z[:, None]) - touching <= RECEIVE_MPS * np.maximum(t - RECEIVE_REACT_S, 0.0)
-    first, hit = met.argmax(axis=1), met.any(axis=1)
-    return np.where(hit, t[first], np.inf), np.where(hit, p[first], ball)
+    reach = pace_mps * np.maximum(t - react_s, 0.0)
+    met = (np.abs(p[:, None, :] - z[None, :, None]) - touching <= reach) & usable[:, None, :]  # (C, R, K)
+    first, hit = met.argmax(axis=2), met.any(axis=2)
+    at = np.take_along_axis(p, first, axis=1)  # (C, R)
+    return np.where(hit, t[first], np.inf), np.where(hit, at, ball)
 
 
 def _block(world: WorldState, robot_id: int, ball: complex, ball_v: complex) -> Goal | None:

@@ -9,7 +9,7 @@ from dataclasses import replace
 from hypothesis import given
 from hypothesis import strategies as st
 
-from benchmarks.game import PLACEMENT_S, force_start, placement, placement_cases
+from benchmarks.game import KICKOFF_RUNNING_S, PLACEMENT_S, force_start, kickoff, placement, placement_cases
 from team_planner import coordination, skills
 from team_planner.protocol import Ball, Field, Opponent, Point, Robot, Shape, WorldState
 from team_planner.scene import assign_team
@@ -155,6 +155,14 @@ def test_a_force_start_without_opponents_scores_within_ten_seconds():
     for seed in (400, 401):
         t = force_start(seed)
         assert t is not None and t <= 10.0, seed
+
+
+def test_our_kickoff_is_in_running_within_eleven_seconds_and_its_first_pass_reaches_a_team_mate():
+    """The closed loop, a short slice of `bench game --kickoff kickoff` (10 of 10 there): the
+    kickoff scenario's keeper and random walkers in their half, the built-in referee."""
+    for seed in (400, 401):
+        r = kickoff(seed)
+        assert r["running_s"] is not None and r["running_s"] <= KICKOFF_RUNNING_S and r["pass"] == "ours", r
 
 
 def placing(ours, ball, spot, opponents=()):

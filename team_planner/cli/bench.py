@@ -218,6 +218,9 @@ def _game(which) -> None:
     p.add_argument("--placement", action="store_true", help="instead: our ball placement from the corners, the "
                    "touch lines and beside the goals to the centre and the opposite corner (20 cases, case k on seed "
                    "--seed + k), 3 opponents about")  # fmt: skip
+    p.add_argument("--kickoff", choices=("kickoff", "game"), help="instead: our kickoff against this scenario's "
+                   "opponents (kickoff: keeper and random walkers; game: their strikers at the centre circle too); "
+                   "seconds to RUNNING (of 11) and whether the first pass was completed")  # fmt: skip
     p.add_argument("--jobs", type=number(1, 64, integer=True), default=2, help="worker processes (default 2)")
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object (last line)")
     p.set_defaults(run=game.main)
