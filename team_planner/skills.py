@@ -198,11 +198,11 @@ def _kickoff_pass(world: WorldState, robot_id: int, ball: complex) -> tuple[comp
     theirs = np.array([complex(o.x_m, o.y_m) for o in world.opponents])
     first = (intercepts_of(theirs, ball, v, world.field, OPPONENT_PACE_MPS, OPPONENT_REACT_S)[0].min(axis=1)
              if theirs.size else np.full(v.shape, np.inf))  # fmt: skip
-    margin = np.minimum(first - mine, 1.0)  # a second ahead is enough: then the sooner
     ok = np.flatnonzero(np.isfinite(mine))  # ahead or, against quick opponents, the least behind
     if not ok.size:
         return None
-    k = max(ok.tolist(), key=lambda c: (margin[c], -mine[c]))
+    margin = np.minimum(first[ok] - mine[ok], 1.0)  # a second ahead is enough: then the sooner
+    k = ok[max(range(ok.size), key=lambda c: (margin[c], -mine[ok[c]]))]
     return ball + v[k] / abs(v[k]), float(abs(v[k]))
 
 
