@@ -284,8 +284,7 @@ class Agent:
     def _note_set_piece(self, world: WorldState) -> None:
         """Who kicked our set piece: the robot of ours nearest the ball in its last frame, once
         the ball is in play having moved from where it lay (a force start of an untaken one bars
-        nobody); barred
-        until a robot other than it touches the ball, or a new stoppage."""
+        nobody); barred until a robot other than it touches the ball, or a new stoppage."""
         ball = None if world.ball is None else complex(world.ball.x_m, world.ball.y_m)
         if skills.our_set_piece(world) and ball is not None and world.robots:
             nearest = min(world.robots, key=lambda r: abs(complex(r.x_m, r.y_m) - ball))
