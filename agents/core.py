@@ -18,7 +18,7 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from team_planner import coordination, jit_safety, skills
+from team_planner import coordination, jit_safety, moving, skills
 from team_planner.obstacles import Obstacles
 from team_planner.planner import step as paper_step
 from team_planner.planner import wrap_angle
@@ -487,7 +487,9 @@ _SAFETY_REASONS = {
     jit_safety.TRAPPED: "braking hard: no command could stop in time",
 }
 MOVING_MPS = 0.05  # a team-mate slower than this stands: its disc is all there is to yield to
-MOVER_MPS = 0.2  # an opponent slower than this stands (a still robot's tracked velocity wanders to 0.14 m/s)
+MOVER_MPS = moving.STILL_MPS  # every opponent the moving view sweeps (a world model publishes a still one at 0:
+# frames.OPPONENT_STILL_MPS); at 0.2 m/s two strikers creeping at 0.16 m/s were swept, not kept clear of, and our
+# robot escaping their sweep backwards drove into them at 1 m/s (bench game seed 20)
 MOVER_REACH_M = 1.5  # the safety check looks at moving opponents this near (braking from 3 m/s at 3 m/s² takes 1.5 m)
 
 

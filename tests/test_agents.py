@@ -290,15 +290,16 @@ def test_an_opponent_crossing_a_standing_slot_does_not_drag_the_goal_away():
 
 
 def test_the_safety_check_keeps_clear_of_moving_opponent_robots_near_it():
-    """Moving opponents of a robot's size within reach join the team-mates the check keeps clear of;
-    a standing one (tracked velocity under 0.2 m/s), a far one and a large obstacle do not."""
+    """Moving opponents of a robot's size within reach join the team-mates the check keeps clear of,
+    a creeping one too (the moving view sweeps it: bench game seed 20, two strikers at 0.16 m/s);
+    a standing one (a world model publishes a still one at 0), a far one and a large obstacle do not."""
 
     def opponent(i, x, v, b_m=0.09):
         return Opponent(i, x, 0.0, 0.0, v, 0.0, Shape(x, 0.0, max(b_m, 0.09), b_m, 0.0))
 
-    near = opponent(16, 0.5, 1.0)
-    others = [opponent(17, 0.5, 0.15), opponent(18, 2.0, 1.0), opponent(19, -0.5, 1.0, b_m=0.6)]
-    assert _movers_near([near, *others], 0j, 0.09) == ((0.5 + 0j, 1.0 + 0j),)
+    near, creeping = opponent(16, 0.5, 1.0), opponent(20, -0.5, 0.15)
+    others = [opponent(17, 0.5, 0.0), opponent(18, 2.0, 1.0), opponent(19, -0.5, 1.0, b_m=0.6)]
+    assert _movers_near([near, creeping, *others], 0j, 0.09) == ((0.5 + 0j, 1.0 + 0j), (-0.5 + 0j, 0.15 + 0j))
 
 
 def test_a_goal_does_not_stick_behind_an_area_while_its_target_goes_round_it():
