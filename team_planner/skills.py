@@ -111,7 +111,7 @@ def goal_for(world: WorldState, assignment: coordination.Assignment | None, robo
         return _receive(world, assignment, robot_id, ball, ball_v, barred)
     taker = holder if holder is not None else assignment.robot_of("attacker")  # who plays it: no dribbling on
     if taker is not None and taker == barred:
-        taker = _nearest_player(world, ball, barred)
+        taker = _nearest_player(world, ball, barred)[1]
     if taker != robot_id or _in_an_area(ball, world.field, AREA_REACH_M):
         return None
     if world.game_state == "RUNNING" and (now := _kick_as_it_faces(world, robot_id, ball)) is not None:
@@ -143,16 +143,15 @@ def keep_off(world: WorldState, robot_id: int, z: complex) -> Goal:
 
 def _holder(world: WorldState, ball: complex, barred: int | None = None) -> int | None:
     """Our field player (but ``barred``) the ball touches (it received it, or carries it), else None."""
-    reach = world.field.robot_radius_m + BALL_RADIUS_M + TOUCH_GAP_M
-    near = [(abs(complex(r.x_m, r.y_m) - ball), r.id) for r in world.robots if r.id not in (world.keeper_id, barred)]
-    d, robot_id = min(near, default=(math.inf, None))
-    return robot_id if d <= reach else None
+    d, robot_id = _nearest_player(world, ball, barred)
+    return robot_id if d <= world.field.robot_radius_m + BALL_RADIUS_M + TOUCH_GAP_M else None
 
 
-def _nearest_player(world: WorldState, ball: complex, barred: int | None) -> int | None:
-    """Our field player nearest ``ball``, ``barred`` and the keeper left out (None: nobody)."""
+def _nearest_player(world: WorldState, ball: complex, barred: int | None) -> tuple[float, int | None]:
+    """Our field player nearest ``ball``, ``barred`` and the keeper left out: (distance m, id);
+    (inf, None) when there is none."""
     near = [(abs(complex(r.x_m, r.y_m) - ball), r.id) for r in world.robots if r.id not in (world.keeper_id, barred)]
-    return min(near, default=(math.inf, None))[1]
+    return min(near, default=(math.inf, None))
 
 
 def _ours_to_play(world: WorldState) -> bool:

@@ -120,8 +120,12 @@ def team_sim():
             assert len(team.commands) == 3, "the team came up"
             yield endpoint, team
     finally:
-        sim.kill()
-        sim.communicate(timeout=10)
+        sim.terminate()  # sim stops its children first (a kill left its world model waiting on the closed router)
+        try:
+            sim.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            sim.kill()
+            sim.communicate(timeout=10)
         router.close()
 
 
