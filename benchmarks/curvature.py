@@ -451,12 +451,28 @@ def _yaw_cell(row: dict) -> str:
 
 
 def print_report(report: dict) -> None:
+    """The report as text: the per-scenario table, the Qs/Qe x rate tables, the d, V and step-size
+    sweeps, the law's fit and the guidance, in that order."""
+    _print_header(report)
+    _print_defaults(report)
+    _print_ratio_by_rate(report)
+    _print_sweeps(report)
+    _print_step_size(report)
+    _print_law_exponents(report["law"])
+    _print_law_errors(report["law"])
+    _print_guidance(report)
+
+
+def _print_header(report: dict) -> None:
     n = len(report["scenarios"])
     print(f"Curvature of the paper's faithful planner: worst case over the {n} turning scenarios per cell")
     print("defaults Qs/Qe 0.15, d 0.03 m, V 3 m/s, 128 Hz. yaw: max |yaw rate| rad/s over the driven steps after")
     print("the first; en route: the same farther than max(0.1 m, d/(Qs/Qe)) from the goal; radius: min")
     print("speed/|yaw rate| m; * the worst run peaks in that arrival zone")
 
+
+def _print_defaults(report: dict) -> None:
+    """Every turning scenario at the defaults, one line each."""
     print("\nPer scenario at the defaults")
     print(
         f"{'scenario':<24} {'reached':>7} {'time s':>7} {'path m':>7} {'yaw':>7} {'radius':>7} {'D@peak':>7} "
@@ -469,27 +485,41 @@ def print_report(report: dict) -> None:
             f"{_fmt(r['phi_at_max_deg'], '.0f'):>8} {_fmt(r['law_ratio'], '.3f'):>8}"
         )
 
+
+def _yaw_law(row: dict, q: float, rate: float) -> str:
+    law = "" if q == 0 else f" [{DEFAULTS['d'] * rate / q:.0f}]"
+    return _yaw_cell(row) + law
+
+
+# the Qs/Qe x rate tables: title, and the cell's text from the grid cell's row, Qs/Qe and the rate
+RATIO_BY_RATE_TABLES = (
+    ("max yaw rate, rad/s [law d/((Qs/Qe) D h) at D = 1 m]", _yaw_law),
+    ("max yaw rate en route, rad/s", lambda r, q, rate: _fmt(r["max_yaw_en_route_radps"], ".1f")),
+    ("min turning radius, m", lambda r, q, rate: _fmt(r["min_radius_m"], ".3f")),
+    (
+        "Lambda = (Qs/Qe) V h / d, the law's radius over D (law regime <= 0.4)",
+        lambda r, q, rate: f"{q * DEFAULTS['V'] / (rate * DEFAULTS['d']):.3f}",
+    ),
+    ("runs that reached the goal in 10 s", lambda r, q, rate: f"{r['reached']}/{r['runs']}"),
+    ("mean path length / straight distance", lambda r, q, rate: f"{r['mean_path_over_distance']:.2f}"),
+)
+
+
+def _print_ratio_by_rate(report: dict) -> None:
+    """The Qs/Qe x rate grid, one table per figure of :data:`RATIO_BY_RATE_TABLES`."""
     cells = report["ratio_by_rate"]
     rates = sorted({r["rate_hz"] for r in cells})
     ratios = sorted({r["Qs_over_Qe"] for r in cells})
     cell = {(r["Qs_over_Qe"], r["rate_hz"]): r for r in cells}
     head = f"{'Qs/Qe':>6}" + "".join(f"{f'{rate:g} Hz':>13}" for rate in rates)
-    tables = (
-        ("max yaw rate, rad/s [law d/((Qs/Qe) D h) at D = 1 m]", _yaw_law),
-        ("max yaw rate en route, rad/s", lambda r, q, rate: _fmt(r["max_yaw_en_route_radps"], ".1f")),
-        ("min turning radius, m", lambda r, q, rate: _fmt(r["min_radius_m"], ".3f")),
-        (
-            "Lambda = (Qs/Qe) V h / d, the law's radius over D (law regime <= 0.4)",
-            lambda r, q, rate: f"{q * DEFAULTS['V'] / (rate * DEFAULTS['d']):.3f}",
-        ),
-        ("runs that reached the goal in 10 s", lambda r, q, rate: f"{r['reached']}/{r['runs']}"),
-        ("mean path length / straight distance", lambda r, q, rate: f"{r['mean_path_over_distance']:.2f}"),
-    )
-    for title, text in tables:
+    for title, text in RATIO_BY_RATE_TABLES:
         print(f"\nQs/Qe x rate: {title}\n{head}")
         for q in ratios:
             print(f"{q:>6g}" + "".join(f"{text(cell[(q, rate)], q, rate):>13}" for rate in rates))
 
+
+def _print_sweeps(report: dict) -> None:
+    """d and V varied one at a time at the other defaults."""
     for name, unit in (("d", "m"), ("V", "m/s")):
         print(f"\n{name} sweep at the other defaults")
         print(f"{name + ' ' + unit:>8} {'yaw':>8} {'en route':>9} {'radius':>8} {'reached':>8}")
@@ -499,6 +529,9 @@ def print_report(report: dict) -> None:
                 f"{_fmt(r['min_radius_m'], '.3f'):>8} {r['reached']:>5}/{r['runs']}"
             )
 
+
+def _print_step_size(report: dict) -> None:
+    """The step-size table, and the close passes by an obstacle on the start heading's side (full run only)."""
     print("\nStep size h = 1/rate, obstacle scenarios (free space without the source is a straight line)")
     print(f"{'Qs/Qe':>6} {'rate Hz':>8} {'yaw':>8} {'radius':>8} {'path/D':>8} {'violations':>10}")
     for r in report["step_size"]:
@@ -515,7 +548,9 @@ def print_report(report: dict) -> None:
                 f"{r['worst_scenario']}"
             )
 
-    law = report["law"]
+
+def _print_law_exponents(law: dict) -> None:
+    """ERRATA 7's exponents against the slopes and the two power fits, then each fit's errors."""
     fits = (law["fit_regime"], law["fit_all"])
     print("\nERRATA 7 law yaw = d sin(phi) / ((Qs/Qe) D h): exponents of the max yaw rate en route, as slopes on")
     print(f"{law['slope_scenario']} and fitted over the free 90-degree runs (D = start distance) in the law's")
@@ -533,6 +568,10 @@ def print_report(report: dict) -> None:
                 f"{e['median']:+.1f}%, worst {e['worst']:+.1f}%; radius Lambda D0 error median {r['median']:+.1f}%, "
                 f"worst {r['worst']:+.1f}%"
             )
+
+
+def _print_law_errors(law: dict) -> None:
+    """The law's error outside its regime, and measured over law at each run's own peak."""
     for key, what in (("big_steps", "epsilon > 0.2 (Lambda <= 0.4)"), ("long_turns", "Lambda > 0.4")):
         e = law[key]
         if e:
@@ -553,6 +592,9 @@ def print_report(report: dict) -> None:
             )
     print(f"runs with the source whose peak is in the arrival zone: {law['arrival_runs']} of {law['sourced_runs']}")
 
+
+def _print_guidance(report: dict) -> None:
+    """For each yaw limit: the smallest Qs/Qe that keeps to it, and the law's (checked when measured)."""
     print(f"\nGuidance at V 3 m/s, 128 Hz, d 0.03 m; law: Qs/Qe >= d / (D sin(yaw h)) at D = {GUIDANCE_DISTANCE_M:g} m")
     for g in report["guidance"]:
         line = (
@@ -568,11 +610,6 @@ def print_report(report: dict) -> None:
                 f"path/D {c['mean_path_over_distance']:.2f}"
             )
         print(line)
-
-
-def _yaw_law(row: dict, q: float, rate: float) -> str:
-    law = "" if q == 0 else f" [{DEFAULTS['d'] * rate / q:.0f}]"
-    return _yaw_cell(row) + law
 
 
 def main(args) -> int:
