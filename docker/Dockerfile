@@ -4,7 +4,7 @@
 FROM python:3.11-slim
 
 # numba and Rerun come as wheels (no compiler); the kernels compile on first use into this cache.
-# The recorder turns Rerun's analytics off itself (recorder.quiet_environment).
+# The recorder turns Rerun's analytics off itself (team_planner.recorder.quiet_environment).
 ENV PYTHONUNBUFFERED=1 \
     PIP_NO_CACHE_DIR=1 \
     NUMBA_CACHE_DIR=/var/cache/team-planner/numba \
@@ -13,12 +13,6 @@ ENV PYTHONUNBUFFERED=1 \
 WORKDIR /src
 COPY pyproject.toml README.md ./
 COPY team_planner ./team_planner
-COPY agents ./agents
-COPY world_model ./world_model
-COPY transport ./transport
-COPY recorder ./recorder
-COPY team ./team
-COPY benchmarks ./benchmarks
 RUN pip install . && mkdir -p "$NUMBA_CACHE_DIR" /keys /recordings
 
 # not root: a planner needs no privileges

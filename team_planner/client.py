@@ -2,7 +2,7 @@
 
 :class:`Team` is one Zenoh session (loopback and no multicast scouting by default, as every
 process of the team) that holds the newest world frame and every robot's newest command, and
-puts :class:`~team_planner.protocol.Goal` messages on the robots' goal keys, stamped with this
+puts :class:`~team_planner.planning.protocol.Goal` messages on the robots' goal keys, stamped with this
 strategy's ``source_id`` and its ``seq`` per robot. No Zenoh knowledge needed; the wire is in
 ``docs/protocol.md`` for a client in another language. A shell like ``team_planner.cli``: the
 planning core stays free of I/O.
@@ -18,9 +18,9 @@ import secrets
 import time
 from dataclasses import dataclass, field
 
-import transport
-from team_planner.planner import wrap_angle
-from team_planner.protocol import (
+from team_planner import transport
+from team_planner.planning.planner import wrap_angle
+from team_planner.planning.protocol import (
     KICK_CAP_MPS,
     MAX_KICK_MPS,
     Goal,

@@ -31,7 +31,7 @@ from typing import Iterable, Sequence  # noqa: UP035 (the purity test admits typ
 
 import numpy as np
 
-from team_planner import protocol
+from team_planner.planning import protocol
 
 ROLES = ("keeper", "attacker", "defender", "supporter")
 KEEPER = "keeper"

@@ -1,4 +1,4 @@
-"""The codec ``team_planner.protocol`` had before msgspec, kept as the reference of the equivalence tests.
+"""The codec ``team_planner.planning.protocol`` had before msgspec, kept as the reference of the equivalence tests.
 
 A frozen copy (not product code): the table-driven validator over ``msgpack.unpackb`` that
 :func:`decode` used to be, and the dict builders over ``msgpack.packb`` behind :func:`encode`.
@@ -15,7 +15,7 @@ from typing import Any
 
 import msgpack
 
-from team_planner.protocol import (
+from team_planner.planning.protocol import (
     EVENT_KINDS,
     GAME_STATES,
     GAME_TEAMS,

@@ -14,7 +14,7 @@ import sys
 
 import pytest
 
-from recorder import quiet_environment
+from team_planner.recorder import quiet_environment
 
 
 @pytest.fixture
@@ -56,7 +56,7 @@ def rows(data: dict, entity: str, component: str) -> int:
 def chunks(path) -> dict:
     """Every component of the recording in ``path`` as Python values: ``{entity: {component: [rows]}}``,
     static rows first (``static`` is its own key: ``{entity: {"static": {component: value}}}``)."""
-    from recorder import import_rerun
+    from team_planner.recorder import import_rerun
 
     rr = import_rerun()
     reader = rr.chunk.RrdReader(str(path))

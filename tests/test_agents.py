@@ -1,5 +1,5 @@
 """The planner agent at unit level: the simulator and one Agent per robot in one process, no Zenoh
-(``team.local.run_team``), so the outcome is deterministic."""
+(``team_planner.team.local.run_team``), so the outcome is deterministic."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from agents.core import (
+from team_planner.agents.core import (
     DODGING,
     SLOT_SPEED_MPS,
     STOP_SPEED_MPS,
@@ -23,13 +23,13 @@ from agents.core import (
     predicted_pose,
     priority,
 )
-from team.local import run_team
-from team_planner import coordination
-from team_planner.planner import wrap_angle
-from team_planner.protocol import Field, Opponent, Shape
-from team_planner.scene import STOP_BALL_DISTANCE_M
-from world_model.frames import world_state
-from world_model.scenarios import make_sim
+from team_planner.planning import coordination
+from team_planner.planning.planner import wrap_angle
+from team_planner.planning.protocol import Field, Opponent, Shape
+from team_planner.planning.scene import STOP_BALL_DISTANCE_M
+from team_planner.team.local import run_team
+from team_planner.world_model.frames import world_state
+from team_planner.world_model.scenarios import make_sim
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

@@ -1,15 +1,15 @@
-"""The game states' rules as an autoref checks them (world_model.autoref), the opponents that obey
-them (world_model.sim) and bench fouls' count of them."""
+"""The game states' rules as an autoref checks them (team_planner.world_model.autoref), the opponents that obey
+them (team_planner.world_model.sim) and bench fouls' count of them."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
 
-from benchmarks.fouls import fouls_of
-from team_planner.protocol import Ball, Field, Point, Robot, WorldState
-from world_model.autoref import GRACE_S, PLACEMENT_HOLD_S, Autoref, breaches
-from world_model.scenarios import make_sim
+from team_planner.benchmarks.fouls import fouls_of
+from team_planner.planning.protocol import Ball, Field, Point, Robot, WorldState
+from team_planner.world_model.autoref import GRACE_S, PLACEMENT_HOLD_S, Autoref, breaches
+from team_planner.world_model.scenarios import make_sim
 
 FIELD = Field.division_a()
 R = FIELD.robot_radius_m

@@ -5,7 +5,7 @@ The full batch (1000 scenarios, both modes side by side) is `team-planner bench 
 
 from __future__ import annotations
 
-from benchmarks.batch import evaluate, run_batch, summary
+from team_planner.benchmarks.batch import evaluate, run_batch, summary
 
 SEED, COUNT = 11, 200
 
@@ -24,7 +24,7 @@ def test_the_batch_is_reproducible_and_mixes_the_hard_cases():
     first = evaluate(SEED, 3, modes=("paper",))
     again = evaluate(SEED, 3, modes=("paper",))
     assert first == {**again, "paper": {**again["paper"], "compute_us_per_step": first["paper"]["compute_us_per_step"]}}
-    from benchmarks.batch import scenario_dict
+    from team_planner.benchmarks.batch import scenario_dict
 
     scenarios = [scenario_dict(SEED, i) for i in range(60)]
     assert len({len(s["obstacles"]) for s in scenarios}) > 3

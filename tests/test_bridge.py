@@ -10,10 +10,10 @@ import struct
 
 import pytest
 
-from team_planner.protocol import Ball, Field, Keys, Robot, RobotCommand, WorldState, encode
+from team_planner.planning.protocol import Ball, Field, Keys, Robot, RobotCommand, WorldState, encode
+from team_planner.world_model import ssl
+from team_planner.world_model.bridge import grsim_packet, local_velocity, robot_control
 from tests.zenoh_fixtures import collect, peer
-from world_model import ssl
-from world_model.bridge import grsim_packet, local_velocity, robot_control
 
 KEYS = Keys()
 

@@ -273,7 +273,7 @@ def test_a_bad_endpoint_or_zenoh_config_is_one_line_and_exit_2(tmp_path, options
 
 def test_sim_against_a_router_that_is_not_there_says_so_in_one_line():
     """Issue 15: it waited a minute for its agents, then failed with a traceback."""
-    from transport import free_loopback_endpoint
+    from team_planner.transport import free_loopback_endpoint
 
     result = cli("sim", "--connect", free_loopback_endpoint(), "--robots", "2", "--opponents", "0", timeout=60)
     lines = result.stderr.strip().splitlines()
@@ -291,7 +291,7 @@ def test_sim_against_a_router_that_is_not_there_says_so_in_one_line():
 )
 def test_a_peer_whose_router_is_not_there_says_so_and_keeps_trying(argv):
     """Issue 15: a peer whose --connect reached nothing ran silently to its end."""
-    from transport import free_loopback_endpoint
+    from team_planner.transport import free_loopback_endpoint
 
     endpoint = free_loopback_endpoint()
     result = cli(*argv, "--connect", endpoint, timeout=60)

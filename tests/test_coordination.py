@@ -17,8 +17,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from team_planner import coordination, protocol
-from team_planner.coordination import (
+from team_planner.planning import coordination, protocol
+from team_planner.planning.coordination import (
     ATTACKER_STANDOFF_M,
     COST_RESOLUTION_M,
     FIELD_MARGIN_M,
@@ -688,9 +688,9 @@ def test_matching_equal_rows_resolve_as_the_reference(rng):
 def kickoff_frames(game_state: str = "RUNNING", robots: int = 11) -> list[dict]:
     """``assign``'s arguments on the simulator's kickoff frame (ball on the centre spot, our robots in
     their kickoff layout), with last frame's answer as ``previous``, as an agent calls it."""
-    from world_model.frames import field_of, world_state
-    from world_model.referee import Game
-    from world_model.scenarios import make_sim
+    from team_planner.world_model.frames import field_of, world_state
+    from team_planner.world_model.referee import Game
+    from team_planner.world_model.scenarios import make_sim
 
     sim = make_sim("kickoff", robots, robots, 0)
     world = world_state(sim, 1, "blue", 0.0, game=Game(game_state), field=field_of(sim), cache={})

@@ -12,11 +12,11 @@ import json
 import numpy as np
 import pytest
 
-from benchmarks import curvature
+from team_planner.benchmarks import curvature
 from team_planner.cli import build_parser
-from team_planner.obstacles import EMPTY
-from team_planner.planner import FlowParams, step
-from team_planner.scenario import parse_scenario, run
+from team_planner.planning.obstacles import EMPTY
+from team_planner.planning.planner import FlowParams, step
+from team_planner.planning.scenario import parse_scenario, run
 
 
 def turn(angle_deg=90.0, distance_m=1.0, obstacle=False, **params) -> dict:

@@ -15,7 +15,7 @@ import pathlib
 import pytest
 import yaml
 
-import transport
+from team_planner import transport
 from team_planner.cli import build_parser
 
 DOCKER = pathlib.Path(__file__).resolve().parent.parent / "docker"
@@ -51,8 +51,9 @@ def test_every_service_of_ours_parses_with_the_clis_own_parser_and_builds_from_t
         assert service["build"]["dockerfile"] == "docker/Dockerfile" and service["build"]["context"] == ".."
     dockerfile = (DOCKER / "Dockerfile").read_text()
     assert 'ENTRYPOINT ["team-planner"]' in dockerfile and "pip install ." in dockerfile
-    for package in ("team_planner", "agents", "world_model", "transport", "recorder", "team"):
-        assert f"COPY {package} ./{package}" in dockerfile, f"the image lacks {package}/"
+    assert "COPY team_planner ./team_planner" in dockerfile, "the image lacks team_planner/"
+    copied = [line.split()[1] for line in dockerfile.splitlines() if line.startswith("COPY ")]
+    assert copied == ["pyproject.toml", "team_planner"], "one import root: every layer is in team_planner/"
 
 
 def test_one_agent_per_robot_each_with_its_own_credential_and_the_world_model_waits_for_them(written):

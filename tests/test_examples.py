@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from team_planner.planner import wrap_angle
-from team_planner.scenario import parse_scenario, run, summarize
+from team_planner.planning.planner import wrap_angle
+from team_planner.planning.scenario import parse_scenario, run, summarize
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 NAMES = sorted(p.stem for p in EXAMPLES.glob("*.json"))

@@ -32,18 +32,20 @@ from pathlib import Path
 import pytest
 import zenoh
 
-import transport
-from agents.process import warmed_up_s
-from team_planner.protocol import Keys, decode_assignment, decode_command, decode_world
+from team_planner import transport
+from team_planner.agents.process import warmed_up_s
+from team_planner.planning.protocol import Keys, decode_assignment, decode_command, decode_world
+from team_planner.transport.session import LEASE_MS
 from tests.lossy_relay import LossyRelay
-from transport.session import LEASE_MS
 
 REPO = Path(__file__).resolve().parents[1]
 RATE_HZ = 60.0
 STALE_TIMEOUT_S = 0.1  # the agents' default --stale-timeout
 LEASE_S = LEASE_MS / 1e3
-SIM_COMMAND_TIMEOUT_S = 0.2  # world_model.sim.SimParams.command_timeout_s: silent robots brake from then on
-SIM_MAX_DECEL_MPS2 = 6.0  # world_model.sim.SimParams.max_decel_mps2
+SIM_COMMAND_TIMEOUT_S = (
+    0.2  # team_planner.world_model.sim.SimParams.command_timeout_s: silent robots brake from then on
+)
+SIM_MAX_DECEL_MPS2 = 6.0  # team_planner.world_model.sim.SimParams.max_decel_mps2
 START_S = 45.0  # a team's start-up on a loaded 2-core machine (6 s here when it is quiet)
 LIFETIME_S = "120"  # every child's own --duration: nothing outlives a test that lost track of it
 MARGIN_S = 0.25  # scheduling slack on a loaded 2-core machine, on top of each promised time

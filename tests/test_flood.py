@@ -14,7 +14,7 @@ import time
 import numpy as np
 import zenoh
 
-from team_planner.protocol import Keys, decode_world
+from team_planner.planning.protocol import Keys, decode_world
 from tests.zenoh_fixtures import collect, peer
 
 KEYS = Keys()

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from team_planner.flows import (
+from team_planner.planning.flows import (
     ellipse_radius_lambda,
     joukowsky,
     joukowsky_derivative,
@@ -17,8 +17,8 @@ from team_planner.flows import (
     velocity_eq6,
     velocity_exact,
 )
-from team_planner.obstacles import ellipses
-from team_planner.planner import FlowParams, obstacle_velocities
+from team_planner.planning.obstacles import ellipses
+from team_planner.planning.planner import FlowParams, obstacle_velocities
 
 coord = st.floats(-5, 5)
 

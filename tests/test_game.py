@@ -10,9 +10,9 @@ import sys
 from hypothesis import given
 from hypothesis import strategies as st
 
-from team.local import run_team
-from team_planner.protocol import Field, caused_by_us
-from world_model.game import (
+from team_planner.planning.protocol import Field, caused_by_us
+from team_planner.team.local import run_team
+from team_planner.world_model.game import (
     NO_PROGRESS_S,
     PLACEMENT_CLEAR_M,
     PLACEMENT_INSET_M,
@@ -26,7 +26,7 @@ from world_model.game import (
     judge,
     penalty_mark_m,
 )
-from world_model.referee import BALL_IN_PLAY_M, Game
+from team_planner.world_model.referee import BALL_IN_PLAY_M, Game
 
 FIELD = Field.division_a()
 R_BALL = 0.0215

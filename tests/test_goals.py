@@ -1,6 +1,6 @@
-"""A team's own strategy drives the agents through goals (protocol Goal, agents.core, team_planner.client).
+"""A team's own strategy drives the agents through goals (protocol Goal, team_planner.agents.core, team_planner.client).
 
-The agents' side in lockstep (``team.local``: the simulator and every agent in one process), then
+The agents' side in lockstep (``team_planner.team.local``: the simulator and every agent in one process), then
 real processes: ``sim`` on a test router, the client library and ``team-planner goal``.
 """
 
@@ -16,12 +16,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from agents.core import GOAL, GOAL_MOVED, legal_goal
-from team.local import run_team
 from team_planner import client
-from team_planner.planner import wrap_angle
-from team_planner.protocol import Ball, Field, Goal, WorldState, encode
-from world_model.sim import OPPONENT_ID_OFFSET
+from team_planner.agents.core import GOAL, GOAL_MOVED, legal_goal
+from team_planner.planning.planner import wrap_angle
+from team_planner.planning.protocol import Ball, Field, Goal, WorldState, encode
+from team_planner.team.local import run_team
+from team_planner.world_model.sim import OPPONENT_ID_OFFSET
 
 
 def goal(robot_id=1, x=1.0, y=1.0, heading=None, **flags) -> Goal:
@@ -105,7 +105,7 @@ def test_a_goal_that_keeps_off_the_ball_is_moved_off_it():
 @pytest.fixture(scope="module")
 def team_sim():
     """``team-planner sim`` (3 robots, no opponents, empty field) on a router of the test's own."""
-    import transport
+    from team_planner import transport
 
     endpoint = transport.free_loopback_endpoint()
     router = transport.open_router(endpoint)
@@ -205,7 +205,7 @@ def test_a_robot_told_to_kick_at_the_goal_from_a_still_ball_scores_within_10_s()
 
 
 def test_the_simulator_kicks_only_a_ball_that_touches_an_armed_kicker_in_front():
-    from world_model.scenarios import make_sim
+    from team_planner.world_model.scenarios import make_sim
 
     sim = make_sim("empty", robots=2, opponents=0)  # robot 1 at (-1, 0) facing +x, the ball at the centre
     for _ in range(150):  # dribbler only: it reaches the ball and holds it, no kick
@@ -224,7 +224,7 @@ def test_the_simulator_kicks_only_a_ball_that_touches_an_armed_kicker_in_front()
 
 @pytest.mark.parametrize("number", [1, 2])
 def test_the_challenges_example_scenarios_score_above_half_with_no_violation(number):
-    from benchmarks.challenge import trial
+    from team_planner.benchmarks.challenge import trial
 
     result = trial(number)
     print(result)
@@ -266,7 +266,7 @@ def test_a_goal_that_avoids_the_ball_goes_round_it_all_the_way():
 def test_the_challenges_second_example_through_sim_via_ssl_scores_above_half_with_no_violation():
     """Real processes: the simulator's SSL-Vision packets, the tracker, the bridge's datagrams, the
     carried ball and the world model's virtual line; the goal sent with the client library."""
-    from benchmarks.challenge import process_trial
+    from team_planner.benchmarks.challenge import process_trial
 
     result = process_trial(2, "ssl")
     print(result)

@@ -1,4 +1,4 @@
-"""The team over several hosts (``benchmarks.hosts``): network namespaces on this machine joined
+"""The team over several hosts (``team_planner.benchmarks.hosts``): network namespaces on this machine joined
 by veth links, every process a TLS client of the router with its own credentials; one host's
 link cut and restored. Needs root (CI runs as root); no packet leaves the machine."""
 
@@ -9,7 +9,7 @@ import subprocess
 
 import pytest
 
-from benchmarks import hosts
+from team_planner.benchmarks import hosts
 
 WHY = hosts.available()
 pytestmark = pytest.mark.skipif(WHY is not None, reason=f"no network namespaces here: {WHY}")

@@ -1,4 +1,4 @@
-"""The compiled kernels (team_planner.jit) against their numpy references, to 1e-9.
+"""The compiled kernels (team_planner.planning.jit) against their numpy references, to 1e-9.
 
 Every comparison runs the same inputs through ``robust.plan_interval(..., compiled=False)`` (the
 numpy steps) and the default compiled path, state after state, so a difference anywhere in the
@@ -15,11 +15,11 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from team_planner import grid, jit, offset, robust, scenario
-from team_planner.generate import random_obstacles, random_points, random_scenario
-from team_planner.obstacles import DIVISION_A, Obstacles, circles
-from team_planner.planner import FlowParams
-from team_planner.robust import RobustParams, initial_state, plan_interval
+from team_planner.planning import grid, jit, offset, robust, scenario
+from team_planner.planning.generate import random_obstacles, random_points, random_scenario
+from team_planner.planning.obstacles import DIVISION_A, Obstacles, circles
+from team_planner.planning.planner import FlowParams
+from team_planner.planning.robust import RobustParams, initial_state, plan_interval
 
 TOL_M = 1e-9
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
@@ -386,7 +386,7 @@ def test_reachable_targets_match_numpy(field):
 def test_guide_visibility_is_exact_and_matches_numpy(seed, count):
     """robust._visible (and the compiled one): a segment is blocked iff a dense sampling of it
     finds a point inside a soft shape or a band that its start is not in already."""
-    from team_planner.robust import _soft_of, _visible
+    from team_planner.planning.robust import _soft_of, _visible
 
     rng = np.random.default_rng(seed)
     model = _model(rng, count) if count else _model(rng, 1)

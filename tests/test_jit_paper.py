@@ -12,11 +12,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from team_planner import jit_paper, planner, scenario
-from team_planner.flows import joukowsky_inverse
-from team_planner.generate import random_obstacles, random_points
-from team_planner.obstacles import EMPTY, Obstacles, circles, ellipses, plates
-from team_planner.planner import FlowParams, wrap_angle
+from team_planner.planning import jit_paper, planner, scenario
+from team_planner.planning.flows import joukowsky_inverse
+from team_planner.planning.generate import random_obstacles, random_points
+from team_planner.planning.obstacles import EMPTY, Obstacles, circles, ellipses, plates
+from team_planner.planning.planner import FlowParams, wrap_angle
 
 EXAMPLES = Path(__file__).resolve().parent.parent / "examples"
 TOL = 1e-9  # m in position; relative (where large) in the other outputs

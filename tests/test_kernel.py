@@ -7,10 +7,10 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from team_planner import kernel
-from team_planner.generate import random_obstacles, random_points
-from team_planner.obstacles import DIVISION_A, Obstacles, circles
-from team_planner.planner import FlowParams, obstacle_flows, obstacle_weights, weight_distances
+from team_planner.planning import kernel
+from team_planner.planning.generate import random_obstacles, random_points
+from team_planner.planning.obstacles import DIVISION_A, Obstacles, circles
+from team_planner.planning.planner import FlowParams, obstacle_flows, obstacle_weights, weight_distances
 
 R = 0.09
 

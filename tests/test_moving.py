@@ -10,11 +10,11 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from benchmarks.batch import evaluate
-from team_planner import moving
-from team_planner.generate import bang_bang_s, random_moving_scenario
-from team_planner.obstacles import circles, signed_distance
-from team_planner.scenario import ScenarioError, parse_scenario, run, summarize
+from team_planner.benchmarks.batch import evaluate
+from team_planner.planning import moving
+from team_planner.planning.generate import bang_bang_s, random_moving_scenario
+from team_planner.planning.obstacles import circles, signed_distance
+from team_planner.planning.scenario import ScenarioError, parse_scenario, run, summarize
 
 
 def crossing(speed_mps: float = 2.0, **extra) -> dict:
@@ -59,7 +59,7 @@ def test_contacts_are_scored_against_where_the_obstacle_is_and_judged_by_who_mov
              "obstacles": [{"center": [-2.0, -3.0], "semi_axes": [0.09, 0.09], "velocity": [0.0, 2.0]}]}  # fmt: skip
     s2 = parse_scenario(still)
     t = np.arange(0, 3.0, 1 / 128)
-    from team_planner.scenario import Trajectory
+    from team_planner.planning.scenario import Trajectory
 
     standing = Trajectory(t, np.full(t.size, -2 + 0j), np.zeros(t.size), np.zeros(t.size, complex), np.zeros(t.size),
                           np.zeros(t.size, int), False)  # fmt: skip
@@ -139,7 +139,7 @@ def test_every_kind_of_mover_is_generated_and_reproducible():
 
 
 def moving_kinds():
-    from team_planner.generate import MOVING_KINDS
+    from team_planner.planning.generate import MOVING_KINDS
 
     return MOVING_KINDS
 
@@ -159,7 +159,7 @@ def numpy_screen(z, v, goal, centers, radii, velocities, clearance):
     count=st.integers(1, 11),
 )
 def test_the_compiled_screen_agrees_with_the_numpy_reference(seed, count):
-    from team_planner import jit_moving
+    from team_planner.planning import jit_moving
 
     rng = np.random.default_rng(seed)
     z, v, goal = (complex(*rng.uniform(-3, 3, 2)) for _ in range(3))
@@ -172,7 +172,7 @@ def test_the_compiled_screen_agrees_with_the_numpy_reference(seed, count):
 
 
 def test_a_standing_robot_steps_aside_to_its_side_or_across_when_a_defense_area_is_behind_it():
-    from team_planner.robust import region_model
+    from team_planner.planning.robust import region_model
 
     region = region_model(0.09, 0.05, (12.0, 9.0), [(complex(-6, 0), 1.8, 3.6), (complex(6, 0), 1.8, 3.6)])
     clearance = 0.14
@@ -193,7 +193,7 @@ def test_a_standing_robot_steps_aside_to_its_side_or_across_when_a_defense_area_
 def test_the_team_is_not_rammed_in_the_crossing_scenario():
     """The simulator's `crossing`: an opponent patrols at 2 m/s along our defense area, where the
     defenders stand. Before time-aware avoidance: 6 robot-robot contacts in 10 s."""
-    from team.local import run_team
+    from team_planner.team.local import run_team
 
     sim, _ = run_team(robots=6, opponents=6, seed=0, seconds=10.0, scenario="crossing")
     assert sim.totals["contact_robot_robot"] == 0, sim.totals

@@ -7,7 +7,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from team_planner.obstacles import (
+from team_planner.planning.obstacles import (
     DIVISION_A,
     DIVISION_B,
     Obstacles,

@@ -9,8 +9,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from team_planner.obstacles import Obstacles, circles, ellipses, plates, signed_distance
-from team_planner.offset import CACHE_QUANTUM_M, growth_factor, offset_containing, swept_ellipse
+from team_planner.planning.obstacles import Obstacles, circles, ellipses, plates, signed_distance
+from team_planner.planning.offset import CACHE_QUANTUM_M, growth_factor, offset_containing, swept_ellipse
 
 DENSE = 10000  # points per family on the true offset curve: 20000 in all, against 64 polygon vertices
 

@@ -7,9 +7,9 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from team_planner.generate import random_obstacles, random_points
-from team_planner.obstacles import DIVISION_A, Obstacles, circles, ellipses, signed_distance
-from team_planner.planner import (
+from team_planner.planning.generate import random_obstacles, random_points
+from team_planner.planning.obstacles import DIVISION_A, Obstacles, circles, ellipses, signed_distance
+from team_planner.planning.planner import (
     FlowParams,
     obstacle_weights,
     step,

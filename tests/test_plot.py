@@ -54,7 +54,7 @@ def test_the_field_figure_is_drawn_for_either_division(tmp_path):
 def test_the_streamlines_are_the_planners_own_flow():
     """The figure's grid is planner.flow_velocity with obstacles masked, not a copy of the maths."""
     from team_planner.cli import figures
-    from team_planner.planner import FlowParams, flow_velocity
+    from team_planner.planning.planner import FlowParams, flow_velocity
 
     panel = figures.flow_panels()[3]  # the ellipse
     params = FlowParams(Qs_over_Qe=0.0, V_mps=None)

@@ -18,7 +18,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from team_planner.protocol import (
+from team_planner.planning.protocol import (
     EVENT_KINDS,
     GAME_STATES,
     GAME_TEAMS,
@@ -732,8 +732,8 @@ def test_robot_id_from_command_key_rejects_out_of_range_ids():
 def test_watcher_heads_read_a_few_fields_and_reject_what_is_not_that_message():
     """decode_world_head / decode_command_head (sim's watcher): the fields shown, type and version
     checked, garbage rejected with a ProtocolError."""
-    from team.local import run_team
-    from team_planner.protocol import decode_command_head, decode_world_head
+    from team_planner.planning.protocol import decode_command_head, decode_world_head
+    from team_planner.team.local import run_team
 
     _, log = run_team(2, 1, 0, 60.0, 0.1)
     world, commands = log[-1]

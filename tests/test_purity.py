@@ -5,12 +5,10 @@ from __future__ import annotations
 import ast
 from pathlib import Path
 
-import team_planner
+from team_planner import planning
 
-ALLOWED = {"__future__", "dataclasses", "math", "numpy", "team_planner", "typing"}
-# team_planner.cli is the command shell around the core; the processes' shells are packages of their own
-# (transport, world_model, agents, recorder, team, benchmarks: see test_architecture), outside team_planner
-SHELLS = {"cli", "client.py"}  # the command shell, and the strategies' client library (a Zenoh session)
+ALLOWED = {"__future__", "dataclasses", "math", "numpy", "typing"}
+CORE = "team_planner.planning"  # of the project, the core imports only itself: every other subpackage is a shell
 # the one wire-schema module owns the encoding (pure bytes in, bytes out); compiled kernels and the
 # optimal assignment come from their standard libraries (numba, scipy), still no I/O
 ALSO_ALLOWED = {
@@ -25,13 +23,12 @@ ALSO_ALLOWED = {
 
 
 def core_modules():
-    root = Path(team_planner.__file__).parent
-    return [p for p in root.rglob("*.py") if not SHELLS & set(p.relative_to(root).parts) and p.name != "__main__.py"]
+    return sorted(Path(planning.__file__).parent.rglob("*.py"))
 
 
 def test_core_imports_only_numpy_and_pure_stdlib():
     offenders = {}
-    root = Path(team_planner.__file__).parent
+    root = Path(planning.__file__).parent
     for path in core_modules():
         allowed = ALLOWED | ALSO_ALLOWED.get(path.relative_to(root).as_posix(), set())
         for node in ast.walk(ast.parse(path.read_text())):
@@ -41,8 +38,7 @@ def test_core_imports_only_numpy_and_pure_stdlib():
                 names = [f"{node.module}.{alias.name}" for alias in node.names]
             else:
                 continue
-            shells = ("team_planner.cli", "team_planner.client")
-            bad = [n for n in names if n.split(".")[0] not in allowed or n.startswith(shells)]
+            bad = [n for n in names if n.split(".")[0] not in allowed and not (n == CORE or n.startswith(CORE + "."))]
             if bad:
                 offenders[path.name] = bad
     assert not offenders

@@ -9,9 +9,22 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from recorder import import_rerun
-from recorder.geometry import flow_field, flow_path, label_anchors, unicycle_arcs
-from recorder.layout import (
+from team_planner.planning.protocol import (
+    Ball,
+    Event,
+    Field,
+    Keys,
+    Opponent,
+    Robot,
+    RobotCommand,
+    Shape,
+    WorldState,
+    encode,
+)
+from team_planner.planning.scene import SceneCache
+from team_planner.recorder import import_rerun
+from team_planner.recorder.geometry import flow_field, flow_path, label_anchors, unicycle_arcs
+from team_planner.recorder.layout import (
     FIELD_ROOTS,
     FIELD_SHARE,
     LABEL_BOX_M,
@@ -21,10 +34,8 @@ from recorder.layout import (
     default_blueprint,
     open_recording,
 )
-from recorder.recording import Recorder
-from recorder.review import load_recording, review, review_lines
-from team_planner.protocol import Ball, Event, Field, Keys, Opponent, Robot, RobotCommand, Shape, WorldState, encode
-from team_planner.scene import SceneCache
+from team_planner.recorder.recording import Recorder
+from team_planner.recorder.review import load_recording, review, review_lines
 from tests.rerun_fixtures import chunks, rows, verify
 
 KEYS = Keys()

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import zenoh
 
-from recorder.review import load_recording
-from team_planner.protocol import Keys, decode_command, decode_world
+from team_planner.planning.protocol import Keys, decode_command, decode_world
+from team_planner.recorder.review import load_recording
 from tests.rerun_fixtures import review_json, rows, verify
 from tests.zenoh_fixtures import collect, peer
 

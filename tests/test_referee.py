@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from team_planner import protocol
-from world_model import ssl
-from world_model.referee import Game, RefereeError, ball_in_play, decode_referee, next_game
+from team_planner.planning import protocol
+from team_planner.world_model import ssl
+from team_planner.world_model.referee import Game, RefereeError, ball_in_play, decode_referee, next_game
 
 
 def referee(command: str, blue_keeper=1, yellow_keeper=2, blue_positive=None, designated=None, counter=7) -> bytes:

@@ -6,11 +6,11 @@ from __future__ import annotations
 import subprocess
 import sys
 
-from recorder import import_rerun
-from recorder.layout import open_recording
-from recorder.recording import Recorder
-from recorder.review import UNDRIVEN_ID_OFFSET, review, review_lines
-from team_planner.protocol import Event, Opponent, Shape, encode
+from team_planner.planning.protocol import Event, Opponent, Shape, encode
+from team_planner.recorder import import_rerun
+from team_planner.recorder.layout import open_recording
+from team_planner.recorder.recording import Recorder
+from team_planner.recorder.review import UNDRIVEN_ID_OFFSET, review, review_lines
 from tests.rerun_fixtures import quiet  # noqa: F401 (a fixture)
 from tests.test_recorder import KEYS, command, world
 
@@ -70,7 +70,7 @@ def test_robots_of_our_colour_without_an_agent_are_named_not_counted_as_unanswer
     of 1275 frames in play unanswered")."""
     from dataclasses import replace
 
-    from world_model.vision_source import UNDRIVEN_ID_OFFSET as PUBLISHED
+    from team_planner.world_model.vision_source import UNDRIVEN_ID_OFFSET as PUBLISHED
 
     def with_undriven(frame: int):
         w = world(frame)

@@ -7,13 +7,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from team_planner import robust
-from team_planner.generate import bang_bang_s
-from team_planner.moving import yields_guide
-from team_planner.obstacles import circles, ellipses, signed_distance
-from team_planner.offset import swept_ellipse
-from team_planner.planner import FlowParams, wrap_angle
-from team_planner.robust import (
+from team_planner.planning import robust
+from team_planner.planning.generate import bang_bang_s
+from team_planner.planning.moving import yields_guide
+from team_planner.planning.obstacles import circles, ellipses, signed_distance
+from team_planner.planning.offset import swept_ellipse
+from team_planner.planning.planner import FlowParams, wrap_angle
+from team_planner.planning.robust import (
     ARRIVED,
     DETOUR,
     ESCAPING,
@@ -24,7 +24,7 @@ from team_planner.robust import (
     reachable_target,
     safety_model,
 )
-from team_planner.scenario import parse_scenario, run, summarize, unicycle
+from team_planner.planning.scenario import parse_scenario, run, summarize, unicycle
 from tests.test_scenario import base
 
 R = 0.09
@@ -147,7 +147,7 @@ def test_robot_off_the_field_or_in_a_defense_area_returns_to_the_legal_side(star
 
 
 def _outside(scenario, z):
-    from team_planner.scenario import defense_violations, field_violations
+    from team_planner.planning.scenario import defense_violations, field_violations
 
     return field_violations(scenario, z) | defense_violations(scenario, z)
 
@@ -373,7 +373,7 @@ def test_skipping_the_region_brake_far_from_limits_changes_nothing(monkeypatch):
 def test_a_robot_pushed_into_overlapping_shapes_leaves_through_the_others(index):
     """Batch scenarios (seed 1) that start in contact where the way out crosses a neighbouring
     shape: refusing every step into another shape left the robot stuck inside for good."""
-    from benchmarks.batch import evaluate
+    from team_planner.benchmarks.batch import evaluate
 
     metrics = evaluate(1, index, ("robust",))["robust"]
     assert metrics["started_in_contact"] and metrics["reached"]
@@ -383,7 +383,7 @@ def test_a_robot_pushed_into_overlapping_shapes_leaves_through_the_others(index)
 def test_a_step_into_a_hard_shape_is_refused_in_a_team_step_too():
     """In a team step every robot is a circle for the others, not for itself: its own circle
     once made it count as 'inside a hard shape already', so no step of a team was ever refused."""
-    from team_planner.robust import _refused, obstacle_sets
+    from team_planner.planning.robust import _refused, obstacle_sets
 
     model = safety_model(circles(np.array([1.0 + 0j]), 0.2), R, RobustParams().margin_m)
     z, z_next = np.array([0.705 + 0j, -2.0 + 0j]), np.array([0.72 + 0j, -2.01 + 0j])  # robot 0 steps in

@@ -1,4 +1,4 @@
-"""The last check on a frame's command (team_planner.jit_safety): a robot can always still stop."""
+"""The last check on a frame's command (team_planner.planning.jit_safety): a robot can always still stop."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from team_planner.jit_safety import SAFE, SLOWED, TOL_M, TRAPPED, TURNED, safe_command
+from team_planner.planning.jit_safety import SAFE, SLOWED, TOL_M, TRAPPED, TURNED, safe_command
 
 FRAME_S = 1 / 60
 DECEL, ACCEL, MAX_YAW = 3.0, 4.0, 12.0
@@ -91,7 +91,7 @@ def test_inside_a_movers_swept_shape_it_keeps_clear_of_the_mover_itself():
     """bench goals seed 1, frame 2768: a robot deep in the swept shape of an opponent passing below
     it at 1 m/s (going no deeper in that shape is all the shape asks) and in a second mover's band,
     driving down at 0.59 m/s and turning: the planner's command passes the shapes but runs into
-    the mover itself. With the mover kept clear of as a team-mate is (agents.core._movers_near)
+    the mover itself. With the mover kept clear of as a team-mate is (team_planner.agents.core._movers_near)
     nothing but a stop is safe."""
     hc = np.zeros((2, 1, 2), dtype=complex)
     hc[0, 0, :] = [2.082 - 1.890j, 1.993 - 1.659j]

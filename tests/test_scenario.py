@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from team_planner.obstacles import plates
-from team_planner.scenario import ScenarioError, parse_scenario, plate_crossings, run, summarize
+from team_planner.planning.obstacles import plates
+from team_planner.planning.scenario import ScenarioError, parse_scenario, plate_crossings, run, summarize
 
 
 def base(**overrides) -> dict:

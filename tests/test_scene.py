@@ -1,4 +1,4 @@
-"""The per-frame scene (team_planner.scene): what each robot avoids, built once per frame."""
+"""The per-frame scene (team_planner.planning.scene): what each robot avoids, built once per frame."""
 
 from __future__ import annotations
 
@@ -7,14 +7,14 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from agents.core import Agent, AgentConfig, answer_together
-from team.local import run_team
-from team_planner import robust
-from team_planner.obstacles import Obstacles
-from team_planner.scene import STOP_BALL_DISTANCE_M, Scene, SceneCache
-from world_model.frames import world_state
-from world_model.referee import Game
-from world_model.scenarios import make_sim
+from team_planner.agents.core import Agent, AgentConfig, answer_together
+from team_planner.planning import robust
+from team_planner.planning.obstacles import Obstacles
+from team_planner.planning.scene import STOP_BALL_DISTANCE_M, Scene, SceneCache
+from team_planner.team.local import run_team
+from team_planner.world_model.frames import world_state
+from team_planner.world_model.referee import Game
+from team_planner.world_model.scenarios import make_sim
 
 MARGIN_M, TRACKING_M = 0.05, 0.02
 
@@ -191,7 +191,7 @@ def test_deep_in_our_area_the_keeper_does_not_step_out_of_an_opponents_way_outsi
     """A striker running at our goal behind its shot: a field player in its way gets its own
     moving view (a sweep or a dodge); the keeper deep in our area keeps its block, since the rules
     keep the striker out of the area; a striker already in the area still counts for it."""
-    from team_planner.protocol import Opponent, Robot, Shape
+    from team_planner.planning.protocol import Opponent, Robot, Shape
 
     world = _world()
     r = world.field.robot_radius_m

@@ -16,10 +16,10 @@ import time
 import pytest
 import zenoh
 
-import transport
-from team_planner.protocol import Goal, Keys, RobotCommand, decode_world, encode
+from team_planner import transport
+from team_planner.planning.protocol import Goal, Keys, RobotCommand, decode_world, encode
+from team_planner.transport import security
 from tests.zenoh_fixtures import collect
-from transport import security
 
 KEYS = Keys()
 

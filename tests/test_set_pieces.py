@@ -10,9 +10,8 @@ import numpy as np
 from hypothesis import given
 from hypothesis import strategies as st
 
-from team.local import run_team
-from team_planner import coordination, protocol
-from team_planner.coordination import (
+from team_planner.planning import coordination, protocol
+from team_planner.planning.coordination import (
     ATTACKER_STANDOFF_M,
     FIELD_MARGIN_M,
     MIN_SPACING_M,
@@ -21,7 +20,8 @@ from team_planner.coordination import (
     formation,
     keeper_slot,
 )
-from team_planner.scene import _frame_rows
+from team_planner.planning.scene import _frame_rows
+from team_planner.team.local import run_team
 
 DIV_A = protocol.Field.division_a()
 R = DIV_A.robot_radius_m
@@ -135,9 +135,9 @@ def test_assign_plays_the_set_piece_too():
 
 
 def world(state, team=None, designated=None) -> protocol.WorldState:
-    from world_model.frames import world_state
-    from world_model.referee import Game
-    from world_model.scenarios import make_sim
+    from team_planner.world_model.frames import world_state
+    from team_planner.world_model.referee import Game
+    from team_planner.world_model.scenarios import make_sim
 
     return world_state(make_sim("kickoff", 3, 2, 0), 1, "blue", 0.0, game=Game(state, team, designated))
 

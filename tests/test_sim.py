@@ -7,11 +7,11 @@ import time
 import numpy as np
 import pytest
 
-from team_planner.obstacles import DIVISION_A, DIVISION_B
-from team_planner.protocol import caused_by_us
-from world_model.frames import event_of
-from world_model.scenarios import CHALLENGES, MAX_ROBOTS, SCENARIOS, make_sim
-from world_model.sim import (
+from team_planner.planning.obstacles import DIVISION_A, DIVISION_B
+from team_planner.planning.protocol import caused_by_us
+from team_planner.world_model.frames import event_of
+from team_planner.world_model.scenarios import CHALLENGES, MAX_ROBOTS, SCENARIOS, make_sim
+from team_planner.world_model.sim import (
     BALL_RADIUS_M,
     CARRY_GAP_M,
     EVENT_KINDS,
@@ -553,7 +553,7 @@ def test_in_a_stoppage_an_opponent_stops_short_of_our_standing_robot_instead_of_
     """An opponent patrolling through our robot standing in its way: in STOP it keeps a gap between
     their bodies (two of theirs sent off our placement line drove into B5), in RUNNING it runs
     into it (the adversarial opponents whose contacts are theirs)."""
-    from world_model.sim import YIELD_GAP_M
+    from team_planner.world_model.sim import YIELD_GAP_M
 
     for state in ("STOP", "RUNNING"):
         layout = Layout(np.array([0j]), np.zeros(1), np.array([-2.0 + 0.05j]), np.zeros(1), ("patrol",),
@@ -573,7 +573,7 @@ def test_in_our_penalty_the_opponents_but_their_keeper_go_a_metre_behind_the_bal
     """PREPARE_PENALTY ours (the ball on the mark at x = -2): walkers and strikers in their half
     come back behind the ball, body and margin included (the game controller starts the penalty
     only then); their keeper (id 0) keeps patrolling its goal mouth."""
-    from world_model.sim import PENALTY_BEHIND_M
+    from team_planner.world_model.sim import PENALTY_BEHIND_M
 
     mark = -2.0 + 0j
     layout = Layout(np.array([-4.0 + 3j]), np.zeros(1), np.array([5.0 + 0j, 1.0 + 1j, 3.0 - 2j]), np.zeros(3),

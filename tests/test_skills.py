@@ -10,10 +10,18 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from benchmarks.game import KICKOFF_RUNNING_S, PLACEMENT_S, force_start, kickoff, penalty, placement, placement_cases
-from team_planner import coordination, skills
-from team_planner.protocol import Ball, Field, Opponent, Point, Robot, Shape, WorldState
-from team_planner.scene import assign_team
+from team_planner.benchmarks.game import (
+    KICKOFF_RUNNING_S,
+    PLACEMENT_S,
+    force_start,
+    kickoff,
+    penalty,
+    placement,
+    placement_cases,
+)
+from team_planner.planning import coordination, skills
+from team_planner.planning.protocol import Ball, Field, Opponent, Point, Robot, Shape, WorldState
+from team_planner.planning.scene import assign_team
 
 FIELD = Field.division_a()
 R = FIELD.robot_radius_m

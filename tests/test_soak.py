@@ -10,10 +10,10 @@ import tracemalloc
 import numpy as np
 import pytest
 
-from benchmarks import soak
-from team.processes import agent_hosts, default_agents_per_process
-from team.watch import OPEN_FRAMES, Watch, progress_line
-from team_planner.stats import Samples, percentiles
+from team_planner.benchmarks import soak
+from team_planner.planning.stats import Samples, percentiles
+from team_planner.team.processes import agent_hosts, default_agents_per_process
+from team_planner.team.watch import OPEN_FRAMES, Watch, progress_line
 
 
 def test_samples_hold_every_value_while_they_fit_and_give_the_lists_percentiles(rng):

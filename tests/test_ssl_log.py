@@ -8,12 +8,12 @@ import struct
 import pytest
 import zenoh
 
-from team_planner.protocol import Keys, decode_world
+from team_planner.planning.protocol import Keys, decode_world
+from team_planner.world_model import ssl_log
+from team_planner.world_model.ssl_log import LogError, records, write
 from tests.test_referee import referee
 from tests.test_vision import detection, geometry
 from tests.zenoh_fixtures import collect, peer
-from world_model import ssl_log
-from world_model.ssl_log import LogError, records, write
 
 KEYS = Keys()
 

@@ -12,8 +12,8 @@ import time
 from dataclasses import replace
 from pathlib import Path
 
-from benchmarks.fouls import METRICS
-from team.processes import agent_hosts, available_cores, default_agents_per_process
+from team_planner.benchmarks.fouls import METRICS
+from team_planner.team.processes import agent_hosts, available_cores, default_agents_per_process
 
 
 def team_processes(prefix: str) -> list[int]:
@@ -153,7 +153,7 @@ def test_bench_team_prints_a_row_per_case_secured_too():
 
 
 def test_a_busy_machine_gets_a_hint_not_a_failure():
-    from team.watch import short_of_cpu
+    from team_planner.team.watch import short_of_cpu
 
     busy = {"died": [], "silent": [], "robots": 6, "rate_hz": 60.0, "recent_commands_per_frame": 2.7}
     assert "45% of the last 10 s" in short_of_cpu(busy) and "6 agents at 60 Hz" in short_of_cpu(busy)
@@ -162,8 +162,8 @@ def test_a_busy_machine_gets_a_hint_not_a_failure():
 
 
 def test_the_verdict_fails_on_our_fouls_and_says_which():
-    from team.watch import Watch, drain, summary_line
-    from team_planner.protocol import Event, encode
+    from team_planner.planning.protocol import Event, encode
+    from team_planner.team.watch import Watch, drain, summary_line
 
     events = [
         Event("contact_robot_robot", 9, 0.15, (101, 2), "Y1 ran into B2 at 1.10 m/s (B2: 0.00 m/s)"),  # theirs
@@ -187,8 +187,8 @@ def test_the_verdict_fails_on_our_fouls_and_says_which():
 
 
 def test_the_progress_line_says_world_time_the_ball_and_which_roles_changed():
-    from team.watch import Watch, drain, progress_line
-    from team_planner.protocol import encode
+    from team_planner.planning.protocol import encode
+    from team_planner.team.watch import Watch, drain, progress_line
     from tests.test_protocol import COMMAND
     from tests.test_protocol import world as world_state
 
@@ -208,7 +208,7 @@ def test_the_progress_line_says_world_time_the_ball_and_which_roles_changed():
 
 
 class Inbox:
-    """What :func:`team.watch.drain` reads: ``drain()`` -> ``(arrival_s, payload)`` pairs, once."""
+    """What :func:`team_planner.team.watch.drain` reads: ``drain()`` -> ``(arrival_s, payload)`` pairs, once."""
 
     def __init__(self, payloads):
         self.payloads = list(payloads)
@@ -240,7 +240,7 @@ def _agent_tokens(session, prefix: str):
     """A liveliness subscriber on the team's agent tokens, and a function: robot ids whose token is live now."""
     import zenoh
 
-    from team_planner.protocol import Keys
+    from team_planner.planning.protocol import Keys
 
     keys = Keys(prefix)
     subscriber = session.liveliness().declare_subscriber(keys.alive_all, history=True)
@@ -316,7 +316,7 @@ def test_one_agent_process_answers_each_frame_for_every_robot_it_hosts(processes
     """``agent --robot 0 --robot 1``: one decode per frame, a command and a token per robot, figures per robot."""
     import zenoh
 
-    from team_planner.protocol import Keys, decode_command
+    from team_planner.planning.protocol import Keys, decode_command
     from tests.zenoh_fixtures import collect, peer
 
     keys = Keys()
@@ -402,8 +402,8 @@ def test_sim_attaches_to_an_external_simulator_over_ssl_vision_and_the_bridge(pr
     'external' simulator is world-model --emit, on loopback. In STOP the targets hold still (the
     formation 0.5 m off a ball nobody kicks): in RUNNING the skills chase a rolling ball and the
     gap at the end says where the ball went, not whether the commands arrived."""
-    import transport
-    from world_model.vision_source import parse_address  # noqa: F401 (the address form the options take)
+    from team_planner import transport
+    from team_planner.world_model.vision_source import parse_address  # noqa: F401 (the address form the options take)
 
     prefix = f"t{os.getpid()}x"
     vision, control = transport.free_udp_port(), transport.free_udp_port()

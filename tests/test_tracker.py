@@ -6,8 +6,8 @@ import math
 
 import numpy as np
 
-from world_model.tracker import Tracker
-from world_model.vision import BallSeen, Merged, RobotSeen
+from team_planner.world_model.tracker import Tracker
+from team_planner.world_model.vision import BallSeen, Merged, RobotSeen
 
 RATE_HZ = 60.0
 

@@ -9,10 +9,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from team_planner import protocol
-from world_model import ssl
-from world_model.tracker import Tracker
-from world_model.vision import Cameras, VisionError, decode_packet, detections_of, field_of, mirrored
+from team_planner.planning import protocol
+from team_planner.world_model import ssl
+from team_planner.world_model.tracker import Tracker
+from team_planner.world_model.vision import Cameras, VisionError, decode_packet, detections_of, field_of, mirrored
 
 
 def detection(camera: int = 0, frame: int = 1, t: float = 100.0, blue=(), yellow=(), balls=()) -> bytes:
@@ -223,7 +223,7 @@ def test_headings_survive_mirroring_across_the_wrap():
 
 
 def test_the_schedule_publishes_every_frame_at_the_cameras_pace_and_rate_hz_from_faster_cameras():
-    from world_model.vision import Schedule
+    from team_planner.world_model.vision import Schedule
 
     def published(times, rate_hz=60.0):
         schedule = Schedule(rate_hz)
@@ -241,7 +241,7 @@ def test_the_schedule_publishes_every_frame_at_the_cameras_pace_and_rate_hz_from
 
 @given(st.lists(st.floats(0.0, 10.0), min_size=1, max_size=400), st.floats(10.0, 128.0))
 def test_the_schedule_never_publishes_faster_than_its_rate_over_any_stretch(times, rate_hz):
-    from world_model.vision import Schedule
+    from team_planner.world_model.vision import Schedule
 
     times = sorted(times)
     schedule = Schedule(rate_hz)

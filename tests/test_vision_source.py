@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 import zenoh
 
-from team_planner.protocol import Keys, decode_event, decode_world
+from team_planner.planning.protocol import Keys, decode_event, decode_world
+from team_planner.world_model import ssl
+from team_planner.world_model.tracker import Tracked, TrackedRobot
+from team_planner.world_model.vision_source import UNDRIVEN_ID_OFFSET, undriven_as_obstacles
 from tests.test_referee import referee
 from tests.test_vision import detection, geometry, grsim_geometry
 from tests.zenoh_fixtures import collect, peer
-from world_model import ssl
-from world_model.tracker import Tracked, TrackedRobot
-from world_model.vision_source import UNDRIVEN_ID_OFFSET, undriven_as_obstacles
 
 KEYS = Keys()
 

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 import zenoh
 
-from team_planner.protocol import (
+from team_planner.planning.protocol import (
     SENDER_HOLD_S,
     Field,
     Keys,
@@ -24,10 +24,10 @@ from team_planner.protocol import (
     decode_world,
     encode,
 )
+from team_planner.world_model import process as world_process
+from team_planner.world_model.frames import world_state
+from team_planner.world_model.scenarios import make_sim
 from tests.zenoh_fixtures import collect, peer
-from world_model import process as world_process
-from world_model.frames import world_state
-from world_model.scenarios import make_sim
 
 KEYS = Keys()
 
@@ -184,7 +184,7 @@ def test_wait_agents_holds_the_first_frame_until_the_agents_are_live(processes):
 def test_a_command_acts_from_when_it_landed():
     """The world model steps a frame at once: a command sent 8 ms after the frame acts 8 ms into
     the next step (16 at --speed 2), never before the frame nor past the step."""
-    from world_model.process import command_delay_s
+    from team_planner.world_model.process import command_delay_s
 
     assert command_delay_s(100.0, 100.008, 1.0, 1 / 60) == pytest.approx(0.008)
     assert command_delay_s(100.0, 100.008, 2.0, 1 / 60) == pytest.approx(0.016)
@@ -214,7 +214,7 @@ def test_senders_refuse_a_replay_and_a_second_agent_and_let_a_restarted_one_take
 def test_a_virtual_line_is_one_more_opponent_between_its_two_robots_grown_while_they_move():
     from dataclasses import replace
 
-    from world_model.frames import LINE_LEAD_S, VIRTUAL_LINE_ID, with_virtual_line
+    from team_planner.world_model.frames import LINE_LEAD_S, VIRTUAL_LINE_ID, with_virtual_line
 
     world = world_state(make_sim("challenge-2", 1, 5), 1, "blue", 0.0)
     line = with_virtual_line(world, (2, 3)).opponents[-1]
@@ -230,8 +230,8 @@ def test_a_virtual_line_is_one_more_opponent_between_its_two_robots_grown_while_
 
 
 def test_a_tracked_opponent_slower_than_the_trackers_noise_stands():
-    from world_model.frames import OPPONENT_STILL_MPS, tracked_world_state
-    from world_model.tracker import Tracked, TrackedRobot
+    from team_planner.world_model.frames import OPPONENT_STILL_MPS, tracked_world_state
+    from team_planner.world_model.tracker import Tracked, TrackedRobot
 
     still, slow = (TrackedRobot(i, complex(i, 0), v, 0.0, 0.0) for i, v in ((1, 0.1 + 0.05j), (2, 0.3 + 0j)))
     tracked = Tracked(0.0, (TrackedRobot(0, -1 + 0j, 0j, 0.0, 0.0),), (still, slow), None)

@@ -15,7 +15,7 @@ import time
 import pytest
 import zenoh
 
-import transport
+from team_planner import transport
 
 
 class Processes:

@@ -18,13 +18,13 @@ from dataclasses import dataclass, field, fields, replace
 
 import numpy as np
 
-from team_planner import coordination, jit_safety, moving, skills
-from team_planner.obstacles import Obstacles
-from team_planner.planner import step as paper_step
-from team_planner.planner import wrap_angle
-from team_planner.protocol import KICK_CAP_MPS, Goal, RobotCommand, WorldState
-from team_planner.robust import MODE_NAMES, RobotState, RobustParams, evolve, initial_state, reachable_target
-from team_planner.scene import DEFAULT_TRACKING_MARGIN_M, Scene, SceneCache
+from team_planner.planning import coordination, jit_safety, moving, skills
+from team_planner.planning.obstacles import Obstacles
+from team_planner.planning.planner import step as paper_step
+from team_planner.planning.planner import wrap_angle
+from team_planner.planning.protocol import KICK_CAP_MPS, Goal, RobotCommand, WorldState
+from team_planner.planning.robust import MODE_NAMES, RobotState, RobustParams, evolve, initial_state, reachable_target
+from team_planner.planning.scene import DEFAULT_TRACKING_MARGIN_M, Scene, SceneCache
 
 STOP_SPEED_MPS = 1.5  # SSL rules: in STOP robots drive at most 1.5 m/s (and keep 0.5 m from the ball: scene)
 DEFAULT_FRAME_S = 1 / 60  # assumed frame interval until two frames have been seen
@@ -69,7 +69,7 @@ class AgentConfig:
         tracking_margin_m: added to the robot radius for planning: a robot executing a frame's
             command (with latency and its own acceleration limits) ends up a little off the planned
             arc, and the planner may use its margin band right up to the hard limit.
-        skills: the built-in strategy plays the ball (:mod:`team_planner.skills`: take it, shoot,
+        skills: the built-in strategy plays the ball (:mod:`team_planner.planning.skills`: take it, shoot,
             pass, receive, clear) when no goal of a team's own strategy holds; False: the
             formation's slots alone.
     """
@@ -107,7 +107,7 @@ class Turn:
     goal: Goal | None = None  # the strategy's order it follows (None: the formation's slot)
     goal_moved: bool = False  # the goal was moved to a legal point (off the ball, out of our area)
     dodge: bool = False  # ``aim`` steps out of a moving opponent's way (else it is the target or a held one)
-    skill: bool = False  # ``goal`` is the built-in strategy's (team_planner.skills), not a team's own
+    skill: bool = False  # ``goal`` is the built-in strategy's (team_planner.planning.skills), not a team's own
 
 
 class Agent:

@@ -10,7 +10,7 @@ The loop takes the newest valid world frame (:class:`transport.Latest`: never a 
 malformed frame, counted and logged, never displaces a good one), answers it with one
 :class:`RobotCommand` per robot (stamped with the robot's ``source_id`` and next ``seq``), and
 commands a stop (status STALE) while frames stay away longer than the timeout or come older than
-``--max-age``. A team's own strategy may put a :class:`~team_planner.protocol.Goal` on a robot's
+``--max-age``. A team's own strategy may put a :class:`~team_planner.planning.protocol.Goal` on a robot's
 goal key: the agent follows the newest valid one until its ``valid_s`` has passed since it came,
 then the formation again (the command's reason says which). The numba
 kernels are compiled (or loaded from the on-disk cache) before any token is declared, so a live
@@ -28,12 +28,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-import transport
-from agents.core import MODES, Agent, AgentConfig, answer_together
-from team_planner import coordination, scene
-from team_planner.protocol import Event, ProtocolError, Senders, decode_assignment, decode_goal, decode_world, encode
-from team_planner.stats import Samples, percentiles
-from transport.options import DURATION_HELP, number
+from team_planner import transport
+from team_planner.agents.core import MODES, Agent, AgentConfig, answer_together
+from team_planner.planning import coordination, scene
+from team_planner.planning.protocol import (
+    Event,
+    ProtocolError,
+    Senders,
+    decode_assignment,
+    decode_goal,
+    decode_world,
+    encode,
+)
+from team_planner.planning.stats import Samples, percentiles
+from team_planner.transport.options import DURATION_HELP, number
 
 MAX_WAIT_S = 0.1  # the longest nap between two looks at the clock (duration, stale stops)
 # A frame that comes steadily but late (a slow link, a router that held it) is no fresher for it:
@@ -70,7 +78,7 @@ class Hosted:
     seq: int = 0
     commands: int = 0
     stale_stops: int = 0
-    # bounded (team_planner.stats.Samples): a list per frame grew an agent ~30 MB an hour
+    # bounded (team_planner.planning.stats.Samples): a list per frame grew an agent ~30 MB an hour
     compute_s: Samples = field(default_factory=Samples)  # frame receipt to this robot's command published
     cpu_s: Samples = field(default_factory=Samples)  # CPU of this robot's own planning and publishing
 
@@ -187,7 +195,7 @@ def _answer(hosted: list[Hosted], frame, live: set[int], team_previous, trips_s:
             goals: dict | None = None) -> None:  # fmt: skip
     """Every hosted robot's command for ``frame``, published; the team's assignment too (on
     ``pub``) if one of them is its publisher. One scene for all of them, and the field players
-    planned in one kernel call (:func:`agents.core.answer_together`); ``goals``: the goals that
+    planned in one kernel call (:func:`team_planner.agents.core.answer_together`); ``goals``: the goals that
     hold, by robot."""
     cpu_start = time.thread_time()
     agents = [h.agent for h in hosted]

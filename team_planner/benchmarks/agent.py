@@ -1,6 +1,6 @@
 """``team-planner bench agent``: where one agent's time per world frame goes, in one process.
 
-A seeded lockstep run of the team (``team.local``) gives the frames; each robot's agent then
+A seeded lockstep run of the team (``team_planner.team.local``) gives the frames; each robot's agent then
 answers them again from their wire bytes, timed part by part: strict decoding, the team
 assignment, the safety model (warm offset cache) and the whole ``on_world`` (assignment, model
 and the planner steps of one frame interval). No Zenoh here: ``bench team`` adds transport and
@@ -11,7 +11,7 @@ receives them: on this kind of VM a frame that follows a pause of a frame period
 times the CPU of the same frame back to back (caches gone cold, whatever ran meanwhile), and it
 is that figure an agent process pays. The "team in one process" rows time what a process hosting
 the whole team does per frame, CPU for all its robots together (``--agents-per-process``: one
-decode and scene, the field players in one kernel call, :func:`agents.core.answer_together`).
+decode and scene, the field players in one kernel call, :func:`team_planner.agents.core.answer_together`).
 """
 
 from __future__ import annotations
@@ -20,13 +20,13 @@ import time
 
 import numpy as np
 
-from agents.core import Agent, AgentConfig, answer_together
-from benchmarks.measure import print_rows
-from team.local import run_team
-from team_planner import robust
-from team_planner.protocol import decode_world, encode
-from team_planner.scene import assign_team
-from team_planner.stats import percentiles
+from team_planner.agents.core import Agent, AgentConfig, answer_together
+from team_planner.benchmarks.measure import print_rows
+from team_planner.planning import robust
+from team_planner.planning.protocol import decode_world, encode
+from team_planner.planning.scene import assign_team
+from team_planner.planning.stats import percentiles
+from team_planner.team.local import run_team
 
 PARTS = (
     "decode",

@@ -8,11 +8,11 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from benchmarks.measure import machine_line, progress
-from team_planner.generate import bang_bang_s, random_moving_scenario, random_scenario
-from team_planner.grid import free_cells, grid_path
-from team_planner.robust import reachable_target
-from team_planner.scenario import MODES, parse_scenario, run, summarize
+from team_planner.benchmarks.measure import machine_line, progress
+from team_planner.planning.generate import bang_bang_s, random_moving_scenario, random_scenario
+from team_planner.planning.grid import free_cells, grid_path
+from team_planner.planning.robust import reachable_target
+from team_planner.planning.scenario import MODES, parse_scenario, run, summarize
 
 
 def scenario_dict(seed: int, index: int, moving: bool = False) -> dict:

@@ -7,9 +7,9 @@ virtual line between their robots 2 and 3 that must not be touched. The position
 rules' two figures (their half, mirrored into our frame: their goal at +x, the target at
 (4.35, 1.35) m). The robot is told through a goal (``keep_off_their_area``: the challenge applies
 rule 8.4.1 during ball placement too). The scenarios are the built-in simulator's ``challenge-1``
-and ``challenge-2`` (:data:`world_model.scenarios.CHALLENGES`: their ball carried by a simulated
+and ``challenge-2`` (:data:`team_planner.world_model.scenarios.CHALLENGES`: their ball carried by a simulated
 robot, the virtual line published by the world model); a trial runs in lockstep
-(:mod:`team.local`) or, with ``--via ssl|native``, through ``team-planner sim``'s real processes.
+(:mod:`team_planner.team.local`) or, with ``--via ssl|native``, through ``team-planner sim``'s real processes.
 
 A trial scores the seconds left of 30 when the robot's centre comes within 0.07 m of the target,
 and 0 on any contact with their robots, any placement interference or any approach within 0.2 m
@@ -26,13 +26,13 @@ import subprocess
 import sys
 import time
 
-from team.local import run_team
 from team_planner.client import Team
-from team_planner.obstacles import segment_distance_m
-from team_planner.protocol import Goal
-from world_model.autoref import their_area_gap_m
-from world_model.frames import VIRTUAL_LINE_ID, with_virtual_line
-from world_model.scenarios import CHALLENGE_TARGET_M, CHALLENGES, make_sim
+from team_planner.planning.obstacles import segment_distance_m
+from team_planner.planning.protocol import Goal
+from team_planner.team.local import run_team
+from team_planner.world_model.autoref import their_area_gap_m
+from team_planner.world_model.frames import VIRTUAL_LINE_ID, with_virtual_line
+from team_planner.world_model.scenarios import CHALLENGE_TARGET_M, CHALLENGES, make_sim
 
 REACHED_M = 0.07
 TRIAL_S = 30.0

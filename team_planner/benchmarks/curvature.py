@@ -2,7 +2,7 @@
 
 The paper (Sect. 4, "Effects of the Path Parameters") says the ratio Qs/Qe governs the path's minimum
 curvature and leaves the relation to future work. This benchmark measures it in the paper's faithful
-mode: every run is ``team_planner.scenario.run(..., mode="paper")`` on a fixed, deterministic set of
+mode: every run is ``team_planner.planning.scenario.run(..., mode="paper")`` on a fixed, deterministic set of
 turning scenarios (a robot at the origin heading +x whose target lies 90 or 170 degrees to its left at
 1 and 2 m, 4 m too at the defaults, without an obstacle and with a robot-sized one between start and
 target, 0.1 m off the line). Exactly 180 degrees is an equilibrium of the method (ERRATA 8), hence 170.
@@ -29,9 +29,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from benchmarks.measure import machine_line
-from team_planner.planner import wrap_angle
-from team_planner.scenario import Scenario, parse_scenario, run, summarize
+from team_planner.benchmarks.measure import machine_line
+from team_planner.planning.planner import wrap_angle
+from team_planner.planning.scenario import Scenario, parse_scenario, run, summarize
 
 ANGLES_DEG = (90.0, 170.0)
 DISTANCES_M = (1.0, 2.0)  # the grid; the closest target is the worst case (yaw ~ 1/D)

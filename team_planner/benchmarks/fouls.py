@@ -1,12 +1,12 @@
 """``team-planner bench fouls``: how often the team fouls in a scenario, seed by seed, and what it
 still achieves meanwhile.
 
-The team in lockstep (:mod:`team.local`: the simulator and every agent in one process, each agent
+The team in lockstep (:mod:`team_planner.team.local`: the simulator and every agent in one process, each agent
 answering every frame at once), so a seed's run is the same on any machine and the figure is the
 planner's and the coordination's, not the CPU's: ``sim`` over Zenoh adds latency and skipped
 frames on top. A foul is what ``sim``'s verdict holds against the team
-(:func:`team_planner.protocol.caused_by_us`), or a game state's rule broken
-(:mod:`world_model.autoref`, each of its own kind). So that nobody gets to zero fouls by standing
+(:func:`team_planner.planning.protocol.caused_by_us`), or a game state's rule broken
+(:mod:`team_planner.world_model.autoref`, each of its own kind). So that nobody gets to zero fouls by standing
 still, each seed also reports the field players' mean speed, the mean distance from each robot to
 its assigned target and the mean distance from our closest robot to the ball. Seeds run in
 ``--jobs`` worker processes.
@@ -21,17 +21,17 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from agents.core import DODGING
-from team.local import run_team
-from team_planner.protocol import OPPONENT_ID_OFFSET, caused_by_us
-from world_model.autoref import Autoref
-from world_model.frames import event_of
-from world_model.process import game_of
+from team_planner.agents.core import DODGING
+from team_planner.planning.protocol import OPPONENT_ID_OFFSET, caused_by_us
+from team_planner.team.local import run_team
+from team_planner.world_model.autoref import Autoref
+from team_planner.world_model.frames import event_of
+from team_planner.world_model.process import game_of
 
 SHOWN = 3  # fouls named per seed
 METRICS = ("speed_mps", "target_m", "ball_m", "jumps_per_min", "swings_per_min")  # means over the run
 JUMP_M = 0.2  # a robot's target moving this much from one frame to the next jumped
-DODGE = "stepping out of"  # the reason of a command whose target is a dodge (agents.core)
+DODGE = "stepping out of"  # the reason of a command whose target is a dodge (team_planner.agents.core)
 SWING_RADPS = 6.0  # a yaw rate this fast one frame and as fast the other way the next: the robot swings
 PLAY_FIRST_S = 5.0  # a game state other than RUNNING begins after this much play
 

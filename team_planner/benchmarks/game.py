@@ -1,12 +1,12 @@
 """``team-planner bench game``: seeded games against the built-in opponents, with a score.
 
-Each seed is a game in lockstep (:mod:`team.local`, the built-in referee of
-:mod:`world_model.game`): the `play` scenario's opponents (two kickers, a patrolling keeper and
+Each seed is a game in lockstep (:mod:`team_planner.team.local`, the built-in referee of
+:mod:`team_planner.world_model.game`): the `play` scenario's opponents (two kickers, a patrolling keeper and
 random walkers), a kickoff to start with (ours on even seeds, theirs on odd ones), goals, the ball
 out, restarts. From the frames it reports what a league team is judged by: goals for and against,
 shots, passes tried and completed, possession, our set pieces taken in time (the ball in play
 before the 10 s run out), fouls (what ``sim``'s verdict counts, and every game state's rules
-as :mod:`world_model.autoref` checks them) and the rules on playing the ball: a double touch (the
+as :mod:`team_planner.world_model.autoref` checks them) and the rules on playing the ball: a double touch (the
 kicker of a set piece touching the ball again before anyone else has), dribbling farther than
 1 m, a kick faster than 6.5 m/s.
 """
@@ -20,12 +20,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from team.local import run_team
-from team_planner.protocol import caused_by_us
-from world_model.autoref import Autoref
-from world_model.frames import event_of, field_of
-from world_model.game import PENALTY_BEHIND_M, SET_PIECE_S, TOUCH_GAP_M, penalty_mark_m
-from world_model.scenarios import make_sim
+from team_planner.planning.protocol import caused_by_us
+from team_planner.team.local import run_team
+from team_planner.world_model.autoref import Autoref
+from team_planner.world_model.frames import event_of, field_of
+from team_planner.world_model.game import PENALTY_BEHIND_M, SET_PIECE_S, TOUCH_GAP_M, penalty_mark_m
+from team_planner.world_model.scenarios import make_sim
 
 FORCE_START_S = 10.0
 KICK_JUMP_MPS = 1.0  # the ball speeding up this much in a frame, a robot of ours at it: our kick

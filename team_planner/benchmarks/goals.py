@@ -2,7 +2,7 @@
 
 One robot of ours (a field player) is sent to seeded random goals one after another, half of them
 with a heading to arrive with, while the rest of the team plays its formation and the opponents
-of the ``play`` scenario move about (:mod:`team.local`, lockstep: the same figures on any
+of the ``play`` scenario move about (:mod:`team_planner.team.local`, lockstep: the same figures on any
 machine). A goal is reached when the robot stands within :data:`REACHED_M` of it (and
 :data:`FACING_RAD` of its heading) at rest; the next goal follows at once. Each goal's time is
 compared with the bang-bang bound of the straight distance (:func:`generate.bang_bang_s`: no
@@ -18,12 +18,12 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
-from team.local import run_team
-from team_planner.generate import bang_bang_s
-from team_planner.planner import wrap_angle
-from team_planner.protocol import Goal, caused_by_us
-from world_model.autoref import Autoref
-from world_model.frames import event_of
+from team_planner.planning.generate import bang_bang_s
+from team_planner.planning.planner import wrap_angle
+from team_planner.planning.protocol import Goal, caused_by_us
+from team_planner.team.local import run_team
+from team_planner.world_model.autoref import Autoref
+from team_planner.world_model.frames import event_of
 
 REACHED_M = 0.05  # stricter than the 0.07 m: the robot must stand there, not pass by
 FACING_RAD = 0.05

@@ -22,9 +22,9 @@ import sys
 import time
 from pathlib import Path
 
-from benchmarks.hosts import ip
-from benchmarks.soak import last_json
-from recorder.review import review
+from team_planner.benchmarks.hosts import ip
+from team_planner.benchmarks.soak import last_json
+from team_planner.recorder.review import review
 
 VISION = "224.5.23.2:10020"  # grSim's default vision multicast
 COMMANDS = "127.0.0.1:20011"  # grSim's own command packets

@@ -35,10 +35,10 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.soak import last_json
-from recorder.review import review
-from team_planner.stats import percentiles
-from transport import security
+from team_planner.benchmarks.soak import last_json
+from team_planner.planning.stats import percentiles
+from team_planner.recorder.review import review
+from team_planner.transport import security
 
 NET = "10.77.0"  # the field network's /24; the bridge in `field` is .1
 HOSTS = {"team-a": (2, (0, 1, 2)), "team-b": (3, (3, 4, 5)), "recorder": (4, ())}  # name: (address, robots)
@@ -170,8 +170,8 @@ def run_hosts(seconds: float, cut_at_s: float, cut_for_s: float, out_dir: str, t
 
         start("router", hosts.argv("field", "router", "--zenoh-config", config("router")))
         hosts.wait_listening("field", PORT, START_S)  # a client with its config file gives up on a router not there
-        start("watcher", ["ip", "netns", "exec", hosts.names["field"], sys.executable, "-P", "-m", "benchmarks.hosts",
-                          config("watcher"), timeline_path, str(seconds + START_S)])  # fmt: skip
+        watcher = ["team_planner.benchmarks.hosts", config("watcher"), timeline_path, str(seconds + START_S)]
+        start("watcher", ["ip", "netns", "exec", hosts.names["field"], sys.executable, "-P", "-m", *watcher])
         _wait_file(timeline_path + ".ready", procs, START_S)  # the router takes TLS clients: the watcher is one
         for host, (_, robots) in HOSTS.items():
             if robots:
@@ -298,8 +298,8 @@ def _first_planned(commands: list, robot: int, since_s: float) -> float | None:
 def watch(config: str, out: str, seconds: float) -> None:
     """The watcher in ``field``: every world frame and command heard, with its wall time, until
     SIGINT or ``seconds``; written to ``out`` as JSON (and ``out.first``: the first frame's time)."""
-    import transport
-    from team_planner.protocol import Keys, decode_command, decode_world
+    from team_planner import transport
+    from team_planner.planning.protocol import Keys, decode_command, decode_world
 
     keys, t = Keys(), Timeline()
     stop = transport.stop_event()
@@ -328,7 +328,7 @@ def watch(config: str, out: str, seconds: float) -> None:
 
 def _session(config: str, within_s: float):
     """A session of ``config``, retried until the router (started just before) listens."""
-    import transport
+    from team_planner import transport
 
     deadline = time.monotonic() + within_s
     while True:

@@ -30,13 +30,13 @@ import time
 
 import numpy as np
 
-import transport
-from benchmarks.measure import print_rows, timings_us
-from team_planner.protocol import Keys, RobotCommand, decode_command, decode_world, encode
-from team_planner.stats import percentiles
-from world_model.frames import world_state
-from world_model.process import MAX_RATE_HZ
-from world_model.scenarios import make_sim
+from team_planner import transport
+from team_planner.benchmarks.measure import print_rows, timings_us
+from team_planner.planning.protocol import Keys, RobotCommand, decode_command, decode_world, encode
+from team_planner.planning.stats import percentiles
+from team_planner.world_model.frames import world_state
+from team_planner.world_model.process import MAX_RATE_HZ
+from team_planner.world_model.scenarios import make_sim
 
 TEAM_SIZE = 11
 WARM_STEPS = 30  # simulator steps of 1/60 s before the frame is taken
@@ -234,7 +234,7 @@ def _reply_row(name: str, results: list[dict]) -> dict:
 
 def measure_reply(variant: str, messages: int, rate_hz: float) -> dict:
     """One run of the reply child in ``variant``: its CPU per message, the round trips seen from here."""
-    from benchmarks.measure import cpu_ticks, steal_percent
+    from team_planner.benchmarks.measure import cpu_ticks, steal_percent
 
     world_key, command_key, alive_key = REPLY_KEYS
     payload, period = encode(full_world()), 1.0 / rate_hz
@@ -268,7 +268,7 @@ def measure_reply(variant: str, messages: int, rate_hz: float) -> dict:
 
 def _start_reply_child(variant: str, endpoint: str, messages: int) -> subprocess.Popen:
     runtime, _, _ = REPLY_VARIANTS[variant]
-    code = "import sys; from benchmarks.net import reply_child; reply_child(*sys.argv[1:])"
+    code = "import sys; from team_planner.benchmarks.net import reply_child; reply_child(*sys.argv[1:])"
     env = {**os.environ, transport.RUNTIME_ENV: runtime}
     return subprocess.Popen([sys.executable, "-P", "-c", code, variant, endpoint, str(messages)],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)  # fmt: skip

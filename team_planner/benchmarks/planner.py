@@ -6,14 +6,21 @@ from functools import partial
 
 import numpy as np
 
-from benchmarks.measure import print_rows, progress, timings_us
-from team_planner import coordination, jit_paper, robust
-from team_planner.generate import random_obstacles, random_points
-from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, Obstacles, circles
-from team_planner.planner import FlowParams, step, team_step
-from team_planner.protocol import Field
-from team_planner.robust import RobustParams, _grid_aim, compiled_step, initial_state, obstacle_sets, safety_model
-from team_planner.robust import step as robust_step
+from team_planner.benchmarks.measure import print_rows, progress, timings_us
+from team_planner.planning import coordination, jit_paper, robust
+from team_planner.planning.generate import random_obstacles, random_points
+from team_planner.planning.obstacles import DEFAULT_ROBOT_RADIUS_M, Obstacles, circles
+from team_planner.planning.planner import FlowParams, step, team_step
+from team_planner.planning.protocol import Field
+from team_planner.planning.robust import (
+    RobustParams,
+    _grid_aim,
+    compiled_step,
+    initial_state,
+    obstacle_sets,
+    safety_model,
+)
+from team_planner.planning.robust import step as robust_step
 
 OBSTACLE_COUNTS = (1, 8, 32, 128)
 TEAM_SIZE = 11

@@ -10,11 +10,11 @@ import math
 import os
 import time
 
-from recorder import import_rerun
-from recorder.layout import open_recording
-from recorder.process import FLUSH_S
-from recorder.recording import Recorder
-from team_planner.protocol import Keys, RobotCommand
+from team_planner.planning.protocol import Keys, RobotCommand
+from team_planner.recorder import import_rerun
+from team_planner.recorder.layout import open_recording
+from team_planner.recorder.process import FLUSH_S
+from team_planner.recorder.recording import Recorder
 
 
 def bench(
@@ -31,9 +31,9 @@ def bench(
     """
     import tempfile
 
-    from team_planner.protocol import encode
-    from world_model.frames import world_state
-    from world_model.scenarios import make_sim
+    from team_planner.planning.protocol import encode
+    from team_planner.world_model.frames import world_state
+    from team_planner.world_model.scenarios import make_sim
 
     rr = import_rerun()
     sim = make_sim("random", robots, opponents, seed=0)

@@ -14,7 +14,7 @@ own summary: frames published and answered, contacts, latency percentiles.
 Memory has to plateau: a process that grows more than ``--max-growth-mb`` after the warm-up fails
 the run (exit code 1), as does a team that failed (``sim``'s own verdict). What fills once
 (compiled kernels, Zenoh's buffers, the planners' shape caches, the watcher's window of frames,
-the summaries' :class:`team_planner.stats.Samples` of 128 kB each) stops early; a list that gains
+the summaries' :class:`team_planner.planning.stats.Samples` of 128 kB each) stops early; a list that gains
 an entry per frame grows for ever.
 
 The functions below the shell are pure: reading ``/proc`` text, naming a process from its command
@@ -35,7 +35,7 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.measure import cpu_ticks, machine_line, steal_percent
+from team_planner.benchmarks.measure import cpu_ticks, machine_line, steal_percent
 
 MB = 1e6  # bytes: the table's unit
 # 120 frames a wall second at 60 Hz, twice a real run's: on 2 cores the world keeps ~90% of that pace with
@@ -86,7 +86,7 @@ def run_soak(args) -> int:
 
 def _stop(sim: subprocess.Popen) -> None:
     """SIGTERM: sim stops its team and prints its summary; SIGKILL if it has not within STOP_GRACE_S
-    (its children die with it: team.processes gives them a parent-death signal)."""
+    (its children die with it: team_planner.team.processes gives them a parent-death signal)."""
     if sim.poll() is None:
         sim.terminate()
     try:
@@ -206,7 +206,7 @@ def status_field(status: str, name: str) -> int | None:
 def process_name(cmdline: bytes) -> str:
     """A team process's name from its ``/proc/PID/cmdline``: "agent 3", "agents 0-2", "world model", ...
 
-    The names ``sim`` gives its children (``team.processes``): an agent by its robots, the world
+    The names ``sim`` gives its children (``team_planner.team.processes``): an agent by its robots, the world
     model by its source; anything else by its ``team-planner`` command.
     """
     argv = [a.decode(errors="replace") for a in cmdline.split(b"\0") if a]
@@ -222,7 +222,8 @@ def process_name(cmdline: bytes) -> str:
 
 
 def progress_figures(line: str) -> dict | None:
-    """The figures of one of sim's progress lines (:func:`team.watch.progress_line`), or None for another line."""
+    """The figures of one of sim's progress lines (:func:`team_planner.team.watch.progress_line`), or None for
+    another line."""
     m = PROGRESS.search(line)
     if m is None:
         return None

@@ -1,6 +1,6 @@
 """``team-planner bench team``: frame-to-last-command latency of the whole team as separate processes.
 
-Each row is one :func:`team.processes.run_team` (what ``sim`` runs) for a case (agents and frame
+Each row is one :func:`team_planner.team.processes.run_team` (what ``sim`` runs) for a case (agents and frame
 rate), a layout (robots per agent process) and a planner, with the host's CPU steal meanwhile.
 """
 
@@ -9,9 +9,9 @@ from __future__ import annotations
 import argparse
 import sys
 
-from agents.core import MODES
-from benchmarks.measure import cpu_ticks, print_rows, progress, steal_percent
-from team.processes import run_team
+from team_planner.agents.core import MODES
+from team_planner.benchmarks.measure import cpu_ticks, print_rows, progress, steal_percent
+from team_planner.team.processes import run_team
 
 BENCH_CASES = ((6, 60.0), (6, 128.0), (11, 60.0), (11, 128.0))
 SECURITY = {"off": False, "on": True}  # --security: the plain team, or mutual TLS and the router's ACL

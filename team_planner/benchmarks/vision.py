@@ -1,8 +1,8 @@
 """``team-planner bench vision``: what the vision source spends per SSL-Vision packet and per frame.
 
 The built-in simulator's ``--emit`` packets (four overlapping cameras, noise, dropouts) of a seeded
-kickoff, replayed through :class:`world_model.vision_source.VisionWorld`'s steps without the
-socket: decoding (:func:`world_model.vision.decode_packet`) and the tracker's update. Thread CPU.
+kickoff, replayed through :class:`team_planner.world_model.vision_source.VisionWorld`'s steps without the
+socket: decoding (:func:`team_planner.world_model.vision.decode_packet`) and the tracker's update. Thread CPU.
 """
 
 from __future__ import annotations
@@ -11,13 +11,13 @@ import time
 
 import numpy as np
 
-from benchmarks.measure import print_rows
-from team_planner.stats import percentiles
-from world_model.frames import field_of
-from world_model.scenarios import make_sim
-from world_model.ssl_io import seen_of
-from world_model.tracker import Tracker
-from world_model.vision import CameraLayout, Cameras, decode_packet, detection_packets, detections_of
+from team_planner.benchmarks.measure import print_rows
+from team_planner.planning.stats import percentiles
+from team_planner.world_model.frames import field_of
+from team_planner.world_model.scenarios import make_sim
+from team_planner.world_model.ssl_io import seen_of
+from team_planner.world_model.tracker import Tracker
+from team_planner.world_model.vision import CameraLayout, Cameras, decode_packet, detection_packets, detections_of
 
 
 def run_bench(args) -> int:

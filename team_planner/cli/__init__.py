@@ -1,10 +1,10 @@
-"""The ``team-planner`` command: thin process shells around the pure ``team_planner`` core.
+"""The ``team-planner`` command: thin process shells around the pure ``team_planner.planning`` core.
 
-This subpackage is the command table, each command's options and its thin main (the first line
-above is ``team-planner --help``'s description). The processes' own shells live in their packages
-(``world_model``, ``agents``, ``recorder``, ``team``, ``benchmarks``; Zenoh in ``transport``): the
-command registers them. Of ``team_planner``, only this subpackage reads files, prints or looks at
-a clock; the core does none of it.
+This subpackage is the top floor: the command table, each command's options and its thin main (the
+first line above is ``team-planner --help``'s description). It imports every layer below it and
+none imports it. The processes' own shells live in their subpackages (``world_model``, ``agents``,
+``recorder``, ``team``, ``benchmarks``; Zenoh in ``transport``): the command registers them. The
+core (``planning``) reads no files, prints nothing and looks at no clock.
 """
 
 from __future__ import annotations
@@ -15,7 +15,7 @@ import importlib.metadata
 import sys
 
 from team_planner.cli.checks import Parser
-from transport import NetworkError
+from team_planner.transport import NetworkError
 
 # each command -> the module that registers it, in --help's order; a command imports its own module
 # only: every team-planner process paid 1.9 s of CPU for every command's imports (scipy through the
@@ -32,9 +32,9 @@ COMMANDS = {
     "review": "team_planner.cli.record",
     "keys": "team_planner.cli.deploy",
     "warm-up": "team_planner.cli.warm",
-    "world-model": "world_model.process",  # the processes' shells live in their own packages
-    "agent": "agents.process",
-    "bridge": "world_model.bridge",
+    "world-model": "team_planner.world_model.process",  # the processes' shells live in their own packages
+    "agent": "team_planner.agents.process",
+    "bridge": "team_planner.world_model.bridge",
 }
 
 

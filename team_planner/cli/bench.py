@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from agents.core import MODES
-from benchmarks import (
+from team_planner.agents.core import MODES
+from team_planner.benchmarks import (
     agent,
     batch,
     challenge,
@@ -19,9 +19,9 @@ from benchmarks import (
     team,
     vision,
 )
-from team_planner.protocol import GAME_STATES, GAME_TEAMS
-from transport.options import number
-from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
+from team_planner.planning.protocol import GAME_STATES, GAME_TEAMS
+from team_planner.transport.options import number
+from team_planner.world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
 
 
 def add_parser(commands) -> None:
@@ -89,7 +89,7 @@ def _curvature(which) -> None:
 
 
 def _wire(which) -> None:
-    """``protocol``, ``zenoh`` and ``reply``: what the wire costs (:mod:`benchmarks.net`)."""
+    """``protocol``, ``zenoh`` and ``reply``: what the wire costs (:mod:`team_planner.benchmarks.net`)."""
     p = which.add_parser("protocol", help="encode/decode time and size of a world frame and a command")
     p.add_argument("--calls", type=int, default=2000, help="timed calls per row (default 2000)")
     p.add_argument("--json", action="store_true", help="also print the rows as one JSON object")

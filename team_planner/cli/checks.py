@@ -1,6 +1,6 @@
 """The command's argument parser: an option error is one line on stderr and exit code 2, with a
 suggestion for a mistyped option or command (the checked number types are
-:func:`transport.options.number`)."""
+:func:`team_planner.transport.options.number`)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,6 @@
 """``team-planner keys``: a team's deployment on a field network.
 
-It writes the team's CA and one Zenoh config per process (:mod:`transport.security`: mutual TLS,
+It writes the team's CA and one Zenoh config per process (:mod:`team_planner.transport.security`: mutual TLS,
 and the router's access-control list). The router runs from its file (``team-planner router
 --zenoh-config router.json5``, or Zenoh's own ``zenohd -c router.json5``), every other process
 takes its own file with ``--zenoh-config``.
@@ -11,9 +11,9 @@ from __future__ import annotations
 import os
 import sys
 
-from team_planner.protocol import MAX_ROBOTS_PER_TEAM, Keys
-from transport import security
-from transport.options import number
+from team_planner.planning.protocol import MAX_ROBOTS_PER_TEAM, Keys
+from team_planner.transport import security
+from team_planner.transport.options import number
 
 DEFAULT_TLS_ENDPOINT = "tls/127.0.0.1:7447"
 

@@ -11,9 +11,9 @@ import json
 import sys
 import time
 
-import transport
-from team_planner.protocol import ProtocolError, decode
-from transport.options import number
+from team_planner import transport
+from team_planner.planning.protocol import ProtocolError, decode
+from team_planner.transport.options import number
 
 SHORTCUTS = {"world": "world", "commands": "commands", "events": "events", "assignment": "assignment"}
 ECHO_BACKLOG = 256  # samples kept when printing falls behind (bounded: older ones are dropped)

@@ -1,9 +1,9 @@
 """The figures of ``team-planner plot``, drawn from the project's own functions with matplotlib.
 
 Every number drawn comes from the code it illustrates: paths from :func:`scenario.run`, flows from
-:mod:`team_planner.planner` (eqs. 9-15), the robust mode's shapes from :func:`robust.safety_model`,
+:mod:`team_planner.planning.planner` (eqs. 9-15), the robust mode's shapes from :func:`robust.safety_model`,
 the field from :class:`obstacles.Division`, the curvature tables from
-:func:`benchmarks.curvature.measure`. This module only draws. It imports matplotlib at the top,
+:func:`team_planner.benchmarks.curvature.measure`. This module only draws. It imports matplotlib at the top,
 so only :mod:`team_planner.cli.plot`'s main imports it, once it has checked that matplotlib is there
 and chosen the Agg backend.
 
@@ -25,9 +25,8 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Arc, Ellipse, Rectangle
 from matplotlib.ticker import FuncFormatter, LogLocator, NullFormatter
 
-from benchmarks import curvature
-from recorder.layout import CENTER_CIRCLE_RADIUS_M, GOAL_DEPTH_M
-from team_planner.obstacles import (
+from team_planner.benchmarks import curvature
+from team_planner.planning.obstacles import (
     DEFAULT_ROBOT_RADIUS_M,
     DIVISIONS,
     EMPTY,
@@ -37,9 +36,10 @@ from team_planner.obstacles import (
     plates,
     signed_distance,
 )
-from team_planner.planner import FlowParams, flow_velocity, free_velocity, source_position
-from team_planner.protocol import Field
-from team_planner.scenario import Scenario, Trajectory, parse_scenario, run, summarize
+from team_planner.planning.planner import FlowParams, flow_velocity, free_velocity, source_position
+from team_planner.planning.protocol import Field
+from team_planner.planning.scenario import Scenario, Trajectory, parse_scenario, run, summarize
+from team_planner.recorder.layout import CENTER_CIRCLE_RADIUS_M, GOAL_DEPTH_M
 
 DPI = 100
 PALETTE_COLORS = 128  # an octree palette keeps small marks' own colours (median cut merged them)
@@ -387,7 +387,9 @@ def streamlines_figure(points: int = STREAMLINE_GRID) -> Figure:
     fig.colorbar(lines.lines, ax=axes.tolist(), shrink=0.8, label="flow speed |u + iv| (m/s), unregulated")
     handles, labels = _legend_entries(axes)
     fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=9, frameon=False)
-    fig.suptitle("Streamlines of the planner's flows (team_planner.planner: eq. 6 velocity map, boundary weights)")
+    fig.suptitle(
+        "Streamlines of the planner's flows (team_planner.planning.planner: eq. 6 velocity map, boundary weights)"
+    )
     return fig
 
 
@@ -512,7 +514,7 @@ def robust_figure() -> Figure:
     handles, labels = _legend_entries((scene, zoom))
     fig.legend(handles, labels, loc="outside lower center", ncol=4, fontsize=9, frameon=False)
     fig.suptitle(
-        f"Robust mode: the shapes it keeps the robot's centre out of (team_planner.robust.safety_model), "
+        f"Robust mode: the shapes it keeps the robot's centre out of (team_planner.planning.robust.safety_model), "
         f"R = {scenario.robot_radius_m:g} m, margin {params.margin_m:g} m"
     )
     return fig
@@ -719,7 +721,7 @@ def _dimensions(ax, f: Field) -> None:
 
 
 def curvature_figure(report: dict | None = None) -> Figure:
-    """The tables of docs/curvature.md as plots, from :func:`benchmarks.curvature.measure`."""
+    """The tables of docs/curvature.md as plots, from :func:`team_planner.benchmarks.curvature.measure`."""
     report = curvature.measure(quick=False, jobs=1) if report is None else report
     fig = Figure(figsize=(14.0, 8.4), layout="constrained")
     axes = fig.subplots(2, 3)

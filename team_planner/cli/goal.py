@@ -13,10 +13,9 @@ import math
 import sys
 import time
 
-import transport
-from team_planner import client
-from team_planner.protocol import MAX_GOAL_SPEED_MPS, MAX_ID, MAX_KICK_MPS, ProtocolError
-from transport.options import number
+from team_planner import client, transport
+from team_planner.planning.protocol import MAX_GOAL_SPEED_MPS, MAX_ID, MAX_KICK_MPS, ProtocolError
+from team_planner.transport.options import number
 
 REACHED_M = 0.07  # --wait: a robot this close to the point has reached it
 FACING_RAD = 0.1  # and, with --heading, this close to the heading

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import numpy as np
 
-from benchmarks.measure import progress
-from team_planner.scenario import MODES, Scenario, ScenarioError, Trajectory, parse_scenario, run, summarize
+from team_planner.benchmarks.measure import progress
+from team_planner.planning.scenario import MODES, Scenario, ScenarioError, Trajectory, parse_scenario, run, summarize
 
 CSV_HEADER = "t,x,y,theta,u,v"
 

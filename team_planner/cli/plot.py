@@ -15,8 +15,8 @@ import time
 from pathlib import Path
 
 from team_planner.cli.plan import MAX_FILE_BYTES, decode_json
-from team_planner.scenario import MODES, ScenarioError, parse_scenario
-from transport.options import number
+from team_planner.planning.scenario import MODES, ScenarioError, parse_scenario
+from team_planner.transport.options import number
 
 FIGURE_NAMES = ("examples", "streamlines", "robust", "field", "curvature")  # figures.FIGURES, without matplotlib
 EXAMPLES_DIR = Path(__file__).resolve().parents[2] / "examples"  # the source tree's paper-figure scenarios

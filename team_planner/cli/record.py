@@ -6,10 +6,10 @@ import json
 import sys
 from pathlib import Path
 
-import transport
-from recorder.process import record, summary_line
-from recorder.review import review, review_lines
-from transport.options import DURATION_HELP, number
+from team_planner import transport
+from team_planner.recorder.process import record, summary_line
+from team_planner.recorder.review import review, review_lines
+from team_planner.transport.options import DURATION_HELP, number
 
 
 def add_parser(commands) -> None:

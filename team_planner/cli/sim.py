@@ -1,4 +1,4 @@
-"""``team-planner sim``: its options, and a thin main over :func:`team.processes.run_team`."""
+"""``team-planner sim``: its options, and a thin main over :func:`team_planner.team.processes.run_team`."""
 
 from __future__ import annotations
 
@@ -7,13 +7,13 @@ import os
 import shlex
 import sys
 
-from agents.core import MODES
-from team.processes import run_team
-from team.watch import short_of_cpu, summary_line
-from team_planner.protocol import GAME_STATES, GAME_TEAMS
-from transport.options import number
-from world_model.process import game_of, id_pair
-from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
+from team_planner.agents.core import MODES
+from team_planner.planning.protocol import GAME_STATES, GAME_TEAMS
+from team_planner.team.processes import run_team
+from team_planner.team.watch import short_of_cpu, summary_line
+from team_planner.transport.options import number
+from team_planner.world_model.process import game_of, id_pair
+from team_planner.world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS
 
 
 def add_parser(commands) -> None:

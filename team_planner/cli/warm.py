@@ -12,7 +12,7 @@ def add_parser(commands) -> None:
 
 
 def run(_args) -> int:
-    from team_planner import scene  # numba's import and the compilation are this command's whole work
+    from team_planner.planning import scene  # numba's import and the compilation are this command's whole work
 
     start, cpu = time.perf_counter(), time.process_time()
     scene.warm_up(paper=True)

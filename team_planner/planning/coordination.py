@@ -29,7 +29,7 @@ from typing import Iterable, Sequence  # noqa: UP035 (the purity test admits typ
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from team_planner import jit_formation, protocol
+from team_planner.planning import jit_formation, protocol
 
 ROLES = ("keeper", "attacker", "defender", "supporter")
 KEEPER = "keeper"

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from team_planner.obstacles import DIVISION_A, Division, Obstacles, ellipses
+from team_planner.planning.obstacles import DIVISION_A, Division, Obstacles, ellipses
 
 
 def random_obstacles(rng: np.random.Generator, count: int, division: Division = DIVISION_A) -> Obstacles:

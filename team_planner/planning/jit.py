@@ -29,10 +29,10 @@ from typing import NamedTuple
 import numba
 import numpy as np
 
-from team_planner.flows import TWO_PI
-from team_planner.grid import NEIGHBOURS as GRID_NEIGHBOURS
-from team_planner.grid import RESOLUTION_M
-from team_planner.planner import MIN_WEIGHT_DISTANCE_M
+from team_planner.planning.flows import TWO_PI
+from team_planner.planning.grid import NEIGHBOURS as GRID_NEIGHBOURS
+from team_planner.planning.grid import RESOLUTION_M
+from team_planner.planning.planner import MIN_WEIGHT_DISTANCE_M
 
 JIT = {"cache": True, "nogil": True, "error_model": "numpy"}
 # robust's step modes (robust.MODE_NAMES) and constants, defined here because robust imports this module

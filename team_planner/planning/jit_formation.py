@@ -23,7 +23,7 @@ import math
 import numba
 import numpy as np
 
-from team_planner.jit import JIT
+from team_planner.planning.jit import JIT
 
 # where each value sits in the packed geometry (coordination._Geometry.packed)
 (X0, X1, Y0, Y1, AREA_FRONT, AREA_SIDE, THEIR_GOAL_X, HALF_L, DEPTH, SIDE, START_X, RUN, TOTAL, FACE_X,

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from team_planner.jit import JIT
+from team_planner.planning.jit import JIT
 
 
 @numba.njit(**JIT)

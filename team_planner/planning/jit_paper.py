@@ -42,10 +42,10 @@ from dataclasses import fields
 import numba
 import numpy as np
 
-from team_planner import planner
-from team_planner.flows import TWO_PI
-from team_planner.obstacles import Obstacles
-from team_planner.planner import MIN_WEIGHT_DISTANCE_M, FlowParams, Step
+from team_planner.planning import planner
+from team_planner.planning.flows import TWO_PI
+from team_planner.planning.obstacles import Obstacles
+from team_planner.planning.planner import MIN_WEIGHT_DISTANCE_M, FlowParams, Step
 
 WEIGHTING_CODES = {"boundary": 0, "center": 1, "confocal": 2}
 VELOCITY_MAP_CODES = {"eq6": 0, "exact": 1}

@@ -24,9 +24,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from team_planner.flows import TWO_PI
-from team_planner.obstacles import Obstacles, signed_distance
-from team_planner.planner import MIN_WEIGHT_DISTANCE_M, FlowParams
+from team_planner.planning.flows import TWO_PI
+from team_planner.planning.obstacles import Obstacles, signed_distance
+from team_planner.planning.planner import MIN_WEIGHT_DISTANCE_M, FlowParams
 
 PARK = 1e6 + 0j  # m: where an inactive entry (a robot's own circle) is put; weight ~(d / 1e6)^4
 

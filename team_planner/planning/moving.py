@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from team_planner.obstacles import Obstacles
-from team_planner.offset import swept_rows
+from team_planner.planning.obstacles import Obstacles
+from team_planner.planning.offset import swept_rows
 
 MIN_HORIZON_S = 0.3  # every moving obstacle sweeps at least this far ahead (the world model's default)
 MAX_HORIZON_S = 1.5  # and at most this: farther ahead a constant velocity is a guess
@@ -145,7 +145,7 @@ def dodge(z, goal, centers, radii_m, velocities_mps, clearance_m: float, region)
     (CROSSING_MPS, CROSSING_DELAY_S); failing that, as far to its own side as allowed. Of several
     threats the one arriving first decides.
     """
-    from team_planner.robust import reachable_target  # robust needs nothing of this module
+    from team_planner.planning.robust import reachable_target  # robust needs nothing of this module
 
     v = np.asarray(velocities_mps, dtype=complex)
     moving = np.abs(v) > STILL_MPS

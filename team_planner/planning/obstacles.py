@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from team_planner.flows import ellipse_radius_lambda
+from team_planner.planning.flows import ellipse_radius_lambda
 
 DEFAULT_ROBOT_RADIUS_M = 0.09  # SSL robots are at most 0.18 m across
 _FIELDS = ("center", "a_m", "b_m", "angle_rad", "r_m", "lam_m", "turn")

@@ -61,8 +61,8 @@ import math
 
 import numpy as np
 
-from team_planner import jit
-from team_planner.obstacles import Obstacles
+from team_planner.planning import jit
+from team_planner.planning.obstacles import Obstacles
 
 _NORMALS = 64  # support lines per quadrant, at uniform normal angles
 _BISECTIONS = 18  # on the growth: the bracket (< 0.42 (a + offset) wide) ends below 1.6e-6 (a + offset)

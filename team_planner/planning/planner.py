@@ -18,8 +18,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from team_planner.flows import TWO_PI, VELOCITY_MAPS, joukowsky, joukowsky_inverse, point_dwdz
-from team_planner.obstacles import Obstacles, circles, signed_distance
+from team_planner.planning.flows import TWO_PI, VELOCITY_MAPS, joukowsky, joukowsky_inverse, point_dwdz
+from team_planner.planning.obstacles import Obstacles, circles, signed_distance
 
 WEIGHTINGS = ("boundary", "center", "confocal")
 MIN_WEIGHT_DISTANCE_M = 1e-9  # keeps eq. 15 finite on a boundary (there alpha -> 1 anyway)

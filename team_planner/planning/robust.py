@@ -34,9 +34,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from team_planner import jit
-from team_planner.grid import farthest_visible, free_cells, grid_path
-from team_planner.jit import (
+from team_planner.planning import jit
+from team_planner.planning.grid import farthest_visible, free_cells, grid_path
+from team_planner.planning.jit import (
     ARRIVAL_DECEL_SHARE,
     ARRIVED,
     BACK_OUT_RAD,
@@ -54,9 +54,9 @@ from team_planner.jit import (
     SIDES,
     WAYPOINT_M,
 )
-from team_planner.kernel import Prepared, prepare
-from team_planner.kernel import flow as fused_flow
-from team_planner.obstacles import (
+from team_planner.planning.kernel import Prepared, prepare
+from team_planner.planning.kernel import flow as fused_flow
+from team_planner.planning.obstacles import (
     EMPTY,
     Obstacles,
     circles,
@@ -65,8 +65,8 @@ from team_planner.obstacles import (
     field_boundary,
     nearest_boundary_point,
 )
-from team_planner.offset import CACHE_QUANTUM_M, GROWTH_ARGS, offset_containing
-from team_planner.planner import (
+from team_planner.planning.offset import CACHE_QUANTUM_M, GROWTH_ARGS, offset_containing
+from team_planner.planning.planner import (
     FlowParams,
     _as_robots,
     free_velocity,
@@ -1266,6 +1266,6 @@ def warm_up(paper: bool = True) -> None:
         state = initial_state(z, np.zeros(z.shape))
         plan_interval(state, np.full(z.shape, 2.0 + 0j), model, params, 1 / 60, teammates=teammates)
     if paper:
-        from team_planner import jit_paper  # loaded only when asked: a robust agent never runs it
+        from team_planner.planning import jit_paper  # loaded only when asked: a robust agent never runs it
 
         jit_paper.warm_up()

@@ -12,9 +12,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from team_planner import jit, jit_paper
-from team_planner.moving import concerns, dodge, predicted, yields_guide
-from team_planner.obstacles import (
+from team_planner.planning import jit, jit_paper
+from team_planner.planning.moving import concerns, dodge, predicted, yields_guide
+from team_planner.planning.obstacles import (
     DEFAULT_ROBOT_RADIUS_M,
     EMPTY,
     Obstacles,
@@ -24,8 +24,8 @@ from team_planner.obstacles import (
     nearest_boundary_point,
     signed_distance,
 )
-from team_planner.planner import FlowParams, step, wrap_angle
-from team_planner.robust import (
+from team_planner.planning.planner import FlowParams, step, wrap_angle
+from team_planner.planning.robust import (
     RobustParams,
     SafetyModel,
     evolve,

@@ -19,11 +19,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from team_planner import coordination, jit, jit_moving, jit_safety, moving, robust
-from team_planner.obstacles import EMPTY, Obstacles
-from team_planner.offset import swept_rows
-from team_planner.protocol import WorldState
-from team_planner.robust import (
+from team_planner.planning import coordination, jit, jit_moving, jit_safety, moving, robust
+from team_planner.planning.obstacles import EMPTY, Obstacles
+from team_planner.planning.offset import swept_rows
+from team_planner.planning.protocol import WorldState
+from team_planner.planning.robust import (
     NO_MASK,
     RobustParams,
     SafetyModel,
@@ -52,7 +52,7 @@ class Scene:
 
     ``margin_m``: the planner's margin band (``RobustParams.margin_m``); ``tracking_margin_m``:
     added to the robot radius, for the way a robot executing a frame's command ends up a little
-    off the planned arc (see ``agents.core.AgentConfig``).
+    off the planned arc (see ``team_planner.agents.core.AgentConfig``).
     """
 
     def __init__(self, world: WorldState, margin_m: float, tracking_margin_m: float, cache: SceneCache | None = None):

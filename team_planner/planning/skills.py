@@ -28,9 +28,9 @@ import math
 
 import numpy as np
 
-from team_planner import coordination
-from team_planner.obstacles import segment_distance_m
-from team_planner.protocol import KICK_CAP_MPS, Goal, WorldState
+from team_planner.planning import coordination
+from team_planner.planning.obstacles import segment_distance_m
+from team_planner.planning.protocol import KICK_CAP_MPS, Goal, WorldState
 
 BALL_RADIUS_M = 0.0215
 SHOT_MPS = 6.0  # under the rules' 6.5 m/s with the kicker's spread
@@ -56,7 +56,7 @@ ALIGNED_M = 0.03  # ... and the ball this near the robot's line along it (the ki
 REGION_MARGIN_M = 0.08  # robots keep radius + this from the field lines and the areas (the planner's ~0.07)
 AREA_REACH_M = 0.09  # a ball this near a defense area is out of a field player's reach (its centre keeps
 # radius + REGION_MARGIN_M off the area, the ball touching it is radius + ball radius from it): ours the keeper's
-APPROACH_M = 0.2  # the agent approaches a goal with a heading from this far behind it (agents.core)
+APPROACH_M = 0.2  # the agent approaches a goal with a heading from this far behind it (team_planner.agents.core)
 KICK_TURN_RAD = math.radians(5)
 OPPORTUNE_OFF_M = 0.04  # a ball this near the robot's line ahead is kicked as the robot faces, if that is good
 OPPORTUNE_PASS_M = 0.25  # ... a pass when a team-mate stands this near the heading's line

@@ -6,12 +6,12 @@ and logs them to one Rerun recording (application id ``team-planner``): a ``.rrd
 ``--spawn`` or ``--viewer URL`` also a live viewer. This package is the only one that imports rerun,
 and only when one of these two commands runs: the world model and the agents never load it.
 
-- :mod:`recorder.layout`: where everything goes in the recording (the entity layout), the default
+- :mod:`team_planner.recorder.layout`: where everything goes in the recording (the entity layout), the default
   blueprint, the recording stream;
-- :mod:`recorder.recording`: decoded team messages in, Rerun rows and columns out (no Zenoh);
-- :mod:`recorder.geometry`: the shapes it draws (numpy, no Rerun), the planner's flow among them;
-- :mod:`recorder.process`: the process shell (subscriptions, the one loop, the summary);
-- :mod:`recorder.review`: a recording read back and summed up per robot.
+- :mod:`team_planner.recorder.recording`: decoded team messages in, Rerun rows and columns out (no Zenoh);
+- :mod:`team_planner.recorder.geometry`: the shapes it draws (numpy, no Rerun), the planner's flow among them;
+- :mod:`team_planner.recorder.process`: the process shell (subscriptions, the one loop, the summary);
+- :mod:`team_planner.recorder.review`: a recording read back and summed up per robot.
 
 Rerun's usage analytics are off in these processes: rerun 0.41 skips them when ``CI`` is set in the
 environment (its documented user-level switch is ``rerun analytics disable``), and its trace

@@ -3,7 +3,7 @@
 The field's markings, the opponents' ellipses, a command's unicycle arc, target crosses, where
 robots' labels go, each robot's clearance, and the planner's flow among the obstacles an agent
 sees (:func:`flow_path`, :func:`flow_field`): drawn from the agent's own safety model
-(:meth:`team_planner.scene.Scene.safety_model`), so the picture is what the planner avoids.
+(:meth:`team_planner.planning.scene.Scene.safety_model`), so the picture is what the planner avoids.
 """
 
 from __future__ import annotations
@@ -12,7 +12,11 @@ import math
 
 import numpy as np
 
-from recorder.layout import (
+from team_planner.planning.coordination import KEEPER
+from team_planner.planning.protocol import WorldState
+from team_planner.planning.robust import RobustParams
+from team_planner.planning.scene import DEFAULT_TRACKING_MARGIN_M, Scene, SceneCache
+from team_planner.recorder.layout import (
     ELLIPSE_POINTS,
     FLOW_GRID,
     FLOW_SPAN_M,
@@ -25,10 +29,6 @@ from recorder.layout import (
     STREAM_STEPS,
     TARGET_CROSS_M,
 )
-from team_planner.coordination import KEEPER
-from team_planner.protocol import WorldState
-from team_planner.robust import RobustParams
-from team_planner.scene import DEFAULT_TRACKING_MARGIN_M, Scene, SceneCache
 
 
 def unicycle_arcs(rows: np.ndarray, horizon_s: float, points: int) -> np.ndarray:
@@ -118,7 +118,7 @@ def plate_segments(plates) -> list:
 
 def flow_sets(w: WorldState, robot_id: int, role, cache: SceneCache):
     """The robust planner's obstacle sets for ``robot_id`` in frame ``w``, and its params: what
-    an agent with the default settings plans in (:meth:`team_planner.scene.Scene.safety_model`);
+    an agent with the default settings plans in (:meth:`team_planner.planning.scene.Scene.safety_model`);
     ``cache`` is kept between frames."""
     params = RobustParams()
     scene = Scene(w, params.margin_m, DEFAULT_TRACKING_MARGIN_M, cache)
@@ -131,7 +131,7 @@ def flow_path(w: WorldState, robot_id: int, pose, target: complex, role, cache: 
     :data:`PATH_LENGTH_M` or to the target. The flow alone: the robust mode's braking, escapes
     and detours are not in it.
     """
-    from team_planner.kernel import flow
+    from team_planner.planning.kernel import flow
 
     sets, params = flow_sets(w, robot_id, role, cache)
     z, heading = complex(pose[0], pose[1]), complex(math.cos(pose[2]), math.sin(pose[2]))
@@ -160,7 +160,7 @@ def flow_field(w: WorldState, robot_id: int, pose, target: complex, role, cache:
     meets a singular point stays there. Obstacles as :func:`flow_sets`; seeds inside a soft shape
     are dropped.
     """
-    from team_planner.kernel import flow
+    from team_planner.planning.kernel import flow
 
     sets, params = flow_sets(w, robot_id, role, cache)
     half = FLOW_SPAN_M / 2

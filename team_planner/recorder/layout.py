@@ -5,7 +5,7 @@ a row belongs to (for a command, the frame it answers) and ``world_time`` (durat
 ``capture_time_s``.
 
 Robots are named as the field shows them, everywhere (labels, entity paths, plot legends, the
-event log): ``B3`` for blue robot 3, ``Y4`` for yellow robot 4 (:func:`team_planner.protocol.robot_label`;
+event log): ``B3`` for blue robot 3, ``Y4`` for yellow robot 4 (:func:`team_planner.planning.protocol.robot_label`;
 an event's ``100 + id`` is an opponent). ``<r>`` below is such a name of one of ours.
 
 Colours: each robot of ours has its own colour (:func:`robot_color`), the same in every field layer
@@ -30,7 +30,7 @@ all robots, and its children hide it for one robot:
   ``world/ours/rim``: our discs' rim in our team's colour; ``world/<team>/heading``: Arrows2D from
   each centre to the rim along the heading; ``world/<team>/labels``: Points2D carrying each
   robot's one label, under its disc, or over, right or left of it where the label under it
-  would cover a disc or a label placed before (:func:`recorder.geometry.label_anchors`).
+  would cover a disc or a label placed before (:func:`team_planner.recorder.geometry.label_anchors`).
 - ``world/opponents/shapes``: LineStrips2D, the ellipse each opponent's ``shape`` asks the planner
   to avoid (at most :data:`SHAPE_HZ` rows per second of world time).
 - ``targets/<r>``: LineStrips2D, a cross at the commanded target; its ``labels`` (not shown: the
@@ -43,19 +43,19 @@ all robots, and its children hide it for one robot:
 - These three at most :data:`COMMAND_VISUAL_HZ` rows per second of world time per robot (and on
   every role change); the metrics below take every command.
 - ``flow_paths/<r>``: Points2D, dots every :data:`PATH_STEP_M` along the path the planner's flow
-  field leads the robot along from its pose towards its target (:func:`recorder.geometry.flow_path`,
+  field leads the robot along from its pose towards its target (:func:`team_planner.recorder.geometry.flow_path`,
   up to :data:`PATH_LENGTH_M`), :data:`PATH_HZ` rows per second: the flow alone, without the
   robust mode's braking, escapes and detours.
 - ``trails/<r>``: LineStrips2D, the positions actually driven over the last :data:`TRAIL_S`
   (sampled at :data:`TRAIL_SAMPLE_HZ`, :data:`TRAIL_HZ` rows per second); wide and faint.
 - ``flow_field/<r>`` (``--flow-field ID`` only): LineStrips2D streamlines of the robust planner's
-  flow (``team_planner.kernel.flow`` on the soft shapes and plates of ``robust.with_obstacles``)
+  flow (``team_planner.planning.kernel.flow`` on the soft shapes and plates of ``robust.with_obstacles``)
   towards the robot's current target, from a :data:`FLOW_GRID` x :data:`FLOW_GRID` grid of seeds
   over :data:`FLOW_SPAN_M` x :data:`FLOW_SPAN_M` m around it, each :data:`STREAM_STEPS` steps of
   :data:`STREAM_STEP_M`, with Arrows2D heads on their last step; seeds inside a soft shape are left
   out; :data:`FLOW_HZ` rows per second.
 - ``contacts``: LineStrips2D, a ring where each contact or rule violation of the world model
-  (:data:`team_planner.protocol.CONTACT_KINDS`) happened, at the named robots' mean position in its
+  (:data:`team_planner.planning.protocol.CONTACT_KINDS`) happened, at the named robots' mean position in its
   frame, labelled with its kind (:data:`CONTACT_LABELS`) and robots, ``contact B3 Y1``; each
   stays :data:`CONTACT_SHOW_S` of world time (rows when one appears and when one expires). Red:
   robot-robot contacts and rule violations; white: touches of the ball.
@@ -85,7 +85,7 @@ from __future__ import annotations
 
 import re
 
-from team_planner.protocol import CONTACT_KINDS, Keys
+from team_planner.planning.protocol import CONTACT_KINDS, Keys
 
 APPLICATION_ID = "team-planner"
 SHAPE_HZ = 20.0  # rows per second of world time, at most: opponents' shapes
@@ -163,7 +163,7 @@ def robot_color(robot_id: int) -> tuple[int, int, int]:
 
 def event_text(kind: str, names, frame: int, detail: str) -> str:
     """One line of the ``events`` log, as :data:`EVENT_LINE` (the review) reads it back; ``names``
-    as :func:`team_planner.protocol.robot_label` gives them."""
+    as :func:`team_planner.planning.protocol.robot_label` gives them."""
     return f"{kind} robots={','.join(names)} frame={int(frame)}: {detail}"
 
 

@@ -2,7 +2,7 @@
 
 It subscribes like any other process of the team (bounded FIFO channels through
 :class:`transport.Queued`, drained in its own loop; nothing runs in a Zenoh callback), hands each
-payload with its receive time to :class:`recorder.recording.Recorder`, and declares its own
+payload with its receive time to :class:`team_planner.recorder.recording.Recorder`, and declares its own
 liveliness token so ``sim`` can wait for it.
 """
 
@@ -13,11 +13,11 @@ import sys
 import time
 from collections import deque
 
-import transport
-from recorder import import_rerun
-from recorder.layout import open_recording
-from recorder.recording import Recorder
-from team_planner.protocol import Keys
+from team_planner import transport
+from team_planner.planning.protocol import Keys
+from team_planner.recorder import import_rerun
+from team_planner.recorder.layout import open_recording
+from team_planner.recorder.recording import Recorder
 
 FLUSH_S = 1.0  # wall time between column flushes: what a live viewer lags by, and a kill loses, at most
 QUEUE = {"world": 4096, "commands": 16384, "events": 4096}  # FIFO depths: 32 s of frames, 11 s of 11 robots at 128 Hz

@@ -1,12 +1,12 @@
 """The recording itself: decoded team messages in, Rerun rows out, sent as columns.
 
-No Zenoh here (:mod:`recorder.process` feeds it), so a benchmark can drive it with payloads it
+No Zenoh here (:mod:`team_planner.recorder.process` feeds it), so a benchmark can drive it with payloads it
 encoded itself. Rows are buffered and sent every ``FLUSH_S`` of the process as columns
 (``send_columns``, one call per entity), interleaved with draining the subscribers: one ``rr.log``
 per robot and message would cost more than the team's whole frame budget at 128 Hz. Only the rare
 events and the optional flow field use ``rr.log`` (from this one thread). Things that never change
 (field lines, class labels, series names) are logged once, static. Where each row goes is
-:mod:`recorder.layout`.
+:mod:`team_planner.recorder.layout`.
 """
 
 from __future__ import annotations
@@ -18,8 +18,22 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from recorder import geometry
-from recorder.layout import (
+from team_planner.planning.protocol import (
+    CONTACT_KINDS,
+    OPPONENT_ID_OFFSET,
+    Event,
+    Keys,
+    ProtocolError,
+    RobotCommand,
+    WorldState,
+    decode_command,
+    decode_event,
+    decode_world,
+    robot_label,
+)
+from team_planner.planning.scene import SceneCache
+from team_planner.recorder import geometry
+from team_planner.recorder.layout import (
     BALL_COLOR,
     BALL_HALO_M,
     BALL_RADIUS_M,
@@ -55,20 +69,6 @@ from recorder.layout import (
     other_team,
     robot_color,
 )
-from team_planner.protocol import (
-    CONTACT_KINDS,
-    OPPONENT_ID_OFFSET,
-    Event,
-    Keys,
-    ProtocolError,
-    RobotCommand,
-    WorldState,
-    decode_command,
-    decode_event,
-    decode_world,
-    robot_label,
-)
-from team_planner.scene import SceneCache
 
 FRAME_MEMORY = 1024  # world frames remembered for the commands that answer them (8 s at 128 Hz)
 REJECT_LOG_PERIOD_S = 1.0
@@ -484,8 +484,8 @@ class Recorder:
         """Run the column builders once (their first call imports and compiles a lot, ~0.1-0.5 s) now,
         not in the middle of the first flush while commands queue up."""
         rr, z = self.rr, np.zeros((1, 2))
-        import team_planner.robust  # noqa: F401 (used by the static field and the flow field)
-        from team_planner import scene
+        import team_planner.planning.robust  # noqa: F401 (used by the static field and the flow field)
+        from team_planner.planning import scene
 
         scene.warm_up(paper=False)  # the scenes' kernels, from numba's cache
 
@@ -561,8 +561,8 @@ class Recorder:
         """Field markings and the planner's inflated limits, once per field geometry; the blueprint
         with the first (it bounds the field view)."""
         rr, order = self.rr, DRAW_ORDER
-        from team_planner.obstacles import defense_area, field_boundary
-        from team_planner.robust import RobustParams
+        from team_planner.planning.obstacles import defense_area, field_boundary
+        from team_planner.planning.robust import RobustParams
 
         if self._field is None:
             self.rec.send_blueprint(default_blueprint(f.length_m, f.width_m), make_active=True, make_default=True)

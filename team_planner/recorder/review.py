@@ -19,15 +19,17 @@ from pathlib import Path
 
 import numpy as np
 
-from recorder import import_rerun
-from recorder.layout import EVENT_LINE
-from team_planner.protocol import CONTACT_KINDS, is_foul
-from team_planner.stats import percentiles
+from team_planner.planning.protocol import CONTACT_KINDS, is_foul
+from team_planner.planning.stats import percentiles
+from team_planner.recorder import import_rerun
+from team_planner.recorder.layout import EVENT_LINE
 
 FAULT_KINDS = ("stale_world", "stale_stop", "rejected_message", "agent_left", "camera_silent")
 SHUTDOWN_S = 0.25  # world time before the last frame in which agents and processes may already be stopping
 MAX_MISSING = 0.1  # a robot that left more of the frames in play unanswered fails the review (sim's bar too)
-UNDRIVEN_ID_OFFSET = 16  # world_model.vision_source's (not imported: it would load Zenoh and the SSL protocols here)
+UNDRIVEN_ID_OFFSET = (
+    16  # team_planner.world_model.vision_source's (not imported: it would load Zenoh and the SSL protocols here)
+)
 
 
 @dataclass

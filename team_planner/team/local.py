@@ -8,11 +8,11 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from agents.core import Agent, AgentConfig
-from world_model.frames import DEFAULT_HORIZON_S, field_of, world_state
-from world_model.game import Match, officiate
-from world_model.referee import Game, ball_in_play
-from world_model.scenarios import make_sim
+from team_planner.agents.core import Agent, AgentConfig
+from team_planner.world_model.frames import DEFAULT_HORIZON_S, field_of, world_state
+from team_planner.world_model.game import Match, officiate
+from team_planner.world_model.referee import Game, ball_in_play
+from team_planner.world_model.scenarios import make_sim
 
 PHYSICS_HZ = 240  # the world model's finest integration step
 
@@ -53,7 +53,7 @@ def run_team(
     ``stop() -> bool``: ends the run early once true (asked after each frame); ``sim``: a
     simulator of the caller's own instead of ``scenario``'s; ``slots``: a list that gets, per
     frame, ``{robot id: its slot's target}`` of the team assignment each agent computed;
-    ``matches``: a list that gets, per frame, the built-in referee's :class:`world_model.game.Match`
+    ``matches``: a list that gets, per frame, the built-in referee's :class:`team_planner.world_model.game.Match`
     (a game: goals, the ball out, restarts; ``game_state`` is where it starts); ``skills``: the
     built-in strategy plays the ball (False: the formation's slots alone).
     """

@@ -14,8 +14,8 @@ left behind.
 
 Every child is a ``team-planner`` command (``python -m team_planner agent ...``, ``world-model``,
 ``record``): this module starts them, and of their code imports only the agents' warm-up
-(:func:`agents.process.warmed_up_s`). What the watching sees and how it is summed up is
-:mod:`team.watch`.
+(:func:`team_planner.agents.process.warmed_up_s`). What the watching sees and how it is summed up is
+:mod:`team_planner.team.watch`.
 """
 
 from __future__ import annotations
@@ -29,12 +29,12 @@ import sys
 import tempfile
 import time
 
-import transport
-from agents.process import warmed_up_s
-from team.watch import Watch, drain, field_time_s, progress_line, silent_robots
-from team_planner.protocol import CONTACT_KINDS, Keys
-from team_planner.stats import percentiles
-from transport import security
+from team_planner import transport
+from team_planner.agents.process import warmed_up_s
+from team_planner.planning.protocol import CONTACT_KINDS, Keys
+from team_planner.planning.stats import percentiles
+from team_planner.team.watch import Watch, drain, field_time_s, progress_line, silent_robots
+from team_planner.transport import security
 
 START_TIMEOUT_S = 60.0  # agents on a loaded 2-core machine take a few seconds to import and connect
 STOP_GRACE_S = 5.0
@@ -197,7 +197,7 @@ def _subscribe(session, keys: Keys) -> dict:
 
 
 def _secure_team(keys: Keys, hosts: dict[str, list[int]], out_dir: str) -> tuple[str, dict[str, str]]:
-    """A throwaway team CA, credentials and configs in ``out_dir`` (:mod:`transport.security`),
+    """A throwaway team CA, credentials and configs in ``out_dir`` (:mod:`team_planner.transport.security`),
     for a router on a free loopback port: its TLS endpoint, and each config's path by name."""
     endpoint = "tls/" + transport.free_loopback_endpoint().partition("/")[2]
     team = security.new_team(keys, list(hosts.values()), days=2)
@@ -301,7 +301,7 @@ def _stop_children(children: dict[str, subprocess.Popen], interrupted: bool = Fa
 
 
 def _summary(watch: Watch, args, wall_s: float, died: list[str], children, timing: dict, per_process: int) -> dict:
-    frames = sorted(watch.published)  # the newest ones (team.watch.OPEN_FRAMES)
+    frames = sorted(watch.published)  # the newest ones (team_planner.team.watch.OPEN_FRAMES)
     whole = watch.totals()
     codes = {name: child.returncode for name, child in children.items()}
     silent = silent_robots(watch, frames[-max(int(args.rate), 1) :], args.robots)  # over the last second

@@ -11,7 +11,7 @@ fields are wrong.
 Its memory stays bounded however long the team runs: it holds the newest :data:`OPEN_FRAMES`
 frames one by one (their answers may still come; the progress line and the silent-robot check
 read them), and folds each older frame into :class:`Settled`'s counts and a bounded
-:class:`team_planner.stats.Samples` of latencies. Keeping every frame's answers for the summary
+:class:`team_planner.planning.stats.Samples` of latencies. Keeping every frame's answers for the summary
 grew it by ~12 MB every 300 s at 60 Hz.
 """
 
@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from team_planner.protocol import (
+from team_planner.planning.protocol import (
     CONTACT_KINDS,
     ProtocolError,
     caused_by_us,
@@ -32,7 +32,7 @@ from team_planner.protocol import (
     decode_world_head,
     robot_label,
 )
-from team_planner.stats import Samples
+from team_planner.planning.stats import Samples
 
 MIN_ANSWERED = 0.1  # of the last second's frames, per robot: fewer and the team has stopped hearing it
 CONTACT_LOG_MAX = 20  # contacts named in the summary; the counts go on

@@ -1,16 +1,16 @@
 """The team's transport: everything that touches Zenoh, and the loop a process runs around it.
 
 Every process reaches Zenoh through this package only (no other module imports ``zenoh``): the
-sessions and their configuration (:mod:`transport.session`), the ways to receive
-(:mod:`transport.inbox`), the clock, log and stop signal of a process's loop
-(:mod:`transport.loop`), and the checked number types of every process's options
-(:mod:`transport.options`). It knows the wire only through :mod:`team_planner.protocol`'s key
+sessions and their configuration (:mod:`team_planner.transport.session`), the ways to receive
+(:mod:`team_planner.transport.inbox`), the clock, log and stop signal of a process's loop
+(:mod:`team_planner.transport.loop`), and the checked number types of every process's options
+(:mod:`team_planner.transport.options`). It knows the wire only through :mod:`team_planner.planning.protocol`'s key
 expressions; what the payloads mean is the processes' business.
 """
 
-from transport.inbox import AliveTracker, CallbackLatest, Latest, Queued, Stamped, Tokens
-from transport.loop import RateLimitedLog, Ticker, decoded, rejecter, stop_event
-from transport.session import (
+from team_planner.transport.inbox import AliveTracker, CallbackLatest, Latest, Queued, Stamped, Tokens
+from team_planner.transport.loop import RateLimitedLog, Ticker, decoded, rejecter, stop_event
+from team_planner.transport.session import (
     DEFAULT_ENDPOINT,
     RUNTIME_ENV,
     SMALL_PROCESS_RUNTIME,

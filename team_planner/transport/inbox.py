@@ -16,7 +16,7 @@ from collections import deque
 
 import zenoh
 
-from team_planner.protocol import Keys
+from team_planner.planning.protocol import Keys
 
 LATEST_RING = 256  # samples of one key held between two reads: a flood displaces no good sample (see Latest)
 WAKE = b"team-planner/wake"  # the attachment that marks Latest's own wake-up samples
@@ -34,7 +34,7 @@ class Latest:
     sample of a flood of up to 15,000 a second on one key (so each reject is counted), or of 1,000
     a second through a quarter-second stall of a loaded machine; it never keeps a backlog older
     than one read. Zenoh itself drops a message larger than the session's
-    ``max_message_size`` (:func:`transport.session.make_config`) before it reaches us.
+    ``max_message_size`` (:func:`team_planner.transport.session.make_config`) before it reaches us.
 
     No Python runs on Zenoh's threads: a Python callback there costs a hand-over of the GIL and a
     second wake-up per message (about 0.15 ms of CPU here), and makes Zenoh wait for the GIL.

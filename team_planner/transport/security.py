@@ -31,7 +31,7 @@ from cryptography.hazmat.primitives import hashes, serialization
 from cryptography.hazmat.primitives.asymmetric import ec
 from cryptography.x509.oid import ExtendedKeyUsageOID, NameOID
 
-from team_planner.protocol import Keys
+from team_planner.planning.protocol import Keys
 
 ROUTER = "router"
 WATCHER = "watcher"  # a read-only member: sim's watcher, `echo`, a team's own tools

@@ -11,7 +11,7 @@ Zenoh's own threads, not for their Python: :func:`open_session` gives every peer
 Zenoh worker thread instead of Zenoh's five pools of seven to twelve threads (``ZENOH_RUNTIME``,
 read once, when the process opens its first session), and :func:`make_config` turns the
 shared-memory transport off (on loopback it costs more than it saves for frames of a few kB, and
-it adds a watchdog thread). :class:`transport.inbox.Latest` hands samples over without running
+it adds a watchdog thread). :class:`team_planner.transport.inbox.Latest` hands samples over without running
 Python on Zenoh's threads. Together they cut the CPU of a receive-and-reply process from 0.40 to
 0.27 ms a message here (``team-planner bench reply``: 3.3 kB frames at 128 Hz, 11 threads down to 7).
 """
@@ -29,7 +29,7 @@ import time
 
 import zenoh
 
-from team_planner.protocol import MAX_PAYLOAD_BYTES, Keys
+from team_planner.planning.protocol import MAX_PAYLOAD_BYTES, Keys
 
 DEFAULT_ENDPOINT = "tcp/127.0.0.1:7447"  # where the team's router (or `sim`'s embedded one) listens
 LOOPBACK_ANY_PORT = "tcp/127.0.0.1:0"

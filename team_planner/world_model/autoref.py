@@ -1,6 +1,6 @@
 """The game states' rules for our robots, checked frame by frame as an autoref would (SSL rules).
 
-Contacts, field lines and defense areas are the simulator's (:mod:`world_model.sim`); this module
+Contacts, field lines and defense areas are the simulator's (:mod:`team_planner.world_model.sim`); this module
 checks what each game state adds, on the wire's :class:`WorldState`, so it serves any world source:
 
 - ``too_fast_in_stop``: faster than :data:`STOP_SPEED_MPS` in STOP;
@@ -24,9 +24,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-from team_planner.coordination import NEAR_THEIR_AREA_STATES, THEIR_AREA_DISTANCE_M
-from team_planner.obstacles import segment_distance_m
-from team_planner.protocol import WorldState, robot_label
+from team_planner.planning.coordination import NEAR_THEIR_AREA_STATES, THEIR_AREA_DISTANCE_M
+from team_planner.planning.obstacles import segment_distance_m
+from team_planner.planning.protocol import WorldState, robot_label
 
 GRACE_S = 2.0  # SSL rules: a robot gets this long to obey a new game state
 PLACEMENT_HOLD_S = 2.0  # in their placement's tube this long at a stretch (TIGERs' and ER-Force's autorefs)

@@ -24,11 +24,11 @@ import sys
 import time
 from functools import partial
 
-import transport
-from team_planner.protocol import RobotCommand, Senders, decode_command, decode_world
-from transport.options import DURATION_HELP, number
-from world_model import ssl
-from world_model.vision_source import parse_address
+from team_planner import transport
+from team_planner.planning.protocol import RobotCommand, Senders, decode_command, decode_world
+from team_planner.transport.options import DURATION_HELP, number
+from team_planner.world_model import ssl
+from team_planner.world_model.vision_source import parse_address
 
 TARGETS = ("sim-protocol", "grsim")
 DEFAULT_PERIOD_S = 1 / 120

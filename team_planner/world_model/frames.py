@@ -2,7 +2,7 @@
 
 Pure: the process shell passes the clock readings in. Opponents carry the shape the planner
 should avoid: the disc swept along their velocity over ``horizon_s`` (a circle when still), as
-:func:`team_planner.offset.swept_rows` bounds it (physical size; the planner adds its margin).
+:func:`team_planner.planning.offset.swept_rows` bounds it (physical size; the planner adds its margin).
 """
 
 from __future__ import annotations
@@ -12,10 +12,20 @@ from dataclasses import replace
 
 import numpy as np
 
-from team_planner.offset import swept_rows
-from team_planner.protocol import MAX_DETAIL_CHARS, Ball, Event, Field, Opponent, Point, Robot, Shape, WorldState
-from world_model.referee import Game
-from world_model.sim import Sim, SimEvent
+from team_planner.planning.offset import swept_rows
+from team_planner.planning.protocol import (
+    MAX_DETAIL_CHARS,
+    Ball,
+    Event,
+    Field,
+    Opponent,
+    Point,
+    Robot,
+    Shape,
+    WorldState,
+)
+from team_planner.world_model.referee import Game
+from team_planner.world_model.sim import Sim, SimEvent
 
 DEFAULT_HORIZON_S = 0.3
 OPPONENT_STILL_MPS = 0.2  # a tracked opponent slower than this stands: the tracker's velocity of a robot at rest
@@ -50,7 +60,7 @@ def world_state(
     """Frame ``frame`` of the simulator as our team ``team`` sees it (capture time = sim time).
 
     ``cache``: kept by the caller between frames for the opponents' shapes (see
-    :func:`team_planner.offset.swept_rows`).
+    :func:`team_planner.planning.offset.swept_rows`).
     """
     radius = sim.params.robot_radius_m
     z, v = sim.robot_positions_m, sim.robot_velocities_mps
@@ -145,7 +155,7 @@ def tracked_world_state(
     keeper_id: int | None = None,
     cache: dict | None = None,
 ) -> WorldState:
-    """Frame ``frame`` of the vision tracker's estimate (:class:`world_model.tracker.Tracked`):
+    """Frame ``frame`` of the vision tracker's estimate (:class:`team_planner.world_model.tracker.Tracked`):
     ``our_color``'s robots are ours, the other team's are opponents (swept shapes as the
     simulator's, ``field.robot_radius_m`` in size; one slower than OPPONENT_STILL_MPS at rest);
     capture time = the vision's."""

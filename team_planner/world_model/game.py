@@ -38,8 +38,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from team_planner.protocol import Field
-from world_model.referee import ENDS_WHEN_BALL_MOVES, Game, ball_in_play
+from team_planner.planning.protocol import Field
+from team_planner.world_model.referee import ENDS_WHEN_BALL_MOVES, Game, ball_in_play
 
 STOP_S = 2.0  # STOP before the referee places the ball and calls the restart
 PREPARE_S = 2.0  # PREPARE_KICKOFF before NORMAL_START, once every robot is in its own half ...

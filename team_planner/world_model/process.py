@@ -19,8 +19,8 @@ import time
 from dataclasses import replace
 from functools import partial
 
-import transport
-from team_planner.protocol import (
+from team_planner import transport
+from team_planner.planning.protocol import (
     GAME_STATES,
     GAME_TEAMS,
     Event,
@@ -31,13 +31,13 @@ from team_planner.protocol import (
     encode,
     game_problem,
 )
-from transport.options import DURATION_HELP, number
-from world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, with_virtual_line, world_state
-from world_model.game import Match, officiate, score_text
-from world_model.referee import Game, ball_in_play
-from world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS, make_sim
-from world_model.ssl_io import SslIO
-from world_model.vision_source import parse_address, replay_log, serve_vision
+from team_planner.transport.options import DURATION_HELP, number
+from team_planner.world_model.frames import DEFAULT_HORIZON_S, event_of, field_of, with_virtual_line, world_state
+from team_planner.world_model.game import Match, officiate, score_text
+from team_planner.world_model.referee import Game, ball_in_play
+from team_planner.world_model.scenarios import DEFAULT_SCENARIO, MAX_ROBOTS, SCENARIOS, make_sim
+from team_planner.world_model.ssl_io import SslIO
+from team_planner.world_model.vision_source import parse_address, replay_log, serve_vision
 
 MAX_RATE_HZ = 128.0
 PHYSICS_STEP_S = 1.0 / 240.0  # the simulator never integrates coarser than this
@@ -181,7 +181,8 @@ def run(args) -> int:
 
 
 def _run_vision(args) -> int:
-    """``--source ssl-vision`` or ``log``: the tracked world from SSL datagrams (:mod:`world_model.vision_source`)."""
+    """``--source ssl-vision`` or ``log``: the tracked world from SSL datagrams
+    (:mod:`team_planner.world_model.vision_source`)."""
     if not 0 < args.rate <= MAX_RATE_HZ or args.duration < 0 or not (math.isfinite(args.speed) and args.speed > 0):
         print(f"error: --rate must be in (0, {MAX_RATE_HZ:g}], --duration >= 0 and --speed > 0", file=sys.stderr)
         return 2

@@ -1,6 +1,6 @@
 """The game controller's referee messages to what the team plays by: game state, keeper, side.
 
-:func:`decode_referee` reads one ``Referee`` datagram (:mod:`world_model.ssl`) for our colour: the
+:func:`decode_referee` reads one ``Referee`` datagram (:mod:`team_planner.world_model.ssl`) for our colour: the
 command, whose it is ("ours" or "theirs"), the keeper id from our TeamInfo, our side
 (``blue_team_on_positive_half`` read for our colour, so the vision source turns the field when our
 goal is on the positive half; absent: unchanged) and the ball placement's designated position, m,
@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from world_model import ssl
+from team_planner.world_model import ssl
 
 MM_M = 1e-3
 BALL_IN_PLAY_M = 0.05  # SSL rules: a kicked-off or free-kicked ball is in play once it moved this far

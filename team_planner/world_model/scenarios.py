@@ -1,6 +1,6 @@
 """Named start positions for the simulator, and :func:`make_sim` to build a run from one.
 
-A scenario turns ``(robots, opponents, rng, params)`` into a :class:`~world_model.sim.Layout`.
+A scenario turns ``(robots, opponents, rng, params)`` into a :class:`~team_planner.world_model.sim.Layout`.
 Formations are written in Division A metres and scaled to the chosen division's length and
 width, so they keep clear of the centre circle and the defense areas in either division. Our
 keeper (``params.keeper_id``, if it is one of the ids 0..N-1) starts in our defense area; every
@@ -15,8 +15,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from team_planner.obstacles import DIVISION_B
-from world_model.sim import (
+from team_planner.planning.obstacles import DIVISION_B
+from team_planner.world_model.sim import (
     BEHAVIOURS,
     CARRY_GAP_M,
     Layout,
@@ -310,7 +310,7 @@ def make_sim(scenario: str = "kickoff", robots: int = 6, opponents: int = 6, see
 
     ``robots`` (1..11) of ours get ids 0..robots-1; ``opponents`` (0..11) get ids 0..opponents-1;
     ``seed`` (int >= 0) drives the scenario's draws and the random walks; ``params`` are
-    :class:`~world_model.sim.SimParams` fields. Bad values raise ``ValueError``.
+    :class:`~team_planner.world_model.sim.SimParams` fields. Bad values raise ``ValueError``.
     """
     if scenario not in SCENARIOS:
         raise ValueError(f"unknown scenario {scenario!r}; known: {', '.join(SCENARIOS)}")

@@ -24,7 +24,7 @@ opponents' goal, our goal at ``x = -length/2``. Positions and velocities are com
 ``z = x + 1j*y`` (m, m/s); N of our robots, M opponents, arrays ``(N,)`` and ``(M,)``.
 Opponents appear in :attr:`SimEvent.robot_ids` as ``OPPONENT_ID_OFFSET + id`` (100 + id) so they
 never collide with our ids. Of two robots that touch, the one that ran into the other (the higher
-speed towards it) comes first: :func:`team_planner.protocol.caused_by_us` reads that.
+speed towards it) comes first: :func:`team_planner.planning.protocol.caused_by_us` reads that.
 
 Not modelled: robots are not blocked by each other (contacts are counted, not resolved; the
 walls do stop them), the ball does not spin, fly over robots when chipped or stop at the goals. A contact ends only
@@ -39,9 +39,9 @@ from dataclasses import dataclass, fields, replace
 
 import numpy as np
 
-from team_planner.obstacles import DEFAULT_ROBOT_RADIUS_M, DIVISION_A, Division, as_complex
-from team_planner.planner import wrap_angle
-from team_planner.protocol import CONTACT_KINDS, OPPONENT_ID_OFFSET, robot_label
+from team_planner.planning.obstacles import DEFAULT_ROBOT_RADIUS_M, DIVISION_A, Division, as_complex
+from team_planner.planning.planner import wrap_angle
+from team_planner.planning.protocol import CONTACT_KINDS, OPPONENT_ID_OFFSET, robot_label
 
 BALL_RADIUS_M = 0.0215
 EVENT_KINDS = CONTACT_KINDS  # what the simulator detects: the wire's contact kinds, in their order

@@ -9,10 +9,10 @@ import socket
 
 import numpy as np
 
-import transport
-from world_model import ssl
-from world_model.vision import CameraLayout, Seen, detection_packets, geometry_packet
-from world_model.vision_source import parse_address
+from team_planner import transport
+from team_planner.world_model import ssl
+from team_planner.world_model.vision import CameraLayout, Seen, detection_packets, geometry_packet
+from team_planner.world_model.vision_source import parse_address
 
 GEOMETRY_EVERY = 60  # frames between geometry packets, as SSL-Vision sends them now and then
 

@@ -1,5 +1,5 @@
 """A tracker's packets (``TrackerWrapperPacket``, e.g. an autoref's) to the estimate the world model
-publishes: the same :class:`world_model.tracker.Tracked` our own tracker gives, so raw vision and a
+publishes: the same :class:`team_planner.world_model.tracker.Tracked` our own tracker gives, so raw vision and a
 tracker feed drive the agents alike. Metres already; the field is turned by half a turn when our
 goal is on the positive half, as for raw vision."""
 
@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import math
 
-from world_model import ssl
-from world_model.tracker import Tracked, TrackedBall, TrackedRobot
+from team_planner.world_model import ssl
+from team_planner.world_model.tracker import Tracked, TrackedBall, TrackedRobot
 
 MAX_COORDINATE_M = 20.0
 _TEAMS = {ssl.TrackerWrapperPacket.DESCRIPTOR.file.enum_types_by_name["Team"].values_by_name[n].number: n.lower()

@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from world_model.vision import BallSeen, Merged, RobotSeen
+from team_planner.world_model.vision import BallSeen, Merged, RobotSeen
 
 GATE = 13.8  # chi-square, 2 degrees of freedom, 99.9%
 JUMP_FRAMES = 5  # outliers in a row after which an object restarts where it is now seen

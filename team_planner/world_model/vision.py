@@ -1,7 +1,7 @@
 """SSL-Vision packets to the team's picture of the field: decoding, SI units, mirroring, cameras merged.
 
 The functional core of the vision source (the UDP socket and the clock live in the process
-shell). Each datagram is an ``SSL_WrapperPacket`` (:mod:`world_model.ssl`) with a detection frame
+shell). Each datagram is an ``SSL_WrapperPacket`` (:mod:`team_planner.world_model.ssl`) with a detection frame
 of one camera and/or the field's geometry. Here:
 
 - :func:`decode_packet` parses it, converts millimetres to metres at this one boundary, checks
@@ -24,8 +24,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from team_planner import protocol
-from world_model import ssl
+from team_planner.planning import protocol
+from team_planner.world_model import ssl
 
 MM_M = 1e-3  # SSL-Vision's millimetres
 MAX_COORDINATE_M = 20.0  # beyond any field and its run-off area: a detection out there is absurd

@@ -1,12 +1,12 @@
 """``world-model --source ssl-vision``: SSL-Vision and referee datagrams in, the same ``WorldState`` frames out.
 
-The process shell around :mod:`world_model.vision` and :mod:`world_model.tracker`: a UDP socket
-(unicast, or a multicast group joined on ``--interface`` as on a real field), each datagram
+The process shell around :mod:`team_planner.world_model.vision` and :mod:`team_planner.world_model.tracker`: a UDP
+socket (unicast, or a multicast group joined on ``--interface`` as on a real field), each datagram
 decoded, a frame turned by half a turn when our goal is on the positive half (the planner always
 plays towards +x), every camera's newest frame merged, the tracker updated and a world frame published at the
-cameras' pace, up to ``--rate`` on average (:class:`world_model.vision.Schedule`, on the arrival
+cameras' pace, up to ``--rate`` on average (:class:`team_planner.world_model.vision.Schedule`, on the arrival
 clock times ``--speed``). The game controller's referee
-messages (``--referee-address``; :mod:`world_model.referee`) set the game state, our keeper and
+messages (``--referee-address``; :mod:`team_planner.world_model.referee`) set the game state, our keeper and
 our side (until the first one: ``--game-state``, ``--keeper``, ``--our-side``). A bad datagram is counted, logged
 (rate-limited) and published as a ``rejected_message`` event; it never stops the process. Robots of
 our colour that no agent of ours drives (ids from ``--robots`` up) are published as obstacles
@@ -24,14 +24,14 @@ import sys
 import time
 from dataclasses import replace
 
-import transport
-from team_planner.protocol import MAX_ROBOTS_PER_TEAM, Event, Field, encode
-from world_model import ssl, ssl_log
-from world_model.frames import tracked_world_state, with_virtual_line
-from world_model.referee import RefereeError, ball_in_play, decode_referee, next_game
-from world_model.tracked import TrackerError, decode_tracked
-from world_model.tracker import Tracked, TrackedRobot, Tracker
-from world_model.vision import Cameras, Schedule, VisionError, decode_packet, detections_of, mirrored
+from team_planner import transport
+from team_planner.planning.protocol import MAX_ROBOTS_PER_TEAM, Event, Field, encode
+from team_planner.world_model import ssl, ssl_log
+from team_planner.world_model.frames import tracked_world_state, with_virtual_line
+from team_planner.world_model.referee import RefereeError, ball_in_play, decode_referee, next_game
+from team_planner.world_model.tracked import TrackerError, decode_tracked
+from team_planner.world_model.tracker import Tracked, TrackedRobot, Tracker
+from team_planner.world_model.vision import Cameras, Schedule, VisionError, decode_packet, detections_of, mirrored
 
 SILENT_CAMERA_S = 0.5  # of capture time without a frame from a camera that sent before: reported
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)  # Linux's; Python does not name it
