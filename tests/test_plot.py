@@ -53,12 +53,12 @@ def test_the_field_figure_is_drawn_for_either_division(tmp_path):
 
 def test_the_streamlines_are_the_planners_own_flow():
     """The figure's grid is planner.flow_velocity with obstacles masked, not a copy of the maths."""
-    from team_planner.cli import figures
+    from team_planner.cli.figures import streamlines
     from team_planner.planning.planner import FlowParams, flow_velocity
 
-    panel = figures.flow_panels()[3]  # the ellipse
+    panel = streamlines.flow_panels()[3]  # the ellipse
     params = FlowParams(Qs_over_Qe=0.0, V_mps=None)
-    x, y, velocity = figures.flow_on_grid(panel, params, 21)
+    x, y, velocity = streamlines.flow_on_grid(panel, params, 21)
     assert velocity.shape == (21, 21) and np.isnan(velocity[10, 10])  # the grid's centre is inside the ellipse
     z = np.array([x[2] + 1j * y[3]])
     expected, _ = flow_velocity(z, np.zeros(1), np.array([panel.target]), panel.obstacles, params)
