@@ -2,7 +2,7 @@
 
 Every layer is a subpackage of the one import root ``team_planner``: ``planning`` (the pure core) on
 the ground, the process shells above it, ``cli`` (the ``team-planner`` command) on the top floor.
-The README's Layout table and docs/architecture.md state the same rules in words. Imports are
+docs/layout.md's table and docs/architecture.md state the same rules in words. Imports are
 collected everywhere in a module (a function-level import ties two modules as much as one at the
 top), and ``from package import name`` counts as an import of ``package.name`` when that is a module.
 """

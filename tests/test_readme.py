@@ -174,3 +174,24 @@ def test_the_link_checker_sees_links_and_anchors():
     )
     assert "what-team-planner-sim-prints" in set(anchors(ROOT / "docs" / "team.md"))
     assert "docs/commands.md" in links(ROOT / "README.md")
+
+
+def python_imports() -> list[tuple[str, str]]:
+    """(page, line) for every project import in the pages' ``python`` code blocks."""
+    found = []
+    for page in PAGES:
+        for token in tokens(page.read_text()):
+            if token.type == "fence" and token.info.strip() == "python":
+                found += [(page.name, line.strip()) for line in token.content.splitlines()
+                          if re.match(r"\s*(from|import) team_planner\b", line)]  # fmt: skip
+    return found
+
+
+def test_the_pages_python_examples_import_what_exists():
+    imports = python_imports()
+    assert any(page == "README.md" for page, _ in imports), "the README's strategy example imports the client"
+    for page, line in imports:
+        try:
+            exec(line, {})
+        except ImportError as exc:
+            pytest.fail(f"{page}: `{line}` no longer imports: {exc}")

@@ -51,7 +51,7 @@ MODES = ("robust", "paper", "none")  # none: answer every frame with a stop (mea
 
 
 # The team's settings: RobustParams' defaults (`sim --scenario crossing` over Zenoh, 5 runs of
-# 10 s: no robot-robot contact; README, "Opponents that move").
+# 10 s: no robot-robot contact; docs/team.md, "Opponents that move").
 TEAM_PARAMS = RobustParams()
 
 

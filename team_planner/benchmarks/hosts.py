@@ -6,7 +6,7 @@ packet leaves the machine: ``field`` (10.77.0.1) runs the router and the world m
 built-in simulator) and this benchmark's watcher; ``team-a`` (.2) the agents of robots 0-2 in
 one process, ``team-b`` (.3) those of robots 3-5, ``recorder`` (.4) the recorder. Every process
 is a Zenoh client of the router with its own credentials from ``team-planner keys`` (mutual TLS,
-the router's access-control list), as on a field (README, Deploying on a field).
+the router's access-control list), as on a field (docs/deployment.md).
 
 The run: the team plays ``--seconds`` of the ``play`` scenario; ``--cut-at`` s after the first
 frame ``team-b``'s link goes down (its veth, as a pulled cable or a robot out of Wi-Fi range)

@@ -1,6 +1,6 @@
 """The recorder alone, fed pre-encoded payloads (no Zenoh), as its process would: CPU and file size per second of play.
 
-No ``bench`` command runs it (the README's recorder figures come from a real team); call
+No ``bench`` command runs it (docs/benchmarks.md's recorder figures come from a real team); call
 :func:`bench` from Python.
 """
 

@@ -29,7 +29,7 @@ def random_points(rng: np.random.Generator, count: int, division: Division = DIV
 
 
 def random_scenario(rng: np.random.Generator, name: str, division: Division = DIVISION_A) -> dict:
-    """One seeded Division A style scenario as its JSON ``dict`` (see the README's format).
+    """One seeded Division A style scenario as its JSON ``dict`` (docs/planner.md, Scenario format).
 
     Circles, ellipses and plates scattered over the field, both defense areas, the field
     boundary; random start headings, a third of them facing a nearby obstacle; a tenth of the

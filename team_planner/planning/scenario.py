@@ -1,6 +1,6 @@
 """Scenarios: a robot, its targets and the obstacles; integration in simulated time; metrics.
 
-Pure: a scenario comes in as the decoded JSON ``dict`` (see the README for the format), the
+Pure: a scenario comes in as the decoded JSON ``dict`` (see docs/planner.md, Scenario format), the
 trajectory and its metrics go out as arrays and plain values. No files, no clock.
 """
 

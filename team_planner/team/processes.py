@@ -168,7 +168,7 @@ def default_agents_per_process(robots: int, cores: float | None = None) -> int:
     where half the cores cover the team (the other half for the world model, router, watcher and
     recorder), else the robots spread evenly over ``cores // 2`` processes (at least one). Each
     process costs its own Zenoh runtime and interpreter per frame: on 2 cores, 11 robots at 128 Hz
-    are answered 97.4% with p99 11.3 ms as 11 processes, and all of them as 1 (README)."""
+    are answered 97.4% with p99 11.3 ms as 11 processes, and all of them as 1 (docs/benchmarks.md)."""
     cores = available_cores() if cores is None else cores
     processes = max(1, min(robots, int(cores // 2)))
     return -(-robots // processes)

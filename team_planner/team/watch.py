@@ -277,5 +277,5 @@ def short_of_cpu(s: dict) -> str | None:
     return (
         f"note: each agent answered {100 * share:.0f}% of the last 10 s of frames (it takes the newest and "
         f"skips the rest when it falls behind): this machine is short of CPU for {s['robots']} agents at "
-        f"{s['rate_hz']:g} Hz; fewer robots or a lower --rate keep up (README, Benchmarks: The team)"
+        f"{s['rate_hz']:g} Hz; fewer robots or a lower --rate keep up (docs/benchmarks.md, The team)"
     )
