@@ -48,8 +48,7 @@ def wheel(tmp_path_factory) -> Path:
         shutil.copytree(package, source / package.name, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
     build = _run([*PIP, "wheel", "--no-deps", "--no-build-isolation", "--no-index", "-q", "-w", str(tmp / "dist"),
                   str(source)], cwd=tmp)  # fmt: skip
-    if build.returncode != 0 and "invalid command 'bdist_wheel'" in build.stdout + build.stderr:
-        pytest.skip("this setuptools builds wheels only with setuptools >= 70.1 or the wheel package (the test extra)")
+    # a setuptools before 70.1 builds wheels only with the wheel package (the test extra brings it)
     assert build.returncode == 0, build.stdout[-2000:] + build.stderr[-2000:]
     (built,) = (tmp / "dist").glob("*.whl")
     return built
