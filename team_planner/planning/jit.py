@@ -915,247 +915,6 @@ def _guide(z, goal, guide, age, previous_goal, due, i, shapes, n_soft, active, h
 # -- the interval (robust.step, robust.plan_interval) ----------------------------------------------
 
 
-class _Scratch(NamedTuple):
-    """:func:`plan_steps`' arrays, allocated once per call: (N,) per robot, rewritten on every step,
-    then the flow's work space (:func:`_flow_row`'s ``work``, ``cwork`` and ``chosen``)."""
-
-    distance: np.ndarray  # to the goal
-    best: np.ndarray  # the best distance after this step's progress check (robust._track_progress)
-    since: np.ndarray  # the time since the last progress
-    left: np.ndarray  # the detour's time left; > 0: detouring
-    travel: np.ndarray  # the heading of travel: theta, or theta + pi when reversed
-    wanted: np.ndarray  # complex: the flow's velocity
-    sink: np.ndarray  # complex: the sink's velocity alone
-    clear: np.ndarray  # the least eq. 15 distance to a soft shape
-    in_band: np.ndarray  # bool: in a soft shape's margin band or the region's
-    at_limit: np.ndarray  # bool: in the region's band (field lines, defense areas)
-    work: np.ndarray
-    cwork: np.ndarray
-    chosen: np.ndarray
-
-
-@numba.njit(**JIT)
-def _scratch(n, m_count, nearest_k):
-    """A :class:`_Scratch` for ``n`` robots among ``m_count`` flow shapes."""
-    return _Scratch(
-        np.empty(n),
-        np.empty(n),
-        np.empty(n),
-        np.empty(n),
-        np.empty(n),
-        np.empty(n, dtype=np.complex128),
-        np.empty(n, dtype=np.complex128),
-        np.empty(n),
-        np.empty(n, dtype=np.bool_),
-        np.empty(n, dtype=np.bool_),
-        np.empty((3, max(m_count, 1))),
-        np.empty((2, max(m_count, 1)), dtype=np.complex128),
-        np.empty(max(nearest_k, 1), dtype=np.int64),
-    )
-
-
-@numba.njit(**JIT)
-def _track_progress(i, sc, sf, goal, obstacles, region, prm):
-    """robust._track_progress for robot ``i`` towards ``goal``: ``(distance, best, since, left)``
-    after this step's progress check. A stalled robot, or one at its detour's waypoint while still
-    far from the goal, gets its next detour target (into ``sc[2]``, counted in ``sf[7]``)."""
-    z, state_goal, detour_target = sc[0, i], sc[1, i], sc[2, i]
-    distance = abs(goal - z)
-    new_goal = not (abs(goal - state_goal) <= 1e-9)
-    b = distance if new_goal else sf[3, i]
-    improved = distance < b - 0.05
-    best = distance if improved else b
-    since = 0.0 if (new_goal or improved) else sf[4, i] + prm[H]
-    left = sf[5, i]
-    reached = False
-    if left > 0:
-        if new_goal:
-            left = 0.0
-        reached = left > 0 and abs(detour_target - z) < WAYPOINT_M
-        if reached:
-            left = 0.0
-    far = distance > 2 * prm[STOP_RADIUS] + 0.05
-    stalled = since > prm[STALL_TIME] and far and left <= 0
-    if stalled or (reached and far):  # stuck, or at a detour's waypoint: the next one, if still needed
-        shapes, n_soft, active, has_active = obstacles
-        target = _detour_target(z, goal, i, sf[7, i], shapes, n_soft, active, has_active, region, prm)
-        best, since = distance, 0.0
-        # a waypoint reached already (the nearest the robot can get): it waits under its flow
-        waits = abs(target - z) < WAYPOINT_M
-        left = 0.0 if waits else 2.0 * abs(target - z) / prm[ESCAPE_SPEED] + 1.0
-        sc[2, i] = target
-        sf[7, i] += 1.0
-    return distance, best, since, left
-
-
-@numba.njit(**JIT)
-def _advance_guide(i, sc, sf, goal, left, obstacles, region, prm):
-    """Where robot ``i``'s flow sink goes this step (robust._guides): the guide ``sc[3]`` and its
-    age ``sf[9]``; a detouring robot (``left > 0``) only ages its guide."""
-    h = prm[H]
-    if prm[GUIDE] <= 0:
-        sc[3, i], sf[9, i] = goal, 0.0
-    elif left > 0:
-        sf[9, i] += h
-    else:
-        t = sf[2, i]
-        due = math.floor((t + h) / GUIDE_MIN_S) != math.floor(t / GUIDE_MIN_S)
-        shapes, n_soft, active, has_active = obstacles
-        sc[3, i], sf[9, i] = _guide(sc[0, i], goal, sc[3, i], sf[9, i] + h, sc[1, i], due, i,
-                                    shapes, n_soft, active, has_active, region)  # fmt: skip
-
-
-@numba.njit(**JIT)
-def _travel_heading(i, sc, sf, goal, left, distance, region, prm):
-    """Which way robot ``i`` drives (robust._reverses): the heading of travel. A robot that turns
-    round flips ``sf[8]`` (reversed) and the sign of ``sf[1]`` (the same motion, seen the other way)."""
-    z, speed = sc[0, i], sf[1, i]
-    travel = sf[0, i] + (math.pi if sf[8, i] > 0 else 0.0)
-    banded = sf[6, i] < 0 or _in_region_band(z, *region)
-    if prm[REVERSE] > 0 and _reverses(z, travel, speed, goal, left > 0 or banded, distance, prm):
-        sf[8, i] = 0.0 if sf[8, i] > 0 else 1.0
-        travel += math.pi
-        sf[1, i] = -speed
-    return travel
-
-
-@numba.njit(**JIT)
-def _flow_at(z, heading, target, i, flow, prm, s):
-    """robust._flow for robot ``i`` at ``z``: ``(velocity, the sink's alone)``; with shapes, their
-    eq. 15 distances are left in ``s.work[0]``."""
-    fc, prep, eq6, nearest_k = flow
-    if fc.shape[2]:
-        row = i if fc.shape[1] > 1 else 0
-        return _flow_row(z, heading, target, row, prep, prm[QE], prm[QS], prm[D], eq6, nearest_k, s.work, s.cwork,
-                         s.chosen)  # fmt: skip
-    return _free_flow(z, heading, target, prm[QE], prm[QS], prm[D])
-
-
-@numba.njit(**JIT)
-def _flows(sc, n_soft, flow, region, prm, s):
-    """The flow of every robot (robust._flow) into ``s.wanted``, ``s.sink`` and ``s.clear``, and who
-    is in a band (``s.in_band``, ``s.at_limit``): ``(any detouring, any in a band)``."""
-    z, detour_target, guide = sc[0], sc[2], sc[3]
-    any_detour = False
-    any_band = False
-    for i in range(z.shape[0]):
-        heading = complex(math.cos(s.travel[i]), math.sin(s.travel[i]))
-        detouring = s.left[i] > 0
-        any_detour = any_detour or detouring
-        target = detour_target[i] if detouring else guide[i]
-        s.wanted[i], s.sink[i] = _flow_at(z[i], heading, target, i, flow, prm, s)
-        c = np.inf  # with no shapes at all there are no soft ones either
-        for m in range(n_soft):
-            c = _minimum(c, s.work[0, m])
-        s.clear[i] = c
-        if detouring:  # a detour waypoint is in plain sight: head straight at it
-            s.wanted[i] = detour_target[i] - z[i]
-        s.at_limit[i] = _in_region_band(z[i], *region)
-        s.in_band[i] = s.clear[i] < 0 or s.at_limit[i]
-        any_band = any_band or s.in_band[i]
-    return any_detour, any_band
-
-
-@numba.njit(**JIT)
-def _band_way(i, sc, heading, detouring, obstacles, hard, region, flow, prm, s):
-    """robust.step's direction for robot ``i`` while any robot is in a band: the flow (or the
-    detour's straight way) blended with the way out of every band the robot is in; in the region's
-    band the sink is read just inside the plate (``s.sink[i]`` updated). Returns the direction."""
-    z = sc[0, i]
-    shapes, n_soft, active, has_active = obstacles
-    has_field, hx, hy, defense, margin = region
-    escape, depth = _escape(z, i, shapes, n_soft, active, has_active, hard, has_field, hx, hy, defense, margin)
-    if s.at_limit[i] and not detouring:  # robust.step: the flow just inside the plate
-        inside = z + escape * (depth + INSIDE_M)
-        s.sink[i] = _flow_at(inside, heading, sc[3, i], i, flow, prm, s)[1]
-    along = s.wanted[i] if detouring else s.sink[i]  # robust.step: no source in a band
-    return _blend_escape(_unit(along, heading), escape, depth, margin)
-
-
-@numba.njit(**JIT)
-def _drive(i, sc, sf, w, heading, detouring, near, region, prm, s):
-    """robust.step's command for robot ``i`` along direction ``w``: the turn and the speed after the
-    turning and acceleration limits and both brakes. Returns ``(turn, theta_next, v, arrived)``."""
-    speed, in_band, at_limit = sf[1, i], s.in_band[i], s.at_limit[i]
-    heading_error = _angle(w * heading.conjugate())
-    goal_error = abs(_angle(s.sink[i] * heading.conjugate()))  # the source only delays this turn
-    closing = (sf[6, i] - s.clear[i]) / prm[H]
-    arrived = s.distance[i] <= prm[STOP_RADIUS] and not detouring
-    special = in_band or detouring
-    steering = min(speed, 0.0) if detouring else speed  # robust.step's steering_mps
-    turn, heading_error, turn_error, reverse = _steer(
-        sf[0, i], heading_error, goal_error, in_band, special, arrived, steering, prm
-    )
-    theta_next = s.travel[i] + turn
-    escape = prm[LIMIT_ESCAPE_SPEED] if at_limit else prm[ESCAPE_SPEED]
-    wanted_speed = _wanted_speed(s.distance[i], heading_error, turn_error, in_band, arrived, escape, prm)
-    if reverse:
-        wanted_speed = -wanted_speed
-    v = _brake_ahead(_accelerate(speed, wanted_speed, prm), speed, s.clear[i], closing, prm)
-    if near:
-        has_field, hx, hy, defense, _ = region
-        v = _brake_for_region(sc[0, i], theta_next, v, speed, has_field, hx, hy, defense, prm)
-    return turn, theta_next, v, arrived
-
-
-@numba.njit(**JIT)
-def _move(i, z, theta_next, v, refuse, obstacles, hard, region, prm):
-    """Robot ``i``'s step from ``z`` at speed ``v`` along ``theta_next``, refused (a stop) when
-    ``refuse`` and it breaks a hard limit (robust._refused): ``(z_next, v, velocity, blocked)``."""
-    velocity = v * complex(math.cos(theta_next), math.sin(theta_next))
-    z_next = z + prm[H] * velocity
-    if refuse:  # only near a hard shape can a step of V h < margin reach one
-        _, _, active, has_active = obstacles
-        has_field, hx, hy, defense, _ = region
-        if _refused(z, z_next, i, hard, active, has_active, has_field, hx, hy, defense):
-            return z, 0.0, 0j, True
-    return z_next, v, velocity, False
-
-
-@numba.njit(**JIT)
-def _commit(i, sc, sf, goal, turn, moved, mode, any_detour, out, h, s):
-    """Robot ``i``'s state after the step (``moved``: :func:`_move`'s answer) and its outputs: the
-    distance and angle accumulated in ``of``, the step's velocity, mode and refusal."""
-    z_next, v, velocity, blocked = moved
-    oc, of, mode_out, blocked_out = out
-    th = sf[0, i]
-    theta_wrapped = _wrap(th + turn)
-    of[0, i] += -v * h if sf[8, i] > 0 else v * h  # along the orientation
-    of[1, i] += _wrap(theta_wrapped - th)
-    mode_out[i], oc[i], blocked_out[i] = mode, velocity, blocked
-    sc[0, i], sf[0, i], sf[1, i], sf[2, i] = z_next, theta_wrapped, v, sf[2, i] + h
-    sc[1, i], sf[3, i], sf[4, i] = goal, s.best[i], s.since[i]
-    sf[5, i] = max(s.left[i] - h, 0.0) if any_detour else s.left[i]
-    sf[6, i] = s.clear[i]
-
-
-@numba.njit(**JIT)
-def _step(sc, sf, goal, flow, obstacles, hard, region, prm, near, out, s):
-    """One robust step of every robot (robust.step): progress and detours, the guide, the way each
-    drives, the flows, then each robot's direction, command and move."""
-    n = sc.shape[1]
-    for i in range(n):
-        s.distance[i], s.best[i], s.since[i], s.left[i] = _track_progress(i, sc, sf, goal[i], obstacles, region, prm)
-        _advance_guide(i, sc, sf, goal[i], s.left[i], obstacles, region, prm)
-    for i in range(n):
-        s.travel[i] = _travel_heading(i, sc, sf, goal[i], s.left[i], s.distance[i], region, prm)
-    any_detour, any_band = _flows(sc, obstacles[1], flow, region, prm, s)
-    for i in range(n):
-        heading = complex(math.cos(s.travel[i]), math.sin(s.travel[i]))
-        detouring = s.left[i] > 0
-        w = s.wanted[i]
-        if any_band:
-            w = _band_way(i, sc, heading, detouring, obstacles, hard, region, flow, prm, s)
-        turn, theta_next, v, arrived = _drive(i, sc, sf, w, heading, detouring, near, region, prm, s)
-        moved = _move(i, sc[0, i], theta_next, v, any_band, obstacles, hard, region, prm)
-        mode = ARRIVED if arrived else NORMAL
-        if s.in_band[i]:
-            mode = ESCAPING
-        elif detouring:
-            mode = DETOUR
-        _commit(i, sc, sf, goal[i], turn, moved, mode, any_detour, out, prm[H], s)
-
-
 @numba.njit(**JIT)
 def plan_steps(
     sc,
@@ -1202,13 +961,155 @@ def plan_steps(
       angle (accumulated); ``mode_out`` (N,) int and ``blocked_out`` (N,) bool: the last step's
       mode and whether it was refused.
     """
+    z, state_goal, detour_target, guide = sc[0], sc[1], sc[2], sc[3]
+    theta, speed, t, best, since, detour_left, clearance = sf[0], sf[1], sf[2], sf[3], sf[4], sf[5], sf[6]
+    reversed_, guide_age = sf[8], sf[9]
     region = (has_field, hx, hy, defense, margin)
-    flow = (fc, (fc[0], fc[1], ff[0], ff[1], ff[2], ff[3], fc[2]), eq6, nearest_k)  # kernel.Prepared's arrays
-    obstacles = ((fc[3], ff[4], ff[5], fc[4]), n_soft, active, has_active)  # the flow set's shapes
+    prep = (fc[0], fc[1], ff[0], ff[1], ff[2], ff[3], fc[2])
+    shapes = (fc[3], ff[4], ff[5], fc[4])
     hard = (hc[0], hf[0], hf[1], hc[1])
-    s = _scratch(sc.shape[1], fc.shape[2], nearest_k)
+    travelled, turned, velocity_out = of[0], of[1], oc
+    n = z.shape[0]
+    m_count = fc.shape[2]
+    h = prm[H]
+    work = np.empty((3, max(m_count, 1)))
+    cwork = np.empty((2, max(m_count, 1)), dtype=np.complex128)
+    chosen = np.empty(max(nearest_k, 1), dtype=np.int64)
+    wanted = np.empty(n, dtype=np.complex128)
+    sink = np.empty(n, dtype=np.complex128)
+    clear = np.empty(n)
+    distance = np.empty(n)
+    in_band = np.empty(n, dtype=np.bool_)
+    at_limit = np.empty(n, dtype=np.bool_)
+    new_best = np.empty(n)
+    new_since = np.empty(n)
+    new_left = np.empty(n)
+    travel = np.empty(n)  # the heading of travel: theta, or theta + pi when reversed
     for _ in range(count):
-        _step(sc, sf, goal, flow, obstacles, hard, region, prm, near, (oc, of, mode_out, blocked_out), s)
+        # progress and detours (robust._track_progress)
+        for i in range(n):
+            distance[i] = abs(goal[i] - z[i])
+            new_goal = not (abs(goal[i] - state_goal[i]) <= 1e-9)
+            b = distance[i] if new_goal else best[i]
+            improved = distance[i] < b - 0.05
+            new_best[i] = distance[i] if improved else b
+            new_since[i] = 0.0 if (new_goal or improved) else since[i] + h
+            left = detour_left[i]
+            reached = False
+            if left > 0:
+                if new_goal:
+                    left = 0.0
+                reached = left > 0 and abs(detour_target[i] - z[i]) < WAYPOINT_M
+                if reached:
+                    left = 0.0
+            new_left[i] = left
+            far = distance[i] > 2 * prm[STOP_RADIUS] + 0.05
+            stalled = new_since[i] > prm[STALL_TIME] and far and left <= 0
+            if stalled or (reached and far):  # stuck, or at a detour's waypoint: the next one, if still needed
+                target = _detour_target(z[i], goal[i], i, sf[7, i], shapes, n_soft, active, has_active, region, prm)
+                new_best[i], new_since[i] = distance[i], 0.0
+                # a waypoint reached already (the nearest the robot can get): it waits under its flow
+                waits = abs(target - z[i]) < WAYPOINT_M
+                new_left[i] = 0.0 if waits else 2.0 * abs(target - z[i]) / prm[ESCAPE_SPEED] + 1.0
+                detour_target[i] = target
+                sf[7, i] += 1.0
+            if prm[GUIDE] <= 0:  # where the flow's sink goes (robust._guides)
+                guide[i], guide_age[i] = goal[i], 0.0
+            elif new_left[i] > 0:
+                guide_age[i] += h
+            else:
+                due = math.floor((t[i] + h) / GUIDE_MIN_S) != math.floor(t[i] / GUIDE_MIN_S)
+                guide[i], guide_age[i] = _guide(z[i], goal[i], guide[i], guide_age[i] + h, state_goal[i], due, i,
+                                                shapes, n_soft, active, has_active, region)  # fmt: skip
+        for i in range(n):  # which way each robot drives (robust._reverses)
+            travel[i] = theta[i] + (math.pi if reversed_[i] > 0 else 0.0)
+            banded = clearance[i] < 0 or _in_region_band(z[i], *region)
+            if prm[REVERSE] > 0 and _reverses(z[i], travel[i], speed[i], goal[i], new_left[i] > 0 or banded,
+                                              distance[i], prm):  # fmt: skip
+                reversed_[i] = 0.0 if reversed_[i] > 0 else 1.0
+                travel[i] += math.pi
+                speed[i] = -speed[i]  # the same motion, seen the other way
+        any_detour = False
+        any_band = False
+        for i in range(n):  # the flow (robust._flow) and who is in a band
+            heading = complex(math.cos(travel[i]), math.sin(travel[i]))
+            detouring = new_left[i] > 0
+            any_detour = any_detour or detouring
+            target = detour_target[i] if detouring else guide[i]
+            if m_count:
+                row = i if fc.shape[1] > 1 else 0
+                wanted[i], sink[i] = _flow_row(
+                    z[i], heading, target, row, prep, prm[QE], prm[QS], prm[D], eq6, nearest_k, work, cwork, chosen
+                )
+                c = np.inf
+                for m in range(n_soft):
+                    c = _minimum(c, work[0, m])
+                clear[i] = c
+            else:
+                wanted[i], sink[i] = _free_flow(z[i], heading, target, prm[QE], prm[QS], prm[D])
+                clear[i] = np.inf
+            if detouring:  # a detour waypoint is in plain sight: head straight at it
+                wanted[i] = detour_target[i] - z[i]
+            at_limit[i] = _in_region_band(z[i], has_field, hx, hy, defense, margin)
+            in_band[i] = clear[i] < 0 or at_limit[i]
+            any_band = any_band or in_band[i]
+        for i in range(n):
+            zi, th = z[i], theta[i]
+            heading = complex(math.cos(travel[i]), math.sin(travel[i]))
+            detouring = new_left[i] > 0
+            w = wanted[i]
+            if any_band:
+                escape, depth = _escape(
+                    zi, i, shapes, n_soft, active, has_active, hard, has_field, hx, hy, defense, margin
+                )
+                if at_limit[i] and not detouring:  # robust.step: the flow just inside the plate
+                    inside = zi + escape * (depth + INSIDE_M)
+                    target = guide[i]
+                    if m_count:
+                        row = i if fc.shape[1] > 1 else 0
+                        sink[i] = _flow_row(inside, heading, target, row, prep, prm[QE], prm[QS], prm[D], eq6,
+                                            nearest_k, work, cwork, chosen)[1]  # fmt: skip
+                    else:
+                        sink[i] = _free_flow(inside, heading, target, prm[QE], prm[QS], prm[D])[1]
+                along = w if detouring else sink[i]  # robust.step: no source in a band
+                w = _blend_escape(_unit(along, heading), escape, depth, margin)
+            heading_error = _angle(w * heading.conjugate())
+            goal_error = abs(_angle(sink[i] * heading.conjugate()))  # the source only delays this turn
+            closing = (clearance[i] - clear[i]) / h
+            arrived = distance[i] <= prm[STOP_RADIUS] and not detouring
+            special = in_band[i] or detouring
+            steering = min(speed[i], 0.0) if detouring else speed[i]  # robust.step's steering_mps
+            turn, heading_error, turn_error, reverse = _steer(
+                th, heading_error, goal_error, in_band[i], special, arrived, steering, prm
+            )
+            theta_next = travel[i] + turn
+            escape = prm[LIMIT_ESCAPE_SPEED] if at_limit[i] else prm[ESCAPE_SPEED]
+            wanted_speed = _wanted_speed(distance[i], heading_error, turn_error, in_band[i], arrived, escape, prm)
+            if reverse:
+                wanted_speed = -wanted_speed
+            v = _brake_ahead(_accelerate(speed[i], wanted_speed, prm), speed[i], clear[i], closing, prm)
+            if near:
+                v = _brake_for_region(zi, theta_next, v, speed[i], has_field, hx, hy, defense, prm)
+            velocity = v * complex(math.cos(theta_next), math.sin(theta_next))
+            z_next = zi + h * velocity
+            blocked = False
+            if any_band:  # only near a hard shape can a step of V h < margin reach one
+                blocked = _refused(zi, z_next, i, hard, active, has_active, has_field, hx, hy, defense)
+                if blocked:
+                    z_next, v, velocity = zi, 0.0, 0j
+            mode = ARRIVED if arrived else NORMAL
+            if in_band[i]:
+                mode = ESCAPING
+            elif detouring:
+                mode = DETOUR
+            theta_wrapped = _wrap(th + turn)
+            travelled[i] += -v * h if reversed_[i] > 0 else v * h  # along the orientation
+            turned[i] += _wrap(theta_wrapped - th)
+            mode_out[i], velocity_out[i], blocked_out[i] = mode, velocity, blocked
+            z[i], theta[i], speed[i], t[i] = z_next, theta_wrapped, v, t[i] + h
+            state_goal[i], best[i], since[i] = goal[i], new_best[i], new_since[i]
+            detour_left[i] = max(new_left[i] - h, 0.0) if any_detour else new_left[i]
+            clearance[i] = clear[i]
 
 
 @numba.njit(**JIT)
