@@ -26,14 +26,14 @@ from team_planner.planning.scenario import Scenario
 __all__ = ["FIGURES", "FILE_NAMES", "build", "save", "scenario_figure"]
 
 
-FIGURES = ("examples", "streamlines", "robust", "field", "curvature")
-FILE_NAMES = {
+FILE_NAMES = {  # each figure's name and its file, in --help's order
     "examples": "examples.png",
     "streamlines": "streamlines.png",
     "robust": "robust_shapes.png",
     "field": "field.png",
     "curvature": "curvature.png",
 }
+FIGURES = tuple(FILE_NAMES)
 
 
 def build(name: str, scenarios: list[Scenario] | None = None, points: int = STREAMLINE_GRID, division: str = "A"):
